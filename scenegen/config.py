@@ -32,8 +32,9 @@ class CatalogConfig:
     max_diagonal_m: float = 0.3  # SPEC: every bbox diagonal under 30 cm
     face_budget: int = 200_000  # render meshes above this are decimated
     convex_ratio: float = 0.85  # volume / hull volume above this -> the hull is the collision shape
-    vhacd_resolution: int = 50_000
-    vhacd_max_hulls: int = 16
+    vhacd_resolution: int = 20_000
+    vhacd_depth: int = 10
+    vhacd_timeout_s: float = 60.0  # past this the convex hull is used (and the record says so)
 
 
 @dataclass

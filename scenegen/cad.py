@@ -1,0 +1,190 @@
+"""Reading CAD and mesh files into one triangle mesh, in metres, with the declared units.
+
+STEP and IGES go through OpenCASCADE (cascadio, via trimesh for STEP); meshes through trimesh.
+Every failure is a `ModelLoadError` whose message names the file and, where there is one, the
+fix. Nothing here executes code from the file: formats that can (.blend, scripts) are refused
+by extension before any reader sees them.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+FORMATS = {
+    ".step": "step", ".stp": "step", ".iges": "iges", ".igs": "iges",
+    ".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off",
+    ".glb": "glb", ".gltf": "gltf",
+}
+# Formats that can carry scripts or are executables: never opened.
+CODE_EXTENSIONS = {".blend", ".blend1", ".py", ".pyc", ".sh", ".bat", ".exe", ".dll", ".so",
+                   ".ma", ".mb", ".max", ".fbx", ".usd", ".usda", ".usdc", ".usdz", ".js"}
+UNIT_TO_M = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "inch": 0.0254, "in": 0.0254, "ft": 0.3048,
+             "um": 1e-6}
+# glTF is Y up; our model frames are Z up.
+Y_UP_TO_Z_UP = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
+
+
+class ModelLoadError(Exception):
+    """A model file that cannot be used; str() is one line naming the file and the fix."""
+
+    def __init__(self, path, reason: str):
+        self.path, self.reason = path, reason
+        super().__init__(f"{path}: {reason}")
+
+
+@dataclass
+class Loaded:
+    mesh: trimesh.Trimesh  # metres, file axes (glTF already turned Z up)
+    units: str  # units the geometry was in: declared by the file, or the default applied
+    units_source: str  # "declared" | "format" (glTF: metres) | "default"
+    n_bodies: int
+    notes: list[str] = field(default_factory=list)
+
+
+def format_of(path: Path) -> str | None:
+    return FORMATS.get(path.suffix.lower())
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """OpenCASCADE prints transfer statistics to the C stdout; keep progress bars readable."""
+    try:
+        fd = os.dup(1)
+    except OSError:
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(fd, 1)
+        os.close(fd)
+
+
+def step_units(text: str) -> str | None:
+    """Length unit a STEP file declares, from its SI_UNIT / CONVERSION_BASED_UNIT entities."""
+    if re.search(r"CONVERSION_BASED_UNIT\s*\(\s*'INCH'", text, re.I):
+        return "inch"
+    for m in re.finditer(r"SI_UNIT\s*\(\s*([.$A-Z]*)\s*,\s*\.METRE\.\s*\)", text, re.I):
+        prefix = m.group(1).strip(".").upper()
+        return {"MILLI": "mm", "CENTI": "cm", "MICRO": "um", "$": "m", "": "m"}.get(prefix, "m")
+    return None
+
+
+def iges_units(text: str) -> str | None:
+    """Length unit an IGES file declares: global section parameter 14 (unit flag)."""
+    glob = "".join(line[:72] for line in text.splitlines() if len(line) >= 73 and line[72] == "G")
+    if not glob:
+        return None
+    pdelim, rdelim = ",", ";"
+    if glob.startswith("1H"):
+        pdelim = glob[2]
+    params, i, cur = [], 0, ""
+    while i < len(glob):  # split on delimiters, skipping Hollerith strings (nHxxxx)
+        h = re.match(r"(\d+)H", glob[i:])
+        if h and cur == "":
+            n = int(h.group(1))
+            start = i + len(h.group(0))
+            cur = glob[start:start + n]
+            i = start + n
+            continue
+        c = glob[i]
+        if c in (pdelim, rdelim):
+            params.append(cur)
+            cur = ""
+            if c == rdelim:
+                break
+        else:
+            cur += c
+        i += 1
+    try:
+        flag = int(float(params[13]))
+    except (IndexError, ValueError):
+        return None
+    return {1: "inch", 2: "mm", 4: "ft", 6: "m", 10: "cm", 11: "um"}.get(flag)
+
+
+def _meshes_of(obj) -> list[trimesh.Trimesh]:
+    if isinstance(obj, trimesh.Scene):
+        if not obj.geometry:
+            return []
+        dumped = obj.dump(concatenate=False) if hasattr(obj, "dump") else []
+        return [g for g in dumped if isinstance(g, trimesh.Trimesh) and len(g.faces)]
+    if isinstance(obj, trimesh.Trimesh):
+        return [obj] if len(obj.faces) else []
+    return []
+
+
+def load(path: str | Path, default_units: str = "mm") -> Loaded:
+    """Read one model file into a single mesh in metres (several bodies merged)."""
+    path = Path(path)
+    fmt = format_of(path)
+    if fmt is None:
+        raise ModelLoadError(path, f"unknown extension {path.suffix!r} "
+                             f"(readable: {', '.join(sorted(FORMATS))})")
+    if default_units not in UNIT_TO_M:
+        raise ModelLoadError(path, f"unknown default unit {default_units!r} "
+                             f"(choose from {', '.join(UNIT_TO_M)})")
+    data = path.read_bytes()
+    if not data.strip():
+        raise ModelLoadError(path, f"empty file")
+    notes: list[str] = []
+    try:
+        if fmt == "step":
+            text = data[:2_000_000].decode("latin-1")
+            if "ISO-10303-21" not in text[:200]:
+                raise ModelLoadError(path, f"not a STEP file (no ISO-10303-21 header)")
+            units = step_units(text) or "mm"
+            units_source = "declared" if step_units(text) else "default"
+            with _quiet_stdout():
+                obj = trimesh.load(io.BytesIO(data), file_type="step")
+            meshes, to_m = _meshes_of(obj), 1.0  # cascadio converts to metres
+        elif fmt == "iges":
+            import cascadio
+            text = data[:2_000_000].decode("latin-1")
+            declared = iges_units(text)
+            units, units_source = (declared, "declared") if declared else ("mm", "default")
+            with _quiet_stdout():
+                glb = cascadio.load(data, file_type="iges")
+            if not glb:
+                raise ModelLoadError(path, f"OpenCASCADE could not read this IGES file "
+                                     f"(truncated or not IGES?)")
+            obj = trimesh.load(io.BytesIO(glb), file_type="glb")
+            meshes, to_m = _meshes_of(obj), 1e-3  # OpenCASCADE hands IGES over in mm
+        elif fmt in ("glb", "gltf"):
+            obj = trimesh.load(io.BytesIO(data), file_type=fmt) if fmt == "glb" else trimesh.load(path)
+            meshes = _meshes_of(obj)
+            for m in meshes:
+                m.apply_transform(Y_UP_TO_Z_UP)
+            units, units_source, to_m = "m", "format", 1.0
+            notes.append("glTF Y-up turned Z-up")
+        else:
+            obj = trimesh.load(io.BytesIO(data), file_type=fmt, process=False,
+                               force="scene" if fmt == "obj" else None)
+            meshes = _meshes_of(obj)
+            units, units_source, to_m = default_units, "default", UNIT_TO_M[default_units]
+    except ModelLoadError:
+        raise
+    except Exception as exc:  # readers raise anything on broken input
+        msg = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
+        raise ModelLoadError(path, f"unreadable {fmt.upper()} file ({msg}); is it truncated "
+                             f"or another format?") from None
+    if not meshes:
+        hint = " (is it a drawing export?)" if fmt in ("step", "iges") else ""
+        raise ModelLoadError(path, f"no solids or triangles in file{hint}")
+    mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
+    mesh = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64) * to_m,
+                           np.asarray(mesh.faces), process=False)
+    if len(meshes) > 1:
+        notes.append(f"{len(meshes)} bodies merged into one rigid body")
+    return Loaded(mesh=mesh, units=units, units_source=units_source,
+                  n_bodies=len(meshes), notes=notes)

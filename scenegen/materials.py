@@ -1,0 +1,44 @@
+"""The material library as data (no Blender here): `materials/*.json` plus seeded jitter.
+
+The node graphs that realise these entries live in `scenegen/render/materials.py`.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+LIBRARY_DIR = Path(__file__).resolve().parents[1] / "materials"
+
+
+@dataclass(frozen=True)
+class Library:
+    woods: tuple[dict, ...]  # table materials
+    objects: tuple[dict, ...]  # object materials
+
+    def get(self, material_id: str) -> dict:
+        for m in self.woods + self.objects:
+            if m["id"] == material_id:
+                return m
+        raise KeyError(f"material {material_id!r} is not in the library ({LIBRARY_DIR})")
+
+
+@lru_cache(maxsize=None)
+def library(directory: str | None = None) -> Library:
+    d = Path(directory) if directory else LIBRARY_DIR
+    woods = json.loads((d / "table_woods.json").read_text())["materials"]
+    objs = json.loads((d / "object_materials.json").read_text())["materials"]
+    return Library(tuple(woods), tuple(objs))
+
+
+def jitter(rng: np.random.Generator) -> dict:
+    """Per-instance variation: colour gain and hue shift, roughness offset, pattern scale."""
+    return {"color_gain": round(float(rng.uniform(0.85, 1.15)), 4),
+            "hue_shift": round(float(rng.uniform(-0.02, 0.02)), 4),
+            "roughness_offset": round(float(rng.uniform(-0.1, 0.1)), 4),
+            "scale_factor": round(float(rng.uniform(0.8, 1.25)), 4),
+            "seed": int(rng.integers(0, 2 ** 31 - 1))}

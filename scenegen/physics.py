@@ -1,0 +1,201 @@
+"""PyBullet: settling objects on the table, and convex decomposition. Imports pybullet only here.
+
+The table is a static 1 m x 1 m slab whose top face is z = 0. Each body's collision shape is
+the catalog's OBJ (one convex part per object in the file). The simulation runs in DIRECT mode
+with an explicit fixed time step and substeps, until every body has stayed below the rest
+speeds for a continuous window, or until the time limit (the paper's rule).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .config import PhysicsConfig
+
+TABLE_HALF = 0.5
+TABLE_THICKNESS = 0.05
+
+
+@dataclass
+class Body:
+    collision_path: str
+    mass_kg: float
+    com: list[float]  # centre of mass in the model frame (metres)
+
+
+@dataclass
+class SimResult:
+    positions: np.ndarray  # (N, 3) model-frame origins in the world
+    quats: np.ndarray  # (N, 4) w, x, y, z
+    sim_time_s: float
+    steps: int
+    wall_s: float
+    hit_time_limit: bool
+    max_penetration_m: float  # deepest object-object contact (positive = overlap)
+    pairs_penetrating: list[tuple[int, int]] = field(default_factory=list)
+
+
+@contextlib.contextmanager
+def _quiet():
+    try:
+        fd = os.dup(1)
+    except OSError:
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        os.dup2(fd, 1)
+        os.close(fd)
+
+
+def _bullet():
+    with _quiet():
+        import pybullet
+    return pybullet
+
+
+def convex_decomposition(mesh, out_path: Path, resolution: int = 20_000, depth: int = 10,
+                         timeout_s: float = 60.0) -> tuple[int, str]:
+    """V-HACD (pybullet's) of a trimesh mesh into `out_path` (OBJ, one object per part).
+
+    V-HACD's run time varies wildly with the shape (a thin washer took 2 minutes at default
+    settings here), so it runs in a child process with a time limit; past it, or on failure,
+    the convex hull is written instead. Returns (part count, note; "" when all went well).
+    """
+    import subprocess
+    import sys
+
+    out_path = Path(out_path)
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "in.obj"
+        mesh.export(src)
+        cmd = [sys.executable, "-m", "scenegen.physics", "vhacd", str(src), str(out_path),
+               str(int(resolution)), str(int(depth))]
+        note = ""
+        try:
+            subprocess.run(cmd, timeout=timeout_s, check=True, capture_output=True)
+        except subprocess.TimeoutExpired:
+            note = f"convex decomposition exceeded {timeout_s:.0f} s: convex hull used"
+        except subprocess.CalledProcessError as exc:
+            note = f"convex decomposition failed ({exc.returncode}): convex hull used"
+    text = out_path.read_text() if out_path.exists() and not note else ""
+    n = sum(1 for line in text.splitlines() if line.startswith("o "))
+    if n == 0:
+        mesh.convex_hull.export(out_path)
+        n, note = 1, note or "convex decomposition produced nothing: convex hull used"
+    return n, note
+
+
+def _vhacd_main(src: str, dst: str, resolution: str, depth: str) -> None:
+    p = _bullet()
+    with _quiet():
+        p.vhacd(src, dst, dst + ".log", resolution=int(resolution), depth=int(depth), pca=1,
+                maxNumVerticesPerCH=32)
+    Path(dst + ".log").unlink(missing_ok=True)
+
+
+def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
+             cfg: PhysicsConfig) -> SimResult:
+    """Drop bodies from their initial poses and step until rest or the time limit."""
+    p = _bullet()
+    t0 = time.perf_counter()
+    client = p.connect(p.DIRECT)
+    try:
+        p.setGravity(0, 0, -9.81, physicsClientId=client)
+        p.setPhysicsEngineParameter(fixedTimeStep=cfg.time_step_s, numSubSteps=cfg.substeps,
+                                    physicsClientId=client)
+        table_shape = p.createCollisionShape(
+            p.GEOM_BOX, halfExtents=[TABLE_HALF, TABLE_HALF, TABLE_THICKNESS / 2],
+            physicsClientId=client)
+        table = p.createMultiBody(0, table_shape, basePosition=[0, 0, -TABLE_THICKNESS / 2],
+                                  physicsClientId=client)
+        p.changeDynamics(table, -1, lateralFriction=cfg.lateral_friction,
+                         restitution=cfg.restitution, physicsClientId=client)
+        shapes: dict[str, int] = {}
+        ids = []
+        for body, pos, q in zip(bodies, positions, quats):
+            if body.collision_path not in shapes:
+                with _quiet():
+                    shapes[body.collision_path] = p.createCollisionShape(
+                        p.GEOM_MESH, fileName=str(body.collision_path), physicsClientId=client)
+            bid = p.createMultiBody(
+                body.mass_kg, shapes[body.collision_path],
+                basePosition=list(map(float, pos)),
+                baseOrientation=[float(q[1]), float(q[2]), float(q[3]), float(q[0])],
+                baseInertialFramePosition=list(map(float, body.com)), physicsClientId=client)
+            p.changeDynamics(bid, -1, lateralFriction=cfg.lateral_friction,
+                             rollingFriction=cfg.rolling_friction,
+                             spinningFriction=cfg.spinning_friction,
+                             restitution=cfg.restitution, linearDamping=cfg.linear_damping,
+                             angularDamping=cfg.angular_damping, physicsClientId=client)
+            ids.append(bid)
+        dt = cfg.time_step_s
+        max_steps = int(round(cfg.time_limit_s / dt))
+        window = max(1, int(round(cfg.rest_window_s / dt)))
+        calm, steps = 0, 0
+        while steps < max_steps:
+            p.stepSimulation(physicsClientId=client)
+            steps += 1
+            if _all_at_rest(p, client, ids, cfg):
+                calm += 1
+                if calm >= window:
+                    break
+            else:
+                calm = 0
+        hit_limit = calm < window
+        pos_out, q_out = [], []
+        for bid in ids:
+            pos, orn = p.getBasePositionAndOrientation(bid, physicsClientId=client)
+            pos_out.append(pos)
+            q_out.append([orn[3], orn[0], orn[1], orn[2]])
+        deepest, pairs = 0.0, []
+        for i in range(len(ids)):
+            for j in range(i + 1, len(ids)):
+                pts = p.getClosestPoints(ids[i], ids[j], distance=0.0, physicsClientId=client)
+                if pts:
+                    depth = -min(c[8] for c in pts)
+                    deepest = max(deepest, depth)
+                    if depth > cfg.penetration_tolerance_m:
+                        pairs.append((i, j))
+        # pybullet reports the base frame at the inertial frame: move back to the model origin
+        quats_arr = np.asarray(q_out, dtype=np.float64)
+        positions_arr = np.asarray(pos_out, dtype=np.float64)
+        from .rotations import quat_to_matrix
+
+        if len(ids):
+            R = quat_to_matrix(quats_arr)
+            com = np.asarray([b.com for b in bodies])
+            positions_arr = positions_arr - np.einsum("nij,nj->ni", R, com)
+        return SimResult(positions=positions_arr, quats=quats_arr, sim_time_s=steps * dt,
+                         steps=steps, wall_s=time.perf_counter() - t0, hit_time_limit=hit_limit,
+                         max_penetration_m=float(deepest), pairs_penetrating=pairs)
+    finally:
+        p.disconnect(physicsClientId=client)
+
+
+def _all_at_rest(p, client: int, ids: list[int], cfg: PhysicsConfig) -> bool:
+    for bid in ids:
+        lin, ang = p.getBaseVelocity(bid, physicsClientId=client)
+        if (lin[0] ** 2 + lin[1] ** 2 + lin[2] ** 2 > cfg.rest_linear_speed_m_s ** 2
+                or ang[0] ** 2 + ang[1] ** 2 + ang[2] ** 2 > cfg.rest_angular_speed_rad_s ** 2):
+            return False
+    return True
+
+
+if __name__ == "__main__":
+    import sys
+
+    if len(sys.argv) == 6 and sys.argv[1] == "vhacd":
+        _vhacd_main(*sys.argv[2:])
+    else:
+        sys.exit("usage: python -m scenegen.physics vhacd IN.obj OUT.obj RESOLUTION DEPTH")

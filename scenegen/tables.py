@@ -1,0 +1,51 @@
+"""Parquet in and out: the one module that imports pyarrow.
+
+Files are written to a temporary name beside the target and renamed into place, so a
+reader never sees a half-written file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+SCHEMA_VERSION = "1"
+
+
+def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None = None,
+          metadata: dict[str, Any] | None = None, row_group_size: int | None = None) -> int:
+    """Write rows (a list of dicts) atomically; returns the file size in bytes."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    table = pa.Table.from_pylist(rows, schema=schema) if rows or schema is not None else pa.table({})
+    meta = {b"scenegen.schema_version": SCHEMA_VERSION.encode()}
+    for key, value in (metadata or {}).items():
+        meta[f"scenegen.{key}".encode()] = (value if isinstance(value, str)
+                                             else json.dumps(value, sort_keys=True)).encode()
+    table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    pq.write_table(table, tmp, compression="zstd", row_group_size=row_group_size)
+    os.replace(tmp, path)
+    return path.stat().st_size
+
+
+def read(path: str | Path, columns: list[str] | None = None) -> list[dict[str, Any]]:
+    return pq.read_table(path, columns=columns).to_pylist()
+
+
+def read_table(path: str | Path, columns: list[str] | None = None) -> pa.Table:
+    return pq.read_table(path, columns=columns)
+
+
+def metadata(path: str | Path) -> dict[str, str]:
+    meta = pq.read_schema(path).metadata or {}
+    return {k.decode(): v.decode() for k, v in meta.items() if k.startswith(b"scenegen.")}
+
+
+def parquet_file(path: str | Path) -> pq.ParquetFile:
+    return pq.ParquetFile(path)
