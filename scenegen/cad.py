@@ -8,7 +8,6 @@ by extension before any reader sees them.
 
 from __future__ import annotations
 
-import contextlib
 import io
 import os
 import re
@@ -17,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+
+from .util import quiet_stdout
 
 FORMATS = {
     ".step": "step", ".stp": "step", ".iges": "iges", ".igs": "iges",
@@ -51,23 +52,6 @@ class Loaded:
 
 def format_of(path: Path) -> str | None:
     return FORMATS.get(path.suffix.lower())
-
-
-@contextlib.contextmanager
-def _quiet_stdout():
-    """OpenCASCADE prints transfer statistics to the C stdout; keep progress bars readable."""
-    try:
-        fd = os.dup(1)
-    except OSError:
-        yield
-        return
-    try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        os.dup2(fd, 1)
-        os.close(fd)
 
 
 def step_units(text: str) -> str | None:
@@ -145,7 +129,7 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
                 raise ModelLoadError(path, f"not a STEP file (no ISO-10303-21 header)")
             units = step_units(text) or "mm"
             units_source = "declared" if step_units(text) else "default"
-            with _quiet_stdout():
+            with quiet_stdout():
                 obj = trimesh.load(io.BytesIO(data), file_type="step")
             meshes, to_m = _meshes_of(obj), 1.0  # cascadio converts to metres
         elif fmt == "iges":
@@ -153,7 +137,7 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
             text = data[:2_000_000].decode("latin-1")
             declared = iges_units(text)
             units, units_source = (declared, "declared") if declared else ("mm", "default")
-            with _quiet_stdout():
+            with quiet_stdout():
                 glb = cascadio.load(data, file_type="iges")
             if not glb:
                 raise ModelLoadError(path, f"OpenCASCADE could not read this IGES file "

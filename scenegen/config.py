@@ -85,9 +85,9 @@ class LightConfig:
     xy_range_m: float = 1.0  # point light x, y in U(-r, r)
     z_min_m: float = 0.6
     z_max_m: float = 1.6
-    power_min_w: float = 150.0
-    power_max_w: float = 600.0
-    ambient_strength: float = 0.25  # weak uniform world light so shadows are not black
+    power_min_w: float = 60.0
+    power_max_w: float = 300.0
+    ambient_strength: float = 0.15  # weak uniform world light so shadows are not black
 
 
 @dataclass

@@ -8,7 +8,6 @@ speeds for a continuous window, or until the time limit (the paper's rule).
 
 from __future__ import annotations
 
-import contextlib
 import os
 import tempfile
 import time
@@ -18,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .config import PhysicsConfig
+from .util import quiet_stdout
 
 TABLE_HALF = 0.5
 TABLE_THICKNESS = 0.05
@@ -42,24 +42,8 @@ class SimResult:
     pairs_penetrating: list[tuple[int, int]] = field(default_factory=list)
 
 
-@contextlib.contextmanager
-def _quiet():
-    try:
-        fd = os.dup(1)
-    except OSError:
-        yield
-        return
-    try:
-        with open(os.devnull, "wb") as null:
-            os.dup2(null.fileno(), 1)
-            yield
-    finally:
-        os.dup2(fd, 1)
-        os.close(fd)
-
-
 def _bullet():
-    with _quiet():
+    with quiet_stdout():
         import pybullet
     return pybullet
 
@@ -98,7 +82,7 @@ def convex_decomposition(mesh, out_path: Path, resolution: int = 20_000, depth: 
 
 def _vhacd_main(src: str, dst: str, resolution: str, depth: str) -> None:
     p = _bullet()
-    with _quiet():
+    with quiet_stdout():
         p.vhacd(src, dst, dst + ".log", resolution=int(resolution), depth=int(depth), pca=1,
                 maxNumVerticesPerCH=32)
     Path(dst + ".log").unlink(missing_ok=True)
@@ -125,7 +109,7 @@ def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
         ids = []
         for body, pos, q in zip(bodies, positions, quats):
             if body.collision_path not in shapes:
-                with _quiet():
+                with quiet_stdout():
                     shapes[body.collision_path] = p.createCollisionShape(
                         p.GEOM_MESH, fileName=str(body.collision_path), physicsClientId=client)
             bid = p.createMultiBody(

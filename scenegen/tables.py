@@ -14,7 +14,7 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-SCHEMA_VERSION = "1"
+from .shards import SCHEMA_VERSION
 
 
 def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None = None,
@@ -49,3 +49,18 @@ def metadata(path: str | Path) -> dict[str, str]:
 
 def parquet_file(path: str | Path) -> pq.ParquetFile:
     return pq.ParquetFile(path)
+
+
+def _arrow_type(t: str) -> pa.DataType:
+    t = t.strip()
+    if t.startswith("list<") :
+        inner = t[5:t.rindex(">")]
+        return pa.list_(_arrow_type(inner))
+    return {"string": pa.string(), "binary": pa.binary(), "int32": pa.int32(),
+            "int64": pa.int64(), "float32": pa.float32(), "float64": pa.float64(),
+            "bool": pa.bool_()}[t]
+
+
+def schema(columns: list[tuple[str, str, str]]) -> pa.Schema:
+    """Arrow schema from a (name, type, description) column list (see shards.py)."""
+    return pa.schema([pa.field(n, _arrow_type(t)) for n, t, _ in columns])

@@ -1,0 +1,129 @@
+"""Command line: `scenegen build`, `scenegen models ingest`, `scenegen materials preview`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .config import PRESETS, Config, ConfigError
+
+
+def _config_from(args) -> Config:
+    cfg = Config.load(args.config) if getattr(args, "config", None) else Config()
+    cfg.apply_overrides(getattr(args, "set", None) or [])
+    for flag, key in (("scenes", "dataset.scenes"), ("seed", "dataset.seed"),
+                      ("shard_size", "dataset.shard_size"), ("preset", "render.preset"),
+                      ("units", "catalog.units")):
+        value = getattr(args, flag, None)
+        if value is not None:
+            cfg.set(key, value, source=f"--{flag.replace('_', '-')}")
+    cfg.render.resolved()
+    return cfg
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", type=Path, help="TOML config file (see --print-config)")
+    p.add_argument("--set", action="append", metavar="SECTION.FIELD=VALUE",
+                   help="override one config field; repeatable")
+    p.add_argument("--units", choices=["mm", "cm", "m", "inch"],
+                   help="units of files that declare none (default mm)")
+    p.add_argument("--manifest", type=Path,
+                   help="symmetry labels JSON for the models folder (see manifests/)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="scenegen", description=__doc__)
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    b = sub.add_parser("build", help="build a dataset: catalog, scenes, renders, crops, shards")
+    b.add_argument("--models", type=Path, help="folder of CAD files (default: bundled demo models)")
+    b.add_argument("--out", type=Path, default=Path("dataset"), help="output folder")
+    b.add_argument("--scenes", type=int, help="number of scenes (default 5000)")
+    b.add_argument("--seed", type=int, help="dataset seed (default 0)")
+    b.add_argument("--preset", choices=list(PRESETS), help="render preset (default: default)")
+    b.add_argument("--shard-size", type=int, help="scenes per shard (default 50)")
+    b.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    b.add_argument("--print-config", action="store_true", help="print the config and exit")
+    b.add_argument("--dry-run", action="store_true", help="catalog and plan only, no rendering")
+    b.add_argument("--force", action="store_true",
+                   help="rebuild an output folder made with another config")
+    b.add_argument("--keep-frames", action="store_true",
+                   help="keep each frame's pass EXR under OUT/frames (debugging)")
+    _common(b)
+
+    m = sub.add_parser("models", help="model catalog")
+    msub = m.add_subparsers(dest="models_cmd", required=True)
+    ing = msub.add_parser("ingest", help="ingest a folder of CAD files into a catalog")
+    ing.add_argument("dir", type=Path)
+    ing.add_argument("--out", type=Path, required=True, help="catalog folder")
+    _common(ing)
+
+    mat = sub.add_parser("materials", help="material library")
+    matsub = mat.add_subparsers(dest="materials_cmd", required=True)
+    prev = matsub.add_parser("preview", help="render a swatch sheet of every material")
+    prev.add_argument("--out", type=Path, default=Path("materials_sheet.png"))
+    prev.add_argument("--size", type=int, default=96, help="swatch size in pixels")
+    prev.add_argument("--samples", type=int, default=8)
+
+    args = ap.parse_args(argv)
+    try:
+        if args.cmd == "build":
+            return _build(args)
+        if args.cmd == "models":
+            return _ingest(args)
+        if args.cmd == "materials":
+            from .render.preview import preview_sheet
+
+            path = preview_sheet(args.out, size=args.size, samples=args.samples)
+            print(f"material sheet: {path}")
+            return 0
+    except ConfigError as exc:
+        print(f"config error: {exc}", file=sys.stderr)
+        return 2
+    return 2
+
+
+def _ingest(args) -> int:
+    from . import catalog
+
+    cfg = _config_from(args)
+    if not args.dir.is_dir():
+        print(f"{args.dir}: no such folder", file=sys.stderr)
+        return 2
+    res = catalog.ingest(args.dir, args.out, cfg.catalog, manifest=args.manifest)
+    print(res.summary())
+    print(f"records: {args.out / 'models.parquet'}")
+    return 0 if res.ok else 1
+
+
+def _build(args) -> int:
+    from .build import BuildError, build
+
+    cfg = _config_from(args)
+    if args.print_config:
+        print(cfg.to_toml(), end="")
+        return 0
+    if args.models is not None and not args.models.is_dir():
+        print(f"--models {args.models}: no such folder", file=sys.stderr)
+        return 2
+    try:
+        rep = build(cfg, args.out, models_dir=args.models, manifest_path=args.manifest,
+                    workers=args.workers, force=args.force, dry_run=args.dry_run,
+                    keep_frames=args.keep_frames)
+    except BuildError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    what = "planned (dry run)" if args.dry_run else "built"
+    print(f"{what}: {rep.shards_built} shards built, {rep.shards_skipped} already complete, "
+          f"{rep.shards_failed} failed; {rep.samples} samples; {rep.scenes_failed} scenes "
+          f"failed; {rep.seconds:.1f} s")
+    for f in rep.failures[:20]:
+        print(f"  failed: {f}")
+    print(f"dataset: {rep.out.resolve()}  (manifest.json, crops/, scenes/, models.parquet, "
+          f"views.parquet, depth_views/)")
+    return 0 if rep.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,102 @@
+"""The cropper: one training sample per visible object per camera (BOP visibility fields).
+
+Visible mask: rendered instance ids. Amodal silhouette: the normalised mesh projected with the
+pose and rasterised (cv2.fillPoly over the triangles, 1/16 px sub-pixel precision), within the
+frame. `visib_fract` = px_count_visib / px_count_all, as BOP defines it. Bounding boxes are
+[x, y, w, h] in frame pixels: `bbox_obj` of the projected model clipped to the frame,
+`bbox_visib` of the visible mask.
+
+The crop is a square of side `longest bbox side * (1 + context_margin)` centred on the
+unclipped projected bbox, resampled to S x S: RGB bilinear, mask and depth nearest (depth is
+never interpolated), outside the frame padded with 0. Its intrinsics are
+crop_K = A @ cam_K with A the affine map from frame to crop pixels (pixel centres at integer
+coordinates in both).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .cameras import project
+from .config import CropConfig
+
+
+def amodal_mask(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, R: np.ndarray,
+                t: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """(mask (H, W) bool, projected vertices (N, 3) [u, v, z]) of a mesh at pose (R, t)."""
+    uvz = project(K, R, t, np.asarray(vertices, dtype=np.float64))
+    front = uvz[:, 2] > 1e-3
+    tri_ok = front[faces].all(axis=1)
+    # pixel (i, j) covers [j - 0.5, j + 0.5]; fillPoly fills pixels whose centres are inside
+    pts = np.round(uvz[:, :2] * 16.0).astype(np.int64)
+    tris = pts[faces[tri_ok]].astype(np.int32)
+    mask = np.zeros((height, width), np.uint8)
+    if len(tris):
+        ok = (np.abs(tris) < 2 ** 27).all(axis=(1, 2))
+        cv2.fillPoly(mask, list(tris[ok]), 1, lineType=cv2.LINE_8, shift=4)
+    return mask.astype(bool), uvz
+
+
+def bbox_of_mask(mask: np.ndarray) -> list[int]:
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return [0, 0, 0, 0]
+    return [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)]
+
+
+def bbox_of_points(uv: np.ndarray, width: int, height: int, clip: bool = True) -> list[float]:
+    x0, y0 = uv[:, 0].min(), uv[:, 1].min()
+    x1, y1 = uv[:, 0].max(), uv[:, 1].max()
+    if clip:
+        x0, x1 = np.clip([x0, x1], 0, width - 1)
+        y0, y1 = np.clip([y0, y1], 0, height - 1)
+        return [int(np.floor(x0)), int(np.floor(y0)), int(np.ceil(x1) - np.floor(x0) + 1),
+                int(np.ceil(y1) - np.floor(y0) + 1)]
+    return [float(x0), float(y0), float(x1 - x0), float(y1 - y0)]
+
+
+def crop_affine(x0: float, y0: float, side: float, size: int) -> np.ndarray:
+    """3x3 map from frame pixels to crop pixels (centres at integers in both)."""
+    s = size / side
+    return np.array([[s, 0.0, s * (0.5 - x0) - 0.5], [0.0, s, s * (0.5 - y0) - 0.5],
+                     [0.0, 0.0, 1.0]])
+
+
+@dataclass
+class Crop:
+    crop_box: list[float]  # x0, y0, x1, y1 in frame pixels
+    crop_K: np.ndarray  # 3x3
+    rgb: np.ndarray  # (S, S, 3) uint8
+    mask: np.ndarray  # (S, S) bool
+    depth: np.ndarray  # (S, S) float32 metres
+
+
+def make_crop(rgb: np.ndarray, depth: np.ndarray, visible: np.ndarray, K: np.ndarray,
+              box_xywh: list[float], cfg: CropConfig) -> Crop:
+    x, y, w, h = box_xywh
+    side = max(w, h, 1.0) * (1.0 + cfg.context_margin)
+    cx, cy = x + w / 2.0, y + h / 2.0
+    x0, y0 = cx - side / 2.0, cy - side / 2.0
+    A = crop_affine(x0, y0, side, cfg.size)
+    M = A[:2]
+    S = cfg.size
+    rgb_c = cv2.warpAffine(rgb, M, (S, S), flags=cv2.INTER_LINEAR,
+                           borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    mask_c = cv2.warpAffine(visible.astype(np.uint8), M, (S, S), flags=cv2.INTER_NEAREST,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+    depth_c = cv2.warpAffine(depth.astype(np.float32), M, (S, S), flags=cv2.INTER_NEAREST,
+                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return Crop([float(x0), float(y0), float(x0 + side), float(y0 + side)], A @ K,
+                rgb_c, mask_c, depth_c)
+
+
+def visibility(visible: np.ndarray, amodal: np.ndarray) -> dict:
+    """BOP visibility fields from the visible and amodal masks of one object."""
+    amodal = amodal | visible  # rasterisation may miss a rendered edge pixel
+    px_all, px_vis = int(amodal.sum()), int(visible.sum())
+    return {"px_count_all": px_all, "px_count_visib": px_vis,
+            "visib_fract": float(px_vis / px_all) if px_all else 0.0,
+            "bbox_visib": bbox_of_mask(visible)}

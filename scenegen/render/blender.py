@@ -1,0 +1,264 @@
+"""Cycles rendering of settled scene specs (Blender 5.0 as the `bpy` module).
+
+One `BlenderRenderer` per process. A scene is built once and rendered from each of its
+cameras (persistent data on); between scenes its objects, materials and lights are removed,
+while the models' mesh datablocks stay cached for reuse. Each camera gives RGB (uint8, sRGB),
+z-depth in metres (float32, 0 where nothing was hit) and per-pixel instance ids (int32,
+0 = table or background, k + 1 = object k), read back from a multi-layer EXR: neither depth
+nor ids are anti-aliased there (FACTS.md), so masks are exact.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..config import RenderPreset
+from ..util import quiet_stdout
+from . import convert
+
+TABLE_HALF = 0.5
+TABLE_THICKNESS = 0.05
+_CLIP_END = 20.0
+
+
+@dataclass
+class Frame:
+    camera_index: int
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32 metres
+    instance: np.ndarray  # (H, W) int32
+    seconds: float
+
+
+def _bpy():
+    import bpy  # the package's only import of bpy (materials.py imports it once this ran)
+
+    return bpy
+
+
+class BlenderRenderer:
+    def __init__(self, preset: RenderPreset, keep_frames: str | Path | None = None):
+        bpy = _bpy()
+        self.bpy = bpy
+        self.preset = preset
+        self.keep_frames = Path(keep_frames) if keep_frames else None
+        self._tmp = Path(tempfile.mkdtemp(prefix="scenegen-render-"))
+        self._meshes: dict[str, object] = {}
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        scene = bpy.context.scene
+        scene.render.engine = "CYCLES"
+        cy = scene.cycles
+        cy.device = "CPU"
+        cy.samples = preset.samples
+        cy.use_adaptive_sampling = preset.adaptive_threshold > 0
+        if preset.adaptive_threshold > 0:
+            cy.adaptive_threshold = preset.adaptive_threshold
+        cy.use_denoising = preset.denoise
+        if preset.denoise:
+            cy.denoiser = "OPENIMAGEDENOISE"
+        cy.max_bounces = preset.max_bounces
+        cy.diffuse_bounces = min(preset.max_bounces, 2)
+        cy.glossy_bounces = min(preset.max_bounces, 4)
+        cy.transmission_bounces = min(preset.max_bounces, 4)
+        cy.caustics_reflective = False
+        cy.caustics_refractive = False
+        scene.render.use_persistent_data = True
+        if preset.threads > 0:
+            scene.render.threads_mode = "FIXED"
+            scene.render.threads = preset.threads
+        scene.render.resolution_x = preset.width
+        scene.render.resolution_y = preset.height
+        scene.render.resolution_percentage = 100
+        scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
+        scene.render.film_transparent = False
+        scene.view_settings.view_transform = "Standard"
+        layer = scene.view_layers[0]
+        layer.use_pass_combined = True
+        layer.use_pass_z = True
+        layer.use_pass_object_index = True
+        img = scene.render.image_settings
+        img.media_type = "MULTI_LAYER_IMAGE"
+        img.file_format = "OPEN_EXR_MULTILAYER"
+        img.color_depth = "32"
+        img.exr_codec = "ZIP"
+        world = bpy.data.worlds.new("scenegen-world")
+        world.use_nodes = True
+        scene.world = world
+        self._background = world.node_tree.nodes["Background"]
+        cam_data = bpy.data.cameras.new("scenegen-camera")
+        cam_data.clip_start = 0.01
+        cam_data.clip_end = _CLIP_END
+        self.camera = bpy.data.objects.new("scenegen-camera", cam_data)
+        scene.collection.objects.link(self.camera)
+        scene.camera = self.camera
+        self.scene = scene
+        self._scene_objects: list = []
+
+    # ---- scene building ------------------------------------------------------------------
+    def _mesh(self, model_id: str, mesh_path: str | Path):
+        if model_id not in self._meshes:
+            import trimesh
+
+            m = trimesh.load(mesh_path, process=False)
+            me = self._mesh_from_arrays(model_id, m.vertices, m.faces)
+            me.materials.append(None)  # one slot, linked per object to its own material
+            self._meshes[model_id] = me
+        return self._meshes[model_id]
+
+    def _mesh_from_arrays(self, name: str, vertices: np.ndarray, faces: np.ndarray):
+        bpy = self.bpy
+        v = np.asarray(vertices, dtype=np.float32)
+        f = np.asarray(faces, dtype=np.int32)
+        me = bpy.data.meshes.new(name)
+        me.vertices.add(len(v))
+        me.vertices.foreach_set("co", v.ravel())
+        me.loops.add(f.size)
+        me.loops.foreach_set("vertex_index", f.ravel())
+        me.polygons.add(len(f))
+        me.polygons.foreach_set("loop_start", np.arange(0, f.size, 3, dtype=np.int32))
+        me.update()
+        me.validate()
+        return me
+
+    def build(self, spec: dict, mesh_paths: dict[str, str | Path]) -> None:
+        """Create the table, objects, materials and light of a settled spec."""
+        from ..materials import library
+        from . import materials as node_materials
+
+        bpy = self.bpy
+        self.clear()
+        lib = library()
+        table_mesh = self._mesh_from_arrays("table", *_box(TABLE_HALF, TABLE_THICKNESS))
+        table = bpy.data.objects.new("table", table_mesh)
+        table.pass_index = 0
+        table.data.materials.append(node_materials.build(lib.get(spec["table_material_id"]),
+                                                         spec["table_jitter"], "table"))
+        self._link(table)
+        for obj in spec["objects"]:
+            me = self._mesh(obj["model_id"], mesh_paths[obj["model_id"]])
+            ob = bpy.data.objects.new(f"obj{obj['instance_index']}", me)
+            ob.pass_index = obj["instance_index"] + 1
+            ob.rotation_mode = "QUATERNION"
+            ob.rotation_quaternion = obj["pose"]["q"]
+            ob.location = obj["pose"]["t"]
+            mat = node_materials.build(lib.get(obj["material_id"]), obj["material_jitter"],
+                                       f"mat{obj['instance_index']}")
+            ob.material_slots[0].link = "OBJECT"
+            ob.material_slots[0].material = mat
+            self._link(ob)
+        light_data = bpy.data.lights.new("point", type="POINT")
+        light_data.energy = spec["light"]["power_w"]
+        light_data.shadow_soft_size = 0.05
+        light = bpy.data.objects.new("point", light_data)
+        light.location = spec["light"]["position"]
+        self._link(light)
+        bg = self._background
+        bg.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+        bg.inputs["Strength"].default_value = spec["light"].get("ambient_strength", 0.25)
+
+    def _link(self, ob) -> None:
+        self.scene.collection.objects.link(ob)
+        self._scene_objects.append(ob)
+
+    def clear(self) -> None:
+        """Remove the current scene's objects, materials and lights (model meshes stay)."""
+        bpy = self.bpy
+        for ob in self._scene_objects:
+            data = ob.data
+            bpy.data.objects.remove(ob, do_unlink=True)
+            if isinstance(data, bpy.types.Light):
+                bpy.data.lights.remove(data)
+            elif isinstance(data, bpy.types.Mesh) and data.name.startswith("table"):
+                bpy.data.meshes.remove(data)
+        self._scene_objects = []
+        for mat in list(bpy.data.materials):
+            bpy.data.materials.remove(mat)
+
+    # ---- rendering -----------------------------------------------------------------------
+    def set_camera(self, cam: dict) -> None:
+        K = np.asarray(cam["cam_K"]).reshape(3, 3)
+        settings = convert.opencv_to_blender_intrinsics(K, cam["width"], cam["height"])
+        data = self.camera.data
+        data.sensor_fit = settings["sensor_fit"]
+        data.sensor_width = settings["sensor_width"]
+        data.sensor_height = settings["sensor_height"]
+        data.lens = settings["lens"]
+        data.shift_x = settings["shift_x"]
+        data.shift_y = settings["shift_y"]
+        m = convert.opencv_to_blender_matrix_world(cam["cam_R_w2c"], cam["cam_t_w2c"])
+        from mathutils import Matrix
+
+        self.camera.matrix_world = Matrix(m.tolist())
+        self.scene.render.resolution_x = cam["width"]
+        self.scene.render.resolution_y = cam["height"]
+
+    def render_camera(self, cam: dict, tag: str = "frame") -> Frame:
+        t0 = time.perf_counter()
+        self.set_camera(cam)
+        path = self._tmp / f"{tag}.exr"
+        self.scene.render.filepath = str(path)
+        with quiet_stdout():
+            self.bpy.ops.render.render(write_still=True)
+        rgb, depth, inst = read_exr(path)
+        if self.keep_frames is not None:
+            self.keep_frames.mkdir(parents=True, exist_ok=True)
+            shutil.copy(path, self.keep_frames / f"{tag}.exr")
+        path.unlink(missing_ok=True)
+        return Frame(cam["index"], rgb, depth, inst, time.perf_counter() - t0)
+
+    def render_scene(self, spec: dict, mesh_paths: dict[str, str | Path]) -> list[Frame]:
+        self.build(spec, mesh_paths)
+        try:
+            return [self.render_camera(c, tag=f"{spec['scene_id']}-cam{c['index']:02d}")
+                    for c in spec["cameras"]]
+        finally:
+            self.clear()
+
+    def close(self) -> None:
+        self.clear()
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+def _box(half: float, thickness: float) -> tuple[np.ndarray, np.ndarray]:
+    """The table slab: top face at z = 0."""
+    x = np.array([-half, half])
+    z = np.array([-thickness, 0.0])
+    v = np.array([[x[i & 1], x[(i >> 1) & 1], z[(i >> 2) & 1]] for i in range(8)])
+    quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    f = []
+    for a, b, c, d in quads:
+        f += [(a, b, c), (a, c, d)]
+    return v, np.array(f)
+
+
+def _srgb(linear: np.ndarray) -> np.ndarray:
+    c = np.clip(linear, 0.0, 1.0)
+    s = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
+    return (s * 255.0 + 0.5).astype(np.uint8)
+
+
+def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rgb uint8, depth float32 metres with 0 = no hit, instance ids int32) from a pass EXR."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        chans = {}
+        for part in f.parts:
+            for name, ch in part.channels.items():
+                chans[f"{part.name}.{name}"] = ch.pixels
+    def pick(*suffixes):
+        for k, v in chans.items():
+            if any(k.endswith(s) for s in suffixes):
+                return v
+        raise KeyError(f"{path}: no channel ending in {suffixes}; have {sorted(chans)}")
+    rgb = np.stack([pick("Combined.R"), pick("Combined.G"), pick("Combined.B")], axis=-1)
+    depth = np.asarray(pick("Depth.Z", "Depth.V"), dtype=np.float32)
+    idx = np.asarray(pick("IndexOB.X", "Object Index.X", "IndexOB.V"), dtype=np.float32)
+    depth = np.where(np.isfinite(depth) & (depth < _CLIP_END * 0.999), depth, 0.0)
+    return _srgb(rgb), depth.astype(np.float32), np.rint(idx).astype(np.int32)

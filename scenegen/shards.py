@@ -1,0 +1,98 @@
+"""The shard schema: defined once here, documented from here (docs/SCHEMA.md), versioned.
+
+Types are written as strings (`int64`, `float32`, `string`, `binary`, `list<float64>[9]`, ...)
+so the package can describe its output without pyarrow; `tables.py` turns them into Arrow
+types. Never rename a column: add new ones.
+"""
+
+from __future__ import annotations
+
+SCHEMA_VERSION = "1"
+
+CROP_COLUMNS: list[tuple[str, str, str]] = [
+    ("sample_id", "string", "unique id: <scene_id>-c<camera>-i<instance>"),
+    ("scene_id", "string", "s<seed>-<scene index, 6 digits>"),
+    ("scene_index", "int64", "index of the scene in the dataset"),
+    ("dataset_seed", "int64", "dataset seed"),
+    ("camera_index", "int32", "camera within the scene (oblique first, then overhead)"),
+    ("camera_kind", "string", "oblique | overhead"),
+    ("instance_index", "int32", "object within the scene; instance id in the frame = this + 1"),
+    ("model_id", "string", "catalog model id (models.parquet, models/<model_id>.ply)"),
+    ("image_size", "list<int32>[2]", "frame width, height in pixels"),
+    ("cam_K", "list<float64>[9]", "frame intrinsics, row-major; pixel centres at integers"),
+    ("crop_box", "list<float64>[4]", "x0, y0, x1, y1 of the square crop in frame pixels"),
+    ("crop_K", "list<float64>[9]", "crop intrinsics, row-major (project with this into the crop)"),
+    ("crop_size", "int32", "S: crops are S x S"),
+    ("rgb", "binary", "PNG, 8-bit RGB, S x S"),
+    ("mask_visib", "binary", "PNG, 8-bit, 0 / 255: visible pixels of this instance"),
+    ("depth", "binary", "PNG, 16-bit: z-depth, mm = value * depth_scale_mm; 0 = no hit"),
+    ("depth_scale_mm", "float64", "BOP depth scale"),
+    ("cam_R_m2c", "list<float64>[9]", "model-to-camera rotation, row-major, OpenCV camera"),
+    ("cam_t_m2c", "list<float64>[3]", "model-to-camera translation, metres"),
+    ("quat_m2c", "list<float64>[4]", "cam_R_m2c as a quaternion w, x, y, z"),
+    ("quat_allo", "list<float64>[4]", "allocentric rotation (ray to the object onto the axis)"),
+    ("cam_R_w2c", "list<float64>[9]", "world-to-camera rotation, row-major"),
+    ("cam_t_w2c", "list<float64>[3]", "world-to-camera translation, metres"),
+    ("bbox_obj", "list<int32>[4]", "x, y, w, h of the projected model, clipped to the frame"),
+    ("bbox_visib", "list<int32>[4]", "x, y, w, h of the visible mask"),
+    ("px_count_all", "int64", "pixels of the amodal silhouette within the frame"),
+    ("px_count_visib", "int64", "visible pixels"),
+    ("visib_fract", "float64", "px_count_visib / px_count_all"),
+    ("view_80", "int32", "nearest of the 80 views (symmetry-aware, allocentric)"),
+    ("view_168", "int32", "nearest of the 168 views"),
+    ("view_dist_80", "list<float32>[80]", "symmetry-aware d_rot to each of the 80 views, degrees"),
+    ("view_dist_168", "list<float32>[168]", "the same for the 168 views"),
+    ("sym_orders", "list<int32>[3]", "symmetry orders about model X, Y, Z; 0 = infinite"),
+    ("sym_source", "string", "where the orders came from (manifest, unlabelled, ...)"),
+    ("material_id", "string", "object material (materials/object_materials.json)"),
+    ("table_material_id", "string", "table material (materials/table_woods.json)"),
+]
+
+SCENE_COLUMNS: list[tuple[str, str, str]] = [
+    ("scene_id", "string", "s<seed>-<index>"),
+    ("scene_index", "int64", "index of the scene"),
+    ("status", "string", "ok | failed"),
+    ("reason", "string", "why it failed, empty when ok"),
+    ("spec", "string", "the full settled scene spec, JSON"),
+    ("physics", "string", "physics statistics, JSON: restarts, steps, sim_time_s, wall_s, ..."),
+    ("n_objects", "int32", "objects on the table after settling"),
+    ("model_ids", "list<string>", "model per instance"),
+    ("material_ids", "list<string>", "material per instance"),
+    ("table_material_id", "string", "table material"),
+    ("light_position", "list<float64>[3]", "point light, world, metres"),
+    ("light_power_w", "float64", "point light power, watts"),
+    ("camera_kind", "list<string>", "per camera"),
+    ("cam_K", "list<list<float64>>", "per camera, 9 values row-major"),
+    ("cam_R_w2c", "list<list<float64>>", "per camera, 9 values row-major"),
+    ("cam_t_w2c", "list<list<float64>>", "per camera, 3 values"),
+    ("samples", "int32", "crop rows written for this scene"),
+    ("skipped", "int32", "object views skipped (below min visibility or pixel count)"),
+    ("render_s", "float64", "wall seconds rendering"),
+    ("crop_s", "float64", "wall seconds cropping and labelling"),
+]
+
+DEPTH_VIEW_COLUMNS: list[tuple[str, str, str]] = [
+    ("model_id", "string", "catalog model id"),
+    ("n_views", "int32", "80 or 168"),
+    ("view_index", "int32", "index into views.parquet for this n_views"),
+    ("depth", "binary", "PNG, 16-bit: normalised depth * 65535 (see depth_views.py)"),
+    ("depth_min_m", "float64", "metric depth of the nearest hit"),
+    ("depth_max_m", "float64", "metric depth of the farthest hit"),
+    ("distance_m", "float64", "camera distance from the model origin"),
+    ("focal_px", "float64", "focal length of the depth view camera, pixels"),
+]
+
+
+def shard_name(index: int) -> str:
+    return f"shard-{index:05d}.parquet"
+
+
+def schema_markdown() -> str:
+    out = []
+    for title, cols in (("crops/shard-NNNNN.parquet", CROP_COLUMNS),
+                        ("scenes/shard-NNNNN.parquet", SCENE_COLUMNS),
+                        ("depth_views/<model_id>.parquet", DEPTH_VIEW_COLUMNS)):
+        out += [f"### `{title}`", "", "| column | type | meaning |", "|---|---|---|"]
+        out += [f"| `{n}` | `{t}` | {d} |" for n, t, d in cols]
+        out.append("")
+    return "\n".join(out)
