@@ -12,8 +12,10 @@ from .config import Config
 from .rotations import allocentric, matrix_to_quat
 
 
-def encode_png(img: np.ndarray) -> bytes:
-    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+def encode_png(img: np.ndarray, level: int = 1) -> bytes:
+    """PNG bytes. Level 0 (stored) decodes about 2.7x faster than level 1 here, and the
+    Parquet column's zstd then compresses it to about the size of a level-1 PNG."""
+    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, level])
     if not ok:
         raise RuntimeError("PNG encoding failed")
     return buf.tobytes()
@@ -21,7 +23,7 @@ def encode_png(img: np.ndarray) -> bytes:
 
 def depth_to_png(depth_m: np.ndarray, scale_mm: float) -> bytes:
     v = np.clip(np.rint(depth_m * 1000.0 / scale_mm), 0, 65535).astype(np.uint16)
-    return encode_png(v)
+    return encode_png(v, level=0)
 
 
 def scene_rows(spec: dict, frames: list, models: dict[str, ModelRecord],
@@ -61,7 +63,7 @@ def scene_rows(spec: dict, frames: list, models: dict[str, ModelRecord],
                 "model_id": obj["model_id"], "image_size": [W, H],
                 "cam_K": K.ravel().tolist(), "crop_box": c.crop_box,
                 "crop_K": c.crop_K.ravel().tolist(), "crop_size": cc.size,
-                "rgb": encode_png(cv2.cvtColor(c.rgb, cv2.COLOR_RGB2BGR)),
+                "rgb": encode_png(cv2.cvtColor(c.rgb, cv2.COLOR_RGB2BGR), level=0),
                 "mask_visib": encode_png(c.mask.astype(np.uint8) * 255),
                 "depth": depth_to_png(c.depth, cc.depth_scale_mm),
                 "depth_scale_mm": cc.depth_scale_mm,

@@ -64,3 +64,26 @@ def _arrow_type(t: str) -> pa.DataType:
 def schema(columns: list[tuple[str, str, str]]) -> pa.Schema:
     """Arrow schema from a (name, type, description) column list (see shards.py)."""
     return pa.schema([pa.field(n, _arrow_type(t)) for n, t, _ in columns])
+
+
+def columns(path: str | Path) -> dict[str, Any]:
+    """A whole file as columns for fast row access: list columns of equal length become 2-D
+    numpy arrays, numeric columns numpy arrays, strings and binaries Python lists."""
+    import numpy as np
+
+    table = pq.read_table(path)
+    out: dict[str, Any] = {}
+    n = table.num_rows
+    for name in table.column_names:
+        col = table.column(name).combine_chunks()
+        t = col.type
+        if pa.types.is_list(t) and pa.types.is_primitive(t.value_type) and n:
+            lengths = col.value_lengths().to_numpy(zero_copy_only=False)
+            if (lengths == lengths[0]).all():
+                out[name] = col.flatten().to_numpy(zero_copy_only=False).reshape(n, -1)
+                continue
+        if pa.types.is_integer(t) or pa.types.is_floating(t):
+            out[name] = col.to_numpy(zero_copy_only=False)
+        else:
+            out[name] = col.to_pylist()
+    return out

@@ -1,0 +1,175 @@
+"""Reading a built dataset, for the trainer (no torch dependency).
+
+    ds = scenegen.dataset.open("dataset/", split="train")
+    len(ds); s = ds[0]; s["rgb"] (S, S, 3) uint8, s["mask"] (S, S) bool, s["depth"] float32 m
+    for s in ds.iter(shuffle=True, seed=0): ...
+    ds.depth_views(model_id, 80) -> (80, S, S) float32 normalised depth
+
+Splits are object-disjoint: by model, from `manifests/splits.json`-style files
+({"train": [...], "val": [...], "test": [...]} of model ids or source paths), or else a seeded
+split by model id (default fractions 0.8 / 0.1 / 0.1).
+"""
+
+from __future__ import annotations
+
+import builtins
+import hashlib
+import json
+from collections import OrderedDict
+from pathlib import Path
+from typing import Iterator
+
+import cv2
+import numpy as np
+
+from . import tables
+
+LABEL_FIELDS = ("sample_id", "scene_id", "scene_index", "camera_index", "camera_kind",
+                "instance_index", "model_id", "image_size", "cam_K", "crop_box", "crop_K",
+                "cam_R_m2c", "cam_t_m2c", "quat_m2c", "quat_allo", "cam_R_w2c", "cam_t_w2c",
+                "bbox_obj", "bbox_visib", "px_count_all", "px_count_visib", "visib_fract",
+                "view_80", "view_168", "view_dist_80", "view_dist_168", "sym_orders",
+                "sym_source", "material_id", "table_material_id", "depth_scale_mm")
+_ARRAYS = {"cam_K": (3, 3), "crop_K": (3, 3), "cam_R_m2c": (3, 3), "cam_R_w2c": (3, 3)}
+
+
+def decode_png(data: bytes, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
+    if img is None:
+        raise ValueError("corrupt PNG in dataset row")
+    return img
+
+
+def seeded_split(model_ids: list[str], seed: int = 0,
+                 fractions: tuple[float, float, float] = (0.8, 0.1, 0.1)) -> dict[str, str]:
+    """model id -> 'train' | 'val' | 'test', stable for a given seed and id."""
+    out = {}
+    for mid in sorted(set(model_ids)):
+        h = int(hashlib.sha256(f"{seed}:{mid}".encode()).hexdigest()[:8], 16) / 0xFFFFFFFF
+        out[mid] = "train" if h < fractions[0] else ("val" if h < fractions[0] + fractions[1]
+                                                     else "test")
+    return out
+
+
+class Dataset:
+    def __init__(self, root: str | Path, split: str | None = None,
+                 split_file: str | Path | None = None, split_seed: int = 0,
+                 cache_shards: int = 4):
+        self.root = Path(root)
+        mpath = self.root / "manifest.json"
+        if not mpath.exists():
+            raise FileNotFoundError(f"{self.root}: no manifest.json; is this a scenegen build "
+                                    f"output? (scenegen build --out {self.root})")
+        self.manifest = json.loads(mpath.read_text())
+        self.models = {r["model_id"]: r for r in tables.read(self.root / "models.parquet")}
+        self.split_of = self._splits(split_file, split_seed)
+        self._shards: list[Path] = []
+        index: list[tuple[int, int]] = []
+        for e in sorted(self.manifest["shards"], key=lambda e: e["index"]):
+            if e.get("status") != "complete":
+                continue
+            path = self.root / "crops" / f"shard-{e['index']:05d}.parquet"
+            mids = tables.read_table(path, columns=["model_id"]).column(0).to_pylist()
+            k = len(self._shards)
+            self._shards.append(path)
+            index += [(k, i) for i, mid in enumerate(mids)
+                      if split is None or self.split_of.get(mid) == split]
+        self._index = np.asarray(index, dtype=np.int64).reshape(-1, 2)
+        self._cache: OrderedDict[int, dict] = OrderedDict()
+        self._cache_size = cache_shards
+
+    def _splits(self, split_file, seed: int) -> dict[str, str]:
+        if split_file is not None:
+            doc = json.loads(Path(split_file).read_text())
+            by_source = {r["source_path"]: mid for mid, r in self.models.items()}
+            out = {}
+            for name, ids in doc.items():
+                if name not in ("train", "val", "test"):
+                    continue
+                for x in ids:
+                    out[by_source.get(x, x)] = name
+            return out
+        return seeded_split(list(self.models), seed)
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def _shard(self, k: int) -> dict:
+        if k in self._cache:
+            self._cache.move_to_end(k)
+            return self._cache[k]
+        cols = tables.columns(self._shards[k])
+        self._cache[k] = cols
+        if len(self._cache) > self._cache_size:
+            self._cache.popitem(last=False)
+        return cols
+
+    def row(self, i: int) -> dict:
+        """The raw row (encoded images) of sample i."""
+        k, r = self._index[i]
+        cols = self._shard(int(k))
+        return {name: col[r] for name, col in cols.items()}
+
+    def __getitem__(self, i: int) -> dict:
+        if i < 0:
+            i += len(self)
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        return self.decode(self.row(i))
+
+    @staticmethod
+    def decode(row: dict) -> dict:
+        bgr = decode_png(row["rgb"], cv2.IMREAD_COLOR)
+        out = {k: row[k] for k in LABEL_FIELDS if k in row}
+        out["rgb"] = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        out["mask"] = decode_png(row["mask_visib"], cv2.IMREAD_GRAYSCALE) > 127
+        out["depth"] = decode_png(row["depth"]).astype(np.float32) * np.float32(
+            row["depth_scale_mm"] / 1000.0)
+        for k, shape in _ARRAYS.items():
+            out[k] = np.asarray(row[k], dtype=np.float64).reshape(shape)
+        return out
+
+    def __iter__(self) -> Iterator[dict]:
+        return self.iter()
+
+    def iter(self, shuffle: bool = False, seed: int = 0, buffer: int = 1024) -> Iterator[dict]:
+        """In shard order, or shuffled: shards in random order, rows through a shuffle buffer."""
+        if not shuffle:
+            for i in range(len(self)):
+                yield self[i]
+            return
+        rng = np.random.default_rng(seed)
+        order = rng.permutation(len(self._shards))
+        buf: list[int] = []
+        by_shard = {k: np.nonzero(self._index[:, 0] == k)[0] for k in order}
+        for k in order:
+            for i in by_shard[k]:
+                buf.append(int(i))
+                if len(buf) >= buffer:
+                    j = int(rng.integers(len(buf)))
+                    buf[j], buf[-1] = buf[-1], buf[j]
+                    yield self[buf.pop()]
+        rng.shuffle(buf)
+        for i in buf:
+            yield self[i]
+
+    def depth_views(self, model_id: str, n_views: int) -> np.ndarray:
+        """(N, S, S) float32 normalised depth views of a model (see depth_views.py)."""
+        return self.depth_view_table(model_id, n_views)["depth"]
+
+    def depth_view_table(self, model_id: str, n_views: int) -> dict:
+        path = self.root / "depth_views" / f"{model_id}.parquet"
+        if not path.exists():
+            raise KeyError(f"{model_id}: no depth views in {self.root / 'depth_views'}")
+        rows = [r for r in tables.read(path) if r["n_views"] == n_views]
+        rows.sort(key=lambda r: r["view_index"])
+        depth = np.stack([decode_png(r["depth"]) for r in rows]).astype(np.float32) / 65535.0
+        return {"depth": depth, "depth_min_m": np.array([r["depth_min_m"] for r in rows]),
+                "depth_max_m": np.array([r["depth_max_m"] for r in rows])}
+
+
+def open(root: str | Path, **kwargs) -> Dataset:  # noqa: A001 - the documented entry point
+    return Dataset(root, **kwargs)
+
+
+_open = builtins.open
