@@ -124,14 +124,20 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
     notes: list[str] = []
     try:
         if fmt == "step":
+            import cascadio
+
             text = data[:2_000_000].decode("latin-1")
             if "ISO-10303-21" not in text[:200]:
-                raise ModelLoadError(path, f"not a STEP file (no ISO-10303-21 header)")
-            units = step_units(text) or "mm"
-            units_source = "declared" if step_units(text) else "default"
+                raise ModelLoadError(path, "not a STEP file (no ISO-10303-21 header)")
+            declared = step_units(text)
+            units, units_source = (declared, "declared") if declared else ("mm", "default")
             with quiet_stdout():
-                obj = trimesh.load(io.BytesIO(data), file_type="step")
-            meshes, to_m = _meshes_of(obj), 1.0  # cascadio converts to metres
+                glb = cascadio.load(data, file_type="step")
+            if not glb:
+                raise ModelLoadError(path, "no solids in file (is it a drawing export, or "
+                                           "truncated?)")
+            obj = trimesh.load(io.BytesIO(glb), file_type="glb")
+            meshes, to_m = _meshes_of(obj), 1.0  # OpenCASCADE hands STEP over in metres
         elif fmt == "iges":
             import cascadio
             text = data[:2_000_000].decode("latin-1")
@@ -168,7 +174,10 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
     mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
     mesh = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64) * to_m,
                            np.asarray(mesh.faces), process=False)
-    if len(meshes) > 1:
-        notes.append(f"{len(meshes)} bodies merged into one rigid body")
+    n_bodies = len(meshes)
+    if fmt == "obj":  # trimesh joins OBJ objects that share a material; count them here
+        n_bodies = max(n_bodies, len(re.findall(rb"^o\s", data, re.M)))
+    if n_bodies > 1:
+        notes.append(f"{n_bodies} bodies merged into one rigid body")
     return Loaded(mesh=mesh, units=units, units_source=units_source,
-                  n_bodies=len(meshes), notes=notes)
+                  n_bodies=n_bodies, notes=notes)

@@ -40,6 +40,7 @@ class SimResult:
     hit_time_limit: bool
     max_penetration_m: float  # deepest object-object contact (positive = overlap)
     pairs_penetrating: list[tuple[int, int]] = field(default_factory=list)
+    initial_penetrating: list[tuple[int, int]] = field(default_factory=list)
 
 
 def _bullet():
@@ -123,6 +124,12 @@ def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
                              restitution=cfg.restitution, linearDamping=cfg.linear_damping,
                              angularDamping=cfg.angular_damping, physicsClientId=client)
             ids.append(bid)
+        initial = _penetrating_pairs(p, client, ids, cfg.penetration_tolerance_m)[1]
+        if initial:  # the paper's rule: intersecting objects restart the scene
+            return SimResult(positions=np.asarray(positions, dtype=np.float64),
+                             quats=np.asarray(quats, dtype=np.float64), sim_time_s=0.0, steps=0,
+                             wall_s=time.perf_counter() - t0, hit_time_limit=False,
+                             max_penetration_m=0.0, initial_penetrating=initial)
         dt = cfg.time_step_s
         max_steps = int(round(cfg.time_limit_s / dt))
         window = max(1, int(round(cfg.rest_window_s / dt)))
@@ -142,15 +149,7 @@ def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
             pos, orn = p.getBasePositionAndOrientation(bid, physicsClientId=client)
             pos_out.append(pos)
             q_out.append([orn[3], orn[0], orn[1], orn[2]])
-        deepest, pairs = 0.0, []
-        for i in range(len(ids)):
-            for j in range(i + 1, len(ids)):
-                pts = p.getClosestPoints(ids[i], ids[j], distance=0.0, physicsClientId=client)
-                if pts:
-                    depth = -min(c[8] for c in pts)
-                    deepest = max(deepest, depth)
-                    if depth > cfg.penetration_tolerance_m:
-                        pairs.append((i, j))
+        deepest, pairs = _penetrating_pairs(p, client, ids, cfg.penetration_tolerance_m)
         # pybullet reports the base frame at the inertial frame: move back to the model origin
         quats_arr = np.asarray(q_out, dtype=np.float64)
         positions_arr = np.asarray(pos_out, dtype=np.float64)
@@ -165,6 +164,21 @@ def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
                          max_penetration_m=float(deepest), pairs_penetrating=pairs)
     finally:
         p.disconnect(physicsClientId=client)
+
+
+def _penetrating_pairs(p, client: int, ids: list[int], tol: float
+                       ) -> tuple[float, list[tuple[int, int]]]:
+    """(deepest overlap in metres, pairs overlapping by more than tol) between bodies."""
+    deepest, pairs = 0.0, []
+    for i in range(len(ids)):
+        for j in range(i + 1, len(ids)):
+            pts = p.getClosestPoints(ids[i], ids[j], distance=0.0, physicsClientId=client)
+            if pts:
+                depth = -min(c[8] for c in pts)
+                deepest = max(deepest, depth)
+                if depth > tol:
+                    pairs.append((i, j))
+    return deepest, pairs
 
 
 def _all_at_rest(p, client: int, ids: list[int], cfg: PhysicsConfig) -> bool:

@@ -90,8 +90,12 @@ def place(spec: dict, models: dict[str, ModelRecord], cfg: Config, attempt: int
 
 
 def settle_scene(spec: dict, models: dict[str, ModelRecord], catalog_dir: str | Path,
-                 cfg: Config) -> dict:
-    """Fill in settled world poses and physics statistics; restart on an invalid result."""
+                 cfg: Config, first_placement: tuple | None = None) -> dict:
+    """Fill in settled world poses and physics statistics; restart on an invalid result.
+
+    `first_placement` (kept indices, positions, quaternions) replaces the first sampled
+    placement, to test the restart rule.
+    """
     from .physics import Body, simulate
 
     catalog_dir = Path(catalog_dir)
@@ -108,7 +112,10 @@ def settle_scene(spec: dict, models: dict[str, ModelRecord], catalog_dir: str | 
              "wall_s": 0.0, "dropped": 0, "restart_reasons": [], "max_penetration_m": 0.0}
     spec = json.loads(json.dumps(spec))
     for attempt in range(cfg.physics.max_restarts + 1):
-        kept, pos, quats = place(spec, models, cfg, attempt)
+        if attempt == 0 and first_placement is not None:
+            kept, pos, quats = first_placement
+        else:
+            kept, pos, quats = place(spec, models, cfg, attempt)
         if not kept:
             reason = "no object could be placed on the table"
             break
@@ -143,6 +150,9 @@ def settle_scene(spec: dict, models: dict[str, ModelRecord], catalog_dir: str | 
 
 def _invalid(res, objs, models, catalog_dir: Path, cfg: Config) -> str | None:
     tol = cfg.physics.penetration_tolerance_m
+    if res.initial_penetrating:
+        i, j = res.initial_penetrating[0]
+        return f"objects {i} and {j} were placed interpenetrating"
     for o, p_, q_ in zip(objs, res.positions, res.quats):
         if abs(p_[0]) > TABLE_HALF or abs(p_[1]) > TABLE_HALF:
             return f"object {o['instance_index']} ({o['model_id']}) left the table"

@@ -1,0 +1,44 @@
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from scenegen import catalog
+from scenegen.config import Config
+
+
+@pytest.fixture(scope="session")
+def demo_catalog(tmp_path_factory) -> Path:
+    """The bundled demo models ingested once for the whole session."""
+    out = tmp_path_factory.mktemp("demo_catalog")
+    res = catalog.ingest(catalog.DEMO_DIR, out, Config().catalog, manifest=catalog.DEMO_MANIFEST,
+                         progress=False)
+    assert len(res.ok) >= 10
+    return out
+
+
+def small_config(**render) -> Config:
+    """A config for fast real runs: tiny frames, few samples, few cameras."""
+    cfg = Config()
+    cfg.render.preset = "preview"
+    cfg.render.width, cfg.render.height = render.get("width", 96), render.get("height", 72)
+    cfg.render.samples = render.get("samples", 4)
+    cfg.cameras.n_oblique, cfg.cameras.n_overhead = 2, 1
+    cfg.scene.objects_min, cfg.scene.objects_max = 2, 3
+    cfg.crops.size = 64
+    cfg.crops.min_px_visib = 10
+    cfg.labels.depth_view_size = 32
+    return cfg
+
+
+def three_demo_models(dst: Path) -> tuple[Path, Path]:
+    """A models folder with three demo parts and their symmetry manifest."""
+    names = ["hex_nut.ply", "plain_washer.ply", "l_bracket.ply"]
+    dst.mkdir(parents=True, exist_ok=True)
+    for n in names:
+        shutil.copy(catalog.DEMO_DIR / n, dst / n)
+    doc = json.loads(catalog.DEMO_MANIFEST.read_text())
+    man = dst.parent / "symmetry.json"
+    man.write_text(json.dumps({"models": {n: doc["models"][n] for n in names}}))
+    return dst, man

@@ -1,0 +1,191 @@
+"""The catalog on real files of every format, real bad input, units and caching."""
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from scenegen import catalog, cli
+from scenegen.config import CatalogConfig
+
+
+def gmsh_box(path: Path, size_mm: float = 10.0, n: int = 1, units_m: bool = False) -> None:
+    """A CAD file (STEP or IGES by extension) of n boxes, written by OpenCASCADE via gmsh."""
+    import gmsh
+
+    gmsh.initialize()
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        for i in range(n):
+            gmsh.model.occ.addBox(i * 2 * size_mm, 0, 0, size_mm, size_mm, size_mm)
+        gmsh.model.occ.synchronize()
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    if units_m and path.suffix == ".step":
+        text = path.read_text().replace("SI_UNIT(.MILLI.,.METRE.)", "SI_UNIT($,.METRE.)")
+        path.write_text(text)
+
+
+def ingest(src, out, **cfg):
+    return catalog.ingest(src, out, CatalogConfig(**cfg), progress=False)
+
+
+def by_name(res):
+    return {Path(r.source_path).name: r for r in res.records}
+
+
+def test_every_format_loads_into_one_normalised_mesh(tmp_path):
+    src = tmp_path / "models"
+    src.mkdir()
+    box = trimesh.creation.box((20, 10, 5))
+    box.export(src / "box.stl")
+    box.export(src / "box.ply")
+    box.export(src / "box.off")
+    scene = trimesh.Scene([trimesh.creation.box((10, 10, 10)),
+                           trimesh.creation.icosphere(radius=4).apply_translation((20, 0, 0))])
+    scene.export(src / "two_bodies.obj")
+    trimesh.creation.cylinder(radius=0.01, height=0.04).export(src / "pin.glb")
+    gmsh_box(src / "cube.step")
+    gmsh_box(src / "cube.igs")
+    res = ingest(src, tmp_path / "cat")
+    recs = by_name(res)
+    assert all(r.status == "ok" for r in recs.values()), {k: r.reason for k, r in recs.items()}
+    for r in recs.values():
+        diag = np.linalg.norm(r.extents)
+        assert diag == pytest.approx(0.2, rel=1e-6)  # default policy: fit to 20 cm < 30 cm
+        mesh = trimesh.load(tmp_path / "cat" / r.mesh_path)
+        assert np.allclose(mesh.bounds.mean(axis=0), 0.0, atol=1e-9)
+        assert (tmp_path / "cat" / r.collision_path).exists()
+    assert "2 bodies merged" in recs["two_bodies.obj"].reason
+    assert recs["cube.step"].units == "mm" and recs["cube.step"].units_source == "declared"
+    assert recs["cube.igs"].units == "mm" and recs["cube.igs"].units_source == "declared"
+    assert recs["box.stl"].units_source == "default"
+    assert recs["pin.glb"].units == "m"
+    # glTF is Y up: the cylinder's axis (glTF Y... trimesh's Z) ends up along model -Y or Z
+    assert recs["box.stl"].n_faces_source == 12
+
+
+def test_10mm_step_cube_in_mm_equals_the_same_cube_in_metres(tmp_path):
+    src = tmp_path / "models"
+    src.mkdir()
+    gmsh_box(src / "cube_mm.step", size_mm=10.0)
+    gmsh_box(src / "cube_m.step", size_mm=0.01, units_m=True)
+    trimesh.creation.box((10, 10, 10)).export(src / "cube_mm.stl")
+    res = ingest(src, tmp_path / "cat", scale_policy="none")
+    recs = by_name(res)
+    for name in ("cube_mm.step", "cube_m.step", "cube_mm.stl"):
+        assert recs[name].status == "ok", recs[name].reason
+        assert np.allclose(recs[name].extents, [0.01] * 3, atol=1e-7), name
+        assert recs[name].scale == 1.0
+    assert recs["cube_m.step"].units == "m"
+    a = trimesh.load(tmp_path / "cat" / recs["cube_mm.step"].mesh_path)
+    b = trimesh.load(tmp_path / "cat" / recs["cube_m.step"].mesh_path)
+    assert np.allclose(np.sort(a.vertices, axis=0), np.sort(b.vertices, axis=0), atol=1e-9)
+
+
+def test_inch_iges_is_converted_to_metres(tmp_path):
+    src = tmp_path / "models"
+    src.mkdir()
+    gmsh_box(src / "cube.igs", size_mm=1.0)
+    text = (src / "cube.igs").read_text()
+    assert ",2,2HMM," in text
+    (src / "cube.igs").write_text(text.replace(",2,2HMM,", ",1,2HIN,"))
+    rec = by_name(ingest(src, tmp_path / "cat", scale_policy="none"))["cube.igs"]
+    assert rec.units == "inch"
+    assert np.allclose(rec.extents, [0.0254] * 3, atol=1e-6)
+
+
+def test_bad_input_is_rejected_or_repaired_and_never_stops_the_run(tmp_path):
+    src = tmp_path / "models"
+    src.mkdir()
+    trimesh.creation.box((10, 10, 10)).export(src / "good.stl")
+    full = trimesh.creation.icosphere(subdivisions=3).export(file_type="stl")
+    (src / "truncated.stl").write_bytes(full[: len(full) // 3])
+    (src / "empty.obj").write_text("# nothing here\n")
+    (src / "drawing.step").write_text("ISO-10303-21;\nHEADER;\nENDSEC;\nDATA;\nENDSEC;\n"
+                                      "END-ISO-10303-21;\n")
+    (src / "flat.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n")
+    nan = trimesh.creation.box((10, 10, 10))
+    v = nan.vertices.copy()
+    (src / "all_nan.obj").write_text("v nan nan nan\nv nan 0 0\nv 0 nan 0\nf 1 2 3\n")
+    with_nan = "\n".join([f"v {a} {b} {c}" for a, b, c in v] + ["v nan nan nan"]
+                         + [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in nan.faces]
+                         + ["f 1 2 9"]) + "\n"
+    (src / "some_nan.obj").write_text(with_nan)
+    (src / "model.blend").write_bytes(b"BLENDER-v300 not really")
+    (src / "notes.xyz").write_text("hello")
+    outside = tmp_path / "outside.stl"
+    trimesh.creation.box((5, 5, 5)).export(outside)
+    os.symlink(outside, src / "link_out.stl")
+    res = ingest(src, tmp_path / "cat")
+    recs = by_name(res)
+    assert recs["good.stl"].status == "ok" and not recs["good.stl"].repaired
+    for name in ("truncated.stl", "empty.obj", "drawing.step", "flat.obj", "all_nan.obj",
+                 "model.blend", "notes.xyz", "link_out.stl"):
+        assert recs[name].status == "rejected", (name, recs[name].reason)
+        assert recs[name].reason and "\n" not in recs[name].reason
+    assert "drawing export" in recs["drawing.step"].reason
+    assert "zero extent" in recs["flat.obj"].reason
+    assert "code" in recs["model.blend"].reason
+    assert "outside" in recs["link_out.stl"].reason
+    assert recs["some_nan.obj"].status == "ok" and recs["some_nan.obj"].repaired
+    summary = res.summary()
+    assert "rejected" in summary and "truncated.stl" in summary
+
+
+def test_huge_mesh_is_decimated_and_kept(tmp_path):
+    src = tmp_path / "models"
+    src.mkdir()
+    sphere = trimesh.creation.icosphere(subdivisions=6, radius=20.0)  # 81,920 faces
+    sphere.export(src / "dense.ply")
+    rec = by_name(ingest(src, tmp_path / "cat", face_budget=5000))["dense.ply"]
+    assert rec.status == "ok" and rec.repaired
+    assert rec.n_faces_source == 81920
+    assert 2000 < rec.n_faces_render <= 5000
+    assert "decimated" in rec.reason
+
+
+def test_second_ingest_is_cached_and_ids_are_stable(tmp_path):
+    src = tmp_path / "models"
+    src.mkdir()
+    for i in range(3):
+        trimesh.creation.annulus(r_min=3, r_max=8, height=2 + i).export(src / f"washer{i}.stl")
+    t0 = time.perf_counter()
+    first = ingest(src, tmp_path / "cat")
+    cold = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    second = ingest(src, tmp_path / "cat")
+    warm = time.perf_counter() - t0
+    assert second.cached == 3 and first.cached == 0
+    assert [r.model_id for r in first.records] == [r.model_id for r in second.records]
+    assert warm < cold
+    assert catalog.model_id_for("a/b.step", "00ff") == catalog.model_id_for("a/b.step", "00ff")
+    assert catalog.model_id_for("a/b.step", "00ff") != catalog.model_id_for("a/c.step", "00ff")
+    (src / "washer0.stl").write_bytes(trimesh.creation.box((1, 2, 3)).export(file_type="stl"))
+    third = ingest(src, tmp_path / "cat")
+    assert third.cached == 2
+    assert by_name(third)["washer0.stl"].model_id != by_name(first)["washer0.stl"].model_id
+
+
+def test_demo_models_carry_their_hand_labelled_symmetry(demo_catalog):
+    recs = {Path(r.source_path).stem: r for r in catalog.read_catalog(demo_catalog)}
+    assert recs["hex_nut"].sym_orders == [2, 2, 6]
+    assert recs["plain_washer"].sym_orders == [2, 2, 0]
+    assert recs["hex_nut"].sym_source == "manifest"
+    assert all(r.status == "ok" for r in recs.values())
+    assert all(np.linalg.norm(r.extents) < 0.3 for r in recs.values())
+
+
+def test_ingest_command_exits_nonzero_only_when_nothing_is_usable(tmp_path, capsys):
+    src = tmp_path / "models"
+    src.mkdir()
+    (src / "broken.stl").write_bytes(b"solid x\nfacet nonsense\n")
+    assert cli.main(["models", "ingest", str(src), "--out", str(tmp_path / "cat")]) == 1
+    trimesh.creation.box((3, 3, 3)).export(src / "ok.stl")
+    assert cli.main(["models", "ingest", str(src), "--out", str(tmp_path / "cat")]) == 0
+    out = capsys.readouterr().out
+    assert "broken.stl" in out and "rejected" in out
