@@ -1,8 +1,8 @@
 """The cropper: one training sample per visible object per camera (BOP visibility fields).
 
 Visible mask: rendered instance ids. Amodal silhouette: the normalised mesh projected with the
-pose and rasterised (cv2.fillPoly over the triangles, 1/16 px sub-pixel precision), within the
-frame. `visib_fract` = px_count_visib / px_count_all, as BOP defines it. Bounding boxes are
+pose and rasterised (one cv2.fillConvexPoly per front-facing triangle, 4x supersampled,
+a pixel in when at least half covered), within the frame. `visib_fract` = px_count_visib / px_count_all, as BOP defines it. Bounding boxes are
 [x, y, w, h] in frame pixels: `bbox_obj` of the projected model clipped to the frame,
 `bbox_visib` of the visible mask.
 
@@ -23,21 +23,50 @@ import numpy as np
 from .cameras import project
 from .config import CropConfig
 
+SUPERSAMPLE = 4
+
 
 def amodal_mask(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, R: np.ndarray,
                 t: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
-    """(mask (H, W) bool, projected vertices (N, 3) [u, v, z]) of a mesh at pose (R, t)."""
+    """(mask (H, W) bool, projected vertices (N, 3) [u, v, z]) of a mesh at pose (R, t).
+
+    The silhouette is the union of the projected triangles. cv2.fillPoly over many polygons
+    uses an even-odd rule (overlaps cancel), so each triangle is filled on its own; for a
+    closed mesh the front-facing ones already cover the silhouette, which halves the work.
+    """
     uvz = project(K, R, t, np.asarray(vertices, dtype=np.float64))
+    faces = np.asarray(faces)
     front = uvz[:, 2] > 1e-3
-    tri_ok = front[faces].all(axis=1)
-    # pixel (i, j) covers [j - 0.5, j + 0.5]; fillPoly fills pixels whose centres are inside
-    pts = np.round(uvz[:, :2] * 16.0).astype(np.int64)
-    tris = pts[faces[tri_ok]].astype(np.int32)
-    mask = np.zeros((height, width), np.uint8)
-    if len(tris):
-        ok = (np.abs(tris) < 2 ** 27).all(axis=(1, 2))
-        cv2.fillPoly(mask, list(tris[ok]), 1, lineType=cv2.LINE_8, shift=4)
-    return mask.astype(bool), uvz
+    tri = uvz[faces]  # (F, 3, 3)
+    ok = front[faces].all(axis=1)
+    e1, e2 = tri[:, 1, :2] - tri[:, 0, :2], tri[:, 2, :2] - tri[:, 0, :2]
+    area2 = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    # image y points down, so counter-clockwise model winding shows as positive area
+    facing = area2 > 0
+    if facing.any() and (~facing & ok).any():
+        ok &= facing
+    mask = np.zeros((height, width), bool)
+    if not ok.any():
+        return mask, uvz
+    uv = tri[ok, :, :2]
+    # only the object's bounding box, 4x supersampled: cv2 fills every pixel an edge touches
+    # (half a pixel of dilation); at 4x that is 1/8 px, and a pixel is in when >= half covered
+    x0 = int(max(np.floor(uv[..., 0].min()), 0))
+    y0 = int(max(np.floor(uv[..., 1].min()), 0))
+    x1 = int(min(np.ceil(uv[..., 0].max()) + 1, width))
+    y1 = int(min(np.ceil(uv[..., 1].max()) + 1, height))
+    if x1 <= x0 or y1 <= y0:
+        return mask, uvz
+    ss = SUPERSAMPLE
+    hi = np.zeros(((y1 - y0) * ss, (x1 - x0) * ss), np.uint8)
+    sub = (uv - [x0, y0] + 0.5) * ss - 0.5
+    pts = np.round(sub * 16.0)
+    pts = pts[(np.abs(pts) < 2 ** 27).all(axis=(1, 2))].astype(np.int32)
+    for p in pts:
+        cv2.fillConvexPoly(hi, p, 1, lineType=cv2.LINE_8, shift=4)
+    cover = hi.reshape(y1 - y0, ss, x1 - x0, ss).mean(axis=(1, 3))
+    mask[y0:y1, x0:x1] = cover >= 0.5
+    return mask, uvz
 
 
 def bbox_of_mask(mask: np.ndarray) -> list[int]:

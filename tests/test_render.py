@@ -1,0 +1,185 @@
+"""Real Blender Cycles at tiny resolutions: depth, masks, camera conversion, materials, memory."""
+
+import math
+import resource
+
+import numpy as np
+import pytest
+import trimesh
+
+from scenegen import cameras, crop, depth_views, materials, views
+from scenegen.config import RenderPreset
+from scenegen.render import convert
+
+bpy = pytest.importorskip("bpy")
+from scenegen.render.blender import BlenderRenderer  # noqa: E402
+
+TINY = RenderPreset(width=96, height=72, samples=2, adaptive_threshold=0.0, denoise=False,
+                    max_bounces=1, threads=1)
+
+
+def cube_spec(tmp_path, cam, size=0.1, yaw=0.3):
+    path = tmp_path / "cube.ply"
+    trimesh.creation.box((size, size, size)).export(path)
+    q = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+    spec = {"scene_id": "test", "objects": [{
+        "instance_index": 0, "model_id": "cube", "material_id": "metal_steel",
+        "material_jitter": {}, "pose": {"t": [0.0, 0.0, size / 2], "q": q}}],
+        "table_material_id": "wood_oak_natural", "table_jitter": {},
+        "light": {"position": [0.3, 0.2, 1.0], "power_w": 100.0, "ambient_strength": 0.3},
+        "cameras": [cam]}
+    return spec, {"cube": path}
+
+
+def camera(eye, width=96, height=72, hfov=50.0):
+    R, t = cameras.look_at(np.asarray(eye, dtype=float), np.array([0.0, 0.0, 0.05]))
+    K = cameras.intrinsics(width, height, hfov)
+    return {"index": 0, "kind": "oblique", "width": width, "height": height,
+            "cam_K": K.ravel().tolist(), "cam_R_w2c": R.ravel().tolist(),
+            "cam_t_w2c": t.tolist()}
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    r = BlenderRenderer(TINY)
+    yield r
+    r.close()
+
+
+def test_opencv_blender_camera_conversion_round_trips():
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        eye = rng.normal(size=3) + np.array([0, 0, 2.0])
+        R, t = cameras.look_at(eye, np.zeros(3))
+        m = convert.opencv_to_blender_matrix_world(R, t)
+        R2, t2 = convert.blender_matrix_world_to_opencv(m)
+        assert np.allclose(R, R2) and np.allclose(t, t2)
+        # Blender's camera looks down its local -Z
+        assert np.allclose(m[:3, :3] @ [0, 0, -1], R[2])
+    K = cameras.intrinsics(640, 480, 55.0)
+    K[0, 2] += 7.0
+    K[1, 2] -= 3.0
+    s = convert.opencv_to_blender_intrinsics(K, 640, 480)
+    K2 = convert.blender_intrinsics_to_opencv(s["lens"], s["shift_x"], s["shift_y"], 640, 480)
+    assert np.allclose(K, K2)
+
+
+def test_cube_depth_at_the_centre_pixel_is_the_analytic_distance(tmp_path, renderer):
+    # camera straight above the cube, looking down: centre pixel sees the top face at z = size
+    R, t = cameras.overhead(np.array([0.0, 0.0, 0.6]), 0.0)
+    K = cameras.intrinsics(95, 71, 40.0)  # odd sizes: a pixel centre sits on the optical axis
+    cam = {"index": 0, "kind": "overhead", "width": 95, "height": 71,
+           "cam_K": K.ravel().tolist(), "cam_R_w2c": R.ravel().tolist(), "cam_t_w2c": t.tolist()}
+    spec, paths = cube_spec(tmp_path, cam)
+    frame = renderer.render_scene(spec, paths)[0]
+    assert frame.depth[35, 47] == pytest.approx(0.6 - 0.1, abs=1e-3)
+    assert frame.instance[35, 47] == 1
+    # the table around it: depth 0.6 where the ray hits the table top (z = 0)
+    ray = np.array([(0 - K[0, 2]) / K[0, 0], (0 - K[1, 2]) / K[1, 1], 1.0])
+    assert frame.depth[0, 0] == pytest.approx(0.6, abs=1e-3)
+    assert ray[2] == 1.0
+
+
+def test_instance_mask_equals_the_projected_silhouette(tmp_path, renderer):
+    # Cycles' id pass and the rasteriser may disagree on single edge pixels: the IoU target
+    # (0.98) needs an object of some size, here about 60 px across
+    cam = camera([0.35, -0.25, 0.3], width=192, height=144)
+    spec, paths = cube_spec(tmp_path, cam)
+    frame = renderer.render_scene(spec, paths)[0]
+    mesh = trimesh.load(paths["cube"])
+    from scenegen.scene import model_to_camera
+
+    R, t = model_to_camera(spec["objects"][0], cam)
+    K = np.asarray(cam["cam_K"]).reshape(3, 3)
+    amodal, _ = crop.amodal_mask(mesh.vertices, mesh.faces, K, R, t, 192, 144)
+    visible = frame.instance == 1
+    iou = (amodal & visible).sum() / (amodal | visible).sum()
+    assert iou >= 0.98, iou
+    assert set(np.unique(frame.instance)) <= {0, 1}  # no blended ids
+    # depth inside the mask lies within the cube's depth range
+    zc = (mesh.vertices @ R.T + t)[:, 2]
+    d = frame.depth[visible]
+    assert d.min() >= zc.min() - 1e-3 and d.max() <= zc.max() + 1e-3
+
+
+def test_every_material_in_the_library_compiles_and_renders(tmp_path, renderer):
+    lib = materials.library()
+    entries = list(lib.woods) + list(lib.objects)
+    assert len(lib.woods) == 45 and len(lib.objects) == 21
+    n = len(entries)
+    side = math.ceil(math.sqrt(n))
+    path = tmp_path / "ball.ply"
+    trimesh.creation.icosphere(subdivisions=2, radius=0.035).export(path)
+    objs = []
+    for i, e in enumerate(entries):
+        x = (i % side - (side - 1) / 2) * 0.08
+        y = (i // side - (side - 1) / 2) * 0.08
+        objs.append({"instance_index": i, "model_id": "ball", "material_id": e["id"],
+                     "material_jitter": materials.jitter(np.random.default_rng(i)),
+                     "pose": {"t": [x, y, 0.035], "q": [1, 0, 0, 0]}})
+    R, t = cameras.overhead(np.array([0.0, 0.0, 1.2]), 0.0)
+    K = cameras.intrinsics(128, 128, 40.0)
+    cam = {"index": 0, "kind": "overhead", "width": 128, "height": 128,
+           "cam_K": K.ravel().tolist(), "cam_R_w2c": R.ravel().tolist(), "cam_t_w2c": t.tolist()}
+    spec = {"scene_id": "materials", "objects": objs, "table_material_id": "wood_oak_natural",
+            "table_jitter": {}, "light": {"position": [0, 0, 1.5], "power_w": 300.0},
+            "cameras": [cam]}
+    frame = renderer.render_scene(spec, {"ball": path})[0]
+    for i in range(n):
+        m = frame.instance == i + 1
+        assert m.sum() > 10, entries[i]["id"]
+        assert frame.rgb[m].mean() > 3, entries[i]["id"]  # lit, not black
+
+
+def test_memory_stays_flat_across_scenes(tmp_path, renderer):
+    cam = camera([0.3, 0.3, 0.3], width=48, height=36)
+    spec, paths = cube_spec(tmp_path, cam)
+    for _ in range(3):
+        renderer.render_scene(spec, paths)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    for _ in range(12):
+        renderer.render_scene(spec, paths)
+    after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    assert after - before < 30_000, (before, after)  # KiB
+    assert len(bpy.data.materials) == 0 and len(bpy.data.lights) == 0
+
+
+def test_depth_view_of_a_sphere_is_a_disc_with_the_right_profile():
+    r = 0.05
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=r)
+    size = 64
+    dv = depth_views.depth_views(sphere.vertices, sphere.faces, 80, size)
+    assert dv["depth"].shape == (80, size, size)
+    D, f = dv["distance_m"], dv["focal_px"]
+    img = depth_views.denormalise(dv["depth"][0], dv["depth_min_m"][0], dv["depth_max_m"][0])
+    c = (size - 1) / 2
+    assert img[int(c), int(c)] == pytest.approx(D - r, abs=2e-3)  # near the centre pixel
+    hit = img > 0
+    # silhouette: a disc of radius f * tan(asin(r / D)) pixels
+    rad = f * math.tan(math.asin(r / D))
+    assert hit.sum() == pytest.approx(math.pi * rad ** 2, rel=0.06)
+    # profile: along the optical axis ray the depth is D - r; off-axis deeper, monotonic
+    row = img[int(c), int(c):][hit[int(c), int(c):]]
+    assert np.all(np.diff(row) >= -1e-4)
+    assert dv["depth"][0][hit].min() >= depth_views.EPS - 1e-6
+
+
+def test_roll_images_equal_direct_ray_casts():
+    box = trimesh.creation.box((0.1, 0.05, 0.02))
+    box.apply_translation((0.01, 0.0, 0.0))
+    size = 32
+    dv = depth_views.depth_views(box.vertices, box.faces, 80, size)
+    caster = depth_views.Caster(box.vertices, box.faces)
+    D, f = dv["distance_m"], dv["focal_px"]
+    R = views.view_rotations(80)
+    for j in (1, 2, 3):
+        # ray cast view j directly with its own rotation
+        c = (size - 1) / 2.0
+        u, v = np.meshgrid(np.arange(size), np.arange(size))
+        d_cam = np.stack([(u - c) / f, (v - c) / f, np.ones((size, size))], -1).reshape(-1, 3)
+        d_unit = d_cam / np.linalg.norm(d_cam, axis=1, keepdims=True)
+        origin = views.view_directions(80)[j] * D
+        t = caster.distances(np.broadcast_to(origin, d_unit.shape), d_unit @ R[j])
+        z = (t * d_unit[:, 2]).reshape(size, size)
+        n, _, _ = depth_views.normalise(z)
+        assert np.allclose(n, dv["depth"][j], atol=1e-5), j
