@@ -1,0 +1,143 @@
+"""`scenegen build` end to end with real Blender at a tiny preview, read back and checked."""
+
+import json
+
+import cv2
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+import trimesh
+
+from conftest import small_config, three_demo_models
+from scenegen import crop, dataset, rotations, shards, views
+from scenegen.build import BuildError, build, read_manifest
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    root = tmp_path_factory.mktemp("e2e")
+    models, man = three_demo_models(root / "models")
+    cfg = small_config()
+    cfg.dataset.scenes, cfg.dataset.shard_size = 2, 1
+    out = root / "out"
+    rep = build(cfg, out, models_dir=models, manifest_path=man, workers=2, progress=False)
+    assert rep.ok, rep.failures
+    return cfg, out, models, man, rep
+
+
+def test_schema_and_every_row_read_back_with_plain_pyarrow(built):
+    cfg, out, *_ = built
+    man = read_manifest(out)
+    assert man["config_hash"] == cfg.hash() and man["schema_version"] == shards.SCHEMA_VERSION
+    assert [s["status"] for s in man["shards"]] == ["complete", "complete"]
+    for s in man["shards"]:
+        path = out / "crops" / shards.shard_name(s["index"])
+        table = pq.read_table(path)
+        assert table.column_names == [c[0] for c in shards.CROP_COLUMNS]
+        assert table.num_rows == s["rows"]
+        meta = pq.read_schema(path).metadata
+        assert meta[b"scenegen.config_hash"].decode() == cfg.hash()
+        scenes = pq.read_table(out / "scenes" / shards.shard_name(s["index"]))
+        assert scenes.column("status").to_pylist() == ["ok"]
+    assert pq.read_table(out / "views.parquet").num_rows == 80 + 168
+    models = pq.read_table(out / "models.parquet").to_pylist()
+    assert sum(m["status"] == "ok" for m in models) == 3
+    ids = pq.read_table(out / "crops" / "shard-00000.parquet").column("sample_id").to_pylist()
+    assert len(ids) == len(set(ids)) > 0
+
+
+def test_labels_agree_with_geometry(built):
+    cfg, out, *_ = built
+    ds = dataset.open(out)
+    assert len(ds) > 0
+    meshes = {}
+    checked = 0
+    for i in range(len(ds)):
+        s = ds[i]
+        S = cfg.crops.size
+        assert s["rgb"].shape == (S, S, 3) and s["rgb"].dtype == np.uint8
+        assert s["mask"].dtype == bool and s["depth"].dtype == np.float32
+        mid = s["model_id"]
+        if mid not in meshes:
+            meshes[mid] = trimesh.load(out / "models" / f"{mid}.ply")
+        mesh = meshes[mid]
+        R, t = s["cam_R_m2c"], s["cam_t_m2c"]
+        # the stored pose reprojects the model onto its crop mask
+        # (up to one frame pixel at the edges, which is S / side crop pixels)
+        amodal, _ = crop.amodal_mask(mesh.vertices, mesh.faces, s["crop_K"], R, t, S, S)
+        m = s["mask"]
+        side = s["crop_box"][2] - s["crop_box"][0]
+        k = int(np.ceil(S / side)) + 1
+        kernel = np.ones((2 * k + 1, 2 * k + 1), np.uint8)
+        grown = cv2.dilate(amodal.astype(np.uint8), kernel).astype(bool)
+        assert not (m & ~grown).any(), s["sample_id"]
+        if s["visib_fract"] > 0.95:
+            W, H = s["image_size"]
+            A = s["crop_K"] @ np.linalg.inv(s["cam_K"])  # frame -> crop pixels
+            inside = cv2.warpAffine(np.ones((H, W), np.uint8), A[:2], (S, S),
+                                    flags=cv2.INTER_NEAREST).astype(bool)
+            core = cv2.erode((amodal & inside).astype(np.uint8), kernel).astype(bool)
+            assert not (core & ~m).any(), s["sample_id"]
+            checked += 1
+        # depth on the mask lies within the model's z-range at this pose
+        z = (mesh.vertices @ R.T + t)[:, 2]
+        d = s["depth"][m]
+        assert d.min() >= z.min() - 2e-3 and d.max() <= z.max() + 2e-3
+        # view labels are the nearest views of the allocentric rotation (up to symmetry)
+        assert np.isclose(s["view_dist_80"][s["view_80"]], s["view_dist_80"].min())
+        if tuple(s["sym_orders"]) == (1, 1, 1):
+            q = np.asarray(s["quat_allo"])[None]
+            assert s["view_80"] == rotations.nearest(q, views.view_quats(80))[0]
+            assert s["view_168"] == rotations.nearest(q, views.view_quats(168))[0]
+        assert np.allclose(rotations.quat_to_matrix(s["quat_m2c"]), R, atol=1e-6)
+        assert 0 < s["visib_fract"] <= 1.0
+    assert checked > 0
+
+
+def test_depth_views_are_readable(built):
+    cfg, out, *_ = built
+    ds = dataset.open(out)
+    mid = next(iter(ds.models))
+    for n in (80, 168):
+        dv = ds.depth_views(mid, n)
+        assert dv.shape == (n, cfg.labels.depth_view_size, cfg.labels.depth_view_size)
+        assert dv.max() <= 1.0 and (dv > 0).any()
+
+
+def test_reader_iterates_shuffled_and_filters_by_split(built):
+    _, out, *_ = built
+    ds = dataset.open(out)
+    a = [s["sample_id"] for s in ds.iter()]
+    b = [s["sample_id"] for s in ds.iter(shuffle=True, seed=1, buffer=8)]
+    assert sorted(a) == sorted(b) and len(a) == len(ds)
+    parts = [dataset.open(out, split=sp) for sp in ("train", "val", "test")]
+    assert sum(len(p) for p in parts) == len(ds)
+    models_by_split = [{p.row(i)["model_id"] for i in range(len(p))} for p in parts]
+    assert not (models_by_split[0] & models_by_split[1]) and not (models_by_split[0] & models_by_split[2])
+
+
+def test_deleted_shard_is_rebuilt_alone_and_labels_are_identical(built):
+    cfg, out, models, man, _ = built
+    before = read_manifest(out)
+    keep = out / "crops" / shards.shard_name(0)
+    keep_mtime = keep.stat().st_mtime_ns
+    gone = out / "crops" / shards.shard_name(1)
+    old_rows = pq.read_table(gone, columns=["sample_id", "cam_R_m2c", "view_80", "bbox_visib"]).to_pylist()
+    gone.unlink()
+    rep = build(cfg, out, models_dir=models, manifest_path=man, workers=1, progress=False)
+    assert rep.shards_built == 1 and rep.shards_skipped == 1
+    assert keep.stat().st_mtime_ns == keep_mtime
+    new_rows = pq.read_table(gone, columns=["sample_id", "cam_R_m2c", "view_80", "bbox_visib"]).to_pylist()
+    assert new_rows == old_rows  # same seed, same scenes, same labels
+    after = read_manifest(out)
+    assert after["shards"][0] == before["shards"][0]
+
+
+def test_config_change_is_refused_without_force(built):
+    cfg, out, models, man, _ = built
+    other = small_config()
+    other.dataset.scenes, other.dataset.shard_size = 2, 1
+    other.crops.context_margin = 0.5
+    with pytest.raises(BuildError, match="--force"):
+        build(other, out, models_dir=models, manifest_path=man, progress=False, dry_run=True)
+    assert json.loads((out / "manifest.json").read_text())["config_hash"] == cfg.hash()
