@@ -236,8 +236,17 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
     return report
 
 
+def _clean_sys_path() -> None:
+    """Spawned workers inherit the parent's sys.path; if the parent had imported bpy, that
+    holds Blender's script folders, whose pure-Python `bpy` would shadow the real module."""
+    sys.path[:] = [p for p in sys.path
+                   if not (f"{os.sep}scripts{os.sep}" in p and f"blender" in p.lower()
+                           or f"bpy{os.sep}" in p and f"{os.sep}scripts" in p)]
+
+
 def _run_shard_job(args) -> dict:
     out, index, scene_range, cfg_dict, keep_frames, queue = args
+    _clean_sys_path()
     try:
         return run_shard(Path(out), index, scene_range, Config.from_dict(cfg_dict),
                          keep_frames=keep_frames, queue=queue)
