@@ -24,3 +24,11 @@ t = time.perf_counter()
 rows = [ds.row(i) for i in range(n)]
 dt_raw = time.perf_counter() - t
 print(f"row access without decoding: {n / dt_raw:.0f} rows/s")
+for threads in (1, 2, 4):
+    t = time.perf_counter()
+    k = 0
+    for _ in range(reps):
+        for s in ds.iter(threads=threads):
+            k += 1
+    dt = time.perf_counter() - t
+    print(f"iter(threads={threads}): {k / dt:.0f} samples/s")

@@ -331,12 +331,23 @@ def decimate(mesh: trimesh.Trimesh, face_budget: int) -> trimesh.Trimesh:
     return out
 
 
-def diameter(mesh: trimesh.Trimesh) -> float:
-    """Largest distance between two vertices (attained on the convex hull's vertices)."""
-    pts = mesh.convex_hull.vertices
+def diameter(mesh: trimesh.Trimesh, exact_limit: int = 3000) -> float:
+    """Largest distance between two vertices (attained on the convex hull's vertices).
+
+    Exact for hulls of up to `exact_limit` vertices. Beyond, the candidates are the extreme
+    hull vertices along 2,000 evenly spread directions (relative error under 1e-3), because
+    all pairs of a 100k-vertex hull would take minutes.
+    """
+    pts = np.asarray(mesh.convex_hull.vertices)
+    if len(pts) > exact_limit:
+        k = np.arange(2000) + 0.5
+        phi, theta = np.arccos(1 - 2 * k / 2000), np.pi * (1 + 5 ** 0.5) * k
+        dirs = np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], 1)
+        proj = pts @ dirs.T
+        pts = pts[np.unique(np.concatenate([proj.argmax(0), proj.argmin(0)]))]
     best = 0.0
-    for i in range(0, len(pts), 2048):
-        d = np.linalg.norm(pts[i:i + 2048, None, :] - pts[None, :, :], axis=2)
+    for i in range(0, len(pts), 1024):
+        d = np.linalg.norm(pts[i:i + 1024, None, :] - pts[None, :, :], axis=2)
         best = max(best, float(d.max()))
     return best
 

@@ -15,7 +15,9 @@ from __future__ import annotations
 import builtins
 import hashlib
 import json
-from collections import OrderedDict
+import threading
+from collections import OrderedDict, deque
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Iterator
 
@@ -77,6 +79,7 @@ class Dataset:
         self._index = np.asarray(index, dtype=np.int64).reshape(-1, 2)
         self._cache: OrderedDict[int, dict] = OrderedDict()
         self._cache_size = cache_shards
+        self._lock = threading.Lock()
 
     def _splits(self, split_file, seed: int) -> dict[str, str]:
         if split_file is not None:
@@ -95,14 +98,15 @@ class Dataset:
         return len(self._index)
 
     def _shard(self, k: int) -> dict:
-        if k in self._cache:
-            self._cache.move_to_end(k)
-            return self._cache[k]
-        cols = tables.columns(self._shards[k])
-        self._cache[k] = cols
-        if len(self._cache) > self._cache_size:
-            self._cache.popitem(last=False)
-        return cols
+        with self._lock:
+            if k in self._cache:
+                self._cache.move_to_end(k)
+                return self._cache[k]
+            cols = tables.columns(self._shards[k])
+            self._cache[k] = cols
+            if len(self._cache) > self._cache_size:
+                self._cache.popitem(last=False)
+            return cols
 
     def row(self, i: int) -> dict:
         """The raw row (encoded images) of sample i."""
@@ -132,11 +136,30 @@ class Dataset:
     def __iter__(self) -> Iterator[dict]:
         return self.iter()
 
-    def iter(self, shuffle: bool = False, seed: int = 0, buffer: int = 1024) -> Iterator[dict]:
-        """In shard order, or shuffled: shards in random order, rows through a shuffle buffer."""
-        if not shuffle:
-            for i in range(len(self)):
+    def iter(self, shuffle: bool = False, seed: int = 0, buffer: int = 1024,
+             threads: int = 0) -> Iterator[dict]:
+        """In shard order, or shuffled: shards in random order, rows through a shuffle buffer.
+
+        `threads` > 0 decodes ahead on that many threads (PNG decoding releases the GIL),
+        keeping at most 4 * threads samples in flight; the order is unchanged.
+        """
+        order = self._order(shuffle, seed, buffer)
+        if threads <= 0:
+            for i in order:
                 yield self[i]
+            return
+        with ThreadPoolExecutor(threads) as pool:
+            pending: deque = deque()
+            for i in order:
+                pending.append(pool.submit(self.__getitem__, i))
+                if len(pending) >= 4 * threads:
+                    yield pending.popleft().result()
+            while pending:
+                yield pending.popleft().result()
+
+    def _order(self, shuffle: bool, seed: int, buffer: int) -> Iterator[int]:
+        if not shuffle:
+            yield from range(len(self))
             return
         rng = np.random.default_rng(seed)
         order = rng.permutation(len(self._shards))
@@ -148,10 +171,9 @@ class Dataset:
                 if len(buf) >= buffer:
                     j = int(rng.integers(len(buf)))
                     buf[j], buf[-1] = buf[-1], buf[j]
-                    yield self[buf.pop()]
+                    yield buf.pop()
         rng.shuffle(buf)
-        for i in buf:
-            yield self[i]
+        yield from buf
 
     def depth_views(self, model_id: str, n_views: int) -> np.ndarray:
         """(N, S, S) float32 normalised depth views of a model (see depth_views.py)."""

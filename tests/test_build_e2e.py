@@ -110,6 +110,7 @@ def test_reader_iterates_shuffled_and_filters_by_split(built):
     a = [s["sample_id"] for s in ds.iter()]
     b = [s["sample_id"] for s in ds.iter(shuffle=True, seed=1, buffer=8)]
     assert sorted(a) == sorted(b) and len(a) == len(ds)
+    assert [s["sample_id"] for s in ds.iter(threads=2)] == a
     parts = [dataset.open(out, split=sp) for sp in ("train", "val", "test")]
     assert sum(len(p) for p in parts) == len(ds)
     models_by_split = [{p.row(i)["model_id"] for i in range(len(p))} for p in parts]
