@@ -78,10 +78,6 @@ def write_manifest(out: Path, manifest: dict) -> None:
     os.replace(tmp, p)
 
 
-def sha256_file(path: Path) -> str:
-    return catalog.sha256_file(path)
-
-
 def _shard_is_complete(out: Path, entry: dict, scene_range: tuple[int, int]) -> bool:
     if entry.get("status") != "complete" or list(entry.get("scenes", [])) != list(scene_range):
         return False
@@ -309,7 +305,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                  metadata=meta, row_group_size=64)
     tables.write(scenes_path, scene_table, schema=tables.schema(shards.SCENE_COLUMNS),
                  metadata=meta)
-    files = {k: {"bytes": p.stat().st_size, "sha256": sha256_file(p)}
+    files = {k: {"bytes": p.stat().st_size, "sha256": catalog.sha256_file(p)}
              for k, p in (("crops", crops_path), ("scenes", scenes_path))}
     return {"index": index, "scenes": list(scene_range), "status": "complete",
             "rows": len(crop_rows), "scenes_failed": len(failures), "files": files,

@@ -371,11 +371,3 @@ def read_catalog(catalog_dir: str | Path) -> list[ModelRecord]:
     rows = tables.read(Path(catalog_dir) / "models.parquet")
     names = {f.name for f in dataclasses.fields(ModelRecord)}
     return [ModelRecord(**{k: v for k, v in r.items() if k in names}) for r in rows]
-
-
-def load_render_mesh(catalog_dir: str | Path, rec: ModelRecord) -> trimesh.Trimesh:
-    return trimesh.load(Path(catalog_dir) / rec.mesh_path, process=False)
-
-
-def symmetry_group_of(rec: ModelRecord) -> symmetry.SymmetryGroup:
-    return symmetry.group(rec.sym_orders)

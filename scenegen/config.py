@@ -17,6 +17,11 @@ from pathlib import Path
 from typing import Any
 
 
+# The table (SPEC.md): a 1 m x 1 m slab whose top face is z = 0. Physics and renderer share it.
+TABLE_HALF_M = 0.5
+TABLE_THICKNESS_M = 0.05
+
+
 class ConfigError(ValueError):
     """A config file or override that cannot be applied; the message says which and why."""
 

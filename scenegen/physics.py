@@ -16,11 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import TABLE_HALF_M as TABLE_HALF
+from .config import TABLE_THICKNESS_M as TABLE_THICKNESS
 from .config import PhysicsConfig
 from .util import quiet_stdout
-
-TABLE_HALF = 0.5
-TABLE_THICKNESS = 0.05
 
 
 @dataclass

@@ -17,10 +17,9 @@ import numpy as np
 
 from . import cameras, materials
 from .catalog import ModelRecord
+from .config import TABLE_HALF_M as TABLE_HALF
 from .config import Config
 from .rotations import matrix_to_quat, quat_to_matrix, random_rotations
-
-TABLE_HALF = 0.5
 
 
 def scene_id(seed: int, index: int) -> str:
@@ -165,28 +164,28 @@ def _invalid(res, objs, models, catalog_dir: Path, cfg: Config) -> str | None:
     return None
 
 
-_HULLS: dict[str, np.ndarray] = {}
-_COMS: dict[str, list[float]] = {}
+_SHAPES: dict[str, tuple[np.ndarray, list[float]]] = {}
 
 
-def _hull_vertices(catalog_dir: Path, rec: ModelRecord) -> np.ndarray:
+def _shape(catalog_dir: Path, rec: ModelRecord) -> tuple[np.ndarray, list[float]]:
+    """(convex hull vertices, centre of mass) of a catalog render mesh, loaded once."""
     key = str(catalog_dir / rec.mesh_path)
-    if key not in _HULLS:
-        import trimesh
-
-        _HULLS[key] = np.asarray(trimesh.load(key, process=False).convex_hull.vertices)
-    return _HULLS[key]
-
-
-def _com(catalog_dir: Path, rec: ModelRecord) -> list[float]:
-    key = str(catalog_dir / rec.mesh_path)
-    if key not in _COMS:
+    if key not in _SHAPES:
         import trimesh
 
         m = trimesh.load(key, process=False)
-        com = m.center_mass if m.is_watertight and m.volume > 0 else m.convex_hull.center_mass
-        _COMS[key] = [float(v) for v in com]
-    return _COMS[key]
+        hull = m.convex_hull
+        com = m.center_mass if m.is_watertight and m.volume > 0 else hull.center_mass
+        _SHAPES[key] = (np.asarray(hull.vertices), [float(v) for v in com])
+    return _SHAPES[key]
+
+
+def _hull_vertices(catalog_dir: Path, rec: ModelRecord) -> np.ndarray:
+    return _shape(catalog_dir, rec)[0]
+
+
+def _com(catalog_dir: Path, rec: ModelRecord) -> list[float]:
+    return _shape(catalog_dir, rec)[1]
 
 
 def world_pose(obj: dict) -> tuple[np.ndarray, np.ndarray]:

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import TABLE_HALF_M as TABLE_HALF
+from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
 from ..config import RenderPreset
 from ..util import quiet_stdout
 from . import convert
 
-TABLE_HALF = 0.5
-TABLE_THICKNESS = 0.05
 _CLIP_END = 20.0
 
 
