@@ -236,7 +236,7 @@ def _clean_sys_path() -> None:
     """Spawned workers inherit the parent's sys.path; if the parent had imported bpy, that
     holds Blender's script folders, whose pure-Python `bpy` would shadow the real module."""
     sys.path[:] = [p for p in sys.path
-                   if not (f"{os.sep}scripts{os.sep}" in p and f"blender" in p.lower()
+                   if not (f"{os.sep}scripts{os.sep}" in p and "blender" in p.lower()
                            or f"bpy{os.sep}" in p and f"{os.sep}scripts" in p)]
 
 

@@ -9,7 +9,6 @@ by extension before any reader sees them.
 from __future__ import annotations
 
 import io
-import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -120,7 +119,7 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
                              f"(choose from {', '.join(UNIT_TO_M)})")
     data = path.read_bytes()
     if not data.strip():
-        raise ModelLoadError(path, f"empty file")
+        raise ModelLoadError(path, "empty file")
     notes: list[str] = []
     try:
         if fmt == "step":

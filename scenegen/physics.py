@@ -8,7 +8,6 @@ speeds for a continuous window, or until the time limit (the paper's rule).
 
 from __future__ import annotations
 
-import os
 import tempfile
 import time
 from dataclasses import dataclass, field

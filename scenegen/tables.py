@@ -69,7 +69,6 @@ def schema(columns: list[tuple[str, str, str]]) -> pa.Schema:
 def columns(path: str | Path) -> dict[str, Any]:
     """A whole file as columns for fast row access: list columns of equal length become 2-D
     numpy arrays, numeric columns numpy arrays, strings and binaries Python lists."""
-    import numpy as np
 
     table = pq.read_table(path)
     out: dict[str, Any] = {}
