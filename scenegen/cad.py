@@ -145,8 +145,8 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
             with quiet_stdout():
                 glb = cascadio.load(data, file_type="iges")
             if not glb:
-                raise ModelLoadError(path, f"OpenCASCADE could not read this IGES file "
-                                     f"(truncated or not IGES?)")
+                raise ModelLoadError(path, "OpenCASCADE could not read this IGES file "
+                                     "(truncated or not IGES?)")
             obj = trimesh.load(io.BytesIO(glb), file_type="glb")
             meshes, to_m = _meshes_of(obj), 1e-3  # OpenCASCADE hands IGES over in mm
         elif fmt in ("glb", "gltf"):
