@@ -96,6 +96,15 @@ def iges_units(text: str) -> str | None:
     return {1: "inch", 2: "mm", 4: "ft", 6: "m", 10: "cm", 11: "um"}.get(flag)
 
 
+# BREP formats read by OpenCASCADE: (declared-unit parser, factor of what it hands over to
+# metres (STEP comes in metres, IGES in mm), reason when it yields nothing)
+_BREP = {
+    "step": (step_units, 1.0, "no solids in file (is it a drawing export, or truncated?)"),
+    "iges": (iges_units, 1e-3, "OpenCASCADE could not read this IGES file (truncated or not "
+                               "IGES?)"),
+}
+
+
 def _meshes_of(obj) -> list[trimesh.Trimesh]:
     if isinstance(obj, trimesh.Scene):
         if not obj.geometry:
@@ -122,33 +131,20 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
         raise ModelLoadError(path, "empty file")
     notes: list[str] = []
     try:
-        if fmt == "step":
+        if fmt in _BREP:
             import cascadio
 
+            parse_units, to_m, empty_reason = _BREP[fmt]
             text = data[:2_000_000].decode("latin-1")
-            if "ISO-10303-21" not in text[:200]:
+            if fmt == "step" and "ISO-10303-21" not in text[:200]:
                 raise ModelLoadError(path, "not a STEP file (no ISO-10303-21 header)")
-            declared = step_units(text)
+            declared = parse_units(text)
             units, units_source = (declared, "declared") if declared else ("mm", "default")
             with quiet_stdout():
-                glb = cascadio.load(data, file_type="step")
+                glb = cascadio.load(data, file_type=fmt)
             if not glb:
-                raise ModelLoadError(path, "no solids in file (is it a drawing export, or "
-                                           "truncated?)")
-            obj = trimesh.load(io.BytesIO(glb), file_type="glb")
-            meshes, to_m = _meshes_of(obj), 1.0  # OpenCASCADE hands STEP over in metres
-        elif fmt == "iges":
-            import cascadio
-            text = data[:2_000_000].decode("latin-1")
-            declared = iges_units(text)
-            units, units_source = (declared, "declared") if declared else ("mm", "default")
-            with quiet_stdout():
-                glb = cascadio.load(data, file_type="iges")
-            if not glb:
-                raise ModelLoadError(path, "OpenCASCADE could not read this IGES file "
-                                     "(truncated or not IGES?)")
-            obj = trimesh.load(io.BytesIO(glb), file_type="glb")
-            meshes, to_m = _meshes_of(obj), 1e-3  # OpenCASCADE hands IGES over in mm
+                raise ModelLoadError(path, empty_reason)
+            meshes = _meshes_of(trimesh.load(io.BytesIO(glb), file_type="glb"))
         elif fmt in ("glb", "gltf"):
             obj = trimesh.load(io.BytesIO(data), file_type=fmt) if fmt == "glb" else trimesh.load(path)
             meshes = _meshes_of(obj)
