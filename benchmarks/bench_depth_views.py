@@ -7,7 +7,8 @@ import time
 
 import trimesh
 
-from scenegen import catalog, depth_views
+from scenegen import catalog
+from scenegen.crops import depth_views
 from scenegen.config import CatalogConfig
 
 for name in ("hex_nut", "t_fitting", "flanged_bushing"):

@@ -16,13 +16,13 @@ from scenegen.config import CatalogConfig
 
 def timed(src, out, manifest=None):
     t = time.perf_counter()
-    res = catalog.ingest(src, out, CatalogConfig(), manifest=manifest, progress=False)
+    res = catalog.ingest(src, out, CatalogConfig(), labels=manifest, progress=False)
     return time.perf_counter() - t, res
 
 
 tmp = Path(tempfile.mkdtemp())
-cold, res = timed(catalog.DEMO_DIR, tmp / "demo", catalog.DEMO_MANIFEST)
-warm, res2 = timed(catalog.DEMO_DIR, tmp / "demo", catalog.DEMO_MANIFEST)
+cold, res = timed(catalog.DEMO_DIR, tmp / "demo", catalog.DEMO_LABELS)
+warm, res2 = timed(catalog.DEMO_DIR, tmp / "demo", catalog.DEMO_LABELS)
 print(f"demo set ({len(res.records)} files): cold {cold:.2f} s, warm {warm:.3f} s "
       f"({res2.cached} cached)")
 

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from scenegen import labels, rotations, symmetry, views
+from scenegen.posemath import labels, rotations, symmetry, views
 
 rng = np.random.default_rng(0)
 q = rotations.matrix_to_quat(rotations.random_rotations(rng, 10_000))

@@ -16,7 +16,7 @@ n = int(sys.argv[1]) if len(sys.argv) > 1 else 100
 cfg = Config()
 cfg.scene.objects_min = cfg.scene.objects_max = 10
 out = tempfile.mkdtemp()
-res = catalog.ingest(catalog.DEMO_DIR, out, cfg.catalog, manifest=catalog.DEMO_MANIFEST,
+res = catalog.ingest(catalog.DEMO_DIR, out, cfg.catalog, labels=catalog.DEMO_LABELS,
                      progress=False)
 models = {r.model_id: r for r in res.ok}
 walls, restarts, limits, failed, sim = [], 0, 0, 0, []

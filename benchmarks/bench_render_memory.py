@@ -23,10 +23,10 @@ def rss_mib() -> float:
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 50
 cfg = Config()
 cfg.render.preset = "preview"
-cfg.render.width, cfg.render.height, cfg.render.samples = 160, 120, 4
+cfg.render.width, cfg.render.height, cfg.render.spp = 160, 120, 4
 cfg.cameras.n_oblique, cfg.cameras.n_overhead = 3, 1
 out = tempfile.mkdtemp()
-res = catalog.ingest(catalog.DEMO_DIR, out, cfg.catalog, manifest=catalog.DEMO_MANIFEST,
+res = catalog.ingest(catalog.DEMO_DIR, out, cfg.catalog, labels=catalog.DEMO_LABELS,
                      progress=False)
 models = {r.model_id: r for r in res.ok}
 paths = {r.model_id: f"{out}/{r.mesh_path}" for r in res.ok}

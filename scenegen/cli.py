@@ -1,12 +1,20 @@
-"""Command line: `scenegen build`, `scenegen models ingest`, `scenegen materials preview`."""
+"""Command line: `scenegen build`, `scenegen models ingest`, `scenegen materials preview`.
+
+Exit codes (one place: `main`): 0 done, 1 some scenes, shards or files failed, 2 could not
+start. Every `ScenegenError` becomes a one-line message on stderr, never a traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from pathlib import Path
 
-from .config import PRESETS, Config, ConfigError
+from .config import PRESETS, Config
+from .errors import EXIT_CANNOT_START, EXIT_OK, EXIT_PARTIAL, ScenegenError
+
+log = logging.getLogger(__name__)
 
 
 def _config_from(args) -> Config:
@@ -28,12 +36,16 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="override one config field; repeatable")
     p.add_argument("--units", choices=["mm", "cm", "m", "inch"],
                    help="units of files that declare none (default mm)")
-    p.add_argument("--manifest", type=Path,
-                   help="symmetry labels JSON for the models folder (see manifests/)")
+    p.add_argument("--labels", type=Path,
+                   help="hand symmetry labels JSON for the models folder "
+                        "(see manifests/demo_symmetry_labels.json)")
+    p.add_argument("--manifest", type=Path, dest="labels", help=argparse.SUPPRESS)  # old name
+    p.add_argument("--log-level", default="WARNING",
+                   choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="stderr log level")
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="scenegen", description=__doc__)
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="scenegen", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
 
     b = sub.add_parser("build", help="build a dataset: catalog, scenes, renders, crops, shards")
@@ -64,9 +76,17 @@ def main(argv: list[str] | None = None) -> int:
     prev = matsub.add_parser("preview", help="render a swatch sheet of every material")
     prev.add_argument("--out", type=Path, default=Path("materials_sheet.png"))
     prev.add_argument("--size", type=int, default=96, help="swatch size in pixels")
-    prev.add_argument("--samples", type=int, default=8)
+    prev.add_argument("--spp", type=int, default=8, help="Cycles samples per pixel")
+    prev.add_argument("--log-level", default="WARNING",
+                      choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+    return ap
 
-    args = ap.parse_args(argv)
+
+def main(argv: list[str] | None = None) -> int:
+    from .logs import configure
+
+    args = parser().parse_args(argv)
+    configure(args.log_level)
     try:
         if args.cmd == "build":
             return _build(args)
@@ -75,45 +95,41 @@ def main(argv: list[str] | None = None) -> int:
         if args.cmd == "materials":
             from .render.preview import preview_sheet
 
-            path = preview_sheet(args.out, size=args.size, samples=args.samples)
+            path = preview_sheet(args.out, size=args.size, spp=args.spp)
             print(f"material sheet: {path}")
-            return 0
-    except ConfigError as exc:
-        print(f"config error: {exc}", file=sys.stderr)
-        return 2
-    return 2
+            return EXIT_OK
+    except ScenegenError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    return EXIT_CANNOT_START
 
 
 def _ingest(args) -> int:
     from . import catalog
+    from .errors import ModelLoadError
 
     cfg = _config_from(args)
     if not args.dir.is_dir():
-        print(f"{args.dir}: no such folder", file=sys.stderr)
-        return 2
-    res = catalog.ingest(args.dir, args.out, cfg.catalog, manifest=args.manifest)
+        raise ModelLoadError(args.dir, "no such folder")
+    res = catalog.ingest(args.dir, args.out, cfg.catalog, labels=args.labels)
     print(res.summary())
     print(f"records: {args.out / 'models.parquet'}")
-    return 0 if res.ok else 1
+    return EXIT_OK if res.ok else EXIT_PARTIAL
 
 
 def _build(args) -> int:
-    from .build import BuildError, build
+    from .errors import ModelLoadError
+    from .pipeline import build
 
     cfg = _config_from(args)
     if args.print_config:
         print(cfg.to_toml(), end="")
-        return 0
+        return EXIT_OK
     if args.models is not None and not args.models.is_dir():
-        print(f"--models {args.models}: no such folder", file=sys.stderr)
-        return 2
-    try:
-        rep = build(cfg, args.out, models_dir=args.models, manifest_path=args.manifest,
-                    workers=args.workers, force=args.force, dry_run=args.dry_run,
-                    keep_frames=args.keep_frames)
-    except BuildError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+        raise ModelLoadError(f"--models {args.models}", "no such folder")
+    rep = build(cfg, args.out, models_dir=args.models, labels_path=args.labels,
+                workers=args.workers, force=args.force, dry_run=args.dry_run,
+                keep_frames=args.keep_frames)
     what = "planned (dry run)" if args.dry_run else "built"
     print(f"{what}: {rep.shards_built} shards built, {rep.shards_skipped} already complete, "
           f"{rep.shards_failed} failed; {rep.samples} samples; {rep.scenes_failed} scenes "
@@ -121,8 +137,8 @@ def _build(args) -> int:
     for f in rep.failures[:20]:
         print(f"  failed: {f}")
     print(f"dataset: {rep.out.resolve()}  (manifest.json, crops/, scenes/, models.parquet, "
-          f"views.parquet, depth_views/)")
-    return 0 if rep.ok else 1
+          f"views.parquet, depth_views/, logs/)")
+    return EXIT_OK if rep.ok else EXIT_PARTIAL
 
 
 if __name__ == "__main__":

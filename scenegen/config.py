@@ -16,14 +16,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .errors import ConfigError
 
-# The table (SPEC.md): a 1 m x 1 m slab whose top face is z = 0. Physics and renderer share it.
+
+# The table: a 1 m x 1 m slab whose top face is z = 0. Physics and renderer share it.
 TABLE_HALF_M = 0.5
 TABLE_THICKNESS_M = 0.05
-
-
-class ConfigError(ValueError):
-    """A config file or override that cannot be applied; the message says which and why."""
 
 
 @dataclass
@@ -99,7 +97,7 @@ class LightConfig:
 class RenderPreset:
     width: int
     height: int
-    samples: int
+    spp: int  # Cycles samples per pixel
     adaptive_threshold: float  # 0 disables adaptive sampling
     denoise: bool
     max_bounces: int
@@ -107,11 +105,11 @@ class RenderPreset:
 
 
 PRESETS: dict[str, RenderPreset] = {
-    "preview": RenderPreset(width=320, height=240, samples=8, adaptive_threshold=0.0,
+    "preview": RenderPreset(width=320, height=240, spp=8, adaptive_threshold=0.0,
                             denoise=False, max_bounces=2, threads=1),
-    "default": RenderPreset(width=640, height=480, samples=32, adaptive_threshold=0.05,
+    "default": RenderPreset(width=640, height=480, spp=32, adaptive_threshold=0.05,
                             denoise=True, max_bounces=4),
-    "final": RenderPreset(width=640, height=480, samples=128, adaptive_threshold=0.01,
+    "final": RenderPreset(width=640, height=480, spp=128, adaptive_threshold=0.01,
                           denoise=True, max_bounces=8),
 }
 
@@ -122,7 +120,7 @@ class RenderConfig:
     # Per-field overrides of the preset; None keeps the preset's value.
     width: int | None = None
     height: int | None = None
-    samples: int | None = None
+    spp: int | None = None
     adaptive_threshold: float | None = None
     denoise: bool | None = None
     max_bounces: int | None = None
@@ -151,7 +149,6 @@ class CropConfig:
 
 @dataclass
 class LabelConfig:
-    continuous_step_deg: float = 1.0  # sampling of infinite-order axes where a finite set is needed
     equal_tolerance_deg: float = 1.0  # views within this of the minimum d_rot are "equally right"
     depth_view_size: int = 128
 

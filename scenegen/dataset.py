@@ -12,7 +12,6 @@ split by model id (default fractions 0.8 / 0.1 / 0.1).
 
 from __future__ import annotations
 
-import builtins
 import hashlib
 import json
 import threading
@@ -21,25 +20,13 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Iterator
 
-import cv2
 import numpy as np
 
-from . import tables
+from .store import parquet, paths
+from .store.images import decode_depth, decode_mask, decode_rgb, decode_unit_depth
+from .store.schema import LABEL_FIELDS
 
-LABEL_FIELDS = ("sample_id", "scene_id", "scene_index", "camera_index", "camera_kind",
-                "instance_index", "model_id", "image_size", "cam_K", "crop_box", "crop_K",
-                "cam_R_m2c", "cam_t_m2c", "quat_m2c", "quat_allo", "cam_R_w2c", "cam_t_w2c",
-                "bbox_obj", "bbox_visib", "px_count_all", "px_count_visib", "visib_fract",
-                "view_80", "view_168", "view_dist_80", "view_dist_168", "sym_orders",
-                "sym_source", "material_id", "table_material_id", "depth_scale_mm")
 _ARRAYS = {"cam_K": (3, 3), "crop_K": (3, 3), "cam_R_m2c": (3, 3), "cam_R_w2c": (3, 3)}
-
-
-def decode_png(data: bytes, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
-    if img is None:
-        raise ValueError("corrupt PNG in dataset row")
-    return img
 
 
 def seeded_split(model_ids: list[str], seed: int = 0,
@@ -58,20 +45,20 @@ class Dataset:
                  split_file: str | Path | None = None, split_seed: int = 0,
                  cache_shards: int = 4):
         self.root = Path(root)
-        mpath = self.root / "manifest.json"
+        mpath = self.root / paths.MANIFEST
         if not mpath.exists():
             raise FileNotFoundError(f"{self.root}: no manifest.json; is this a scenegen build "
                                     f"output? (scenegen build --out {self.root})")
         self.manifest = json.loads(mpath.read_text())
-        self.models = {r["model_id"]: r for r in tables.read(self.root / "models.parquet")}
+        self.models = {r["model_id"]: r for r in parquet.read(self.root / paths.MODELS)}
         self.split_of = self._splits(split_file, split_seed)
         self._shards: list[Path] = []
         index: list[tuple[int, int]] = []
         for e in sorted(self.manifest["shards"], key=lambda e: e["index"]):
             if e.get("status") != "complete":
                 continue
-            path = self.root / "crops" / f"shard-{e['index']:05d}.parquet"
-            mids = tables.read_table(path, columns=["model_id"]).column(0).to_pylist()
+            path = paths.shard_path(self.root, paths.CROPS, e["index"])
+            mids = parquet.read_table(path, columns=["model_id"]).column(0).to_pylist()
             k = len(self._shards)
             self._shards.append(path)
             index += [(k, i) for i, mid in enumerate(mids)
@@ -102,7 +89,7 @@ class Dataset:
             if k in self._cache:
                 self._cache.move_to_end(k)
                 return self._cache[k]
-            cols = tables.columns(self._shards[k])
+            cols = parquet.columns(self._shards[k])
             self._cache[k] = cols
             if len(self._cache) > self._cache_size:
                 self._cache.popitem(last=False)
@@ -123,12 +110,10 @@ class Dataset:
 
     @staticmethod
     def decode(row: dict) -> dict:
-        bgr = decode_png(row["rgb"], cv2.IMREAD_COLOR)
         out = {k: row[k] for k in LABEL_FIELDS if k in row}
-        out["rgb"] = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        out["mask"] = decode_png(row["mask_visib"], cv2.IMREAD_GRAYSCALE) > 127
-        out["depth"] = decode_png(row["depth"]).astype(np.float32) * np.float32(
-            row["depth_scale_mm"] / 1000.0)
+        out["rgb"] = decode_rgb(row["rgb"])
+        out["mask"] = decode_mask(row["mask_visib"])
+        out["depth"] = decode_depth(row["depth"], row["depth_scale_mm"])
         for k, shape in _ARRAYS.items():
             out[k] = np.asarray(row[k], dtype=np.float64).reshape(shape)
         return out
@@ -176,22 +161,19 @@ class Dataset:
         yield from buf
 
     def depth_views(self, model_id: str, n_views: int) -> np.ndarray:
-        """(N, S, S) float32 normalised depth views of a model (see depth_views.py)."""
+        """(N, S, S) float32 normalised depth views of a model (see crops/depth_views.py)."""
         return self.depth_view_table(model_id, n_views)["depth"]
 
     def depth_view_table(self, model_id: str, n_views: int) -> dict:
-        path = self.root / "depth_views" / f"{model_id}.parquet"
+        path = paths.depth_view_path(self.root, model_id)
         if not path.exists():
-            raise KeyError(f"{model_id}: no depth views in {self.root / 'depth_views'}")
-        rows = [r for r in tables.read(path) if r["n_views"] == n_views]
+            raise KeyError(f"{model_id}: no depth views in {path.parent}")
+        rows = [r for r in parquet.read(path) if r["n_views"] == n_views]
         rows.sort(key=lambda r: r["view_index"])
-        depth = np.stack([decode_png(r["depth"]) for r in rows]).astype(np.float32) / 65535.0
+        depth = np.stack([decode_unit_depth(r["depth"]) for r in rows])
         return {"depth": depth, "depth_min_m": np.array([r["depth_min_m"] for r in rows]),
                 "depth_max_m": np.array([r["depth_max_m"] for r in rows])}
 
 
 def open(root: str | Path, **kwargs) -> Dataset:  # noqa: A001 - the documented entry point
     return Dataset(root, **kwargs)
-
-
-_open = builtins.open

@@ -12,7 +12,7 @@ from scenegen.config import Config
 def demo_catalog(tmp_path_factory) -> Path:
     """The bundled demo models ingested once for the whole session."""
     out = tmp_path_factory.mktemp("demo_catalog")
-    res = catalog.ingest(catalog.DEMO_DIR, out, Config().catalog, manifest=catalog.DEMO_MANIFEST,
+    res = catalog.ingest(catalog.DEMO_DIR, out, Config().catalog, labels=catalog.DEMO_LABELS,
                          progress=False)
     assert len(res.ok) >= 10
     return out
@@ -23,7 +23,7 @@ def small_config(**render) -> Config:
     cfg = Config()
     cfg.render.preset = "preview"
     cfg.render.width, cfg.render.height = render.get("width", 96), render.get("height", 72)
-    cfg.render.samples = render.get("samples", 4)
+    cfg.render.spp = render.get("spp", 4)
     cfg.cameras.n_oblique, cfg.cameras.n_overhead = 2, 1
     cfg.scene.objects_min, cfg.scene.objects_max = 2, 3
     cfg.crops.size = 64
@@ -38,7 +38,7 @@ def three_demo_models(dst: Path) -> tuple[Path, Path]:
     dst.mkdir(parents=True, exist_ok=True)
     for n in names:
         shutil.copy(catalog.DEMO_DIR / n, dst / n)
-    doc = json.loads(catalog.DEMO_MANIFEST.read_text())
+    doc = json.loads(catalog.DEMO_LABELS.read_text())
     man = dst.parent / "symmetry.json"
     man.write_text(json.dumps({"models": {n: doc["models"][n] for n in names}}))
     return dst, man

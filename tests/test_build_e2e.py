@@ -9,8 +9,13 @@ import pytest
 import trimesh
 
 from conftest import small_config, three_demo_models
-from scenegen import crop, dataset, rotations, shards, views
-from scenegen.build import BuildError, build, read_manifest
+from scenegen import dataset
+from scenegen.crops import crop
+from scenegen.errors import BuildError
+from scenegen.pipeline import build
+from scenegen.posemath import rotations, views
+from scenegen.store import paths, schema as shards
+from scenegen.store.manifest import read_manifest
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +25,7 @@ def built(tmp_path_factory):
     cfg = small_config()
     cfg.dataset.scenes, cfg.dataset.shard_size = 2, 1
     out = root / "out"
-    rep = build(cfg, out, models_dir=models, manifest_path=man, workers=2, progress=False)
+    rep = build(cfg, out, models_dir=models, labels_path=man, workers=2, progress=False)
     assert rep.ok, rep.failures
     return cfg, out, models, man, rep
 
@@ -31,13 +36,13 @@ def test_schema_and_every_row_read_back_with_plain_pyarrow(built):
     assert man["config_hash"] == cfg.hash() and man["schema_version"] == shards.SCHEMA_VERSION
     assert [s["status"] for s in man["shards"]] == ["complete", "complete"]
     for s in man["shards"]:
-        path = out / "crops" / shards.shard_name(s["index"])
+        path = out / "crops" / paths.shard_name(s["index"])
         table = pq.read_table(path)
         assert table.column_names == [c[0] for c in shards.CROP_COLUMNS]
         assert table.num_rows == s["rows"]
         meta = pq.read_schema(path).metadata
         assert meta[b"scenegen.config_hash"].decode() == cfg.hash()
-        scenes = pq.read_table(out / "scenes" / shards.shard_name(s["index"]))
+        scenes = pq.read_table(out / "scenes" / paths.shard_name(s["index"]))
         assert scenes.column("status").to_pylist() == ["ok"]
     assert pq.read_table(out / "views.parquet").num_rows == 80 + 168
     models = pq.read_table(out / "models.parquet").to_pylist()
@@ -120,12 +125,12 @@ def test_reader_iterates_shuffled_and_filters_by_split(built):
 def test_deleted_shard_is_rebuilt_alone_and_labels_are_identical(built):
     cfg, out, models, man, _ = built
     before = read_manifest(out)
-    keep = out / "crops" / shards.shard_name(0)
+    keep = out / "crops" / paths.shard_name(0)
     keep_mtime = keep.stat().st_mtime_ns
-    gone = out / "crops" / shards.shard_name(1)
+    gone = out / "crops" / paths.shard_name(1)
     old_rows = pq.read_table(gone, columns=["sample_id", "cam_R_m2c", "view_80", "bbox_visib"]).to_pylist()
     gone.unlink()
-    rep = build(cfg, out, models_dir=models, manifest_path=man, workers=1, progress=False)
+    rep = build(cfg, out, models_dir=models, labels_path=man, workers=1, progress=False)
     assert rep.shards_built == 1 and rep.shards_skipped == 1
     assert keep.stat().st_mtime_ns == keep_mtime
     new_rows = pq.read_table(gone, columns=["sample_id", "cam_R_m2c", "view_80", "bbox_visib"]).to_pylist()
@@ -140,5 +145,5 @@ def test_config_change_is_refused_without_force(built):
     other.dataset.scenes, other.dataset.shard_size = 2, 1
     other.crops.context_margin = 0.5
     with pytest.raises(BuildError, match="--force"):
-        build(other, out, models_dir=models, manifest_path=man, progress=False, dry_run=True)
+        build(other, out, models_dir=models, labels_path=man, progress=False, dry_run=True)
     assert json.loads((out / "manifest.json").read_text())["config_hash"] == cfg.hash()

@@ -175,7 +175,7 @@ def test_demo_models_carry_their_hand_labelled_symmetry(demo_catalog):
     recs = {Path(r.source_path).stem: r for r in catalog.read_catalog(demo_catalog)}
     assert recs["hex_nut"].sym_orders == [2, 2, 6]
     assert recs["plain_washer"].sym_orders == [2, 2, 0]
-    assert recs["hex_nut"].sym_source == "manifest"
+    assert recs["hex_nut"].sym_source == "label"
     assert all(r.status == "ok" for r in recs.values())
     assert all(np.linalg.norm(r.extents) < 0.3 for r in recs.values())
 

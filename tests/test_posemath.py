@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from scenegen import labels, rotations, symmetry, views
-from scenegen.symmetry import INF
+from scenegen.posemath import labels, rotations, symmetry, views
+from scenegen.posemath.symmetry import INF
 
 
 def test_dodecahedron_and_subdivided_icosahedron_have_the_paper_counts():

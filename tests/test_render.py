@@ -7,14 +7,17 @@ import numpy as np
 import pytest
 import trimesh
 
-from scenegen import cameras, crop, depth_views, materials, views
+from scenegen.crops import crop, depth_views
+from scenegen.posemath import views
+from scenegen.render import library as materials
+from scenegen.scene import cameras
 from scenegen.config import RenderPreset
 from scenegen.render import convert
 
 bpy = pytest.importorskip("bpy")
 from scenegen.render.blender import BlenderRenderer  # noqa: E402
 
-TINY = RenderPreset(width=96, height=72, samples=2, adaptive_threshold=0.0, denoise=False,
+TINY = RenderPreset(width=96, height=72, spp=2, adaptive_threshold=0.0, denoise=False,
                     max_bounces=1, threads=1)
 
 
@@ -87,7 +90,7 @@ def test_instance_mask_equals_the_projected_silhouette(tmp_path, renderer):
     spec, paths = cube_spec(tmp_path, cam)
     frame = renderer.render_scene(spec, paths)[0]
     mesh = trimesh.load(paths["cube"])
-    from scenegen.scene import model_to_camera
+    from scenegen.scene.spec import model_to_camera
 
     R, t = model_to_camera(spec["objects"][0], cam)
     K = np.asarray(cam["cam_K"]).reshape(3, 3)

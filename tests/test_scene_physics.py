@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from scenegen import cameras, catalog, scene
+from scenegen import catalog, scene
+from scenegen.scene import cameras
 from scenegen.config import CameraConfig, Config, PhysicsConfig
-from scenegen.physics import Body, simulate
+from scenegen.scene.physics import Body, simulate
 
 
 def _shape(tmp_path, mesh, name):
@@ -31,7 +32,7 @@ def test_box_comes_to_rest_flat(tmp_path):
     path = _shape(tmp_path, trimesh.creation.box((0.1, 0.06, 0.02)), "box")
     q = np.array([[math.cos(0.3), math.sin(0.3) / math.sqrt(2), math.sin(0.3) / math.sqrt(2), 0]])
     res = simulate([Body(path, 0.2, [0, 0, 0])], np.array([[0.0, 0.0, 0.15]]), q, PhysicsConfig())
-    from scenegen.rotations import quat_to_matrix
+    from scenegen.posemath.rotations import quat_to_matrix
 
     up = quat_to_matrix(res.quats[0]).T @ np.array([0, 0, 1.0])  # world up in the box frame
     assert np.max(np.abs(up)) == pytest.approx(1.0, abs=2e-3)  # a face normal points up

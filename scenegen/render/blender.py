@@ -5,7 +5,8 @@ cameras (persistent data on); between scenes its objects, materials and lights a
 while the models' mesh datablocks stay cached for reuse. Each camera gives RGB (uint8, sRGB),
 z-depth in metres (float32, 0 where nothing was hit) and per-pixel instance ids (int32,
 0 = table or background, k + 1 = object k), read back from a multi-layer EXR: neither depth
-nor ids are anti-aliased there (FACTS.md), so masks are exact.
+nor ids are anti-aliased there (Cycles writes the first hit's values, not a filtered
+average), so masks are exact.
 """
 
 from __future__ import annotations
@@ -21,11 +22,9 @@ import numpy as np
 from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
 from ..config import RenderPreset
-from ..util import quiet_stdout
+from ..logs import quiet_c_output
 from . import convert
-
-_CLIP_END = 20.0
-
+from .exr import CLIP_END, read_exr
 
 @dataclass
 class Frame:
@@ -55,7 +54,7 @@ class BlenderRenderer:
         scene.render.engine = "CYCLES"
         cy = scene.cycles
         cy.device = "CPU"
-        cy.samples = preset.samples
+        cy.samples = preset.spp
         cy.use_adaptive_sampling = preset.adaptive_threshold > 0
         if preset.adaptive_threshold > 0:
             cy.adaptive_threshold = preset.adaptive_threshold
@@ -93,7 +92,7 @@ class BlenderRenderer:
         self._background = world.node_tree.nodes["Background"]
         cam_data = bpy.data.cameras.new("scenegen-camera")
         cam_data.clip_start = 0.01
-        cam_data.clip_end = _CLIP_END
+        cam_data.clip_end = CLIP_END
         self.camera = bpy.data.objects.new("scenegen-camera", cam_data)
         scene.collection.objects.link(self.camera)
         scene.camera = self.camera
@@ -128,8 +127,8 @@ class BlenderRenderer:
 
     def build(self, spec: dict, mesh_paths: dict[str, str | Path]) -> None:
         """Create the table, objects, materials and light of a settled spec."""
-        from ..materials import library
         from . import materials as node_materials
+        from .library import library
 
         bpy = self.bpy
         self.clear()
@@ -203,7 +202,7 @@ class BlenderRenderer:
         self.set_camera(cam)
         path = self._tmp / f"{tag}.exr"
         self.scene.render.filepath = str(path)
-        with quiet_stdout():
+        with quiet_c_output():
             self.bpy.ops.render.render(write_still=True)
         rgb, depth, inst = read_exr(path)
         if self.keep_frames is not None:
@@ -235,30 +234,3 @@ def _box(half: float, thickness: float) -> tuple[np.ndarray, np.ndarray]:
     for a, b, c, d in quads:
         f += [(a, b, c), (a, c, d)]
     return v, np.array(f)
-
-
-def _srgb(linear: np.ndarray) -> np.ndarray:
-    c = np.clip(linear, 0.0, 1.0)
-    s = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
-    return (s * 255.0 + 0.5).astype(np.uint8)
-
-
-def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(rgb uint8, depth float32 metres with 0 = no hit, instance ids int32) from a pass EXR."""
-    import OpenEXR
-
-    with OpenEXR.File(str(path), separate_channels=True) as f:
-        chans = {}
-        for part in f.parts:
-            for name, ch in part.channels.items():
-                chans[f"{part.name}.{name}"] = ch.pixels
-    def pick(*suffixes):
-        for k, v in chans.items():
-            if any(k.endswith(s) for s in suffixes):
-                return v
-        raise KeyError(f"{path}: no channel ending in {suffixes}; have {sorted(chans)}")
-    rgb = np.stack([pick("Combined.R"), pick("Combined.G"), pick("Combined.B")], axis=-1)
-    depth = np.asarray(pick("Depth.Z", "Depth.V"), dtype=np.float32)
-    idx = np.asarray(pick("IndexOB.X", "Object Index.X", "IndexOB.V"), dtype=np.float32)
-    depth = np.where(np.isfinite(depth) & (depth < _CLIP_END * 0.999), depth, 0.0)
-    return _srgb(rgb), depth.astype(np.float32), np.rint(idx).astype(np.int32)

@@ -11,16 +11,18 @@ import cv2
 import numpy as np
 import trimesh
 
-from .. import cameras, catalog, materials
+from .. import catalog
 from ..config import CatalogConfig, RenderPreset
+from ..scene import cameras
+from . import library
 
 CELL_M = 0.1  # table space per material
 
 
-def preview_sheet(out: str | Path, size: int = 96, samples: int = 8) -> Path:
+def preview_sheet(out: str | Path, size: int = 96, spp: int = 8) -> Path:
     from .blender import BlenderRenderer
 
-    lib = materials.library()
+    lib = library.library()
     entries = list(lib.objects) + list(lib.woods)
     cols = 11
     rows = math.ceil(len(entries) / cols)
@@ -47,13 +49,12 @@ def preview_sheet(out: str | Path, size: int = 96, samples: int = 8) -> Path:
     hfov = math.degrees(2 * math.atan(cols * CELL_M / 2 / h))
     R, t = cameras.overhead(np.array([0.0, 0.0, h]), 0.0)
     K = cameras.intrinsics(W, H, hfov)
-    cam = {"index": 0, "kind": "overhead", "width": W, "height": H, "cam_K": K.ravel().tolist(),
-           "cam_R_w2c": R.ravel().tolist(), "cam_t_w2c": t.tolist()}
+    cam = cameras.camera_record(0, "overhead", K, R, t, W, H)
     spec = {"scene_id": "materials-preview", "objects": objs,
             "table_material_id": "wood_maple_natural", "table_jitter": {},
             "light": {"position": [0.3, -0.3, 1.2], "power_w": 120.0, "ambient_strength": 0.25},
             "cameras": [cam]}
-    preset = RenderPreset(width=W, height=H, samples=samples, adaptive_threshold=0.0,
+    preset = RenderPreset(width=W, height=H, spp=spp, adaptive_threshold=0.0,
                           denoise=False, max_bounces=4)
     r = BlenderRenderer(preset)
     try:

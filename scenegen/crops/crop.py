@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .cameras import project
-from .config import CropConfig
+from ..config import CropConfig
+from ..scene.cameras import project
 
 SUPERSAMPLE = 4
 

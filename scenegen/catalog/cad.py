@@ -1,6 +1,6 @@
 """Reading CAD and mesh files into one triangle mesh, in metres, with the declared units.
 
-STEP and IGES go through OpenCASCADE (cascadio, via trimesh for STEP); meshes through trimesh.
+STEP and IGES go through OpenCASCADE (cascadio, which hands back GLB); meshes through trimesh.
 Every failure is a `ModelLoadError` whose message names the file and, where there is one, the
 fix. Nothing here executes code from the file: formats that can (.blend, scripts) are refused
 by extension before any reader sees them.
@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .util import quiet_stdout
+from ..errors import ModelLoadError
+from ..logs import quiet_c_output
 
 FORMATS = {
     ".step": "step", ".stp": "step", ".iges": "iges", ".igs": "iges",
@@ -30,14 +31,6 @@ UNIT_TO_M = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "inch": 0.0254, "in": 0.0254, "ft
              "um": 1e-6}
 # glTF is Y up; our model frames are Z up.
 Y_UP_TO_Z_UP = np.array([[1.0, 0, 0, 0], [0, 0, -1.0, 0], [0, 1.0, 0, 0], [0, 0, 0, 1.0]])
-
-
-class ModelLoadError(Exception):
-    """A model file that cannot be used; str() is one line naming the file and the fix."""
-
-    def __init__(self, path, reason: str):
-        self.path, self.reason = path, reason
-        super().__init__(f"{path}: {reason}")
 
 
 @dataclass
@@ -140,7 +133,7 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
                 raise ModelLoadError(path, "not a STEP file (no ISO-10303-21 header)")
             declared = parse_units(text)
             units, units_source = (declared, "declared") if declared else ("mm", "default")
-            with quiet_stdout():
+            with quiet_c_output(stderr=True):  # OpenCASCADE's own messages
                 glb = cascadio.load(data, file_type=fmt)
             if not glb:
                 raise ModelLoadError(path, empty_reason)

@@ -13,27 +13,29 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import logging
 import os
 import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-import trimesh
+from .. import resources
+from ..config import CatalogConfig
+from ..errors import GeometryError, ModelLoadError
+from ..posemath import symmetry
+from ..store import paths
+from ..store.hashing import sha256_file
+from . import cad
+from .collision import build_collision
+from .normalise import diameter, normalise
 
-from . import cad, symmetry
-from .config import CatalogConfig
+log = logging.getLogger(__name__)
 
 CATALOG_VERSION = "1"  # bump when normalisation changes, to invalidate caches
-DEMO_DIR = Path(__file__).resolve().parent / "demo_models"
-MANIFEST_DIR = Path(__file__).resolve().parents[1] / "manifests"
-DEMO_MANIFEST = MANIFEST_DIR / "demo_models.json"
+DEMO_DIR = Path(str(resources.path(resources.DEMO_MODELS, "")))
+DEMO_LABELS = Path(str(resources.path(resources.MANIFESTS, "demo_symmetry_labels.json")))
 _SKIP_NAMES = {"make_demo_models.py", "__init__.py"}
-
-
-class GeometryError(ValueError):
-    """Geometry that cannot become a usable model; the message is the reason."""
 
 
 @dataclass
@@ -94,8 +96,8 @@ def model_id_for(rel_path: str, sha256: str) -> str:
     return f"{stem}-{digest}"
 
 
-def load_manifest(path: Path | None) -> dict[str, dict]:
-    """Hand labels keyed by path relative to the models folder."""
+def load_labels(path: Path | None) -> dict[str, dict]:
+    """Hand symmetry labels keyed by path relative to the models folder."""
     if path is None or not Path(path).exists():
         return {}
     doc = json.loads(Path(path).read_text())
@@ -142,30 +144,22 @@ def _inside(path: Path, root: Path) -> bool:
         return False
 
 
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig | None = None,
-           manifest: Path | None = None, progress: bool = True) -> IngestResult:
+           labels: Path | None = None, progress: bool = True) -> IngestResult:
     """Ingest every file under models_dir into catalog_dir; never stops on a bad file."""
     from tqdm import tqdm
 
-    from . import tables
+    from ..store import parquet
 
     cfg = cfg or CatalogConfig()
     t0 = time.perf_counter()
     root = Path(models_dir)
     out = Path(catalog_dir)
     if not root.is_dir():
-        raise FileNotFoundError(f"{root}: models folder does not exist")
+        raise ModelLoadError(root, "models folder does not exist")
     for sub in ("models", "collision", "cache"):
         (out / sub).mkdir(parents=True, exist_ok=True)
-    labels = load_manifest(manifest)
+    hand = load_labels(labels)
     params = json.dumps({"v": CATALOG_VERSION, **dataclasses.asdict(cfg)}, sort_keys=True)
     records, cached = [], 0
     files = discover(root)
@@ -175,7 +169,7 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
             records.append(_rejected(rel, "", reason))
             continue
         digest = sha256_file(path)
-        label = labels.get(rel)
+        label = hand.get(rel)
         key = hashlib.sha256(f"{params}\0{rel}\0{digest}\0{json.dumps(label)}".encode()).hexdigest()
         cache_file = out / "cache" / f"{key}.json"
         rec = _from_cache(cache_file, out)
@@ -185,7 +179,7 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
             rec = _ingest_one(root, rel, path, digest, out, cfg, label)
             cache_file.write_text(json.dumps(dataclasses.asdict(rec)))
         records.append(rec)
-    tables.write(out / "models.parquet", [dataclasses.asdict(r) for r in records],
+    parquet.write(out / paths.MODELS, [dataclasses.asdict(r) for r in records],
                  metadata={"catalog_params": params})
     return IngestResult(records=records, seconds=time.perf_counter() - t0, cached=cached,
                         catalog_dir=out)
@@ -225,7 +219,7 @@ def _ingest_one(root: Path, rel: str, path: Path, digest: str, out: Path, cfg: C
     try:
         loaded = cad.load(path, default_units=cfg.units)
         mesh, notes, n_source = normalise(loaded.mesh, cfg)
-    except cad.ModelLoadError as exc:
+    except ModelLoadError as exc:
         return _rejected(rel, digest, exc.reason)
     except GeometryError as exc:
         return _rejected(rel, digest, str(exc))
@@ -239,7 +233,7 @@ def _ingest_one(root: Path, rel: str, path: Path, digest: str, out: Path, cfg: C
     if label and "sym_orders" in label:
         orders = symmetry.orders_to_ints(label["sym_orders"])
         symmetry.group(orders)  # raises on an invalid hand label
-        source = "manifest"
+        source = "label"
     notes = loaded.notes + notes
     repaired = [n for n in notes if n.startswith(("repaired", "decimated", "dropped"))]
     return ModelRecord(
@@ -255,119 +249,9 @@ def _ingest_one(root: Path, rel: str, path: Path, digest: str, out: Path, cfg: C
         mesh_path=mesh_rel, collision_path=coll_rel)
 
 
-def normalise(mesh: trimesh.Trimesh, cfg: CatalogConfig) -> tuple[trimesh.Trimesh, list[str], int]:
-    """Clean, centre and scale a mesh in metres; returns (mesh, notes, source face count)."""
-    notes: list[str] = []
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    f = np.asarray(mesh.faces, dtype=np.int64)
-    n_source = len(f)
-    finite = np.isfinite(v).all(axis=1)
-    if not finite.all():
-        bad_faces = ~finite[f].all(axis=1)
-        if finite.sum() < 3 or bad_faces.all():
-            raise GeometryError("every vertex has NaN or infinite coordinates")
-        f = f[~bad_faces]
-        v = np.where(finite[:, None], v, 0.0)
-        notes.append(f"repaired: dropped {int((~finite).sum())} non-finite vertices and "
-                     f"{int(bad_faces.sum())} faces using them")
-    m = trimesh.Trimesh(v, f, process=False)
-    m.remove_unreferenced_vertices()
-    n_before = len(m.faces)
-    m.merge_vertices()
-    m.update_faces(m.nondegenerate_faces())
-    m.update_faces(m.unique_faces())
-    m.remove_unreferenced_vertices()
-    if len(m.faces) == 0:
-        raise GeometryError("no faces left after removing degenerate ones")
-    if n_before - len(m.faces) > 0:
-        notes.append(f"dropped {n_before - len(m.faces)} degenerate or duplicate faces")
-    ext = m.extents
-    if ext.max() <= 0 or ext.min() < 1e-6 * ext.max():
-        axis = "XYZ"[int(np.argmin(ext))]
-        raise GeometryError(f"zero extent along {axis} (flat or degenerate geometry; "
-                                 f"a solid model is needed)")
-    try:
-        hull_vol = m.convex_hull.volume
-    except Exception:
-        hull_vol = 0.0
-    if hull_vol <= 1e-12 * ext.max() ** 3:
-        raise GeometryError("zero volume (all points coplanar)")
-    if len(m.faces) > cfg.face_budget:
-        m = decimate(m, cfg.face_budget)
-        notes.append(f"decimated {n_source} -> {len(m.faces)} faces for rendering")
-    trimesh.repair.fix_winding(m)
-    if m.is_watertight and m.volume < 0:
-        m.invert()
-    m.apply_translation(-m.bounds.mean(axis=0))
-    diag = float(np.linalg.norm(m.extents))
-    if cfg.scale_policy == "fit":
-        scale = cfg.target_diagonal_m / diag
-    elif cfg.scale_policy == "shrink":
-        scale = min(1.0, cfg.max_diagonal_m / diag)
-    elif cfg.scale_policy == "none":
-        if diag >= cfg.max_diagonal_m:
-            raise GeometryError(f"bounding-box diagonal {diag:.3f} m exceeds "
-                                     f"{cfg.max_diagonal_m} m with scale_policy 'none' (wrong "
-                                     f"--units?)")
-        scale = 1.0
-    else:
-        raise ValueError(f"catalog.scale_policy: unknown policy {cfg.scale_policy!r} "
-                         f"(fit, shrink, none)")
-    m.apply_scale(scale)
-    m.metadata["scale"] = scale
-    return m, notes, n_source
-
-
-def decimate(mesh: trimesh.Trimesh, face_budget: int) -> trimesh.Trimesh:
-    """Quadric edge-collapse decimation (fast-simplification) down to the face budget."""
-    import fast_simplification
-
-    target = 1.0 - face_budget / len(mesh.faces)
-    v, f = fast_simplification.simplify(np.asarray(mesh.vertices, dtype=np.float32),
-                                        np.asarray(mesh.faces, dtype=np.int32),
-                                        target_reduction=min(max(target, 0.0), 0.999))
-    out = trimesh.Trimesh(v.astype(np.float64), f, process=True)
-    out.update_faces(out.nondegenerate_faces())
-    return out
-
-
-def diameter(mesh: trimesh.Trimesh, exact_limit: int = 3000) -> float:
-    """Largest distance between two vertices (attained on the convex hull's vertices).
-
-    Exact for hulls of up to `exact_limit` vertices. Beyond, the candidates are the extreme
-    hull vertices along 2,000 evenly spread directions (relative error under 1e-3), because
-    all pairs of a 100k-vertex hull would take minutes.
-    """
-    pts = np.asarray(mesh.convex_hull.vertices)
-    if len(pts) > exact_limit:
-        k = np.arange(2000) + 0.5
-        phi, theta = np.arccos(1 - 2 * k / 2000), np.pi * (1 + 5 ** 0.5) * k
-        dirs = np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi), np.cos(phi)], 1)
-        proj = pts @ dirs.T
-        pts = pts[np.unique(np.concatenate([proj.argmax(0), proj.argmin(0)]))]
-    best = 0.0
-    for i in range(0, len(pts), 1024):
-        d = np.linalg.norm(pts[i:i + 1024, None, :] - pts[None, :, :], axis=2)
-        best = max(best, float(d.max()))
-    return best
-
-
-def build_collision(mesh: trimesh.Trimesh, out_path: Path, cfg: CatalogConfig) -> tuple[int, str]:
-    """Write the collision shape (OBJ, one object per convex part): (part count, note)."""
-    hull = mesh.convex_hull
-    ratio = abs(mesh.volume) / hull.volume if mesh.is_watertight and hull.volume > 0 else 0.0
-    if ratio >= cfg.convex_ratio:
-        hull.export(out_path)
-        return 1, ""
-    from .physics import convex_decomposition
-
-    return convex_decomposition(mesh, out_path, resolution=cfg.vhacd_resolution,
-                                depth=cfg.vhacd_depth, timeout_s=cfg.vhacd_timeout_s)
-
-
 def read_catalog(catalog_dir: str | Path) -> list[ModelRecord]:
-    from . import tables
+    from ..store import parquet
 
-    rows = tables.read(Path(catalog_dir) / "models.parquet")
+    rows = parquet.read(Path(catalog_dir) / paths.MODELS)
     names = {f.name for f in dataclasses.fields(ModelRecord)}
     return [ModelRecord(**{k: v for k, v in r.items() if k in names}) for r in rows]

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .rotations import axis_angle_matrix, matrix_to_quat, quat_multiply, quat_to_matrix
+from .rotations import axis_angle_matrix, matrix_to_quat, quat_to_matrix
 
 INF = math.inf
 AXES = np.eye(3)
@@ -119,10 +119,6 @@ class SymmetryGroup:
     discrete: np.ndarray  # (D, 4) quaternions (w, x, y, z)
     axis: np.ndarray | None  # unit continuous axis, model frame, or None
 
-    @property
-    def is_continuous(self) -> bool:
-        return self.axis is not None
-
     def sampled(self, step_deg: float = 1.0) -> np.ndarray:
         """(G, 3, 3) group elements, the continuous axis sampled every `step_deg`."""
         base = quat_to_matrix(self.discrete)
@@ -215,7 +211,3 @@ def from_bop(info: dict) -> tuple:
                 orders[i] = 2
     return normalize_orders(orders)
 
-
-def compose_with(q: np.ndarray, g: SymmetryGroup) -> np.ndarray:
-    """All symmetric equivalents q * d of quaternions q (A, 4) over the discrete part: (A, D, 4)."""
-    return quat_multiply(np.asarray(q)[:, None, :], g.discrete[None, :, :])

@@ -16,10 +16,23 @@ looking straight down, yaw ~ U(0, 2 pi).
 from __future__ import annotations
 
 import math
+from typing import TypedDict
 
 import numpy as np
 
-from .config import CameraConfig
+from ..config import CameraConfig
+
+
+class Camera(TypedDict):
+    """One camera of a scene, as stored in specs and rows (OpenCV convention, row-major)."""
+
+    index: int  # oblique first, then overhead
+    kind: str  # "oblique" | "overhead"
+    width: int
+    height: int
+    cam_K: list[float]  # 9
+    cam_R_w2c: list[float]  # 9
+    cam_t_w2c: list[float]  # 3
 
 
 def intrinsics(width: int, height: int, hfov_deg: float) -> np.ndarray:
@@ -51,7 +64,8 @@ def overhead(eye: np.ndarray, yaw: float) -> tuple[np.ndarray, np.ndarray]:
     return R, -R @ np.asarray(eye, dtype=np.float64)
 
 
-def sample_rig(rng: np.random.Generator, cfg: CameraConfig, width: int, height: int) -> list[dict]:
+def sample_rig(rng: np.random.Generator, cfg: CameraConfig, width: int, height: int
+               ) -> list[Camera]:
     """The scene's cameras as plain data (cam_K, cam_R_w2c, cam_t_w2c row-major lists)."""
     K = intrinsics(width, height, cfg.hfov_deg)
     cams = []
@@ -65,22 +79,24 @@ def sample_rig(rng: np.random.Generator, cfg: CameraConfig, width: int, height: 
                 break
         eye = np.array([rho * math.cos(az), rho * math.sin(az), h])
         R, t = look_at(eye, np.zeros(3))
-        cams.append(_camera(len(cams), "oblique", K, R, t, width, height))
+        cams.append(camera_record(len(cams), "oblique", K, R, t, width, height))
     for _ in range(cfg.n_overhead):
         x, y = rng.uniform(-cfg.overhead_xy_m, cfg.overhead_xy_m, size=2)
         yaw = rng.uniform(0.0, 2.0 * math.pi)
         R, t = overhead(np.array([x, y, cfg.radius_mean_m]), yaw)
-        cams.append(_camera(len(cams), "overhead", K, R, t, width, height))
+        cams.append(camera_record(len(cams), "overhead", K, R, t, width, height))
     return cams
 
 
-def _camera(index: int, kind: str, K, R, t, width: int, height: int) -> dict:
+def camera_record(index: int, kind: str, K: np.ndarray, R: np.ndarray, t: np.ndarray,
+                  width: int, height: int) -> Camera:
+    """The one place a camera record is built."""
     return {"index": index, "kind": kind, "width": int(width), "height": int(height),
             "cam_K": K.ravel().tolist(), "cam_R_w2c": R.ravel().tolist(),
             "cam_t_w2c": np.asarray(t).tolist()}
 
 
-def camera_arrays(cam: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def camera_arrays(cam: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return (np.asarray(cam["cam_K"]).reshape(3, 3), np.asarray(cam["cam_R_w2c"]).reshape(3, 3),
             np.asarray(cam["cam_t_w2c"]))
 

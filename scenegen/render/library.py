@@ -1,6 +1,7 @@
 """The material library as data (no Blender here): `materials/*.json` plus seeded jitter.
 
-The node graphs that realise these entries live in `scenegen/render/materials.py`.
+The node graphs that realise these entries live in `materials.py` beside this file. The JSON
+files are read through importlib.resources, so an installed wheel finds them.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-LIBRARY_DIR = Path(__file__).resolve().parents[1] / "materials"
+from .. import resources
 
 
 @dataclass(frozen=True)
@@ -24,15 +25,21 @@ class Library:
         for m in self.woods + self.objects:
             if m["id"] == material_id:
                 return m
-        raise KeyError(f"material {material_id!r} is not in the library ({LIBRARY_DIR})")
+        raise KeyError(f"material {material_id!r} is not in the material library")
 
 
 @lru_cache(maxsize=None)
 def library(directory: str | None = None) -> Library:
-    d = Path(directory) if directory else LIBRARY_DIR
-    woods = json.loads((d / "table_woods.json").read_text())["materials"]
-    objs = json.loads((d / "object_materials.json").read_text())["materials"]
+    """The library: the packaged one, or the JSON files in `directory`."""
+    woods = _read(directory, "table_woods.json")["materials"]
+    objs = _read(directory, "object_materials.json")["materials"]
     return Library(tuple(woods), tuple(objs))
+
+
+def _read(directory: str | None, name: str) -> dict:
+    if directory:
+        return json.loads((Path(directory) / name).read_text())
+    return resources.read_json(resources.MATERIALS, name)
 
 
 def jitter(rng: np.random.Generator) -> dict:

@@ -14,7 +14,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from .shards import SCHEMA_VERSION
+from . import paths
+from .schema import SCHEMA_VERSION
 
 
 def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None = None,
@@ -28,7 +29,7 @@ def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None
         meta[f"scenegen.{key}".encode()] = (value if isinstance(value, str)
                                              else json.dumps(value, sort_keys=True)).encode()
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp = paths.temp_beside(path, os.getpid())
     pq.write_table(table, tmp, compression="zstd", row_group_size=row_group_size)
     os.replace(tmp, path)
     return path.stat().st_size
@@ -42,18 +43,9 @@ def read_table(path: str | Path, columns: list[str] | None = None) -> pa.Table:
     return pq.read_table(path, columns=columns)
 
 
-def metadata(path: str | Path) -> dict[str, str]:
-    meta = pq.read_schema(path).metadata or {}
-    return {k.decode(): v.decode() for k, v in meta.items() if k.startswith(b"scenegen.")}
-
-
-def parquet_file(path: str | Path) -> pq.ParquetFile:
-    return pq.ParquetFile(path)
-
-
 def _arrow_type(t: str) -> pa.DataType:
     t = t.strip()
-    if t.startswith("list<") :
+    if t.startswith("list<"):
         inner = t[5:t.rindex(">")]
         return pa.list_(_arrow_type(inner))
     return {"string": pa.string(), "binary": pa.binary(), "int32": pa.int32(),
@@ -62,7 +54,7 @@ def _arrow_type(t: str) -> pa.DataType:
 
 
 def schema(columns: list[tuple[str, str, str]]) -> pa.Schema:
-    """Arrow schema from a (name, type, description) column list (see shards.py)."""
+    """Arrow schema from a (name, type, description) column list (see schema.py)."""
     return pa.schema([pa.field(n, _arrow_type(t)) for n, t, _ in columns])
 
 

@@ -1,7 +1,7 @@
 """The shard schema: defined once here, documented from here (docs/SCHEMA.md), versioned.
 
 Types are written as strings (`int64`, `float32`, `string`, `binary`, `list<float64>[9]`, ...)
-so the package can describe its output without pyarrow; `tables.py` turns them into Arrow
+so the package can describe its output without pyarrow; `parquet.py` turns them into Arrow
 types. Never rename a column: add new ones.
 """
 
@@ -43,7 +43,7 @@ CROP_COLUMNS: list[tuple[str, str, str]] = [
     ("view_dist_80", "list<float32>[80]", "symmetry-aware d_rot to each of the 80 views, degrees"),
     ("view_dist_168", "list<float32>[168]", "the same for the 168 views"),
     ("sym_orders", "list<int32>[3]", "symmetry orders about model X, Y, Z; 0 = infinite"),
-    ("sym_source", "string", "where the orders came from (manifest, unlabelled, ...)"),
+    ("sym_source", "string", "where the orders came from: label | estimated"),
     ("material_id", "string", "object material (materials/object_materials.json)"),
     ("table_material_id", "string", "table material (materials/table_woods.json)"),
 ]
@@ -83,8 +83,9 @@ DEPTH_VIEW_COLUMNS: list[tuple[str, str, str]] = [
 ]
 
 
-def shard_name(index: int) -> str:
-    return f"shard-{index:05d}.parquet"
+# Columns that hold encoded images; every other crop column is a label the reader passes on.
+IMAGE_COLUMNS = ("rgb", "mask_visib", "depth")
+LABEL_FIELDS = tuple(n for n, _, _ in CROP_COLUMNS if n not in IMAGE_COLUMNS)
 
 
 def schema_markdown() -> str:

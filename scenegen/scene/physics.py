@@ -15,10 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import TABLE_HALF_M as TABLE_HALF
-from .config import TABLE_THICKNESS_M as TABLE_THICKNESS
-from .config import PhysicsConfig
-from .util import quiet_stdout
+from ..config import TABLE_HALF_M as TABLE_HALF
+from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
+from ..config import PhysicsConfig
+from ..logs import quiet_c_output
+from ..posemath.rotations import quat_to_matrix
 
 
 @dataclass
@@ -42,7 +43,7 @@ class SimResult:
 
 
 def _bullet():
-    with quiet_stdout():
+    with quiet_c_output(stderr=True):
         import pybullet
     return pybullet
 
@@ -62,7 +63,7 @@ def convex_decomposition(mesh, out_path: Path, resolution: int = 20_000, depth: 
     with tempfile.TemporaryDirectory() as tmp:
         src = Path(tmp) / "in.obj"
         mesh.export(src)
-        cmd = [sys.executable, "-m", "scenegen.physics", "vhacd", str(src), str(out_path),
+        cmd = [sys.executable, "-m", "scenegen.scene.physics", "vhacd", str(src), str(out_path),
                str(int(resolution)), str(int(depth))]
         note = ""
         try:
@@ -81,7 +82,7 @@ def convex_decomposition(mesh, out_path: Path, resolution: int = 20_000, depth: 
 
 def _vhacd_main(src: str, dst: str, resolution: str, depth: str) -> None:
     p = _bullet()
-    with quiet_stdout():
+    with quiet_c_output(stderr=True):
         p.vhacd(src, dst, dst + ".log", resolution=int(resolution), depth=int(depth), pca=1,
                 maxNumVerticesPerCH=32)
     Path(dst + ".log").unlink(missing_ok=True)
@@ -108,7 +109,7 @@ def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
         ids = []
         for body, pos, q in zip(bodies, positions, quats):
             if body.collision_path not in shapes:
-                with quiet_stdout():
+                with quiet_c_output(stderr=True):
                     shapes[body.collision_path] = p.createCollisionShape(
                         p.GEOM_MESH, fileName=str(body.collision_path), physicsClientId=client)
             bid = p.createMultiBody(
@@ -151,8 +152,6 @@ def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
         # pybullet reports the base frame at the inertial frame: move back to the model origin
         quats_arr = np.asarray(q_out, dtype=np.float64)
         positions_arr = np.asarray(pos_out, dtype=np.float64)
-        from .rotations import quat_to_matrix
-
         if len(ids):
             R = quat_to_matrix(quats_arr)
             com = np.asarray([b.com for b in bodies])
@@ -194,4 +193,4 @@ if __name__ == "__main__":
     if len(sys.argv) == 6 and sys.argv[1] == "vhacd":
         _vhacd_main(*sys.argv[2:])
     else:
-        sys.exit("usage: python -m scenegen.physics vhacd IN.obj OUT.obj RESOLUTION DEPTH")
+        sys.exit("usage: python -m scenegen.scene.physics vhacd IN.obj OUT.obj RESOLUTION DEPTH")

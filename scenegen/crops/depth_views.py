@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import views
+from ..posemath import views
 
 EPS = 0.1
 DISTANCE_FACTOR = 3.0
@@ -125,3 +125,31 @@ def cached_depth_views(vertices: np.ndarray, faces: np.ndarray, n_views: int, si
     np.savez(tmp, **res)
     tmp.replace(path)
     return res
+
+
+def write_depth_views(out: Path, records: list, size: int, progress: bool = True) -> None:
+    """OUT/depth_views/<model_id>.parquet for every record that has none yet."""
+    import trimesh
+    from tqdm import tqdm
+
+    from ..store import parquet, paths, schema
+    from ..store.images import encode_unit_depth
+
+    arrow_schema = parquet.schema(schema.DEPTH_VIEW_COLUMNS)
+    for rec in tqdm(records, desc="depth views", unit="model", disable=not progress, leave=False):
+        path = paths.depth_view_path(out, rec.model_id)
+        if path.exists():
+            continue
+        mesh = trimesh.load(out / rec.mesh_path, process=False)
+        rows = []
+        for n in views.SUPPORTED:
+            dv = cached_depth_views(mesh.vertices, mesh.faces, n, size,
+                                    out / "cache" / "depth_views")
+            for j in range(n):
+                rows.append({"model_id": rec.model_id, "n_views": n, "view_index": j,
+                             "depth": encode_unit_depth(dv["depth"][j]),
+                             "depth_min_m": float(dv["depth_min_m"][j]),
+                             "depth_max_m": float(dv["depth_max_m"][j]),
+                             "distance_m": float(dv["distance_m"]),
+                             "focal_px": float(dv["focal_px"])})
+        parquet.write(path, rows, schema=arrow_schema)

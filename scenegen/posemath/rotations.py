@@ -41,11 +41,6 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ], axis=-1)
 
 
-def quat_conjugate(q: np.ndarray) -> np.ndarray:
-    q = np.asarray(q, dtype=np.float64)
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
 def axis_angle_matrix(axis: np.ndarray, angle: float | np.ndarray) -> np.ndarray:
     """Rotation matrices about a unit axis by angle(s): (3,), (...) -> (..., 3, 3)."""
     axis = np.asarray(axis, dtype=np.float64)

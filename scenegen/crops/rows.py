@@ -1,32 +1,20 @@
-"""Rendered frames + settled spec -> crop rows (the schema in shards.py), with view labels."""
+"""Rendered frames + settled spec -> crop rows (the schema in store/schema.py), with view labels."""
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
-from . import crop, labels, scene, symmetry
-from .cameras import camera_arrays
-from .catalog import ModelRecord
-from .config import Config
-from .rotations import allocentric, matrix_to_quat
+from ..catalog import ModelRecord
+from ..config import Config
+from ..posemath import labels, symmetry
+from ..posemath.rotations import allocentric, matrix_to_quat
+from ..scene.cameras import camera_arrays
+from ..scene.spec import SceneSpec, model_to_camera
+from ..store.images import encode_depth, encode_mask, encode_rgb
+from . import crop
 
 
-def encode_png(img: np.ndarray, level: int = 1) -> bytes:
-    """PNG bytes. Level 0 (stored) decodes about 2.7x faster than level 1 here, and the
-    Parquet column's zstd then compresses it to about the size of a level-1 PNG."""
-    ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, level])
-    if not ok:
-        raise RuntimeError("PNG encoding failed")
-    return buf.tobytes()
-
-
-def depth_to_png(depth_m: np.ndarray, scale_mm: float) -> bytes:
-    v = np.clip(np.rint(depth_m * 1000.0 / scale_mm), 0, 65535).astype(np.uint16)
-    return encode_png(v, level=0)
-
-
-def scene_rows(spec: dict, frames: list, models: dict[str, ModelRecord],
+def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                meshes: dict[str, tuple[np.ndarray, np.ndarray]], cfg: Config
                ) -> tuple[list[dict], int]:
     """Crop rows for every visible object in every frame; returns (rows, skipped)."""
@@ -42,7 +30,7 @@ def scene_rows(spec: dict, frames: list, models: dict[str, ModelRecord],
         for obj in spec["objects"]:
             rec = models[obj["model_id"]]
             verts, faces = meshes[obj["model_id"]]
-            R, t = scene.model_to_camera(obj, cam)
+            R, t = model_to_camera(obj, cam)
             amodal, uvz = crop.amodal_mask(verts, faces, K, R, t, W, H)
             visible = fr.instance == obj["instance_index"] + 1
             vis = crop.visibility(visible, amodal)
@@ -63,9 +51,9 @@ def scene_rows(spec: dict, frames: list, models: dict[str, ModelRecord],
                 "model_id": obj["model_id"], "image_size": [W, H],
                 "cam_K": K.ravel().tolist(), "crop_box": c.crop_box,
                 "crop_K": c.crop_K.ravel().tolist(), "crop_size": cc.size,
-                "rgb": encode_png(cv2.cvtColor(c.rgb, cv2.COLOR_RGB2BGR), level=0),
-                "mask_visib": encode_png(c.mask.astype(np.uint8) * 255),
-                "depth": depth_to_png(c.depth, cc.depth_scale_mm),
+                "rgb": encode_rgb(c.rgb),
+                "mask_visib": encode_mask(c.mask),
+                "depth": encode_depth(c.depth, cc.depth_scale_mm),
                 "depth_scale_mm": cc.depth_scale_mm,
                 "cam_R_m2c": R.ravel().tolist(), "cam_t_m2c": t.tolist(),
                 "quat_m2c": q.tolist(), "quat_allo": q_allo.tolist(),

@@ -1,0 +1,39 @@
+"""The errors scenegen raises on purpose, under one base, and the exit codes they map to.
+
+Every message is one line that names the file or field and, where there is one, the fix.
+The CLI turns them into exit codes in one place (`cli.main`):
+
+    0  everything asked for was done
+    1  the run finished, but some scenes, shards or files failed (the summary lists them)
+    2  the run could not start (bad argument, config, input folder or output folder)
+"""
+
+from __future__ import annotations
+
+EXIT_OK, EXIT_PARTIAL, EXIT_CANNOT_START = 0, 1, 2
+
+
+class ScenegenError(Exception):
+    """Base of every error scenegen raises on purpose; str() is the one-line message."""
+
+    exit_code = EXIT_CANNOT_START
+
+
+class ConfigError(ScenegenError, ValueError):
+    """A config file, override or flag that cannot be applied; says which and why."""
+
+
+class ModelLoadError(ScenegenError):
+    """A model file that cannot be used; str() names the file and the reason."""
+
+    def __init__(self, path, reason: str):
+        self.path, self.reason = path, reason
+        super().__init__(f"{path}: {reason}")
+
+
+class GeometryError(ScenegenError, ValueError):
+    """Geometry that cannot become a usable model; the message is the reason."""
+
+
+class BuildError(ScenegenError, RuntimeError):
+    """A build that cannot start; the message says why and what to do."""

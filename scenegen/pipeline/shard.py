@@ -1,0 +1,117 @@
+"""One shard: its scenes sampled, settled, rendered and cropped, written atomically.
+
+A shard (`shard_size` consecutive scenes) is a pure function of (config, catalog, shard
+index): it writes only its own two files, each to a temporary name renamed into place when
+complete. Nothing here knows about process pools or schedulers.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import catalog
+from ..config import Config
+from ..scene.spec import SceneSpec
+from ..store import paths, schema
+from ..store.hashing import sha256_file
+
+log = logging.getLogger(__name__)
+
+
+def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
+              keep_frames: bool = False, progress_queue=None) -> dict:
+    """Build one shard; returns its manifest entry (status "complete")."""
+    import trimesh
+
+    from ..crops.rows import scene_rows
+    from ..render.blender import BlenderRenderer
+    from ..scene.sample import sample_scene
+    from ..scene.settle import settle_scene
+    from ..store import parquet
+
+    t0 = time.perf_counter()
+    recs = [r for r in catalog.read_catalog(out) if r.status == "ok"]
+    models = {r.model_id: r for r in recs}
+    mesh_paths = {r.model_id: out / r.mesh_path for r in recs}
+    meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    renderer = BlenderRenderer(cfg.render.resolved(),
+                               keep_frames=(out / paths.FRAMES) if keep_frames else None)
+    crop_rows, scene_table, failures = [], [], []
+    log.info("shard %d: scenes %d..%d", index, *scene_range)
+    try:
+        for s in range(*scene_range):
+            spec = sample_scene(cfg, recs, cfg.dataset.seed, s)
+            rows, skipped, render_s, crop_s = [], 0, 0.0, 0.0
+            try:
+                spec = settle_scene(spec, models, out, cfg)
+                if spec["status"] == "ok":
+                    for o in spec["objects"]:
+                        if o["model_id"] not in meshes:
+                            m = trimesh.load(mesh_paths[o["model_id"]], process=False)
+                            meshes[o["model_id"]] = (np.asarray(m.vertices), np.asarray(m.faces))
+                    t1 = time.perf_counter()
+                    frames = renderer.render_scene(spec, mesh_paths)
+                    t2 = time.perf_counter()
+                    rows, skipped = scene_rows(spec, frames, models, meshes, cfg)
+                    render_s, crop_s = t2 - t1, time.perf_counter() - t2
+            except Exception as exc:  # a failing scene is recorded and the shard goes on
+                log.exception("scene %s failed", spec["scene_id"])
+                spec["status"], spec["reason"] = "failed", f"{type(exc).__name__}: {exc}"
+            if spec["status"] != "ok":
+                failures.append(f"{spec['scene_id']}: {spec['reason']}")
+                rows = []
+            crop_rows += rows
+            scene_table.append(scene_row(spec, len(rows), skipped, render_s, crop_s))
+            if progress_queue is not None:
+                progress_queue.put({"samples": len(rows), "failed": int(spec["status"] != "ok")})
+    finally:
+        renderer.close()
+    meta = {"config_hash": cfg.hash(), "shard_index": index, "scenes": list(scene_range),
+            "config": cfg.to_dict()}
+    crops_path = paths.shard_path(out, paths.CROPS, index)
+    scenes_path = paths.shard_path(out, paths.SCENES, index)
+    parquet.write(crops_path, crop_rows, schema=parquet.schema(schema.CROP_COLUMNS),
+                  metadata=meta, row_group_size=64)
+    parquet.write(scenes_path, scene_table, schema=parquet.schema(schema.SCENE_COLUMNS),
+                  metadata=meta)
+    files = {k: {"bytes": p.stat().st_size, "sha256": sha256_file(p)}
+             for k, p in ((paths.CROPS, crops_path), (paths.SCENES, scenes_path))}
+    seconds = round(time.perf_counter() - t0, 2)
+    log.info("shard %d: %d rows, %d scenes failed, %.1f s", index, len(crop_rows),
+             len(failures), seconds)
+    return {"index": index, "scenes": list(scene_range), "status": "complete",
+            "rows": len(crop_rows), "scenes_failed": len(failures), "files": files,
+            "seconds": seconds, "scene_failures": failures}
+
+
+def scene_row(spec: SceneSpec, n_samples: int, skipped: int, render_s: float,
+              crop_s: float) -> dict:
+    """The scenes-table row of a scene (schema.SCENE_COLUMNS)."""
+    cams = spec["cameras"]
+    return {"scene_id": spec["scene_id"], "scene_index": spec["scene_index"],
+            "status": spec["status"], "reason": spec["reason"],
+            "spec": json.dumps(spec, sort_keys=True), "physics": json.dumps(spec["physics"]),
+            "n_objects": len(spec["objects"]),
+            "model_ids": [o["model_id"] for o in spec["objects"]],
+            "material_ids": [o["material_id"] for o in spec["objects"]],
+            "table_material_id": spec["table_material_id"],
+            "light_position": spec["light"]["position"], "light_power_w": spec["light"]["power_w"],
+            "camera_kind": [c["kind"] for c in cams], "cam_K": [c["cam_K"] for c in cams],
+            "cam_R_w2c": [c["cam_R_w2c"] for c in cams], "cam_t_w2c": [c["cam_t_w2c"] for c in cams],
+            "samples": n_samples, "skipped": skipped, "render_s": round(render_s, 3),
+            "crop_s": round(crop_s, 3)}
+
+
+def clean_sys_path() -> None:
+    """Spawned workers inherit the parent's sys.path; if the parent had imported bpy, that
+    holds Blender's script folders, whose pure-Python `bpy` would shadow the real module."""
+    sys.path[:] = [p for p in sys.path
+                   if not (f"{os.sep}scripts{os.sep}" in p and "blender" in p.lower()
+                           or f"bpy{os.sep}" in p and f"{os.sep}scripts" in p)]

@@ -1,0 +1,41 @@
+"""Reading Cycles' multi-layer pass EXR back: RGB, z-depth and object index.
+
+Blender writes one part per pass (`ViewLayer.Combined`, `ViewLayer.Depth`,
+`ViewLayer.Object Index`); the OpenEXR package reads them without Blender.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+CLIP_END = 20.0  # camera clip distance, metres: depth at or beyond it is "no hit"
+
+
+def _srgb(linear: np.ndarray) -> np.ndarray:
+    c = np.clip(linear, 0.0, 1.0)
+    s = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
+    return (s * 255.0 + 0.5).astype(np.uint8)
+
+
+def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rgb uint8, depth float32 metres with 0 = no hit, instance ids int32) from a pass EXR."""
+    import OpenEXR
+
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        chans = {}
+        for part in f.parts:
+            for name, ch in part.channels.items():
+                chans[f"{part.name}.{name}"] = ch.pixels
+
+    def pick(*suffixes):
+        for k, v in chans.items():
+            if any(k.endswith(s) for s in suffixes):
+                return v
+        raise KeyError(f"{path}: no channel ending in {suffixes}; have {sorted(chans)}")
+    rgb = np.stack([pick("Combined.R"), pick("Combined.G"), pick("Combined.B")], axis=-1)
+    depth = np.asarray(pick("Depth.Z", "Depth.V"), dtype=np.float32)
+    idx = np.asarray(pick("IndexOB.X", "Object Index.X", "IndexOB.V"), dtype=np.float32)
+    depth = np.where(np.isfinite(depth) & (depth < CLIP_END * 0.999), depth, 0.0)
+    return _srgb(rgb), depth.astype(np.float32), np.rint(idx).astype(np.int32)

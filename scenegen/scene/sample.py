@@ -1,0 +1,77 @@
+"""Drawing a scene spec from (dataset seed, scene index) alone.
+
+`sample_scene` draws everything but the object poses: models, materials, light, cameras, from
+one generator seeded with [seed, index]. `place` draws initial poses above the table (a
+generator of its own per physics attempt, [seed, index, 1, attempt], so restarts do not shift
+the other draws). The same inputs give byte-identical JSON on any machine.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..catalog import ModelRecord
+from ..config import TABLE_HALF_M as TABLE_HALF
+from ..config import Config
+from ..posemath.rotations import matrix_to_quat, random_rotations
+from ..render import library
+from . import cameras
+from .spec import SceneSpec, scene_id
+
+
+def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
+                 weights: np.ndarray | None = None) -> SceneSpec:
+    """The scene spec (without settled poses) for scene `index` of dataset `seed`."""
+    ok = sorted((m for m in models if m.status == "ok"), key=lambda m: m.model_id)
+    if not ok:
+        raise ValueError("no usable models in the catalog: nothing to put in a scene")
+    rng = np.random.default_rng([seed, index])
+    preset = cfg.render.resolved()
+    n = int(rng.integers(cfg.scene.objects_min, cfg.scene.objects_max + 1))
+    p = None if weights is None else np.asarray(weights, dtype=np.float64) / np.sum(weights)
+    picks = rng.choice(len(ok), size=n, replace=True, p=p)
+    lib = library.library()
+    objects = []
+    for i, k in enumerate(picks):
+        mat = lib.objects[int(rng.integers(len(lib.objects)))]
+        objects.append({"instance_index": i, "model_id": ok[k].model_id,
+                        "material_id": mat["id"], "material_jitter": library.jitter(rng)})
+    table = lib.woods[int(rng.integers(len(lib.woods)))]
+    lc = cfg.light
+    light = {"position": [float(rng.uniform(-lc.xy_range_m, lc.xy_range_m)),
+                          float(rng.uniform(-lc.xy_range_m, lc.xy_range_m)),
+                          float(rng.uniform(lc.z_min_m, lc.z_max_m))],
+             "power_w": float(rng.uniform(lc.power_min_w, lc.power_max_w)),
+             "ambient_strength": float(lc.ambient_strength)}
+    cams = cameras.sample_rig(rng, cfg.cameras, preset.width, preset.height)
+    return {"scene_id": scene_id(seed, index), "dataset_seed": int(seed),
+            "scene_index": int(index), "config_hash": cfg.hash(), "objects": objects,
+            "table_material_id": table["id"], "table_jitter": library.jitter(rng),
+            "light": light, "cameras": cams, "status": "planned", "reason": "", "physics": {}}
+
+
+def place(spec: SceneSpec, models: dict[str, ModelRecord], cfg: Config, attempt: int
+          ) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """Initial poses above the table without overlaps (bounding spheres), by rejection.
+
+    Returns (kept instance indices, positions (K, 3), quaternions (K, 4)); an object that
+    cannot be placed in `placement_tries` draws is left out.
+    """
+    rng = np.random.default_rng([spec["dataset_seed"], spec["scene_index"], 1, attempt])
+    sc = cfg.scene
+    kept, pos, radii = [], [], []
+    rots = random_rotations(rng, len(spec["objects"]))
+    for obj in spec["objects"]:
+        r = 0.5 * float(np.linalg.norm(models[obj["model_id"]].extents))
+        h = max(sc.spawn_half_extent_m, 0.0)
+        for _ in range(sc.placement_tries):
+            xy = rng.uniform(-min(h, TABLE_HALF - r), min(h, TABLE_HALF - r), size=2)
+            z = r + rng.uniform(sc.spawn_z_min_m, sc.spawn_z_max_m)
+            c = np.array([xy[0], xy[1], z])
+            if all(np.linalg.norm(c - q) > r + rq for q, rq in zip(pos, radii)):
+                kept.append(obj["instance_index"])
+                pos.append(c)
+                radii.append(r)
+                break
+    quats = matrix_to_quat(rots[kept]) if kept else np.zeros((0, 4))
+    return kept, np.array(pos).reshape(-1, 3), quats

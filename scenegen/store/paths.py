@@ -1,0 +1,42 @@
+"""Where every file of a dataset (or catalog) folder lives: the one definition of the layout.
+
+    OUT/manifest.json                  the build record (config, hash, shards and their status)
+    OUT/models.parquet                 catalog records; OUT/models/<id>.ply, collision/<id>.obj
+    OUT/views.parquet                  the 80- and 168-view spheres
+    OUT/depth_views/<model_id>.parquet depth views of each model
+    OUT/crops/shard-NNNNN.parquet      training samples
+    OUT/scenes/shard-NNNNN.parquet     one row per scene
+    OUT/logs/                          per-worker logs
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+MANIFEST = "manifest.json"
+MODELS = "models.parquet"
+VIEWS = "views.parquet"
+DEPTH_VIEWS = "depth_views"
+CROPS = "crops"
+SCENES = "scenes"
+LOGS = "logs"
+FRAMES = "frames"
+SHARD_KINDS = (CROPS, SCENES)
+
+
+def shard_name(index: int) -> str:
+    return f"shard-{index:05d}.parquet"
+
+
+def shard_path(out: str | Path, kind: str, index: int) -> Path:
+    """OUT/<kind>/shard-NNNNN.parquet, kind one of SHARD_KINDS."""
+    return Path(out) / kind / shard_name(index)
+
+
+def depth_view_path(out: str | Path, model_id: str) -> Path:
+    return Path(out) / DEPTH_VIEWS / f"{model_id}.parquet"
+
+
+def temp_beside(path: Path, pid: int) -> Path:
+    """The temporary name a file is written under before it is renamed into place."""
+    return path.with_name(f".{path.name}.tmp{pid}")
