@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 SCENES ?= 4
 DEMO_OUT ?= demo_out
 
-.PHONY: demo test install install-test clean
+.PHONY: demo test test-fast lint install install-test clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,13 @@ demo: $(VENV)/.installed
 
 test: $(VENV)/.installed-test
 	$(PY) -m pytest -q
+
+# pure-Python tests only (no Blender renders, no long runs): under 30 s
+test-fast: $(VENV)/.installed-test
+	$(PY) -m pytest -q -m "not blender and not slow"
+
+lint: $(VENV)/.installed-test
+	$(VENV)/bin/ruff check scenegen tests benchmarks materials manifests
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT)

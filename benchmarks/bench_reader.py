@@ -1,34 +1,45 @@
 """Decoded samples per second from one process (the trainer's reader).
 
-    .venv/bin/python benchmarks/bench_reader.py OUT
+    .venv/bin/python benchmarks/bench_reader.py OUT [--json FILE]
 """
 
-import sys
-import time
+from _common import parser, report, timer
 
-from scenegen import dataset
 
-ds = dataset.open(sys.argv[1])
-n = len(ds)
-for i in range(min(n, 64)):
-    ds[i]  # warm the shard cache
-reps = max(1, 3000 // n)
-t = time.perf_counter()
-for _ in range(reps):
-    for i in range(n):
-        ds[i]
-dt = time.perf_counter() - t
-print(f"{n * reps} decoded samples ({ds[0]['rgb'].shape[0]} px crops) in {dt:.2f} s: "
-      f"{n * reps / dt:.0f} samples/s")
-t = time.perf_counter()
-rows = [ds.row(i) for i in range(n)]
-dt_raw = time.perf_counter() - t
-print(f"row access without decoding: {n / dt_raw:.0f} rows/s")
-for threads in (1, 2, 4):
-    t = time.perf_counter()
-    k = 0
-    for _ in range(reps):
-        for s in ds.iter(threads=threads):
-            k += 1
-    dt = time.perf_counter() - t
-    print(f"iter(threads={threads}): {k / dt:.0f} samples/s")
+def main(argv=None) -> dict:
+    ap = parser(__doc__)
+    ap.add_argument("out", help="a built dataset folder")
+    args = ap.parse_args(argv)
+    from scenegen import dataset
+
+    ds = dataset.open(args.out)
+    n = len(ds)
+    for i in range(min(n, 64)):
+        ds[i]  # warm the shard cache
+    reps = max(1, 3000 // n)
+    with timer() as t:
+        for _ in range(reps):
+            for i in range(n):
+                ds[i]
+    figures = {"samples": n * reps, "crop_px": int(ds[0]["rgb"].shape[0]),
+               "getitem_per_s": round(n * reps / t(), 1)}
+    print(f"{n * reps} decoded samples ({figures['crop_px']} px crops) in {t():.2f} s: "
+          f"{n * reps / t():.0f} samples/s")
+    with timer() as t:
+        for i in range(n):
+            ds.row(i)
+    figures["raw_rows_per_s"] = round(n / t(), 1)
+    print(f"row access without decoding: {n / t():.0f} rows/s")
+    for threads in (1, 2, 4):
+        k = 0
+        with timer() as t:
+            for _ in range(reps):
+                for _ in ds.iter(threads=threads):
+                    k += 1
+        figures[f"iter_threads{threads}_per_s"] = round(k / t(), 1)
+        print(f"iter(threads={threads}): {k / t():.0f} samples/s")
+    return report(figures, args.json)
+
+
+if __name__ == "__main__":
+    main()

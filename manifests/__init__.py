@@ -1,1 +1,1 @@
-"""Package data: mapped into the installed package as scenegen.resources.manifests (pyproject.toml)."""
+"""Package data, installed as scenegen.resources.manifests (see pyproject.toml)."""

@@ -1,1 +1,1 @@
-"""Package data: mapped into the installed package as scenegen.resources.materials (pyproject.toml)."""
+"""Package data, installed as scenegen.resources.materials (see pyproject.toml)."""

@@ -8,7 +8,8 @@ set -euo pipefail
 OUT=${OUT:?set OUT to the dataset folder prepared by 'scenegen build --dry-run'}
 python - <<PY
 from pathlib import Path
-from scenegen.build import read_manifest, run_shard
+from scenegen.pipeline import run_shard
+from scenegen.store.manifest import read_manifest
 from scenegen.config import Config
 out = Path("$OUT"); man = read_manifest(out)
 i = int("$SLURM_ARRAY_TASK_ID"); e = man["shards"][i]

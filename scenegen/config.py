@@ -18,7 +18,6 @@ from typing import Any
 
 from .errors import ConfigError
 
-
 # The table: a 1 m x 1 m slab whose top face is z = 0. Physics and renderer share it.
 TABLE_HALF_M = 0.5
 TABLE_THICKNESS_M = 0.05
@@ -194,7 +193,7 @@ class Config:
         return "\n".join(lines) + "\n"
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any], source: str = "config") -> "Config":
+    def from_dict(cls, data: dict[str, Any], source: str = "config") -> Config:
         cfg = cls()
         for section, values in data.items():
             if not hasattr(cfg, section) or not isinstance(values, dict):
@@ -205,7 +204,7 @@ class Config:
         return cfg
 
     @classmethod
-    def load(cls, path: str | Path) -> "Config":
+    def load(cls, path: str | Path) -> Config:
         path = Path(path)
         try:
             data = tomllib.loads(path.read_text())

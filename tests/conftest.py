@@ -18,7 +18,7 @@ def demo_catalog(tmp_path_factory) -> Path:
     return out
 
 
-def small_config(**render) -> Config:
+def _small_config(**render) -> Config:
     """A config for fast real runs: tiny frames, few samples, few cameras."""
     cfg = Config()
     cfg.render.preset = "preview"
@@ -32,7 +32,7 @@ def small_config(**render) -> Config:
     return cfg
 
 
-def three_demo_models(dst: Path) -> tuple[Path, Path]:
+def _three_demo_models(dst: Path) -> tuple[Path, Path]:
     """A models folder with three demo parts and their symmetry manifest."""
     names = ["hex_nut.ply", "plain_washer.ply", "l_bracket.ply"]
     dst.mkdir(parents=True, exist_ok=True)
@@ -42,3 +42,15 @@ def three_demo_models(dst: Path) -> tuple[Path, Path]:
     man = dst.parent / "symmetry.json"
     man.write_text(json.dumps({"models": {n: doc["models"][n] for n in names}}))
     return dst, man
+
+
+@pytest.fixture(scope="session")
+def small_config():
+    """Factory: small_config(**render) -> a fresh Config for fast real runs."""
+    return _small_config
+
+
+@pytest.fixture(scope="session")
+def three_demo_models():
+    """Factory: three_demo_models(dst) -> (models folder, labels file)."""
+    return _three_demo_models

@@ -8,18 +8,20 @@ import pyarrow.parquet as pq
 import pytest
 import trimesh
 
-from conftest import small_config, three_demo_models
 from scenegen import dataset
 from scenegen.crops import crop
 from scenegen.errors import BuildError
 from scenegen.pipeline import build
 from scenegen.posemath import rotations, views
-from scenegen.store import paths, schema as shards
+from scenegen.store import paths
+from scenegen.store import schema as shards
 from scenegen.store.manifest import read_manifest
+
+pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
+def built(tmp_path_factory, small_config, three_demo_models):
     root = tmp_path_factory.mktemp("e2e")
     models, man = three_demo_models(root / "models")
     cfg = small_config()
@@ -139,7 +141,7 @@ def test_deleted_shard_is_rebuilt_alone_and_labels_are_identical(built):
     assert after["shards"][0] == before["shards"][0]
 
 
-def test_config_change_is_refused_without_force(built):
+def test_config_change_is_refused_without_force(built, small_config):
     cfg, out, models, man, _ = built
     other = small_config()
     other.dataset.scenes, other.dataset.shard_size = 2, 1

@@ -1,7 +1,6 @@
 """The catalog on real files of every format, real bad input, units and caching."""
 
 import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +64,10 @@ def test_every_format_loads_into_one_normalised_mesh(tmp_path):
     assert recs["cube.igs"].units == "mm" and recs["cube.igs"].units_source == "declared"
     assert recs["box.stl"].units_source == "default"
     assert recs["pin.glb"].units == "m"
-    # glTF is Y up: the cylinder's axis (glTF Y... trimesh's Z) ends up along model -Y or Z
+    # glTF is Y up: the cylinder written along the file's Z axis lies along model -Y after
+    # the Y-up -> Z-up turn (x, y, z) -> (x, -z, y), so its longest extent is Y
+    ext = recs["pin.glb"].extents
+    assert np.argmax(ext) == 1 and ext[1] == pytest.approx(2 * ext[0], rel=0.02)
     assert recs["box.stl"].n_faces_source == 12
 
 
@@ -154,15 +156,13 @@ def test_second_ingest_is_cached_and_ids_are_stable(tmp_path):
     src.mkdir()
     for i in range(3):
         trimesh.creation.annulus(r_min=3, r_max=8, height=2 + i).export(src / f"washer{i}.stl")
-    t0 = time.perf_counter()
     first = ingest(src, tmp_path / "cat")
-    cold = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    written = {p: p.stat().st_mtime_ns for p in (tmp_path / "cat" / "models").iterdir()}
     second = ingest(src, tmp_path / "cat")
-    warm = time.perf_counter() - t0
     assert second.cached == 3 and first.cached == 0
     assert [r.model_id for r in first.records] == [r.model_id for r in second.records]
-    assert warm < cold
+    # a cache hit reads no model file and writes no mesh
+    assert {p: p.stat().st_mtime_ns for p in (tmp_path / "cat" / "models").iterdir()} == written
     assert catalog.model_id_for("a/b.step", "00ff") == catalog.model_id_for("a/b.step", "00ff")
     assert catalog.model_id_for("a/b.step", "00ff") != catalog.model_id_for("a/c.step", "00ff")
     (src / "washer0.stl").write_bytes(trimesh.creation.box((1, 2, 3)).export(file_type="stl"))
@@ -189,3 +189,12 @@ def test_ingest_command_exits_nonzero_only_when_nothing_is_usable(tmp_path, caps
     assert cli.main(["models", "ingest", str(src), "--out", str(tmp_path / "cat")]) == 0
     out = capsys.readouterr().out
     assert "broken.stl" in out and "rejected" in out
+
+
+def test_bytecode_caches_and_hidden_folders_are_not_models(tmp_path):
+    src = tmp_path / "models"
+    for sub in ("__pycache__", ".git"):
+        (src / sub).mkdir(parents=True)
+        (src / sub / "junk.pyc").write_bytes(b"\x00" * 16)
+    trimesh.creation.box((10, 10, 10)).export(src / "box.stl")
+    assert [r[0] for r in catalog.discover(src)] == ["box.stl"]

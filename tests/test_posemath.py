@@ -47,7 +47,7 @@ def test_adjacent_viewpoints_match_the_paper_spacing():
         np.fill_diagonal(d, np.inf)
         nn = d.min(axis=1)
         print(f"N={n}: adjacent d_rot {nn.min():.2f}..{nn.max():.2f} deg (paper {paper})")
-        assert abs(nn.max() - paper) < 1.5 if n == 80 else nn.max() < 21.0
+        assert abs(nn.max() - paper) < 0.5  # 21.25 and 18.0 here
 
 
 def test_nearest_view_of_each_view_is_itself():

@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 import trimesh
 
+from scenegen.config import RenderPreset
 from scenegen.crops import crop, depth_views
 from scenegen.posemath import views
+from scenegen.render import convert
 from scenegen.render import library as materials
 from scenegen.scene import cameras
-from scenegen.config import RenderPreset
-from scenegen.render import convert
 
+pytestmark = pytest.mark.blender
 bpy = pytest.importorskip("bpy")
 from scenegen.render.blender import BlenderRenderer  # noqa: E402
 
@@ -77,10 +78,14 @@ def test_cube_depth_at_the_centre_pixel_is_the_analytic_distance(tmp_path, rende
     frame = renderer.render_scene(spec, paths)[0]
     assert frame.depth[35, 47] == pytest.approx(0.6 - 0.1, abs=1e-3)
     assert frame.instance[35, 47] == 1
-    # the table around it: depth 0.6 where the ray hits the table top (z = 0)
-    ray = np.array([(0 - K[0, 2]) / K[0, 0], (0 - K[1, 2]) / K[1, 1], 1.0])
-    assert frame.depth[0, 0] == pytest.approx(0.6, abs=1e-3)
-    assert ray[2] == 1.0
+    # looking straight down, z-depth is constant on each horizontal plane and the cube's
+    # sides face away: every cube pixel is its top (0.5 m), every other pixel the table (0.6 m)
+    cube = frame.instance == 1
+    assert np.allclose(frame.depth[cube], 0.5, atol=1e-4)
+    assert np.allclose(frame.depth[~cube], 0.6, atol=1e-4)
+    # and the top face covers the pixels its corners project around (f * 0.1 / 0.5 px across)
+    side_px = K[0, 0] * 0.1 / 0.5
+    assert abs(np.sqrt(cube.sum()) - side_px) < 1.5
 
 
 def test_instance_mask_equals_the_projected_silhouette(tmp_path, renderer):

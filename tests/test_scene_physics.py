@@ -7,8 +7,8 @@ import pytest
 import trimesh
 
 from scenegen import catalog, scene
-from scenegen.scene import cameras
 from scenegen.config import CameraConfig, Config, PhysicsConfig
+from scenegen.scene import cameras
 from scenegen.scene.physics import Body, simulate
 
 

@@ -7,8 +7,17 @@
     demo_models/  the bundled demo parts
 """
 
-from .ingest import (DEMO_DIR, DEMO_LABELS, IngestResult, ModelRecord, discover, ingest,
-                     load_labels, model_id_for, read_catalog)
+from .ingest import (
+                     DEMO_DIR,
+                     DEMO_LABELS,
+                     IngestResult,
+                     ModelRecord,
+                     discover,
+                     ingest,
+                     load_labels,
+                     model_id_for,
+                     read_catalog,
+)
 from .normalise import decimate, diameter, normalise
 
 __all__ = ["DEMO_DIR", "DEMO_LABELS", "IngestResult", "ModelRecord", "decimate", "diameter",

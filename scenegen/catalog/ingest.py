@@ -109,7 +109,9 @@ def discover(root: Path) -> list[tuple[str, Path | None, str | None]]:
     root = root.resolve()
     found = []
     for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
-        dirnames.sort()
+        # Python's byte-code caches and hidden folders are never models (an installed
+        # package's demo folder has a __pycache__)
+        dirnames[:] = sorted(d for d in dirnames if d != "__pycache__" and not d.startswith("."))
         for d in list(dirnames):
             full = Path(dirpath) / d
             if full.is_symlink():

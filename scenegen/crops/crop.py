@@ -2,7 +2,8 @@
 
 Visible mask: rendered instance ids. Amodal silhouette: the normalised mesh projected with the
 pose and rasterised (one cv2.fillConvexPoly per front-facing triangle, 4x supersampled,
-a pixel in when at least half covered), within the frame. `visib_fract` = px_count_visib / px_count_all, as BOP defines it. Bounding boxes are
+a pixel in when at least half covered), within the frame. `visib_fract` =
+px_count_visib / px_count_all, as BOP defines it. Bounding boxes are
 [x, y, w, h] in frame pixels: `bbox_obj` of the projected model clipped to the frame,
 `bbox_visib` of the visible mask.
 

@@ -13,7 +13,7 @@ Directions are ordered as generated below, rolls vary fastest: view = 4 * direct
 from __future__ import annotations
 
 import itertools
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
@@ -86,7 +86,7 @@ def directions(n_views: int) -> np.ndarray:
     raise ValueError(f"n_views must be one of {SUPPORTED}, got {n_views}")
 
 
-@lru_cache(maxsize=None)
+@cache
 def _view_sphere(n_views: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     dirs = directions(n_views)
     R = np.stack([roll_matrix(k) @ look_at_origin(d) for d in dirs for k in range(N_ROLLS)])

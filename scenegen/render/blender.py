@@ -26,6 +26,7 @@ from ..logs import quiet_c_output
 from . import convert
 from .exr import CLIP_END, read_exr
 
+
 @dataclass
 class Frame:
     camera_index: int

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,7 @@ class Library:
         raise KeyError(f"material {material_id!r} is not in the material library")
 
 
-@lru_cache(maxsize=None)
+@cache
 def library(directory: str | None = None) -> Library:
     """The library: the packaged one, or the JSON files in `directory`."""
     woods = _read(directory, "table_woods.json")["materials"]

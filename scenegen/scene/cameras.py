@@ -40,9 +40,11 @@ def intrinsics(width: int, height: int, hfov_deg: float) -> np.ndarray:
     return np.array([[f, 0.0, (width - 1) / 2.0], [0.0, f, (height - 1) / 2.0], [0.0, 0.0, 1.0]])
 
 
-def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 0.0, 1.0])
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray | None = None
             ) -> tuple[np.ndarray, np.ndarray]:
-    """World-to-camera (R, t), OpenCV axes, camera at `eye` looking at `target`, upright."""
+    """World-to-camera (R, t), OpenCV axes, camera at `eye` looking at `target`, upright
+    (image x orthogonal to `up`, default world +Z)."""
+    up = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, dtype=np.float64)
     eye = np.asarray(eye, dtype=np.float64)
     z = np.asarray(target, dtype=np.float64) - eye
     z /= np.linalg.norm(z)

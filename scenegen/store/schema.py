@@ -43,7 +43,7 @@ CROP_COLUMNS: list[tuple[str, str, str]] = [
     ("view_dist_80", "list<float32>[80]", "symmetry-aware d_rot to each of the 80 views, degrees"),
     ("view_dist_168", "list<float32>[168]", "the same for the 168 views"),
     ("sym_orders", "list<int32>[3]", "symmetry orders about model X, Y, Z; 0 = infinite"),
-    ("sym_source", "string", "where the orders came from: label | estimated"),
+    ("sym_source", "string", "where the orders came from: label (by hand) or estimated (geometry)"),
     ("material_id", "string", "object material (materials/object_materials.json)"),
     ("table_material_id", "string", "table material (materials/table_woods.json)"),
 ]
@@ -75,7 +75,7 @@ DEPTH_VIEW_COLUMNS: list[tuple[str, str, str]] = [
     ("model_id", "string", "catalog model id"),
     ("n_views", "int32", "80 or 168"),
     ("view_index", "int32", "index into views.parquet for this n_views"),
-    ("depth", "binary", "PNG, 16-bit: normalised depth * 65535 (see depth_views.py)"),
+    ("depth", "binary", "PNG, 16-bit: normalised depth * 65535 (see crops/depth_views.py)"),
     ("depth_min_m", "float64", "metric depth of the nearest hit"),
     ("depth_max_m", "float64", "metric depth of the farthest hit"),
     ("distance_m", "float64", "camera distance from the model origin"),
@@ -97,3 +97,7 @@ def schema_markdown() -> str:
         out += [f"| `{n}` | `{t}` | {d} |" for n, t, d in cols]
         out.append("")
     return "\n".join(out)
+
+
+if __name__ == "__main__":
+    print(schema_markdown(), end="")

@@ -1,0 +1,60 @@
+"""What the benchmarks share: a command line with --json, a demo catalog, RSS, a timer.
+
+Every benchmark is `python benchmarks/NAME.py [options] [--json FILE]`: it prints a few
+lines for a person and, with --json, writes every figure it measured for scripts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
+
+
+def parser(doc: str) -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(description=doc.strip().splitlines()[0])
+    ap.add_argument("--json", type=Path, help="write the measured figures to this file")
+    return ap
+
+
+def report(results: dict, json_path: Path | None) -> dict:
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n")
+        print(f"figures: {json_path}")
+    return results
+
+
+def demo_catalog(cfg=None, out: str | Path | None = None):
+    """The bundled demo parts ingested into a fresh (or given) folder: (out, IngestResult)."""
+    from scenegen import catalog
+    from scenegen.config import Config
+
+    cfg = cfg or Config()
+    out = Path(out or tempfile.mkdtemp(prefix="scenegen-bench-"))
+    res = catalog.ingest(catalog.DEMO_DIR, out, cfg.catalog, labels=catalog.DEMO_LABELS,
+                         progress=False)
+    return out, res
+
+
+def rss_mib() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS"):
+                return int(line.split()[1]) / 1024
+    return 0.0
+
+
+@contextmanager
+def timer():
+    """with timer() as t: ...; t() -> seconds since the block started (frozen at its end)."""
+    t0 = time.perf_counter()
+    end = []
+    yield lambda: (end[0] if end else time.perf_counter()) - t0
+    end.append(time.perf_counter())

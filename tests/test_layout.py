@@ -1,0 +1,85 @@
+"""The package's boundaries, its schema document, and an installed wheel's data files."""
+
+import ast
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from scenegen import resources
+from scenegen.store import schema
+
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / "scenegen"
+# heavy dependency -> the only modules (relative to scenegen/) allowed to import it
+IMPORT_RULES = {
+    "bpy": {"render/blender.py", "render/materials.py"},
+    "mathutils": {"render/blender.py"},
+    "pybullet": {"scene/physics.py"},
+    "pyarrow": {"store/parquet.py"},
+    "matplotlib": set(),  # the QA report's plots module, once it exists
+}
+
+
+def imported_modules(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def test_heavy_dependencies_are_imported_only_in_their_module():
+    offenders = []
+    for path in sorted(PKG.rglob("*.py")):
+        rel = path.relative_to(PKG).as_posix()
+        for dep in imported_modules(path) & set(IMPORT_RULES):
+            if rel not in IMPORT_RULES[dep]:
+                offenders.append(f"{rel} imports {dep}")
+    assert not offenders, offenders
+
+
+def test_package_imports_without_blender_pybullet_or_pyarrow():
+    code = ("import sys, scenegen, scenegen.cli, scenegen.catalog, scenegen.scene, "
+            "scenegen.crops.rows, scenegen.posemath.labels, scenegen.render.library, "
+            "scenegen.render.convert, scenegen.pipeline; "
+            "bad = [m for m in ('bpy', 'pybullet', 'pyarrow', 'matplotlib') if m in sys.modules];"
+            "print(bad); sys.exit(1 if bad else 0)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+
+
+def test_schema_document_is_the_printout_of_the_schema_module():
+    doc = (ROOT / "docs" / "SCHEMA.md").read_text()
+    start = "<!-- tables: python -m scenegen.store.schema -->\n"
+    body = doc[doc.index(start) + len(start):doc.index("<!-- end tables")]
+    assert body == schema.schema_markdown(), "regenerate docs/SCHEMA.md: python -m scenegen.store.schema"
+
+
+def test_label_fields_are_the_crop_columns_without_images():
+    names = [c[0] for c in schema.CROP_COLUMNS]
+    assert set(schema.LABEL_FIELDS) | set(schema.IMAGE_COLUMNS) == set(names)
+    assert not set(schema.LABEL_FIELDS) & set(schema.IMAGE_COLUMNS)
+
+
+@pytest.mark.slow
+def test_wheel_carries_every_data_file_the_code_loads(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps",
+                          "-q", "-w", str(tmp_path), str(ROOT)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    (wheel,) = tmp_path.glob("scenegen-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for package, files in resources.FILES.items():
+        folder = package.replace(".", "/")
+        for f in files:
+            assert f"{folder}/{f}" in names, f"{folder}/{f} missing from {wheel.name}"
+    demo = {n for n in names if n.startswith("scenegen/catalog/demo_models/") and n.endswith(".ply")}
+    assert len(demo) == len(list((PKG / "catalog" / "demo_models").glob("*.ply"))) >= 10
+    for package, files in resources.FILES.items():  # and the code finds them where they are
+        for f in files:
+            assert resources.path(package, f).is_file()
