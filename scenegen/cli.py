@@ -69,7 +69,14 @@ def parser() -> argparse.ArgumentParser:
     ing = msub.add_parser("ingest", help="ingest a folder of CAD files into a catalog")
     ing.add_argument("dir", type=Path)
     ing.add_argument("--out", type=Path, required=True, help="catalog folder")
+    ing.add_argument("--workers", type=int, help="processes (default: one per core)")
     _common(ing)
+    sym = msub.add_parser("symmetry", help="estimate (and evaluate) the symmetry of a catalog")
+    sym.add_argument("catalog_dir", type=Path)
+    sym.add_argument("--eval", type=Path, metavar="LABELS",
+                     help="labels JSON to score the estimates against (precision/recall/F1)")
+    sym.add_argument("--json", type=Path, help="write the table and scores to this file")
+    _common(sym)
 
     mat = sub.add_parser("materials", help="material library")
     matsub = mat.add_subparsers(dest="materials_cmd", required=True)
@@ -90,6 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.cmd == "build":
             return _build(args)
+        if args.cmd == "models" and args.models_cmd == "symmetry":
+            return _symmetry(args)
         if args.cmd == "models":
             return _ingest(args)
         if args.cmd == "materials":
@@ -111,10 +120,55 @@ def _ingest(args) -> int:
     cfg = _config_from(args)
     if not args.dir.is_dir():
         raise ModelLoadError(args.dir, "no such folder")
-    res = catalog.ingest(args.dir, args.out, cfg.catalog, labels=args.labels)
+    res = catalog.ingest(args.dir, args.out, cfg.catalog, labels=args.labels,
+                         workers=args.workers)
     print(res.summary())
     print(f"records: {args.out / 'models.parquet'}")
     return EXIT_OK if res.ok else EXIT_PARTIAL
+
+
+def _symmetry(args) -> int:
+    import json
+
+    from .catalog import estimate_catalog, load_labels
+    from .catalog.symmetry import evaluate
+    from .errors import ModelLoadError
+    from .store import paths
+
+    cfg = _config_from(args)
+    if not (args.catalog_dir / paths.MODELS).exists():
+        raise ModelLoadError(args.catalog_dir, "not a catalog (no models.parquet); run "
+                             "`scenegen models ingest DIR --out CATALOG_DIR` first")
+    table = estimate_catalog(args.catalog_dir, cfg.catalog)
+    print(f"{'model':<40} {'used':<14} {'estimated':<14} source")
+    for src, (rec, res) in table.items():
+        mark = "" if res["orders"] == rec.sym_orders else "  <- differs"
+        print(f"{src[:40]:<40} {str(rec.sym_orders):<14} {str(res['orders']):<14} "
+              f"{rec.sym_source}{mark}")
+    secs = sorted(res["seconds"] for _, res in table.values() if "seconds" in res)
+    doc = {"models": {src: {"orders_used": rec.sym_orders, "orders_estimated": res["orders"],
+                            "sym_source": rec.sym_source, "note": res["note"]}
+                      for src, (rec, res) in table.items()}}
+    if secs:
+        print(f"median estimate time {secs[len(secs) // 2]:.2f} s per model")
+    if args.eval is not None:
+        truth = {k: v["sym_orders"] for k, v in load_labels(args.eval).items() if "sym_orders" in v}
+        from .posemath.symmetry import orders_to_ints
+
+        truth = {k: orders_to_ints(v) for k, v in truth.items()}
+        score = evaluate({src: res["orders"] for src, (_, res) in table.items()}, truth)
+        doc["eval"] = score
+        print(f"\nagainst {args.eval}: {score['models']} models, exact orders on "
+              f"{score['exact']:.1%}, class-mean F1 {score['class_mean_f1']:.3f}")
+        print(f"  {'order':<6} {'precision':>9} {'recall':>7} {'F1':>6} {'support':>8}")
+        for c, v in score["per_class"].items():
+            print(f"  {c:<6} {v['precision']:>9.3f} {v['recall']:>7.3f} {v['f1']:>6.3f} "
+                  f"{v['support']:>8}")
+        for k, v in score["disagreements"].items():
+            print(f"  differs: {k}: label {v['label']}, estimated {v['estimated']}")
+    if args.json is not None:
+        args.json.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+    return EXIT_OK
 
 
 def _build(args) -> int:

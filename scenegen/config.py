@@ -37,6 +37,17 @@ class CatalogConfig:
     vhacd_resolution: int = 20_000
     vhacd_depth: int = 10
     vhacd_timeout_s: float = 60.0  # past this the convex hull is used (and the record says so)
+    # Symmetry from the geometry (catalog/symmetry.py): a rotation is a symmetry when at most
+    # `symmetry_outlier_fraction` of the surface moves farther than `symmetry_tolerance` x the
+    # diameter from it (0.5%: about half a pixel of a 128 px crop, which shifts the
+    # anti-aliased edge pixels it crosses by half their value).
+    estimate_symmetry: bool = True
+    align_to_symmetry: bool = True  # re-express models in their symmetry frame
+    symmetry_tolerance: float = 0.005
+    symmetry_outlier_fraction: float = 0.01
+    symmetry_max_order: int = 60
+    symmetry_samples: int = 2000  # surface points moved by each candidate rotation
+    symmetry_dense_samples: int = 40_000  # surface points the distances are measured to
 
 
 @dataclass

@@ -64,10 +64,14 @@ def test_every_format_loads_into_one_normalised_mesh(tmp_path):
     assert recs["cube.igs"].units == "mm" and recs["cube.igs"].units_source == "declared"
     assert recs["box.stl"].units_source == "default"
     assert recs["pin.glb"].units == "m"
-    # glTF is Y up: the cylinder written along the file's Z axis lies along model -Y after
-    # the Y-up -> Z-up turn (x, y, z) -> (x, -z, y), so its longest extent is Y
-    ext = recs["pin.glb"].extents
+    # glTF is Y up: the cylinder written along the file's Z axis lies along -Y after the
+    # loader's Y-up -> Z-up turn (x, y, z) -> (x, -z, y), so its longest extent is Y; ingest
+    # then puts its axis of revolution on model Z (the symmetry frame)
+    from scenegen.catalog import cad
+
+    ext = cad.load(src / "pin.glb").mesh.extents
     assert np.argmax(ext) == 1 and ext[1] == pytest.approx(2 * ext[0], rel=0.02)
+    assert np.argmax(recs["pin.glb"].extents) == 2 and recs["pin.glb"].sym_orders == [2, 2, 0]
     assert recs["box.stl"].n_faces_source == 12
 
 

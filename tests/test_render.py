@@ -38,9 +38,7 @@ def cube_spec(tmp_path, cam, size=0.1, yaw=0.3):
 def camera(eye, width=96, height=72, hfov=50.0):
     R, t = cameras.look_at(np.asarray(eye, dtype=float), np.array([0.0, 0.0, 0.05]))
     K = cameras.intrinsics(width, height, hfov)
-    return {"index": 0, "kind": "oblique", "width": width, "height": height,
-            "cam_K": K.ravel().tolist(), "cam_R_w2c": R.ravel().tolist(),
-            "cam_t_w2c": t.tolist()}
+    return cameras.camera_record(0, "oblique", K, R, t, width, height)
 
 
 @pytest.fixture(scope="module")
@@ -72,8 +70,7 @@ def test_cube_depth_at_the_centre_pixel_is_the_analytic_distance(tmp_path, rende
     # camera straight above the cube, looking down: centre pixel sees the top face at z = size
     R, t = cameras.overhead(np.array([0.0, 0.0, 0.6]), 0.0)
     K = cameras.intrinsics(95, 71, 40.0)  # odd sizes: a pixel centre sits on the optical axis
-    cam = {"index": 0, "kind": "overhead", "width": 95, "height": 71,
-           "cam_K": K.ravel().tolist(), "cam_R_w2c": R.ravel().tolist(), "cam_t_w2c": t.tolist()}
+    cam = cameras.camera_record(0, "overhead", K, R, t, 95, 71)
     spec, paths = cube_spec(tmp_path, cam)
     frame = renderer.render_scene(spec, paths)[0]
     assert frame.depth[35, 47] == pytest.approx(0.6 - 0.1, abs=1e-3)
@@ -127,8 +124,7 @@ def test_every_material_in_the_library_compiles_and_renders(tmp_path, renderer):
                      "pose": {"t": [x, y, 0.035], "q": [1, 0, 0, 0]}})
     R, t = cameras.overhead(np.array([0.0, 0.0, 1.2]), 0.0)
     K = cameras.intrinsics(128, 128, 40.0)
-    cam = {"index": 0, "kind": "overhead", "width": 128, "height": 128,
-           "cam_K": K.ravel().tolist(), "cam_R_w2c": R.ravel().tolist(), "cam_t_w2c": t.tolist()}
+    cam = cameras.camera_record(0, "overhead", K, R, t, 128, 128)
     spec = {"scene_id": "materials", "objects": objs, "table_material_id": "wood_oak_natural",
             "table_jitter": {}, "light": {"position": [0, 0, 1.5], "power_w": 300.0},
             "cameras": [cam]}

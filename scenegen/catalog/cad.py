@@ -24,6 +24,9 @@ FORMATS = {
     ".stl": "stl", ".obj": "obj", ".ply": "ply", ".off": "off",
     ".glb": "glb", ".gltf": "gltf",
 }
+# Files that accompany a model (materials, textures, glTF buffers, readmes): not models.
+COMPANION_EXTENSIONS = {".mtl", ".png", ".jpg", ".jpeg", ".tga", ".bmp", ".tif", ".tiff",
+                        ".bin", ".txt", ".md", ".pdf", ".json"}
 # Formats that can carry scripts or are executables: never opened.
 CODE_EXTENSIONS = {".blend", ".blend1", ".py", ".pyc", ".sh", ".bat", ".exe", ".dll", ".so",
                    ".ma", ".mb", ".max", ".fbx", ".usd", ".usda", ".usdc", ".usdz", ".js"}
@@ -40,6 +43,8 @@ class Loaded:
     units_source: str  # "declared" | "format" (glTF: metres) | "default"
     n_bodies: int
     notes: list[str] = field(default_factory=list)
+    # 4x4 from the file's own coordinates to `mesh` (metres; glTF also turned Z up)
+    file_to_mesh: np.ndarray = field(default_factory=lambda: np.eye(4))
 
 
 def format_of(path: Path) -> str | None:
@@ -162,10 +167,15 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
     mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
     mesh = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64) * to_m,
                            np.asarray(mesh.faces), process=False)
+    # the readers hand over metres (STEP), mm (IGES) or the file's numbers (meshes); the
+    # file's own numbers are in `units`
+    file_to_mesh = np.diag([UNIT_TO_M[units]] * 3 + [1.0])
+    if fmt in ("glb", "gltf"):
+        file_to_mesh = Y_UP_TO_Z_UP.copy()
     n_bodies = len(meshes)
     if fmt == "obj":  # trimesh joins OBJ objects that share a material; count them here
         n_bodies = max(n_bodies, len(re.findall(rb"^o\s", data, re.M)))
     if n_bodies > 1:
         notes.append(f"{n_bodies} bodies merged into one rigid body")
     return Loaded(mesh=mesh, units=units, units_source=units_source,
-                  n_bodies=n_bodies, notes=notes)
+                  n_bodies=n_bodies, notes=notes, file_to_mesh=file_to_mesh)

@@ -20,6 +20,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .. import resources
 from ..config import CatalogConfig
 from ..errors import GeometryError, ModelLoadError
@@ -27,12 +29,13 @@ from ..posemath import symmetry
 from ..store import paths
 from ..store.hashing import sha256_file
 from . import cad
+from . import symmetry as estimator
 from .collision import build_collision
-from .normalise import diameter, normalise
+from .normalise import diameter, normalise, realign
 
 log = logging.getLogger(__name__)
 
-CATALOG_VERSION = "1"  # bump when normalisation changes, to invalidate caches
+CATALOG_VERSION = "2"  # bump when normalisation changes, to invalidate caches
 DEMO_DIR = Path(str(resources.path(resources.DEMO_MODELS, "")))
 DEMO_LABELS = Path(str(resources.path(resources.MANIFESTS, "demo_symmetry_labels.json")))
 _SKIP_NAMES = {"make_demo_models.py", "__init__.py"}
@@ -62,6 +65,12 @@ class ModelRecord:
     repaired: bool = False
     mesh_path: str = ""  # relative to the catalog dir
     collision_path: str = ""
+    # the symmetry estimate (catalog/symmetry.py), whatever sym_source says
+    sym_orders_estimated: list[int] = field(default_factory=lambda: [1, 1, 1])
+    sym_residuals: str = ""  # JSON: what each decision was based on
+    sym_note: str = ""  # e.g. a hand label that disagrees with the estimate
+    # 4x4 row-major: model-frame metres = T @ [x, y, z, 1] of the source file's own coordinates
+    source_to_model: list[float] = field(default_factory=lambda: np.eye(4).ravel().tolist())
 
 
 @dataclass
@@ -83,10 +92,18 @@ class IngestResult:
                  f"({self.cached} from cache) -> {self.catalog_dir}",
                  f"  {'ok':<10}{n_ok:>5}", f"  {'repaired':<10}{n_rep:>5}",
                  f"  {'rejected':<10}{n_rej:>5}"]
+        ok = [r for r in self.records if r.status == "ok"]
+        n_lab = sum(r.sym_source == "label" for r in ok)
+        n_est = sum(r.sym_source == "estimated" for r in ok)
+        n_sym = sum(r.sym_orders != [1, 1, 1] for r in ok)
+        lines.append(f"  symmetry: {n_sym} of {len(ok)} symmetric; {n_est} estimated, "
+                     f"{n_lab} hand-labelled")
         for r in self.records:
             if r.repaired or r.status == "rejected":
                 tag = "repaired" if r.status == "ok" else "rejected"
                 lines.append(f"  {tag:<9} {r.source_path}: {r.reason}")
+            if r.sym_note:
+                lines.append(f"  symmetry  {r.source_path}: {r.sym_note}")
         return "\n".join(lines)
 
 
@@ -123,7 +140,8 @@ def discover(root: Path) -> list[tuple[str, Path | None, str | None]]:
         for name in sorted(filenames):
             full = Path(dirpath) / name
             rel = full.relative_to(root).as_posix()
-            if name.startswith(".") or name in _SKIP_NAMES or name.endswith(".json"):
+            if (name.startswith(".") or name in _SKIP_NAMES
+                    or Path(name).suffix.lower() in cad.COMPANION_EXTENSIONS):
                 continue
             if full.is_symlink():
                 target = full.resolve()
@@ -147,10 +165,13 @@ def _inside(path: Path, root: Path) -> bool:
 
 
 def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig | None = None,
-           labels: Path | None = None, progress: bool = True) -> IngestResult:
-    """Ingest every file under models_dir into catalog_dir; never stops on a bad file."""
-    from tqdm import tqdm
+           labels: Path | None = None, progress: bool = True,
+           workers: int | None = 1) -> IngestResult:
+    """Ingest every file under models_dir into catalog_dir; never stops on a bad file.
 
+    `workers` > 1 (None: one per core) ingests files in that many processes; records keep
+    the folder's order either way.
+    """
     from ..store import parquet
 
     cfg = cfg or CatalogConfig()
@@ -163,10 +184,10 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
         (out / sub).mkdir(parents=True, exist_ok=True)
     hand = load_labels(labels)
     params = json.dumps({"v": CATALOG_VERSION, **dataclasses.asdict(cfg)}, sort_keys=True)
-    records, cached = [], 0
-    files = discover(root)
-    for rel, path, reason in tqdm(files, desc="ingest", unit="file", disable=not progress,
-                                  leave=False):
+    records: list[ModelRecord | None] = []
+    todo: list[tuple[int, tuple, Path]] = []
+    cached = 0
+    for rel, path, reason in discover(root):
         if reason is not None:
             records.append(_rejected(rel, "", reason))
             continue
@@ -178,13 +199,76 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
         if rec is not None:
             cached += 1
         else:
-            rec = _ingest_one(root, rel, path, digest, out, cfg, label)
-            cache_file.write_text(json.dumps(dataclasses.asdict(rec)))
+            todo.append((len(records), (str(root), rel, str(path), digest, str(out),
+                                        dataclasses.asdict(cfg), label), cache_file))
         records.append(rec)
-    parquet.write(out / paths.MODELS, [dataclasses.asdict(r) for r in records],
-                 metadata={"catalog_params": params})
-    return IngestResult(records=records, seconds=time.perf_counter() - t0, cached=cached,
+    cache_files = {k: c for k, _, c in todo}
+    for k, rec in _run_all(todo, workers, progress):
+        records[k] = rec
+        cache_files[k].write_text(json.dumps(dataclasses.asdict(rec)))
+    done = [r for r in records if r is not None]
+    parquet.write(out / paths.MODELS, [dataclasses.asdict(r) for r in done],
+                  metadata={"catalog_params": params})
+    write_models_info(out, done)
+    return IngestResult(records=done, seconds=time.perf_counter() - t0, cached=cached,
                         catalog_dir=out)
+
+
+def _ingest_job(args) -> ModelRecord:
+    root, rel, path, digest, out, cfg_dict, label = args
+    return _ingest_one(Path(root), rel, Path(path), digest, Path(out), CatalogConfig(**cfg_dict),
+                       label)
+
+
+def _run_all(todo: list, workers: int | None, progress: bool):
+    """(index, record) for every job, in a process pool when workers > 1."""
+    from tqdm import tqdm
+
+    n = len(todo)
+    workers = min(workers or os.cpu_count() or 1, n) if n else 1
+    bar = tqdm(total=n, desc="ingest", unit="file", disable=not progress or n == 0,
+               leave=False)
+    try:
+        if workers <= 1:
+            for k, job, _ in todo:
+                yield k, _ingest_job(job)
+                bar.update(1)
+            return
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
+            futs = {pool.submit(_ingest_job, job): k for k, job, _ in todo}
+            for f in as_completed(futs):
+                yield futs[f], f.result()
+                bar.update(1)
+    finally:
+        bar.close()
+
+
+def write_models_info(out: Path, records: list[ModelRecord]) -> Path:
+    """BOP models_info.json for the usable models: obj_id 1.. in model_id order, sizes in mm,
+    symmetries about the model frame (whose origin lies on the symmetry axes)."""
+    info = {}
+    ok = sorted((r for r in records if r.status == "ok"), key=lambda r: r.model_id)
+    for k, r in enumerate(ok, start=1):
+        e = np.asarray(r.extents) * 1000.0
+        entry = symmetry.to_bop(r.sym_orders, r.diameter)
+        lo = _model_min_mm(out, r)
+        entry.update({"min_x": lo[0], "min_y": lo[1], "min_z": lo[2],
+                      "size_x": float(e[0]), "size_y": float(e[1]), "size_z": float(e[2]),
+                      "scenegen_model_id": r.model_id, "sym_source": r.sym_source})
+        info[str(k)] = entry
+    path = out / "models_info.json"
+    path.write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
+    return path
+
+
+def _model_min_mm(out: Path, rec: ModelRecord) -> list[float]:
+    import trimesh
+
+    m = trimesh.load(out / rec.mesh_path, process=False)
+    return [float(v) * 1000.0 for v in m.bounds[0]]
 
 
 def _from_cache(cache_file: Path, out: Path) -> ModelRecord | None:
@@ -221,6 +305,12 @@ def _ingest_one(root: Path, rel: str, path: Path, digest: str, out: Path, cfg: C
     try:
         loaded = cad.load(path, default_units=cfg.units)
         mesh, notes, n_source = normalise(loaded.mesh, cfg)
+        est = None
+        if cfg.estimate_symmetry:
+            est = estimator.estimate(mesh.vertices, mesh.faces, cfg)
+            if cfg.align_to_symmetry and not np.allclose(est.transform(), np.eye(4)):
+                realign(mesh, est.transform(), cfg)
+                notes.append("re-expressed in its symmetry frame")
     except ModelLoadError as exc:
         return _rejected(rel, digest, exc.reason)
     except GeometryError as exc:
@@ -231,13 +321,20 @@ def _ingest_one(root: Path, rel: str, path: Path, digest: str, out: Path, cfg: C
     n_hulls, coll_note = build_collision(mesh, out / coll_rel, cfg)
     if coll_note:
         notes.append(coll_note)
-    orders, source = [1, 1, 1], "unlabelled (identity assumed)"
+    orders, source, sym_note = [1, 1, 1], "unlabelled (identity assumed)", ""
+    if est is not None:
+        orders, source, sym_note = est.orders_int, "estimated", est.note
     if label and "sym_orders" in label:
-        orders = symmetry.orders_to_ints(label["sym_orders"])
-        symmetry.group(orders)  # raises on an invalid hand label
-        source = "label"
+        labelled = symmetry.orders_to_ints(label["sym_orders"])
+        symmetry.group(labelled)  # raises on an invalid hand label
+        if est is not None and labelled != est.orders_int:
+            sym_note = (f"hand label {labelled} disagrees with the estimate {est.orders_int}: "
+                        f"the label is used; check the part or the label")
+            log.warning("%s: %s", rel, sym_note)
+        orders, source = labelled, "label"
     notes = loaded.notes + notes
     repaired = [n for n in notes if n.startswith(("repaired", "decimated", "dropped"))]
+    to_model = mesh.metadata["to_model"] @ loaded.file_to_mesh
     return ModelRecord(
         model_id=mid, source_path=rel, sha256=digest, format=cad.format_of(path),
         units=loaded.units, units_source=loaded.units_source,
@@ -248,7 +345,10 @@ def _ingest_one(root: Path, rel: str, path: Path, digest: str, out: Path, cfg: C
         volume_m3=float(abs(mesh.volume) if mesh.is_watertight else mesh.convex_hull.volume),
         sym_orders=orders, sym_source=source, status="ok",
         reason="; ".join(notes) if notes else "", repaired=bool(repaired),
-        mesh_path=mesh_rel, collision_path=coll_rel)
+        mesh_path=mesh_rel, collision_path=coll_rel,
+        sym_orders_estimated=est.orders_int if est is not None else [1, 1, 1],
+        sym_residuals=json.dumps(est.residuals, sort_keys=True) if est is not None else "",
+        sym_note=sym_note, source_to_model=[float(v) for v in to_model.ravel()])
 
 
 def read_catalog(catalog_dir: str | Path) -> list[ModelRecord]:
@@ -257,3 +357,38 @@ def read_catalog(catalog_dir: str | Path) -> list[ModelRecord]:
     rows = parquet.read(Path(catalog_dir) / paths.MODELS)
     names = {f.name for f in dataclasses.fields(ModelRecord)}
     return [ModelRecord(**{k: v for k, v in r.items() if k in names}) for r in rows]
+
+
+def estimate_catalog(catalog_dir: str | Path, cfg: CatalogConfig | None = None,
+                     progress: bool = True) -> dict[str, tuple[ModelRecord, dict]]:
+    """Re-estimate the symmetry of every usable model of a catalog from its mesh.
+
+    Cached by mesh content and the symmetry settings under CATALOG_DIR/cache/symmetry/.
+    Returns source path -> (record, {"orders", "note", "residuals", "seconds"}).
+    """
+    import trimesh
+    from tqdm import tqdm
+
+    cfg = cfg or CatalogConfig()
+    out = Path(catalog_dir)
+    settings = {k: v for k, v in dataclasses.asdict(cfg).items() if k.startswith("symmetry")}
+    cache = out / "cache" / "symmetry"
+    cache.mkdir(parents=True, exist_ok=True)
+    result = {}
+    recs = [r for r in read_catalog(out) if r.status == "ok"]
+    for rec in tqdm(recs, desc="symmetry", unit="model", disable=not progress, leave=False):
+        mesh_file = out / rec.mesh_path
+        key = hashlib.sha256(f"{sha256_file(mesh_file)}\0{json.dumps(settings, sort_keys=True)}"
+                             .encode()).hexdigest()[:24]
+        path = cache / f"{key}.json"
+        if path.exists():
+            res = json.loads(path.read_text())
+        else:
+            m = trimesh.load(mesh_file, process=False)
+            t = time.perf_counter()
+            est = estimator.estimate(m.vertices, m.faces, cfg)
+            res = {"orders": est.orders_int, "note": est.note, "residuals": est.residuals,
+                   "seconds": round(time.perf_counter() - t, 3)}
+            path.write_text(json.dumps(res, sort_keys=True))
+        result[rec.source_path] = (rec, res)
+    return result

@@ -57,7 +57,17 @@ def normalise(mesh: trimesh.Trimesh, cfg: CatalogConfig) -> tuple[trimesh.Trimes
     trimesh.repair.fix_winding(m)
     if m.is_watertight and m.volume < 0:
         m.invert()
-    m.apply_translation(-m.bounds.mean(axis=0))
+    centre = m.bounds.mean(axis=0)
+    m.apply_translation(-centre)
+    to_model = np.eye(4)
+    to_model[:3, 3] = -centre
+    m.metadata["to_model"] = to_model
+    scale_to_policy(m, cfg)
+    return m, notes, n_source
+
+
+def scale_to_policy(m: trimesh.Trimesh, cfg: CatalogConfig) -> float:
+    """Scale a mesh in place by the catalog's scale policy; updates metadata to_model/scale."""
     diag = float(np.linalg.norm(m.extents))
     if cfg.scale_policy == "fit":
         scale = cfg.target_diagonal_m / diag
@@ -66,15 +76,27 @@ def normalise(mesh: trimesh.Trimesh, cfg: CatalogConfig) -> tuple[trimesh.Trimes
     elif cfg.scale_policy == "none":
         if diag >= cfg.max_diagonal_m:
             raise GeometryError(f"bounding-box diagonal {diag:.3f} m exceeds "
-                                     f"{cfg.max_diagonal_m} m with scale_policy 'none' (wrong "
-                                     f"--units?)")
+                                f"{cfg.max_diagonal_m} m with scale_policy 'none' (wrong "
+                                f"--units?)")
         scale = 1.0
     else:
         raise ConfigError(f"catalog.scale_policy: unknown policy {cfg.scale_policy!r} "
                           f"(choose one of {', '.join(SCALE_POLICIES)})")
     m.apply_scale(scale)
-    m.metadata["scale"] = scale
-    return m, notes, n_source
+    S = np.diag([scale, scale, scale, 1.0])
+    m.metadata["to_model"] = S @ m.metadata.get("to_model", np.eye(4))
+    m.metadata["scale"] = m.metadata.get("scale", 1.0) * scale
+    return scale
+
+
+def realign(m: trimesh.Trimesh, transform: np.ndarray, cfg: CatalogConfig) -> None:
+    """Re-express a normalised mesh in another frame (4x4, rigid), then re-apply the scale
+    policy to its new bounding box; metadata to_model follows."""
+    to_model = np.asarray(transform, dtype=np.float64) @ m.metadata.get("to_model", np.eye(4))
+    scale = m.metadata.get("scale", 1.0)
+    m.apply_transform(transform)
+    m.metadata["to_model"], m.metadata["scale"] = to_model, scale
+    scale_to_policy(m, cfg)
 
 
 def decimate(mesh: trimesh.Trimesh, face_budget: int) -> trimesh.Trimesh:

@@ -66,7 +66,8 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
         old = None
     out.mkdir(parents=True, exist_ok=True)
     result = prepare(cfg, out, Path(models_dir) if models_dir else None,
-                     Path(labels_path) if labels_path else None, progress=progress)
+                     Path(labels_path) if labels_path else None, progress=progress,
+                     workers=workers)
     if progress:
         print(result.summary(), file=sys.stderr)
     ranges = plan_shards(cfg.dataset.scenes, cfg.dataset.shard_size)

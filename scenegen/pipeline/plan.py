@@ -36,7 +36,7 @@ def plan_shards(n_scenes: int, shard_size: int) -> list[tuple[int, int]]:
 
 
 def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path | None,
-            progress: bool = True) -> catalog.IngestResult:
+            progress: bool = True, workers: int | None = None) -> catalog.IngestResult:
     """Catalog, views.parquet and depth views: everything shards share."""
     from ..crops.depth_views import write_depth_views
     from ..posemath import views
@@ -45,7 +45,7 @@ def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path |
     if models_dir is None:
         models_dir, labels_path = catalog.DEMO_DIR, labels_path or catalog.DEMO_LABELS
     result = catalog.ingest(models_dir, out, cfg.catalog, labels=labels_path,
-                            progress=progress)
+                            progress=progress, workers=workers)
     if not result.ok:
         raise BuildError(f"{models_dir}: no usable model among {len(result.records)} files\n"
                          f"{result.summary()}")

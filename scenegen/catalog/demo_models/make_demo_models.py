@@ -4,7 +4,8 @@
 
 Each part is a solid built from CSG primitives with manifold3d, in millimetres (as catalogue
 parts are), with its axis of rotational symmetry along Z. The symmetry orders about the model
-axes X, Y, Z, measured from the bounding-box centre, go to manifests/demo_models.json.
+axes X, Y, Z, measured from the bounding-box centre, go to manifests/demo_symmetry_labels.json
+(the L bracket's 2-fold axis is the diagonal of its XZ plane: ingest re-expresses it).
 """
 
 from __future__ import annotations
@@ -18,8 +19,13 @@ import numpy as np
 import trimesh
 
 HERE = Path(__file__).resolve().parent
-MANIFEST = HERE.parents[1] / "manifests" / "demo_models.json"
+MANIFEST = HERE.parents[2] / "manifests" / "demo_symmetry_labels.json"
 SEG = 48  # segments of a round surface
+ABOUT = ('Hand-labelled symmetry orders (X, Y, Z; 0 = infinite) of the bundled demo models, keyed '
+         "by path relative to the models folder. Orders are about the model's symmetry frame (Z "
+         'the axis of highest order, X a 2-fold axis orthogonal to it where there is one; the '
+         'source axes when the part is aligned with them). Labels take precedence over estimated '
+         'orders; a disagreement is reported by ingest.')
 
 
 def prism(n_sides: int, circumradius: float, height: float, phase: float = 0.0) -> m3.Manifold:
@@ -101,7 +107,7 @@ PARTS = {
     "plain_washer": (plain_washer, [2, 2, 0]),
     "hex_bolt": (hex_bolt, [1, 1, 6]),
     "socket_cap_screw": (socket_cap_screw, [1, 1, 6]),
-    "l_bracket": (l_bracket, [1, 1, 1]),
+    "l_bracket": (l_bracket, [1, 1, 2]),  # 2-fold about the XZ diagonal (legs swap)
     "tube_spacer": (tube_spacer, [2, 2, 0]),
     "t_fitting": (t_fitting, [1, 1, 2]),
     "wing_nut": (wing_nut, [1, 1, 2]),
@@ -126,9 +132,7 @@ def main() -> None:
                                   "description": name.replace("_", " ")}
         print(f"{path.name}: {len(mesh.faces)} faces, extents {np.round(mesh.extents, 2)} mm")
     MANIFEST.parent.mkdir(exist_ok=True)
-    doc = {"about": "Hand-labelled symmetry orders (X, Y, Z about the bbox centre; 0 = "
-                    "infinite) of the bundled demo models, keyed by path relative to the "
-                    "models folder. Labels here take precedence over estimated ones.",
+    doc = {"about": ABOUT,
            "models": entries}
     MANIFEST.write_text(json.dumps(doc, indent=2) + "\n")
 

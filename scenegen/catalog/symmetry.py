@@ -1,0 +1,365 @@
+"""Rotational symmetry of a model, estimated from its own surface.
+
+The rule (README, "Symmetry from the geometry"): a rotation is a symmetry of a model when at
+most `symmetry_outlier_fraction` of its surface moves farther than `symmetry_tolerance`
+(a fraction of the diameter) from the surface. The default tolerance, 1% of the diameter, is
+about one pixel of a 128 px crop (the crop spans the object's box plus a 20% margin), so a
+symmetry is what a camera cannot tell apart at crop resolution: a 48-sided "cylinder" counts
+as round, a helical thread whose pitch is several pixels does not, two bolt holes in a
+40-tooth gear break its 40-fold symmetry to 2-fold.
+
+How:
+- The centre: the area-weighted centroid of the surface, exact from the triangles. Every
+  symmetry of the surface fixes it, so it lies on every symmetry axis.
+- Candidate axes: eigenvectors of the surface's second-moment tensor (exact from the
+  triangles). A symmetry axis of order >= 3 makes the tensor degenerate in the plane
+  orthogonal to it, so a unique eigenvector is the candidate main axis and its 2-fold
+  perpendicular axes are searched by angle in that plane. A fully degenerate tensor (a cube,
+  a sphere) adds the dominant face normals and the source axes as candidates.
+- The order of an axis: infinite when rotations by several unrelated angles are all
+  symmetries; else the largest N <= `symmetry_max_order` such that every rotation by
+  2 pi k / N is a symmetry.
+- The frame: Z is the axis of highest order, X a 2-fold axis orthogonal to it where there is
+  one; the triple must form a valid group (`posemath.symmetry.is_valid`). A frame within
+  1 degree of the source axes (up to a signed permutation) snaps to them exactly.
+
+Distances are point-to-surface, approximated from a dense seeded sample with normals: for
+the k nearest samples, the distance to the sample's tangent plane combined with how far
+outside the sample's patch the point is. Everything is seeded: same mesh, same answer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from itertools import permutations, product
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..config import CatalogConfig
+from ..posemath.rotations import axis_angle_matrix
+from ..posemath.symmetry import INF, is_valid, orders_to_ints
+
+# unrelated angles (degrees): all symmetries -> a surface of revolution
+_INF_ANGLES = (7.3, 23.9, 47.1, 91.7, 137.5, 173.3)
+_SNAP_DEG = 1.0
+_DEGENERATE = 1e-3  # relative eigenvalue gap below which two moments count as equal
+
+
+@dataclass
+class SymmetryEstimate:
+    orders: tuple  # about the estimated frame's X, Y, Z; INF for a continuous axis
+    rotation: np.ndarray  # (3, 3) rows: the frame's X, Y, Z axes in the input mesh's frame
+    origin: np.ndarray  # (3,) a point on every symmetry axis, input frame
+    residuals: dict = field(default_factory=dict)  # per axis: what was measured
+    note: str = ""
+
+    @property
+    def orders_int(self) -> list[int]:
+        return orders_to_ints(self.orders)
+
+    def transform(self) -> np.ndarray:
+        """4x4 taking input-frame points to the symmetry frame: x' = R (x - origin)."""
+        T = np.eye(4)
+        T[:3, :3] = self.rotation
+        T[:3, 3] = -self.rotation @ self.origin
+        return T
+
+
+class _Surface:
+    """Seeded samples of a mesh surface and approximate point-to-surface distances."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, n_dense: int, n_query: int,
+                 seed: int = 0):
+        v = np.asarray(vertices, dtype=np.float64)
+        tri = v[np.asarray(faces)]
+        cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        area2 = np.linalg.norm(cross, axis=1)
+        keep = area2 > 0
+        tri, cross, area2 = tri[keep], cross[keep], area2[keep]
+        self.tri = tri
+        self.areas = area2 / 2.0
+        self.normals = cross / area2[:, None]
+        self.area = float(self.areas.sum())
+        rng = np.random.default_rng(seed)
+        self.dense, dense_faces = self._sample(rng, n_dense)
+        self.dense_normals = self.normals[dense_faces]
+        self.query, _ = self._sample(rng, n_query)
+        self.tree = cKDTree(self.dense)
+        self.patch = math.sqrt(self.area / n_dense)  # spacing of the dense samples
+
+    def _sample(self, rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+        f = rng.choice(len(self.tri), size=n, p=self.areas / self.area)
+        r1, r2 = rng.random(n), rng.random(n)
+        s = np.sqrt(r1)
+        a, b, c = self.tri[f, 0], self.tri[f, 1], self.tri[f, 2]
+        pts = (1 - s)[:, None] * a + (s * (1 - r2))[:, None] * b + (s * r2)[:, None] * c
+        return pts, f
+
+    def distances(self, pts: np.ndarray, k: int = 4) -> np.ndarray:
+        d, i = self.tree.query(pts, k=k)
+        diff = pts[:, None, :] - self.dense[i]
+        plane = np.abs(np.einsum("nkj,nkj->nk", diff, self.dense_normals[i]))
+        lateral = np.sqrt(np.maximum(d * d - plane * plane, 0.0))
+        out = np.sqrt(plane * plane + np.maximum(lateral - self.patch, 0.0) ** 2)
+        return out.min(axis=1)
+
+    def centroid(self) -> np.ndarray:
+        return (self.areas[:, None] * self.tri.mean(axis=1)).sum(axis=0) / self.area
+
+    def second_moments(self, c: np.ndarray) -> np.ndarray:
+        """Exact area-weighted integral of (x - c)(x - c)^T over the surface."""
+        t = self.tri - c
+        s = t.sum(axis=1)
+        m = np.einsum("fij,fik->fjk", t, t) + np.einsum("fj,fk->fjk", s, s)
+        return (self.areas[:, None, None] * m).sum(axis=0) / 12.0
+
+    def dominant_normals(self, n: int = 6) -> list[np.ndarray]:
+        """Directions of the largest flat areas (face normals, sign-folded, clustered)."""
+        nrm = self.normals * np.where(self.normals[:, [2]] < 0, -1.0, 1.0)
+        key = np.round(nrm, 2)
+        _, inv = np.unique(key, axis=0, return_inverse=True)
+        weight = np.bincount(inv.ravel(), weights=self.areas)
+        out = []
+        for g in np.argsort(weight)[::-1][:n]:
+            m = inv.ravel() == g
+            d = (nrm[m] * self.areas[m, None]).sum(axis=0)
+            out.append(d / np.linalg.norm(d))
+        return out
+
+
+class _Estimator:
+    def __init__(self, vertices, faces, cfg: CatalogConfig):
+        self.cfg = cfg
+        self.surf = _Surface(vertices, faces, cfg.symmetry_dense_samples, cfg.symmetry_samples)
+        v = np.asarray(vertices, dtype=np.float64)
+        self.diameter = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
+        self.tol = cfg.symmetry_tolerance * self.diameter
+        self.c = self.surf.centroid()
+        self.q = self.surf.query
+        self.q_coarse = self.q[: max(200, len(self.q) // 8)]
+        self.tests = 0
+
+    # ---- one rotation ------------------------------------------------------------------
+    def outliers(self, R: np.ndarray, coarse: bool = False) -> float:
+        """Fraction of surface samples that rotation R about the centre moves off the surface."""
+        q = self.q_coarse if coarse else self.q
+        self.tests += 1
+        moved = (q - self.c) @ R.T + self.c
+        return float((self.surf.distances(moved) > self.tol).mean())
+
+    def is_symmetry(self, R: np.ndarray) -> bool:
+        lim = self.cfg.symmetry_outlier_fraction
+        if self.outliers(R, coarse=True) > 4 * lim + 0.02:  # clearly not: skip the full test
+            return False
+        return self.outliers(R) <= lim
+
+    # ---- one axis ----------------------------------------------------------------------
+    def axis_order(self, axis: np.ndarray) -> tuple:
+        """(order, residual record) of a candidate axis through the centre."""
+        rec: dict = {}
+        inf_out = [self.outliers(axis_angle_matrix(axis, math.radians(a))) for a in _INF_ANGLES]
+        rec["inf_outliers_max"] = round(max(inf_out), 4)
+        if max(inf_out) <= self.cfg.symmetry_outlier_fraction:
+            return INF, rec
+        passing = [n for n in range(2, self.cfg.symmetry_max_order + 1)
+                   if self.is_symmetry(axis_angle_matrix(axis, 2 * math.pi / n))]
+        for N in sorted(passing, reverse=True):
+            ks = sorted(range(2, N // 2 + 1), key=lambda k: abs(k - N / 2))  # half turn first
+            if all(self.is_symmetry(axis_angle_matrix(axis, 2 * math.pi * k / N)) for k in ks):
+                rec["outliers"] = round(self.outliers(axis_angle_matrix(axis, 2 * math.pi / N)), 4)
+                nxt = N + 1
+                rec["outliers_next"] = round(
+                    self.outliers(axis_angle_matrix(axis, 2 * math.pi / nxt)), 4)
+                return N, rec
+        rec["outliers_half_turn"] = round(self.outliers(axis_angle_matrix(axis, math.pi)), 4)
+        return 1, rec
+
+    def perpendicular_two_fold(self, axis: np.ndarray, order) -> np.ndarray | None:
+        """A 2-fold axis orthogonal to `axis`, searched by angle, or None."""
+        u = _closest_perpendicular(axis)
+        w = np.cross(axis, u)
+        period = math.pi if math.isinf(order) or order < 2 else math.pi / order
+        if math.isinf(order):
+            cand = [0.0]
+        else:
+            steps = max(12, int(math.degrees(period) / 1.0))
+            grid = np.linspace(0.0, period, steps, endpoint=False)
+            scores = [self.outliers(axis_angle_matrix(_dir(u, w, p), math.pi), coarse=True)
+                      for p in grid]
+            best = float(grid[int(np.argmin(scores))])
+            step = period / steps
+            fine = best + np.linspace(-step, step, 21)
+            scores = [self._mean_dist(axis_angle_matrix(_dir(u, w, p), math.pi)) for p in fine]
+            cand = [float(fine[int(np.argmin(scores))])]
+        for p in cand:
+            d = _dir(u, w, p)
+            if self.is_symmetry(axis_angle_matrix(d, math.pi)):
+                return d
+        return None
+
+    def _mean_dist(self, R: np.ndarray) -> float:
+        moved = (self.q_coarse - self.c) @ R.T + self.c
+        return float(self.surf.distances(moved).mean())
+
+    # ---- the whole model ---------------------------------------------------------------
+    def run(self) -> SymmetryEstimate:
+        M = self.surf.second_moments(self.c)
+        lam, vec = np.linalg.eigh(M)
+        scale = max(abs(lam).max(), 1e-300)
+        axes = [vec[:, i] for i in range(3)]
+        gaps = [abs(lam[1] - lam[0]) / scale, abs(lam[2] - lam[1]) / scale]
+        rec: dict = {"tolerance": self.cfg.symmetry_tolerance,
+                     "outlier_fraction": self.cfg.symmetry_outlier_fraction,
+                     "moments": [float(x / scale) for x in lam]}
+        if gaps[0] < _DEGENERATE and gaps[1] < _DEGENERATE:
+            cands = axes + self.surf.dominant_normals() + list(np.eye(3))
+            main = self._best_axis(cands, rec)
+        elif gaps[0] < _DEGENERATE or gaps[1] < _DEGENERATE:
+            main = axes[2] if gaps[0] < _DEGENERATE else axes[0]  # the distinct eigenvector
+        else:
+            main = None
+        if main is not None:
+            oz, rz = self.axis_order(main)
+            x = self.perpendicular_two_fold(main, oz)
+            if x is None:
+                x = _closest_perpendicular(main)
+            frame = [x, np.cross(main, x), main]
+        else:  # three distinct moments: the symmetry axes (if any) are the eigenvectors
+            frame = axes
+        orders, recs = [], []
+        for a in frame:
+            o, r = self.axis_order(a)
+            orders.append(o)
+            recs.append(r)
+        frame, orders, recs = _arrange(frame, orders, recs)
+        note = ""
+        if not is_valid(tuple(orders)):
+            note = f"estimated orders {orders_to_ints(orders)} do not form a group"
+            if sum(math.isinf(o) for o in orders) > 1:
+                note += " (a sphere-like part: SO(3) is outside the X, Y, Z scheme)"
+                orders = [2, 2, INF]
+            else:
+                orders = [1, 1, orders[2]] if is_valid((1, 1, orders[2])) else [1, 1, 1]
+        R = np.stack(frame)
+        if all(o == 1 for o in orders):
+            R = np.eye(3)  # nothing to align to: keep the source axes
+        R = _snap(R)
+        origin = self.c.copy()
+        n_axes = sum(o != 1 for o in orders)
+        if n_axes == 1:  # one axis: anywhere along it; take the bbox centre's foot on it
+            a = R[int(np.argmax([o != 1 for o in orders]))]
+            origin = self.c - a * float(a @ self.c)
+        if n_axes == 0 or np.linalg.norm(origin) < 1e-6 * self.diameter:
+            origin = np.zeros(3)  # the bounding-box centre (input origin) is on the axes
+        rec["axes"] = {"XYZ"[i]: recs[i] for i in range(3)}
+        rec["tests"] = self.tests
+        return SymmetryEstimate(tuple(orders), R, origin, rec, note)
+
+    def _best_axis(self, cands: list[np.ndarray], rec: dict) -> np.ndarray:
+        best, best_o = cands[0], 1
+        for a in cands:
+            o, _ = self.axis_order(a)
+            if _rank(o) > _rank(best_o):
+                best, best_o = a, o
+        rec["degenerate"] = True
+        return best
+
+
+def estimate(vertices: np.ndarray, faces: np.ndarray, cfg: CatalogConfig | None = None
+             ) -> SymmetryEstimate:
+    """Orders of rotational symmetry and the symmetry frame of a mesh (see module doc)."""
+    return _Estimator(vertices, faces, cfg or CatalogConfig()).run()
+
+
+# ---- helpers -------------------------------------------------------------------------------
+
+def _rank(o) -> float:
+    return math.inf if math.isinf(o) else float(o)
+
+
+def _dir(u: np.ndarray, w: np.ndarray, phi: float) -> np.ndarray:
+    return math.cos(phi) * u + math.sin(phi) * w
+
+
+def _closest_perpendicular(a: np.ndarray) -> np.ndarray:
+    """A unit vector orthogonal to a: the projection of the source axis most orthogonal to it."""
+    a = a / np.linalg.norm(a)
+    e = np.eye(3)[int(np.argmin(np.abs(a)))]
+    u = e - (e @ a) * a
+    return u / np.linalg.norm(u)
+
+
+def _arrange(frame, orders, recs):
+    """Z = highest order; X = a 2-fold axis if Z has perpendicular ones; right-handed; among
+    equal orders, each axis keeps the source axis it is closest to."""
+    best = None
+    for perm in permutations(range(3)):
+        o = [orders[i] for i in perm]
+        f = [frame[i] for i in perm]
+        key_order = (_rank(o[2]), _rank(o[0]), _rank(o[1]))
+        align = sum(abs(f[k][k]) for k in range(3))
+        key = (key_order, align)
+        if best is None or key > best[0]:
+            best = (key, perm)
+    perm = best[1]
+    f = [np.asarray(frame[i], dtype=np.float64) for i in perm]
+    o = [orders[i] for i in perm]
+    r = [recs[i] for i in perm]
+    # signs: each axis points along its nearest source axis; Y completes a right-handed frame
+    for k in (0, 2):
+        j = int(np.argmax(np.abs(f[k])))
+        if f[k][j] < 0:
+            f[k] = -f[k]
+    f[1] = np.cross(f[2], f[0])
+    f[1] /= np.linalg.norm(f[1])
+    f[0] = np.cross(f[1], f[2])
+    return f, o, r
+
+
+def _snap(R: np.ndarray) -> np.ndarray:
+    """A frame within _SNAP_DEG of a signed permutation of the source axes becomes it."""
+    best, best_ang = None, math.inf
+    for perm in permutations(range(3)):
+        for signs in product((1.0, -1.0), repeat=3):
+            P = np.zeros((3, 3))
+            for i, (j, s) in enumerate(zip(perm, signs)):
+                P[i, j] = s
+            if np.linalg.det(P) < 0:
+                continue
+            c = (np.trace(P.T @ R) - 1.0) / 2.0
+            ang = math.degrees(math.acos(max(-1.0, min(1.0, c))))
+            if ang < best_ang:
+                best, best_ang = P, ang
+    return best if best_ang < _SNAP_DEG else R
+
+
+# ---- evaluation against labels (the paper's per-class precision / recall / F1) ------------
+
+def evaluate(pred: dict[str, list[int]], truth: dict[str, list[int]]) -> dict:
+    """Per-class precision, recall and F1 of the orders about each axis, pooled over X, Y, Z.
+
+    A class is an order value (1, 2, 3, ..., 0 = infinite). Keys present in both dicts are
+    compared; `exact` is the fraction of models whose three orders all match.
+    """
+    keys = sorted(set(pred) & set(truth))
+    pairs = [(int(t), int(p)) for k in keys for t, p in zip(truth[k], pred[k])]
+    classes = sorted({c for pair in pairs for c in pair}, key=lambda c: (c == 0, c))
+    per_class = {}
+    for c in classes:
+        tp = sum(t == c and p == c for t, p in pairs)
+        fp = sum(t != c and p == c for t, p in pairs)
+        fn = sum(t == c and p != c for t, p in pairs)
+        prec = tp / (tp + fp) if tp + fp else 1.0
+        rec = tp / (tp + fn) if tp + fn else 1.0
+        f1 = 2 * prec * rec / (prec + rec) if prec + rec else 0.0
+        per_class["inf" if c == 0 else str(c)] = {"precision": prec, "recall": rec, "f1": f1,
+                                                  "support": tp + fn}
+    exact = [k for k in keys if list(truth[k]) == list(pred[k])]
+    return {"models": len(keys), "exact": len(exact) / len(keys) if keys else 0.0,
+            "class_mean_f1": float(np.mean([v["f1"] for v in per_class.values()]))
+            if per_class else 0.0,
+            "per_class": per_class,
+            "disagreements": {k: {"label": list(truth[k]), "estimated": list(pred[k])}
+                              for k in keys if k not in exact}}
