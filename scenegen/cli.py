@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from .config import PRESETS, Config
-from .errors import EXIT_CANNOT_START, EXIT_OK, EXIT_PARTIAL, ScenegenError
+from .errors import EXIT_CANNOT_START, EXIT_OK, EXIT_PARTIAL, ScenegenError, UsageError
 
 log = logging.getLogger(__name__)
 
@@ -26,8 +26,42 @@ def _config_from(args) -> Config:
         value = getattr(args, flag, None)
         if value is not None:
             cfg.set(key, value, source=f"--{flag.replace('_', '-')}")
-    cfg.render.resolved()
-    return cfg
+    return cfg.validate()
+
+
+def _check_workers(args) -> None:
+    if getattr(args, "workers", None) is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: must be at least 1")
+
+
+def _check_out(path: Path, flag: str = "--out") -> None:
+    """OUT must be a folder or creatable as one; nothing is written here."""
+    import os
+
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"{flag} {path}: exists and is not a folder; give a folder path")
+    parent = path
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: {parent} is not a folder, so it cannot be created")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"{flag} {path}: {parent} is not writable")
+
+
+def _check_models(path: Path, flag: str) -> None:
+    """A readable folder holding at least one file the catalog can read."""
+    import os
+
+    from .catalog import cad, discover
+
+    if not path.is_dir():
+        raise UsageError(f"{flag} {path}: no such folder")
+    if not os.access(path, os.R_OK | os.X_OK):
+        raise UsageError(f"{flag} {path}: folder is not readable")
+    if not any(p is not None and cad.format_of(p) for _, p, _ in discover(path)):
+        raise UsageError(f"{flag} {path}: no CAD or mesh file in it (readable: "
+                         f"{', '.join(sorted(cad.FORMATS))})")
 
 
 def _common(p: argparse.ArgumentParser) -> None:
@@ -71,6 +105,19 @@ def parser() -> argparse.ArgumentParser:
     ing.add_argument("--out", type=Path, required=True, help="catalog folder")
     ing.add_argument("--workers", type=int, help="processes (default: one per core)")
     _common(ing)
+    gen = msub.add_parser("generate", help="write a procedural hardware catalog with labels")
+    gen.add_argument("--count", type=int, default=100, help="number of parts (default 100)")
+    gen.add_argument("--seed", type=int, default=0)
+    gen.add_argument("--out", type=Path, required=True, help="folder for the parts and labels")
+    gen.add_argument("--threads", action="store_true",
+                     help="helical threads on bolts and screws (breaks their axial symmetry)")
+    gen.add_argument("--formats", default="stl",
+                     help="comma-separated file formats, used in turn (stl,ply,obj,off,glb)")
+    gen.add_argument("--random-orientation", action="store_true",
+                     help="write each part turned by a random rotation")
+    gen.add_argument("--families", help="comma-separated families (default: all)")
+    gen.add_argument("--log-level", default="WARNING",
+                     choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     sym = msub.add_parser("symmetry", help="estimate (and evaluate) the symmetry of a catalog")
     sym.add_argument("catalog_dir", type=Path)
     sym.add_argument("--eval", type=Path, metavar="LABELS",
@@ -99,6 +146,8 @@ def main(argv: list[str] | None = None) -> int:
             return _build(args)
         if args.cmd == "models" and args.models_cmd == "symmetry":
             return _symmetry(args)
+        if args.cmd == "models" and args.models_cmd == "generate":
+            return _generate(args)
         if args.cmd == "models":
             return _ingest(args)
         if args.cmd == "materials":
@@ -115,16 +164,28 @@ def main(argv: list[str] | None = None) -> int:
 
 def _ingest(args) -> int:
     from . import catalog
-    from .errors import ModelLoadError
 
     cfg = _config_from(args)
-    if not args.dir.is_dir():
-        raise ModelLoadError(args.dir, "no such folder")
+    _check_workers(args)
+    _check_models(args.dir, "models folder")
+    _check_out(args.out)
     res = catalog.ingest(args.dir, args.out, cfg.catalog, labels=args.labels,
                          workers=args.workers)
     print(res.summary())
     print(f"records: {args.out / 'models.parquet'}")
     return EXIT_OK if res.ok else EXIT_PARTIAL
+
+
+def _generate(args) -> int:
+    from .catalog.generate import generate
+
+    path = generate(args.count, args.seed, args.out, threads=args.threads,
+                    formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()),
+                    random_orientation=args.random_orientation,
+                    families=args.families.split(",") if args.families else None)
+    print(f"{args.count} parts in {args.out}; labels: {path}")
+    print(f"next: scenegen build --models {args.out} --labels {path} --out DATASET")
+    return EXIT_OK
 
 
 def _symmetry(args) -> int:
@@ -172,15 +233,16 @@ def _symmetry(args) -> int:
 
 
 def _build(args) -> int:
-    from .errors import ModelLoadError
     from .pipeline import build
 
     cfg = _config_from(args)
     if args.print_config:
         print(cfg.to_toml(), end="")
         return EXIT_OK
-    if args.models is not None and not args.models.is_dir():
-        raise ModelLoadError(f"--models {args.models}", "no such folder")
+    _check_workers(args)
+    if args.models is not None:
+        _check_models(args.models, "--models")
+    _check_out(args.out)
     rep = build(cfg, args.out, models_dir=args.models, labels_path=args.labels,
                 workers=args.workers, force=args.force, dry_run=args.dry_run,
                 keep_frames=args.keep_frames)
@@ -190,6 +252,10 @@ def _build(args) -> int:
           f"failed; {rep.seconds:.1f} s")
     for f in rep.failures[:20]:
         print(f"  failed: {f}")
+    if rep.shards_built and rep.samples == 0:
+        print("error: the build produced no samples: every object view was below "
+              "crops.min_visib_fract / crops.min_px_visib, or every scene failed",
+              file=sys.stderr)
     print(f"dataset: {rep.out.resolve()}  (manifest.json, crops/, scenes/, models.parquet, "
           f"views.parquet, depth_views/, logs/)")
     return EXIT_OK if rep.ok else EXIT_PARTIAL

@@ -14,7 +14,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from .errors import ConfigError
 
@@ -23,84 +23,145 @@ TABLE_HALF_M = 0.5
 TABLE_THICKNESS_M = 0.05
 
 
+@dataclass(frozen=True)
+class Rule:
+    """What one config field accepts: a range (ge / gt / le / lt) or a set of choices."""
+
+    ge: float | None = None
+    gt: float | None = None
+    le: float | None = None
+    lt: float | None = None
+    choices: tuple | None = None
+
+    def allowed(self) -> str:
+        if self.choices is not None:
+            return "one of " + ", ".join(_toml_value(c) if isinstance(c, bool) else str(c)
+                                         for c in self.choices)
+        parts = []
+        if self.ge is not None:
+            parts.append(f">= {self.ge:g}")
+        if self.gt is not None:
+            parts.append(f"> {self.gt:g}")
+        if self.le is not None:
+            parts.append(f"<= {self.le:g}")
+        if self.lt is not None:
+            parts.append(f"< {self.lt:g}")
+        return " and ".join(parts) or "any value"
+
+    def ok(self, v) -> bool:
+        if self.choices is not None:
+            return v in self.choices
+        return ((self.ge is None or v >= self.ge) and (self.gt is None or v > self.gt)
+                and (self.le is None or v <= self.le) and (self.lt is None or v < self.lt))
+
+
+def rule(default, **kw):
+    """A dataclass field with its rule next to it: `x: float = rule(1.0, gt=0)`."""
+    return field(default=default, metadata={"rule": Rule(**kw)})
+
+
+UNITS = ("mm", "cm", "m", "inch")
+SCALE_POLICIES = ("fit", "shrink", "none")
+
+
 @dataclass
 class CatalogConfig:
-    units: str = "mm"  # applied where a file declares none (STL, OBJ, PLY, OFF)
+    units: str = rule("mm", choices=UNITS)  # applied where a file declares none (STL, OBJ, ...)
     # "fit": scale every model so its bbox diagonal equals target_diagonal_m;
     # "shrink": keep metric size, scale down only models whose diagonal exceeds max_diagonal_m;
     # "none": keep metric size (still rejected above max_diagonal_m).
-    scale_policy: str = "fit"
-    target_diagonal_m: float = 0.2
-    max_diagonal_m: float = 0.3  # SPEC: every bbox diagonal under 30 cm
-    face_budget: int = 200_000  # render meshes above this are decimated
-    convex_ratio: float = 0.85  # volume / hull volume above this -> the hull is the collision shape
-    vhacd_resolution: int = 20_000
-    vhacd_depth: int = 10
-    vhacd_timeout_s: float = 60.0  # past this the convex hull is used (and the record says so)
+    scale_policy: str = rule("fit", choices=SCALE_POLICIES)
+    target_diagonal_m: float = rule(0.2, gt=0.0)
+    max_diagonal_m: float = rule(0.3, gt=0.0)  # every bbox diagonal under 30 cm (the paper)
+    face_budget: int = rule(200_000, ge=100)  # render meshes above this are decimated
+    # volume / hull volume above this -> the hull is the collision shape
+    convex_ratio: float = rule(0.85, gt=0.0, le=1.0)
+    vhacd_resolution: int = rule(20_000, ge=1_000)
+    vhacd_depth: int = rule(10, ge=1, le=32)
+    vhacd_timeout_s: float = rule(60.0, gt=0.0)  # past this the convex hull is used (noted)
     # Symmetry from the geometry (catalog/symmetry.py): a rotation is a symmetry when at most
     # `symmetry_outlier_fraction` of the surface moves farther than `symmetry_tolerance` x the
     # diameter from it (0.5%: about half a pixel of a 128 px crop, which shifts the
     # anti-aliased edge pixels it crosses by half their value).
-    estimate_symmetry: bool = True
-    align_to_symmetry: bool = True  # re-express models in their symmetry frame
-    symmetry_tolerance: float = 0.005
-    symmetry_outlier_fraction: float = 0.01
-    symmetry_max_order: int = 60
-    symmetry_samples: int = 2000  # surface points moved by each candidate rotation
-    symmetry_dense_samples: int = 40_000  # surface points the distances are measured to
+    estimate_symmetry: bool = rule(True, choices=(True, False))
+    align_to_symmetry: bool = rule(True, choices=(True, False))  # re-express in the sym frame
+    symmetry_tolerance: float = rule(0.005, gt=0.0, lt=0.2)
+    symmetry_outlier_fraction: float = rule(0.005, ge=0.0, lt=0.5)
+    symmetry_max_order: int = rule(60, ge=2, le=360)
+    symmetry_samples: int = rule(2000, ge=100)  # surface points moved by each rotation
+    symmetry_dense_samples: int = rule(40_000, ge=1000)  # points distances are measured to
+
+    RELATIONS: ClassVar = [("target_diagonal_m <= max_diagonal_m",
+                            lambda c: c.target_diagonal_m <= c.max_diagonal_m)]
 
 
 @dataclass
 class SceneConfig:
-    objects_min: int = 3
-    objects_max: int = 8
-    spawn_half_extent_m: float = 0.3  # initial x, y in U(-h, h)
-    spawn_z_min_m: float = 0.02  # above the object's bounding radius
-    spawn_z_max_m: float = 0.30
-    placement_tries: int = 50  # per object, before it is dropped from the scene
+    objects_min: int = rule(3, ge=1)
+    objects_max: int = rule(8, ge=1)
+    spawn_half_extent_m: float = rule(0.3, gt=0.0, le=TABLE_HALF_M)  # initial x, y in U(-h, h)
+    spawn_z_min_m: float = rule(0.02, ge=0.0)  # above the object's bounding radius
+    spawn_z_max_m: float = rule(0.30, ge=0.0)
+    placement_tries: int = rule(50, ge=1)  # per object, before it is dropped from the scene
+
+    RELATIONS: ClassVar = [("objects_min <= objects_max", lambda c: c.objects_min <= c.objects_max),
+                           ("spawn_z_min_m <= spawn_z_max_m",
+                            lambda c: c.spawn_z_min_m <= c.spawn_z_max_m)]
 
 
 @dataclass
 class PhysicsConfig:
-    time_step_s: float = 1.0 / 240.0
-    substeps: int = 1
-    density_kg_m3: float = 2700.0
-    lateral_friction: float = 0.6
-    rolling_friction: float = 0.001
-    spinning_friction: float = 0.001
-    restitution: float = 0.05
-    linear_damping: float = 0.04
-    angular_damping: float = 0.04
-    rest_linear_speed_m_s: float = 5e-3
-    rest_angular_speed_rad_s: float = 5e-2
-    rest_window_s: float = 0.25
-    time_limit_s: float = 4.0
-    penetration_tolerance_m: float = 0.004
-    max_restarts: int = 5
+    time_step_s: float = rule(1.0 / 240.0, gt=0.0, le=0.1)
+    substeps: int = rule(1, ge=1)
+    density_kg_m3: float = rule(2700.0, gt=0.0)
+    lateral_friction: float = rule(0.6, ge=0.0)
+    rolling_friction: float = rule(0.001, ge=0.0)
+    spinning_friction: float = rule(0.001, ge=0.0)
+    restitution: float = rule(0.05, ge=0.0, le=1.0)
+    linear_damping: float = rule(0.04, ge=0.0)
+    angular_damping: float = rule(0.04, ge=0.0)
+    rest_linear_speed_m_s: float = rule(5e-3, gt=0.0)
+    rest_angular_speed_rad_s: float = rule(5e-2, gt=0.0)
+    rest_window_s: float = rule(0.25, gt=0.0)
+    time_limit_s: float = rule(4.0, gt=0.0)
+    penetration_tolerance_m: float = rule(0.004, ge=0.0)
+    max_restarts: int = rule(5, ge=0)
+
+    RELATIONS: ClassVar = [("rest_window_s <= time_limit_s",
+                            lambda c: c.rest_window_s <= c.time_limit_s)]
 
 
 @dataclass
 class CameraConfig:
-    n_oblique: int = 15
-    n_overhead: int = 2
-    radius_mean_m: float = 0.75  # mu
-    height_mean_m: float = 0.50
-    height_std_m: float = 0.10
-    distance_std_m: float = 0.10
-    min_height_m: float = 0.10  # redraw below this (would look along or under the table)
-    min_distance_m: float = 0.05  # redraw horizontal distances closer than this
-    overhead_xy_m: float = 0.05
-    hfov_deg: float = 55.0  # horizontal field of view; fx = fy = (W / 2) / tan(hfov / 2)
+    n_oblique: int = rule(15, ge=0)
+    n_overhead: int = rule(2, ge=0)
+    radius_mean_m: float = rule(0.75, gt=0.0)  # mu
+    height_mean_m: float = rule(0.50, gt=0.0)
+    height_std_m: float = rule(0.10, ge=0.0)
+    distance_std_m: float = rule(0.10, ge=0.0)
+    min_height_m: float = rule(0.10, ge=0.0)  # redraw below this (looking along the table)
+    min_distance_m: float = rule(0.05, ge=0.0)  # redraw horizontal distances closer than this
+    overhead_xy_m: float = rule(0.05, ge=0.0)
+    hfov_deg: float = rule(55.0, gt=0.0, lt=180.0)  # fx = fy = (W / 2) / tan(hfov / 2)
+
+    RELATIONS: ClassVar = [
+        ("n_oblique + n_overhead >= 1 (at least one camera)",
+         lambda c: c.n_oblique + c.n_overhead >= 1),
+        ("height_mean_m < radius_mean_m (distance is sqrt(mu^2 - h^2))",
+         lambda c: c.height_mean_m < c.radius_mean_m)]
 
 
 @dataclass
 class LightConfig:
-    xy_range_m: float = 1.0  # point light x, y in U(-r, r)
-    z_min_m: float = 0.6
-    z_max_m: float = 1.6
-    power_min_w: float = 60.0
-    power_max_w: float = 300.0
-    ambient_strength: float = 0.15  # weak uniform world light so shadows are not black
+    xy_range_m: float = rule(1.0, ge=0.0)  # point light x, y in U(-r, r)
+    z_min_m: float = rule(0.6, gt=0.0)
+    z_max_m: float = rule(1.6, gt=0.0)
+    power_min_w: float = rule(60.0, ge=0.0)
+    power_max_w: float = rule(300.0, gt=0.0)
+    ambient_strength: float = rule(0.15, ge=0.0)  # weak world light so shadows are not black
+
+    RELATIONS: ClassVar = [("z_min_m <= z_max_m", lambda c: c.z_min_m <= c.z_max_m),
+                           ("power_min_w <= power_max_w", lambda c: c.power_min_w <= c.power_max_w)]
 
 
 @dataclass
@@ -126,15 +187,17 @@ PRESETS: dict[str, RenderPreset] = {
 
 @dataclass
 class RenderConfig:
-    preset: str = "default"
+    preset: str = rule("default", choices=tuple(PRESETS))
     # Per-field overrides of the preset; None keeps the preset's value.
-    width: int | None = None
-    height: int | None = None
-    spp: int | None = None
-    adaptive_threshold: float | None = None
-    denoise: bool | None = None
-    max_bounces: int | None = None
-    threads: int | None = None
+    width: int | None = rule(None, ge=8, le=16384)
+    height: int | None = rule(None, ge=8, le=16384)
+    spp: int | None = rule(None, ge=1)
+    adaptive_threshold: float | None = rule(None, ge=0.0, lt=1.0)  # 0 disables it
+    denoise: bool | None = rule(None, choices=(True, False))
+    max_bounces: int | None = rule(None, ge=0, le=1024)
+    threads: int | None = rule(None, ge=0)  # 0: Blender's automatic choice
+
+    RELATIONS: ClassVar = []
 
     def resolved(self) -> RenderPreset:
         if self.preset not in PRESETS:
@@ -150,24 +213,30 @@ class RenderConfig:
 
 @dataclass
 class CropConfig:
-    size: int = 128
-    context_margin: float = 0.2  # square side = longest bbox side * (1 + margin)
-    min_visib_fract: float = 0.1
-    min_px_visib: int = 30
-    depth_scale_mm: float = 0.1  # stored uint16 * scale = depth in mm (BOP convention)
+    size: int = rule(128, ge=8, le=4096)
+    context_margin: float = rule(0.2, ge=0.0, le=5.0)  # side = longest bbox side * (1 + m)
+    min_visib_fract: float = rule(0.1, ge=0.0, le=1.0)
+    min_px_visib: int = rule(30, ge=0)
+    depth_scale_mm: float = rule(0.1, gt=0.0)  # stored uint16 * scale = depth in mm (BOP)
+
+    RELATIONS: ClassVar = []
 
 
 @dataclass
 class LabelConfig:
-    equal_tolerance_deg: float = 1.0  # views within this of the minimum d_rot are "equally right"
-    depth_view_size: int = 128
+    equal_tolerance_deg: float = rule(1.0, ge=0.0, le=90.0)  # views this near the min: equal
+    depth_view_size: int = rule(128, ge=8, le=2048)
+
+    RELATIONS: ClassVar = []
 
 
 @dataclass
 class DatasetConfig:
-    seed: int = 0
-    scenes: int = 5000
-    shard_size: int = 50
+    seed: int = rule(0, ge=0)
+    scenes: int = rule(5000, ge=1)
+    shard_size: int = rule(50, ge=1)
+
+    RELATIONS: ClassVar = []
 
 
 @dataclass
@@ -182,6 +251,9 @@ class Config:
     crops: CropConfig = field(default_factory=CropConfig)
     labels: LabelConfig = field(default_factory=LabelConfig)
 
+    def __post_init__(self):
+        self._sources: dict[str, str] = {}  # field -> where its value came from (not data)
+
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
@@ -193,14 +265,20 @@ class Config:
         return hashlib.sha256(blob).hexdigest()[:16]
 
     def to_toml(self) -> str:
+        """Every field with its value and, as a comment, what it accepts."""
         lines = [f"# scenegen config, hash {self.hash()}"]
-        for section, values in self.to_dict().items():
-            lines.append(f"\n[{section}]")
-            for key, value in values.items():
+        for sf in dataclasses.fields(self):
+            section = getattr(self, sf.name)
+            lines.append(f"\n[{sf.name}]")
+            for f in dataclasses.fields(section):
+                value = getattr(section, f.name)
+                allowed = f.metadata["rule"].allowed() if "rule" in f.metadata else ""
                 if value is None:
-                    lines.append(f"# {key} = (preset value)")
+                    lines.append(f"# {f.name} = (preset value)  # {allowed}")
                 else:
-                    lines.append(f"{key} = {_toml_value(value)}")
+                    lines.append(f"{f.name} = {_toml_value(value)}  # {allowed}")
+            for desc, _ in type(section).RELATIONS:
+                lines.append(f"# and: {desc}")
         return "\n".join(lines) + "\n"
 
     @classmethod
@@ -212,6 +290,7 @@ class Config:
                                   f"{', '.join(f.name for f in dataclasses.fields(cls))}")
             for key, value in values.items():
                 cfg.set(f"{section}.{key}", value, source=source)
+        cfg.validate()
         return cfg
 
     @classmethod
@@ -221,12 +300,15 @@ class Config:
             data = tomllib.loads(path.read_text())
         except FileNotFoundError:
             raise ConfigError(f"{path}: no such config file") from None
+        except IsADirectoryError:
+            raise ConfigError(f"{path}: is a folder, not a config file") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{path}: not valid TOML ({exc})") from None
         return cls.from_dict(data, source=str(path))
 
     def set(self, dotted: str, value: Any, source: str = "override") -> None:
-        """Set one field, `section.field`, converting strings to the field's type."""
+        """Set one field, `section.field`, converting strings to the field's type and
+        checking its rule; relations between fields are checked by `validate`."""
         section_name, _, key = dotted.partition(".")
         section = getattr(self, section_name, None)
         if section is None or not dataclasses.is_dataclass(section) or not key:
@@ -235,8 +317,10 @@ class Config:
         if key not in fields:
             raise ConfigError(f"{source}: [{section_name}] has no field {key!r}; fields are "
                               f"{', '.join(fields)}")
-        current = getattr(section, key)
-        setattr(section, key, _coerce(value, fields[key].type, current, f"{source}: {dotted}"))
+        v = _coerce(value, fields[key].type, f"{dotted} ({source})")
+        _check(fields[key], v, dotted, source)
+        setattr(section, key, v)
+        self._sources[dotted] = source
 
     def apply_overrides(self, overrides: list[str]) -> None:
         for item in overrides:
@@ -244,42 +328,81 @@ class Config:
                 raise ConfigError(f"--set {item!r}: expected section.field=value")
             key, value = item.split("=", 1)
             self.set(key.strip(), value.strip(), source=f"--set {item}")
+        self.validate()
+
+    def validate(self) -> Config:
+        """Check every field's type and rule and every relation between fields."""
+        for sf in dataclasses.fields(self):
+            section = getattr(self, sf.name)
+            for f in dataclasses.fields(section):
+                dotted = f"{sf.name}.{f.name}"
+                where = self._sources.get(dotted, "set in code")
+                value = getattr(section, f.name)
+                _coerce(value, f.type, f"{dotted} ({where})")  # raises on a wrong type
+                _check(f, value, dotted, where)
+            for desc, holds in type(section).RELATIONS:
+                if not holds(section):
+                    names = [f.name for f in dataclasses.fields(section) if f.name in desc]
+                    got = ", ".join(f"{n} = {getattr(section, n)!r} "
+                                    f"({self._sources.get(f'{sf.name}.{n}', 'default')})"
+                                    for n in names)
+                    raise ConfigError(f"[{sf.name}] needs {desc}; got {got}")
+        return self
 
 
-def _coerce(value: Any, type_name: Any, current: Any, where: str) -> Any:
-    type_text = str(type_name)
-    if isinstance(value, str):
-        if "bool" in type_text:
-            low = value.lower()
-            if low in ("true", "1", "yes", "on"):
-                return True
-            if low in ("false", "0", "no", "off"):
-                return False
-        if "None" in type_text and value.lower() in ("none", "null", ""):
+def _check(f: dataclasses.Field, value: Any, dotted: str, source: str) -> None:
+    r = f.metadata.get("rule")
+    if r is None or value is None:
+        return
+    if not r.ok(value):
+        raise ConfigError(f"{dotted} = {value!r} ({source}): must be {r.allowed()}")
+
+
+_ARTICLE = {"bool": "a", "int": "an", "float": "a", "str": "a"}
+
+
+def _coerce(value: Any, type_name: Any, where: str) -> Any:
+    """`value` as the field's type (int, float, bool, str, optionally None), strings parsed."""
+    text = str(type_name)
+    base = next(t for t in ("bool", "int", "float", "str") if t in text)
+    optional = "None" in text
+    if value is None:
+        if optional:
             return None
-        for kind, conv in (("int", int), ("float", float)):
-            if type_text.startswith(kind):
-                try:
-                    return conv(value)
-                except ValueError:
-                    raise ConfigError(f"{where}: {value!r} is not a {kind}") from None
-        if "int" in type_text:
-            try:
-                return int(value)
-            except ValueError:
-                pass
-        if "float" in type_text:
-            try:
-                return float(value)
-            except ValueError:
-                pass
-        if "bool" in type_text or "int" in type_text or "float" in type_text:
-            raise ConfigError(f"{where}: {value!r} does not fit type {type_text}")
+        raise ConfigError(f"{where}: a value is required ({base})")
+    if isinstance(value, str):
+        low = value.strip().lower()
+        if optional and low in ("none", "null", ""):
+            return None
+        try:
+            if base == "bool":
+                if low in ("true", "1", "yes", "on"):
+                    return True
+                if low in ("false", "0", "no", "off"):
+                    return False
+                raise ValueError
+            if base == "int":
+                return int(low)
+            if base == "float":
+                v = float(low)
+                if not math.isfinite(v):
+                    raise ValueError
+                return v
+        except ValueError:
+            raise ConfigError(f"{where}: {value!r} is not {_ARTICLE[base]} {base}") from None
         return value
-    if type_text.startswith("float") and isinstance(value, int) and not isinstance(value, bool):
-        return float(value)
-    if type_text.startswith("int") and isinstance(value, float) and value.is_integer():
+    ok = {"bool": isinstance(value, bool),
+          "int": isinstance(value, int) and not isinstance(value, bool),
+          "float": isinstance(value, (int, float)) and not isinstance(value, bool),
+          "str": isinstance(value, str)}[base]
+    if not ok and base == "int" and isinstance(value, float) and value.is_integer():
         return int(value)
+    if not ok:
+        raise ConfigError(f"{where}: {value!r} is not {_ARTICLE[base]} {base}")
+    if base == "float":
+        if not math.isfinite(value):
+            raise ConfigError(f"{where}: {value!r} is not a finite number")
+        return float(value)
     return value
 
 

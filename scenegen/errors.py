@@ -23,6 +23,10 @@ class ConfigError(ScenegenError, ValueError):
     """A config file, override or flag that cannot be applied; says which and why."""
 
 
+class UsageError(ScenegenError):
+    """A command-line argument that cannot work (a folder that is a file, no CAD files...)."""
+
+
 class ModelLoadError(ScenegenError):
     """A model file that cannot be used; str() names the file and the reason."""
 

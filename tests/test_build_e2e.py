@@ -149,3 +149,23 @@ def test_config_change_is_refused_without_force(built, small_config):
     with pytest.raises(BuildError, match="--force"):
         build(other, out, models_dir=models, labels_path=man, progress=False, dry_run=True)
     assert json.loads((out / "manifest.json").read_text())["config_hash"] == cfg.hash()
+
+
+def test_a_build_that_produces_no_samples_is_an_error_not_a_success(tmp_path, capsys):
+    import shutil
+
+    from scenegen import catalog, cli
+
+    models = tmp_path / "models"
+    models.mkdir()
+    shutil.copy(catalog.DEMO_DIR / "hex_nut.ply", models)
+    sets = ["render.width=32", "render.height=24", "render.spp=1", "cameras.n_oblique=1",
+            "cameras.n_overhead=0", "scene.objects_min=1", "scene.objects_max=1",
+            "labels.depth_view_size=16", "crops.min_px_visib=100000"]  # nothing is that big
+    argv = ["build", "--models", str(models), "--scenes", "1", "--preset", "preview",
+            "--workers", "1", "--out", str(tmp_path / "out")]
+    for s in sets:
+        argv += ["--set", s]
+    assert cli.main(argv) == 1
+    captured = capsys.readouterr()
+    assert "0 samples" in captured.out and "produced no samples" in captured.err

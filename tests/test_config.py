@@ -33,11 +33,10 @@ def test_bad_overrides_name_the_field():
     cfg = Config()
     with pytest.raises(ConfigError, match="no field 'nope'"):
         cfg.set("physics.nope", 1)
-    with pytest.raises(ConfigError, match="not a int"):
+    with pytest.raises(ConfigError, match="not an int"):
         cfg.set("cameras.n_oblique", "many")
-    with pytest.raises(ConfigError, match="unknown preset"):
-        cfg.set("render.preset", "ultra")
-        cfg.render.resolved()
+    with pytest.raises(ConfigError, match="must be one of preview, default, final"):
+        cfg.set("render.preset", "ultra")  # refused where it is set
 
 
 def test_print_config_shows_overrides(capsys):
@@ -45,3 +44,97 @@ def test_print_config_shows_overrides(capsys):
     out = capsys.readouterr().out
     assert "n_oblique = 7" in out and "[physics]" in out
     assert cli.main(["build", "--print-config", "--set", "cameras.bogus=1"]) == 2
+
+
+# ---- every bad value is refused before any work, naming the field ------------------------
+
+def _bad_values(f):
+    """Out-of-range and wrong-typed values for one field, from its declared rule."""
+    r = f.metadata["rule"]
+    if r.choices is not None:
+        return ["definitely-not-a-choice"]
+    bad = ["abc"]
+    if r.ge is not None:
+        bad.append(r.ge - 1)
+    if r.gt is not None:
+        bad.append(r.gt - 1 if "int" in str(f.type) else r.gt - 0.5)
+    if r.le is not None:
+        bad.append(r.le + 1)
+    if r.lt is not None:
+        bad.append(r.lt + 1)
+    return bad
+
+
+def test_every_config_field_declares_a_rule_and_refuses_bad_values():
+    import dataclasses
+
+    cfg = Config()
+    for sf in dataclasses.fields(cfg):
+        for f in dataclasses.fields(getattr(cfg, sf.name)):
+            dotted = f"{sf.name}.{f.name}"
+            assert "rule" in f.metadata, f"{dotted} has no rule (declare one with rule(...))"
+            for bad in _bad_values(f):
+                with pytest.raises(ConfigError, match=dotted.replace(".", r"\.")):
+                    Config().set(dotted, bad, source="test")
+                with pytest.raises(ConfigError, match="test"):  # and says where it came from
+                    Config().set(dotted, bad, source="test")
+
+
+def test_relations_are_checked_after_all_overrides_and_name_their_sources():
+    cfg = Config()
+    cfg.apply_overrides(["scene.objects_max=12", "scene.objects_min=10"])  # fine in this order
+    with pytest.raises(ConfigError, match=r"objects_min <= objects_max.*--set scene\.objects_min=9"):
+        Config().apply_overrides(["scene.objects_min=9", "scene.objects_max=2"])
+    with pytest.raises(ConfigError, match="at least one camera"):
+        Config().apply_overrides(["cameras.n_oblique=0", "cameras.n_overhead=0"])
+    bad = Config()
+    bad.light.power_min_w = 900.0  # set in code: caught by validate (and so by build)
+    with pytest.raises(ConfigError, match="power_min_w <= power_max_w"):
+        bad.validate()
+
+
+def test_config_file_values_are_checked_with_the_file_named(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[crops]\nmin_visib_fract = 1.5\n")
+    with pytest.raises(ConfigError, match=r"crops\.min_visib_fract = 1\.5 \(.*bad\.toml\): must be"):
+        Config.load(path)
+
+
+def test_print_config_shows_what_each_field_accepts(capsys):
+    assert cli.main(["build", "--print-config"]) == 0
+    out = capsys.readouterr().out
+    assert "shard_size = 50  # >= 1" in out
+    assert 'scale_policy = "fit"  # one of fit, shrink, none' in out
+    assert "# and: objects_min <= objects_max" in out
+    assert Config.from_dict(__import__("tomllib").loads(out)).hash() == Config().hash()
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--shard-size", "0"], "dataset.shard_size = 0 (--shard-size): must be >= 1"),
+    (["--scenes", "-5"], "dataset.scenes = -5 (--scenes): must be >= 1"),
+    (["--set", "scene.objects_min=9", "--set", "scene.objects_max=2"], "objects_min <= objects_max"),
+    (["--set", "cameras.n_oblique=0", "--set", "cameras.n_overhead=0"], "at least one camera"),
+    (["--workers", "0"], "--workers 0: must be at least 1"),
+    (["--set", "render.spp=abc"], "'abc' is not an int"),
+    (["--set", "render.nope=1"], "has no field 'nope'"),
+])
+def test_bad_command_lines_are_refused_with_one_line_and_nothing_written(argv, says, tmp_path,
+                                                                         capsys):
+    out = tmp_path / "never"
+    assert cli.main(["build", *argv, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_out_that_is_a_file_and_models_without_cad_files_are_refused(tmp_path, capsys):
+    afile = tmp_path / "afile"
+    afile.write_text("x")
+    assert cli.main(["build", "--out", str(afile)]) == 2
+    assert "exists and is not a folder" in capsys.readouterr().err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "notes.txt").write_text("no models here")
+    assert cli.main(["build", "--models", str(empty), "--out", str(tmp_path / "o")]) == 2
+    assert "no CAD or mesh file" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()

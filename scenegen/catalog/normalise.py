@@ -8,10 +8,8 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from ..config import CatalogConfig
+from ..config import SCALE_POLICIES, CatalogConfig
 from ..errors import ConfigError, GeometryError
-
-SCALE_POLICIES = ("fit", "shrink", "none")
 
 
 def normalise(mesh: trimesh.Trimesh, cfg: CatalogConfig) -> tuple[trimesh.Trimesh, list[str], int]:

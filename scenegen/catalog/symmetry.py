@@ -1,9 +1,9 @@
 """Rotational symmetry of a model, estimated from its own surface.
 
 The rule (README, "Symmetry from the geometry"): a rotation is a symmetry of a model when at
-most `symmetry_outlier_fraction` of its surface moves farther than `symmetry_tolerance`
-(a fraction of the diameter) from the surface. The default tolerance, 1% of the diameter, is
-about one pixel of a 128 px crop (the crop spans the object's box plus a 20% margin), so a
+most `symmetry_outlier_fraction` (0.5%) of its surface moves farther than
+`symmetry_tolerance` (0.5% of the diameter) from the surface. 0.5% of the diameter is about
+half a pixel of a 128 px crop (the crop spans the object's box plus a 20% margin), so a
 symmetry is what a camera cannot tell apart at crop resolution: a 48-sided "cylinder" counts
 as round, a helical thread whose pitch is several pixels does not, two bolt holes in a
 40-tooth gear break its 40-fold symmetry to 2-fold.
@@ -18,7 +18,8 @@ How:
   a sphere) adds the dominant face normals and the source axes as candidates.
 - The order of an axis: infinite when rotations by several unrelated angles are all
   symmetries; else the largest N <= `symmetry_max_order` such that every rotation by
-  2 pi k / N is a symmetry.
+  2 pi k / N is a symmetry, and 2 pi / N is one at half the tolerance too (so a near miss
+  cannot pose as a generator).
 - The frame: Z is the axis of highest order, X a 2-fold axis orthogonal to it where there is
   one; the triple must form a valid group (`posemath.symmetry.is_valid`). A frame within
   1 degree of the source axes (up to a signed permutation) snaps to them exactly.
@@ -140,20 +141,28 @@ class _Estimator:
         self.q = self.surf.query
         self.q_coarse = self.q[: max(200, len(self.q) // 8)]
         self.tests = 0
+        self.floor: float | None = None  # identity's outliers at half the tolerance
 
     # ---- one rotation ------------------------------------------------------------------
-    def outliers(self, R: np.ndarray, coarse: bool = False) -> float:
+    def outliers(self, R: np.ndarray, coarse: bool = False, tol: float | None = None) -> float:
         """Fraction of surface samples that rotation R about the centre moves off the surface."""
         q = self.q_coarse if coarse else self.q
         self.tests += 1
         moved = (q - self.c) @ R.T + self.c
-        return float((self.surf.distances(moved) > self.tol).mean())
+        return float((self.surf.distances(moved) > (tol or self.tol)).mean())
 
-    def is_symmetry(self, R: np.ndarray) -> bool:
+    def is_symmetry(self, R: np.ndarray, strict: bool = False) -> bool:
+        """The rule; `strict` halves the tolerance, allowing for the measuring noise (what
+        the identity itself scores there): a true symmetry passes at any tolerance above
+        the noise, a near miss only just."""
         lim = self.cfg.symmetry_outlier_fraction
         if self.outliers(R, coarse=True) > 4 * lim + 0.02:  # clearly not: skip the full test
             return False
-        return self.outliers(R) <= lim
+        if not strict:
+            return self.outliers(R) <= lim
+        if self.floor is None:
+            self.floor = self.outliers(np.eye(3), tol=self.tol / 2)
+        return self.outliers(R, tol=self.tol / 2) <= lim + 2 * self.floor
 
     # ---- one axis ----------------------------------------------------------------------
     def axis_order(self, axis: np.ndarray) -> tuple:
@@ -166,6 +175,10 @@ class _Estimator:
         passing = [n for n in range(2, self.cfg.symmetry_max_order + 1)
                    if self.is_symmetry(axis_angle_matrix(axis, 2 * math.pi / n))]
         for N in sorted(passing, reverse=True):
+            # the generator must be a clear symmetry, not a near miss (a hexagon turned by
+            # 20 degrees is within the tolerance of one turned by 0 or 40: not 18-fold)
+            if not self.is_symmetry(axis_angle_matrix(axis, 2 * math.pi / N), strict=True):
+                continue
             ks = sorted(range(2, N // 2 + 1), key=lambda k: abs(k - N / 2))  # half turn first
             if all(self.is_symmetry(axis_angle_matrix(axis, 2 * math.pi * k / N)) for k in ks):
                 rec["outliers"] = round(self.outliers(axis_angle_matrix(axis, 2 * math.pi / N)), 4)
@@ -186,13 +199,23 @@ class _Estimator:
         else:
             steps = max(12, int(math.degrees(period) / 1.0))
             grid = np.linspace(0.0, period, steps, endpoint=False)
-            scores = [self.outliers(axis_angle_matrix(_dir(u, w, p), math.pi), coarse=True)
-                      for p in grid]
-            best = float(grid[int(np.argmin(scores))])
+            scores = np.array([self.outliers(axis_angle_matrix(_dir(u, w, p), math.pi),
+                                             coarse=True) for p in grid])
             step = period / steps
-            fine = best + np.linspace(-step, step, 21)
-            scores = [self._mean_dist(axis_angle_matrix(_dir(u, w, p), math.pi)) for p in fine]
-            cand = [float(fine[int(np.argmin(scores))])]
+            cand = []
+            for i in np.argsort(scores, kind="stable"):  # the 3 best separate minima, refined
+                if len(cand) == 3:
+                    break
+                if any(abs((grid[i] - g + period / 2) % period - period / 2) < 2.5 * step
+                       for g in cand):
+                    continue
+                cand.append(float(grid[i]))
+            refined = []
+            for best in cand:
+                fine = best + np.linspace(-step, step, 21)
+                d = [self._mean_dist(axis_angle_matrix(_dir(u, w, p), math.pi)) for p in fine]
+                refined.append(float(fine[int(np.argmin(d))]))
+            cand = refined
         for p in cand:
             d = _dir(u, w, p)
             if self.is_symmetry(axis_angle_matrix(d, math.pi)):

@@ -43,7 +43,9 @@ class BuildReport:
 
     @property
     def ok(self) -> bool:
-        return self.shards_failed == 0 and self.scenes_failed == 0
+        """No failed shard or scene, and some samples if anything was built."""
+        return (self.shards_failed == 0 and self.scenes_failed == 0
+                and (self.samples > 0 or self.shards_built == 0))
 
 
 def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
@@ -54,7 +56,7 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
 
     t0 = time.perf_counter()
     out = Path(out)
-    cfg.render.resolved()  # fail early on a bad preset
+    cfg.validate()  # fail before any work on a bad value
     old = read_manifest(out)
     if old is not None and old.get("config_hash") != cfg.hash():
         if not force:

@@ -1,0 +1,77 @@
+"""Cross-check: the geometric symmetry estimator against construction labels.
+
+    .venv/bin/python benchmarks/bench_symmetry_catalog.py [--count 300] [--threads] [--json FILE]
+
+Generates --count parts (`scenegen models generate`, random orientations, STL / PLY / OBJ /
+OFF / GLB in turn), reads each back through the catalog's loader and normalisation, estimates
+its symmetry and compares with the label by construction. Prints the agreement, the paper's
+per-class scores and every disagreement with its family and variant.
+"""
+
+import tempfile
+from pathlib import Path
+
+from _common import parser, report, timer
+
+
+def _one(args):
+    path, cfg_dict = args
+    from scenegen.catalog import cad, normalise, symmetry
+    from scenegen.config import CatalogConfig
+
+    cfg = CatalogConfig(**cfg_dict)
+    mesh, _, _ = normalise(cad.load(path).mesh, cfg)
+    with timer() as t:
+        e = symmetry.estimate(mesh.vertices, mesh.faces, cfg)
+    return Path(path).name, e.orders_int, t(), len(mesh.faces)
+
+
+def main(argv=None) -> dict:
+    ap = parser(__doc__)
+    ap.add_argument("--count", type=int, default=300)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--threads", action="store_true")
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    import dataclasses
+    import json
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    import numpy as np
+
+    from scenegen.catalog import generate
+    from scenegen.catalog.symmetry import evaluate
+    from scenegen.config import CatalogConfig
+
+    out = Path(tempfile.mkdtemp(prefix="scenegen-symcheck-"))
+    with timer() as tg:
+        labels_path = generate.generate(args.count, args.seed, out, threads=args.threads,
+                                        formats=generate.FORMATS, random_orientation=True,
+                                        progress=False)
+    labels = json.loads(labels_path.read_text())["models"]
+    cfg = dataclasses.asdict(CatalogConfig())
+    jobs = [(str(out / name), cfg) for name in labels]
+    with timer() as te, ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool:
+        results = list(pool.map(_one, jobs, chunksize=4))
+    pred = {name: orders for name, orders, _, _ in results}
+    secs = [s for _, _, s, _ in results]
+    score = evaluate(pred, {k: v["sym_orders"] for k, v in labels.items()})
+    print(f"{args.count} parts ({'threaded' if args.threads else 'plain'}, random orientations, "
+          f"5 formats), generated in {tg():.1f} s, estimated in {te():.1f} s on {args.workers} "
+          f"workers; median {np.median(secs):.2f} s per model")
+    print(f"exact orders on {score['exact']:.1%}; class-mean F1 {score['class_mean_f1']:.3f}")
+    for c, v in score["per_class"].items():
+        print(f"  order {c:<4} P {v['precision']:.3f} R {v['recall']:.3f} F1 {v['f1']:.3f} "
+              f"(support {v['support']})")
+    for name, d in score["disagreements"].items():
+        lab = labels[name]
+        print(f"  differs: {name} ({lab['family']} {lab['variant']} {lab['params']}): "
+              f"label {d['label']}, estimated {d['estimated']}")
+    score["median_s"] = float(np.median(secs))
+    score["count"], score["threads"] = args.count, args.threads
+    return report(score, args.json)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,87 @@
+"""The procedural catalog: deterministic, watertight, labelled by construction, and the
+geometric estimator agrees with the construction labels."""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from scenegen import catalog, cli
+from scenegen.catalog import cad, generate, normalise
+from scenegen.catalog import symmetry as est
+from scenegen.config import CatalogConfig
+from scenegen.posemath.symmetry import is_valid, normalize_orders
+
+
+def test_same_seed_same_parts_and_labels(tmp_path):
+    a = generate.generate(25, 3, tmp_path / "a", progress=False)
+    b = generate.generate(25, 3, tmp_path / "b", progress=False)
+    c = generate.generate(25, 4, tmp_path / "c", progress=False)
+    la, lb = json.loads(a.read_text())["models"], json.loads(b.read_text())["models"]
+    assert la == lb
+    assert all((tmp_path / "a" / n).read_bytes() == (tmp_path / "b" / n).read_bytes() for n in la)
+    assert json.loads(c.read_text())["models"] != la
+
+
+def test_at_least_15_families_every_label_a_closed_group_every_part_watertight(tmp_path):
+    assert len(generate.FAMILIES) >= 15
+    labels = json.loads(generate.generate(2 * len(generate.FAMILIES), 0, tmp_path,
+                                          threads=True, progress=False).read_text())["models"]
+    assert {v["family"] for v in labels.values()} == set(generate.FAMILIES)
+    for name, v in labels.items():
+        assert is_valid(normalize_orders(v["sym_orders"])), name
+        assert v["watertight"], name
+        assert (tmp_path / name).stat().st_size > 0
+
+
+def test_what_breaks_symmetry_is_in_the_label():
+    Z, X = generate.Z, generate.X
+    assert generate.frame_orders([(Z, 6), (X, 2)]) == [2, 2, 6]  # hex nut
+    assert generate.frame_orders([(Z, 6)]) == [1, 1, 6]  # chamfer or flange on one face
+    assert generate.frame_orders([(Z, 5), (X, 2)]) == [2, 1, 5]  # odd bolt circle
+    assert generate.frame_orders([(X, 2)]) == [1, 1, 2]  # keyway: only the flip remains
+    assert generate.frame_orders([(Z, generate.INF), (X, 2)]) == [2, 2, 0]  # washer
+    assert generate.frame_orders([]) == [1, 1, 1]  # one off-centre hole
+
+
+@pytest.mark.slow
+def test_estimator_agrees_with_construction_on_a_sample_of_30(tmp_path):
+    """The CI sample of the benchmark (benchmarks/bench_symmetry_catalog.py runs hundreds):
+    random orientations, five formats, threads on every third part's family that has them."""
+    cfg = CatalogConfig()
+    agree, total = [], 0
+    for threads, seed, n in ((False, 11, 20), (True, 12, 10)):
+        folder = tmp_path / f"t{int(threads)}"
+        labels = json.loads(generate.generate(n, seed, folder, threads=threads,
+                                              formats=generate.FORMATS, random_orientation=True,
+                                              progress=False).read_text())["models"]
+        for name, v in labels.items():
+            mesh, _, _ = normalise(cad.load(folder / name).mesh, cfg)
+            got = est.estimate(mesh.vertices, mesh.faces, cfg).orders_int
+            agree.append((name, v["sym_orders"], got))
+            total += 1
+    wrong = [a for a in agree if a[1] != a[2]]
+    assert len(wrong) <= 0.02 * total, wrong
+
+
+def test_generated_folder_builds_like_any_models_folder(tmp_path):
+    path = generate.generate(3, 5, tmp_path / "parts", families=["hex_nut", "washer", "plate"],
+                             progress=False)
+    res = catalog.ingest(tmp_path / "parts", tmp_path / "cat", CatalogConfig(), labels=path,
+                         progress=False)
+    assert len(res.ok) == 3
+    for r in res.ok:
+        assert r.sym_source == "label" and not r.sym_note, (r.source_path, r.sym_note)
+        m = trimesh.load(tmp_path / "cat" / r.mesh_path)
+        assert np.linalg.norm(m.extents) == pytest.approx(0.2, rel=1e-6)
+
+
+def test_generate_command_writes_parts_and_says_how_to_build(tmp_path, capsys):
+    assert cli.main(["models", "generate", "--count", "4", "--seed", "2", "--out",
+                     str(tmp_path / "g"), "--formats", "ply,glb"]) == 0
+    assert sorted(p.suffix for p in (tmp_path / "g").iterdir()) == [".glb", ".glb", ".json",
+                                                                     ".ply", ".ply"]
+    assert "scenegen build --models" in capsys.readouterr().out
+    assert cli.main(["models", "generate", "--count", "2", "--out", str(tmp_path / "h"),
+                     "--families", "hex_nut,bogus"]) == 2
