@@ -173,6 +173,9 @@ class RenderPreset:
     denoise: bool
     max_bounces: int
     threads: int = 0  # 0: Blender's automatic choice
+    # shading normals split where faces meet at more than this (hard CAD edges stay sharp,
+    # curved surfaces stay smooth)
+    crease_angle_deg: float = 30.0
 
 
 PRESETS: dict[str, RenderPreset] = {
@@ -196,6 +199,7 @@ class RenderConfig:
     denoise: bool | None = rule(None, choices=(True, False))
     max_bounces: int | None = rule(None, ge=0, le=1024)
     threads: int | None = rule(None, ge=0)  # 0: Blender's automatic choice
+    crease_angle_deg: float | None = rule(None, ge=0.0, le=180.0)  # default 30
 
     RELATIONS: ClassVar = []
 

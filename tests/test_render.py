@@ -187,3 +187,103 @@ def test_roll_images_equal_direct_ray_casts():
         z = (t * d_unit[:, 2]).reshape(size, size)
         n, _, _ = depth_views.normalise(z)
         assert np.allclose(n, dv["depth"][j], atol=1e-5), j
+
+
+@pytest.fixture(scope="module")
+def normal_renderer():
+    r = BlenderRenderer(RenderPreset(width=160, height=120, spp=2, adaptive_threshold=0.0,
+                                     denoise=False, max_bounces=1, threads=2), normals=True)
+    yield r
+    r.close()
+
+
+def _shape_frame(tmp_path, renderer, mesh, name, yaw=0.3):
+    path = tmp_path / f"{name}.ply"  # the renderer caches meshes by model id: one id each
+    mesh.export(path)
+    cam = camera([0.35, -0.25, 0.3], width=160, height=120)
+    q = [math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)]
+    spec = {"scene_id": "shape", "objects": [{
+        "instance_index": 0, "model_id": name, "material_id": "metal_steel",
+        "material_jitter": {}, "pose": {"t": [0.0, 0.0, 0.05], "q": q}}],
+        "table_material_id": "wood_oak_natural", "table_jitter": {},
+        "light": {"position": [0.3, 0.2, 1.0], "power_w": 100.0, "ambient_strength": 0.3},
+        "cameras": [cam]}
+    frame = renderer.render_scene(spec, {name: path})[0]
+    inner = np.ones((3, 3), np.uint8)
+    import cv2
+
+    core = cv2.erode((frame.instance == 1).astype(np.uint8), inner).astype(bool)  # no edge pixels
+    return frame, cam, core
+
+
+def _angle_deg(a, b):
+    return np.degrees(np.arccos(np.clip(np.sum(a * b, axis=-1), -1.0, 1.0)))
+
+
+def test_cube_normals_are_its_six_face_normals_not_averaged_across_edges(tmp_path,
+                                                                         normal_renderer):
+    frame, _, core = _shape_frame(tmp_path, normal_renderer, trimesh.creation.box((0.1,) * 3),
+                                  "cube")
+    yaw = 0.3
+    Rz = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0],
+                   [0, 0, 1.0]])
+    faces = np.concatenate([Rz.T, -Rz.T])  # rows: the six world face normals
+    import cv2
+
+    n = frame.normal / np.maximum(np.linalg.norm(frame.normal, axis=2, keepdims=True), 1e-9)
+    err = _angle_deg(n[:, :, None, :], faces[None, None]).min(axis=2)
+    face = _angle_deg(n[:, :, None, :], faces[None, None]).argmin(axis=2)
+    # a pixel straddling an edge between two faces filters both normals: keep the pixels
+    # whose 3 x 3 neighbourhood lies on one face
+    lo = cv2.erode(face.astype(np.uint8), np.ones((3, 3), np.uint8))
+    hi = cv2.dilate(face.astype(np.uint8), np.ones((3, 3), np.uint8))
+    inside = core & (lo == hi)
+    assert inside.sum() > 0.8 * core.sum() > 500
+    assert err[inside].max() < 1.0, err[inside].max()
+
+
+def test_cylinder_side_is_smooth_not_faceted(tmp_path, normal_renderer):
+    """The shading normal on the side of a 16-sided cylinder follows the radial direction of
+    the hit point: flat facets would be off by 5.6 degrees on average (up to 11.25, half the
+    facet angle); what remains here is the pixel footprint (the normal pass is filtered over
+    the pixel, the depth is one sample)."""
+    frame, cam, core = _shape_frame(tmp_path, normal_renderer,
+                                    trimesh.creation.cylinder(radius=0.05, height=0.1, sections=16),
+                                    "cylinder")
+    K, R, t = cameras.camera_arrays(cam)
+    vs, us = np.nonzero(core)
+    z = frame.depth[vs, us]
+    pc = np.stack([(us - K[0, 2]) * z / K[0, 0], (vs - K[1, 2]) * z / K[1, 1], z], axis=1)
+    pw = (pc - t) @ R  # camera -> world
+    n = frame.normal[vs, us]
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    side = np.abs(n[:, 2]) < 0.5
+    radial = np.concatenate([pw[side, :2], np.zeros((side.sum(), 1))], axis=1)
+    radial /= np.linalg.norm(radial, axis=1, keepdims=True)
+    err = _angle_deg(n[side], radial)
+    assert side.sum() > 300
+    assert np.mean(err) < 1.5 and np.quantile(err, 0.95) < 3.5, (np.mean(err), err.max())
+
+
+def test_crop_near_the_frame_edge_moves_inside_the_frame():
+    from scenegen.config import CropConfig
+
+    H, W = 48, 64
+    rgb = np.full((H, W, 3), 200, np.uint8)
+    depth = np.full((H, W), 0.5, np.float32)
+    vis = np.zeros((H, W), bool)
+    vis[10:20, 0:6] = True  # an object cut by the left edge
+    K = cameras.intrinsics(W, H, 50.0)
+    cfg = CropConfig(size=16, context_margin=0.2)
+    c = crop.make_crop(rgb, depth, vis, K, [-4.0, 10.0, 10.0, 10.0], cfg)
+    x0, y0, x1, y1 = c.crop_box
+    assert x0 == 0.0 and x1 == pytest.approx(12.0)  # shifted right, not padded
+    assert (c.rgb == 200).all() and (c.depth == 0.5).all()  # no black padding
+    assert c.mask.sum() > 0
+    # crop_K still maps frame pixels into the crop: the mask's frame pixels land on it
+    A = c.crop_K @ np.linalg.inv(K)
+    u, v = A[:2] @ [2.5, 15.0, 1.0]
+    assert c.mask[int(round(v)), int(round(u))]
+    # an object larger than the frame: centred and padded
+    big = crop.make_crop(rgb, depth, vis, K, [-20.0, -20.0, 100.0, 90.0], cfg)
+    assert big.crop_box[0] < 0 and (big.rgb == 0).any()

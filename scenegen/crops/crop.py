@@ -8,8 +8,10 @@ px_count_visib / px_count_all, as BOP defines it. Bounding boxes are
 `bbox_visib` of the visible mask.
 
 The crop is a square of side `longest bbox side * (1 + context_margin)` centred on the
-unclipped projected bbox, resampled to S x S: RGB bilinear, mask and depth nearest (depth is
-never interpolated), outside the frame padded with 0. Its intrinsics are
+unclipped projected bbox, then shifted to lie inside the frame where it fits (as a real
+detector's crop would: the part of the object inside the frame stays in the window), and
+resampled to S x S: RGB bilinear, mask and depth nearest (depth is never interpolated).
+Only a window larger than the frame stays centred and is padded with 0 where it leaves it. Its intrinsics are
 crop_K = A @ cam_K with A the affine map from frame to crop pixels (pixel centres at integer
 coordinates in both).
 """
@@ -109,18 +111,33 @@ def make_crop(rgb: np.ndarray, depth: np.ndarray, visible: np.ndarray, K: np.nda
     x, y, w, h = box_xywh
     side = max(w, h, 1.0) * (1.0 + cfg.context_margin)
     cx, cy = x + w / 2.0, y + h / 2.0
-    x0, y0 = cx - side / 2.0, cy - side / 2.0
+    H, W = rgb.shape[:2]
+    x0 = _inside(cx - side / 2.0, side, W)
+    y0 = _inside(cy - side / 2.0, side, H)
     A = crop_affine(x0, y0, side, cfg.size)
     M = A[:2]
     S = cfg.size
+    # inside the frame, bilinear taps just past its edge repeat the edge pixel; a window that
+    # leaves the frame is padded with 0
+    fits = 0.0 <= x0 and x0 + side <= W and 0.0 <= y0 and y0 + side <= H
     rgb_c = cv2.warpAffine(rgb, M, (S, S), flags=cv2.INTER_LINEAR,
-                           borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+                           borderMode=cv2.BORDER_REPLICATE if fits else cv2.BORDER_CONSTANT,
+                           borderValue=0)
     mask_c = cv2.warpAffine(visible.astype(np.uint8), M, (S, S), flags=cv2.INTER_NEAREST,
                             borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
     depth_c = cv2.warpAffine(depth.astype(np.float32), M, (S, S), flags=cv2.INTER_NEAREST,
                              borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return Crop([float(x0), float(y0), float(x0 + side), float(y0 + side)], A @ K,
                 rgb_c, mask_c, depth_c)
+
+
+def _inside(start: float, side: float, extent: int) -> float:
+    """Shift a window [start, start + side) to lie within [0, extent] (the frame's area in the
+    crop box's pixel-corner coordinates) where it fits; a larger window stays centred."""
+    lo, hi = 0.0, extent - side
+    if hi < lo:
+        return start
+    return min(max(start, lo), hi)
 
 
 def visibility(visible: np.ndarray, amodal: np.ndarray) -> dict:

@@ -11,6 +11,7 @@ average), so masks are exact.
 
 from __future__ import annotations
 
+import math
 import shutil
 import tempfile
 import time
@@ -24,7 +25,7 @@ from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
 from ..config import RenderPreset
 from ..logs import quiet_c_output
 from . import convert
-from .exr import CLIP_END, read_exr
+from .exr import CLIP_END, read_exr, read_exr_normals
 
 
 @dataclass
@@ -34,6 +35,7 @@ class Frame:
     depth: np.ndarray  # (H, W) float32 metres
     instance: np.ndarray  # (H, W) int32
     seconds: float
+    normal: np.ndarray | None = None  # (H, W, 3) float32 world-space shading normals
 
 
 def _bpy():
@@ -43,7 +45,9 @@ def _bpy():
 
 
 class BlenderRenderer:
-    def __init__(self, preset: RenderPreset, keep_frames: str | Path | None = None):
+    def __init__(self, preset: RenderPreset, keep_frames: str | Path | None = None,
+                 normals: bool = False):
+        """`normals`: also read back the world-space shading normal pass (tests, QA)."""
         bpy = _bpy()
         self.bpy = bpy
         self.preset = preset
@@ -82,6 +86,8 @@ class BlenderRenderer:
         layer.use_pass_combined = True
         layer.use_pass_z = True
         layer.use_pass_object_index = True
+        layer.use_pass_normal = normals
+        self.normals = normals
         img = scene.render.image_settings
         img.media_type = "MULTI_LAYER_IMAGE"
         img.file_format = "OPEN_EXR_MULTILAYER"
@@ -107,6 +113,10 @@ class BlenderRenderer:
 
             m = trimesh.load(mesh_path, process=False)
             me = self._mesh_from_arrays(model_id, m.vertices, m.faces)
+            # A mesh built with foreach_set has no sharp_face attribute, so Blender shades it
+            # smooth everywhere and averages normals across hard edges (a square nut would
+            # render as a cushion): split the normals at the crease angle.
+            me.set_sharp_from_angle(angle=math.radians(self.preset.crease_angle_deg))
             me.materials.append(None)  # one slot, linked per object to its own material
             self._meshes[model_id] = me
         return self._meshes[model_id]
@@ -135,6 +145,7 @@ class BlenderRenderer:
         self.clear()
         lib = library()
         table_mesh = self._mesh_from_arrays("table", *_box(TABLE_HALF, TABLE_THICKNESS))
+        table_mesh.shade_flat()
         table = bpy.data.objects.new("table", table_mesh)
         table.pass_index = 0
         table.data.materials.append(node_materials.build(lib.get(spec["table_material_id"]),
@@ -206,11 +217,12 @@ class BlenderRenderer:
         with quiet_c_output():
             self.bpy.ops.render.render(write_still=True)
         rgb, depth, inst = read_exr(path)
+        normal = read_exr_normals(path) if self.normals else None
         if self.keep_frames is not None:
             self.keep_frames.mkdir(parents=True, exist_ok=True)
             shutil.copy(path, self.keep_frames / f"{tag}.exr")
         path.unlink(missing_ok=True)
-        return Frame(cam["index"], rgb, depth, inst, time.perf_counter() - t0)
+        return Frame(cam["index"], rgb, depth, inst, time.perf_counter() - t0, normal)
 
     def render_scene(self, spec: dict, mesh_paths: dict[str, str | Path]) -> list[Frame]:
         self.build(spec, mesh_paths)

@@ -19,8 +19,7 @@ def _srgb(linear: np.ndarray) -> np.ndarray:
     return (s * 255.0 + 0.5).astype(np.uint8)
 
 
-def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(rgb uint8, depth float32 metres with 0 = no hit, instance ids int32) from a pass EXR."""
+def _channels(path: str | Path) -> dict[str, np.ndarray]:
     import OpenEXR
 
     with OpenEXR.File(str(path), separate_channels=True) as f:
@@ -28,12 +27,29 @@ def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         for part in f.parts:
             for name, ch in part.channels.items():
                 chans[f"{part.name}.{name}"] = ch.pixels
+    return chans
+
+
+def _pick(chans: dict, path, *suffixes) -> np.ndarray:
+    for k, v in chans.items():
+        if any(k.endswith(s) for s in suffixes):
+            return v
+    raise KeyError(f"{path}: no channel ending in {suffixes}; have {sorted(chans)}")
+
+
+def read_exr_normals(path: str | Path) -> np.ndarray:
+    """(H, W, 3) world-space shading normals from the Normal pass."""
+    chans = _channels(path)
+    return np.stack([_pick(chans, path, f"Normal.{c}") for c in "XYZ"], axis=-1).astype(np.float32)
+
+
+def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rgb uint8, depth float32 metres with 0 = no hit, instance ids int32) from a pass EXR."""
+    chans = _channels(path)
 
     def pick(*suffixes):
-        for k, v in chans.items():
-            if any(k.endswith(s) for s in suffixes):
-                return v
-        raise KeyError(f"{path}: no channel ending in {suffixes}; have {sorted(chans)}")
+        return _pick(chans, path, *suffixes)
+
     rgb = np.stack([pick("Combined.R"), pick("Combined.G"), pick("Combined.B")], axis=-1)
     depth = np.asarray(pick("Depth.Z", "Depth.V"), dtype=np.float32)
     idx = np.asarray(pick("IndexOB.X", "Object Index.X", "IndexOB.V"), dtype=np.float32)
