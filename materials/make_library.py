@@ -3,8 +3,10 @@
     python materials/make_library.py
 
 Each entry parameterises one of the procedural node-graph templates in
-scenegen/render/materials.py: `wood` (rings and grain), `metal` (Principled metallic with
-noise or brushed roughness), `leather` (Voronoi grain bump). Colours are linear RGB.
+scenegen/render/materials.py: `wood` (boards: rings around a log axis, grain along the board,
+board-to-board colour, seams, bump), `metal` (Principled metallic with noise roughness,
+anisotropic where brushed), `leather` (Voronoi grain bump), `plastic` (moulded plastics and
+rubbers). Colours are linear RGB.
 """
 
 import json
@@ -12,22 +14,24 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 
-SPECIES = {  # light, dark (sRGB 0..255), ring scale, distortion, grain
-    "oak": ((196, 154, 108), (140, 98, 57), 4.0, 6.0, 40.0),
-    "white_oak": ((210, 180, 140), (160, 125, 85), 4.5, 5.0, 45.0),
-    "red_oak": ((200, 140, 110), (150, 90, 65), 4.0, 7.0, 40.0),
-    "walnut": ((120, 80, 50), (70, 45, 28), 3.0, 5.0, 35.0),
-    "maple": ((230, 205, 165), (200, 170, 125), 6.0, 3.0, 60.0),
-    "cherry": ((190, 110, 75), (140, 70, 45), 5.0, 4.0, 50.0),
-    "birch": ((235, 215, 180), (205, 180, 140), 7.0, 2.5, 70.0),
-    "beech": ((220, 170, 125), (185, 130, 90), 6.0, 3.0, 55.0),
-    "ash": ((220, 200, 165), (170, 145, 105), 3.5, 6.0, 38.0),
-    "pine": ((225, 190, 130), (180, 130, 70), 2.5, 8.0, 30.0),
-    "teak": ((175, 125, 75), (125, 85, 45), 4.0, 5.0, 42.0),
-    "mahogany": ((150, 75, 50), (100, 45, 30), 5.0, 4.0, 48.0),
-    "elm": ((185, 140, 100), (130, 90, 60), 3.0, 9.0, 34.0),
-    "hickory": ((210, 170, 125), (150, 105, 70), 3.5, 7.0, 36.0),
-    "bamboo": ((225, 195, 135), (190, 155, 95), 12.0, 1.5, 90.0),
+# light, dark (sRGB 0..255); rings per metre; ring wander (in rings); grain streaks per metre;
+# board width (m); latewood sharpness (1 soft .. 6 sharp dark bands); board-to-board variation
+SPECIES = {
+    "oak": ((196, 154, 108), (120, 82, 45), 260, 0.8, 900, 0.14, 2.5, 0.18),
+    "white_oak": ((212, 184, 146), (150, 115, 78), 300, 0.7, 1000, 0.16, 2.5, 0.15),
+    "red_oak": ((200, 140, 110), (135, 80, 58), 240, 0.9, 850, 0.13, 2.5, 0.2),
+    "walnut": ((124, 84, 54), (62, 40, 25), 300, 0.6, 700, 0.12, 2.0, 0.22),
+    "maple": ((232, 208, 170), (196, 160, 115), 520, 0.35, 1500, 0.09, 1.5, 0.1),
+    "cherry": ((192, 112, 78), (132, 66, 42), 420, 0.45, 1200, 0.11, 1.8, 0.18),
+    "birch": ((236, 218, 184), (200, 172, 130), 600, 0.3, 1600, 0.1, 1.4, 0.08),
+    "beech": ((222, 172, 128), (176, 122, 84), 480, 0.4, 1300, 0.12, 1.6, 0.12),
+    "ash": ((222, 202, 168), (150, 122, 84), 180, 0.7, 800, 0.15, 3.5, 0.12),
+    "pine": ((228, 194, 134), (168, 112, 55), 110, 1.0, 600, 0.2, 5.0, 0.2),
+    "teak": ((176, 126, 76), (112, 74, 38), 280, 0.6, 900, 0.16, 2.2, 0.15),
+    "mahogany": ((152, 76, 50), (92, 40, 26), 380, 0.5, 1100, 0.18, 1.8, 0.15),
+    "elm": ((186, 142, 102), (118, 80, 52), 160, 1.2, 700, 0.15, 3.0, 0.2),
+    "hickory": ((212, 172, 128), (136, 92, 60), 200, 0.9, 800, 0.12, 2.8, 0.3),
+    "bamboo": ((226, 196, 138), (184, 146, 88), 900, 0.1, 2500, 0.03, 1.2, 0.12),
 }
 FINISHES = {  # brightness factor, roughness, saturation factor
     "natural": (1.0, 0.55, 1.0),
@@ -48,11 +52,19 @@ def lin(c, k=1.0, sat=1.0):
 
 def woods():
     out = []
-    for name, (light, dark, rings, distortion, grain) in SPECIES.items():
-        for fin, (k, rough, sat) in FINISHES.items():
+    for k_sp, (name, (light, dark, rings, wander, grain, board, sharp, var)) in enumerate(
+            SPECIES.items()):
+        for k_fin, (fin, (k, rough, sat)) in enumerate(FINISHES.items()):
             out.append({"id": f"wood_{name}_{fin}", "template": "wood",
                         "color_light": lin(light, k, sat), "color_dark": lin(dark, k, sat),
-                        "ring_scale": rings, "distortion": distortion, "grain_scale": grain,
+                        "ring_density": rings, "distortion": wander,
+                        # streaks a table camera resolves (~1 mm a pixel at 0.75 m): finer
+                        # grain is sub-pixel noise that only slows adaptive sampling
+                        "grain_scale": round(grain * 0.35, 1),
+                        "plank_width_m": board, "latewood_sharpness": sharp,
+                        "board_variation": var, "log_depth_m": 0.15 + 0.05 * k_fin,
+                        "board_angle_deg": (37 * k_sp + 61 * k_fin) % 180,
+                        "bump_strength": 0.25 if fin == "weathered" else 0.0,
                         "roughness": rough})
     return out
 
@@ -65,27 +77,34 @@ def objects():
         "brushed_aluminium": ((220, 220, 222), 0.35, True),
         "brass": ((225, 190, 110), 0.25, False),
         "copper": ((235, 150, 115), 0.3, False),
-        "bronze": ((190, 135, 80), 0.4, False),
         "zinc_plated": ((200, 205, 215), 0.2, False),
         "black_oxide": ((45, 45, 48), 0.45, False),
         "galvanised": ((175, 180, 182), 0.55, False),
         "chrome": ((240, 240, 242), 0.05, False),
-        "cast_iron": ((90, 90, 92), 0.75, False),
     }
     out = [{"id": f"metal_{n}", "template": "metal", "base_color": lin(c), "roughness": r,
             "brushed": b, "noise_scale": 60.0} for n, (c, r, b) in metals.items()]
-    for name in ("oak", "walnut", "maple", "cherry"):
-        light, dark, rings, distortion, grain = SPECIES[name]
+    for name in ("oak", "walnut", "maple"):  # one solid board: no seams on a part
+        light, dark, rings, wander, grain, _, sharp, _ = SPECIES[name]
         out.append({"id": f"wood_{name}", "template": "wood", "color_light": lin(light),
-                    "color_dark": lin(dark), "ring_scale": rings * 2, "distortion": distortion,
-                    "grain_scale": grain * 2, "roughness": 0.5})
-    out.append({"id": "wood_ebony", "template": "wood", "color_light": lin((70, 55, 45)),
-                "color_dark": lin((30, 25, 22)), "ring_scale": 9.0, "distortion": 3.0,
-                "grain_scale": 80.0, "roughness": 0.35})
-    for name, c in {"black": (30, 28, 28), "brown": (100, 60, 35), "tan": (190, 140, 90),
-                    "oxblood": (90, 30, 25)}.items():
+                    "color_dark": lin(dark), "ring_density": rings, "distortion": wander,
+                    "grain_scale": grain, "plank_width_m": 1000.0, "latewood_sharpness": sharp,
+                    "board_variation": 0.0, "log_depth_m": 0.08, "board_angle_deg": 0.0,
+                    "turn": 0.0, "bump_strength": 0.0, "roughness": 0.5})
+    for name, c in {"black": (30, 28, 28), "brown": (100, 60, 35)}.items():
         out.append({"id": f"leather_{name}", "template": "leather", "base_color": lin(c),
                     "roughness": 0.6, "grain_scale": 180.0, "bump_strength": 0.3})
+    plastics = {  # sRGB, roughness, specular, bump: moulded nylon / ABS / acetal / PVC
+        "plastic_nylon_white": ((236, 232, 220), 0.45, 0.5, 0.0),
+        "plastic_abs_black": ((26, 26, 28), 0.35, 0.5, 0.0),
+        "plastic_acetal_natural": ((240, 238, 228), 0.3, 0.5, 0.0),
+        "plastic_pvc_grey": ((120, 124, 128), 0.5, 0.45, 0.0),
+        "rubber_black": ((22, 22, 22), 0.88, 0.3, 0.05),
+        "rubber_nitrile_blue": ((40, 70, 150), 0.8, 0.3, 0.05),
+    }
+    out += [{"id": n, "template": "plastic", "base_color": lin(c), "roughness": r,
+             "specular": sp, "bump_strength": b, "noise_scale": 300.0}
+            for n, (c, r, sp, b) in plastics.items()]
     return out
 
 

@@ -9,6 +9,7 @@ comes from the scene spec, so it is seeded.
 from __future__ import annotations
 
 import colorsys
+import math
 
 import bpy
 
@@ -53,37 +54,138 @@ def build(entry: dict, jitter: dict, name: str) -> bpy.types.Material:
         _metal(nt, bsdf, entry, jitter)
     elif template == "leather":
         _leather(nt, bsdf, entry, jitter)
+    elif template == "plastic":
+        _plastic(nt, bsdf, entry, jitter)
     else:
         raise ValueError(f"material {entry['id']}: unknown template {template!r}")
     return mat
 
 
+def _math(nt, op: str, a, b=None, c=None):
+    """A Math node: inputs are sockets or numbers; returns its output socket."""
+    n = nt.nodes.new("ShaderNodeMath")
+    n.operation = op
+    for k, v in enumerate((a, b, c)):
+        if v is None:
+            continue
+        if isinstance(v, (int, float)):
+            n.inputs[k].default_value = float(v)
+        else:
+            nt.links.new(v, n.inputs[k])
+    return n.outputs[0]
+
+
+def _noise(nt, vec, scale: float, detail: float, roughness: float = 0.5, distortion: float = 0.0):
+    n = nt.nodes.new("ShaderNodeTexNoise")
+    n.inputs["Scale"].default_value = scale
+    n.inputs["Detail"].default_value = detail
+    n.inputs["Roughness"].default_value = roughness
+    n.inputs["Distortion"].default_value = distortion
+    nt.links.new(vec, n.inputs["Vector"])
+    return n.outputs[0]
+
+
+def _stretched(nt, vec, sx: float, sy: float, sz: float):
+    m = nt.nodes.new("ShaderNodeMapping")
+    m.inputs["Scale"].default_value = (sx, sy, sz)
+    nt.links.new(vec, m.inputs["Vector"])
+    return m.outputs["Vector"]
+
+
 def _wood(nt, bsdf, e: dict, j: dict) -> None:
-    vec = _coords(nt, j, (e["ring_scale"], e["ring_scale"], e["ring_scale"] * 0.15))
+    """Sawn boards: rings around a log axis below the surface, seen as arcs and stripes,
+    fine grain streaked along the board, colour and ring offset varying board to board,
+    dark seams between boards, a little bump. Board direction from the jitter (rotation
+    about Z); all in object coordinates (metres)."""
+    seed = int(j.get("seed", 0))
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    mp = nt.nodes.new("ShaderNodeMapping")
+    angle = math.radians(e.get("board_angle_deg", 0.0) + (seed % 4) * 45.0 * e.get("turn", 1.0))
+    mp.inputs["Rotation"].default_value = (0.0, 0.0, angle)
+    k = j.get("scale_factor", 1.0)
+    mp.inputs["Scale"].default_value = (k, k, k)
+    nt.links.new(tc.outputs["Object"], mp.inputs["Vector"])
+    vec = mp.outputs["Vector"]
+    sep = nt.nodes.new("ShaderNodeSeparateXYZ")
+    nt.links.new(vec, sep.inputs["Vector"])
+    x, y, z = sep.outputs["X"], sep.outputs["Y"], sep.outputs["Z"]
+    w = float(e.get("plank_width_m", 1e3))
+    board = _math(nt, "FLOOR", _math(nt, "DIVIDE", y, w))
+    wn = nt.nodes.new("ShaderNodeTexWhiteNoise")  # three random values per board
+    wn.noise_dimensions = "1D"
+    nt.links.new(_math(nt, "ADD", board, (seed % 1009) * 0.731), wn.inputs["W"])
+    rgb = nt.nodes.new("ShaderNodeSeparateColor")
+    nt.links.new(wn.outputs["Color"], rgb.inputs["Color"])
+    rnd = [rgb.outputs[0], rgb.outputs[1], rgb.outputs[2]]
+    # the log's axis runs along the board (X) at (y_c, z_c): below the top, off-centre, and a
+    # little tilted to the board face, so the rings it cuts show as the arches
+    # ("cathedrals") of flat-sawn boards instead of straight stripes
+    y_c = _math(nt, "MULTIPLY_ADD", rnd[0], w * 1.6, _math(nt, "MULTIPLY_ADD", board, w, -w * 0.3))
+    z_c = _math(nt, "MULTIPLY_ADD", rnd[1], -e.get("log_depth_m", 0.25), -0.03)
+    centre = nt.nodes.new("ShaderNodeCombineXYZ")
+    nt.links.new(y_c, centre.inputs["Y"])
+    nt.links.new(z_c, centre.inputs["Z"])
+    rel = nt.nodes.new("ShaderNodeVectorMath")
+    rel.operation = "SUBTRACT"
+    nt.links.new(vec, rel.inputs[0])
+    nt.links.new(centre.outputs["Vector"], rel.inputs[1])
+    tilt = nt.nodes.new("ShaderNodeMapping")
+    tilt.inputs["Rotation"].default_value = (0.0, e.get("tilt", 0.06), 0.0)
+    nt.links.new(rel.outputs["Vector"], tilt.inputs["Vector"])
+    # Wave RINGS about X: fract(scale * 20 / (2 pi) * |(y, z)| + distortion * noise)
     wave = nt.nodes.new("ShaderNodeTexWave")
     wave.wave_type = "RINGS"
-    wave.rings_direction = "Z"
-    wave.inputs["Scale"].default_value = 1.0
-    wave.inputs["Distortion"].default_value = e["distortion"]
-    wave.inputs["Detail"].default_value = 3.0
-    nt.links.new(vec, wave.inputs["Vector"])
-    grain = nt.nodes.new("ShaderNodeTexNoise")
-    grain.inputs["Scale"].default_value = e["grain_scale"]
-    grain.inputs["Detail"].default_value = 4.0
-    nt.links.new(vec, grain.inputs["Vector"])
-    mix = nt.nodes.new("ShaderNodeMath")
-    mix.operation = "MULTIPLY_ADD"
-    nt.links.new(grain.outputs["Fac"], mix.inputs[0])
-    mix.inputs[1].default_value = 0.35
-    nt.links.new(wave.outputs["Fac"], mix.inputs[2])
+    wave.rings_direction = "X"
+    wave.wave_profile = "SAW"
+    wave.inputs["Scale"].default_value = e["ring_density"] * 2 * math.pi / 20.0
+    wave.inputs["Distortion"].default_value = e["distortion"] * math.pi
+    wave.inputs["Detail"].default_value = 1.0
+    wave.inputs["Detail Scale"].default_value = 0.3
+    nt.links.new(tilt.outputs["Vector"], wave.inputs["Vector"])
+    ring = _math(nt, "POWER", wave.outputs[0], e.get("latewood_sharpness", 3.0))
+    grain_vec = _stretched(nt, vec, 2.0, e["grain_scale"], e["grain_scale"])
+    grain = _noise(nt, grain_vec, 1.0, 2.0, 0.6)
+    tone = _math(nt, "MULTIPLY_ADD", ring, 0.65, _math(nt, "MULTIPLY", grain, 0.35))
     ramp = nt.nodes.new("ShaderNodeValToRGB")
-    ramp.color_ramp.elements[0].color = _color(e["color_dark"], j)
-    ramp.color_ramp.elements[1].color = _color(e["color_light"], j)
-    ramp.color_ramp.elements[0].position = 0.25
-    ramp.color_ramp.elements[1].position = 0.95
-    nt.links.new(mix.outputs[0], ramp.inputs["Fac"])
-    nt.links.new(ramp.outputs["Color"], bsdf.inputs["Base Color"])
-    bsdf.inputs["Roughness"].default_value = _rough(e["roughness"], j)
+    ramp.color_ramp.elements[0].color = _color(e["color_light"], j)
+    ramp.color_ramp.elements[1].color = _color(e["color_dark"], j)
+    ramp.color_ramp.elements[0].position = 0.15
+    ramp.color_ramp.elements[1].position = 0.9
+    nt.links.new(tone, ramp.inputs["Fac"])
+    var = float(e.get("board_variation", 0.2))  # board-to-board brightness
+    board_tone = nt.nodes.new("ShaderNodeMix")
+    board_tone.data_type = "RGBA"
+    board_tone.blend_type = "MULTIPLY"
+    board_tone.inputs[0].default_value = 1.0
+    nt.links.new(ramp.outputs["Color"], board_tone.inputs[6])
+    gain = _math(nt, "MULTIPLY_ADD", rnd[2], 2 * var, 1.0 - var)
+    comb = nt.nodes.new("ShaderNodeCombineColor")
+    for k in range(3):  # a warmer or cooler board: the red channel moves a little more
+        nt.links.new(_math(nt, "MULTIPLY_ADD", rnd[0], 0.06 * (1 - k), gain) if k == 0 else gain,
+                     comb.inputs[k])
+    nt.links.new(comb.outputs["Color"], board_tone.inputs[7])
+    # seams: a thin dark line where y is a multiple of the board width
+    t = _math(nt, "PINGPONG", _math(nt, "DIVIDE", y, w), 0.5)  # 0 at a seam, 0.5 mid-board
+    seam = _math(nt, "GREATER_THAN", t, e.get("seam_width_m", 0.0015) / w)  # 0 on a seam
+    shade = nt.nodes.new("ShaderNodeMix")
+    shade.data_type = "RGBA"
+    shade.blend_type = "MULTIPLY"
+    nt.links.new(_math(nt, "SUBTRACT", 1.0, seam), shade.inputs[0])
+    nt.links.new(board_tone.outputs[2], shade.inputs[6])
+    shade.inputs[7].default_value = (0.25, 0.2, 0.15, 1.0)
+    nt.links.new(shade.outputs[2], bsdf.inputs["Base Color"])
+    rough = _math(nt, "MULTIPLY_ADD", grain, 0.2, _rough(e["roughness"], j) - 0.1)
+    nt.links.new(rough, bsdf.inputs["Roughness"])
+    if not e.get("bump_strength"):
+        return
+    # a bump costs about 7% of a preview frame here: only the weathered finishes have one
+    bump = nt.nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = e["bump_strength"]
+    bump.inputs["Distance"].default_value = 0.0005
+    # the bump's height is evaluated three times per shading point: keep it to the seams
+    # (no texture inside it: the grain shows through colour and roughness)
+    nt.links.new(seam, bump.inputs["Height"])
+    nt.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
 
 
 def _metal(nt, bsdf, e: dict, j: dict) -> None:
@@ -101,6 +203,27 @@ def _metal(nt, bsdf, e: dict, j: dict) -> None:
     nt.links.new(rough.outputs["Result"], bsdf.inputs["Roughness"])
     bsdf.inputs["Metallic"].default_value = 1.0
     bsdf.inputs["Base Color"].default_value = _color(e["base_color"], j)
+    if e.get("brushed"):  # turned / brushed: highlights stretched along circles about Z
+        bsdf.inputs["Anisotropic"].default_value = 0.7
+        tan = nt.nodes.new("ShaderNodeTangent")
+        tan.direction_type = "RADIAL"
+        tan.axis = "Z"
+        nt.links.new(tan.outputs["Tangent"], bsdf.inputs["Tangent"])
+
+
+def _plastic(nt, bsdf, e: dict, j: dict) -> None:
+    """Moulded plastic or rubber: a flat colour, a faint moulding texture, dielectric gloss."""
+    vec = _coords(nt, j, (e.get("noise_scale", 300.0),) * 3)
+    n = _noise(nt, vec, 1.0, 4.0)
+    bsdf.inputs["Base Color"].default_value = _color(e["base_color"], j)
+    nt.links.new(_math(nt, "MULTIPLY_ADD", n, 0.1, _rough(e["roughness"], j) - 0.05),
+                 bsdf.inputs["Roughness"])
+    bsdf.inputs["Specular IOR Level"].default_value = e.get("specular", 0.5)
+    if e.get("bump_strength"):
+        bump = nt.nodes.new("ShaderNodeBump")
+        bump.inputs["Strength"].default_value = e["bump_strength"]
+        nt.links.new(n, bump.inputs["Height"])
+        nt.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
 
 
 def _leather(nt, bsdf, e: dict, j: dict) -> None:

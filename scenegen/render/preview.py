@@ -1,5 +1,9 @@
-"""`scenegen materials preview`: one image with a swatch of every library material, each on a
-sphere and a hex bolt, labelled, so a person can look at the library."""
+"""`scenegen materials preview`: a sheet of every library material, labelled, to look at.
+
+Table woods are shown as flat 0.3 m tiles seen from above at about the scale the scene
+cameras see the table (so grain, rings and boards can be judged); object materials on a
+sphere and a hex bolt, side by side.
+"""
 
 from __future__ import annotations
 
@@ -16,61 +20,94 @@ from ..config import CatalogConfig, RenderPreset
 from ..scene import cameras
 from . import library
 
-CELL_M = 0.1  # table space per material
+TILE_M = 0.3  # a table-wood swatch
+CELL_M = 0.1  # table space per object material
+LABEL_H = 16
+
+
+def _overhead(cols: int, rows: int, cell_m: float, px: int) -> tuple[dict, int, int]:
+    W, H = cols * px, rows * px
+    h = 4.0
+    hfov = math.degrees(2 * math.atan(cols * cell_m / 2 / h))
+    R, t = cameras.overhead(np.array([0.0, 0.0, h]), 0.0)
+    return cameras.camera_record(0, "overhead", cameras.intrinsics(W, H, hfov), R, t, W, H), W, H
+
+
+def _render(objs: list, meshes: dict, cam: dict, table: str, spp: int) -> np.ndarray:
+    from .blender import BlenderRenderer
+
+    spec = {"scene_id": "materials-preview", "objects": objs, "table_material_id": table,
+            "table_jitter": {}, "light": {"position": [0.4, -0.4, 2.5], "power_w": 450.0,
+                                          "ambient_strength": 0.15},
+            "cameras": [cam]}
+    preset = RenderPreset(width=cam["width"], height=cam["height"], spp=spp,
+                          adaptive_threshold=0.0, denoise=False, max_bounces=4)
+    r = BlenderRenderer(preset)
+    try:
+        return r.render_scene(spec, meshes)[0].rgb
+    finally:
+        r.close()
+
+
+def _labelled(img: np.ndarray, cols: int, rows: int, px: int, names: list[str]) -> np.ndarray:
+    bgr = cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
+    out = np.full((rows * (px + LABEL_H), cols * px, 3), 255, np.uint8)
+    for rr in range(rows):
+        out[rr * (px + LABEL_H):rr * (px + LABEL_H) + px] = bgr[rr * px:(rr + 1) * px]
+    for i, name in enumerate(names):
+        x, y = (i % cols) * px, (i // cols) * (px + LABEL_H) + px + 12
+        cv2.putText(out, name[: px // 7], (x + 2, y), cv2.FONT_HERSHEY_PLAIN, 0.8, (0, 0, 0), 1,
+                    cv2.LINE_AA)
+    return out
+
+
+def _pad(img: np.ndarray, width: int) -> np.ndarray:
+    return np.pad(img, ((0, 0), (0, width - img.shape[1]), (0, 0)), constant_values=255)
 
 
 def preview_sheet(out: str | Path, size: int = 96, spp: int = 8) -> Path:
-    from .blender import BlenderRenderer
-
     lib = library.library()
-    entries = list(lib.objects) + list(lib.woods)
-    cols = 11
-    rows = math.ceil(len(entries) / cols)
     tmp = Path(tempfile.mkdtemp(prefix="scenegen-preview-"))
-    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.022)
-    sphere.export(tmp / "sphere.ply")
+    # table woods: tiles
+    wood_px = max(size, 160)
+    cols = 9
+    rows = math.ceil(len(lib.woods) / cols)
+    trimesh.creation.box((TILE_M * 0.98, TILE_M * 0.98, 0.01)).export(tmp / "tile.ply")
+    tiles = []
+    for i, e in enumerate(lib.woods):
+        cx = (i % cols - (cols - 1) / 2) * TILE_M
+        cy = ((rows - 1) / 2 - i // cols) * TILE_M
+        tiles.append({"instance_index": i, "model_id": "tile", "material_id": e["id"],
+                      "material_jitter": {"seed": 0}, "pose": {"t": [cx, cy, 0.005],
+                                                                "q": [1.0, 0, 0, 0]}})
+    cam, _, _ = _overhead(cols, rows, TILE_M, wood_px)
+    woods = _labelled(_render(tiles, {"tile": tmp / "tile.ply"}, cam, "plastic_pvc_grey", spp),
+                      cols, rows, wood_px, [e["id"].removeprefix("wood_") for e in lib.woods])
+    # object materials: a sphere and a bolt each
+    ocols = 11
+    orows = math.ceil(len(lib.objects) / ocols)
+    trimesh.creation.icosphere(subdivisions=3, radius=0.022).export(tmp / "sphere.ply")
     bolt, _, _ = catalog.normalise(trimesh.load(catalog.DEMO_DIR / "hex_bolt.ply"),
                                    CatalogConfig(target_diagonal_m=0.06))
     bolt.export(tmp / "bolt.ply")
     lying = [math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0]  # bolt axis along -Y
     objs = []
-    for i, e in enumerate(entries):
-        cx = (i % cols - (cols - 1) / 2) * CELL_M
-        cy = ((rows - 1) / 2 - i // cols) * CELL_M
-        jit = {}
+    for i, e in enumerate(lib.objects):
+        cx = (i % ocols - (ocols - 1) / 2) * CELL_M
+        cy = ((orows - 1) / 2 - i // ocols) * CELL_M
         objs.append({"instance_index": 2 * i, "model_id": "sphere", "material_id": e["id"],
-                     "material_jitter": jit, "pose": {"t": [cx - 0.025, cy, 0.022],
-                                                       "q": [1.0, 0, 0, 0]}})
+                     "material_jitter": {}, "pose": {"t": [cx - 0.025, cy, 0.022],
+                                                     "q": [1.0, 0, 0, 0]}})
         objs.append({"instance_index": 2 * i + 1, "model_id": "bolt", "material_id": e["id"],
-                     "material_jitter": jit,
+                     "material_jitter": {},
                      "pose": {"t": [cx + 0.025, cy, float(bolt.extents[1] / 2)], "q": lying}})
-    W, H = cols * size, rows * size
-    h = 2.5
-    hfov = math.degrees(2 * math.atan(cols * CELL_M / 2 / h))
-    R, t = cameras.overhead(np.array([0.0, 0.0, h]), 0.0)
-    K = cameras.intrinsics(W, H, hfov)
-    cam = cameras.camera_record(0, "overhead", K, R, t, W, H)
-    spec = {"scene_id": "materials-preview", "objects": objs,
-            "table_material_id": "wood_maple_natural", "table_jitter": {},
-            "light": {"position": [0.3, -0.3, 1.2], "power_w": 120.0, "ambient_strength": 0.25},
-            "cameras": [cam]}
-    preset = RenderPreset(width=W, height=H, spp=spp, adaptive_threshold=0.0,
-                          denoise=False, max_bounces=4)
-    r = BlenderRenderer(preset)
-    try:
-        frame = r.render_scene(spec, {"sphere": tmp / "sphere.ply", "bolt": tmp / "bolt.ply"})[0]
-    finally:
-        r.close()
-    img = cv2.cvtColor(frame.rgb, cv2.COLOR_RGB2BGR)
-    label_h = 14
-    sheet = np.full((H + rows * label_h, W, 3), 255, np.uint8)
-    for rr in range(rows):
-        sheet[rr * (size + label_h):rr * (size + label_h) + size] = img[rr * size:(rr + 1) * size]
-    for i, e in enumerate(entries):
-        x = (i % cols) * size
-        y = (i // cols) * (size + label_h) + size + 10
-        cv2.putText(sheet, e["id"].replace("wood_", "w:").replace("metal_", "m:")[:16], (x + 2, y),
-                    cv2.FONT_HERSHEY_PLAIN, 0.6, (0, 0, 0), 1, cv2.LINE_AA)
+    ocam, _, _ = _overhead(ocols, orows, CELL_M, size)
+    objects = _labelled(_render(objs, {"sphere": tmp / "sphere.ply", "bolt": tmp / "bolt.ply"},
+                                ocam, "plastic_pvc_grey", spp),
+                        ocols, orows, size, [e["id"] for e in lib.objects])
+    width = max(woods.shape[1], objects.shape[1])
+    sheet = np.vstack([_pad(woods, width), np.full((8, width, 3), 255, np.uint8),
+                       _pad(objects, width)])
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(out), sheet)

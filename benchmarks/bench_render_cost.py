@@ -1,0 +1,49 @@
+"""Seconds per frame at a preset on a fixed demo scene (for before/after comparisons).
+
+    .venv/bin/python benchmarks/bench_render_cost.py [--preset preview] [--cameras 4] [--json FILE]
+
+Renders scenes 0.. (seed 0) of the demo catalog, each from --cameras cameras after one
+warm-up frame, and prints the mean seconds per frame.
+"""
+
+from _common import demo_catalog, parser, report, timer
+
+
+def main(argv=None) -> dict:
+    ap = parser(__doc__)
+    ap.add_argument("--preset", default="preview")
+    ap.add_argument("--cameras", type=int, default=4, help="timed cameras per scene")
+    ap.add_argument("--scenes", type=int, default=1, help="scenes 0.. (averages materials)")
+    ap.add_argument("--catalog", help="reuse an ingested demo catalog folder")
+    args = ap.parse_args(argv)
+    import numpy as np
+
+    from scenegen import scene
+    from scenegen.config import Config
+    from scenegen.render.blender import BlenderRenderer
+
+    cfg = Config()
+    cfg.render.preset = args.preset
+    out, res = demo_catalog(cfg, args.catalog)
+    models = {r.model_id: r for r in res.ok}
+    paths = {r.model_id: f"{out}/{r.mesh_path}" for r in res.ok}
+    r = BlenderRenderer(cfg.render.resolved())
+    secs = []
+    for k in range(args.scenes):
+        spec = scene.settle_scene(scene.sample_scene(cfg, res.ok, 0, k), models, out, cfg)
+        spec["cameras"] = spec["cameras"][: args.cameras + 1]
+        r.build(spec, paths)
+        r.render_camera(spec["cameras"][0])  # warm-up (scene sync, kernels)
+        for cam in spec["cameras"][1:]:
+            with timer() as t:
+                r.render_camera(cam)
+            secs.append(t())
+        r.clear()
+    r.close()
+    med = float(np.mean(secs))
+    print(f"{args.preset}: {med:.2f} s per frame (mean of {len(secs)})")
+    return report({"preset": args.preset, "s_per_frame": med, "frames": secs}, args.json)
+
+
+if __name__ == "__main__":
+    main()
