@@ -108,7 +108,7 @@ def _wood(nt, bsdf, e: dict, j: dict) -> None:
     vec = mp.outputs["Vector"]
     sep = nt.nodes.new("ShaderNodeSeparateXYZ")
     nt.links.new(vec, sep.inputs["Vector"])
-    x, y, z = sep.outputs["X"], sep.outputs["Y"], sep.outputs["Z"]
+    y = sep.outputs["Y"]
     w = float(e.get("plank_width_m", 1e3))
     board = _math(nt, "FLOOR", _math(nt, "DIVIDE", y, w))
     wn = nt.nodes.new("ShaderNodeTexWhiteNoise")  # three random values per board
