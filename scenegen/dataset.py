@@ -64,9 +64,26 @@ class Dataset:
             index += [(k, i) for i, mid in enumerate(mids)
                       if split is None or self.split_of.get(mid) == split]
         self._index = np.asarray(index, dtype=np.int64).reshape(-1, 2)
-        self._cache: OrderedDict[int, dict] = OrderedDict()
         self._cache_size = cache_shards
+        self._fresh_caches()
+
+    def _fresh_caches(self) -> None:
+        """Per-process state: decoded shard columns, depth views, the lock guarding them."""
+        self._cache: OrderedDict[int, dict] = OrderedDict()
+        self._depth_views: dict[tuple[str, int], dict] = {}
         self._lock = threading.Lock()
+
+    def __getstate__(self) -> dict:
+        """Paths and the index only: a DataLoader with spawned workers pickles the dataset
+        (no open handles or locks travel; each process rebuilds its caches lazily)."""
+        state = self.__dict__.copy()
+        for k in ("_cache", "_depth_views", "_lock"):
+            state.pop(k, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._fresh_caches()
 
     def _splits(self, split_file, seed: int) -> dict[str, str]:
         if split_file is not None:
@@ -118,6 +135,33 @@ class Dataset:
             out[k] = np.asarray(row[k], dtype=np.float64).reshape(shape)
         return out
 
+    def batch(self, indices, threads: int = 0) -> dict[str, np.ndarray]:
+        """Samples `indices` stacked: rgb (B, S, S, 3) uint8, mask (B, S, S) bool, depth
+        (B, S, S) float32 metres, and every label column as an array (B, ...) or a list of
+        strings. Rows are taken from each shard's cached columns in one pass; `threads` > 0
+        decodes the images on that many threads (PNG decoding releases the GIL)."""
+        idx = np.asarray(indices, dtype=np.int64).ravel()
+        if len(idx) and (idx.min() < -len(self) or idx.max() >= len(self)):
+            raise IndexError(f"batch index out of range for {len(self)} samples")
+        idx = np.where(idx < 0, idx + len(self), idx)
+        rows = [self.row(int(i)) for i in idx]
+        if threads > 0:
+            with ThreadPoolExecutor(threads) as pool:
+                images = list(pool.map(_decode_images, rows))
+        else:
+            images = [_decode_images(r) for r in rows]
+        out: dict[str, np.ndarray] = {
+            "rgb": np.stack([im[0] for im in images]) if images else np.zeros((0,), np.uint8),
+            "mask": np.stack([im[1] for im in images]) if images else np.zeros((0,), bool),
+            "depth": np.stack([im[2] for im in images]) if images else np.zeros((0,), np.float32),
+        }
+        for k in LABEL_FIELDS:
+            vals = [r[k] for r in rows]
+            out[k] = vals if vals and isinstance(vals[0], str) else np.asarray(vals)
+        for k, shape in _ARRAYS.items():
+            out[k] = np.asarray(out[k], dtype=np.float64).reshape((-1,) + shape)
+        return out
+
     def __iter__(self) -> Iterator[dict]:
         return self.iter()
 
@@ -161,10 +205,23 @@ class Dataset:
         yield from buf
 
     def depth_views(self, model_id: str, n_views: int) -> np.ndarray:
-        """(N, S, S) float32 normalised depth views of a model (see crops/depth_views.py)."""
+        """(N, S, S) float32 normalised depth views of a model (see crops/depth_views.py),
+        read and decoded once per process, then served from memory (read-only array)."""
         return self.depth_view_table(model_id, n_views)["depth"]
 
     def depth_view_table(self, model_id: str, n_views: int) -> dict:
+        key = (model_id, int(n_views))
+        with self._lock:
+            hit = self._depth_views.get(key)
+        if hit is None:
+            hit = self._read_depth_views(model_id, n_views)
+            for a in hit.values():
+                a.setflags(write=False)
+            with self._lock:
+                self._depth_views[key] = hit
+        return hit
+
+    def _read_depth_views(self, model_id: str, n_views: int) -> dict:
         path = paths.depth_view_path(self.root, model_id)
         if not path.exists():
             raise KeyError(f"{model_id}: no depth views in {path.parent}")
@@ -177,3 +234,8 @@ class Dataset:
 
 def open(root: str | Path, **kwargs) -> Dataset:  # noqa: A001 - the documented entry point
     return Dataset(root, **kwargs)
+
+
+def _decode_images(row: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return (decode_rgb(row["rgb"]), decode_mask(row["mask_visib"]),
+            decode_depth(row["depth"], row["depth_scale_mm"]))

@@ -169,3 +169,54 @@ def test_a_build_that_produces_no_samples_is_an_error_not_a_success(tmp_path, ca
     assert cli.main(argv) == 1
     captured = capsys.readouterr()
     assert "0 samples" in captured.out and "produced no samples" in captured.err
+
+
+def _sample_ids(args):
+    ds, idx = args
+    return [ds[i]["sample_id"] for i in idx]
+
+
+def test_dataset_pickles_and_works_in_spawned_workers(built):
+    import multiprocessing as mp
+    import pickle
+
+    _, out, *_ = built
+    ds = dataset.open(out)
+    ds[0]  # fill this process's caches: they must not travel
+    blob = pickle.dumps(ds)
+    assert len(blob) < 1_000_000
+    back = pickle.loads(blob)
+    assert back[0]["sample_id"] == ds[0]["sample_id"]
+    halves = [range(0, len(ds) // 2), range(len(ds) // 2, len(ds))]
+    with mp.get_context("spawn").Pool(2) as pool:
+        got = pool.map(_sample_ids, [(ds, list(h)) for h in halves])
+    assert got[0] + got[1] == [ds[i]["sample_id"] for i in range(len(ds))]
+
+
+def test_batch_stacks_what_getitem_returns_and_depth_views_are_cached(built):
+    _, out, *_ = built
+    ds = dataset.open(out)
+    idx = [len(ds) - 1, 0, 3]
+    b = ds.batch(idx, threads=2)
+    for k, i in enumerate(idx):
+        s = ds[i]
+        assert np.array_equal(b["rgb"][k], s["rgb"]) and np.array_equal(b["mask"][k], s["mask"])
+        assert np.array_equal(b["depth"][k], s["depth"]) and b["sample_id"][k] == s["sample_id"]
+        assert np.allclose(b["cam_R_m2c"][k], s["cam_R_m2c"]) and b["view_80"][k] == s["view_80"]
+    mid = b["model_id"][0]
+    first = ds.depth_views(mid, 80)
+    assert ds.depth_views(mid, 80) is first and not first.flags.writeable
+
+
+def test_shards_are_plain_parquet_filterable_without_decoding_images(built):
+    import pyarrow.dataset as pads
+
+    _, out, *_ = built
+    crops = pads.dataset(out / "crops", format="parquet")
+    mid = crops.to_table(columns=["model_id"]).column(0)[0].as_py()
+    sel = crops.to_table(columns=["sample_id", "visib_fract"],
+                         filter=(pads.field("model_id") == mid) & (pads.field("visib_fract") > 0.5))
+    ds = dataset.open(out)
+    want = {ds.row(i)["sample_id"] for i in range(len(ds))
+            if ds.row(i)["model_id"] == mid and ds.row(i)["visib_fract"] > 0.5}
+    assert set(sel.column("sample_id").to_pylist()) == want
