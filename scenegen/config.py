@@ -79,6 +79,10 @@ class CatalogConfig:
     vhacd_resolution: int = rule(20_000, ge=1_000)
     vhacd_depth: int = rule(10, ge=1, le=32)
     vhacd_timeout_s: float = rule(60.0, gt=0.0)  # past this the convex hull is used (noted)
+    # every file is read in a supervised worker process: past these limits (or on a crash of
+    # the reader) that file is rejected with the reason and the others go on
+    reader_timeout_s: float = rule(300.0, gt=0.0)
+    reader_memory_mb: int = rule(8192, ge=256)
     # Symmetry from the geometry (catalog/symmetry.py): a rotation is a symmetry when at most
     # `symmetry_outlier_fraction` of the surface moves farther than `symmetry_tolerance` x the
     # diameter from it (0.5%: about half a pixel of a 128 px crop, which shifts the
@@ -239,8 +243,15 @@ class DatasetConfig:
     seed: int = rule(0, ge=0)
     scenes: int = rule(5000, ge=1)
     shard_size: int = rule(50, ge=1)
+    # a shard running longer than this is stopped and recorded as failed; 0: generous auto
+    # limit (10 min + 30 s per frame, about 3x the default preset's frame time)
+    shard_timeout_s: float = rule(0.0, ge=0.0)
 
     RELATIONS: ClassVar = []
+
+
+# fields that do not change what a scene looks like (how many, how long one may take)
+_NOT_HASHED = ("scenes", "shard_timeout_s")
 
 
 @dataclass
@@ -264,7 +275,7 @@ class Config:
     def hash(self) -> str:
         """A short id of everything that changes the data (the scene count does not)."""
         d = self.to_dict()
-        d["dataset"] = {k: v for k, v in d["dataset"].items() if k != "scenes"}
+        d["dataset"] = {k: v for k, v in d["dataset"].items() if k not in _NOT_HASHED}
         blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 

@@ -54,3 +54,27 @@ def small_config():
 def three_demo_models():
     """Factory: three_demo_models(dst) -> (models folder, labels file)."""
     return _three_demo_models
+
+
+def _gmsh_box(path: Path, size_mm: float = 10.0, n: int = 1, units_m: bool = False) -> None:
+    """A CAD file (STEP or IGES by extension) of n boxes, written by OpenCASCADE via gmsh."""
+    import gmsh
+
+    gmsh.initialize()
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        for i in range(n):
+            gmsh.model.occ.addBox(i * 2 * size_mm, 0, 0, size_mm, size_mm, size_mm)
+        gmsh.model.occ.synchronize()
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    if units_m and path.suffix == ".step":
+        text = path.read_text().replace("SI_UNIT(.MILLI.,.METRE.)", "SI_UNIT($,.METRE.)")
+        path.write_text(text)
+
+
+@pytest.fixture(scope="session")
+def gmsh_box():
+    """Factory: gmsh_box(path, size_mm=10, n=1, units_m=False) writes a real STEP / IGES."""
+    return _gmsh_box

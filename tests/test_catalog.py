@@ -11,24 +11,6 @@ from scenegen import catalog, cli
 from scenegen.config import CatalogConfig
 
 
-def gmsh_box(path: Path, size_mm: float = 10.0, n: int = 1, units_m: bool = False) -> None:
-    """A CAD file (STEP or IGES by extension) of n boxes, written by OpenCASCADE via gmsh."""
-    import gmsh
-
-    gmsh.initialize()
-    try:
-        gmsh.option.setNumber("General.Terminal", 0)
-        for i in range(n):
-            gmsh.model.occ.addBox(i * 2 * size_mm, 0, 0, size_mm, size_mm, size_mm)
-        gmsh.model.occ.synchronize()
-        gmsh.write(str(path))
-    finally:
-        gmsh.finalize()
-    if units_m and path.suffix == ".step":
-        text = path.read_text().replace("SI_UNIT(.MILLI.,.METRE.)", "SI_UNIT($,.METRE.)")
-        path.write_text(text)
-
-
 def ingest(src, out, **cfg):
     return catalog.ingest(src, out, CatalogConfig(**cfg), progress=False)
 
@@ -37,7 +19,7 @@ def by_name(res):
     return {Path(r.source_path).name: r for r in res.records}
 
 
-def test_every_format_loads_into_one_normalised_mesh(tmp_path):
+def test_every_format_loads_into_one_normalised_mesh(tmp_path, gmsh_box):
     src = tmp_path / "models"
     src.mkdir()
     box = trimesh.creation.box((20, 10, 5))
@@ -75,7 +57,7 @@ def test_every_format_loads_into_one_normalised_mesh(tmp_path):
     assert recs["box.stl"].n_faces_source == 12
 
 
-def test_10mm_step_cube_in_mm_equals_the_same_cube_in_metres(tmp_path):
+def test_10mm_step_cube_in_mm_equals_the_same_cube_in_metres(tmp_path, gmsh_box):
     src = tmp_path / "models"
     src.mkdir()
     gmsh_box(src / "cube_mm.step", size_mm=10.0)
@@ -93,7 +75,7 @@ def test_10mm_step_cube_in_mm_equals_the_same_cube_in_metres(tmp_path):
     assert np.allclose(np.sort(a.vertices, axis=0), np.sort(b.vertices, axis=0), atol=1e-9)
 
 
-def test_inch_iges_is_converted_to_metres(tmp_path):
+def test_inch_iges_is_converted_to_metres(tmp_path, gmsh_box):
     src = tmp_path / "models"
     src.mkdir()
     gmsh_box(src / "cube.igs", size_mm=1.0)

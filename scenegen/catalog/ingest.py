@@ -203,7 +203,7 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
                                         dataclasses.asdict(cfg), label), cache_file))
         records.append(rec)
     cache_files = {k: c for k, _, c in todo}
-    for k, rec in _run_all(todo, workers, progress):
+    for k, rec in _run_all(todo, cfg, workers, progress):
         records[k] = rec
         cache_files[k].write_text(json.dumps(dataclasses.asdict(rec)))
     done = [r for r in records if r is not None]
@@ -220,28 +220,28 @@ def _ingest_job(args) -> ModelRecord:
                        label)
 
 
-def _run_all(todo: list, workers: int | None, progress: bool):
-    """(index, record) for every job, in a process pool when workers > 1."""
+def _run_all(todo: list, cfg: CatalogConfig, workers: int | None, progress: bool):
+    """(index, record) for every job, each file read in a supervised worker process: a crash,
+    hang or memory blow-up of a reader rejects that file only."""
     from tqdm import tqdm
 
-    n = len(todo)
-    workers = min(workers or os.cpu_count() or 1, n) if n else 1
-    bar = tqdm(total=n, desc="ingest", unit="file", disable=not progress or n == 0,
-               leave=False)
-    try:
-        if workers <= 1:
-            for k, job, _ in todo:
-                yield k, _ingest_job(job)
-                bar.update(1)
-            return
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+    from ..workers import Failure, run_isolated
 
-        with ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as pool:
-            futs = {pool.submit(_ingest_job, job): k for k, job, _ in todo}
-            for f in as_completed(futs):
-                yield futs[f], f.result()
-                bar.update(1)
+    n = len(todo)
+    if not n:
+        return
+    workers = min(workers or os.cpu_count() or 1, n)
+    bar = tqdm(total=n, desc="ingest", unit="file", disable=not progress, leave=False)
+    try:
+        for k, res in run_isolated(_ingest_job, [job for _, job, _ in todo], workers=workers,
+                                   timeout_s=cfg.reader_timeout_s, memory_mb=cfg.reader_memory_mb):
+            idx, job, _ = todo[k]
+            if isinstance(res, Failure):
+                _, rel, path, digest, *_ = job
+                fmt = (cad.format_of(Path(path)) or Path(path).suffix.lstrip(".")).upper()
+                res = _rejected(rel, digest, f"the {fmt} reader failed: {res.reason}")
+            yield idx, res
+            bar.update(1)
     finally:
         bar.close()
 

@@ -1,8 +1,11 @@
 """`scenegen build`: plan, then run the shards in a local process pool.
 
 Re-running skips complete shards and redoes the rest; an output folder made with a different
-config hash is refused unless `force`. Each worker process renders whole shards (one
-renderer per process, `maxtasksperchild=1` so memory stays flat) and logs to OUT/logs/.
+config hash is refused unless `force`. Shards run in supervised worker processes
+(`workers.run_isolated`): a worker that crashes (a segfault in Cycles, the OOM killer) or
+runs past the shard time limit costs that shard, which is retried once and otherwise recorded
+as failed with the reason and the last stage it logged; the build goes on and exits 1. Each
+worker logs to OUT/logs/shard-NNNNN.log.
 """
 
 from __future__ import annotations
@@ -14,7 +17,6 @@ import shutil
 import sys
 import threading
 import time
-import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,6 +25,7 @@ from ..config import Config
 from ..errors import BuildError
 from ..store import paths, schema
 from ..store.manifest import read_manifest, shard_is_complete, write_manifest
+from ..workers import Failure, run_isolated
 from .plan import plan_shards, prepare, versions
 from .shard import clean_sys_path, run_shard
 
@@ -126,25 +129,52 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
         th = threading.Thread(target=pump, daemon=True)
         th.start()
         jobs = [(str(out), i, ranges[i], cfg_dict, keep_frames, queue) for i in todo]
-        with ctx.Pool(workers, maxtasksperchild=1) as pool:
-            for res in pool.imap_unordered(_shard_job, jobs):
-                entry = entries[res["index"]]
-                entry.update(res)
-                if res["status"] == "complete":
-                    report.shards_built += 1
-                    report.samples += res["rows"]
-                    report.scenes_failed += res["scenes_failed"]
-                    report.failures += res.get("scene_failures", [])
-                else:
-                    report.shards_failed += 1
-                    report.failures.append(f"shard {res['index']}: {res.get('reason')}")
-                entry.pop("scene_failures", None)
-                write_manifest(out, manifest)
+
+        def last_stage(k: int) -> str:
+            return _last_log_line(out, todo[k])
+
+        for k, res in run_isolated(_shard_job, jobs, workers=workers,
+                                   timeout_s=shard_timeout(cfg), retries=1,
+                                   describe=last_stage, max_tasks=1):
+            if isinstance(res, Failure):
+                res = {"index": todo[k], "status": "failed", "rows": 0,
+                       "reason": f"{res.reason} (tried {res.attempts}x; log: "
+                                 f"{paths.LOGS}/{paths.shard_name(todo[k]).removesuffix('.parquet')}.log)"}
+            entry = entries[res["index"]]
+            entry.update(res)
+            if res["status"] == "complete":
+                entry.pop("reason", None)
+                report.shards_built += 1
+                report.samples += res["rows"]
+                report.scenes_failed += res["scenes_failed"]
+                report.failures += res.get("scene_failures", [])
+            else:
+                report.shards_failed += 1
+                report.failures.append(f"shard {res['index']}: {res.get('reason')}")
+            entry.pop("scene_failures", None)
+            write_manifest(out, manifest)
         queue.put(None)
         th.join(timeout=5)
     bar.close()
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def shard_timeout(cfg: Config) -> float:
+    """The per-shard wall-clock limit: the configured one, or 10 min + 30 s per frame."""
+    if cfg.dataset.shard_timeout_s > 0:
+        return cfg.dataset.shard_timeout_s
+    frames = cfg.dataset.shard_size * (cfg.cameras.n_oblique + cfg.cameras.n_overhead)
+    return 600.0 + 30.0 * frames
+
+
+def _last_log_line(out: Path, index: int) -> str:
+    path = Path(out) / paths.LOGS / f"{paths.shard_name(index).removesuffix('.parquet')}.log"
+    try:
+        lines = path.read_text().strip().splitlines()
+    except OSError:
+        return ""
+    return f"last logged: {lines[-1].split(': ', 1)[-1][:160]}" if lines else ""
 
 
 def _shard_job(args) -> dict:
@@ -157,8 +187,6 @@ def _shard_job(args) -> dict:
     try:
         return run_shard(Path(out), index, scene_range, Config.from_dict(cfg_dict),
                          keep_frames=keep_frames, progress_queue=queue)
-    except Exception as exc:  # a failing shard must not stop the others
+    except Exception:  # logged with its traceback; the parent records the one-line reason
         log.exception("shard %d failed", index)
-        tb = traceback.format_exc(limit=3).strip().splitlines()[-1]
-        return {"index": index, "status": "failed", "reason": f"{type(exc).__name__}: {exc} "
-                f"({tb})", "rows": 0}
+        raise

@@ -37,6 +37,9 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     from ..store import parquet
 
     t0 = time.perf_counter()
+    for kind in paths.SHARD_KINDS:  # leftovers of a worker killed while writing this shard
+        for stale in (out / kind).glob(f".{paths.shard_name(index)}.tmp*"):
+            stale.unlink(missing_ok=True)
     recs = [r for r in catalog.read_catalog(out) if r.status == "ok"]
     models = {r.model_id: r for r in recs}
     mesh_paths = {r.model_id: out / r.mesh_path for r in recs}
@@ -50,6 +53,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
             spec = sample_scene(cfg, recs, cfg.dataset.seed, s)
             rows, skipped, render_s, crop_s = [], 0, 0.0, 0.0
             try:
+                log.info("scene %s: physics", spec["scene_id"])
                 spec = settle_scene(spec, models, out, cfg)
                 if spec["status"] == "ok":
                     for o in spec["objects"]:
@@ -57,7 +61,10 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                             m = trimesh.load(mesh_paths[o["model_id"]], process=False)
                             meshes[o["model_id"]] = (np.asarray(m.vertices), np.asarray(m.faces))
                     t1 = time.perf_counter()
+                    log.info("scene %s: rendering %d cameras", spec["scene_id"],
+                             len(spec["cameras"]))
                     frames = renderer.render_scene(spec, mesh_paths)
+                    log.info("scene %s: cropping", spec["scene_id"])
                     t2 = time.perf_counter()
                     rows, skipped = scene_rows(spec, frames, models, meshes, cfg)
                     render_s, crop_s = t2 - t1, time.perf_counter() - t2

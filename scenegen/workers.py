@@ -1,0 +1,177 @@
+"""Running third-party code where a crash cannot reach the run: supervised worker processes.
+
+`run_isolated(fn, jobs, ...)` runs `fn(job)` for every job in long-lived spawned worker
+processes, `workers` at a time. The parent watches each worker: a worker that dies (a
+segfault in OpenCASCADE or Cycles, the OOM killer), runs past its time limit, or exceeds its
+memory limit costs only the job it was running, which comes back as a `Failure` with a one-line
+reason ("crashed (signal 11, SIGSEGV)", "timed out after 60 s", "ran out of memory (limit
+8192 MB)"); the worker is replaced and the other jobs go on. Used by catalog ingest (one job
+per file) and by the build's local pool (one job per shard).
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import signal
+import time
+import traceback
+from collections import deque
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from multiprocessing.connection import wait
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Failure:
+    """A job that did not return: why, and how many times it was tried."""
+
+    reason: str
+    attempts: int = 1
+    crashed: bool = False  # the worker died or was killed (not a Python exception)
+
+
+def _worker(conn, memory_mb: int | None, init: Callable | None) -> None:
+    if memory_mb:
+        import resource
+
+        limit = int(memory_mb) * 1024 * 1024
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    if init is not None:
+        init()
+    while True:
+        try:
+            msg = conn.recv()
+        except EOFError:
+            return
+        if msg is None:
+            return
+        fn, job = msg
+        try:
+            conn.send(("ok", fn(job)))
+        except MemoryError:
+            conn.send(("error", f"ran out of memory (limit {memory_mb} MB)"))
+        except Exception as exc:  # reported to the parent, the worker goes on
+            tb = traceback.format_exc(limit=4).strip().splitlines()
+            where = tb[-3].strip() if len(tb) >= 3 else ""
+            conn.send(("error", f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
+                       + (f" ({where})" if where else "")))
+
+
+def _death_reason(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "the worker stopped answering"
+    if exitcode < 0:
+        try:
+            name = signal.Signals(-exitcode).name
+        except ValueError:
+            name = "unknown"
+        return f"crashed (signal {-exitcode}, {name})"
+    return f"the worker exited with status {exitcode}"
+
+
+class _Slot:
+    def __init__(self, ctx, memory_mb, init):
+        self.conn, child = ctx.Pipe()
+        self.proc = ctx.Process(target=_worker, args=(child, memory_mb, init), daemon=True)
+        self.proc.start()
+        child.close()
+        self.job: int | None = None
+        self.started = 0.0
+        self.done = 0
+
+    def stop(self, kill: bool = False) -> None:
+        if self.proc.is_alive():
+            if kill:
+                self.proc.kill()
+            else:
+                try:
+                    self.conn.send(None)
+                except (BrokenPipeError, OSError):
+                    pass
+        self.proc.join(timeout=5)
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join(timeout=5)
+        self.conn.close()
+
+
+def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
+                 timeout_s: float | None = None, memory_mb: int | None = None,
+                 retries: int = 0, init: Callable | None = None,
+                 describe: Callable[[int], str] | None = None, max_tasks: int | None = None
+                 ) -> Iterator[tuple[int, Any]]:
+    """Yield (job index, fn(job) or Failure) as jobs finish, in completion order.
+
+    `fn` must be importable by name (spawned processes); `timeout_s` and `memory_mb` limit
+    each job; a job whose worker crashed or timed out is tried again up to `retries` times
+    (a Python exception is not retried: it would raise again). `describe(i)` adds context to
+    a crash reason (e.g. the last stage a shard logged); `max_tasks` replaces a worker after
+    that many jobs (a renderer's memory stays flat)."""
+    ctx = mp.get_context("spawn")
+    pending = deque(range(len(jobs)))
+    attempts = [0] * len(jobs)
+    slots: list[_Slot] = []
+    n = max(1, min(workers, len(jobs)))
+    try:
+        while pending or any(s.job is not None for s in slots):
+            while len([s for s in slots if s.job is not None]) < n and pending:
+                slot = next((s for s in slots if s.job is None), None)
+                if slot is None:
+                    slot = _Slot(ctx, memory_mb, init)
+                    slots.append(slot)
+                i = pending.popleft()
+                attempts[i] += 1
+                try:
+                    slot.conn.send((fn, jobs[i]))
+                except (BrokenPipeError, OSError):  # died while idle: replace it
+                    slots.remove(slot)
+                    slot.stop(kill=True)
+                    pending.appendleft(i)
+                    attempts[i] -= 1
+                    continue
+                slot.job, slot.started = i, time.monotonic()
+            busy = [s for s in slots if s.job is not None]
+            ready = wait([s.conn for s in busy] + [s.proc.sentinel for s in busy], timeout=0.5)
+            now = time.monotonic()
+            for slot in busy:
+                i = slot.job
+                status = None
+                if slot.conn in ready:
+                    try:
+                        status, value = slot.conn.recv()
+                    except (EOFError, OSError):
+                        status = "dead"  # the worker died while answering
+                    if status in ("ok", "error"):
+                        slot.job = None
+                        slot.done += 1
+                        if max_tasks is not None and slot.done >= max_tasks:
+                            slots.remove(slot)
+                            slot.stop()
+                        yield i, value if status == "ok" else Failure(value, attempts[i])
+                        continue
+                reason = None
+                if status == "dead" or slot.proc.sentinel in ready or not slot.proc.is_alive():
+                    slot.proc.join(timeout=5)
+                    reason = _death_reason(slot.proc.exitcode)
+                elif timeout_s is not None and now - slot.started > timeout_s:
+                    reason = f"timed out after {timeout_s:.0f} s"
+                if reason is None:
+                    continue
+                slots.remove(slot)
+                slot.stop(kill=True)
+                if describe is not None:
+                    extra = describe(i)
+                    if extra:
+                        reason = f"{reason}; {extra}"
+                log.warning("job %d: %s (attempt %d)", i, reason, attempts[i])
+                if attempts[i] <= retries:
+                    pending.append(i)
+                else:
+                    yield i, Failure(reason, attempts[i], crashed=True)
+    finally:
+        for slot in slots:
+            slot.stop(kill=slot.job is not None)
