@@ -22,6 +22,7 @@ install-test: $(VENV)/.installed-test
 
 demo: $(VENV)/.installed
 	$(VENV)/bin/scenegen build --scenes $(SCENES) --preset preview --shard-size 2 --out $(DEMO_OUT)
+	$(VENV)/bin/scenegen qa $(DEMO_OUT)
 
 test: $(VENV)/.installed-test
 	$(PY) -m pytest -q

@@ -125,6 +125,14 @@ def parser() -> argparse.ArgumentParser:
     sym.add_argument("--json", type=Path, help="write the table and scores to this file")
     _common(sym)
 
+    q = sub.add_parser("qa", help="dataset QA report: OUT/qa/report.html and qa.json")
+    q.add_argument("out", type=Path, help="a dataset folder (scenegen build --out)")
+    q.add_argument("--sample", type=int, default=300,
+                   help="rows decoded and reprojected for the expensive checks (default 300)")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--log-level", default="WARNING",
+                   choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+
     mat = sub.add_parser("materials", help="material library")
     matsub = mat.add_subparsers(dest="materials_cmd", required=True)
     prev = matsub.add_parser("preview", help="render a swatch sheet of every material")
@@ -150,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
             return _generate(args)
         if args.cmd == "models":
             return _ingest(args)
+        if args.cmd == "qa":
+            return _qa(args)
         if args.cmd == "materials":
             from .render.preview import preview_sheet
 
@@ -174,6 +184,21 @@ def _ingest(args) -> int:
     print(res.summary())
     print(f"records: {args.out / 'models.parquet'}")
     return EXIT_OK if res.ok else EXIT_PARTIAL
+
+
+def _qa(args) -> int:
+    from .qa.report import run_qa
+    from .store import paths
+
+    if not (args.out / paths.MANIFEST).exists():
+        raise UsageError(f"{args.out}: no manifest.json; is this a scenegen build output?")
+    path, doc, ok = run_qa(args.out, sample_size=args.sample, seed=args.seed)
+    for c in doc["checks"]:
+        print(f"  {'pass' if c['passed'] else 'FAIL'}  {c['name']}: {c['detail']}")
+    if doc["missing"]:
+        print(f"  partial: {doc['missing']}")
+    print(f"QA report: {path} ({doc['seconds']} s); figures and checks: {path.parent / 'qa.json'}")
+    return EXIT_OK if ok else EXIT_PARTIAL
 
 
 def _generate(args) -> int:

@@ -43,7 +43,9 @@ def seeded_split(model_ids: list[str], seed: int = 0,
 class Dataset:
     def __init__(self, root: str | Path, split: str | None = None,
                  split_file: str | Path | None = None, split_seed: int = 0,
-                 cache_shards: int = 4):
+                 cache_shards: int = 4, on_error: str = "raise"):
+        """`on_error="skip"` leaves out shard files that cannot be read (listed in
+        `unreadable`) instead of raising: what the QA report uses on a damaged dataset."""
         self.root = Path(root)
         mpath = self.root / paths.MANIFEST
         if not mpath.exists():
@@ -53,12 +55,19 @@ class Dataset:
         self.models = {r["model_id"]: r for r in parquet.read(self.root / paths.MODELS)}
         self.split_of = self._splits(split_file, split_seed)
         self._shards: list[Path] = []
+        self.unreadable: list[Path] = []
         index: list[tuple[int, int]] = []
         for e in sorted(self.manifest["shards"], key=lambda e: e["index"]):
             if e.get("status") != "complete":
                 continue
             path = paths.shard_path(self.root, paths.CROPS, e["index"])
-            mids = parquet.read_table(path, columns=["model_id"]).column(0).to_pylist()
+            try:
+                mids = parquet.read_table(path, columns=["model_id"]).column(0).to_pylist()
+            except Exception:
+                if on_error != "skip":
+                    raise
+                self.unreadable.append(path)
+                continue
             k = len(self._shards)
             self._shards.append(path)
             index += [(k, i) for i, mid in enumerate(mids)
@@ -133,6 +142,17 @@ class Dataset:
         out["depth"] = decode_depth(row["depth"], row["depth_scale_mm"])
         for k, shape in _ARRAYS.items():
             out[k] = np.asarray(row[k], dtype=np.float64).reshape(shape)
+        return out
+
+    def rows_of_scene(self, scene_id: str, camera_index: int | None = None) -> list[dict]:
+        """The raw rows of one scene (optionally one camera), in sample order."""
+        out = []
+        for k in range(len(self._shards)):
+            cols = self._shard(k)
+            for r, sid in enumerate(cols["scene_id"]):
+                if sid == scene_id and (camera_index is None
+                                        or cols["camera_index"][r] == camera_index):
+                    out.append({name: col[r] for name, col in cols.items()})
         return out
 
     def batch(self, indices, threads: int = 0) -> dict[str, np.ndarray]:

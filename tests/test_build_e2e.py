@@ -2,17 +2,16 @@
 
 import json
 
-import cv2
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import trimesh
 
 from scenegen import dataset
-from scenegen.crops import crop
 from scenegen.errors import BuildError
 from scenegen.pipeline import build
 from scenegen.posemath import rotations, views
+from scenegen.qa import checks as qa_checks
 from scenegen.store import paths
 from scenegen.store import schema as shards
 from scenegen.store.manifest import read_manifest
@@ -68,28 +67,15 @@ def test_labels_agree_with_geometry(built):
         if mid not in meshes:
             meshes[mid] = trimesh.load(out / "models" / f"{mid}.ply")
         mesh = meshes[mid]
-        R, t = s["cam_R_m2c"], s["cam_t_m2c"]
-        # the stored pose reprojects the model onto its crop mask
-        # (up to one frame pixel at the edges, which is S / side crop pixels)
-        amodal, _ = crop.amodal_mask(mesh.vertices, mesh.faces, s["crop_K"], R, t, S, S)
-        m = s["mask"]
-        side = s["crop_box"][2] - s["crop_box"][0]
-        k = int(np.ceil(S / side)) + 1
-        kernel = np.ones((2 * k + 1, 2 * k + 1), np.uint8)
-        grown = cv2.dilate(amodal.astype(np.uint8), kernel).astype(bool)
-        assert not (m & ~grown).any(), s["sample_id"]
+        R = s["cam_R_m2c"]
+        # the stored pose reprojects the model onto its crop mask, and the depth agrees with
+        # it: the same implementation as the QA report's integrity checks
+        r = qa_checks.reprojection(s, mesh.vertices, mesh.faces)
+        assert r["outside"] == 0, s["sample_id"]
+        assert r["depth_ok"], s["sample_id"]
         if s["visib_fract"] > 0.95:
-            W, H = s["image_size"]
-            A = s["crop_K"] @ np.linalg.inv(s["cam_K"])  # frame -> crop pixels
-            inside = cv2.warpAffine(np.ones((H, W), np.uint8), A[:2], (S, S),
-                                    flags=cv2.INTER_NEAREST).astype(bool)
-            core = cv2.erode((amodal & inside).astype(np.uint8), kernel).astype(bool)
-            assert not (core & ~m).any(), s["sample_id"]
+            assert r["core_missing"] == 0 and r["iou"] >= 0.9, (s["sample_id"], r)
             checked += 1
-        # depth on the mask lies within the model's z-range at this pose
-        z = (mesh.vertices @ R.T + t)[:, 2]
-        d = s["depth"][m]
-        assert d.min() >= z.min() - 2e-3 and d.max() <= z.max() + 2e-3
         # view labels are the nearest views of the allocentric rotation (up to symmetry)
         assert np.isclose(s["view_dist_80"][s["view_80"]], s["view_dist_80"].min())
         if tuple(s["sym_orders"]) == (1, 1, 1):

@@ -19,7 +19,7 @@ IMPORT_RULES = {
     "mathutils": {"render/blender.py"},
     "pybullet": {"scene/physics.py"},
     "pyarrow": {"store/parquet.py"},
-    "matplotlib": set(),  # the QA report's plots module, once it exists
+    "matplotlib": {"qa/plots.py"},
 }
 
 

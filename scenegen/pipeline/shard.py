@@ -51,7 +51,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     try:
         for s in range(*scene_range):
             spec = sample_scene(cfg, recs, cfg.dataset.seed, s)
-            rows, skipped, render_s, crop_s = [], 0, 0.0, 0.0
+            rows, skipped, render_s, crop_s, thumb = [], 0, 0.0, 0.0, b""
             try:
                 log.info("scene %s: physics", spec["scene_id"])
                 spec = settle_scene(spec, models, out, cfg)
@@ -67,6 +67,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                     log.info("scene %s: cropping", spec["scene_id"])
                     t2 = time.perf_counter()
                     rows, skipped = scene_rows(spec, frames, models, meshes, cfg)
+                    thumb = thumbnail(frames[0].rgb) if frames else b""
                     render_s, crop_s = t2 - t1, time.perf_counter() - t2
             except Exception as exc:  # a failing scene is recorded and the shard goes on
                 log.exception("scene %s failed", spec["scene_id"])
@@ -75,7 +76,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                 failures.append(f"{spec['scene_id']}: {spec['reason']}")
                 rows = []
             crop_rows += rows
-            scene_table.append(scene_row(spec, len(rows), skipped, render_s, crop_s))
+            scene_table.append(scene_row(spec, len(rows), skipped, render_s, crop_s, thumb))
             if progress_queue is not None:
                 progress_queue.put({"samples": len(rows), "failed": int(spec["status"] != "ok")})
     finally:
@@ -98,8 +99,18 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
             "seconds": seconds, "scene_failures": failures}
 
 
+def thumbnail(rgb: np.ndarray) -> bytes:
+    """A frame at half size, PNG (what the QA report draws boxes on)."""
+    import cv2
+
+    from ..store.images import encode_png
+
+    small = cv2.resize(rgb, (rgb.shape[1] // 2, rgb.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    return encode_png(cv2.cvtColor(small, cv2.COLOR_RGB2BGR), level=6)
+
+
 def scene_row(spec: SceneSpec, n_samples: int, skipped: int, render_s: float,
-              crop_s: float) -> dict:
+              crop_s: float, thumb: bytes = b"") -> dict:
     """The scenes-table row of a scene (schema.SCENE_COLUMNS)."""
     cams = spec["cameras"]
     return {"scene_id": spec["scene_id"], "scene_index": spec["scene_index"],
@@ -113,7 +124,7 @@ def scene_row(spec: SceneSpec, n_samples: int, skipped: int, render_s: float,
             "camera_kind": [c["kind"] for c in cams], "cam_K": [c["cam_K"] for c in cams],
             "cam_R_w2c": [c["cam_R_w2c"] for c in cams], "cam_t_w2c": [c["cam_t_w2c"] for c in cams],
             "samples": n_samples, "skipped": skipped, "render_s": round(render_s, 3),
-            "crop_s": round(crop_s, 3)}
+            "crop_s": round(crop_s, 3), "thumbnail": thumb}
 
 
 def clean_sys_path() -> None:

@@ -69,6 +69,7 @@ SCENE_COLUMNS: list[tuple[str, str, str]] = [
     ("skipped", "int32", "object views skipped (below min visibility or pixel count)"),
     ("render_s", "float64", "wall seconds rendering"),
     ("crop_s", "float64", "wall seconds cropping and labelling"),
+    ("thumbnail", "binary", "PNG, 8-bit BGR: camera 0's frame at half size (for the QA report)"),
 ]
 
 DEPTH_VIEW_COLUMNS: list[tuple[str, str, str]] = [

@@ -1,0 +1,217 @@
+"""Integrity checks of a built dataset: each a pass / fail with the offending sample ids.
+
+The geometry checks (the pose reprojected onto the visible mask, depth against the pose, the
+view labels recomputed) are the same functions the end-to-end test uses. Cheap checks run
+over every row from the label columns alone; the expensive ones (image decoding, reprojection)
+over a seeded sample whose size is recorded.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..crops import crop
+from ..posemath import labels, symmetry, views
+from ..posemath.rotations import quat_to_matrix
+
+MAX_IDS = 20  # offending sample ids listed per check
+
+
+@dataclass
+class Check:
+    name: str
+    passed: bool
+    detail: str
+    checked: int = 0  # rows looked at
+    failed_ids: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _check(name: str, bad_ids: list[str], checked: int, what: str, allowed: int = 0) -> Check:
+    ok = len(bad_ids) <= allowed
+    detail = f"{checked - len(bad_ids)} of {checked} {what}" if checked else f"nothing to check ({what})"
+    return Check(name, ok, detail, checked, bad_ids[:MAX_IDS])
+
+
+# ---- one sample's geometry (shared with tests/test_build_e2e.py) ---------------------------
+
+def reprojection(sample: dict, vertices: np.ndarray, faces: np.ndarray) -> dict:
+    """The model's silhouette at the stored pose, projected with crop_K, against the mask.
+
+    Returns `outside` (visible pixels outside the silhouette grown by one frame pixel),
+    `iou` (mask vs silhouette inside the frame's part of the crop), `depth_ok` (depth on the
+    mask within the model's z-range at this pose, 2 mm slack)."""
+    S = sample["mask"].shape[0]
+    R, t = np.asarray(sample["cam_R_m2c"]).reshape(3, 3), np.asarray(sample["cam_t_m2c"])
+    K = np.asarray(sample["crop_K"]).reshape(3, 3)
+    amodal, _ = crop.amodal_mask(vertices, faces, K, R, t, S, S)
+    m = sample["mask"]
+    side = sample["crop_box"][2] - sample["crop_box"][0]
+    k = int(np.ceil(S / side)) + 1  # one frame pixel is S / side crop pixels
+    kernel = np.ones((2 * k + 1, 2 * k + 1), np.uint8)
+    grown = cv2.dilate(amodal.astype(np.uint8), kernel).astype(bool)
+    W, H = sample["image_size"]
+    A = K @ np.linalg.inv(np.asarray(sample["cam_K"]).reshape(3, 3))  # frame -> crop pixels
+    inside = cv2.warpAffine(np.ones((H, W), np.uint8), A[:2], (S, S),
+                            flags=cv2.INTER_NEAREST).astype(bool)
+    sil = amodal & inside
+    union = (sil | m).sum()
+    z = (np.asarray(vertices) @ R.T + t)[:, 2]
+    d = sample["depth"][m]
+    depth_ok = bool(len(d) == 0 or (d.min() >= z.min() - 2e-3 and d.max() <= z.max() + 2e-3))
+    return {"outside": int((m & ~grown).sum()), "iou": float((sil & m).sum() / union) if union
+            else 0.0, "depth_ok": depth_ok, "core_missing": int((cv2.erode(
+                sil.astype(np.uint8), kernel).astype(bool) & ~m).sum())}
+
+
+def recompute_view_labels(quat_allo: np.ndarray, orders) -> dict[int, np.ndarray]:
+    """Nearest 80- and 168-view indices of allocentric quaternions (B, 4) under a group,
+    and whether the stored label is one of the equally-right views is left to the caller."""
+    g = symmetry.group(orders)
+    return {n: labels.view_labels(np.asarray(quat_allo), g, n)["dist_deg"] for n in views.SUPPORTED}
+
+
+# ---- the dataset -----------------------------------------------------------------------------
+
+def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], dict]:
+    """All integrity checks on a `scenegen.dataset.Dataset`; returns (checks, sample info)."""
+    import trimesh
+
+    from ..store import parquet, paths
+
+    root = Path(ds.root)
+    checks: list[Check] = []
+    cols = _label_columns(ds)
+    ids = cols["sample_id"]
+    n = len(ids)
+    # row counts against the manifest, shard files present and whole
+    man = ds.manifest
+    bad = []
+    for e in man["shards"]:
+        if e.get("status") != "complete":
+            continue
+        for kind in paths.SHARD_KINDS:
+            f = paths.shard_path(root, kind, e["index"])
+            want = e.get("files", {}).get(kind, {}).get("bytes")
+            if not f.exists() or f.stat().st_size != want:
+                bad.append(f"shard {e['index']} {kind}: "
+                           f"{'missing' if not f.exists() else 'size differs from manifest'}")
+                continue
+        crops_f = paths.shard_path(root, paths.CROPS, e["index"])
+        if crops_f.exists():
+            try:
+                rows = parquet.read_table(crops_f, columns=["sample_id"]).num_rows
+            except Exception as exc:  # a truncated file
+                bad.append(f"shard {e['index']}: unreadable ({type(exc).__name__})")
+                continue
+            if rows != e.get("rows"):
+                bad.append(f"shard {e['index']}: {rows} rows, manifest says {e.get('rows')}")
+    done = [e for e in man["shards"] if e.get("status") == "complete"]
+    checks.append(Check("row counts match the manifest", not bad,
+                        f"{len(done) - len(bad)} of {len(done)} complete shards"
+                        + (f"; {bad[0]}" if bad else ""), len(done), bad[:MAX_IDS]))
+    # duplicates
+    seen, dup = set(), []
+    for s in ids:
+        if s in seen:
+            dup.append(s)
+        seen.add(s)
+    checks.append(_check("no duplicate sample_id", dup, n, "sample ids unique"))
+    # rotations: orthonormal, det +1, quaternions match (every row, labels only)
+    R = np.asarray(cols["cam_R_m2c"], dtype=np.float64).reshape(-1, 3, 3)
+    q = np.asarray(cols["quat_m2c"], dtype=np.float64).reshape(-1, 4)
+    if n:
+        ortho = np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2)) < 1e-6
+        det = np.abs(np.linalg.det(R) - 1) < 1e-6
+        qm = np.abs(quat_to_matrix(q) - R).max(axis=(1, 2)) < 1e-6
+        bad_rot = [ids[i] for i in np.nonzero(~(ortho & det & qm))[0]]
+    else:
+        bad_rot = []
+    checks.append(_check("rotations orthonormal, quaternions match", bad_rot, n,
+                         "rotations valid"))
+    # view labels recomputed from quat_allo and the model's symmetry (every row)
+    bad_view = []
+    qa = np.asarray(cols["quat_allo"], dtype=np.float64).reshape(-1, 4)
+    orders = [tuple(o) for o in np.asarray(cols["sym_orders"]).reshape(-1, 3).tolist()]
+    by_group: dict[tuple, list[int]] = {}
+    for i, o in enumerate(orders):
+        by_group.setdefault(o, []).append(i)
+    for o, idx in by_group.items():
+        dist = recompute_view_labels(qa[idx], o)
+        for nv in views.SUPPORTED:
+            stored = np.asarray(cols[f"view_{nv}"])[idx]
+            d = dist[nv]
+            best = d.min(axis=1)
+            got = d[np.arange(len(idx)), stored]
+            wrong = got > best + 1e-3  # the stored view must be (one of) the nearest
+            bad_view += [ids[idx[k]] for k in np.nonzero(wrong)[0]]
+    checks.append(_check("view labels are the nearest views (recomputed)", sorted(set(bad_view)),
+                         n, "labels recomputed equal"))
+    # every model used has depth views
+    used = sorted(set(cols["model_id"]))
+    missing = [m for m in used if not paths.depth_view_path(root, m).exists()]
+    checks.append(Check("every model used has depth views", not missing,
+                        f"{len(used) - len(missing)} of {len(used)} models", len(used), missing))
+    # sampled: decoding and geometry
+    rng = np.random.default_rng(seed)
+    pick = np.sort(rng.choice(n, size=min(sample_size, n), replace=False)) if n else []
+    meshes: dict[str, tuple] = {}
+    undecodable, outside, low_iou, bad_depth, ious = [], [], [], [], []
+    n_unocc = 0
+    for i in pick:
+        try:
+            s = ds[int(i)]
+        except Exception:
+            undecodable.append(ids[i])
+            continue
+        mid = s["model_id"]
+        if mid not in meshes:
+            m = trimesh.load(root / "models" / f"{mid}.ply", process=False)
+            meshes[mid] = (np.asarray(m.vertices), np.asarray(m.faces))
+        r = reprojection(s, *meshes[mid])
+        ious.append((r["iou"], int(i)))
+        if r["outside"] > 0:
+            outside.append(s["sample_id"])
+        if s["visib_fract"] > 0.95:
+            n_unocc += 1
+            if r["iou"] < 0.9:
+                low_iou.append(s["sample_id"])
+        if not r["depth_ok"]:
+            bad_depth.append(s["sample_id"])
+    k = len(pick)
+    checks.append(_check("every sampled row decodes", undecodable, k, "rows decode"))
+    checks.append(_check("visible mask inside the reprojected silhouette (>= 99%)", outside, k,
+                         "samples inside", allowed=int(0.01 * k)))
+    checks.append(_check("unoccluded samples: mask IoU with the silhouette >= 0.9", low_iou,
+                         n_unocc, "unoccluded samples"))
+    checks.append(_check("depth agrees with the pose", bad_depth, k, "samples agree"))
+    return checks, {"rows": n, "sample_size": int(k), "sample_seed": seed, "ious": ious}
+
+
+def _label_columns(ds) -> dict:
+    """The label columns of every complete shard, concatenated (no image decoded)."""
+    from ..store import parquet
+
+    want = ["sample_id", "model_id", "cam_R_m2c", "quat_m2c", "quat_allo", "sym_orders",
+            "view_80", "view_168", "visib_fract", "crop_box", "camera_kind", "px_count_visib",
+            "material_id", "table_material_id"]
+    out: dict[str, list] = {k: [] for k in want}
+    for path in ds._shards:
+        try:
+            t = parquet.read_table(path, columns=want)
+        except Exception:
+            continue  # reported by the row-count check
+        for k in want:
+            out[k] += t.column(k).to_pylist()
+    return out
+
+
+def summary_json(checks: list[Check]) -> str:
+    return json.dumps([c.to_dict() for c in checks], indent=1)

@@ -1,0 +1,279 @@
+"""`scenegen qa OUT`: OUT/qa/report.html (one self-contained page) and OUT/qa/qa.json.
+
+The page: a summary (what was planned, built, failed and why), coverage (viewpoints, viewing
+directions, in-plane rotation, models, symmetry classes, camera heights and distances against
+the recipe's normal distributions), quality (visibility, crop sizes, physics, materials,
+light), the data itself (a contact sheet of crops with mask outlines and the depth view of
+their labelled viewpoint, whole frames with boxes, the worst samples by reprojection) and the
+integrity checks. Works on a partial dataset and says what is missing.
+"""
+
+from __future__ import annotations
+
+import base64
+import collections
+import json
+import math
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from . import checks as qa_checks
+
+PAGE = """<!doctype html>
+<html><head><meta charset="utf-8"><title>scenegen QA: {{ title }}</title>
+<style>
+body { font-family: system-ui, sans-serif; margin: 24px; color: #222; max-width: 1400px; }
+h1 { font-size: 22px; } h2 { font-size: 18px; border-bottom: 1px solid #ccc; margin-top: 28px; }
+table { border-collapse: collapse; font-size: 13px; } td, th { padding: 3px 8px; text-align: left;
+border-bottom: 1px solid #eee; vertical-align: top; }
+.pass { color: #1a7f37; font-weight: 600; } .fail { color: #c4231c; font-weight: 600; }
+.grid img { margin: 4px; vertical-align: top; border: 1px solid #ddd; }
+.small { font-size: 12px; color: #555; } code { font-size: 12px; }
+</style></head><body>
+<h1>scenegen dataset QA: {{ title }}</h1>
+<p class="{{ 'pass' if ok else 'fail' }}">{{ 'All integrity checks pass.' if ok else
+  'Some integrity checks FAIL: see below.' }}</p>
+{% if missing %}<p class="fail">Partial dataset: {{ missing }}</p>{% endif %}
+<h2>Summary</h2><table>
+{% for k, v in summary %}<tr><th>{{ k }}</th><td>{{ v }}</td></tr>{% endfor %}</table>
+{% if failures %}<h3>Failed scenes and shards</h3><table>
+{% for f in failures %}<tr><td>{{ f }}</td></tr>{% endfor %}</table>{% endif %}
+{% if rejected %}<h3>Rejected models</h3><table>
+{% for r in rejected %}<tr><td>{{ r[0] }}</td><td>{{ r[1] }}</td></tr>{% endfor %}</table>{% endif %}
+<h2>Integrity checks</h2><p class="small">{{ sample_note }}</p><table>
+<tr><th>check</th><th>result</th><th>detail</th><th>offending sample ids</th></tr>
+{% for c in checks %}<tr><td>{{ c.name }}</td>
+<td class="{{ 'pass' if c.passed else 'fail' }}">{{ 'pass' if c.passed else 'FAIL' }}</td>
+<td>{{ c.detail }}</td><td><code>{{ c.failed_ids | join(', ') }}</code></td></tr>{% endfor %}
+</table>
+{% for section, figs in figures %}<h2>{{ section }}</h2><div class="grid">
+{% for cap, png in figs %}<figure style="display:inline-block;margin:0 8px 8px 0">
+<img src="data:image/png;base64,{{ png }}" alt="{{ cap }}"><figcaption class="small">{{ cap }}
+</figcaption></figure>{% endfor %}</div>{% endfor %}
+<p class="small">Made by scenegen {{ version }} in {{ seconds }} s. Every figure and check is
+also in qa.json beside this page.</p>
+</body></html>
+"""
+
+
+def _b64(png: bytes) -> str:
+    return base64.b64encode(png).decode()
+
+
+def _encode(img_bgr: np.ndarray) -> bytes:
+    return cv2.imencode(".png", img_bgr)[1].tobytes()
+
+
+def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 24,
+           frames: int = 4) -> tuple[Path, dict, bool]:
+    """Write OUT/qa/report.html and qa.json; returns (report path, figures dict, all passed)."""
+    from jinja2 import Template
+
+    from .. import __version__, dataset
+    from ..scene import cameras
+    from ..store import parquet, paths
+    from ..store.images import decode_png
+    from . import plots
+
+    t0 = time.perf_counter()
+    out = Path(out)
+    ds = dataset.open(out, on_error="skip")
+    man = ds.manifest
+    cfg = man.get("config", {})
+    checks, info = qa_checks.run_checks(ds, sample_size=sample_size, seed=seed)
+    if ds.unreadable:
+        checks.insert(0, qa_checks.Check("every shard file reads", False,
+                                         f"{len(ds.unreadable)} unreadable", len(ds.unreadable),
+                                         [str(p) for p in ds.unreadable]))
+    cols = qa_checks._label_columns(ds)
+    n = len(cols["sample_id"])
+    # scenes tables
+    scenes = []
+    for e in man["shards"]:
+        f = paths.shard_path(out, paths.SCENES, e["index"])
+        if f.exists():
+            try:
+                scenes += parquet.read(f)
+            except Exception:
+                pass
+    ok_scenes = [s for s in scenes if s["status"] == "ok"]
+    failures = [f"{s['scene_id']}: {s['reason']}" for s in scenes if s["status"] != "ok"]
+    failures += [f"shard {e['index']}: {e.get('reason', e.get('status'))}" for e in man["shards"]
+                 if e.get("status") == "failed"]
+    missing_shards = [e["index"] for e in man["shards"] if e.get("status") != "complete"]
+    n_missing = sum(e["scenes"][1] - e["scenes"][0] for e in man["shards"]
+                    if e["index"] in missing_shards)
+    missing = (f"{len(missing_shards)} of {len(man['shards'])} shards not complete "
+               f"({', '.join(str(i) for i in missing_shards[:30])}); {n_missing} of "
+               f"{man.get('scenes_planned')} scenes missing") if missing_shards else ""
+    models = parquet.read(out / paths.MODELS)
+    rejected = [(m["source_path"], m["reason"]) for m in models if m["status"] != "ok"]
+    kinds = collections.Counter(cols["camera_kind"])
+    summary = [
+        ("scenes planned / rendered / failed",
+         f"{man.get('scenes_planned')} / {len(ok_scenes)} / {len(scenes) - len(ok_scenes)}"),
+        ("samples", f"{n} (oblique {kinds.get('oblique', 0)}, overhead {kinds.get('overhead', 0)})"),
+        ("models used / in the catalog / rejected",
+         f"{len(set(cols['model_id']))} / {sum(m['status'] == 'ok' for m in models)} / "
+         f"{len(rejected)}"),
+        ("config hash, dataset seed", f"{man.get('config_hash')}, {man.get('dataset_seed')}"),
+        ("render preset", f"{cfg.get('render', {}).get('preset')}"),
+        ("versions", ", ".join(f"{k} {v}" for k, v in man.get("versions", {}).items())),
+        ("render time (sum over scenes)", f"{sum(s['render_s'] for s in scenes) / 3600:.2f} h "
+                                          f"({sum(s['render_s'] for s in scenes):.0f} s)"),
+        ("samples skipped (low visibility)", f"{sum(s['skipped'] for s in scenes)}"),
+    ]
+    figs: dict[str, list] = {"Coverage": [], "Quality": [], "Looking at the data": []}
+    figures_json: dict = {}
+    # coverage: viewpoints
+    for nv in (80, 168):
+        v = np.bincount(np.asarray(cols[f"view_{nv}"], dtype=int), minlength=nv)
+        figures_json[f"view_{nv}_counts"] = v.tolist()
+        figs["Coverage"].append((f"view_{nv}: {int((v == 0).sum())} of {nv} viewpoints unused",
+                                 plots.bars(v, None, f"samples per view ({nv} views)",
+                                            "view index", width=7)))
+    qa = np.asarray(cols["quat_allo"], dtype=np.float64).reshape(-1, 4)
+    if n:
+        from ..posemath import views as pviews
+        from ..posemath.rotations import quat_to_matrix
+
+        Ra = quat_to_matrix(qa[:5000])
+        dirs = -Ra[:, 2, :]  # camera position direction in the model frame
+        figs["Coverage"].append(("viewing directions (allocentric, model frame)",
+                                 plots.sphere_directions(dirs, "viewing directions")))
+        ref = np.stack([pviews.look_at_origin(d) for d in dirs])
+        roll = np.degrees(np.arctan2(np.einsum("ni,ni->n", Ra[:, 0], ref[:, 1]),
+                                     np.einsum("ni,ni->n", Ra[:, 0], ref[:, 0])))
+        figs["Coverage"].append(("in-plane rotation about the optical axis",
+                                 plots.histogram(roll, "in-plane rotation", "degrees", bins=36)))
+    per_model = collections.Counter(cols["model_id"])
+    names = {m["model_id"]: Path(m["source_path"]).stem for m in models}
+    mids = sorted(per_model, key=lambda m: -per_model[m])
+    figures_json["samples_per_model"] = {m: per_model[m] for m in mids}
+    figs["Coverage"].append(("samples per model", plots.bars(
+        [per_model[m] for m in mids], [names.get(m, m)[:18] for m in mids], "samples per model",
+        rotate=True, width=7)))
+    per_sym = collections.Counter(str(tuple(o)) for o in cols["sym_orders"])
+    figures_json["samples_per_symmetry"] = dict(per_sym)
+    figs["Coverage"].append(("samples per symmetry class (orders X, Y, Z; 0 = infinite)",
+                             plots.bars(list(per_sym.values()), list(per_sym), "per symmetry class",
+                                        rotate=True)))
+    heights, dists = [], []
+    for s in ok_scenes:
+        for kind, R, t in zip(s["camera_kind"], s["cam_R_w2c"], s["cam_t_w2c"]):
+            if kind != "oblique":
+                continue
+            c = cameras.camera_centre(np.reshape(R, (3, 3)), np.asarray(t))
+            heights.append(c[2])
+            dists.append(float(np.hypot(c[0], c[1])))
+    cc = cfg.get("cameras", {})
+    mu, hm = cc.get("radius_mean_m", 0.75), cc.get("height_mean_m", 0.5)
+    figs["Coverage"].append(("camera height (oblique) against the recipe", plots.histogram(
+        heights, "camera height", "m", normal=(hm, cc.get("height_std_m", 0.1)))))
+    figs["Coverage"].append(("horizontal distance (oblique) against the recipe", plots.histogram(
+        dists, "camera distance", "m",
+        normal=(math.sqrt(max(mu * mu - hm * hm, 0.0)), cc.get("distance_std_m", 0.1)))))
+    # quality
+    figs["Quality"].append(("visib_fract", plots.histogram(cols["visib_fract"], "visib_fract",
+                                                            "fraction visible")))
+    sides = [b[2] - b[0] for b in cols["crop_box"]]
+    figs["Quality"].append(("crop window side in frame pixels",
+                            plots.histogram(sides, "crop size", "frame pixels")))
+    phys = [json.loads(s["physics"]) for s in scenes if s.get("physics")]
+    if phys:
+        figs["Quality"].append((
+            f"physics: {sum(p.get('restarts', 0) for p in phys)} restarts, "
+            f"{sum(p.get('time_limit_hits', 0) for p in phys)} time-limit hits, "
+            f"{sum(p.get('dropped', 0) for p in phys)} objects dropped",
+            plots.histogram([p.get("sim_time_s", 0) for p in phys], "simulated time to rest",
+                            "s", bins=20)))
+    mats = collections.Counter(cols["material_id"])
+    figs["Quality"].append(("object materials used", plots.bars(
+        list(mats.values()), list(mats), "object materials", rotate=True, width=6)))
+    tables = collections.Counter(s["table_material_id"] for s in ok_scenes)
+    figs["Quality"].append(("table woods used", plots.bars(
+        list(tables.values()), [t.removeprefix("wood_") for t in tables], "table woods",
+        "", "scenes", rotate=True)))
+    figs["Quality"].append(("point light power", plots.histogram(
+        [s["light_power_w"] for s in scenes], "light power", "W", bins=15)))
+    # looking at the data: a contact sheet
+    rng = np.random.default_rng(seed)
+    tiles = []
+    for i in rng.choice(len(ds), size=min(sheet, len(ds)), replace=False) if len(ds) else []:
+        s = ds[int(i)]
+        rgb = cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR)
+        outline = rgb.copy()
+        cnt, _ = cv2.findContours(s["mask"].astype(np.uint8), cv2.RETR_EXTERNAL,
+                                  cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(outline, cnt, -1, (60, 255, 60), 1)
+        dv = ds.depth_views(s["model_id"], 80)[s["view_80"]]
+        dv = cv2.resize((dv * 255).astype(np.uint8), rgb.shape[:2][::-1],
+                        interpolation=cv2.INTER_NEAREST)
+        tiles.append(np.hstack([rgb, outline, cv2.cvtColor(dv, cv2.COLOR_GRAY2BGR)]))
+    if tiles:
+        cols_n = 3
+        while len(tiles) % cols_n:
+            tiles.append(np.zeros_like(tiles[0]))
+        sheet_img = np.vstack([np.hstack(tiles[k:k + cols_n]) for k in range(0, len(tiles), cols_n)])
+        figs["Looking at the data"].append((
+            "random samples: crop, visible-mask outline, depth view of the labelled nearest "
+            "viewpoint (view_80)", plots_png(sheet_img)))
+    # whole frames with boxes, from the thumbnails the build keeps
+    shown = 0
+    for s in ok_scenes:
+        if shown >= frames or not s.get("thumbnail"):
+            continue
+        img = decode_png(s["thumbnail"])
+        if img.shape[1] < 400:  # a preview frame's half-size thumbnail: show it at 2x
+            img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2),
+                             interpolation=cv2.INTER_NEAREST)
+        W = s["cam_K"][0][2] * 2 + 1  # principal point is the image centre
+        k = img.shape[1] / W
+        for r in ds.rows_of_scene(s["scene_id"], camera_index=0):
+            x, y, w, h = r["bbox_visib"]
+            cv2.rectangle(img, (int(x * k), int(y * k)), (int((x + w) * k), int((y + h) * k)),
+                          (60, 255, 60), 1)
+            cv2.putText(img, str(r["instance_index"]), (int(x * k) + 2, int(y * k) + 10),
+                        cv2.FONT_HERSHEY_PLAIN, 0.8, (60, 255, 60), 1)
+        figs["Looking at the data"].append((f"{s['scene_id']}, camera 0, visible boxes and "
+                                            f"instance ids", plots_png(img)))
+        shown += 1
+    worst = sorted(info.get("ious", []))[:6]
+    wt = []
+    for iou, i in worst:
+        s = ds[int(i)]
+        rgb = cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR)
+        cnt, _ = cv2.findContours(s["mask"].astype(np.uint8), cv2.RETR_EXTERNAL,
+                                  cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(rgb, cnt, -1, (60, 255, 60), 1)
+        cv2.putText(rgb, f"{iou:.2f}", (3, 12), cv2.FONT_HERSHEY_PLAIN, 0.9, (0, 0, 255), 1)
+        wt.append(rgb)
+    if wt:
+        figs["Looking at the data"].append((
+            "lowest mask / reprojected-silhouette IoU among the sampled rows (occlusion lowers "
+            "it; the checks use unoccluded samples only)", plots_png(np.hstack(wt))))
+    all_ok = all(c.passed for c in checks)
+    doc = {"ok": all_ok, "summary": dict(summary), "missing": missing, "failures": failures,
+           "rejected_models": rejected, "checks": [c.to_dict() for c in checks],
+           "sample": {k: v for k, v in info.items() if k != "ious"}, "figures": figures_json,
+           "seconds": round(time.perf_counter() - t0, 1)}
+    qa_dir = out / "qa"
+    qa_dir.mkdir(parents=True, exist_ok=True)
+    (qa_dir / "qa.json").write_text(json.dumps(doc, indent=1, sort_keys=True, default=str) + "\n")
+    html = Template(PAGE, autoescape=True).render(
+        title=str(out.resolve()), ok=all_ok, missing=missing, summary=summary,
+        failures=failures[:50], rejected=rejected[:50], checks=checks,
+        sample_note=(f"Label checks over all {info['rows']} samples; decoding and geometry over "
+                     f"a seeded sample of {info['sample_size']} (seed {info['sample_seed']})."),
+        figures=[(k, [(c, _b64(p)) for c, p in v]) for k, v in figs.items() if v],
+        version=__version__, seconds=doc["seconds"])
+    path = qa_dir / "report.html"
+    path.write_text(html)
+    return path, doc, all_ok
+
+
+def plots_png(img_bgr: np.ndarray) -> bytes:
+    return _encode(img_bgr)
