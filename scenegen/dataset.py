@@ -144,15 +144,18 @@ class Dataset:
             out[k] = np.asarray(row[k], dtype=np.float64).reshape(shape)
         return out
 
-    def rows_of_scene(self, scene_id: str, camera_index: int | None = None) -> list[dict]:
-        """The raw rows of one scene (optionally one camera), in sample order."""
-        out = []
-        for k in range(len(self._shards)):
-            cols = self._shard(k)
-            for r, sid in enumerate(cols["scene_id"]):
-                if sid == scene_id and (camera_index is None
-                                        or cols["camera_index"][r] == camera_index):
-                    out.append({name: col[r] for name, col in cols.items()})
+    def rows_sampled(self, indices) -> list[dict]:
+        """Raw rows of samples `indices`, reading only the row groups that hold them (cheap
+        random access on a large dataset: no whole shard is loaded)."""
+        by_shard: dict[int, list[tuple[int, int]]] = {}
+        for pos, i in enumerate(indices):
+            k, r = self._index[int(i)]
+            by_shard.setdefault(int(k), []).append((pos, int(r)))
+        out: list[dict | None] = [None] * len(indices)
+        for k, items in by_shard.items():
+            rows = parquet.read_rows(self._shards[k], [r for _, r in items])
+            for (pos, _), row in zip(items, rows):
+                out[pos] = row
         return out
 
     def batch(self, indices, threads: int = 0) -> dict[str, np.ndarray]:

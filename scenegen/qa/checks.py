@@ -164,10 +164,12 @@ def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], 
     pick = np.sort(rng.choice(n, size=min(sample_size, n), replace=False)) if n else []
     meshes: dict[str, tuple] = {}
     undecodable, outside, low_iou, bad_depth, ious = [], [], [], [], []
+    decoded: dict[int, dict] = {}  # the sampled rows, for the report's pictures
     n_unocc = 0
-    for i in pick:
+    rows = ds.rows_sampled(list(pick)) if len(pick) else []
+    for i, row in zip(pick, rows):
         try:
-            s = ds[int(i)]
+            s = ds.decode(row)
         except Exception:
             undecodable.append(ids[i])
             continue
@@ -177,6 +179,7 @@ def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], 
             meshes[mid] = (np.asarray(m.vertices), np.asarray(m.faces))
         r = reprojection(s, *meshes[mid])
         ious.append((r["iou"], int(i)))
+        decoded[int(i)] = s
         if r["outside"] > 0:
             outside.append(s["sample_id"])
         if s["visib_fract"] > 0.95:
@@ -192,7 +195,8 @@ def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], 
     checks.append(_check("unoccluded samples: mask IoU with the silhouette >= 0.9", low_iou,
                          n_unocc, "unoccluded samples"))
     checks.append(_check("depth agrees with the pose", bad_depth, k, "samples agree"))
-    return checks, {"rows": n, "sample_size": int(k), "sample_seed": seed, "ious": ious}
+    return checks, {"rows": n, "sample_size": int(k), "sample_seed": seed, "ious": ious,
+                    "decoded": decoded}
 
 
 def _label_columns(ds) -> dict:

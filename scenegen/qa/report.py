@@ -96,7 +96,7 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
         f = paths.shard_path(out, paths.SCENES, e["index"])
         if f.exists():
             try:
-                scenes += parquet.read(f)
+                scenes += [dict(r, _shard=e["index"]) for r in parquet.read(f)]
             except Exception:
                 pass
     ok_scenes = [s for s in scenes if s["status"] == "ok"]
@@ -202,8 +202,10 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
     # looking at the data: a contact sheet
     rng = np.random.default_rng(seed)
     tiles = []
-    for i in rng.choice(len(ds), size=min(sheet, len(ds)), replace=False) if len(ds) else []:
-        s = ds[int(i)]
+    decoded = info.get("decoded", {})
+    keys = sorted(decoded)
+    for i in rng.choice(len(keys), size=min(sheet, len(keys)), replace=False) if keys else []:
+        s = decoded[keys[int(i)]]
         rgb = cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR)
         outline = rgb.copy()
         cnt, _ = cv2.findContours(s["mask"].astype(np.uint8), cv2.RETR_EXTERNAL,
@@ -226,13 +228,16 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
     for s in ok_scenes:
         if shown >= frames or not s.get("thumbnail"):
             continue
+        shard = int(s["_shard"])
         img = decode_png(s["thumbnail"])
         if img.shape[1] < 400:  # a preview frame's half-size thumbnail: show it at 2x
             img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2),
                              interpolation=cv2.INTER_NEAREST)
         W = s["cam_K"][0][2] * 2 + 1  # principal point is the image centre
         k = img.shape[1] / W
-        for r in ds.rows_of_scene(s["scene_id"], camera_index=0):
+        for r in parquet.rows_where(paths.shard_path(out, paths.CROPS, shard),
+                                    {"scene_id": s["scene_id"], "camera_index": 0},
+                                    ["bbox_visib", "instance_index"]):
             x, y, w, h = r["bbox_visib"]
             cv2.rectangle(img, (int(x * k), int(y * k)), (int((x + w) * k), int((y + h) * k)),
                           (60, 255, 60), 1)
@@ -244,7 +249,7 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
     worst = sorted(info.get("ious", []))[:6]
     wt = []
     for iou, i in worst:
-        s = ds[int(i)]
+        s = decoded[int(i)]
         rgb = cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR)
         cnt, _ = cv2.findContours(s["mask"].astype(np.uint8), cv2.RETR_EXTERNAL,
                                   cv2.CHAIN_APPROX_NONE)
@@ -258,7 +263,8 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
     all_ok = all(c.passed for c in checks)
     doc = {"ok": all_ok, "summary": dict(summary), "missing": missing, "failures": failures,
            "rejected_models": rejected, "checks": [c.to_dict() for c in checks],
-           "sample": {k: v for k, v in info.items() if k != "ious"}, "figures": figures_json,
+           "sample": {k: v for k, v in info.items() if k not in ("ious", "decoded")},
+           "figures": figures_json,
            "seconds": round(time.perf_counter() - t0, 1)}
     qa_dir = out / "qa"
     qa_dir.mkdir(parents=True, exist_ok=True)

@@ -43,6 +43,39 @@ def read_table(path: str | Path, columns: list[str] | None = None) -> pa.Table:
     return pq.read_table(path, columns=columns)
 
 
+def read_rows(path: str | Path, rows: list[int], columns: list[str] | None = None
+              ) -> list[dict[str, Any]]:
+    """Rows by index, reading only the row groups that hold them (random access to big
+    shards without reading whole files)."""
+    f = pq.ParquetFile(path)
+    starts, total = [], 0
+    for g in range(f.num_row_groups):
+        starts.append(total)
+        total += f.metadata.row_group(g).num_rows
+    by_group: dict[int, list[int]] = {}
+    for r in rows:
+        g = max(i for i, s0 in enumerate(starts) if s0 <= r)
+        by_group.setdefault(g, []).append(r)
+    out: dict[int, dict] = {}
+    for g, rs in by_group.items():
+        t = f.read_row_group(g, columns=columns).to_pylist()
+        for r in rs:
+            out[r] = t[r - starts[g]]
+    return [out[r] for r in rows]
+
+
+def rows_where(path: str | Path, equal: dict[str, Any], columns: list[str]) -> list[dict]:
+    """Rows of one file whose columns equal the given values (a pushed-down filter)."""
+    import pyarrow.compute as pc
+
+    t = pq.read_table(path, columns=sorted(set(columns) | set(equal)))
+    mask = None
+    for k, v in equal.items():
+        m = pc.equal(t.column(k), v)
+        mask = m if mask is None else pc.and_(mask, m)
+    return t.filter(mask).select(columns).to_pylist() if mask is not None else []
+
+
 def _arrow_type(t: str) -> pa.DataType:
     t = t.strip()
     if t.startswith("list<"):
