@@ -235,9 +235,13 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
                              interpolation=cv2.INTER_NEAREST)
         W = s["cam_K"][0][2] * 2 + 1  # principal point is the image centre
         k = img.shape[1] / W
-        for r in parquet.rows_where(paths.shard_path(out, paths.CROPS, shard),
-                                    {"scene_id": s["scene_id"], "camera_index": 0},
-                                    ["bbox_visib", "instance_index"]):
+        try:
+            boxes = parquet.rows_where(paths.shard_path(out, paths.CROPS, shard),
+                                       {"scene_id": s["scene_id"], "camera_index": 0},
+                                       ["bbox_visib", "instance_index"])
+        except Exception:  # an unreadable shard: reported by the integrity checks
+            continue
+        for r in boxes:
             x, y, w, h = r["bbox_visib"]
             cv2.rectangle(img, (int(x * k), int(y * k)), (int((x + w) * k), int((y + h) * k)),
                           (60, 255, 60), 1)
