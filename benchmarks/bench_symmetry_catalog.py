@@ -41,7 +41,7 @@ def main(argv=None) -> dict:
     import numpy as np
 
     from scenegen.catalog import generate
-    from scenegen.catalog.symmetry import evaluate
+    from scenegen.catalog.symmetry import evaluate, score_lines
     from scenegen.config import CatalogConfig
 
     out = Path(tempfile.mkdtemp(prefix="scenegen-symcheck-"))
@@ -60,14 +60,8 @@ def main(argv=None) -> dict:
     print(f"{args.count} parts ({'threaded' if args.threads else 'plain'}, random orientations, "
           f"5 formats), generated in {tg():.1f} s, estimated in {te():.1f} s on {args.workers} "
           f"workers; median {np.median(secs):.2f} s per model")
-    print(f"exact orders on {score['exact']:.1%}; class-mean F1 {score['class_mean_f1']:.3f}")
-    for c, v in score["per_class"].items():
-        print(f"  order {c:<4} P {v['precision']:.3f} R {v['recall']:.3f} F1 {v['f1']:.3f} "
-              f"(support {v['support']})")
-    for name, d in score["disagreements"].items():
-        lab = labels[name]
-        print(f"  differs: {name} ({lab['family']} {lab['variant']} {lab['params']}): "
-              f"label {d['label']}, estimated {d['estimated']}")
+    print("\n".join(score_lines(score, about=lambda k: f"{labels[k]['family']} "
+                                                       f"{labels[k]['variant']} {labels[k]['params']}")))
     score["median_s"] = float(np.median(secs))
     score["count"], score["threads"] = args.count, args.threads
     return report(score, args.json)

@@ -217,7 +217,7 @@ def _symmetry(args) -> int:
     import json
 
     from .catalog import estimate_catalog, load_labels
-    from .catalog.symmetry import evaluate
+    from .catalog.symmetry import evaluate, score_lines
     from .errors import ModelLoadError
     from .store import paths
 
@@ -244,14 +244,7 @@ def _symmetry(args) -> int:
         truth = {k: orders_to_ints(v) for k, v in truth.items()}
         score = evaluate({src: res["orders"] for src, (_, res) in table.items()}, truth)
         doc["eval"] = score
-        print(f"\nagainst {args.eval}: {score['models']} models, exact orders on "
-              f"{score['exact']:.1%}, class-mean F1 {score['class_mean_f1']:.3f}")
-        print(f"  {'order':<6} {'precision':>9} {'recall':>7} {'F1':>6} {'support':>8}")
-        for c, v in score["per_class"].items():
-            print(f"  {c:<6} {v['precision']:>9.3f} {v['recall']:>7.3f} {v['f1']:>6.3f} "
-                  f"{v['support']:>8}")
-        for k, v in score["disagreements"].items():
-            print(f"  differs: {k}: label {v['label']}, estimated {v['estimated']}")
+        print(f"\nagainst {args.eval}: " + "\n".join(score_lines(score)))
     if args.json is not None:
         args.json.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
     return EXIT_OK

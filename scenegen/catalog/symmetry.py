@@ -386,3 +386,17 @@ def evaluate(pred: dict[str, list[int]], truth: dict[str, list[int]]) -> dict:
             "per_class": per_class,
             "disagreements": {k: {"label": list(truth[k]), "estimated": list(pred[k])}
                               for k in keys if k not in exact}}
+
+
+def score_lines(score: dict, about=None) -> list[str]:
+    """`evaluate`'s scores as printable lines; `about(key)` adds context to a disagreement."""
+    lines = [f"{score['models']} models: exact orders on {score['exact']:.1%}, class-mean F1 "
+             f"{score['class_mean_f1']:.3f}",
+             f"  {'order':<6} {'precision':>9} {'recall':>7} {'F1':>6} {'support':>8}"]
+    for c, v in score["per_class"].items():
+        lines.append(f"  {c:<6} {v['precision']:>9.3f} {v['recall']:>7.3f} {v['f1']:>6.3f} "
+                     f"{v['support']:>8}")
+    for k, v in score["disagreements"].items():
+        extra = f" ({about(k)})" if about else ""
+        lines.append(f"  differs: {k}{extra}: label {v['label']}, estimated {v['estimated']}")
+    return lines
