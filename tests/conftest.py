@@ -12,7 +12,9 @@ from scenegen.config import Config
 def demo_catalog(tmp_path_factory) -> Path:
     """The bundled demo models ingested once for the whole session."""
     out = tmp_path_factory.mktemp("demo_catalog")
-    res = catalog.ingest(catalog.DEMO_DIR, out, Config().catalog, labels=catalog.DEMO_LABELS, workers=2,
+    cfg = Config().catalog
+    cfg.estimate_symmetry = False  # hand labels are what these tests use (and faster)
+    res = catalog.ingest(catalog.DEMO_DIR, out, cfg, labels=catalog.DEMO_LABELS, workers=2,
                          progress=False)
     assert len(res.ok) >= 10
     return out

@@ -19,6 +19,7 @@ def by_name(res):
     return {Path(r.source_path).name: r for r in res.records}
 
 
+@pytest.mark.slow
 def test_every_format_loads_into_one_normalised_mesh(tmp_path, gmsh_box):
     src = tmp_path / "models"
     src.mkdir()
@@ -57,6 +58,7 @@ def test_every_format_loads_into_one_normalised_mesh(tmp_path, gmsh_box):
     assert recs["box.stl"].n_faces_source == 12
 
 
+@pytest.mark.slow
 def test_10mm_step_cube_in_mm_equals_the_same_cube_in_metres(tmp_path, gmsh_box):
     src = tmp_path / "models"
     src.mkdir()
@@ -87,6 +89,7 @@ def test_inch_iges_is_converted_to_metres(tmp_path, gmsh_box):
     assert np.allclose(rec.extents, [0.0254] * 3, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_bad_input_is_rejected_or_repaired_and_never_stops_the_run(tmp_path):
     src = tmp_path / "models"
     src.mkdir()
@@ -157,6 +160,7 @@ def test_second_ingest_is_cached_and_ids_are_stable(tmp_path):
     assert by_name(third)["washer0.stl"].model_id != by_name(first)["washer0.stl"].model_id
 
 
+@pytest.mark.slow
 def test_demo_models_carry_their_hand_labelled_symmetry(demo_catalog):
     recs = {Path(r.source_path).stem: r for r in catalog.read_catalog(demo_catalog)}
     assert recs["hex_nut"].sym_orders == [2, 2, 6]

@@ -65,6 +65,7 @@ def test_estimator_agrees_with_construction_on_a_sample_of_30(tmp_path):
     assert len(wrong) <= 0.02 * total, wrong
 
 
+@pytest.mark.slow
 def test_generated_folder_builds_like_any_models_folder(tmp_path):
     path = generate.generate(3, 5, tmp_path / "parts", families=["hex_nut", "washer", "plate"],
                              progress=False)

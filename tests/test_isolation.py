@@ -46,6 +46,7 @@ def test_results_cover_every_job_once(workers):
     assert dict(out)[3] == "dd"
 
 
+@pytest.mark.slow
 def test_corrupt_copies_of_real_cad_files_cost_only_themselves(tmp_path, gmsh_box):
     """Byte-overwritten and truncated copies of real STEP, IGES, STL, OBJ and GLB files:
     ingest finishes, every good file is ok, every truncated one is rejected with a one-line

@@ -78,6 +78,9 @@ def test_wheel_carries_every_data_file_the_code_loads(tmp_path):
         folder = package.replace(".", "/")
         for f in files:
             assert f"{folder}/{f}" in names, f"{folder}/{f} missing from {wheel.name}"
+    modules = {p.relative_to(ROOT).as_posix() for p in PKG.rglob("*.py")
+               if "__pycache__" not in p.parts}
+    assert not modules - names, f"modules missing from the wheel: {sorted(modules - names)}"
     demo = {n for n in names if n.startswith("scenegen/catalog/demo_models/") and n.endswith(".ply")}
     assert len(demo) == len(list((PKG / "catalog" / "demo_models").glob("*.ply"))) >= 10
     for package, files in resources.FILES.items():  # and the code finds them where they are

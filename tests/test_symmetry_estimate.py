@@ -91,6 +91,7 @@ def test_three_lobed_part_gets_an_origin_on_its_axis_not_its_box_centre():
     assert abs(e.origin[1]) > 0.5  # the box centre (origin of the input) is 1.25 mm away
 
 
+@pytest.mark.slow
 def test_rotated_nut_comes_back_with_the_same_orders_frame_and_depth_views(tmp_path):
     src = tmp_path / "models"
     src.mkdir()
@@ -140,6 +141,7 @@ def test_hand_label_wins_and_a_disagreement_is_reported(tmp_path):
     assert "disagrees" in rec.sym_note and "disagrees" in res.summary()
 
 
+@pytest.mark.slow
 def test_models_info_is_bop_shaped_and_round_trips_the_orders(demo_catalog):
     info = json.loads((demo_catalog / "models_info.json").read_text())
     recs = {r.model_id: r for r in catalog.read_catalog(demo_catalog) if r.status == "ok"}
@@ -176,6 +178,7 @@ def test_textured_obj_and_glb_are_read_for_their_geometry(tmp_path):
     assert "wood.png" not in recs  # the texture is not a model
 
 
+@pytest.mark.slow
 def test_symmetry_command_scores_a_catalog_against_labels(demo_catalog, capsys, tmp_path):
     out = tmp_path / "sym.json"
     assert cli.main(["models", "symmetry", str(demo_catalog), "--eval",
