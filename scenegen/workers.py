@@ -34,14 +34,12 @@ class Failure:
     crashed: bool = False  # the worker died or was killed (not a Python exception)
 
 
-def _worker(conn, memory_mb: int | None, init: Callable | None) -> None:
+def _worker(conn, memory_mb: int | None) -> None:
     if memory_mb:
         import resource
 
         limit = int(memory_mb) * 1024 * 1024
         resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-    if init is not None:
-        init()
     while True:
         try:
             msg = conn.recv()
@@ -74,9 +72,9 @@ def _death_reason(exitcode: int | None) -> str:
 
 
 class _Slot:
-    def __init__(self, ctx, memory_mb, init):
+    def __init__(self, ctx, memory_mb):
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker, args=(child, memory_mb, init), daemon=True)
+        self.proc = ctx.Process(target=_worker, args=(child, memory_mb), daemon=True)
         self.proc.start()
         child.close()
         self.job: int | None = None
@@ -101,7 +99,7 @@ class _Slot:
 
 def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
                  timeout_s: float | None = None, memory_mb: int | None = None,
-                 retries: int = 0, init: Callable | None = None,
+                 retries: int = 0,
                  describe: Callable[[int], str] | None = None, max_tasks: int | None = None
                  ) -> Iterator[tuple[int, Any]]:
     """Yield (job index, fn(job) or Failure) as jobs finish, in completion order.
@@ -121,7 +119,7 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
             while len([s for s in slots if s.job is not None]) < n and pending:
                 slot = next((s for s in slots if s.job is None), None)
                 if slot is None:
-                    slot = _Slot(ctx, memory_mb, init)
+                    slot = _Slot(ctx, memory_mb)
                     slots.append(slot)
                 i = pending.popleft()
                 attempts[i] += 1

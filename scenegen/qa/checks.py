@@ -8,7 +8,6 @@ over a seeded sample whose size is recorded.
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -72,8 +71,8 @@ def reprojection(sample: dict, vertices: np.ndarray, faces: np.ndarray) -> dict:
 
 
 def recompute_view_labels(quat_allo: np.ndarray, orders) -> dict[int, np.ndarray]:
-    """Nearest 80- and 168-view indices of allocentric quaternions (B, 4) under a group,
-    and whether the stored label is one of the equally-right views is left to the caller."""
+    """Symmetry-aware d_rot (degrees) of allocentric quaternions (B, 4) to every view of the
+    80- and 168-view spheres: {n: (B, n)}; a stored label is right when it is a minimum."""
     g = symmetry.group(orders)
     return {n: labels.view_labels(np.asarray(quat_allo), g, n)["dist_deg"] for n in views.SUPPORTED}
 
@@ -215,7 +214,3 @@ def _label_columns(ds) -> dict:
         for k in want:
             out[k] += t.column(k).to_pylist()
     return out
-
-
-def summary_json(checks: list[Check]) -> str:
-    return json.dumps([c.to_dict() for c in checks], indent=1)

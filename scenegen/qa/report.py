@@ -63,10 +63,6 @@ def _b64(png: bytes) -> str:
     return base64.b64encode(png).decode()
 
 
-def _encode(img_bgr: np.ndarray) -> bytes:
-    return cv2.imencode(".png", img_bgr)[1].tobytes()
-
-
 def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 24,
            frames: int = 4) -> tuple[Path, dict, bool]:
     """Write OUT/qa/report.html and qa.json; returns (report path, figures dict, all passed)."""
@@ -286,4 +282,5 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
 
 
 def plots_png(img_bgr: np.ndarray) -> bytes:
-    return _encode(img_bgr)
+    """A picture (BGR) as PNG bytes, like the plots."""
+    return cv2.imencode(".png", img_bgr)[1].tobytes()
