@@ -206,3 +206,20 @@ def test_shards_are_plain_parquet_filterable_without_decoding_images(built):
     want = {ds.row(i)["sample_id"] for i in range(len(ds))
             if ds.row(i)["model_id"] == mid and ds.row(i)["visib_fract"] > 0.5}
     assert set(sel.column("sample_id").to_pylist()) == want
+
+
+def test_training_example_runs_or_says_torch_is_needed(built):
+    import importlib.util
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    _, out, *_ = built
+    script = Path(__file__).resolve().parents[1] / "examples" / "train_embedding.py"
+    res = subprocess.run([sys.executable, str(script), str(out), "--minutes", "0.05", "--batch",
+                          "4", "--workers", "2"], capture_output=True, text=True, timeout=300)
+    if importlib.util.find_spec("torch") is None:
+        assert res.returncode == 2 and "needs PyTorch" in res.stderr
+    else:  # a torch DataLoader with spawned workers over the pickled Dataset
+        assert res.returncode == 0, res.stderr[-2000:]
+        assert "trained" in res.stdout and "loss" in res.stdout
