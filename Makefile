@@ -32,7 +32,7 @@ test-fast: $(VENV)/.installed-test
 	$(PY) -m pytest -q -m "not blender and not slow"
 
 lint: $(VENV)/.installed-test
-	$(VENV)/bin/ruff check scenegen tests benchmarks materials manifests
+	$(VENV)/bin/ruff check scenegen tests benchmarks materials manifests examples
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT)
