@@ -1,4 +1,4 @@
-"""Command line: `scenegen build`, `scenegen models ingest`, `scenegen materials preview`.
+"""Command line: `scenegen build`, `models ingest / generate / symmetry`, `qa`, `materials preview`.
 
 Exit codes (one place: `main`): 0 done, 1 some scenes, shards or files failed, 2 could not
 start. Every `ScenegenError` becomes a one-line message on stderr, never a traceback.
