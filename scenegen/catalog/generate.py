@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..posemath.rotations import axis_angle_matrix
-from ..posemath.symmetry import INF, axis_order, closure, is_valid, orders_to_ints
+from ..posemath.symmetry import INF, axis_order, closure, is_valid, order_rank, orders_to_ints
 
 # ISO metric sizes: d, pitch, nut s (across flats), nut m, bolt head k, washer d1 d2 h,
 # socket cap dk k s (socket across flats)
@@ -452,10 +452,6 @@ FAMILIES = {f.__name__: f for f in (hex_nut, square_nut, washer, hex_bolt, socke
 
 # ---- labels from the construction ----------------------------------------------------------
 
-def _rank(o) -> float:
-    return math.inf if math.isinf(o) else float(o)
-
-
 def frame_orders(generators: list) -> list[int]:
     """Orders (X, Y, Z; 0 = infinite) of the group the generators close to, arranged as the
     catalog's symmetry frame: Z the axis of highest order, X a 2-fold axis orthogonal to it
@@ -484,10 +480,10 @@ def frame_orders(generators: list) -> list[int]:
     orders = [(order(a), a) for a in axes if order(a) > 1]
     if not orders:
         return [1, 1, 1]
-    oz, z = max(orders, key=lambda t: _rank(t[0]))
+    oz, z = max(orders, key=lambda t: order_rank(t[0]))
     perp = [(o, a) for o, a in orders if abs(a @ z) < 1e-6]
     if perp:
-        ox, x = max(perp, key=lambda t: _rank(t[0]))
+        ox, x = max(perp, key=lambda t: order_rank(t[0]))
         y = np.cross(z, x)
         oy = order(y) if any(abs(abs(a @ y) - 1) < 1e-6 for _, a in orders) else 1
     else:

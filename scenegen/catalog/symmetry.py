@@ -40,7 +40,7 @@ from scipy.spatial import cKDTree
 
 from ..config import CatalogConfig
 from ..posemath.rotations import axis_angle_matrix
-from ..posemath.symmetry import INF, is_valid, orders_to_ints
+from ..posemath.symmetry import INF, is_valid, order_rank, orders_to_ints
 
 # unrelated angles (degrees): all symmetries -> a surface of revolution
 _INF_ANGLES = (7.3, 23.9, 47.1, 91.7, 137.5, 173.3)
@@ -284,7 +284,7 @@ class _Estimator:
         best, best_o = cands[0], 1
         for a in cands:
             o, _ = self.axis_order(a)
-            if _rank(o) > _rank(best_o):
+            if order_rank(o) > order_rank(best_o):
                 best, best_o = a, o
         rec["degenerate"] = True
         return best
@@ -297,10 +297,6 @@ def estimate(vertices: np.ndarray, faces: np.ndarray, cfg: CatalogConfig | None 
 
 
 # ---- helpers -------------------------------------------------------------------------------
-
-def _rank(o) -> float:
-    return math.inf if math.isinf(o) else float(o)
-
 
 def _dir(u: np.ndarray, w: np.ndarray, phi: float) -> np.ndarray:
     return math.cos(phi) * u + math.sin(phi) * w
@@ -321,7 +317,7 @@ def _arrange(frame, orders, recs):
     for perm in permutations(range(3)):
         o = [orders[i] for i in perm]
         f = [frame[i] for i in perm]
-        key_order = (_rank(o[2]), _rank(o[0]), _rank(o[1]))
+        key_order = (order_rank(o[2]), order_rank(o[0]), order_rank(o[1]))
         align = sum(abs(f[k][k]) for k in range(3))
         key = (key_order, align)
         if best is None or key > best[0]:

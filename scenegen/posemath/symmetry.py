@@ -108,6 +108,11 @@ def normalize_orders(orders) -> tuple:
     return tuple(out)
 
 
+def order_rank(o) -> float:
+    """An order as a number to compare: infinite above every finite order."""
+    return math.inf if math.isinf(o) else float(o)
+
+
 def orders_to_ints(orders) -> list[int]:
     """Parquet form: infinite as 0."""
     return [0 if math.isinf(o) else int(o) for o in normalize_orders(orders)]

@@ -80,7 +80,8 @@ def recompute_view_labels(quat_allo: np.ndarray, orders) -> dict[int, np.ndarray
 # ---- the dataset -----------------------------------------------------------------------------
 
 def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], dict]:
-    """All integrity checks on a `scenegen.dataset.Dataset`; returns (checks, sample info)."""
+    """All integrity checks on a `scenegen.dataset.Dataset`; returns (checks, info): info has
+    the sample's size and seed, its decoded rows and IoUs, and the label columns read."""
     import trimesh
 
     from ..store import parquet, paths
@@ -195,7 +196,7 @@ def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], 
                          n_unocc, "unoccluded samples"))
     checks.append(_check("depth agrees with the pose", bad_depth, k, "samples agree"))
     return checks, {"rows": n, "sample_size": int(k), "sample_seed": seed, "ious": ious,
-                    "decoded": decoded}
+                    "decoded": decoded, "columns": cols}
 
 
 def _label_columns(ds) -> dict:

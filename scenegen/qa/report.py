@@ -84,7 +84,7 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
         checks.insert(0, qa_checks.Check("every shard file reads", False,
                                          f"{len(ds.unreadable)} unreadable", len(ds.unreadable),
                                          [str(p) for p in ds.unreadable]))
-    cols = qa_checks._label_columns(ds)
+    cols = info["columns"]  # read once, by the checks
     n = len(cols["sample_id"])
     # scenes tables
     scenes = []
@@ -263,7 +263,7 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
     all_ok = all(c.passed for c in checks)
     doc = {"ok": all_ok, "summary": dict(summary), "missing": missing, "failures": failures,
            "rejected_models": rejected, "checks": [c.to_dict() for c in checks],
-           "sample": {k: v for k, v in info.items() if k not in ("ious", "decoded")},
+           "sample": {k: v for k, v in info.items() if k not in ("ious", "decoded", "columns")},
            "figures": figures_json,
            "seconds": round(time.perf_counter() - t0, 1)}
     qa_dir = out / "qa"

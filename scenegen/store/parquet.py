@@ -47,6 +47,8 @@ def read_rows(path: str | Path, rows: list[int], columns: list[str] | None = Non
               ) -> list[dict[str, Any]]:
     """Rows by index, reading only the row groups that hold them (random access to big
     shards without reading whole files)."""
+    import bisect
+
     f = pq.ParquetFile(path)
     starts, total = [], 0
     for g in range(f.num_row_groups):
@@ -54,8 +56,7 @@ def read_rows(path: str | Path, rows: list[int], columns: list[str] | None = Non
         total += f.metadata.row_group(g).num_rows
     by_group: dict[int, list[int]] = {}
     for r in rows:
-        g = max(i for i, s0 in enumerate(starts) if s0 <= r)
-        by_group.setdefault(g, []).append(r)
+        by_group.setdefault(bisect.bisect_right(starts, r) - 1, []).append(r)
     out: dict[int, dict] = {}
     for g, rs in by_group.items():
         t = f.read_row_group(g, columns=columns).to_pylist()
