@@ -1,17 +1,15 @@
-#!/usr/bin/env bash
-# Template (not yet wired to a CLI command): one shard per array task.
-#SBATCH --job-name=scenegen
-#SBATCH --array=0-99
-#SBATCH --cpus-per-task=2
-#SBATCH --output=logs/%A_%a.out
+#!/bin/bash
+# scenegen: one shard per SLURM array task. Written by `scenegen submit --backend slurm` from
+# the template render_jobs/slurm_array.sbatch (its at-sign fields are filled in).
+#SBATCH --job-name=@JOB_NAME@
+#SBATCH --array=@ARRAY@
+#SBATCH --cpus-per-task=@CPUS@
+#SBATCH --time=@TIME@
+#SBATCH --output=@LOGS@/slurm-%A_%a.out
+@EXTRA_SBATCH@
 set -euo pipefail
-OUT=${OUT:?set OUT to the dataset folder prepared by 'scenegen build --dry-run'}
-python - <<PY
-from pathlib import Path
-from scenegen.pipeline import run_shard
-from scenegen.store.manifest import read_manifest
-from scenegen.config import Config
-out = Path("$OUT"); man = read_manifest(out)
-i = int("$SLURM_ARRAY_TASK_ID"); e = man["shards"][i]
-print(run_shard(out, i, tuple(e["scenes"]), Config.from_dict(man["config"])))
-PY
+# Cycles renders with the task's CPUs, no more (several tasks share a node)
+export SCENEGEN_THREADS="${SLURM_CPUS_PER_TASK:-@CPUS@}"
+export OMP_NUM_THREADS="$SCENEGEN_THREADS"
+# the task's shard comes from SLURM_ARRAY_TASK_ID; a shard already complete is skipped
+exec @SCENEGEN@ run-shard @OUT@

@@ -1,4 +1,5 @@
-"""Command line: `scenegen build`, `models ingest / generate / symmetry`, `qa`, `materials preview`.
+"""Command line: `scenegen build`, `plan / run-shard / status / finalize / submit`, `models ingest /
+generate / symmetry`, `qa`, `materials preview`.
 
 Exit codes (one place: `main`): 0 done, 1 some scenes, shards or files failed, 2 could not
 start. Every `ScenegenError` becomes a one-line message on stderr, never a traceback.
@@ -78,25 +79,81 @@ def _common(p: argparse.ArgumentParser) -> None:
                    choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="stderr log level")
 
 
-def parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="scenegen", description=__doc__.splitlines()[0])
-    sub = ap.add_subparsers(dest="cmd", required=True)
-
-    b = sub.add_parser("build", help="build a dataset: catalog, scenes, renders, crops, shards")
+def _dataset_args(b: argparse.ArgumentParser) -> None:
+    """What `build` and `plan` both take: the models, the output and every config option."""
     b.add_argument("--models", type=Path, help="folder of CAD files (default: bundled demo models)")
     b.add_argument("--out", type=Path, default=Path("dataset"), help="output folder")
     b.add_argument("--scenes", type=int, help="number of scenes (default 5000)")
     b.add_argument("--seed", type=int, help="dataset seed (default 0)")
     b.add_argument("--preset", choices=list(PRESETS), help="render preset (default: default)")
     b.add_argument("--shard-size", type=int, help="scenes per shard (default 50)")
-    b.add_argument("--workers", type=int, help="worker processes (default: one per core)")
     b.add_argument("--print-config", action="store_true", help="print the config and exit")
-    b.add_argument("--dry-run", action="store_true", help="catalog and plan only, no rendering")
     b.add_argument("--force", action="store_true",
                    help="rebuild an output folder made with another config")
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="scenegen", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+
+    b = sub.add_parser("build", help="build a dataset: catalog, scenes, renders, crops, shards")
+    _dataset_args(b)
+    b.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    b.add_argument("--dry-run", action="store_true", help="catalog and plan only, no rendering")
     b.add_argument("--keep-frames", action="store_true",
                    help="keep each frame's pass EXR under OUT/frames (debugging)")
     _common(b)
+
+    pl = sub.add_parser("plan", help="ingest the catalog and write OUT/plan.json for a cluster run")
+    _dataset_args(pl)
+    pl.add_argument("--workers", type=int, help="ingest processes (default: one per core)")
+    _common(pl)
+
+    rs = sub.add_parser("run-shard", help="build one planned shard (a scheduler task)")
+    rs.add_argument("out", type=Path, help="the planned dataset folder")
+    rs.add_argument("--index", type=int, help="shard index (default: SLURM_ARRAY_TASK_ID or "
+                                              "JOB_COMPLETION_INDEX)")
+    rs.add_argument("--threads", type=int, help="Cycles threads (default: SCENEGEN_THREADS, "
+                                                "SLURM_CPUS_PER_TASK, else the config's)")
+    rs.add_argument("--keep-frames", action="store_true", help=argparse.SUPPRESS)
+    rs.add_argument("--log-level", default="WARNING",
+                    choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+
+    st = sub.add_parser("status", help="shards done, running, partial, missing, failed; ETA")
+    st.add_argument("out", type=Path)
+    st.add_argument("--json", action="store_true", help="print the status as JSON")
+    st.add_argument("--log-level", default="WARNING",
+                    choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+
+    fz = sub.add_parser("finalize", help="verify every shard, write the final manifest, run QA")
+    fz.add_argument("out", type=Path)
+    fz.add_argument("--no-qa", action="store_true", help="skip the QA report")
+    fz.add_argument("--log-level", default="WARNING",
+                    choices=["DEBUG", "INFO", "WARNING", "ERROR"])
+
+    sm = sub.add_parser("submit", help="send a planned build's shards to SLURM, Kubernetes or "
+                                       "a local pool")
+    sm.add_argument("out", type=Path)
+    sm.add_argument("--backend", choices=["slurm", "k8s", "local"], required=True)
+    sm.add_argument("--retry-failed", action="store_true",
+                    help="only the shards missing, partial or failed (never a running one)")
+    sm.add_argument("--max-parallel", type=int, help="tasks at a time (SLURM %%M, k8s "
+                                                     "parallelism, local workers)")
+    sm.add_argument("--cpus-per-task", type=int, default=2,
+                    help="CPUs per task; Cycles uses as many threads (default 2)")
+    sm.add_argument("--partition", help="SLURM partition")
+    sm.add_argument("--time", default="04:00:00", help="SLURM time limit per task (default 04:00:00)")
+    sm.add_argument("--sbatch-arg", action="append", metavar="ARG",
+                    help="an extra #SBATCH line, e.g. --sbatch-arg=--account=abc; repeatable")
+    sm.add_argument("--template", type=Path, help="an edited copy of render_jobs/slurm_array.sbatch")
+    sm.add_argument("--scenegen", help="the command tasks run (default: this scenegen, absolute "
+                                       "path; set it where nodes see another path)")
+    sm.add_argument("--image", help="k8s: container image with scenegen installed")
+    sm.add_argument("--pvc", help="k8s: PersistentVolumeClaim holding OUT (mounted at OUT's path)")
+    sm.add_argument("--memory", default="8Gi", help="k8s: memory per pod (default 8Gi)")
+    sm.add_argument("--dry-run", action="store_true", help="write the script or manifest, submit nothing")
+    sm.add_argument("--log-level", default="WARNING",
+                    choices=["DEBUG", "INFO", "WARNING", "ERROR"])
 
     m = sub.add_parser("models", help="model catalog")
     msub = m.add_subparsers(dest="models_cmd", required=True)
@@ -152,6 +209,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.cmd == "build":
             return _build(args)
+        if args.cmd in ("plan", "run-shard", "status", "finalize", "submit"):
+            from . import cli_jobs
+
+            return cli_jobs.run(args)
         if args.cmd == "models" and args.models_cmd == "symmetry":
             return _symmetry(args)
         if args.cmd == "models" and args.models_cmd == "generate":

@@ -17,7 +17,10 @@ FORMAT = "%(asctime)s %(levelname)s %(name)s: %(message)s"
 
 def configure(level: str = "WARNING") -> None:
     """Log to stderr at `level` (DEBUG, INFO, WARNING, ERROR)."""
-    logging.basicConfig(level=getattr(logging, level.upper()), format=FORMAT, force=True)
+    lvl = getattr(logging, level.upper())
+    logging.basicConfig(level=lvl, format=FORMAT, force=True)
+    for h in logging.getLogger().handlers:  # a shard log may lower the root level; stderr keeps it
+        h.setLevel(lvl)
 
 
 def worker_log_file(out: str | Path, name: str, level: str = "INFO") -> Path:

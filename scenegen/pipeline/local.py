@@ -13,21 +13,17 @@ from __future__ import annotations
 import logging
 import multiprocessing as mp
 import os
-import shutil
-import sys
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .. import __version__
 from ..config import Config
-from ..errors import BuildError
-from ..store import paths, schema
-from ..store.manifest import read_manifest, shard_is_complete, write_manifest
+from ..store import paths
+from ..store.manifest import write_manifest
 from ..workers import Failure, run_isolated
-from .plan import plan_shards, prepare, versions
-from .shard import clean_sys_path, run_shard
+from .plan import make_plan, manifest_from, plan_config
+from .runner import pool_job
 
 log = logging.getLogger(__name__)
 
@@ -55,57 +51,53 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
           labels_path: str | Path | None = None, workers: int | None = None,
           force: bool = False, dry_run: bool = False, keep_frames: bool = False,
           progress: bool = True) -> BuildReport:
+    """`scenegen build`: `make_plan`, then every shard not complete in a local pool."""
+    t0 = time.perf_counter()
+    out = Path(out)
+    plan = make_plan(cfg, out, Path(models_dir) if models_dir else None,
+                     Path(labels_path) if labels_path else None, force=force,
+                     progress=progress, workers=workers)
+    report = run_local(out, plan, workers=workers, keep_frames=keep_frames, progress=progress,
+                       dry_run=dry_run)
+    report.seconds = time.perf_counter() - t0
+    return report
+
+
+def pending(out: Path, plan: dict) -> list[int]:
+    """Shards not complete (missing, partial, failed), running ones left out."""
+    from . import records
+
+    return [s["index"] for s in plan["shards"]
+            if records.shard_state(out, s["index"], tuple(s["scenes"])) not in ("complete", "running")]
+
+
+def run_local(out: str | Path, plan: dict, workers: int | None = None,
+              indices: list[int] | None = None, keep_frames: bool = False,
+              progress: bool = True, dry_run: bool = False,
+              threads: int | None = None) -> BuildReport:
+    """Run the given shards (default: every pending one) of OUT's plan in supervised local
+    processes; manifest.json is rewritten after each shard."""
     from tqdm import tqdm
+
+    from . import records
 
     t0 = time.perf_counter()
     out = Path(out)
-    cfg.validate()  # fail before any work on a bad value
-    old = read_manifest(out)
-    if old is not None and old.get("config_hash") != cfg.hash():
-        if not force:
-            raise BuildError(
-                f"{out}: built with config {old.get('config_hash')}, this run's config is "
-                f"{cfg.hash()}; use another --out, or --force to rebuild it with the new config")
-        for kind in paths.SHARD_KINDS:
-            shutil.rmtree(out / kind, ignore_errors=True)
-        old = None
-    out.mkdir(parents=True, exist_ok=True)
-    result = prepare(cfg, out, Path(models_dir) if models_dir else None,
-                     Path(labels_path) if labels_path else None, progress=progress,
-                     workers=workers)
-    if progress:
-        print(result.summary(), file=sys.stderr)
-    ranges = plan_shards(cfg.dataset.scenes, cfg.dataset.shard_size)
-    old_entries = {e["index"]: e for e in (old or {}).get("shards", [])}
-    entries = []
-    todo = []
-    for i, rng in enumerate(ranges):
-        e = old_entries.get(i)
-        if e is not None and shard_is_complete(out, e, rng):
-            entries.append(e)
-        else:
-            status = "partial" if e is not None else "missing"
-            entries.append({"index": i, "scenes": list(rng), "status": status, "rows": 0})
-            todo.append(i)
-    manifest = {
-        "schema_version": schema.SCHEMA_VERSION, "scenegen_version": __version__,
-        "versions": versions(), "config": cfg.to_dict(), "config_hash": cfg.hash(),
-        "dataset_seed": cfg.dataset.seed, "scenes_planned": cfg.dataset.scenes,
-        "shard_size": cfg.dataset.shard_size,
-        "models_dir": str(models_dir) if models_dir else "(bundled demo models)",
-        "models": len(result.ok), "shards": entries,
-    }
-    write_manifest(out, manifest)
+    ranges = [tuple(s["scenes"]) for s in plan["shards"]]
+    todo = pending(out, plan) if indices is None else list(indices)
     report = BuildReport(out=out, shards_total=len(ranges), shards_built=0,
                          shards_skipped=len(ranges) - len(todo), shards_failed=0,
-                         scenes_failed=0, samples=sum(e.get("rows", 0) for e in entries))
+                         scenes_failed=0, samples=0)
+    done = [i for i in range(len(ranges)) if i not in set(todo)]
+    report.samples = sum((records.read_record(out, i) or {}).get("rows", 0) for i in done)
     if dry_run or not todo:
+        write_manifest(out, manifest_from(out, plan))
         report.seconds = time.perf_counter() - t0
         return report
+    cfg = plan_config(plan)
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     log.info("%d shards to build on %d workers", len(todo), workers)
     ctx = mp.get_context("spawn")
-    cfg_dict = cfg.to_dict()
     n_todo_scenes = sum(ranges[i][1] - ranges[i][0] for i in todo)
     bar = tqdm(total=n_todo_scenes, desc="scenes", unit="scene", disable=not progress,
                dynamic_ncols=True)
@@ -128,31 +120,34 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
 
         th = threading.Thread(target=pump, daemon=True)
         th.start()
-        jobs = [(str(out), i, ranges[i], cfg_dict, keep_frames, queue) for i in todo]
+        jobs = [(str(out), i, keep_frames, queue, threads) for i in todo]
 
         def last_stage(k: int) -> str:
             return _last_log_line(out, todo[k])
 
-        for k, res in run_isolated(_shard_job, jobs, workers=workers,
+        for k, res in run_isolated(pool_job, jobs, workers=workers,
                                    timeout_s=shard_timeout(cfg), retries=1,
                                    describe=last_stage, max_tasks=1):
-            if isinstance(res, Failure):
-                res = {"index": todo[k], "status": "failed", "rows": 0,
-                       "reason": f"{res.reason} (tried {res.attempts}x; log: "
-                                 f"{paths.LOGS}/{paths.shard_name(todo[k]).removesuffix('.parquet')}.log)"}
-            entry = entries[res["index"]]
-            entry.update(res)
+            i = todo[k]
+            if isinstance(res, Failure):  # the worker died: it could not write its record
+                rec = records.read_record(out, i) or {}
+                res = {**rec, "index": i, "scenes": list(ranges[i]), "status": "failed",
+                       "rows": 0, "ended": records.now(),
+                       "error": f"{res.reason} (tried {res.attempts}x; log: "
+                                f"{records.log_path(out, i).relative_to(out)})"}
+                records.write_record(out, i, res)
             if res["status"] == "complete":
-                entry.pop("reason", None)
                 report.shards_built += 1
                 report.samples += res["rows"]
-                report.scenes_failed += res["scenes_failed"]
+                report.scenes_failed += res.get("scenes_failed", 0)
                 report.failures += res.get("scene_failures", [])
+            elif res["status"] == "busy":
+                report.shards_skipped += 1
+                log.warning("%s", res["error"])
             else:
                 report.shards_failed += 1
-                report.failures.append(f"shard {res['index']}: {res.get('reason')}")
-            entry.pop("scene_failures", None)
-            write_manifest(out, manifest)
+                report.failures.append(f"shard {i}: {res.get('error')}")
+            write_manifest(out, manifest_from(out, plan))
         queue.put(None)
         th.join(timeout=5)
     bar.close()
@@ -175,18 +170,3 @@ def _last_log_line(out: Path, index: int) -> str:
     except OSError:
         return ""
     return f"last logged: {lines[-1].split(': ', 1)[-1][:160]}" if lines else ""
-
-
-def _shard_job(args) -> dict:
-    """Runs in a pool worker: one shard, its log in OUT/logs/, never raises."""
-    from ..logs import worker_log_file
-
-    out, index, scene_range, cfg_dict, keep_frames, queue = args
-    clean_sys_path()
-    worker_log_file(out, paths.shard_name(index).removesuffix(".parquet"))
-    try:
-        return run_shard(Path(out), index, scene_range, Config.from_dict(cfg_dict),
-                         keep_frames=keep_frames, progress_queue=queue)
-    except Exception:  # logged with its traceback; the parent records the one-line reason
-        log.exception("shard %d failed", index)
-        raise

@@ -6,6 +6,7 @@ each shard is a pure function of (config, OUT's catalog, shard index).
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import sys
@@ -54,3 +55,93 @@ def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path |
     parquet.write(out / paths.VIEWS, rows)
     write_depth_views(out, result.ok, cfg.labels.depth_view_size, progress=progress)
     return result
+
+
+def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
+              labels_path: Path | None = None, force: bool = False, progress: bool = True,
+              workers: int | None = None) -> dict:
+    """`scenegen plan`: refuse a folder planned with another config (unless `force`), ingest
+    the catalog once into OUT, and write OUT/plan.json and the initial OUT/manifest.json.
+
+    Re-planning a folder with the same config keeps every shard done so far; only the scene
+    count may change (shard ranges are fixed by the shard size, which is hashed)."""
+    import shutil
+
+    from ..store import paths
+    from ..store.manifest import read_manifest
+
+    out = Path(out)
+    cfg.validate()
+    old = read_plan(out, required=False) or read_manifest(out)
+    if old is not None and old.get("config_hash") != cfg.hash():
+        if not force:
+            raise BuildError(
+                f"{out}: planned with config {old.get('config_hash')}, this run's config is "
+                f"{cfg.hash()}; use another --out, or --force to rebuild it with the new config")
+        for kind in (*paths.SHARD_KINDS, paths.STATUS):
+            shutil.rmtree(out / kind, ignore_errors=True)
+    out.mkdir(parents=True, exist_ok=True)
+    result = prepare(cfg, out, Path(models_dir) if models_dir else None,
+                     Path(labels_path) if labels_path else None, progress=progress,
+                     workers=workers)
+    if progress:
+        print(result.summary(), file=sys.stderr)
+    plan = {
+        "schema_version": _schema_version(), "scenegen_version": __version__,
+        "versions": versions(), "config": cfg.to_dict(), "config_hash": cfg.hash(),
+        "dataset_seed": cfg.dataset.seed, "scenes_planned": cfg.dataset.scenes,
+        "shard_size": cfg.dataset.shard_size,
+        "models_dir": str(Path(models_dir).resolve()) if models_dir else "(bundled demo models)",
+        "models": len(result.ok),
+        "shards": [{"index": i, "scenes": list(r)}
+                   for i, r in enumerate(plan_shards(cfg.dataset.scenes, cfg.dataset.shard_size))],
+    }
+    from ..store.manifest import atomic_write_text, write_manifest
+
+    atomic_write_text(out / paths.PLAN, json.dumps(plan, indent=1, sort_keys=True))
+    write_manifest(out, manifest_from(out, plan))
+    return plan
+
+
+def read_plan(out: str | Path, required: bool = True) -> dict | None:
+    from ..errors import UsageError
+    from ..store import paths
+
+    p = Path(out) / paths.PLAN
+    if not p.exists():
+        if not required:
+            return None
+        raise UsageError(f"{out}: no plan.json; run `scenegen plan --out {out} ...` first "
+                         f"(or `scenegen build`, which plans and builds)")
+    return json.loads(p.read_text())
+
+
+def plan_config(plan: dict) -> Config:
+    return Config.from_dict(plan["config"], source="plan.json")
+
+
+def manifest_from(out: str | Path, plan: dict, extra: dict | None = None) -> dict:
+    """OUT/manifest.json as the plan and the shards' status records say it is now."""
+    from . import records
+
+    entries = []
+    for s in plan["shards"]:
+        i, rng = s["index"], tuple(s["scenes"])
+        rec = records.read_record(out, i)
+        state = records.shard_state(out, i, rng, rec)
+        e = {"index": i, "scenes": list(rng), "status": state, "rows": 0}
+        if rec is not None and state == "complete":
+            e.update({k: rec[k] for k in ("rows", "files", "seconds", "scenes_failed") if k in rec})
+        elif rec is not None and rec.get("error"):
+            e["reason"] = rec["error"]
+        entries.append(e)
+    man = {k: v for k, v in plan.items() if k != "shards"}
+    man["shards"] = entries
+    man.update(extra or {})
+    return man
+
+
+def _schema_version() -> str:
+    from ..store import schema
+
+    return schema.SCHEMA_VERSION

@@ -26,8 +26,12 @@ log = logging.getLogger(__name__)
 
 
 def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
-              keep_frames: bool = False, progress_queue=None) -> dict:
-    """Build one shard; returns its manifest entry (status "complete")."""
+              keep_frames: bool = False, progress_queue=None, threads: int | None = None) -> dict:
+    """Build one shard; returns its manifest entry (status "complete").
+
+    `threads` sets Cycles' threads for this run only (a scheduler's CPUs per task); it does
+    not change the data, so it is not part of the config or its hash.
+    """
     import trimesh
 
     from ..crops.rows import scene_rows
@@ -44,17 +48,24 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     models = {r.model_id: r for r in recs}
     mesh_paths = {r.model_id: out / r.mesh_path for r in recs}
     meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    renderer = BlenderRenderer(cfg.render.resolved(),
+    preset = cfg.render.resolved()
+    if threads:
+        preset.threads = int(threads)
+    stages = dict.fromkeys(("setup", "physics", "render", "crop", "write"), 0.0)
+    renderer = BlenderRenderer(preset,
                                keep_frames=(out / paths.FRAMES) if keep_frames else None)
     crop_rows, scene_table, failures = [], [], []
     log.info("shard %d: scenes %d..%d", index, *scene_range)
+    stages["setup"] = time.perf_counter() - t0
     try:
         for s in range(*scene_range):
             spec = sample_scene(cfg, recs, cfg.dataset.seed, s)
             rows, skipped, render_s, crop_s, thumb = [], 0, 0.0, 0.0, b""
             try:
                 log.info("scene %s: physics", spec["scene_id"])
+                tp = time.perf_counter()
                 spec = settle_scene(spec, models, out, cfg)
+                stages["physics"] += time.perf_counter() - tp
                 if spec["status"] == "ok":
                     for o in spec["objects"]:
                         if o["model_id"] not in meshes:
@@ -69,6 +80,8 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                     rows, skipped = scene_rows(spec, frames, models, meshes, cfg)
                     thumb = thumbnail(frames[0].rgb) if frames else b""
                     render_s, crop_s = t2 - t1, time.perf_counter() - t2
+                    stages["render"] += render_s
+                    stages["crop"] += crop_s
             except Exception as exc:  # a failing scene is recorded and the shard goes on
                 log.exception("scene %s failed", spec["scene_id"])
                 spec["status"], spec["reason"] = "failed", f"{type(exc).__name__}: {exc}"
@@ -81,6 +94,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                 progress_queue.put({"samples": len(rows), "failed": int(spec["status"] != "ok")})
     finally:
         renderer.close()
+    tw = time.perf_counter()
     meta = {"config_hash": cfg.hash(), "shard_index": index, "scenes": list(scene_range),
             "config": cfg.to_dict()}
     crops_path = paths.shard_path(out, paths.CROPS, index)
@@ -91,12 +105,14 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                   metadata=meta)
     files = {k: {"bytes": p.stat().st_size, "sha256": sha256_file(p)}
              for k, p in ((paths.CROPS, crops_path), (paths.SCENES, scenes_path))}
+    stages["write"] = time.perf_counter() - tw
     seconds = round(time.perf_counter() - t0, 2)
     log.info("shard %d: %d rows, %d scenes failed, %.1f s", index, len(crop_rows),
              len(failures), seconds)
     return {"index": index, "scenes": list(scene_range), "status": "complete",
             "rows": len(crop_rows), "scenes_failed": len(failures), "files": files,
-            "seconds": seconds, "scene_failures": failures}
+            "seconds": seconds, "stage_seconds": {k: round(v, 3) for k, v in stages.items()},
+            "scene_failures": failures}
 
 
 def thumbnail(rgb: np.ndarray) -> bytes:

@@ -1,6 +1,6 @@
 """Data files the package reads, found through importlib.resources (so a wheel works).
 
-The files live in the repository's top-level `materials/` and `manifests/` folders, the
+The files live in the repository's top-level `materials/`, `manifests/` and `render_jobs/` folders, the
 project's published layout; `pyproject.toml` maps them into the package as
 `scenegen.resources.materials` and `scenegen.resources.manifests`, so an editable install and
 an installed wheel find them the same way.
@@ -14,11 +14,13 @@ from importlib.abc import Traversable
 
 MATERIALS = "scenegen.resources.materials"
 MANIFESTS = "scenegen.resources.manifests"
+RENDER_JOBS = "scenegen.resources.render_jobs"
 DEMO_MODELS = "scenegen.catalog.demo_models"
 # every data file the code loads, for the wheel test
 FILES = {
     MATERIALS: ("table_woods.json", "object_materials.json"),
     MANIFESTS: ("demo_symmetry_labels.json", "splits.example.json"),
+    RENDER_JOBS: ("slurm_array.sbatch",),
 }
 
 

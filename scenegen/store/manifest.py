@@ -19,10 +19,14 @@ def read_manifest(out: str | Path) -> dict | None:
 
 
 def write_manifest(out: str | Path, manifest: dict) -> None:
-    p = Path(out) / paths.MANIFEST
-    tmp = paths.temp_beside(p, os.getpid())
-    tmp.write_text(json.dumps(manifest, indent=1, sort_keys=True))
-    os.replace(tmp, p)
+    atomic_write_text(Path(out) / paths.MANIFEST, json.dumps(manifest, indent=1, sort_keys=True))
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write to a temporary name beside `path`, then rename it into place."""
+    tmp = paths.temp_beside(path, os.getpid())
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 def shard_is_complete(out: str | Path, entry: dict, scene_range: tuple[int, int]) -> bool:

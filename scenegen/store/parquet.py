@@ -112,3 +112,20 @@ def columns(path: str | Path) -> dict[str, Any]:
         else:
             out[name] = col.to_pylist()
     return out
+
+
+def file_info(path: str | Path) -> dict[str, Any]:
+    """Columns, row count and scenegen metadata (decoded) from the footer alone."""
+    f = pq.ParquetFile(path)
+    meta = {}
+    for k, v in (f.schema_arrow.metadata or {}).items():
+        if k.startswith(b"scenegen."):
+            key, text = k.decode().removeprefix("scenegen."), v.decode()
+            if key in ("config_hash", "schema_version"):  # written as plain strings
+                meta[key] = text
+                continue
+            try:
+                meta[key] = json.loads(text)
+            except ValueError:
+                meta[key] = text
+    return {"columns": f.schema_arrow.names, "rows": f.metadata.num_rows, "metadata": meta}

@@ -6,7 +6,10 @@
     OUT/depth_views/<model_id>.parquet depth views of each model
     OUT/crops/shard-NNNNN.parquet      training samples
     OUT/scenes/shard-NNNNN.parquet     one row per scene
-    OUT/logs/                          per-worker logs
+    OUT/logs/                          per-shard logs (shard-NNNNN.log), scheduler output
+    OUT/plan.json                      the plan: config, hash, seed, shard -> scene range
+    OUT/status/shard-NNNNN.json|.lock  per-shard status record and lock (pipeline.records)
+    OUT/jobs/                          scheduler scripts and manifests written by `submit`
 """
 
 from __future__ import annotations
@@ -21,6 +24,9 @@ CROPS = "crops"
 SCENES = "scenes"
 LOGS = "logs"
 FRAMES = "frames"
+PLAN = "plan.json"
+STATUS = "status"
+JOBS = "jobs"
 SHARD_KINDS = (CROPS, SCENES)
 
 

@@ -1,0 +1,141 @@
+"""The cluster commands of the CLI: `plan`, `run-shard`, `status`, `finalize`, `submit`.
+
+From plan to a verified dataset (README, "On a cluster"):
+
+    scenegen plan --models parts/ --scenes 5000 --out /shared/ds
+    scenegen submit /shared/ds --backend slurm --partition cpu --max-parallel 100
+    scenegen status /shared/ds
+    scenegen submit /shared/ds --backend slurm --retry-failed     # if any failed
+    scenegen finalize /shared/ds
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+from .errors import EXIT_OK, EXIT_PARTIAL, UsageError
+
+
+def run(args) -> int:
+    return {"plan": _plan, "run-shard": _run_shard, "status": _status, "finalize": _finalize,
+            "submit": _submit}[args.cmd](args)
+
+
+def _plan(args) -> int:
+    from .cli import _check_models, _check_out, _check_workers, _config_from
+    from .pipeline.plan import make_plan
+
+    cfg = _config_from(args)
+    if args.print_config:
+        print(cfg.to_toml(), end="")
+        return EXIT_OK
+    _check_workers(args)
+    if args.models is not None:
+        _check_models(args.models, "--models")
+    _check_out(args.out)
+    plan = make_plan(cfg, args.out, args.models, args.labels, force=args.force,
+                     workers=args.workers)
+    n = len(plan["shards"])
+    print(f"planned: {plan['scenes_planned']} scenes in {n} shards of {plan['shard_size']}, "
+          f"config {plan['config_hash']}, {plan['models']} models: {args.out / 'plan.json'}")
+    print(f"next: scenegen submit {args.out} --backend slurm   (or k8s, or local; one shard: "
+          f"scenegen run-shard {args.out} --index 0)")
+    return EXIT_OK
+
+
+def _run_shard(args) -> int:
+    from .pipeline.runner import index_from_env, run_planned_shard, threads_from_env
+
+    index = args.index if args.index is not None else index_from_env()
+    threads = args.threads if args.threads is not None else threads_from_env()
+    if threads is not None and threads < 0:
+        raise UsageError(f"--threads {threads}: must be 0 (automatic) or more")
+    rec = run_planned_shard(args.out, index, threads=threads, keep_frames=args.keep_frames)
+    if rec["status"] == "complete":
+        what = "already complete, skipped" if rec.get("skipped") else f"built in {rec['seconds']} s"
+        print(f"shard {index}: {what}; {rec['rows']} samples, {rec.get('scenes_failed', 0)} "
+              f"scenes failed")
+        return EXIT_OK
+    if rec["status"] == "busy":
+        print(f"shard {index}: {rec['error']}; left to it")
+        return EXIT_OK
+    print(f"shard {index} failed: {rec['error']}\n  log: {args.out / rec['log']}", file=sys.stderr)
+    return EXIT_PARTIAL
+
+
+def _status(args) -> int:
+    from .pipeline.status import format_status, status
+
+    st = status(args.out)
+    print(json.dumps(st, indent=1) if args.json else format_status(st))
+    return EXIT_OK if st["finished"] else EXIT_PARTIAL
+
+
+def _finalize(args) -> int:
+    from .pipeline.status import finalize
+
+    rep = finalize(args.out, run_qa=not args.no_qa)
+    if not rep.ok and rep.qa is None:
+        print(f"{args.out}: not finalized, {len(rep.problems)} problem(s):", file=sys.stderr)
+        for p in rep.problems[:50]:
+            print(f"  {p}", file=sys.stderr)
+        if len(rep.problems) > 50:
+            print(f"  ... and {len(rep.problems) - 50} more", file=sys.stderr)
+        print(f"finish them with: scenegen submit {args.out} --backend slurm --retry-failed "
+              f"(or scenegen run-shard {args.out} --index I), then finalize again",
+              file=sys.stderr)
+        return EXIT_PARTIAL
+    print(f"finalized: {rep.shards} shards verified (checksums, schema, row counts), "
+          f"{rep.samples} samples, {rep.seconds:.1f} s; manifest: {args.out / 'manifest.json'}")
+    if rep.qa is not None:
+        print(f"QA report: {rep.qa['report']}"
+              + (f"; failed checks: {', '.join(rep.qa['failed_checks'])}" if not rep.qa["ok"] else
+                 "; every check passed"))
+    return EXIT_OK if rep.ok else EXIT_PARTIAL
+
+
+def _submit(args) -> int:
+    from .pipeline import submit
+    from .pipeline.local import run_local
+    from .pipeline.plan import read_plan
+
+    out = args.out
+    plan = read_plan(out)
+    indices = submit.select_shards(out, plan, args.retry_failed)
+    if not indices:
+        print(f"{out}: nothing to submit (every shard is complete or running); "
+              f"see scenegen status {out}")
+        return EXIT_OK
+    if args.max_parallel is not None and args.max_parallel < 1:
+        raise UsageError(f"--max-parallel {args.max_parallel}: must be at least 1")
+    if args.cpus_per_task < 1:
+        raise UsageError(f"--cpus-per-task {args.cpus_per_task}: must be at least 1")
+    if args.backend == "local":
+        rep = run_local(out, plan, workers=args.max_parallel, indices=indices)
+        print(f"local: {rep.shards_built} shards built, {rep.shards_failed} failed; "
+              f"{rep.samples} samples; {rep.seconds:.1f} s; next: scenegen finalize {out}")
+        return EXIT_OK if rep.shards_failed == 0 else EXIT_PARTIAL
+    if args.backend == "k8s":
+        if not args.image:
+            raise UsageError("--backend k8s needs --image (a container image with scenegen "
+                             "installed at the same version as this one)")
+        job = submit.k8s_job(out, indices, image=args.image, pvc=args.pvc,
+                             max_parallel=args.max_parallel, cpus_per_task=args.cpus_per_task,
+                             memory=args.memory, scenegen=args.scenegen or "scenegen")
+        path = submit.write_k8s(out, job)
+        print(f"k8s: Indexed Job for {len(indices)} shards: {path}\n"
+              f"next: kubectl apply -f {path}; then scenegen status {out}")
+        return EXIT_OK
+    script = submit.slurm_script(out, indices, partition=args.partition,
+                                 max_parallel=args.max_parallel, time_limit=args.time,
+                                 cpus_per_task=args.cpus_per_task, scenegen=args.scenegen,
+                                 extra=args.sbatch_arg, template=args.template)
+    if args.dry_run:
+        print(script, end="")
+        return EXIT_OK
+    job_id, path = submit.submit_slurm(out, script)
+    print(f"slurm: submitted job {job_id} ({len(indices)} shards, array "
+          f"{submit.array_spec(indices, args.max_parallel)}): {path}")
+    print(f"next: scenegen status {out}; when it finishes, scenegen finalize {out}")
+    return EXIT_OK

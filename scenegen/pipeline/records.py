@@ -1,0 +1,143 @@
+"""Per-shard status records and locks: what every worker writes, whatever ran it.
+
+    OUT/status/shard-NNNNN.json   the shard's record (running, complete or failed), atomic
+    OUT/status/shard-NNNNN.lock   held (flock) by the one process building the shard
+
+A worker takes the shard's lock before it touches anything of the shard, and holds it to the
+end. The lock is an `flock` on an open file: the kernel drops it the moment its holder exits,
+however it exits (SIGKILL, the OOM killer, a node reboot on NFS once the server notices), so
+a lock is never stale. A second worker given the same shard finds it held and leaves it alone.
+`status` tells a running shard (lock held) from a partial one (record says running, lock
+free: its worker died) by trying the lock without waiting. The filesystem OUT lives on must
+support flock across nodes (local disks, NFS v3 with lockd and v4, Lustre mounted with
+`flock`, GPFS, CephFS do).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+import socket
+import time
+from pathlib import Path
+
+from ..store import paths
+from ..store.manifest import atomic_write_text
+
+STATES = ("complete", "running", "partial", "failed", "missing")
+
+
+def record_path(out: str | Path, index: int) -> Path:
+    return Path(out) / paths.STATUS / paths.shard_name(index).replace(".parquet", ".json")
+
+
+def lock_path(out: str | Path, index: int) -> Path:
+    return Path(out) / paths.STATUS / paths.shard_name(index).replace(".parquet", ".lock")
+
+
+def log_path(out: str | Path, index: int) -> Path:
+    return Path(out) / paths.LOGS / paths.shard_name(index).replace(".parquet", ".log")
+
+
+def read_record(out: str | Path, index: int) -> dict | None:
+    try:
+        return json.loads(record_path(out, index).read_text())
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError):  # a record is written atomically; unreadable means damaged
+        return {"index": index, "status": "partial", "error": "unreadable status record"}
+
+
+def write_record(out: str | Path, index: int, record: dict) -> None:
+    p = record_path(out, index)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(p, json.dumps(record, indent=1, sort_keys=True))
+
+
+def who() -> dict:
+    """Where this process runs: host, pid and the scheduler's job ids if any."""
+    env = os.environ
+    d = {"host": socket.gethostname(), "pid": os.getpid()}
+    for key, name in (("SLURM_JOB_ID", "slurm_job_id"), ("SLURM_ARRAY_JOB_ID", "slurm_array_job_id"),
+                      ("SLURM_ARRAY_TASK_ID", "slurm_array_task_id"),
+                      ("JOB_COMPLETION_INDEX", "k8s_completion_index"), ("HOSTNAME", "pod")):
+        if key in env and (name != "pod" or "KUBERNETES_SERVICE_HOST" in env):
+            d[name] = env[key]
+    return d
+
+
+class ShardBusy(Exception):
+    """Another process holds the shard's lock."""
+
+
+@contextlib.contextmanager
+def shard_lock(out: str | Path, index: int):
+    """Hold the shard's lock for the body; raises ShardBusy at once if another process has it."""
+    p = lock_path(out, index)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(p, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = ""
+            with contextlib.suppress(OSError):
+                holder = os.pread(fd, 512, 0).decode(errors="replace").strip()
+            raise ShardBusy(f"shard {index} is being built by another process ({holder or '?'})") \
+                from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, json.dumps(who()).encode(), 0)
+        yield
+    finally:
+        os.close(fd)  # releases the lock
+
+
+def is_locked(out: str | Path, index: int) -> bool:
+    """Whether some process holds the shard's lock now (never call it while holding it)."""
+    p = lock_path(out, index)
+    try:
+        fd = os.open(p, os.O_RDONLY)
+    except FileNotFoundError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+    return False
+
+
+def files_match(out: str | Path, record: dict) -> bool:
+    """Both shard files exist with the sizes the record gives (cheap; `finalize` hashes)."""
+    for kind in paths.SHARD_KINDS:
+        f = paths.shard_path(out, kind, record["index"])
+        want = record.get("files", {}).get(kind, {}).get("bytes")
+        try:
+            if f.stat().st_size != want:
+                return False
+        except OSError:
+            return False
+    return True
+
+
+def shard_state(out: str | Path, index: int, scene_range: tuple[int, int],
+                record: dict | None = None) -> str:
+    """One of STATES, from the record, the lock and the files."""
+    rec = read_record(out, index) if record is None else record
+    if rec is not None and rec.get("status") == "complete" \
+            and list(rec.get("scenes", [])) == list(scene_range) and files_match(out, rec):
+        return "complete"
+    if is_locked(out, index):
+        return "running"
+    if rec is None:
+        return "missing"
+    if rec.get("status") == "failed":
+        return "failed"
+    return "partial"  # a running record whose worker died, or a complete one whose files differ
+
+
+def now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%S%z")

@@ -1,0 +1,146 @@
+"""`scenegen run-shard`: one planned shard, whatever started it (a local pool, SLURM, Kubernetes).
+
+`run_planned_shard(out, index)` takes the shard's lock, skips a shard that is already
+complete, otherwise removes whatever an earlier attempt left, builds the shard from scratch
+(`shard.run_shard`, atomic files) and writes its status record: complete with rows, checksums,
+timing per stage, host; or failed with the error and its traceback. Its log goes to
+OUT/logs/shard-NNNNN.log (appended: every attempt is kept, each starting with its host).
+A second process given the same shard while the first runs finds the lock held and returns
+at once without touching anything.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import time
+import traceback
+from pathlib import Path
+
+from ..errors import UsageError
+from ..logs import FORMAT
+from ..store import paths
+from . import records
+from .plan import plan_config, read_plan
+from .shard import clean_sys_path, run_shard
+
+log = logging.getLogger(__name__)
+
+# environment variables a scheduler sets, in the order they are tried
+INDEX_ENV = ("SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX")
+SHARD_LIST_ENV = "SCENEGEN_SHARD_LIST"  # "3,7,9": task k runs shard 3/7/9 (retries of a few)
+THREADS_ENV = ("SCENEGEN_THREADS", "SLURM_CPUS_PER_TASK")
+
+
+def index_from_env(env: dict | None = None) -> int:
+    """The shard index of this task: SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX, mapped
+    through SCENEGEN_SHARD_LIST when the job runs a chosen list of shards."""
+    env = os.environ if env is None else env
+    for key in INDEX_ENV:
+        if env.get(key, "").strip():
+            k = int(env[key])
+            listed = [int(x) for x in env.get(SHARD_LIST_ENV, "").split(",") if x.strip()]
+            if listed:
+                if not 0 <= k < len(listed):
+                    raise UsageError(f"{key}={k} but {SHARD_LIST_ENV} lists {len(listed)} shards")
+                return listed[k]
+            return k
+    raise UsageError("no shard index: give --index I, or run inside a SLURM array task "
+                     "(SLURM_ARRAY_TASK_ID) or a Kubernetes Indexed Job (JOB_COMPLETION_INDEX)")
+
+
+def threads_from_env(env: dict | None = None) -> int | None:
+    """Cycles threads for this task: SCENEGEN_THREADS, else the scheduler's CPUs per task."""
+    env = os.environ if env is None else env
+    for key in THREADS_ENV:
+        if env.get(key, "").strip().isdigit() and int(env[key]) > 0:
+            return int(env[key])
+    return None
+
+
+@contextlib.contextmanager
+def _shard_log(out: Path, index: int):
+    path = records.log_path(out, index)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    handler = logging.FileHandler(path)
+    handler.setFormatter(logging.Formatter(FORMAT))
+    handler.setLevel(logging.INFO)
+    root = logging.getLogger()
+    old_level = root.level
+    root.addHandler(handler)
+    if root.level > logging.INFO or root.level == logging.NOTSET:
+        root.setLevel(logging.INFO)
+    try:
+        yield path
+    finally:
+        root.removeHandler(handler)
+        root.setLevel(old_level)
+        handler.close()
+
+
+def _clear_attempt(out: Path, index: int) -> None:
+    """What an earlier attempt of this shard left: its files and temporaries."""
+    for kind in paths.SHARD_KINDS:
+        paths.shard_path(out, kind, index).unlink(missing_ok=True)
+        for stale in (out / kind).glob(f".{paths.shard_name(index)}.tmp*"):
+            stale.unlink(missing_ok=True)
+
+
+def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
+                      keep_frames: bool = False, progress_queue=None) -> dict:
+    """Build shard `index` of OUT's plan unless complete; returns its status record.
+
+    The record's "status" is "complete" (built now, or "skipped": true when it already was),
+    "busy" (another process holds it; nothing done), or "failed" (with "error" and
+    "traceback"; the exception is not raised)."""
+    out = Path(out)
+    plan = read_plan(out)
+    n = len(plan["shards"])
+    if not 0 <= index < n:
+        raise UsageError(f"--index {index}: the plan of {out} has shards 0..{n - 1}")
+    rng = tuple(plan["shards"][index]["scenes"])
+    try:
+        with records.shard_lock(out, index):
+            rec = records.read_record(out, index)
+            if (rec is not None and rec.get("status") == "complete"
+                    and list(rec.get("scenes", [])) == list(rng) and records.files_match(out, rec)):
+                return {**rec, "skipped": True}
+            attempt = int((rec or {}).get("attempt", 0)) + 1
+            base = {"index": index, "scenes": list(rng), "attempt": attempt,
+                    "config_hash": plan["config_hash"], **records.who(),
+                    "started": records.now(), "log": str(records.log_path(out, index).relative_to(out))}
+            records.write_record(out, index, {**base, "status": "running"})
+            t0 = time.perf_counter()
+            with _shard_log(out, index):
+                log.info("shard %d attempt %d on %s (pid %d), scenes %d..%d, threads %s",
+                         index, attempt, base["host"], base["pid"], *rng, threads or "config")
+                try:
+                    _clear_attempt(out, index)
+                    entry = run_shard(out, index, rng, plan_config(plan), keep_frames=keep_frames,
+                                      progress_queue=progress_queue, threads=threads)
+                except Exception as exc:
+                    log.exception("shard %d failed", index)
+                    rec = {**base, "status": "failed", "ended": records.now(),
+                           "seconds": round(time.perf_counter() - t0, 2),
+                           "error": f"{type(exc).__name__}: {exc}".splitlines()[0][:300],
+                           "traceback": traceback.format_exc()}
+                    records.write_record(out, index, rec)
+                    return rec
+                rec = {**base, **entry, "ended": records.now()}
+                rec.pop("scene_failures", None)
+                rec["scene_failures"] = entry.get("scene_failures", [])[:50]
+                records.write_record(out, index, rec)
+                log.info("shard %d complete: %d rows in %.1f s; stages %s", index, rec["rows"],
+                         rec["seconds"], rec.get("stage_seconds"))
+                return rec
+    except records.ShardBusy as busy:
+        return {"index": index, "scenes": list(rng), "status": "busy", "error": str(busy)}
+
+
+def pool_job(args) -> dict:
+    """A local pool worker's job (pipeline.local): one planned shard."""
+    out, index, keep_frames, queue, threads = args
+    clean_sys_path()
+    return run_planned_shard(Path(out), index, threads=threads, keep_frames=keep_frames,
+                             progress_queue=queue)

@@ -1,0 +1,182 @@
+"""`scenegen status` and `scenegen finalize`: where a planned build stands, and its last step.
+
+Both read only OUT: the plan, the shards' status records and locks, and the shard files, so
+they work from any machine that sees OUT, while the shards run elsewhere.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..store import paths, schema
+from ..store.hashing import sha256_file
+from . import records
+from .plan import manifest_from, read_plan
+
+
+def status(out: str | Path) -> dict:
+    """Counts per state, the failed shards with their reasons and logs, samples and an ETA."""
+    out = Path(out)
+    plan = read_plan(out)
+    by_state: dict[str, list[int]] = {s: [] for s in records.STATES}
+    failed, samples, seconds, busy = [], 0, [], []
+    for s in plan["shards"]:
+        i, rng = s["index"], tuple(s["scenes"])
+        rec = records.read_record(out, i)
+        state = records.shard_state(out, i, rng, rec)
+        by_state[state].append(i)
+        if state == "complete":
+            samples += rec.get("rows", 0)
+            if rec.get("seconds"):
+                seconds.append(rec["seconds"])
+        elif state in ("failed", "partial") and rec is not None:
+            failed.append({"index": i, "state": state, "host": rec.get("host"),
+                           "error": rec.get("error") or ("its worker stopped (killed or lost) "
+                                                         f"during attempt {rec.get('attempt', 1)}"),
+                           "log": str(out / rec.get("log", records.log_path(out, i).relative_to(out)))})
+        elif state == "running" and rec is not None:
+            busy.append({"index": i, "host": rec.get("host"), "started": rec.get("started")})
+    left = len(by_state["missing"]) + len(by_state["partial"]) + len(by_state["failed"]) \
+        + len(by_state["running"])
+    mean = sum(seconds) / len(seconds) if seconds else None
+    parallel = max(1, len(by_state["running"]))
+    eta = round(left * mean / parallel) if mean is not None and left else (0 if not left else None)
+    done = by_state["complete"]
+    return {
+        "out": str(out), "config_hash": plan["config_hash"], "shards": len(plan["shards"]),
+        "counts": {k: len(v) for k, v in by_state.items()}, "shards_by_state": by_state,
+        "samples": samples,
+        "scenes_done": sum(plan["shards"][i]["scenes"][1] - plan["shards"][i]["scenes"][0]
+                           for i in done),
+        "scenes_planned": plan["scenes_planned"],
+        "mean_shard_seconds": round(mean, 1) if mean is not None else None,
+        "eta_seconds": eta, "eta_assumes_parallel": parallel,
+        "failed": failed, "running": busy,
+        "finished": not left,
+    }
+
+
+def format_status(st: dict) -> str:
+    c = st["counts"]
+    lines = [f"{st['out']}: {c['complete']}/{st['shards']} shards complete, {c['running']} running, "
+             f"{c['partial']} partial, {c['missing']} missing, {c['failed']} failed; "
+             f"{st['samples']} samples, {st['scenes_done']}/{st['scenes_planned']} scenes"]
+    if st["eta_seconds"]:
+        lines.append(f"ETA {_hms(st['eta_seconds'])} at {st['eta_assumes_parallel']} shard(s) at "
+                     f"a time ({st['mean_shard_seconds']} s per shard so far)")
+    for f in st["failed"][:30]:
+        lines.append(f"  shard {f['index']} {f['state']}: {f['error']}  (log: {f['log']})")
+    if len(st["failed"]) > 30:
+        lines.append(f"  ... and {len(st['failed']) - 30} more (scenegen status --json)")
+    if st["finished"]:
+        lines.append(f"all shards complete: next, scenegen finalize {st['out']}")
+    elif c["failed"] or c["partial"] or c["missing"]:
+        lines.append(f"to finish: scenegen submit {st['out']} --backend slurm --retry-failed "
+                     f"(or scenegen run-shard {st['out']} --index I)")
+    return "\n".join(lines)
+
+
+def _hms(s: float) -> str:
+    s = int(s)
+    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+@dataclass
+class FinalizeReport:
+    out: Path
+    ok: bool
+    problems: list[str] = field(default_factory=list)
+    shards: int = 0
+    samples: int = 0
+    seconds: float = 0.0
+    qa: dict | None = None
+
+
+def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
+    """Checksums, schema, row counts, scene range and config hash of one complete shard."""
+    from ..store import parquet
+
+    bad = []
+    rng = tuple(plan["shards"][index]["scenes"])
+    for kind, columns in ((paths.CROPS, schema.CROP_COLUMNS), (paths.SCENES, schema.SCENE_COLUMNS)):
+        f = paths.shard_path(out, kind, index)
+        want = rec.get("files", {}).get(kind, {})
+        if not f.exists():
+            bad.append(f"shard {index}: {f.relative_to(out)} is missing")
+            continue
+        if sha256_file(f) != want.get("sha256"):
+            bad.append(f"shard {index}: {f.relative_to(out)} checksum differs from its record")
+            continue
+        try:
+            info = parquet.file_info(f)
+        except Exception as exc:  # truncated or not Parquet
+            bad.append(f"shard {index}: {f.relative_to(out)} unreadable ({type(exc).__name__})")
+            continue
+        if info["columns"] != [c[0] for c in columns]:
+            bad.append(f"shard {index}: {f.relative_to(out)} columns differ from schema "
+                       f"{schema.SCHEMA_VERSION}")
+        meta = info["metadata"]
+        if meta.get("config_hash") != plan["config_hash"] or meta.get("shard_index") != index:
+            bad.append(f"shard {index}: {f.relative_to(out)} was written for config "
+                       f"{meta.get('config_hash')} shard {meta.get('shard_index')}")
+        if kind == paths.CROPS and info["rows"] != rec.get("rows"):
+            bad.append(f"shard {index}: {info['rows']} crop rows, its record says {rec.get('rows')}")
+        if kind == paths.SCENES and info["rows"] != rng[1] - rng[0]:
+            bad.append(f"shard {index}: {info['rows']} scene rows for {rng[1] - rng[0]} planned scenes")
+    return bad
+
+
+def finalize(out: str | Path, run_qa: bool = True, progress: bool = True) -> FinalizeReport:
+    """Verify every shard, write the final manifest, run the QA report. Refuses (ok False,
+    `problems` listing each shard not complete and how to finish it) on an unfinished build."""
+    from tqdm import tqdm
+
+    from ..store import parquet
+    from ..store.manifest import write_manifest
+
+    t0 = time.perf_counter()
+    out = Path(out)
+    plan = read_plan(out)
+    rep = FinalizeReport(out=out, ok=False, shards=len(plan["shards"]))
+    st = status(out)
+    if not st["finished"]:
+        for state in ("missing", "partial", "failed", "running"):
+            for i in st["shards_by_state"][state]:
+                why = next((f["error"] for f in st["failed"] if f["index"] == i), "")
+                rep.problems.append(f"shard {i} (scenes {plan['shards'][i]['scenes'][0]}.."
+                                    f"{plan['shards'][i]['scenes'][1] - 1}): {state}"
+                                    + (f": {why}" if why else ""))
+        rep.seconds = time.perf_counter() - t0
+        return rep
+    seen: set[str] = set()
+    for s in tqdm(plan["shards"], desc="verify", unit="shard", disable=not progress):
+        i = s["index"]
+        rec = records.read_record(out, i)
+        problems = verify_shard(out, plan, i, rec)
+        rep.problems += problems
+        if problems:
+            continue
+        ids = parquet.read_table(paths.shard_path(out, paths.CROPS, i),
+                                 columns=["sample_id"]).column(0).to_pylist()
+        seen.update(ids)
+        rep.samples += len(ids)
+    if len(seen) != rep.samples:
+        rep.problems.append(f"{rep.samples - len(seen)} duplicate sample_id values across shards")
+    if rep.problems:
+        rep.seconds = time.perf_counter() - t0
+        return rep
+    man = manifest_from(out, plan, extra={"finalized": records.now(), "verified": True,
+                                          "samples": rep.samples})
+    write_manifest(out, man)
+    rep.ok = True
+    if run_qa:
+        from ..qa.report import run_qa as qa
+
+        path, doc, ok = qa(out)
+        rep.qa = {"report": str(path), "ok": ok,
+                  "failed_checks": [c["name"] for c in doc["checks"] if not c["passed"]]}
+        rep.ok = ok
+    rep.seconds = time.perf_counter() - t0
+    return rep
