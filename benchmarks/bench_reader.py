@@ -14,6 +14,10 @@ def main(argv=None) -> dict:
 
     ds = dataset.open(args.out)
     n = len(ds)
+    import pyarrow.parquet as pq
+
+    first = pq.read_table(ds._shards[0], columns=["rgb"]).column(0)[0].as_py()[:4]
+    figures0 = {"codec": "SGA1 (schema 2)" if first == b"SGA1" else "PNG (schema 1)"}
     for i in range(min(n, 64)):
         ds[i]  # warm the shard cache
     reps = max(1, 3000 // n)
@@ -21,7 +25,7 @@ def main(argv=None) -> dict:
         for _ in range(reps):
             for i in range(n):
                 ds[i]
-    figures = {"samples": n * reps, "crop_px": int(ds[0]["rgb"].shape[0]),
+    figures = {**figures0, "samples": n * reps, "crop_px": int(ds[0]["rgb"].shape[0]),
                "getitem_per_s": round(n * reps / t(), 1)}
     print(f"{n * reps} decoded samples ({figures['crop_px']} px crops) in {t():.2f} s: "
           f"{n * reps / t():.0f} samples/s")
@@ -38,6 +42,24 @@ def main(argv=None) -> dict:
                     k += 1
         figures[f"iter_threads{threads}_per_s"] = round(k / t(), 1)
         print(f"iter(threads={threads}): {k / t():.0f} samples/s")
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    for bs in (64, 256):
+        k = 0
+        with timer() as t:
+            for _ in range(reps):
+                for _ in range(0, n, bs):
+                    b = ds.batch(rng.permutation(n)[:bs] if bs < n else np.arange(n))
+                    k += len(b["rgb"])
+        figures[f"batch{bs}_per_s"] = round(k / t(), 1)
+        print(f"batch({bs}) random indices: {k / t():.0f} samples/s")
+    cold = dataset.open(args.out)  # an epoch from cold caches: Parquet read + decode
+    with timer() as t:
+        for start in range(0, n, 256):
+            cold.batch(np.arange(start, min(start + 256, n)))
+    figures["batch256_cold_epoch_per_s"] = round(n / t(), 1)
+    print(f"batch(256) one epoch from cold caches (reads the shards): {n / t():.0f} samples/s")
     return report(figures, args.json)
 
 

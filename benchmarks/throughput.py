@@ -86,10 +86,10 @@ def crops_of(out: Path) -> dict:
     import numpy as np
     import pyarrow.parquet as pq
 
-    from scenegen.store.images import decode_png
+    from scenegen.store.images import decode_rgb
 
     t = pq.read_table(out / "crops" / "shard-00000.parquet", columns=["sample_id", "rgb"])
-    return {s: decode_png(b).astype(np.float64) for s, b in
+    return {s: decode_rgb(b).astype(np.float64) for s, b in
             zip(t.column("sample_id").to_pylist(), t.column("rgb").to_pylist())}
 
 
@@ -114,8 +114,9 @@ def measure(name: str, sets: list[str], args, root: Path) -> dict:
         for k, v in r["stage_seconds"].items():
             stages[k] = stages.get(k, 0.0) + v / len(recs)
     shard_s = sum(r["seconds"] for r in recs) / len(recs)
-    res = {"sets": sets, "samples": samples, "wall_s": round(run["wall_s"], 2), "cpu_s": round(run["cpu_s"], 2),
-        "shard_s": round(shard_s, 2), "plan_s": round(plan_s, 2),
+    res = {
+        "sets": sets, "samples": samples, "wall_s": round(run["wall_s"], 2),
+        "cpu_s": round(run["cpu_s"], 2), "shard_s": round(shard_s, 2), "plan_s": round(plan_s, 2),
         "process_start_s": round(run["wall_s"] - max(r["seconds"] for r in recs), 2),
         "peak_rss_mib": round(run["peak_rss_mib"], 1),
         "samples_per_core_hour": round(samples * 3600 / (run["wall_s"] * CORES), 1),
@@ -162,6 +163,8 @@ def main(argv=None) -> dict:
                     help='presets, or "name:preset,key=value,..." (render.* overrides)')
     ap.add_argument("--ref-spp", type=int, default=1024, help="reference samples per pixel")
     ap.add_argument("--no-reference", action="store_true")
+    ap.add_argument("--reference", type=Path,
+                    help="reuse the reference build of an earlier run (same --scenes/--cameras)")
     ap.add_argument("--procs", type=int, default=1, help="shards built at once per variant")
     ap.add_argument("--threads", type=int, help="Cycles threads per process (default: the preset's)")
     ap.add_argument("--rss-scenes", type=int, default=20, help="0 skips the RSS run")
@@ -179,14 +182,17 @@ def main(argv=None) -> dict:
               f"{r['samples_per_core_hour']:>9.0f} crops/core-h  overhead {r['overhead_fraction']:.3f}  "
               f"RSS {r['peak_rss_mib']:.0f} MiB  stages {r['stage_seconds']}", flush=True)
     if not args.no_reference:
-        name, sets = REFERENCE
-        sets = [*sets, f"render.spp={args.ref_spp}"]
-        one = argparse_copy(args, procs=1)
-        results["reference"] = measure(name, sets, one, root)
+        if args.reference is not None:
+            results["reference"] = {"out": [str(args.reference)], "reused": True}
+        else:
+            name, sets = REFERENCE
+            sets = [*sets, f"render.spp={args.ref_spp}"]
+            one = argparse_copy(args, procs=1)
+            results["reference"] = measure(name, sets, one, root)
         ref = crops_of(Path(results["reference"]["out"][0]))
         for name, r in results["variants"].items():
             r["psnr_db"] = round(psnr(crops_of(Path(r["out"][0])), ref), 2)
-            print(f"{name:<20} PSNR {r['psnr_db']:.2f} dB against {args.ref_spp} spp", flush=True)
+            print(f"{name:<20} PSNR {r['psnr_db']:.2f} dB against the reference", flush=True)
     v = results["variants"]
     results["samples_per_core_hour"] = {k: r["samples_per_core_hour"] for k, r in v.items()}
     results["psnr_db"] = {k: r.get("psnr_db") for k, r in v.items()}

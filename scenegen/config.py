@@ -168,6 +168,9 @@ class LightConfig:
                            ("power_min_w <= power_max_w", lambda c: c.power_min_w <= c.power_max_w)]
 
 
+DEVICES = ("CPU", "CUDA", "OPTIX", "HIP", "METAL", "ONEAPI")
+
+
 @dataclass
 class RenderPreset:
     width: int
@@ -180,11 +183,25 @@ class RenderPreset:
     # shading normals split where faces meet at more than this (hard CAD edges stay sharp,
     # curved surfaces stay smooth)
     crease_angle_deg: float = 30.0
+    # "crops": Cycles renders only the pixels crops use (a border around the union of the
+    # frame's crop windows, plus region_margin_px for the denoiser); camera 0 of each scene
+    # stays whole (the scene thumbnail). "frame": every pixel.
+    region: str = "frame"
+    region_margin_px: int = 16
+    region_merge_px: int = 4096  # windows are joined when that saves more than this many pixels
+    persistent_data: bool = True  # keep the scene's BVH and shaders between its cameras
+    denoise_prefilter: str = "ACCURATE"  # OIDN prefilter of the albedo and normal guides
+    denoise_passes: str = "RGB_ALBEDO_NORMAL"
+    device: str = "CPU"  # CPU, CUDA, OPTIX, HIP, METAL, ONEAPI; a missing device is an error
+    light_tree: bool = True  # Cycles' light tree (helps many lights; a scene here has one)
 
 
 PRESETS: dict[str, RenderPreset] = {
     "preview": RenderPreset(width=320, height=240, spp=8, adaptive_threshold=0.0,
                             denoise=False, max_bounces=2, threads=1),
+    # the recipe other tools use (BlenderProc-style): what `default` is measured against
+    "baseline": RenderPreset(width=640, height=480, spp=50, adaptive_threshold=0.01,
+                             denoise=True, max_bounces=3, persistent_data=False),
     "default": RenderPreset(width=640, height=480, spp=32, adaptive_threshold=0.05,
                             denoise=True, max_bounces=4),
     "final": RenderPreset(width=640, height=480, spp=128, adaptive_threshold=0.01,
@@ -204,6 +221,14 @@ class RenderConfig:
     max_bounces: int | None = rule(None, ge=0, le=1024)
     threads: int | None = rule(None, ge=0)  # 0: Blender's automatic choice
     crease_angle_deg: float | None = rule(None, ge=0.0, le=180.0)  # default 30
+    region: str | None = rule(None, choices=("frame", "crops"))
+    region_margin_px: int | None = rule(None, ge=0, le=1024)
+    region_merge_px: int | None = rule(None, ge=0)
+    persistent_data: bool | None = rule(None, choices=(True, False))
+    denoise_prefilter: str | None = rule(None, choices=("NONE", "FAST", "ACCURATE"))
+    denoise_passes: str | None = rule(None, choices=("RGB", "RGB_ALBEDO", "RGB_ALBEDO_NORMAL"))
+    device: str | None = rule(None, choices=DEVICES)
+    light_tree: bool | None = rule(None, choices=(True, False))
 
     RELATIONS: ClassVar = []
 

@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from .store import parquet, paths
-from .store.images import decode_depth, decode_mask, decode_rgb, decode_unit_depth
-from .store.schema import LABEL_FIELDS
+from .store.images import decode_arrays, decode_depth, decode_mask, decode_rgb, decode_unit_depth
+from .store.schema import IMAGE_COLUMNS, LABEL_FIELDS
 
 _ARRAYS = {"cam_K": (3, 3), "crop_K": (3, 3), "cam_R_m2c": (3, 3), "cam_R_w2c": (3, 3)}
 
@@ -122,7 +122,15 @@ class Dataset:
             return cols
 
     def row(self, i: int) -> dict:
-        """The raw row (encoded images) of sample i."""
+        """The raw row (encoded images as bytes) of sample i."""
+        row = self._raw(i)
+        for name in IMAGE_COLUMNS:
+            if isinstance(row.get(name), np.ndarray):
+                row[name] = row[name].tobytes()
+        return row
+
+    def _raw(self, i: int) -> dict:
+        """The row as cached: fixed-size encoded images are uint8 rows of the shard's buffer."""
         k, r = self._index[i]
         cols = self._shard(int(k))
         return {name: col[r] for name, col in cols.items()}
@@ -132,7 +140,7 @@ class Dataset:
             i += len(self)
         if not 0 <= i < len(self):
             raise IndexError(i)
-        return self.decode(self.row(i))
+        return self.decode(self._raw(i))
 
     @staticmethod
     def decode(row: dict) -> dict:
@@ -161,28 +169,57 @@ class Dataset:
     def batch(self, indices, threads: int = 0) -> dict[str, np.ndarray]:
         """Samples `indices` stacked: rgb (B, S, S, 3) uint8, mask (B, S, S) bool, depth
         (B, S, S) float32 metres, and every label column as an array (B, ...) or a list of
-        strings. Rows are taken from each shard's cached columns in one pass; `threads` > 0
-        decodes the images on that many threads (PNG decoding releases the GIL)."""
+        strings. Columns are taken from each shard's cache in one pass per shard: schema-2
+        images decode as whole arrays (one vectorised filter per column); schema-1 PNGs
+        decode per row, on `threads` threads if > 0 (PNG decoding releases the GIL)."""
         idx = np.asarray(indices, dtype=np.int64).ravel()
         if len(idx) and (idx.min() < -len(self) or idx.max() >= len(self)):
             raise IndexError(f"batch index out of range for {len(self)} samples")
         idx = np.where(idx < 0, idx + len(self), idx)
-        rows = [self.row(int(i)) for i in idx]
-        if threads > 0:
-            with ThreadPoolExecutor(threads) as pool:
-                images = list(pool.map(_decode_images, rows))
+        if not len(idx):
+            return {"rgb": np.zeros((0,), np.uint8), "mask": np.zeros((0,), bool),
+                    "depth": np.zeros((0,), np.float32), **{k: [] for k in LABEL_FIELDS}}
+        loc = self._index[idx]
+        parts, where = [], []
+        for k in np.unique(loc[:, 0]):
+            sel = np.nonzero(loc[:, 0] == k)[0]
+            parts.append(self._shard_batch(int(k), loc[sel, 1], threads))
+            where.append(sel)
+        order = np.argsort(np.concatenate(where), kind="stable")
+        out: dict = {}
+        for key in parts[0]:
+            vals = [p[key] for p in parts]
+            if isinstance(vals[0], list):
+                flat = [v for part in vals for v in part]
+                out[key] = [flat[j] for j in order]
+            else:
+                out[key] = np.concatenate(vals)[order] if len(parts) > 1 else vals[0]
+        return out
+
+    def _shard_batch(self, k: int, rows: np.ndarray, threads: int) -> dict:
+        cols = self._shard(k)
+        out: dict = {}
+        enc = {name: cols[name] for name in IMAGE_COLUMNS}
+        if all(isinstance(c, np.ndarray) for c in enc.values()):  # schema 2: fixed-size arrays
+            scale = (np.asarray(cols["depth_scale_mm"][rows], np.float64) / 1000.0).astype(np.float32)
+            out["rgb"] = decode_arrays(enc["rgb"][rows])
+            out["mask"] = decode_arrays(enc["mask_visib"][rows])
+            out["depth"] = decode_arrays(enc["depth"][rows]).astype(np.float32) * scale[:, None, None]
         else:
-            images = [_decode_images(r) for r in rows]
-        out: dict[str, np.ndarray] = {
-            "rgb": np.stack([im[0] for im in images]) if images else np.zeros((0,), np.uint8),
-            "mask": np.stack([im[1] for im in images]) if images else np.zeros((0,), bool),
-            "depth": np.stack([im[2] for im in images]) if images else np.zeros((0,), np.float32),
-        }
-        for k in LABEL_FIELDS:
-            vals = [r[k] for r in rows]
-            out[k] = vals if vals and isinstance(vals[0], str) else np.asarray(vals)
-        for k, shape in _ARRAYS.items():
-            out[k] = np.asarray(out[k], dtype=np.float64).reshape((-1,) + shape)
+            raw = [{n: enc[n][r] for n in IMAGE_COLUMNS} | {"depth_scale_mm": cols["depth_scale_mm"][r]}
+                   for r in rows]
+            if threads > 0:
+                with ThreadPoolExecutor(threads) as pool:
+                    images = list(pool.map(_decode_images, raw))
+            else:
+                images = [_decode_images(r) for r in raw]
+            for j, key in enumerate(("rgb", "mask", "depth")):
+                out[key] = np.stack([im[j] for im in images])
+        for key in LABEL_FIELDS:
+            col = cols[key]
+            out[key] = col[rows] if isinstance(col, np.ndarray) else [col[r] for r in rows]
+        for key, shape in _ARRAYS.items():
+            out[key] = np.asarray(out[key], dtype=np.float64).reshape((-1,) + shape)
         return out
 
     def __iter__(self) -> Iterator[dict]:

@@ -41,3 +41,10 @@ class GeometryError(ScenegenError, ValueError):
 
 class BuildError(ScenegenError, RuntimeError):
     """A build that cannot start; the message says why and what to do."""
+
+
+def device_missing(device: str, found) -> ConfigError:
+    """The error for a render.device that Cycles does not find here."""
+    return ConfigError(f"render.device={device}: Cycles finds no {device} device on this machine "
+                       f"(it has: {', '.join(found)}); use render.device=CPU or run where a "
+                       f"{device} GPU and its driver are present")

@@ -1,6 +1,7 @@
 """`scenegen build` end to end with real Blender at a tiny preview, read back and checked."""
 
 import json
+import shutil
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -194,6 +195,63 @@ def test_batch_stacks_what_getitem_returns_and_depth_views_are_cached(built):
     assert ds.depth_views(mid, 80) is first and not first.flags.writeable
 
 
+def test_schema_1_png_shards_still_read_the_same(built, tmp_path):
+    """A copy of the dataset with its crops re-encoded as schema 1 wrote them (PNG):
+    every sample and every batch decodes to the same arrays."""
+    import cv2
+
+    from scenegen.store import images
+
+    _, out, *_ = built
+    old = tmp_path / "v1"
+    shutil.copytree(out, old)
+    for f in sorted((old / "crops").glob("shard-*.parquet")):
+        t = pq.read_table(f)
+        rows = t.to_pylist()
+        for r in rows:
+            rgb = images.decode_rgb(r["rgb"])
+            r["rgb"] = images.encode_png(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), level=0)
+            r["mask_visib"] = images.encode_png(images.decode_mask(r["mask_visib"]).astype(np.uint8) * 255)
+            r["depth"] = images.encode_png(images.decode_array(r["depth"]), level=0)
+        import pyarrow as pa
+
+        pq.write_table(pa.Table.from_pylist(rows, schema=t.schema), f, compression="zstd")
+    assert pq.read_table(f, columns=["rgb"]).column(0)[0].as_py()[:4] == b"\x89PNG"
+    new, v1 = dataset.open(out), dataset.open(old)
+    idx = list(range(len(new)))[::-1]
+    a, b = new.batch(idx), v1.batch(idx, threads=2)
+    for key in ("rgb", "mask", "depth", "view_80", "cam_R_m2c"):
+        assert np.array_equal(a[key], b[key]), key
+    for i in (0, len(new) - 1):
+        assert np.array_equal(new[i]["depth"], v1[i]["depth"])
+        assert np.array_equal(new[i]["rgb"], v1[i]["rgb"])
+
+
+def test_images_decode_with_numpy_alone_as_docs_say(built):
+    """The decoder in store/images.py's docstring, without scenegen: what another tool does."""
+    import struct
+
+    _, out, *_ = built
+    row = pq.read_table(out / "crops" / "shard-00000.parquet").slice(0, 1).to_pylist()[0]
+    s = dataset.open(out)[0]
+    for key, want in (("rgb", s["rgb"]), ("depth", None)):
+        buf = row[key]
+        dt, flt, c, h, w = struct.unpack_from("<4sccBxII", buf)[1:]
+        a = np.frombuffer(buf, {b"B": np.uint8, b"H": "<u2"}[dt], offset=16)
+        a = a.reshape(h, w, c) if c > 1 else a.reshape(h, w)
+        if flt == b"d":
+            a = np.cumsum(a, axis=1, dtype=a.dtype)
+        if key == "rgb":
+            assert np.array_equal(a, want)
+        else:
+            assert np.array_equal(a.astype(np.float32) * np.float32(row["depth_scale_mm"] / 1000.0),
+                                  s["depth"])
+    bits = row["mask_visib"]
+    h, w = struct.unpack_from("<4sccBxII", bits)[4:]
+    m = np.unpackbits(np.frombuffer(bits, np.uint8, offset=16), count=h * w).reshape(h, w)
+    assert np.array_equal(m.astype(bool), s["mask"])
+
+
 def test_shards_are_plain_parquet_filterable_without_decoding_images(built):
     import pyarrow.dataset as pads
 
@@ -223,3 +281,30 @@ def test_training_example_runs_or_says_torch_is_needed(built):
     else:  # a torch DataLoader with spawned workers over the pickled Dataset
         assert res.returncode == 0, res.stderr[-2000:]
         assert "trained" in res.stdout and "loss" in res.stdout
+
+
+def test_duckdb_and_hugging_face_read_the_shards(built):
+    """What the README shows for DuckDB and `datasets`, run where they are installed."""
+    _, out, *_ = built
+    ds = dataset.open(out)
+    want: dict = {}
+    for i in range(len(ds)):
+        r = ds.row(i)
+        want[r["model_id"]] = want.get(r["model_id"], 0) + 1
+    try:
+        import duckdb
+    except ImportError:
+        duckdb = None
+    if duckdb is not None:
+        got = dict(duckdb.sql(f"SELECT model_id, count(*) FROM '{out}/crops/*.parquet' "
+                              f"GROUP BY 1").fetchall())
+        assert got == want
+    try:
+        import datasets as hf
+    except ImportError:
+        hf = None
+    if hf is not None:
+        d = hf.load_dataset("parquet", data_files=f"{out}/crops/*.parquet", split="train")
+        assert len(d) == len(ds) and set(d.column_names) >= {"rgb", "model_id", "view_80"}
+    if duckdb is None and hf is None:
+        pytest.skip("neither duckdb nor datasets is installed")

@@ -287,3 +287,52 @@ def test_crop_near_the_frame_edge_moves_inside_the_frame():
     # an object larger than the frame: centred and padded
     big = crop.make_crop(rgb, depth, vis, K, [-20.0, -20.0, 100.0, 90.0], cfg)
     assert big.crop_box[0] < 0 and (big.rgb == 0).any()
+
+
+def test_windows_render_exactly_the_pixels_of_a_whole_frame(tmp_path, renderer):
+    """Rendering only some windows (no denoiser, fixed samples): inside each window every
+    pass equals the whole frame's, byte for byte; outside, nothing was rendered."""
+    cam = camera([0.35, -0.25, 0.3])
+    spec, paths = cube_spec(tmp_path, cam)
+    whole = renderer.render_scene(spec, paths)[0]
+    boxes = [(5, 7, 40, 30), (50, 20, 96, 72)]  # one touches the frame's right and bottom
+    part = renderer.render_scene(spec, paths, regions={0: boxes})[0]
+    inside = np.zeros((72, 96), bool)
+    for x0, y0, x1, y1 in boxes:
+        inside[y0:y1, x0:x1] = True
+    for a, b in ((whole.rgb, part.rgb), (whole.depth, part.depth), (whole.instance, part.instance)):
+        assert np.array_equal(a[inside], b[inside])
+    assert not part.rgb[~inside].any() and not part.depth[~inside].any()
+    assert whole.depth[inside].any() and (whole.instance[inside] == 1).any()
+
+
+def test_windows_cover_every_crop_and_merge_when_that_is_cheaper():
+    from scenegen.crops.rows import merge_boxes
+
+    a, b = (0, 0, 10, 10), (12, 0, 22, 10)  # 200 px apart by a 2 px gap: join (220 < 200 + 64)
+    assert merge_boxes([a, b], merge_px=64) == [(0, 0, 22, 10)]
+    far = (200, 200, 210, 210)
+    assert merge_boxes([a, far], merge_px=64) == [a, far]
+    assert merge_boxes([a, far], merge_px=10 ** 6) == [(0, 0, 210, 210)]
+
+
+def test_a_gpu_device_that_is_absent_is_an_error_not_a_silent_cpu_render(tmp_path):
+    """`build --set render.device=X` where Cycles has no X: exit 2 before any work, with
+    the devices it does have (a fresh process: a second renderer would reset this one's)."""
+    import json
+    import subprocess
+    import sys
+
+    found = json.loads(subprocess.run(
+        [sys.executable, "-c", "import json; from scenegen.render.blender import "
+         "available_devices as a; print(json.dumps(a()))"],
+        capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
+    missing = [d for d in ("CUDA", "OPTIX", "HIP", "ONEAPI") if d not in found]
+    if not missing:
+        pytest.skip(f"every GPU backend is present here: {found}")
+    res = subprocess.run([sys.executable, "-m", "scenegen", "build", "--scenes", "1",
+                          "--out", str(tmp_path / "o"), "--set", f"render.device={missing[0]}"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2, res.stderr
+    assert f"render.device={missing[0]}: Cycles finds no {missing[0]} device" in res.stderr
+    assert "CPU" in res.stderr and not (tmp_path / "o" / "crops").exists()

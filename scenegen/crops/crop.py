@@ -106,14 +106,19 @@ class Crop:
     depth: np.ndarray  # (S, S) float32 metres
 
 
-def make_crop(rgb: np.ndarray, depth: np.ndarray, visible: np.ndarray, K: np.ndarray,
-              box_xywh: list[float], cfg: CropConfig) -> Crop:
+def crop_window(box_xywh: list[float], width: int, height: int,
+                cfg: CropConfig) -> tuple[float, float, float]:
+    """(x0, y0, side) of the square crop window of an unclipped projected bbox."""
     x, y, w, h = box_xywh
     side = max(w, h, 1.0) * (1.0 + cfg.context_margin)
     cx, cy = x + w / 2.0, y + h / 2.0
+    return _inside(cx - side / 2.0, side, width), _inside(cy - side / 2.0, side, height), side
+
+
+def make_crop(rgb: np.ndarray, depth: np.ndarray, visible: np.ndarray, K: np.ndarray,
+              box_xywh: list[float], cfg: CropConfig) -> Crop:
     H, W = rgb.shape[:2]
-    x0 = _inside(cx - side / 2.0, side, W)
-    y0 = _inside(cy - side / 2.0, side, H)
+    x0, y0, side = crop_window(box_xywh, W, H, cfg)
     A = crop_affine(x0, y0, side, cfg.size)
     M = A[:2]
     S = cfg.size

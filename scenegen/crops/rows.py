@@ -80,3 +80,103 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 pending[i][0][f"view_dist_{n}"] = lab["dist_deg"][k].tolist()
     rows = [p[0] for p in pending]
     return rows, skipped
+
+
+Box = tuple[int, int, int, int]  # x0, y0, x1, y1 in pixels, y down, end exclusive
+
+
+def render_regions(spec: SceneSpec, meshes: dict[str, tuple[np.ndarray, np.ndarray]],
+                   cfg: Config, margin_px: int, merge_px: int = 4096,
+                   whole: tuple[int, ...] | None = None) -> dict[int, list[Box] | None]:
+    """Per camera, the pixel windows holding every crop `scene_rows` can cut from it.
+
+    Each object in the frame gives its crop window joined with its projected box, plus
+    `margin_px` (bilinear taps, the denoiser's context), clipped to the frame. Windows are
+    then merged greedily while one render of the joined box costs less than two: joined area
+    < sum of areas + `merge_px` (what one more render call costs, in pixels of path tracing).
+    Cameras in `whole` (default: the first, whose frame is the scene thumbnail) get None,
+    the whole frame, as does a camera with an object behind it."""
+    from ..scene.cameras import project
+
+    if whole is None:
+        whole = (spec["cameras"][0]["index"],) if spec["cameras"] else ()
+    out: dict[int, list[Box] | None] = {}
+    for cam in spec["cameras"]:
+        out[cam["index"]] = None
+        if cam["index"] in whole:
+            continue
+        K, _, _ = camera_arrays(cam)
+        W, H = cam["width"], cam["height"]
+        boxes: list[Box] = []
+        behind = False
+        for obj in spec["objects"]:
+            R, t = model_to_camera(obj, cam)
+            uvz = project(K, R, t, np.asarray(meshes[obj["model_id"]][0], dtype=np.float64))
+            if not (uvz[:, 2] > 1e-3).all():
+                behind = True
+                break
+            box = crop.bbox_of_points(uvz[:, :2], W, H, clip=False)
+            if box[0] > W or box[1] > H or box[0] + box[2] < 0 or box[1] + box[3] < 0:
+                continue  # not in this frame
+            x0, y0, side = crop.crop_window(box, W, H, cfg.crops)
+            lo = (min(x0, box[0]) - margin_px, min(y0, box[1]) - margin_px)
+            hi = (max(x0 + side, box[0] + box[2]) + margin_px,
+                  max(y0 + side, box[1] + box[3]) + margin_px)
+            b = (int(max(np.floor(lo[0]), 0)), int(max(np.floor(lo[1]), 0)),
+                 int(min(np.ceil(hi[0]) + 1, W)), int(min(np.ceil(hi[1]) + 1, H)))
+            if b[2] > b[0] and b[3] > b[1]:
+                boxes.append(b)
+        if behind:
+            continue
+        out[cam["index"]] = merge_boxes(disjoint(boxes), merge_px) or [(0, 0, min(8, W), min(8, H))]
+    return out
+
+
+def disjoint(boxes: list[Box]) -> list[Box]:
+    """The union of boxes as non-overlapping boxes (horizontal bands, equal bands joined), so
+    no pixel is rendered twice."""
+    if not boxes:
+        return []
+    ys = sorted({b[1] for b in boxes} | {b[3] for b in boxes})
+    bands: list[tuple[int, int, tuple]] = []
+    for ya, yb in zip(ys[:-1], ys[1:]):
+        spans = sorted((b[0], b[2]) for b in boxes if b[1] <= ya and b[3] >= yb)
+        merged: list[list[int]] = []
+        for x0, x1 in spans:
+            if merged and x0 <= merged[-1][1]:
+                merged[-1][1] = max(merged[-1][1], x1)
+            else:
+                merged.append([x0, x1])
+        key = tuple(map(tuple, merged))
+        if bands and bands[-1][2] == key and bands[-1][1] == ya:
+            bands[-1] = (bands[-1][0], yb, key)
+        elif key:
+            bands.append((ya, yb, key))
+    return [(x0, ya, x1, yb) for ya, yb, key in bands for x0, x1 in key]
+
+
+def merge_boxes(boxes: list[Box], merge_px: int) -> list[Box]:
+    """Join two boxes while their joined box costs less than both (area + merge_px each),
+    counting the pixels the joined box shares with the other boxes as extra cost."""
+    def area(b: Box) -> int:
+        return (b[2] - b[0]) * (b[3] - b[1])
+
+    def overlap(a: Box, b: Box) -> int:
+        return max(0, min(a[2], b[2]) - max(a[0], b[0])) * max(0, min(a[3], b[3]) - max(a[1], b[1]))
+
+    boxes = list(boxes)
+    while len(boxes) > 1:
+        best, pair = 0, None
+        for i in range(len(boxes)):
+            for j in range(i + 1, len(boxes)):
+                a, b = boxes[i], boxes[j]
+                u = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+                shared = sum(overlap(u, c) for k, c in enumerate(boxes) if k not in (i, j))
+                gain = area(a) + area(b) + merge_px - area(u) - shared
+                if gain > best:
+                    best, pair = gain, (i, j, u)
+        if pair is None:
+            break
+        i, j, u = pair
+        boxes = [b for k, b in enumerate(boxes) if k not in (i, j)] + [u]
+    return sorted(boxes)

@@ -54,6 +54,7 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
     """`scenegen build`: `make_plan`, then every shard not complete in a local pool."""
     t0 = time.perf_counter()
     out = Path(out)
+    check_device(cfg.render.resolved().device)
     plan = make_plan(cfg, out, Path(models_dir) if models_dir else None,
                      Path(labels_path) if labels_path else None, force=force,
                      progress=progress, workers=workers)
@@ -61,6 +62,29 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
                        dry_run=dry_run)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def check_device(device: str) -> None:
+    """Refuse a GPU device this machine's Cycles does not find, before any work (the check
+    runs in a fresh process: this one stays free of bpy)."""
+    if device == "CPU":
+        return
+    import json
+    import subprocess
+    import sys
+
+    from ..errors import ConfigError, device_missing
+
+    res = subprocess.run([sys.executable, "-c", "import json; from scenegen.render.blender "
+                          "import available_devices as a; print(json.dumps(a()))"],
+                         capture_output=True, text=True)
+    try:
+        found = json.loads(res.stdout.strip().splitlines()[-1])
+    except (IndexError, ValueError):
+        raise ConfigError(f"render.device={device}: could not ask Cycles for its devices: "
+                          f"{res.stderr.strip()[-300:]}") from None
+    if device not in found:
+        raise device_missing(device, found)
 
 
 def pending(out: Path, plan: dict) -> list[int]:
@@ -96,7 +120,11 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
         return report
     cfg = plan_config(plan)
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
-    log.info("%d shards to build on %d workers", len(todo), workers)
+    if threads is None and cfg.render.resolved().threads == 0:
+        # each Blender would otherwise take every core: W workers x all cores fight over them
+        threads = max(1, (os.cpu_count() or 1) // workers)
+    log.info("%d shards to build on %d workers, %s Cycles threads each", len(todo), workers,
+             threads or "the preset's")
     ctx = mp.get_context("spawn")
     n_todo_scenes = sum(ranges[i][1] - ranges[i][0] for i in todo)
     bar = tqdm(total=n_todo_scenes, desc="scenes", unit="scene", disable=not progress,

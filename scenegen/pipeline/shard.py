@@ -34,7 +34,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     """
     import trimesh
 
-    from ..crops.rows import scene_rows
+    from ..crops.rows import render_regions, scene_rows
     from ..render.blender import BlenderRenderer
     from ..scene.sample import sample_scene
     from ..scene.settle import settle_scene
@@ -51,7 +51,8 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     preset = cfg.render.resolved()
     if threads:
         preset.threads = int(threads)
-    stages = dict.fromkeys(("setup", "physics", "render", "crop", "write"), 0.0)
+    stages = dict.fromkeys(("setup", "physics", "scene_build", "render", "readback", "crop",
+                            "write"), 0.0)
     renderer = BlenderRenderer(preset,
                                keep_frames=(out / paths.FRAMES) if keep_frames else None)
     crop_rows, scene_table, failures = [], [], []
@@ -74,13 +75,15 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                     t1 = time.perf_counter()
                     log.info("scene %s: rendering %d cameras", spec["scene_id"],
                              len(spec["cameras"]))
-                    frames = renderer.render_scene(spec, mesh_paths)
+                    regions = (render_regions(spec, meshes, cfg, preset.region_margin_px,
+                                              preset.region_merge_px)
+                               if preset.region == "crops" else None)
+                    frames = renderer.render_scene(spec, mesh_paths, regions)
                     log.info("scene %s: cropping", spec["scene_id"])
                     t2 = time.perf_counter()
                     rows, skipped = scene_rows(spec, frames, models, meshes, cfg)
                     thumb = thumbnail(frames[0].rgb) if frames else b""
                     render_s, crop_s = t2 - t1, time.perf_counter() - t2
-                    stages["render"] += render_s
                     stages["crop"] += crop_s
             except Exception as exc:  # a failing scene is recorded and the shard goes on
                 log.exception("scene %s failed", spec["scene_id"])
@@ -94,6 +97,8 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                 progress_queue.put({"samples": len(rows), "failed": int(spec["status"] != "ok")})
     finally:
         renderer.close()
+        for k in ("scene_build", "render", "readback"):
+            stages[k] = renderer.stats[k]
     tw = time.perf_counter()
     meta = {"config_hash": cfg.hash(), "shard_index": index, "scenes": list(scene_range),
             "config": cfg.to_dict()}

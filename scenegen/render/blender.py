@@ -58,7 +58,7 @@ class BlenderRenderer:
         scene = bpy.context.scene
         scene.render.engine = "CYCLES"
         cy = scene.cycles
-        cy.device = "CPU"
+        cy.device = _setup_device(bpy, preset.device)
         cy.samples = preset.spp
         cy.use_adaptive_sampling = preset.adaptive_threshold > 0
         if preset.adaptive_threshold > 0:
@@ -66,13 +66,16 @@ class BlenderRenderer:
         cy.use_denoising = preset.denoise
         if preset.denoise:
             cy.denoiser = "OPENIMAGEDENOISE"
+            cy.denoising_prefilter = preset.denoise_prefilter
+            cy.denoising_input_passes = preset.denoise_passes
         cy.max_bounces = preset.max_bounces
         cy.diffuse_bounces = min(preset.max_bounces, 2)
         cy.glossy_bounces = min(preset.max_bounces, 4)
         cy.transmission_bounces = min(preset.max_bounces, 4)
+        cy.use_light_tree = preset.light_tree
         cy.caustics_reflective = False
         cy.caustics_refractive = False
-        scene.render.use_persistent_data = True
+        scene.render.use_persistent_data = preset.persistent_data
         if preset.threads > 0:
             scene.render.threads_mode = "FIXED"
             scene.render.threads = preset.threads
@@ -105,6 +108,8 @@ class BlenderRenderer:
         scene.camera = self.camera
         self.scene = scene
         self._scene_objects: list = []
+        # seconds spent per step since the renderer was made (the shard's stage times)
+        self.stats = {"scene_build": 0.0, "render": 0.0, "readback": 0.0}
 
     # ---- scene building ------------------------------------------------------------------
     def _mesh(self, model_id: str, mesh_path: str | Path):
@@ -209,25 +214,69 @@ class BlenderRenderer:
         self.scene.render.resolution_x = cam["width"]
         self.scene.render.resolution_y = cam["height"]
 
-    def render_camera(self, cam: dict, tag: str = "frame") -> Frame:
+    def render_camera(self, cam: dict, tag: str = "frame",
+                      regions: list[tuple[int, int, int, int]] | None = None) -> Frame:
+        """Render one camera; `regions` (boxes x0, y0, x1, y1 in pixels, y down) renders only
+        those windows, one render call each: outside them the frame is 0 (no hit, id 0),
+        inside them it holds what a whole frame would (the denoiser sees only the window)."""
         t0 = time.perf_counter()
         self.set_camera(cam)
+        W, H = cam["width"], cam["height"]
+        if not regions:
+            rgb, depth, inst, normal = self._render_window(tag, None, W, H)
+        else:
+            rgb = np.zeros((H, W, 3), np.uint8)
+            depth = np.zeros((H, W), np.float32)
+            inst = np.zeros((H, W), np.int32)
+            normal = np.zeros((H, W, 3), np.float32) if self.normals else None
+            for k, box in enumerate(regions):
+                x0, y0, x1, y1 = box
+                parts = self._render_window(f"{tag}-r{k}", box, W, H)
+                for full, part in zip((rgb, depth, inst, normal), parts):
+                    if full is not None:
+                        full[y0:y1, x0:x1] = part
+        return Frame(cam["index"], rgb, depth, inst, time.perf_counter() - t0, normal)
+
+    def _render_window(self, tag: str, box, W: int, H: int):
+        r = self.scene.render
+        if box is None:
+            r.use_border = False
+        else:
+            # Blender truncates border * size to whole pixels: aim at pixel centres, y up
+            x0, y0, x1, y1 = box
+            r.use_border, r.use_crop_to_border = True, True
+            r.border_min_x, r.border_max_x = (x0 + 0.5) / W, min((x1 + 0.5) / W, 1.0)
+            r.border_min_y, r.border_max_y = (H - y1 + 0.5) / H, min((H - y0 + 0.5) / H, 1.0)
         path = self._tmp / f"{tag}.exr"
-        self.scene.render.filepath = str(path)
+        r.filepath = str(path)
+        t0 = time.perf_counter()
         with quiet_c_output():
             self.bpy.ops.render.render(write_still=True)
+        t1 = time.perf_counter()
         rgb, depth, inst = read_exr(path)
         normal = read_exr_normals(path) if self.normals else None
+        if box is not None and rgb.shape[:2] != (box[3] - box[1], box[2] - box[0]):
+            raise RuntimeError(f"render window {box}: Cycles wrote {rgb.shape[1]}x{rgb.shape[0]} "
+                               f"pixels, expected {box[2] - box[0]}x{box[3] - box[1]}")
         if self.keep_frames is not None:
             self.keep_frames.mkdir(parents=True, exist_ok=True)
             shutil.copy(path, self.keep_frames / f"{tag}.exr")
         path.unlink(missing_ok=True)
-        return Frame(cam["index"], rgb, depth, inst, time.perf_counter() - t0, normal)
+        self.stats["render"] += t1 - t0
+        self.stats["readback"] += time.perf_counter() - t1
+        return rgb, depth, inst, normal
 
-    def render_scene(self, spec: dict, mesh_paths: dict[str, str | Path]) -> list[Frame]:
+    def render_scene(self, spec: dict, mesh_paths: dict[str, str | Path],
+                     regions: dict[int, list[tuple[int, int, int, int]] | None] | None = None
+                     ) -> list[Frame]:
+        """Every camera of the scene; `regions` maps a camera index to its render windows."""
+        t0 = time.perf_counter()
         self.build(spec, mesh_paths)
+        self.stats["scene_build"] += time.perf_counter() - t0
+        regions = regions or {}
         try:
-            return [self.render_camera(c, tag=f"{spec['scene_id']}-cam{c['index']:02d}")
+            return [self.render_camera(c, tag=f"{spec['scene_id']}-cam{c['index']:02d}",
+                                       regions=regions.get(c["index"]))
                     for c in spec["cameras"]]
         finally:
             self.clear()
@@ -235,6 +284,41 @@ class BlenderRenderer:
     def close(self) -> None:
         self.clear()
         shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+def available_devices(bpy=None) -> dict[str, list[str]]:
+    """Cycles' compute devices here: {"CUDA": ["NVIDIA H100 ..."], ...} (CPU always)."""
+    bpy = bpy or _bpy()
+    prefs = bpy.context.preferences.addons["cycles"].preferences
+    found: dict[str, list[str]] = {"CPU": ["CPU"]}
+    for kind in ("CUDA", "OPTIX", "HIP", "METAL", "ONEAPI"):
+        try:
+            prefs.compute_device_type = kind
+        except TypeError:  # not built into this Blender
+            continue
+        prefs.get_devices()
+        names = [d.name for d in prefs.devices if d.type == kind]
+        if names:
+            found[kind] = names
+    return found
+
+
+def _setup_device(bpy, device: str) -> str:
+    """"CPU", or the named GPU backend with every device of it enabled; a backend that is
+    absent is an error that says what is present (never a silent fallback to the CPU)."""
+    if device == "CPU":
+        return "CPU"
+    from ..errors import device_missing
+
+    found = available_devices(bpy)
+    if device not in found:
+        raise device_missing(device, found)
+    prefs = bpy.context.preferences.addons["cycles"].preferences
+    prefs.compute_device_type = device
+    prefs.get_devices()
+    for d in prefs.devices:
+        d.use = d.type == device
+    return "GPU"
 
 
 def _box(half: float, thickness: float) -> tuple[np.ndarray, np.ndarray]:

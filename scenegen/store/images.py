@@ -1,9 +1,78 @@
-"""Image codecs of the shards: PNG in and out, depth in BOP's uint16 scaled form."""
+"""Image codecs of the shards.
+
+Schema 2 stores crops as filtered raw arrays ("SGA1"): a 16-byte header, then the pixels,
+each row's values replaced by their difference to the left neighbour (mod 2^bits, PNG's "Sub"
+filter), which Parquet's zstd then compresses to within 8% of PNG's bytes, while decoding is
+one numpy cumulative sum, vectorised over a whole batch (PNG decoding costs ~166 us a crop
+here). Masks are packed bits. Schema 1 shards hold PNG; every decoder here reads both,
+telling them apart by the first bytes.
+
+    header  "<4sccBxII": b"SGA1", dtype (b"B" uint8, b"H" uint16, b"1" bits),
+            filter (b"d" left-difference, b"n" none), channels, pad, height, width
+    payload uint8/uint16 little-endian (H, W[, C]) row-major; bits: numpy.packbits(H*W)
+
+Decoding it without scenegen (numpy only):
+
+    dt, flt, c, h, w = struct.unpack_from("<4sccBxII", buf)[1:]
+    a = np.frombuffer(buf, {b"B": np.uint8, b"H": "<u2"}[dt], offset=16).reshape(h, w, c)
+    if flt == b"d": a = np.cumsum(a, axis=1, dtype=a.dtype)   # wraps, as encoded
+"""
 
 from __future__ import annotations
 
+import struct
+
 import cv2
 import numpy as np
+
+MAGIC = b"SGA1"
+HEADER = struct.Struct("<4sccBxII")
+_DTYPES = {b"B": np.dtype(np.uint8), b"H": np.dtype("<u2")}
+PNG_MAGIC = b"\x89PNG"
+
+
+def encode_array(a: np.ndarray, delta: bool = True) -> bytes:
+    """(H, W) or (H, W, C) uint8 / uint16 -> SGA1 bytes, left-difference filtered."""
+    a = np.ascontiguousarray(a)
+    code = {np.dtype(np.uint8): b"B", np.dtype(np.uint16): b"H"}[a.dtype]
+    h, w = a.shape[:2]
+    c = a.shape[2] if a.ndim == 3 else 1
+    if delta:
+        d = a.copy()
+        d[:, 1:] -= a[:, :-1]  # wraps mod 2^bits
+        a = d
+    return HEADER.pack(MAGIC, code, b"d" if delta else b"n", c, h, w) + a.astype(
+        _DTYPES[code], copy=False).tobytes()
+
+
+def encode_bits(mask: np.ndarray) -> bytes:
+    h, w = mask.shape
+    return HEADER.pack(MAGIC, b"1", b"n", 1, h, w) + np.packbits(mask.astype(bool)).tobytes()
+
+
+def is_array(data) -> bool:
+    return bytes(data[:4]) == MAGIC
+
+
+def decode_array(data) -> np.ndarray:
+    """SGA1 bytes (or a uint8 numpy row of them) -> the array ((H, W) bool for bits)."""
+    return decode_arrays(np.frombuffer(data, np.uint8)[None])[0]
+
+
+def decode_arrays(rows: np.ndarray) -> np.ndarray:
+    """(B, L) uint8 rows of equal SGA1 headers -> (B, H, W[, C]) arrays in one pass."""
+    _, code, flt, c, h, w = HEADER.unpack(rows[0, :HEADER.size].tobytes())
+    if len(rows) > 1 and not (rows[:, :HEADER.size] == rows[0, :HEADER.size]).all():
+        return np.stack([decode_array(r) for r in rows])
+    body = rows[:, HEADER.size:]
+    B = len(rows)
+    if code == b"1":
+        return np.unpackbits(body, axis=1, count=h * w).reshape(B, h, w).view(bool)
+    dt = _DTYPES[code]
+    a = np.ascontiguousarray(body).view(dt).reshape((B, h, w, c) if c > 1 else (B, h, w))
+    if flt == b"d":
+        a = np.cumsum(a, axis=2, dtype=dt)
+    return a
 
 
 def encode_png(img: np.ndarray, level: int = 1) -> bytes:
@@ -15,7 +84,7 @@ def encode_png(img: np.ndarray, level: int = 1) -> bytes:
     return buf.tobytes()
 
 
-def decode_png(data: bytes, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
+def decode_png(data, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
     img = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
     if img is None:
         raise ValueError("corrupt PNG in dataset row")
@@ -23,31 +92,39 @@ def decode_png(data: bytes, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
 
 
 def encode_rgb(rgb: np.ndarray) -> bytes:
-    """(S, S, 3) uint8 RGB -> PNG (stored)."""
-    return encode_png(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), level=0)
+    """(S, S, 3) uint8 RGB -> SGA1 (schema 2)."""
+    return encode_array(rgb)
 
 
-def decode_rgb(data: bytes) -> np.ndarray:
-    return cv2.cvtColor(decode_png(data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+def decode_rgb(data) -> np.ndarray:
+    if is_array(data):
+        return decode_array(data)
+    return cv2.cvtColor(decode_png(data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)  # schema 1
 
 
 def encode_mask(mask: np.ndarray) -> bytes:
-    """(S, S) bool -> 8-bit PNG, 0 / 255."""
-    return encode_png(mask.astype(np.uint8) * 255)
+    """(S, S) bool -> SGA1 packed bits (schema 2)."""
+    return encode_bits(mask)
 
 
-def decode_mask(data: bytes) -> np.ndarray:
-    return decode_png(data, cv2.IMREAD_GRAYSCALE) > 127
+def decode_mask(data) -> np.ndarray:
+    if is_array(data):
+        return decode_array(data)
+    return decode_png(data, cv2.IMREAD_GRAYSCALE) > 127  # schema 1: PNG 0 / 255
 
 
 def encode_depth(depth_m: np.ndarray, scale_mm: float) -> bytes:
-    """Metric z-depth -> 16-bit PNG, mm = value * scale_mm (BOP), 0 = no hit."""
-    v = np.clip(np.rint(depth_m * 1000.0 / scale_mm), 0, 65535).astype(np.uint16)
-    return encode_png(v, level=0)
+    """Metric z-depth -> uint16 SGA1, mm = value * scale_mm (BOP), 0 = no hit."""
+    return encode_array(depth_to_uint16(depth_m, scale_mm))
 
 
-def decode_depth(data: bytes, scale_mm: float) -> np.ndarray:
-    return decode_png(data).astype(np.float32) * np.float32(scale_mm / 1000.0)
+def depth_to_uint16(depth_m: np.ndarray, scale_mm: float) -> np.ndarray:
+    return np.clip(np.rint(depth_m * 1000.0 / scale_mm), 0, 65535).astype(np.uint16)
+
+
+def decode_depth(data, scale_mm: float) -> np.ndarray:
+    raw = decode_array(data) if is_array(data) else decode_png(data)
+    return raw.astype(np.float32) * np.float32(scale_mm / 1000.0)
 
 
 def encode_unit_depth(n: np.ndarray) -> bytes:

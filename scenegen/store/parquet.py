@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -94,7 +95,9 @@ def schema(columns: list[tuple[str, str, str]]) -> pa.Schema:
 
 def columns(path: str | Path) -> dict[str, Any]:
     """A whole file as columns for fast row access: list columns of equal length become 2-D
-    numpy arrays, numeric columns numpy arrays, strings and binaries Python lists."""
+    numpy arrays, numeric columns numpy arrays, binaries whose values all have one length
+    (fixed-size encoded arrays) a 2-D uint8 array over Arrow's buffer (no copy), other
+    strings and binaries Python lists."""
 
     table = pq.read_table(path)
     out: dict[str, Any] = {}
@@ -102,6 +105,13 @@ def columns(path: str | Path) -> dict[str, Any]:
     for name in table.column_names:
         col = table.column(name).combine_chunks()
         t = col.type
+        if pa.types.is_binary(t) and n and col.null_count == 0:
+            offsets = np.frombuffer(col.buffers()[1], np.int32)[col.offset:col.offset + n + 1]
+            lengths = np.diff(offsets)
+            if lengths[0] > 0 and (lengths == lengths[0]).all():
+                data = np.frombuffer(col.buffers()[2], np.uint8)
+                out[name] = data[offsets[0]:offsets[-1]].reshape(n, int(lengths[0]))
+                continue
         if pa.types.is_list(t) and pa.types.is_primitive(t.value_type) and n:
             lengths = col.value_lengths().to_numpy(zero_copy_only=False)
             if (lengths == lengths[0]).all():
