@@ -15,7 +15,7 @@ import pytest
 from scenegen import cli
 from scenegen.pipeline import build
 from scenegen.qa.report import run_qa
-from scenegen.store import paths
+from scenegen.store import images, paths
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
@@ -99,9 +99,8 @@ def test_shifted_mask_fails_the_reprojection_check(dataset_dir, tmp_path):
     def shift(t):
         def edit(col):
             out = []
-            for png in col:
-                m = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE)
-                out.append(cv2.imencode(".png", np.roll(m, 12, axis=1))[1].tobytes())
+            for data in col:
+                out.append(images.encode_mask(np.roll(images.decode_mask(data), 12, axis=1)))
             return out
         return set_column(t, "mask_visib", edit)
     _, doc, ok = run_qa(corrupted(dataset_dir, tmp_path / "d", shift), sample_size=1000)

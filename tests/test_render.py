@@ -289,9 +289,10 @@ def test_crop_near_the_frame_edge_moves_inside_the_frame():
     assert big.crop_box[0] < 0 and (big.rgb == 0).any()
 
 
-def test_windows_render_exactly_the_pixels_of_a_whole_frame(tmp_path, renderer):
+def test_windows_render_exactly_the_pixels_of_a_whole_frame(tmp_path):
     """Rendering only some windows (no denoiser, fixed samples): inside each window every
     pass equals the whole frame's, byte for byte; outside, nothing was rendered."""
+    renderer = BlenderRenderer(TINY)  # the module's renderers were reset by later ones
     cam = camera([0.35, -0.25, 0.3])
     spec, paths = cube_spec(tmp_path, cam)
     whole = renderer.render_scene(spec, paths)[0]
@@ -304,6 +305,7 @@ def test_windows_render_exactly_the_pixels_of_a_whole_frame(tmp_path, renderer):
         assert np.array_equal(a[inside], b[inside])
     assert not part.rgb[~inside].any() and not part.depth[~inside].any()
     assert whole.depth[inside].any() and (whole.instance[inside] == 1).any()
+    renderer.close()
 
 
 def test_windows_cover_every_crop_and_merge_when_that_is_cheaper():
