@@ -54,6 +54,23 @@ def main(argv=None) -> dict:
                     k += len(b["rgb"])
         figures[f"batch{bs}_per_s"] = round(k / t(), 1)
         print(f"batch({bs}) random indices: {k / t():.0f} samples/s")
+        k = 0
+        with timer() as t:
+            for _ in range(reps):
+                for _ in range(0, n, bs):
+                    b = ds.batch(rng.permutation(n)[:bs] if bs < n else np.arange(n), raw_depth=True)
+                    k += len(b["rgb"])
+        figures[f"batch{bs}_raw_depth_per_s"] = round(k / t(), 1)
+        print(f"batch({bs}, raw_depth=True) random indices: {k / t():.0f} samples/s")
+    for bs in (64, 256):
+        k = 0
+        with timer() as t:
+            for _ in range(reps):
+                for start in range(0, n, bs):
+                    b = ds.batch(np.arange(start, min(start + bs, n)))
+                    k += len(b["rgb"])
+        figures[f"batch{bs}_in_order_per_s"] = round(k / t(), 1)
+        print(f"batch({bs}) consecutive indices: {k / t():.0f} samples/s")
     cold = dataset.open(args.out)  # an epoch from cold caches: Parquet read + decode
     with timer() as t:
         for start in range(0, n, 256):

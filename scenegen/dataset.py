@@ -15,7 +15,7 @@ from __future__ import annotations
 import hashlib
 import json
 import threading
-from collections import OrderedDict, deque
+from collections import OrderedDict
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -166,12 +166,14 @@ class Dataset:
                 out[pos] = row
         return out
 
-    def batch(self, indices, threads: int = 0) -> dict[str, np.ndarray]:
+    def batch(self, indices, threads: int = 0, raw_depth: bool = False) -> dict[str, np.ndarray]:
         """Samples `indices` stacked: rgb (B, S, S, 3) uint8, mask (B, S, S) bool, depth
         (B, S, S) float32 metres, and every label column as an array (B, ...) or a list of
         strings. Columns are taken from each shard's cache in one pass per shard: schema-2
         images decode as whole arrays (one vectorised filter per column); schema-1 PNGs
-        decode per row, on `threads` threads if > 0 (PNG decoding releases the GIL)."""
+        decode per row, on `threads` threads if > 0 (PNG decoding releases the GIL).
+        `raw_depth`: depth stays uint16 (mm = value * depth_scale_mm, the label column), half
+        the bytes of float32, for a trainer that converts on the GPU."""
         idx = np.asarray(indices, dtype=np.int64).ravel()
         if len(idx) and (idx.min() < -len(self) or idx.max() >= len(self)):
             raise IndexError(f"batch index out of range for {len(self)} samples")
@@ -180,31 +182,39 @@ class Dataset:
             return {"rgb": np.zeros((0,), np.uint8), "mask": np.zeros((0,), bool),
                     "depth": np.zeros((0,), np.float32), **{k: [] for k in LABEL_FIELDS}}
         loc = self._index[idx]
-        parts, where = [], []
-        for k in np.unique(loc[:, 0]):
-            sel = np.nonzero(loc[:, 0] == k)[0]
-            parts.append(self._shard_batch(int(k), loc[sel, 1], threads))
-            where.append(sel)
-        order = np.argsort(np.concatenate(where), kind="stable")
+        shards = np.unique(loc[:, 0])
+        if len(shards) == 1:  # no reordering needed
+            return self._shard_batch(int(shards[0]), loc[:, 1], threads, raw_depth)
         out: dict = {}
-        for key in parts[0]:
-            vals = [p[key] for p in parts]
-            if isinstance(vals[0], list):
-                flat = [v for part in vals for v in part]
-                out[key] = [flat[j] for j in order]
-            else:
-                out[key] = np.concatenate(vals)[order] if len(parts) > 1 else vals[0]
+        for k in shards:
+            sel = np.nonzero(loc[:, 0] == k)[0]
+            part = self._shard_batch(int(k), loc[sel, 1], threads, raw_depth)
+            for key, v in part.items():
+                if key not in out:
+                    out[key] = ([None] * len(idx) if isinstance(v, list)
+                                else np.empty((len(idx),) + v.shape[1:], v.dtype))
+                if isinstance(v, list):
+                    for j, x in zip(sel, v):
+                        out[key][j] = x
+                else:
+                    out[key][sel] = v
         return out
 
-    def _shard_batch(self, k: int, rows: np.ndarray, threads: int) -> dict:
+    def _shard_batch(self, k: int, rows: np.ndarray, threads: int, raw_depth: bool = False) -> dict:
         cols = self._shard(k)
         out: dict = {}
         enc = {name: cols[name] for name in IMAGE_COLUMNS}
         if all(isinstance(c, np.ndarray) for c in enc.values()):  # schema 2: fixed-size arrays
             scale = (np.asarray(cols["depth_scale_mm"][rows], np.float64) / 1000.0).astype(np.float32)
-            out["rgb"] = decode_arrays(enc["rgb"][rows])
-            out["mask"] = decode_arrays(enc["mask_visib"][rows])
-            out["depth"] = decode_arrays(enc["depth"][rows]).astype(np.float32) * scale[:, None, None]
+            out["rgb"] = decode_arrays(enc["rgb"][rows], inplace=True)
+            out["mask"] = decode_arrays(enc["mask_visib"][rows], inplace=True)
+            depth = decode_arrays(enc["depth"][rows], inplace=True)
+            if raw_depth:
+                out["depth"] = np.ascontiguousarray(depth)
+            else:
+                depth = depth.astype(np.float32)
+                depth *= scale[:, None, None]
+                out["depth"] = depth
         else:
             raw = [{n: enc[n][r] for n in IMAGE_COLUMNS} | {"depth_scale_mm": cols["depth_scale_mm"][r]}
                    for r in rows]
@@ -215,6 +225,9 @@ class Dataset:
                 images = [_decode_images(r) for r in raw]
             for j, key in enumerate(("rgb", "mask", "depth")):
                 out[key] = np.stack([im[j] for im in images])
+            if raw_depth:  # back to the stored integers, as schema 2 gives them
+                mm = np.asarray(cols["depth_scale_mm"][rows], np.float64)[:, None, None]
+                out["depth"] = np.rint(out["depth"] * 1000.0 / mm).astype(np.uint16)
         for key in LABEL_FIELDS:
             col = cols[key]
             out[key] = col[rows] if isinstance(col, np.ndarray) else [col[r] for r in rows]
@@ -226,25 +239,26 @@ class Dataset:
         return self.iter()
 
     def iter(self, shuffle: bool = False, seed: int = 0, buffer: int = 1024,
-             threads: int = 0) -> Iterator[dict]:
+             threads: int = 0, chunk: int = 64) -> Iterator[dict]:
         """In shard order, or shuffled: shards in random order, rows through a shuffle buffer.
 
-        `threads` > 0 decodes ahead on that many threads (PNG decoding releases the GIL),
-        keeping at most 4 * threads samples in flight; the order is unchanged.
+        Samples are decoded `chunk` at a time through `batch` (vectorised for schema 2;
+        schema-1 PNGs on `threads` threads if > 0) and yielded one by one, in order, each as
+        `ds[i]` would give it.
         """
-        order = self._order(shuffle, seed, buffer)
-        if threads <= 0:
-            for i in order:
-                yield self[i]
-            return
-        with ThreadPoolExecutor(threads) as pool:
-            pending: deque = deque()
-            for i in order:
-                pending.append(pool.submit(self.__getitem__, i))
-                if len(pending) >= 4 * threads:
-                    yield pending.popleft().result()
-            while pending:
-                yield pending.popleft().result()
+        pending: list[int] = []
+        for i in self._order(shuffle, seed, buffer):
+            pending.append(i)
+            if len(pending) == chunk:
+                yield from self._split(self.batch(pending, threads=threads), len(pending))
+                pending = []
+        if pending:
+            yield from self._split(self.batch(pending, threads=threads), len(pending))
+
+    @staticmethod
+    def _split(b: dict, n: int) -> Iterator[dict]:
+        for j in range(n):
+            yield {k: v[j] for k, v in b.items()}
 
     def _order(self, shuffle: bool, seed: int, buffer: int) -> Iterator[int]:
         if not shuffle:

@@ -239,8 +239,8 @@ def test_images_decode_with_numpy_alone_as_docs_say(built):
         dt, flt, c, h, w = struct.unpack_from("<4sccBxII", buf)[1:]
         a = np.frombuffer(buf, {b"B": np.uint8, b"H": "<u2"}[dt], offset=16)
         a = a.reshape(h, w, c) if c > 1 else a.reshape(h, w)
-        if flt == b"d":
-            a = np.cumsum(a, axis=1, dtype=a.dtype)
+        if flt == b"u":
+            a = np.cumsum(a, axis=0, dtype=a.dtype)
         if key == "rgb":
             assert np.array_equal(a, want)
         else:

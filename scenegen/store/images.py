@@ -1,21 +1,22 @@
 """Image codecs of the shards.
 
-Schema 2 stores crops as filtered raw arrays ("SGA1"): a 16-byte header, then the pixels,
-each row's values replaced by their difference to the left neighbour (mod 2^bits, PNG's "Sub"
-filter), which Parquet's zstd then compresses to within 8% of PNG's bytes, while decoding is
-one numpy cumulative sum, vectorised over a whole batch (PNG decoding costs ~166 us a crop
-here). Masks are packed bits. Schema 1 shards hold PNG; every decoder here reads both,
-telling them apart by the first bytes.
+Schema 2 stores crops as filtered raw arrays ("SGA1"): a 16-byte header, then the pixels.
+RGB values are replaced by their difference to the pixel above (mod 256, PNG's "Up" filter),
+which Parquet's zstd then compresses about as well as PNG (25.5 KB against 26 KB a crop),
+while decoding is a running sum down the rows, vectorised over a whole batch (PNG decoding
+costs ~166 us a crop here). Depth is stored unfiltered (zstd already takes it to 4.4 KB),
+masks as packed bits. Schema 1 shards hold PNG; every decoder here reads both, telling them
+apart by the first bytes.
 
     header  "<4sccBxII": b"SGA1", dtype (b"B" uint8, b"H" uint16, b"1" bits),
-            filter (b"d" left-difference, b"n" none), channels, pad, height, width
+            filter (b"u" difference to the row above, b"n" none), channels, pad, height, width
     payload uint8/uint16 little-endian (H, W[, C]) row-major; bits: numpy.packbits(H*W)
 
 Decoding it without scenegen (numpy only):
 
     dt, flt, c, h, w = struct.unpack_from("<4sccBxII", buf)[1:]
     a = np.frombuffer(buf, {b"B": np.uint8, b"H": "<u2"}[dt], offset=16).reshape(h, w, c)
-    if flt == b"d": a = np.cumsum(a, axis=1, dtype=a.dtype)   # wraps, as encoded
+    if flt == b"u": a = np.cumsum(a, axis=0, dtype=a.dtype)   # wraps, as encoded
 """
 
 from __future__ import annotations
@@ -31,17 +32,17 @@ _DTYPES = {b"B": np.dtype(np.uint8), b"H": np.dtype("<u2")}
 PNG_MAGIC = b"\x89PNG"
 
 
-def encode_array(a: np.ndarray, delta: bool = True) -> bytes:
-    """(H, W) or (H, W, C) uint8 / uint16 -> SGA1 bytes, left-difference filtered."""
+def encode_array(a: np.ndarray, up: bool = True) -> bytes:
+    """(H, W) or (H, W, C) uint8 / uint16 -> SGA1 bytes, "Up" filtered if `up`."""
     a = np.ascontiguousarray(a)
     code = {np.dtype(np.uint8): b"B", np.dtype(np.uint16): b"H"}[a.dtype]
     h, w = a.shape[:2]
     c = a.shape[2] if a.ndim == 3 else 1
-    if delta:
+    if up:
         d = a.copy()
-        d[:, 1:] -= a[:, :-1]  # wraps mod 2^bits
+        d[1:] -= a[:-1]  # wraps mod 2^bits
         a = d
-    return HEADER.pack(MAGIC, code, b"d" if delta else b"n", c, h, w) + a.astype(
+    return HEADER.pack(MAGIC, code, b"u" if up else b"n", c, h, w) + a.astype(
         _DTYPES[code], copy=False).tobytes()
 
 
@@ -59,8 +60,9 @@ def decode_array(data) -> np.ndarray:
     return decode_arrays(np.frombuffer(data, np.uint8)[None])[0]
 
 
-def decode_arrays(rows: np.ndarray) -> np.ndarray:
-    """(B, L) uint8 rows of equal SGA1 headers -> (B, H, W[, C]) arrays in one pass."""
+def decode_arrays(rows: np.ndarray, inplace: bool = False) -> np.ndarray:
+    """(B, L) uint8 rows of equal SGA1 headers -> (B, H, W[, C]) arrays in one pass.
+    `inplace`: `rows` is a scratch copy the filter may be undone in (no further copy)."""
     _, code, flt, c, h, w = HEADER.unpack(rows[0, :HEADER.size].tobytes())
     if len(rows) > 1 and not (rows[:, :HEADER.size] == rows[0, :HEADER.size]).all():
         return np.stack([decode_array(r) for r in rows])
@@ -69,10 +71,22 @@ def decode_arrays(rows: np.ndarray) -> np.ndarray:
     if code == b"1":
         return np.unpackbits(body, axis=1, count=h * w).reshape(B, h, w).view(bool)
     dt = _DTYPES[code]
-    a = np.ascontiguousarray(body).view(dt).reshape((B, h, w, c) if c > 1 else (B, h, w))
-    if flt == b"d":
-        a = np.cumsum(a, axis=2, dtype=dt)
-    return a
+    shape = (B, h, w, c) if c > 1 else (B, h, w)
+    if flt == b"n":
+        try:  # a strided view when the rows are aligned (no copy)
+            return body.view(dt).reshape(shape)
+        except ValueError:
+            return np.ascontiguousarray(body).view(dt).reshape(shape)
+    if inplace and rows.flags.writeable and dt.itemsize == 1:
+        a = body.reshape(B, h, w * c)  # a view of the scratch rows
+    else:
+        a = np.array(body).view(dt).reshape(B, h, w * c)  # a writable copy
+    if B == 1:
+        a[0] = np.cumsum(a[0], axis=0, dtype=dt)
+    else:  # row by row over the whole batch: contiguous adds, ~2x numpy's cumsum here
+        for y in range(1, h):
+            np.add(a[:, y], a[:, y - 1], out=a[:, y])
+    return a.reshape(shape)
 
 
 def encode_png(img: np.ndarray, level: int = 1) -> bytes:
@@ -114,8 +128,8 @@ def decode_mask(data) -> np.ndarray:
 
 
 def encode_depth(depth_m: np.ndarray, scale_mm: float) -> bytes:
-    """Metric z-depth -> uint16 SGA1, mm = value * scale_mm (BOP), 0 = no hit."""
-    return encode_array(depth_to_uint16(depth_m, scale_mm))
+    """Metric z-depth -> uint16 SGA1 (unfiltered), mm = value * scale_mm (BOP), 0 = no hit."""
+    return encode_array(depth_to_uint16(depth_m, scale_mm), up=False)
 
 
 def depth_to_uint16(depth_m: np.ndarray, scale_mm: float) -> np.ndarray:

@@ -7,7 +7,7 @@ types. Never rename a column: add new ones.
 
 from __future__ import annotations
 
-SCHEMA_VERSION = "2"  # 2: crops as SGA1 filtered arrays (store/images.py); 1: PNG, still read
+SCHEMA_VERSION = "2"  # 2: crops as SGA1 arrays (store/images.py); 1: PNG, still read
 
 CROP_COLUMNS: list[tuple[str, str, str]] = [
     ("sample_id", "string", "unique id: <scene_id>-c<camera>-i<instance>"),
@@ -23,11 +23,11 @@ CROP_COLUMNS: list[tuple[str, str, str]] = [
     ("crop_box", "list<float64>[4]", "x0, y0, x1, y1 of the square crop in frame pixels"),
     ("crop_K", "list<float64>[9]", "crop intrinsics, row-major (project with this into the crop)"),
     ("crop_size", "int32", "S: crops are S x S"),
-    ("rgb", "binary", "SGA1 uint8 S x S x 3 RGB, left-difference filtered (schema 1: PNG)"),
+    ("rgb", "binary", "SGA1 uint8 S x S x 3 RGB, Up filtered (schema 1: PNG)"),
     ("mask_visib", "binary", "SGA1 packed bits S x S: visible pixels of this instance "
                              "(schema 1: PNG 0 / 255)"),
-    ("depth", "binary", "SGA1 uint16 S x S, left-difference filtered: z-depth, mm = value * "
-                        "depth_scale_mm; 0 = no hit (schema 1: 16-bit PNG)"),
+    ("depth", "binary", "SGA1 uint16 S x S: z-depth, mm = value * depth_scale_mm; 0 = no hit "
+                        "(schema 1: 16-bit PNG)"),
     ("depth_scale_mm", "float64", "BOP depth scale"),
     ("cam_R_m2c", "list<float64>[9]", "model-to-camera rotation, row-major, OpenCV camera"),
     ("cam_t_m2c", "list<float64>[3]", "model-to-camera translation, metres"),
