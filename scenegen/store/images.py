@@ -63,7 +63,10 @@ def decode_array(data) -> np.ndarray:
 def decode_arrays(rows: np.ndarray, inplace: bool = False) -> np.ndarray:
     """(B, L) uint8 rows of equal SGA1 headers -> (B, H, W[, C]) arrays in one pass.
     `inplace`: `rows` is a scratch copy the filter may be undone in (no further copy)."""
-    _, code, flt, c, h, w = HEADER.unpack(rows[0, :HEADER.size].tobytes())
+    magic, code, flt, c, h, w = HEADER.unpack(rows[0, :HEADER.size].tobytes())
+    if magic != MAGIC or code not in (b"1", *_DTYPES) or flt not in (b"u", b"n"):
+        raise ValueError(f"not a known SGA1 array (magic {magic!r}, dtype {code!r}, filter "
+                         f"{flt!r}): written by a newer scenegen?")
     if len(rows) > 1 and not (rows[:, :HEADER.size] == rows[0, :HEADER.size]).all():
         return np.stack([decode_array(r) for r in rows])
     body = rows[:, HEADER.size:]
