@@ -192,6 +192,7 @@ class RenderPreset:
     persistent_data: bool = True  # keep the scene's BVH and shaders between its cameras
     denoise_prefilter: str = "ACCURATE"  # OIDN prefilter of the albedo and normal guides
     denoise_passes: str = "RGB_ALBEDO_NORMAL"
+    denoise_quality: str = "HIGH"  # OIDN quality: HIGH, BALANCED, FAST
     device: str = "CPU"  # CPU, CUDA, OPTIX, HIP, METAL, ONEAPI; a missing device is an error
     light_tree: bool = True  # Cycles' light tree (helps many lights; a scene here has one)
 
@@ -230,6 +231,7 @@ class RenderConfig:
     persistent_data: bool | None = rule(None, choices=(True, False))
     denoise_prefilter: str | None = rule(None, choices=("NONE", "FAST", "ACCURATE"))
     denoise_passes: str | None = rule(None, choices=("RGB", "RGB_ALBEDO", "RGB_ALBEDO_NORMAL"))
+    denoise_quality: str | None = rule(None, choices=("HIGH", "BALANCED", "FAST"))
     device: str | None = rule(None, choices=DEVICES)
     light_tree: bool | None = rule(None, choices=(True, False))
 

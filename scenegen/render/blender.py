@@ -68,6 +68,7 @@ class BlenderRenderer:
             cy.denoiser = "OPENIMAGEDENOISE"
             cy.denoising_prefilter = preset.denoise_prefilter
             cy.denoising_input_passes = preset.denoise_passes
+            cy.denoising_quality = preset.denoise_quality
         cy.max_bounces = preset.max_bounces
         cy.diffuse_bounces = min(preset.max_bounces, 2)
         cy.glossy_bounces = min(preset.max_bounces, 4)
