@@ -120,9 +120,9 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
         return report
     cfg = plan_config(plan)
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
-    if threads is None and cfg.render.resolved().threads == 0:
-        # each Blender would otherwise take every core: W workers x all cores fight over them
-        threads = max(1, (os.cpu_count() or 1) // workers)
+    # Each worker's Cycles keeps the preset's threads (default: every core). Measured at
+    # `default` on 2 cores (docs/PERFORMANCE.md): 2 workers x 2 threads 1,450 crops/core-h,
+    # 1 x 2 1,324, 2 x 1 1,224: the other process fills the cores during serial phases.
     log.info("%d shards to build on %d workers, %s Cycles threads each", len(todo), workers,
              threads or "the preset's")
     ctx = mp.get_context("spawn")
