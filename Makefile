@@ -21,7 +21,7 @@ install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
 demo: $(VENV)/.installed
-	$(VENV)/bin/scenegen build --scenes $(SCENES) --preset preview --shard-size 2 --out $(DEMO_OUT)
+	$(VENV)/bin/scenegen build --scenes $(SCENES) --preset preview --shard-size 2 --out $(DEMO_OUT) --force
 	$(VENV)/bin/scenegen qa $(DEMO_OUT)
 
 test: $(VENV)/.installed-test

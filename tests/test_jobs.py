@@ -108,6 +108,7 @@ def planned(tmp_path_factory):
     return _plan(tmp_path_factory.mktemp("planned"), scenes=5)
 
 
+@pytest.mark.slow  # a real plan (catalog ingest) and CLI subprocesses
 def test_plan_writes_the_plan_and_refuses_another_config(planned, tmp_path):
     plan = json.loads((planned / "plan.json").read_text())
     assert [s["scenes"] for s in plan["shards"]] == [[i, i + 1] for i in range(5)]
@@ -128,6 +129,7 @@ def test_plan_writes_the_plan_and_refuses_another_config(planned, tmp_path):
     assert res.returncode == 2 and "SLURM_ARRAY_TASK_ID" in res.stderr
 
 
+@pytest.mark.slow  # a real plan (catalog ingest) and CLI subprocesses
 def test_slurm_script_from_the_template(planned):
     res = _cli("submit", planned, "--backend", "slurm", "--dry-run", "--partition", "cpu",
                "--max-parallel", 3, "--cpus-per-task", 4, "--time", "1:00:00",
@@ -142,6 +144,7 @@ def test_slurm_script_from_the_template(planned):
     assert _cli("submit", planned, "--backend", "slurm", "--time", "soon").returncode == 2
 
 
+@pytest.mark.slow  # a real plan (catalog ingest) and CLI subprocesses
 def test_k8s_indexed_job_manifest(planned):
     yaml = pytest.importorskip("yaml")
     res = _cli("submit", planned, "--backend", "k8s", "--image", "reg.example/scenegen:0.1",
