@@ -1,5 +1,7 @@
-"""Command line: `scenegen build`, `plan / run-shard / status / finalize / submit`, `models ingest /
-generate / symmetry`, `qa`, `materials preview`.
+"""Command line: build, plan / run-shard / status / finalize / submit, models, qa, materials.
+
+`scenegen build`; the cluster steps `plan / run-shard / status / finalize / submit`
+(cli_jobs.py); `models ingest / generate / symmetry`; `qa`; `materials preview`.
 
 Exit codes (one place: `main`): 0 done, 1 some scenes, shards or files failed, 2 could not
 start. Every `ScenegenError` becomes a one-line message on stderr, never a traceback.
