@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import Config
-from ..store import paths
 from ..store.manifest import write_manifest
 from ..workers import Failure, run_isolated
 from .plan import make_plan, manifest_from, plan_config
@@ -192,7 +191,9 @@ def shard_timeout(cfg: Config) -> float:
 
 
 def _last_log_line(out: Path, index: int) -> str:
-    path = Path(out) / paths.LOGS / f"{paths.shard_name(index).removesuffix('.parquet')}.log"
+    from .records import log_path
+
+    path = log_path(out, index)
     try:
         lines = path.read_text().strip().splitlines()
     except OSError:
