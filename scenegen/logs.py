@@ -1,8 +1,8 @@
 """Logging set-up and silencing of C libraries that print to stdout.
 
 Every module logs through `logging.getLogger(__name__)`. The CLI calls `configure` once
-(`--log-level`); each worker process calls `worker_log_file` so that what it logged is kept
-under OUT/logs/ after a cluster run. tqdm stays for progress bars.
+(`--log-level`); each shard runs inside `log_to_file` so that what it logged is kept under
+OUT/logs/ after a cluster run. tqdm stays for progress bars.
 """
 
 from __future__ import annotations
@@ -23,18 +23,26 @@ def configure(level: str = "WARNING") -> None:
         h.setLevel(lvl)
 
 
-def worker_log_file(out: str | Path, name: str, level: str = "INFO") -> Path:
-    """Send this process's log records (at `level` and above) to OUT/logs/<name>.log too."""
-    path = Path(out) / "logs" / f"{name}.log"
+@contextlib.contextmanager
+def log_to_file(path: str | Path, level: str = "INFO"):
+    """While the body runs, this process's log records (at `level` and above) also go to
+    `path` (appended); the root level is restored after."""
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     root = logging.getLogger()
     handler = logging.FileHandler(path)
     handler.setFormatter(logging.Formatter(FORMAT))
     handler.setLevel(getattr(logging, level.upper()))
+    old_level = root.level
     root.addHandler(handler)
     if root.level > handler.level or root.level == logging.NOTSET:
         root.setLevel(handler.level)
-    return path
+    try:
+        yield path
+    finally:
+        root.removeHandler(handler)
+        root.setLevel(old_level)
+        handler.close()
 
 
 @contextlib.contextmanager

@@ -24,21 +24,25 @@ import time
 from pathlib import Path
 
 from ..store import paths
-from ..store.manifest import atomic_write_text
+from ..store.manifest import atomic_write_text, shard_is_complete
 
 STATES = ("complete", "running", "partial", "failed", "missing")
 
 
+def _shard_file(out: str | Path, folder: str, suffix: str, index: int) -> Path:
+    return Path(out) / folder / paths.shard_name(index).replace(".parquet", suffix)
+
+
 def record_path(out: str | Path, index: int) -> Path:
-    return Path(out) / paths.STATUS / paths.shard_name(index).replace(".parquet", ".json")
+    return _shard_file(out, paths.STATUS, ".json", index)
 
 
 def lock_path(out: str | Path, index: int) -> Path:
-    return Path(out) / paths.STATUS / paths.shard_name(index).replace(".parquet", ".lock")
+    return _shard_file(out, paths.STATUS, ".lock", index)
 
 
 def log_path(out: str | Path, index: int) -> Path:
-    return Path(out) / paths.LOGS / paths.shard_name(index).replace(".parquet", ".log")
+    return _shard_file(out, paths.LOGS, ".log", index)
 
 
 def read_record(out: str | Path, index: int) -> dict | None:
@@ -110,25 +114,11 @@ def is_locked(out: str | Path, index: int) -> bool:
     return False
 
 
-def files_match(out: str | Path, record: dict) -> bool:
-    """Both shard files exist with the sizes the record gives (cheap; `finalize` hashes)."""
-    for kind in paths.SHARD_KINDS:
-        f = paths.shard_path(out, kind, record["index"])
-        want = record.get("files", {}).get(kind, {}).get("bytes")
-        try:
-            if f.stat().st_size != want:
-                return False
-        except OSError:
-            return False
-    return True
-
-
 def shard_state(out: str | Path, index: int, scene_range: tuple[int, int],
                 record: dict | None = None) -> str:
     """One of STATES, from the record, the lock and the files."""
     rec = read_record(out, index) if record is None else record
-    if rec is not None and rec.get("status") == "complete" \
-            and list(rec.get("scenes", [])) == list(scene_range) and files_match(out, rec):
+    if rec is not None and shard_is_complete(out, rec, scene_range):
         return "complete"
     if is_locked(out, index):
         return "running"

@@ -11,7 +11,6 @@ at once without touching anything.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
 import time
@@ -19,8 +18,9 @@ import traceback
 from pathlib import Path
 
 from ..errors import UsageError
-from ..logs import FORMAT
+from ..logs import log_to_file
 from ..store import paths
+from ..store.manifest import shard_is_complete
 from . import records
 from .plan import plan_config, read_plan
 from .shard import clean_sys_path, run_shard
@@ -59,32 +59,10 @@ def threads_from_env(env: dict | None = None) -> int | None:
     return None
 
 
-@contextlib.contextmanager
-def _shard_log(out: Path, index: int):
-    path = records.log_path(out, index)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handler = logging.FileHandler(path)
-    handler.setFormatter(logging.Formatter(FORMAT))
-    handler.setLevel(logging.INFO)
-    root = logging.getLogger()
-    old_level = root.level
-    root.addHandler(handler)
-    if root.level > logging.INFO or root.level == logging.NOTSET:
-        root.setLevel(logging.INFO)
-    try:
-        yield path
-    finally:
-        root.removeHandler(handler)
-        root.setLevel(old_level)
-        handler.close()
-
-
 def _clear_attempt(out: Path, index: int) -> None:
-    """What an earlier attempt of this shard left: its files and temporaries."""
+    """The files an earlier attempt of this shard finished (run_shard removes its temporaries)."""
     for kind in paths.SHARD_KINDS:
         paths.shard_path(out, kind, index).unlink(missing_ok=True)
-        for stale in (out / kind).glob(f".{paths.shard_name(index)}.tmp*"):
-            stale.unlink(missing_ok=True)
 
 
 def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
@@ -103,8 +81,7 @@ def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
     try:
         with records.shard_lock(out, index):
             rec = records.read_record(out, index)
-            if (rec is not None and rec.get("status") == "complete"
-                    and list(rec.get("scenes", [])) == list(rng) and records.files_match(out, rec)):
+            if rec is not None and shard_is_complete(out, rec, rng):
                 return {**rec, "skipped": True}
             attempt = int((rec or {}).get("attempt", 0)) + 1
             base = {"index": index, "scenes": list(rng), "attempt": attempt,
@@ -112,7 +89,7 @@ def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
                     "started": records.now(), "log": str(records.log_path(out, index).relative_to(out))}
             records.write_record(out, index, {**base, "status": "running"})
             t0 = time.perf_counter()
-            with _shard_log(out, index):
+            with log_to_file(records.log_path(out, index)):
                 log.info("shard %d attempt %d on %s (pid %d), scenes %d..%d, threads %s",
                          index, attempt, base["host"], base["pid"], *rng, threads or "config")
                 try:
@@ -127,9 +104,8 @@ def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
                            "traceback": traceback.format_exc()}
                     records.write_record(out, index, rec)
                     return rec
-                rec = {**base, **entry, "ended": records.now()}
-                rec.pop("scene_failures", None)
-                rec["scene_failures"] = entry.get("scene_failures", [])[:50]
+                rec = {**base, **entry, "ended": records.now(),
+                       "scene_failures": entry.get("scene_failures", [])[:50]}
                 records.write_record(out, index, rec)
                 log.info("shard %d complete: %d rows in %.1f s; stages %s", index, rec["rows"],
                          rec["seconds"], rec.get("stage_seconds"))
