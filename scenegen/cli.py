@@ -313,17 +313,26 @@ def _symmetry(args) -> int:
     return EXIT_OK
 
 
-def _build(args) -> int:
-    from .pipeline import build
-
+def _dataset_config(args) -> Config | None:
+    """`build` and `plan`: the config, with --workers, --models and --out checked before any
+    work; None when --print-config printed it (nothing else to do)."""
     cfg = _config_from(args)
     if args.print_config:
         print(cfg.to_toml(), end="")
-        return EXIT_OK
+        return None
     _check_workers(args)
     if args.models is not None:
         _check_models(args.models, "--models")
     _check_out(args.out)
+    return cfg
+
+
+def _build(args) -> int:
+    from .pipeline import build
+
+    cfg = _dataset_config(args)
+    if cfg is None:
+        return EXIT_OK
     rep = build(cfg, args.out, models_dir=args.models, labels_path=args.labels,
                 workers=args.workers, force=args.force, dry_run=args.dry_run,
                 keep_frames=args.keep_frames)

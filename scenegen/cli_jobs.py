@@ -23,17 +23,12 @@ def run(args) -> int:
 
 
 def _plan(args) -> int:
-    from .cli import _check_models, _check_out, _check_workers, _config_from
+    from .cli import _dataset_config
     from .pipeline.plan import make_plan
 
-    cfg = _config_from(args)
-    if args.print_config:
-        print(cfg.to_toml(), end="")
+    cfg = _dataset_config(args)
+    if cfg is None:
         return EXIT_OK
-    _check_workers(args)
-    if args.models is not None:
-        _check_models(args.models, "--models")
-    _check_out(args.out)
     plan = make_plan(cfg, args.out, args.models, args.labels, force=args.force,
                      workers=args.workers)
     n = len(plan["shards"])

@@ -205,13 +205,13 @@ class Dataset:
         out: dict = {}
         enc = {name: cols[name] for name in IMAGE_COLUMNS}
         if all(isinstance(c, np.ndarray) for c in enc.values()):  # schema 2: fixed-size arrays
-            scale = (np.asarray(cols["depth_scale_mm"][rows], np.float64) / 1000.0).astype(np.float32)
             out["rgb"] = decode_arrays(enc["rgb"][rows], inplace=True)
             out["mask"] = decode_arrays(enc["mask_visib"][rows], inplace=True)
             depth = decode_arrays(enc["depth"][rows], inplace=True)
             if raw_depth:
                 out["depth"] = np.ascontiguousarray(depth)
             else:
+                scale = (np.asarray(cols["depth_scale_mm"][rows], np.float64) / 1000.0).astype(np.float32)
                 depth = depth.astype(np.float32)
                 depth *= scale[:, None, None]
                 out["depth"] = depth

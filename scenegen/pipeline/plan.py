@@ -16,6 +16,7 @@ from pathlib import Path
 from .. import __version__, catalog
 from ..config import Config
 from ..errors import BuildError
+from ..store import schema
 
 log = logging.getLogger(__name__)
 
@@ -87,7 +88,7 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
     if progress:
         print(result.summary(), file=sys.stderr)
     plan = {
-        "schema_version": _schema_version(), "scenegen_version": __version__,
+        "schema_version": schema.SCHEMA_VERSION, "scenegen_version": __version__,
         "versions": versions(), "config": cfg.to_dict(), "config_hash": cfg.hash(),
         "dataset_seed": cfg.dataset.seed, "scenes_planned": cfg.dataset.scenes,
         "shard_size": cfg.dataset.shard_size,
@@ -139,9 +140,3 @@ def manifest_from(out: str | Path, plan: dict, extra: dict | None = None) -> dic
     man["shards"] = entries
     man.update(extra or {})
     return man
-
-
-def _schema_version() -> str:
-    from ..store import schema
-
-    return schema.SCHEMA_VERSION

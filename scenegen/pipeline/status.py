@@ -35,14 +35,18 @@ def status(out: str | Path) -> dict:
             failed.append({"index": i, "state": state, "host": rec.get("host"),
                            "error": rec.get("error") or ("its worker stopped (killed or lost) "
                                                          f"during attempt {rec.get('attempt', 1)}"),
-                           "log": str(out / rec.get("log", records.log_path(out, i).relative_to(out)))})
+                           "log": str(records.log_path(out, i))})
         elif state == "running" and rec is not None:
             busy.append({"index": i, "host": rec.get("host"), "started": rec.get("started")})
-    left = len(by_state["missing"]) + len(by_state["partial"]) + len(by_state["failed"]) \
-        + len(by_state["running"])
+    left = len(plan["shards"]) - len(by_state["complete"])
     mean = sum(seconds) / len(seconds) if seconds else None
     parallel = max(1, len(by_state["running"]))
-    eta = round(left * mean / parallel) if mean is not None and left else (0 if not left else None)
+    if not left:
+        eta = 0
+    elif mean is None:
+        eta = None  # nothing finished yet to time
+    else:
+        eta = round(left * mean / parallel)
     done = by_state["complete"]
     return {
         "out": str(out), "config_hash": plan["config_hash"], "shards": len(plan["shards"]),

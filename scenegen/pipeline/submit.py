@@ -35,12 +35,11 @@ BACKENDS = ("slurm", "k8s", "local")
 def scenegen_command() -> str:
     """The executable that runs this process, absolute, so tasks run the same install."""
     argv0 = Path(sys.argv[0])
-    if argv0.name == "scenegen" and argv0.exists():
-        return shlex.quote(str(argv0.resolve()))
-    found = shutil.which("scenegen")
-    if argv0.name != "scenegen" or found is None:
-        return f"{shlex.quote(sys.executable)} -m scenegen"
-    return shlex.quote(str(Path(found).resolve()))
+    if argv0.name == "scenegen":
+        exe = argv0 if argv0.exists() else shutil.which("scenegen")
+        if exe is not None:
+            return shlex.quote(str(Path(exe).resolve()))
+    return f"{shlex.quote(sys.executable)} -m scenegen"
 
 
 def select_shards(out: Path, plan: dict, retry_failed: bool) -> list[int]:

@@ -29,7 +29,6 @@ import numpy as np
 MAGIC = b"SGA1"
 HEADER = struct.Struct("<4sccBxII")
 _DTYPES = {b"B": np.dtype(np.uint8), b"H": np.dtype("<u2")}
-PNG_MAGIC = b"\x89PNG"
 
 
 def encode_array(a: np.ndarray, up: bool = True) -> bytes:
