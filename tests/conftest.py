@@ -58,6 +58,23 @@ def three_demo_models():
     return _three_demo_models
 
 
+@pytest.fixture(scope="session")
+def tiny_build(tmp_path_factory):
+    """One real build (three demo parts, 2 scenes in 2 shards, tiny preview frames) shared by
+    the end-to-end and QA tests: (config, out, models folder, labels file, BuildReport).
+    Tests that damage a dataset work on copies."""
+    from scenegen.pipeline import build
+
+    root = tmp_path_factory.mktemp("tiny_build")
+    models, labels = _three_demo_models(root / "models")
+    cfg = _small_config()
+    cfg.dataset.scenes, cfg.dataset.shard_size = 2, 1
+    out = root / "out"
+    rep = build(cfg, out, models_dir=models, labels_path=labels, workers=2, progress=False)
+    assert rep.ok, rep.failures
+    return cfg, out, models, labels, rep
+
+
 def _gmsh_box(path: Path, size_mm: float = 10.0, n: int = 1, units_m: bool = False) -> None:
     """A CAD file (STEP or IGES by extension) of n boxes, written by OpenCASCADE via gmsh."""
     import gmsh

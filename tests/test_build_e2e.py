@@ -21,15 +21,8 @@ pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory, small_config, three_demo_models):
-    root = tmp_path_factory.mktemp("e2e")
-    models, man = three_demo_models(root / "models")
-    cfg = small_config()
-    cfg.dataset.scenes, cfg.dataset.shard_size = 2, 1
-    out = root / "out"
-    rep = build(cfg, out, models_dir=models, labels_path=man, workers=2, progress=False)
-    assert rep.ok, rep.failures
-    return cfg, out, models, man, rep
+def built(tiny_build):
+    return tiny_build
 
 
 def test_schema_and_every_row_read_back_with_plain_pyarrow(built):

@@ -13,7 +13,6 @@ import pyarrow.parquet as pq
 import pytest
 
 from scenegen import cli
-from scenegen.pipeline import build
 from scenegen.qa.report import run_qa
 from scenegen.store import images, paths
 
@@ -21,14 +20,8 @@ pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
 
 @pytest.fixture(scope="module")
-def dataset_dir(tmp_path_factory, small_config, three_demo_models):
-    root = tmp_path_factory.mktemp("qa")
-    models, labels = three_demo_models(root / "models")
-    cfg = small_config()
-    cfg.dataset.scenes, cfg.dataset.shard_size = 2, 1
-    out = root / "out"
-    assert build(cfg, out, models_dir=models, labels_path=labels, workers=2, progress=False).ok
-    return out
+def dataset_dir(tiny_build):
+    return tiny_build[1]
 
 
 def corrupted(src, dst, edit):
