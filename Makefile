@@ -5,29 +5,54 @@ PY     := $(VENV)/bin/python
 SCENES ?= 4
 DEMO_OUT ?= demo_out
 
-.PHONY: demo test test-fast lint install install-test clean
+# The trainer's side: `pip install scenegen` (no extras) in venvs of their own, one with the
+# newest Python, numpy and pyarrow found, one with the oldest versions pyproject.toml allows.
+# tests/test_reader_install.py reads a dataset built in .venv with each.
+find_python = $(shell for v in $(1); do p=$$(command -v python$$v) && $$p -c '' 2>/dev/null \
+  && echo $$p && exit; d=$$(ls -d $$HOME/.pyenv/versions/$$v.* 2>/dev/null | tail -1); \
+  [ -x "$$d/bin/python" ] && echo $$d/bin/python && exit; done; echo $(PYTHON))
+READER_PYTHON ?= $(call find_python,3.13 3.12)
+OLDEST_PYTHON ?= $(call find_python,3.10)
+READER_VENV := .venv-reader
+OLDEST_VENV := .venv-reader-oldest
+OLDEST_PINS := "numpy==1.26.*" "pyarrow==15.*" "scipy==1.11.*" "tqdm==4.60.*"
+
+.PHONY: demo test test-fast lint install install-test install-readers clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e .
+	$(PY) -m pip install --quiet -e '.[build]'
 	touch $@
 
 $(VENV)/.installed-test: $(VENV)/.installed
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[build,test]'
+	touch $@
+
+$(READER_VENV)/.installed: pyproject.toml $(shell find scenegen -name '*.py')
+	rm -rf $(READER_VENV)
+	$(READER_PYTHON) -m venv $(READER_VENV)
+	$(READER_VENV)/bin/python -m pip install --quiet . "numpy>=2"
+	touch $@
+
+$(OLDEST_VENV)/.installed: pyproject.toml $(shell find scenegen -name '*.py')
+	rm -rf $(OLDEST_VENV)
+	$(OLDEST_PYTHON) -m venv $(OLDEST_VENV)
+	$(OLDEST_VENV)/bin/python -m pip install --quiet . $(OLDEST_PINS)
 	touch $@
 
 install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
+install-readers: $(READER_VENV)/.installed $(OLDEST_VENV)/.installed
 
 demo: $(VENV)/.installed
 	$(VENV)/bin/scenegen build --scenes $(SCENES) --preset preview --shard-size 2 --out $(DEMO_OUT) --force
 	$(VENV)/bin/scenegen qa $(DEMO_OUT)
 
-test: $(VENV)/.installed-test
+test: $(VENV)/.installed-test install-readers
 	$(PY) -m pytest -q
 
-# pure-Python tests only (no Blender renders, no long runs): under 30 s
+# pure-Python tests only (no Blender renders, no long runs)
 test-fast: $(VENV)/.installed-test
 	$(PY) -m pytest -q -m "not blender and not slow"
 
@@ -35,4 +60,4 @@ lint: $(VENV)/.installed-test
 	$(VENV)/bin/ruff check scenegen tests benchmarks materials manifests examples
 
 clean:
-	rm -rf $(VENV) $(DEMO_OUT)
+	rm -rf $(VENV) $(READER_VENV) $(OLDEST_VENV) $(DEMO_OUT)

@@ -17,7 +17,7 @@ def main(argv=None) -> dict:
     import pyarrow.parquet as pq
 
     first = pq.read_table(ds._shards[0], columns=["rgb"]).column(0)[0].as_py()[:4]
-    figures0 = {"codec": "SGA1 (schema 2)" if first == b"SGA1" else "PNG (schema 1)"}
+    figures0 = {"codec": "SGA1 (schema >= 2)" if first == b"SGA1" else "PNG (schema 1)"}
     for i in range(min(n, 64)):
         ds[i]  # warm the shard cache
     reps = max(1, 3000 // n)

@@ -14,60 +14,27 @@ import logging
 import sys
 from pathlib import Path
 
-from .config import PRESETS, Config
-from .errors import EXIT_CANNOT_START, EXIT_OK, EXIT_PARTIAL, ScenegenError, UsageError
+from .cli_args import check_models, check_out, check_workers, config_from, dataset_config
+from .config import PRESETS
+from .errors import EXIT_OK, EXIT_PARTIAL, ScenegenError, UsageError
 
 log = logging.getLogger(__name__)
 
 
-def _config_from(args) -> Config:
-    cfg = Config.load(args.config) if getattr(args, "config", None) else Config()
-    cfg.apply_overrides(getattr(args, "set", None) or [])
-    for flag, key in (("scenes", "dataset.scenes"), ("seed", "dataset.seed"),
-                      ("shard_size", "dataset.shard_size"), ("preset", "render.preset"),
-                      ("units", "catalog.units")):
-        value = getattr(args, flag, None)
-        if value is not None:
-            cfg.set(key, value, source=f"--{flag.replace('_', '-')}")
-    return cfg.validate()
+def _flags(*add) -> argparse.ArgumentParser:
+    """A parent parser holding flags that several commands share (declared once)."""
+    p = argparse.ArgumentParser(add_help=False)
+    for f in add:
+        f(p)
+    return p
 
 
-def _check_workers(args) -> None:
-    if getattr(args, "workers", None) is not None and args.workers < 1:
-        raise UsageError(f"--workers {args.workers}: must be at least 1")
+def _log_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--log-level", default="WARNING",
+                   choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="stderr log level")
 
 
-def _check_out(path: Path, flag: str = "--out") -> None:
-    """OUT must be a folder or creatable as one; nothing is written here."""
-    import os
-
-    if path.exists() and not path.is_dir():
-        raise UsageError(f"{flag} {path}: exists and is not a folder; give a folder path")
-    parent = path
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UsageError(f"{flag} {path}: {parent} is not a folder, so it cannot be created")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UsageError(f"{flag} {path}: {parent} is not writable")
-
-
-def _check_models(path: Path, flag: str) -> None:
-    """A readable folder holding at least one file the catalog can read."""
-    import os
-
-    from .catalog import cad, discover
-
-    if not path.is_dir():
-        raise UsageError(f"{flag} {path}: no such folder")
-    if not os.access(path, os.R_OK | os.X_OK):
-        raise UsageError(f"{flag} {path}: folder is not readable")
-    if not any(p is not None and cad.format_of(p) for _, p, _ in discover(path)):
-        raise UsageError(f"{flag} {path}: no CAD or mesh file in it (readable: "
-                         f"{', '.join(sorted(cad.FORMATS))})")
-
-
-def _common(p: argparse.ArgumentParser) -> None:
+def _config_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--config", type=Path, help="TOML config file (see --print-config)")
     p.add_argument("--set", action="append", metavar="SECTION.FIELD=VALUE",
                    help="override one config field; repeatable")
@@ -76,12 +43,9 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--labels", type=Path,
                    help="hand symmetry labels JSON for the models folder "
                         "(see manifests/demo_symmetry_labels.json)")
-    p.add_argument("--manifest", type=Path, dest="labels", help=argparse.SUPPRESS)  # old name
-    p.add_argument("--log-level", default="WARNING",
-                   choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="stderr log level")
 
 
-def _dataset_args(b: argparse.ArgumentParser) -> None:
+def _dataset_flags(b: argparse.ArgumentParser) -> None:
     """What `build` and `plan` both take: the models, the output and every config option."""
     b.add_argument("--models", type=Path, help="folder of CAD files (default: bundled demo models)")
     b.add_argument("--out", type=Path, default=Path("dataset"), help="output folder")
@@ -95,46 +59,52 @@ def _dataset_args(b: argparse.ArgumentParser) -> None:
 
 
 def parser() -> argparse.ArgumentParser:
+    """Every command; each sets `func` (its handler) and `needs` (the extra it needs)."""
+    from . import cli_jobs
+
+    logp = _flags(_log_flag)
+    cfgp = _flags(_config_flags, _log_flag)
+    datap = _flags(_dataset_flags, _config_flags, _log_flag)
     ap = argparse.ArgumentParser(prog="scenegen", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
 
-    b = sub.add_parser("build", help="build a dataset: catalog, scenes, renders, crops, shards")
-    _dataset_args(b)
+    def command(parent, name, help, func, needs=None, parents=(logp,)):
+        p = parent.add_parser(name, help=help, parents=list(parents))
+        p.set_defaults(func=func, needs=needs, command=f"{p.prog.split(' ', 1)[1]}")
+        return p
+
+    b = command(sub, "build", "build a dataset: catalog, scenes, renders, crops, shards", _build,
+                "build", (datap,))
     b.add_argument("--workers", type=int, help="worker processes (default: one per core)")
     b.add_argument("--dry-run", action="store_true", help="catalog and plan only, no rendering")
     b.add_argument("--keep-frames", action="store_true",
                    help="keep each frame's pass EXR under OUT/frames (debugging)")
-    _common(b)
 
-    pl = sub.add_parser("plan", help="ingest the catalog and write OUT/plan.json for a cluster run")
-    _dataset_args(pl)
+    pl = command(sub, "plan", "ingest the catalog and write OUT/plan.json for a cluster run",
+                 cli_jobs.plan, "build", (datap,))
     pl.add_argument("--workers", type=int, help="ingest processes (default: one per core)")
-    _common(pl)
 
-    rs = sub.add_parser("run-shard", help="build one planned shard (a scheduler task)")
+    rs = command(sub, "run-shard", "build one planned shard (a scheduler task)",
+                 cli_jobs.run_shard, "build")
     rs.add_argument("out", type=Path, help="the planned dataset folder")
     rs.add_argument("--index", type=int, help="shard index (default: SLURM_ARRAY_TASK_ID or "
                                               "JOB_COMPLETION_INDEX)")
     rs.add_argument("--threads", type=int, help="Cycles threads (default: SCENEGEN_THREADS, "
                                                 "SLURM_CPUS_PER_TASK, else the config's)")
     rs.add_argument("--keep-frames", action="store_true", help=argparse.SUPPRESS)
-    rs.add_argument("--log-level", default="WARNING",
-                    choices=["DEBUG", "INFO", "WARNING", "ERROR"])
 
-    st = sub.add_parser("status", help="shards done, running, partial, missing, failed; ETA")
+    st = command(sub, "status", "shards done, running, partial, missing, failed; ETA",
+                 cli_jobs.status)
     st.add_argument("out", type=Path)
     st.add_argument("--json", action="store_true", help="print the status as JSON")
-    st.add_argument("--log-level", default="WARNING",
-                    choices=["DEBUG", "INFO", "WARNING", "ERROR"])
 
-    fz = sub.add_parser("finalize", help="verify every shard, write the final manifest, run QA")
+    fz = command(sub, "finalize", "verify every shard, write the final manifest, run QA",
+                 cli_jobs.finalize)
     fz.add_argument("out", type=Path)
     fz.add_argument("--no-qa", action="store_true", help="skip the QA report")
-    fz.add_argument("--log-level", default="WARNING",
-                    choices=["DEBUG", "INFO", "WARNING", "ERROR"])
 
-    sm = sub.add_parser("submit", help="send a planned build's shards to SLURM, Kubernetes or "
-                                       "a local pool")
+    sm = command(sub, "submit", "send a planned build's shards to SLURM, Kubernetes or a "
+                                "local pool", cli_jobs.submit)
     sm.add_argument("out", type=Path)
     sm.add_argument("--backend", choices=["slurm", "k8s", "local"], required=True)
     sm.add_argument("--retry-failed", action="store_true",
@@ -154,17 +124,16 @@ def parser() -> argparse.ArgumentParser:
     sm.add_argument("--pvc", help="k8s: PersistentVolumeClaim holding OUT (mounted at OUT's path)")
     sm.add_argument("--memory", default="8Gi", help="k8s: memory per pod (default 8Gi)")
     sm.add_argument("--dry-run", action="store_true", help="write the script or manifest, submit nothing")
-    sm.add_argument("--log-level", default="WARNING",
-                    choices=["DEBUG", "INFO", "WARNING", "ERROR"])
 
     m = sub.add_parser("models", help="model catalog")
     msub = m.add_subparsers(dest="models_cmd", required=True)
-    ing = msub.add_parser("ingest", help="ingest a folder of CAD files into a catalog")
+    ing = command(msub, "ingest", "ingest a folder of CAD files into a catalog", _ingest,
+                  "build", (cfgp,))
     ing.add_argument("dir", type=Path)
     ing.add_argument("--out", type=Path, required=True, help="catalog folder")
     ing.add_argument("--workers", type=int, help="processes (default: one per core)")
-    _common(ing)
-    gen = msub.add_parser("generate", help="write a procedural hardware catalog with labels")
+    gen = command(msub, "generate", "write a procedural hardware catalog with labels", _generate,
+                  "build")
     gen.add_argument("--count", type=int, default=100, help="number of parts (default 100)")
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--out", type=Path, required=True, help="folder for the parts and labels")
@@ -175,73 +144,59 @@ def parser() -> argparse.ArgumentParser:
     gen.add_argument("--random-orientation", action="store_true",
                      help="write each part turned by a random rotation")
     gen.add_argument("--families", help="comma-separated families (default: all)")
-    gen.add_argument("--log-level", default="WARNING",
-                     choices=["DEBUG", "INFO", "WARNING", "ERROR"])
-    sym = msub.add_parser("symmetry", help="estimate (and evaluate) the symmetry of a catalog")
+    sym = command(msub, "symmetry", "estimate (and evaluate) the symmetry of a catalog",
+                  _symmetry, "build", (cfgp,))
     sym.add_argument("catalog_dir", type=Path)
     sym.add_argument("--eval", type=Path, metavar="LABELS",
                      help="labels JSON to score the estimates against (precision/recall/F1)")
     sym.add_argument("--json", type=Path, help="write the table and scores to this file")
-    _common(sym)
 
-    q = sub.add_parser("qa", help="dataset QA report: OUT/qa/report.html and qa.json")
+    q = command(sub, "qa", "dataset QA report: OUT/qa/report.html and qa.json", _qa, "qa")
     q.add_argument("out", type=Path, help="a dataset folder (scenegen build --out)")
     q.add_argument("--sample", type=int, default=300,
                    help="rows decoded and reprojected for the expensive checks (default 300)")
     q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--log-level", default="WARNING",
-                   choices=["DEBUG", "INFO", "WARNING", "ERROR"])
 
     mat = sub.add_parser("materials", help="material library")
     matsub = mat.add_subparsers(dest="materials_cmd", required=True)
-    prev = matsub.add_parser("preview", help="render a swatch sheet of every material")
+    prev = command(matsub, "preview", "render a swatch sheet of every material", _preview,
+                   "build")
     prev.add_argument("--out", type=Path, default=Path("materials_sheet.png"))
     prev.add_argument("--size", type=int, default=96, help="swatch size in pixels")
     prev.add_argument("--spp", type=int, default=8, help="Cycles samples per pixel")
-    prev.add_argument("--log-level", default="WARNING",
-                      choices=["DEBUG", "INFO", "WARNING", "ERROR"])
     return ap
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .extras import require
     from .logs import configure
 
     args = parser().parse_args(argv)
     configure(args.log_level)
     try:
-        if args.cmd == "build":
-            return _build(args)
-        if args.cmd in ("plan", "run-shard", "status", "finalize", "submit"):
-            from . import cli_jobs
-
-            return cli_jobs.run(args)
-        if args.cmd == "models" and args.models_cmd == "symmetry":
-            return _symmetry(args)
-        if args.cmd == "models" and args.models_cmd == "generate":
-            return _generate(args)
-        if args.cmd == "models":
-            return _ingest(args)
-        if args.cmd == "qa":
-            return _qa(args)
-        if args.cmd == "materials":
-            from .render.preview import preview_sheet
-
-            path = preview_sheet(args.out, size=args.size, spp=args.spp)
-            print(f"material sheet: {path}")
-            return EXIT_OK
+        if args.needs:
+            require(args.needs, args.command)
+        return args.func(args)
     except ScenegenError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_code
-    return EXIT_CANNOT_START
+
+
+def _preview(args) -> int:
+    from .render.preview import preview_sheet
+
+    path = preview_sheet(args.out, size=args.size, spp=args.spp)
+    print(f"material sheet: {path}")
+    return EXIT_OK
 
 
 def _ingest(args) -> int:
     from . import catalog
 
-    cfg = _config_from(args)
-    _check_workers(args)
-    _check_models(args.dir, "models folder")
-    _check_out(args.out)
+    cfg = config_from(args)
+    check_workers(args)
+    check_models(args.dir, "models folder")
+    check_out(args.out)
     res = catalog.ingest(args.dir, args.out, cfg.catalog, labels=args.labels,
                          workers=args.workers)
     print(res.summary())
@@ -284,7 +239,7 @@ def _symmetry(args) -> int:
     from .errors import ModelLoadError
     from .store import paths
 
-    cfg = _config_from(args)
+    cfg = config_from(args)
     if not (args.catalog_dir / paths.MODELS).exists():
         raise ModelLoadError(args.catalog_dir, "not a catalog (no models.parquet); run "
                              "`scenegen models ingest DIR --out CATALOG_DIR` first")
@@ -313,24 +268,10 @@ def _symmetry(args) -> int:
     return EXIT_OK
 
 
-def _dataset_config(args) -> Config | None:
-    """`build` and `plan`: the config, with --workers, --models and --out checked before any
-    work; None when --print-config printed it (nothing else to do)."""
-    cfg = _config_from(args)
-    if args.print_config:
-        print(cfg.to_toml(), end="")
-        return None
-    _check_workers(args)
-    if args.models is not None:
-        _check_models(args.models, "--models")
-    _check_out(args.out)
-    return cfg
-
-
 def _build(args) -> int:
     from .pipeline import build
 
-    cfg = _dataset_config(args)
+    cfg = dataset_config(args)
     if cfg is None:
         return EXIT_OK
     rep = build(cfg, args.out, models_dir=args.models, labels_path=args.labels,

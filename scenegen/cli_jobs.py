@@ -14,19 +14,15 @@ from __future__ import annotations
 import json
 import sys
 
+from .cli_args import dataset_config
 from .errors import EXIT_OK, EXIT_PARTIAL, UsageError
+from .extras import require
 
 
-def run(args) -> int:
-    return {"plan": _plan, "run-shard": _run_shard, "status": _status, "finalize": _finalize,
-            "submit": _submit}[args.cmd](args)
-
-
-def _plan(args) -> int:
-    from .cli import _dataset_config
+def plan(args) -> int:
     from .pipeline.plan import make_plan
 
-    cfg = _dataset_config(args)
+    cfg = dataset_config(args)
     if cfg is None:
         return EXIT_OK
     plan = make_plan(cfg, args.out, args.models, args.labels, force=args.force,
@@ -39,7 +35,7 @@ def _plan(args) -> int:
     return EXIT_OK
 
 
-def _run_shard(args) -> int:
+def run_shard(args) -> int:
     from .pipeline.runner import index_from_env, run_planned_shard, threads_from_env
 
     index = args.index if args.index is not None else index_from_env()
@@ -59,18 +55,21 @@ def _run_shard(args) -> int:
     return EXIT_PARTIAL
 
 
-def _status(args) -> int:
-    from .pipeline.status import format_status, status
+def status(args) -> int:
+    from .pipeline.status import format_status
+    from .pipeline.status import status as shard_status
 
-    st = status(args.out)
+    st = shard_status(args.out)
     print(json.dumps(st, indent=1) if args.json else format_status(st))
     return EXIT_OK if st["finished"] else EXIT_PARTIAL
 
 
-def _finalize(args) -> int:
-    from .pipeline.status import finalize
+def finalize(args) -> int:
+    from .pipeline.status import finalize as verify
 
-    rep = finalize(args.out, run_qa=not args.no_qa)
+    if not args.no_qa:
+        require("qa", "finalize")  # before the work, not after it
+    rep = verify(args.out, run_qa=not args.no_qa)
     if not rep.ok and rep.qa is None:
         print(f"{args.out}: not finalized, {len(rep.problems)} problem(s):", file=sys.stderr)
         for p in rep.problems[:50]:
@@ -90,14 +89,16 @@ def _finalize(args) -> int:
     return EXIT_OK if rep.ok else EXIT_PARTIAL
 
 
-def _submit(args) -> int:
-    from .pipeline import submit
+def submit(args) -> int:
+    from .pipeline import submit as backends
     from .pipeline.local import run_local
     from .pipeline.plan import read_plan
 
+    if args.backend == "local":
+        require("build", "submit --backend local")
     out = args.out
     plan = read_plan(out)
-    indices = submit.select_shards(out, plan, args.retry_failed)
+    indices = backends.select_shards(out, plan, args.retry_failed)
     if not indices:
         print(f"{out}: nothing to submit (every shard is complete or running); "
               f"see scenegen status {out}")
@@ -115,22 +116,22 @@ def _submit(args) -> int:
         if not args.image:
             raise UsageError("--backend k8s needs --image (a container image with scenegen "
                              "installed at the same version as this one)")
-        job = submit.k8s_job(out, indices, image=args.image, pvc=args.pvc,
+        job = backends.k8s_job(out, indices, image=args.image, pvc=args.pvc,
                              max_parallel=args.max_parallel, cpus_per_task=args.cpus_per_task,
                              memory=args.memory, scenegen=args.scenegen or "scenegen")
-        path = submit.write_k8s(out, job)
+        path = backends.write_k8s(out, job)
         print(f"k8s: Indexed Job for {len(indices)} shards: {path}\n"
               f"next: kubectl apply -f {path}; then scenegen status {out}")
         return EXIT_OK
-    script = submit.slurm_script(out, indices, partition=args.partition,
+    script = backends.slurm_script(out, indices, partition=args.partition,
                                  max_parallel=args.max_parallel, time_limit=args.time,
                                  cpus_per_task=args.cpus_per_task, scenegen=args.scenegen,
                                  extra=args.sbatch_arg, template=args.template)
     if args.dry_run:
         print(script, end="")
         return EXIT_OK
-    job_id, path = submit.submit_slurm(out, script)
+    job_id, path = backends.submit_slurm(out, script)
     print(f"slurm: submitted job {job_id} ({len(indices)} shards, array "
-          f"{submit.array_spec(indices, args.max_parallel)}): {path}")
+          f"{backends.array_spec(indices, args.max_parallel)}): {path}")
     print(f"next: scenegen status {out}; when it finishes, scenegen finalize {out}")
     return EXIT_OK

@@ -11,12 +11,16 @@ import dataclasses
 import hashlib
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
 from .errors import ConfigError
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10: the same parser, as a package
+    import tomli as tomllib
 
 # The table: a 1 m x 1 m slab whose top face is z = 0. Physics and renderer share it.
 TABLE_HALF_M = 0.5

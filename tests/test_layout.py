@@ -54,6 +54,16 @@ def test_package_imports_without_blender_pybullet_or_pyarrow():
     assert res.returncode == 0, res.stdout + res.stderr
 
 
+def test_importing_the_reader_pulls_in_no_pipeline_dependency():
+    """What `pip install scenegen` without extras gives: the reader, codecs, pose math, CLI."""
+    code = ("import sys, scenegen, scenegen.dataset, scenegen.store.images, scenegen.posemath.labels, "
+            "scenegen.pipeline.status, scenegen.cli; "
+            "bad = [m for m in ('bpy', 'pybullet', 'trimesh', 'cascadio', 'OCC', 'gmsh', 'cv2', "
+            "'matplotlib', 'OpenEXR') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout + res.stderr
+
+
 def test_schema_document_is_the_printout_of_the_schema_module():
     doc = (ROOT / "docs" / "SCHEMA.md").read_text()
     start = "<!-- tables: python -m scenegen.store.schema -->\n"

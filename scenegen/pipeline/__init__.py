@@ -7,13 +7,22 @@
     status.py   `scenegen status` and `scenegen finalize` (verification, final manifest, QA)
     local.py    `scenegen build`: plan, then every pending shard in a local process pool
     submit.py   `scenegen submit`: SLURM sbatch arrays, Kubernetes Indexed Jobs, local
+
+The names below are imported on first use, so that `scenegen status` (a light install,
+without the build extra) imports only what it needs.
 """
 
-from .local import BuildReport, build, run_local
-from .plan import make_plan, plan_shards, prepare, read_plan
-from .runner import run_planned_shard
-from .shard import run_shard
-from .status import finalize, status
+import importlib
 
-__all__ = ["BuildReport", "build", "finalize", "make_plan", "plan_shards", "prepare",
-           "read_plan", "run_local", "run_planned_shard", "run_shard", "status"]
+_WHERE = {"BuildReport": "local", "build": "local", "run_local": "local",
+          "make_plan": "plan", "plan_shards": "plan", "prepare": "plan", "read_plan": "plan",
+          "run_planned_shard": "runner", "run_shard": "shard",
+          "finalize": "status", "status": "status"}
+
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(f".{_WHERE[name]}", __name__), name)

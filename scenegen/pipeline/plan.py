@@ -12,11 +12,15 @@ import math
 import sys
 from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from .. import __version__, catalog
+from .. import __version__
 from ..config import Config
 from ..errors import BuildError
 from ..store import schema
+
+if TYPE_CHECKING:
+    from ..catalog import IngestResult
 
 log = logging.getLogger(__name__)
 
@@ -38,8 +42,9 @@ def plan_shards(n_scenes: int, shard_size: int) -> list[tuple[int, int]]:
 
 
 def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path | None,
-            progress: bool = True, workers: int | None = None) -> catalog.IngestResult:
+            progress: bool = True, workers: int | None = None) -> IngestResult:
     """Catalog, views.parquet and depth views: everything shards share."""
+    from .. import catalog  # trimesh and OpenCASCADE: the build extra, imported when used
     from ..crops.depth_views import write_depth_views
     from ..posemath import views
     from ..store import parquet, paths

@@ -16,7 +16,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import catalog
 from ..config import Config
 from ..scene.spec import SceneSpec
 from ..store import paths, schema
@@ -34,6 +33,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     """
     import trimesh
 
+    from .. import catalog
     from ..crops.rows import render_regions, scene_rows
     from ..render.blender import BlenderRenderer
     from ..scene.sample import sample_scene

@@ -5,8 +5,10 @@ RGB values are replaced by their difference to the pixel above (mod 256, PNG's "
 which Parquet's zstd then compresses about as well as PNG (25.5 KB against 26 KB a crop),
 while decoding is a running sum down the rows, vectorised over a whole batch (PNG decoding
 costs ~166 us a crop here). Depth is stored unfiltered (zstd already takes it to 4.4 KB),
-masks as packed bits. Schema 1 shards hold PNG; every decoder here reads both, telling them
-apart by the first bytes.
+masks as packed bits. Schema 1 shards hold PNG, and the depth views of schemas 1 and 2 are
+16-bit PNG; every decoder here reads both, telling them apart by the first bytes. PNG needs
+OpenCV (`pip install "scenegen[png]"`), imported only when a PNG is met: the SGA1 path is
+numpy alone, so the reader installs without it.
 
     header  "<4sccBxII": b"SGA1", dtype (b"B" uint8, b"H" uint16, b"1" bits),
             filter (b"u" difference to the row above, b"n" none), channels, pad, height, width
@@ -23,7 +25,6 @@ from __future__ import annotations
 
 import struct
 
-import cv2
 import numpy as np
 
 MAGIC = b"SGA1"
@@ -91,16 +92,30 @@ def decode_arrays(rows: np.ndarray, inplace: bool = False) -> np.ndarray:
     return a.reshape(shape)
 
 
+def _cv2():
+    """OpenCV, for PNG only (schema-1 crops, older depth views, thumbnails)."""
+    try:
+        import cv2
+    except ImportError:
+        raise ImportError('this dataset holds PNG images (schema 1, or depth views written '
+                          'before schema 3), which need OpenCV: pip install "scenegen[png]" '
+                          '(or opencv-python-headless)') from None
+    return cv2
+
+
 def encode_png(img: np.ndarray, level: int = 1) -> bytes:
     """PNG bytes. Level 0 (stored) decodes about 2.7x faster than level 1 here, and the
     Parquet column's zstd then compresses it to about the size of a level-1 PNG."""
+    cv2 = _cv2()
     ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, level])
     if not ok:
         raise RuntimeError("PNG encoding failed")
     return buf.tobytes()
 
 
-def decode_png(data, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
+def decode_png(data, flags: int = -1) -> np.ndarray:
+    """PNG bytes -> the image as stored (flags: cv2.IMREAD_*, default -1 = UNCHANGED)."""
+    cv2 = _cv2()
     img = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
     if img is None:
         raise ValueError("corrupt PNG in dataset row")
@@ -115,7 +130,7 @@ def encode_rgb(rgb: np.ndarray) -> bytes:
 def decode_rgb(data) -> np.ndarray:
     if is_array(data):
         return decode_array(data)
-    return cv2.cvtColor(decode_png(data, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)  # schema 1
+    return decode_png(data, 1)[:, :, ::-1].copy()  # schema 1: cv2.IMREAD_COLOR gives BGR
 
 
 def encode_mask(mask: np.ndarray) -> bytes:
@@ -126,7 +141,7 @@ def encode_mask(mask: np.ndarray) -> bytes:
 def decode_mask(data) -> np.ndarray:
     if is_array(data):
         return decode_array(data)
-    return decode_png(data, cv2.IMREAD_GRAYSCALE) > 127  # schema 1: PNG 0 / 255
+    return decode_png(data, 0) > 127  # schema 1: PNG 0 / 255 (0 = cv2.IMREAD_GRAYSCALE)
 
 
 def encode_depth(depth_m: np.ndarray, scale_mm: float) -> bytes:
@@ -144,9 +159,11 @@ def decode_depth(data, scale_mm: float) -> np.ndarray:
 
 
 def encode_unit_depth(n: np.ndarray) -> bytes:
-    """A normalised depth view in [0, 1] -> 16-bit PNG (value / 65535)."""
-    return encode_png(np.rint(n * 65535.0).astype(np.uint16))
+    """A normalised depth view in [0, 1] -> uint16 SGA1, unfiltered (value / 65535)."""
+    return encode_array(np.rint(n * 65535.0).astype(np.uint16), up=False)
 
 
 def decode_unit_depth(data: bytes) -> np.ndarray:
-    return decode_png(data).astype(np.float32) / 65535.0
+    """Schema 3 SGA1, or the 16-bit PNG of schemas 1 and 2."""
+    raw = decode_array(data) if is_array(data) else decode_png(data)
+    return raw.astype(np.float32) / 65535.0

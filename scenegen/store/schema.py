@@ -7,7 +7,9 @@ types. Never rename a column: add new ones.
 
 from __future__ import annotations
 
-SCHEMA_VERSION = "2"  # 2: crops as SGA1 arrays (store/images.py); 1: PNG, still read
+# 3: depth views as SGA1 too (the reader needs no PNG decoder); 2: crops as SGA1 arrays
+# (store/images.py); 1: PNG. Every older version is still read.
+SCHEMA_VERSION = "3"
 
 CROP_COLUMNS: list[tuple[str, str, str]] = [
     ("sample_id", "string", "unique id: <scene_id>-c<camera>-i<instance>"),
@@ -78,7 +80,8 @@ DEPTH_VIEW_COLUMNS: list[tuple[str, str, str]] = [
     ("model_id", "string", "catalog model id"),
     ("n_views", "int32", "80 or 168"),
     ("view_index", "int32", "index into views.parquet for this n_views"),
-    ("depth", "binary", "PNG, 16-bit: normalised depth * 65535 (see crops/depth_views.py)"),
+    ("depth", "binary", "SGA1 uint16 S x S, unfiltered: normalised depth * 65535 (see "
+                        "crops/depth_views.py; schemas 1-2: 16-bit PNG)"),
     ("depth_min_m", "float64", "metric depth of the nearest hit"),
     ("depth_max_m", "float64", "metric depth of the farthest hit"),
     ("distance_m", "float64", "camera distance from the model origin"),
