@@ -10,15 +10,23 @@ start. Every `ScenegenError` becomes a one-line message on stderr, never a trace
 from __future__ import annotations
 
 import argparse
+import errno
 import logging
 import sys
 from pathlib import Path
 
 from .cli_args import check_models, check_out, check_workers, config_from, dataset_config
 from .config import PRESETS
-from .errors import EXIT_OK, EXIT_PARTIAL, ScenegenError, UsageError
+from .errors import EXIT_CANNOT_START, EXIT_OK, EXIT_PARTIAL, ScenegenError, UsageError
 
 log = logging.getLogger(__name__)
+
+# what a disk says, and what to do about it (one line, no traceback)
+DISK_ERRORS = {errno.ENOSPC: "the disk is full: free space there (or use another --out) and "
+                             "re-run the same command, which resumes",
+               errno.EDQUOT: "the disk quota is exceeded: free space and re-run the command",
+               errno.EROFS: "the file system is read-only: write elsewhere (--out)",
+               errno.EACCES: "permission denied: write elsewhere (--out) or fix the permissions"}
 
 
 def _flags(*add) -> argparse.ArgumentParser:
@@ -79,6 +87,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--dry-run", action="store_true", help="catalog and plan only, no rendering")
     b.add_argument("--keep-frames", action="store_true",
                    help="keep each frame's pass EXR under OUT/frames (debugging)")
+    b.add_argument("--wait", action="store_true",
+                   help="wait for shards another process is building, then build what is left")
 
     pl = command(sub, "plan", "ingest the catalog and write OUT/plan.json for a cluster run",
                  cli_jobs.plan, "build", (datap,))
@@ -168,18 +178,36 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Parse, check the extra the command needs, run it; every way it ends is one exit code
+    and, on error, one line on stderr: ScenegenError (1 or 2), a disk that is full or
+    read-only (2), SIGTERM / SIGINT (143 / 130, after a clean stop)."""
     from .extras import require
     from .logs import configure
+    from .stopping import Stopped, run_temp_dir, stop_on_signals
 
     args = parser().parse_args(argv)
     configure(args.log_level)
     try:
-        if args.needs:
-            require(args.needs, args.command)
-        return args.func(args)
+        with stop_on_signals():
+            if args.needs:
+                require(args.needs, args.command)
+            if args.needs != "build":
+                return args.func(args)
+            with run_temp_dir():  # Blender's and the workers' temporaries, removed at the end
+                return args.func(args)
     except ScenegenError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except Stopped as stop:
+        stop.detail = stop.detail or "nothing was lost; re-run the same command to resume"
+        print(stop, file=sys.stderr)
+        return stop.exit_code
+    except OSError as exc:
+        if exc.errno not in DISK_ERRORS:
+            raise
+        print(f"error: {exc.filename or 'a file'}: {exc.strerror}; "
+              f"{DISK_ERRORS[exc.errno]}", file=sys.stderr)
+        return EXIT_CANNOT_START
 
 
 def _preview(args) -> int:
@@ -276,11 +304,16 @@ def _build(args) -> int:
         return EXIT_OK
     rep = build(cfg, args.out, models_dir=args.models, labels_path=args.labels,
                 workers=args.workers, force=args.force, dry_run=args.dry_run,
-                keep_frames=args.keep_frames)
+                keep_frames=args.keep_frames, wait=args.wait)
     what = "planned (dry run)" if args.dry_run else "built"
     print(f"{what}: {rep.shards_built} shards built, {rep.shards_skipped} already complete, "
           f"{rep.shards_failed} failed; {rep.samples} samples; {rep.scenes_failed} scenes "
           f"failed; {rep.seconds:.1f} s")
+    if rep.shards_busy:
+        print(f"{rep.shards_busy} shard(s) are being built by another process"
+              + ("; nothing is complete yet" if not rep.shards_skipped + rep.shards_built else
+                 "; the dataset is not complete until they finish")
+              + f" (scenegen status {args.out}; or re-run with --wait)", file=sys.stderr)
     for f in rep.failures[:20]:
         print(f"  failed: {f}")
     if rep.shards_built and rep.samples == 0:

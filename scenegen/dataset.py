@@ -22,8 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import DamagedFileError
 from .store import parquet, paths
+from .store.hashing import sha256_file
 from .store.images import decode_arrays, decode_depth, decode_mask, decode_rgb, decode_unit_depth
+from .store.manifest import read_manifest
 from .store.schema import IMAGE_COLUMNS, LABEL_FIELDS
 
 _ARRAYS = {"cam_K": (3, 3), "crop_K": (3, 3), "cam_R_m2c": (3, 3), "cam_R_w2c": (3, 3)}
@@ -43,15 +46,18 @@ def seeded_split(model_ids: list[str], seed: int = 0,
 class Dataset:
     def __init__(self, root: str | Path, split: str | None = None,
                  split_file: str | Path | None = None, split_seed: int = 0,
-                 cache_shards: int = 4, on_error: str = "raise"):
+                 cache_shards: int = 4, on_error: str = "raise", verify: bool = False):
         """`on_error="skip"` leaves out shard files that cannot be read (listed in
-        `unreadable`) instead of raising: what the QA report uses on a damaged dataset."""
+        `unreadable`) instead of raising: what the QA report uses on a damaged dataset.
+        `verify`: hash every crop shard and compare it with the sha256 the manifest records
+        (DamagedFileError on a mismatch); without it, every page read is still checked
+        against its own CRC, so damaged bytes raise instead of decoding wrong."""
         self.root = Path(root)
-        mpath = self.root / paths.MANIFEST
-        if not mpath.exists():
+        manifest = read_manifest(self.root)
+        if manifest is None:
             raise FileNotFoundError(f"{self.root}: no manifest.json; is this a scenegen build "
                                     f"output? (scenegen build --out {self.root})")
-        self.manifest = json.loads(mpath.read_text())
+        self.manifest = manifest
         self.models = {r["model_id"]: r for r in parquet.read(self.root / paths.MODELS)}
         self.split_of = self._splits(split_file, split_seed)
         self._shards: list[Path] = []
@@ -61,6 +67,8 @@ class Dataset:
             if e.get("status") != "complete":
                 continue
             path = paths.shard_path(self.root, paths.CROPS, e["index"])
+            if verify:
+                _verify_file(path, e.get("files", {}).get(paths.CROPS, {}).get("sha256"))
             try:
                 mids = parquet.read_table(path, columns=["model_id"]).column(0).to_pylist()
             except Exception:
@@ -308,6 +316,18 @@ class Dataset:
 
 def open(root: str | Path, **kwargs) -> Dataset:  # noqa: A001 - the documented entry point
     return Dataset(root, **kwargs)
+
+
+def _verify_file(path: Path, sha256: str | None) -> None:
+    if sha256 is None:
+        raise DamagedFileError(f"{path}: the manifest records no checksum for it; run "
+                               f"`scenegen finalize` on the dataset first")
+    if not path.exists():
+        raise DamagedFileError(f"{path}: missing, though the manifest lists it as complete; "
+                               f"re-running the build rebuilds it")
+    if sha256_file(path) != sha256:
+        raise DamagedFileError(f"{path}: checksum differs from the manifest's (damaged after it "
+                               f"was written); re-running the build rebuilds it")
 
 
 def _decode_images(row: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -39,8 +39,19 @@ class GeometryError(ScenegenError, ValueError):
     """Geometry that cannot become a usable model; the message is the reason."""
 
 
+class DamagedFileError(ScenegenError):
+    """A file of a dataset (a shard, the manifest, the plan) whose bytes are not what was
+    written; the message names the file (and the row group of a shard) and the fix."""
+
+
 class BuildError(ScenegenError, RuntimeError):
     """A build that cannot start; the message says why and what to do."""
+
+
+def one_line(message: str, limit: int = 300) -> str:
+    """The first line of an error message, at most `limit` characters (records, summaries)."""
+    lines = str(message).strip().splitlines()
+    return lines[0][:limit] if lines else ""
 
 
 def device_missing(device: str, found) -> ConfigError:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import os
 import signal
 import time
 import traceback
@@ -21,6 +22,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from multiprocessing.connection import wait
 from typing import Any
+
+from .errors import one_line
 
 log = logging.getLogger(__name__)
 
@@ -34,7 +37,17 @@ class Failure:
     crashed: bool = False  # the worker died or was killed (not a Python exception)
 
 
-def _worker(conn, memory_mb: int | None) -> None:
+def _worker(conn, memory_mb: int | None, parent_pid: int) -> None:
+    from .stopping import Stopped, worker_signals
+
+    worker_signals(parent_pid)
+    try:
+        _serve(conn, memory_mb)
+    except Stopped:  # SIGTERM: the job has recorded what it could; exit without a traceback
+        return
+
+
+def _serve(conn, memory_mb: int | None) -> None:
     if memory_mb:
         import resource
 
@@ -55,7 +68,7 @@ def _worker(conn, memory_mb: int | None) -> None:
         except Exception as exc:  # reported to the parent, the worker goes on
             tb = traceback.format_exc(limit=4).strip().splitlines()
             where = tb[-3].strip() if len(tb) >= 3 else ""
-            conn.send(("error", f"{type(exc).__name__}: {exc}".splitlines()[0][:300]
+            conn.send(("error", one_line(f"{type(exc).__name__}: {exc}")
                        + (f" ({where})" if where else "")))
 
 
@@ -74,7 +87,7 @@ def _death_reason(exitcode: int | None) -> str:
 class _Slot:
     def __init__(self, ctx, memory_mb):
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker, args=(child, memory_mb), daemon=True)
+        self.proc = ctx.Process(target=_worker, args=(child, memory_mb, os.getpid()), daemon=True)
         self.proc.start()
         child.close()
         self.job: int | None = None
@@ -170,6 +183,18 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
                     pending.append(i)
                 else:
                     yield i, Failure(reason, attempts[i], crashed=True)
-    finally:
-        for slot in slots:
-            slot.stop(kill=slot.job is not None)
+    finally:  # done, or stopped (a signal, an exception in the caller): no worker outlives it
+        _stop_all(slots)
+
+
+def _stop_all(slots: list[_Slot], grace_s: float = 5.0) -> None:
+    """Idle workers are asked to exit; busy ones get SIGTERM (a shard records that it was
+    stopped) and `grace_s` to go, then SIGKILL."""
+    busy = [s for s in slots if s.job is not None and s.proc.is_alive()]
+    for slot in busy:
+        slot.proc.terminate()
+    deadline = time.monotonic() + grace_s
+    for slot in busy:
+        slot.proc.join(timeout=max(0.0, deadline - time.monotonic()))
+    for slot in slots:
+        slot.stop(kill=slot.job is not None)

@@ -238,7 +238,7 @@ def test_a_real_slurm_array_builds_a_complete_verified_dataset(tmp_path, slurm):
 @pytest.mark.blender
 def test_sigkill_mid_shard_is_partial_and_a_retry_completes_it(tmp_path):
     out = _plan(tmp_path, scenes=2, spp=256)
-    log0 = records.log_path(out, 0)
+    log0 = paths.log_path(out, 0)
     p = subprocess.Popen([*SCENEGEN, "run-shard", str(out), "--index", "0"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     t0 = time.monotonic()

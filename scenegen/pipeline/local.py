@@ -19,10 +19,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import Config
+from ..stopping import Stopped, quiet_helper
+from ..store import paths
 from ..store.manifest import write_manifest
 from ..workers import Failure, run_isolated
-from .plan import make_plan, manifest_from, plan_config
-from .runner import pool_job
+from .plan import make_plan, manifest_entry, manifest_from, plan_config
+from .runner import ShardJob, pool_job
 
 log = logging.getLogger(__name__)
 
@@ -30,9 +32,9 @@ log = logging.getLogger(__name__)
 @dataclass
 class BuildReport:
     out: Path
-    shards_total: int
     shards_built: int
-    shards_skipped: int
+    shards_skipped: int  # complete before this run
+    shards_busy: int  # being built by another process
     shards_failed: int
     scenes_failed: int
     samples: int
@@ -41,16 +43,19 @@ class BuildReport:
 
     @property
     def ok(self) -> bool:
-        """No failed shard or scene, and some samples if anything was built."""
-        return (self.shards_failed == 0 and self.scenes_failed == 0
+        """No failed, busy or unbuilt shard, no failed scene, and some samples if anything
+        was built."""
+        return (self.shards_failed == 0 and self.scenes_failed == 0 and self.shards_busy == 0
                 and (self.samples > 0 or self.shards_built == 0))
 
 
 def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
           labels_path: str | Path | None = None, workers: int | None = None,
           force: bool = False, dry_run: bool = False, keep_frames: bool = False,
-          progress: bool = True) -> BuildReport:
-    """`scenegen build`: `make_plan`, then every shard not complete in a local pool."""
+          progress: bool = True, wait: bool = False, poll_s: float = 2.0) -> BuildReport:
+    """`scenegen build`: `make_plan`, then every shard not complete in a local pool. Shards
+    another process is building are left to it (`shards_busy`); with `wait`, the build
+    waits for them and then builds whatever they did not finish."""
     t0 = time.perf_counter()
     out = Path(out)
     check_device(cfg.render.resolved().device)
@@ -59,6 +64,15 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
                      progress=progress, workers=workers)
     report = run_local(out, plan, workers=workers, keep_frames=keep_frames, progress=progress,
                        dry_run=dry_run)
+    while wait and report.shards_busy and not dry_run:
+        time.sleep(poll_s)
+        again = run_local(out, plan, workers=workers, keep_frames=keep_frames, progress=progress)
+        again.shards_built += report.shards_built
+        again.shards_failed += report.shards_failed
+        again.scenes_failed += report.scenes_failed
+        again.failures = report.failures + again.failures
+        again.shards_skipped -= report.shards_built  # complete now because this build made them
+        report = again
     report.seconds = time.perf_counter() - t0
     return report
 
@@ -86,56 +100,75 @@ def check_device(device: str) -> None:
         raise device_missing(device, found)
 
 
-def pending(out: Path, plan: dict) -> list[int]:
-    """Shards not complete (missing, partial, failed), running ones left out."""
-    from . import records
-
-    return [s["index"] for s in plan["shards"]
-            if records.shard_state(out, s["index"], tuple(s["scenes"])) not in ("complete", "running")]
-
-
 def run_local(out: str | Path, plan: dict, workers: int | None = None,
               indices: list[int] | None = None, keep_frames: bool = False,
-              progress: bool = True, dry_run: bool = False,
-              threads: int | None = None) -> BuildReport:
-    """Run the given shards (default: every pending one) of OUT's plan in supervised local
-    processes; manifest.json is rewritten after each shard."""
-    from tqdm import tqdm
-
+              progress: bool = True, dry_run: bool = False) -> BuildReport:
+    """Run the given shards (default: every one to do) of OUT's plan in supervised local
+    processes; manifest.json is rewritten after each shard. On SIGTERM / SIGINT (`Stopped`)
+    the workers are stopped, the manifest is written as it stands and Stopped is raised
+    again with how far the build got."""
     from . import records
 
     t0 = time.perf_counter()
     out = Path(out)
-    ranges = [tuple(s["scenes"]) for s in plan["shards"]]
-    todo = pending(out, plan) if indices is None else list(indices)
-    report = BuildReport(out=out, shards_total=len(ranges), shards_built=0,
-                         shards_skipped=len(ranges) - len(todo), shards_failed=0,
-                         scenes_failed=0, samples=0)
-    done = [i for i in range(len(ranges)) if i not in set(todo)]
-    report.samples = sum((records.read_record(out, i) or {}).get("rows", 0) for i in done)
+    states = [records.shard_state(out, s["index"], tuple(s["scenes"])) for s in plan["shards"]]
+    todo = ([i for i, st in enumerate(states) if st in records.TO_DO] if indices is None
+            else list(indices))
+    report = BuildReport(out=out, shards_built=0, shards_skipped=states.count("complete"),
+                         shards_busy=states.count("running") if indices is None else 0,
+                         shards_failed=0, scenes_failed=0, samples=0)
+    report.samples = sum((records.read_record(out, i) or {}).get("rows", 0)
+                         for i, st in enumerate(states) if st == "complete")
+    manifest = manifest_from(out, plan)
+    write_manifest(out, manifest)
     if dry_run or not todo:
-        write_manifest(out, manifest_from(out, plan))
         report.seconds = time.perf_counter() - t0
         return report
+    try:
+        _run_pool(out, plan, todo, workers, keep_frames, progress, report, manifest)
+    except Stopped as stop:
+        manifest = manifest_from(out, plan)
+        write_manifest(out, manifest)
+        done = sum(e["status"] == "complete" for e in manifest["shards"])
+        stop.detail = (f"{done} of {len(manifest['shards'])} shards complete; re-run the same "
+                       f"command to resume")
+        raise
+    report.seconds = time.perf_counter() - t0
+    return report
+
+
+def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_frames: bool,
+              progress: bool, report: BuildReport, manifest: dict) -> None:
+    """The shards `todo` in supervised workers, with a progress bar fed through a queue."""
+    from multiprocessing.managers import SyncManager
+
+    from tqdm import tqdm
+
+    from . import records
+
     cfg = plan_config(plan)
+    ranges = [tuple(s["scenes"]) for s in plan["shards"]]
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     # Each worker's Cycles keeps the preset's threads (default: every core). Measured at
     # `default` on 2 cores (docs/PERFORMANCE.md): 2 workers x 2 threads 1,450 crops/core-h,
     # 1 x 2 1,324, 2 x 1 1,224: the other process fills the cores during serial phases.
-    log.info("%d shards to build on %d workers, %s Cycles threads each", len(todo), workers,
-             threads or "the preset's")
+    log.info("%d shards to build on %d workers", len(todo), workers)
     ctx = mp.get_context("spawn")
-    n_todo_scenes = sum(ranges[i][1] - ranges[i][0] for i in todo)
-    bar = tqdm(total=n_todo_scenes, desc="scenes", unit="scene", disable=not progress,
-               dynamic_ncols=True)
+    bar = tqdm(total=sum(ranges[i][1] - ranges[i][0] for i in todo), desc="scenes",
+               unit="scene", disable=not progress, dynamic_ncols=True)
     started = time.perf_counter()
     counters = {"samples": 0, "failed": 0}
-    with ctx.Manager() as manager:
+    manager = SyncManager(ctx=ctx)
+    manager.start(quiet_helper, (os.getpid(),))  # ignores the signals its parent handles
+    try:
         queue = manager.Queue()
 
         def pump():
             while True:
-                msg = queue.get()
+                try:
+                    msg = queue.get()
+                except (EOFError, OSError):  # the manager is gone: the run is stopping
+                    return
                 if msg is None:
                     return
                 counters["samples"] += msg["samples"]
@@ -147,39 +180,40 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
 
         th = threading.Thread(target=pump, daemon=True)
         th.start()
-        jobs = [(str(out), i, keep_frames, queue, threads) for i in todo]
-
-        def last_stage(k: int) -> str:
-            return _last_log_line(out, todo[k])
-
+        jobs = [ShardJob(str(out), i, keep_frames, queue) for i in todo]
         for k, res in run_isolated(pool_job, jobs, workers=workers,
                                    timeout_s=shard_timeout(cfg), retries=1,
-                                   describe=last_stage, max_tasks=1):
+                                   describe=lambda k: _last_log_line(out, todo[k]), max_tasks=1):
             i = todo[k]
             if isinstance(res, Failure):  # the worker died: it could not write its record
                 rec = records.read_record(out, i) or {}
                 res = {**rec, "index": i, "scenes": list(ranges[i]), "status": "failed",
                        "rows": 0, "ended": records.now(),
                        "error": f"{res.reason} (tried {res.attempts}x; log: "
-                                f"{records.log_path(out, i).relative_to(out)})"}
+                                f"{paths.log_path(out, i).relative_to(out)})"}
                 records.write_record(out, i, res)
-            if res["status"] == "complete":
-                report.shards_built += 1
-                report.samples += res["rows"]
-                report.scenes_failed += res.get("scenes_failed", 0)
-                report.failures += res.get("scene_failures", [])
-            elif res["status"] == "busy":
-                report.shards_skipped += 1
-                log.warning("%s", res["error"])
-            else:
-                report.shards_failed += 1
-                report.failures.append(f"shard {i}: {res.get('error')}")
-            write_manifest(out, manifest_from(out, plan))
+            _count(report, i, res)
+            manifest["shards"][i] = manifest_entry(out, plan["shards"][i])
+            write_manifest(out, manifest)
         queue.put(None)
         th.join(timeout=5)
-    bar.close()
-    report.seconds = time.perf_counter() - t0
-    return report
+    finally:
+        bar.close()
+        manager.shutdown()
+
+
+def _count(report: BuildReport, i: int, res: dict) -> None:
+    if res["status"] == "complete":
+        report.shards_built += 1
+        report.samples += res["rows"]
+        report.scenes_failed += res.get("scenes_failed", 0)
+        report.failures += res.get("scene_failures", [])
+    elif res["status"] == "busy":
+        report.shards_busy += 1
+        log.warning("%s", res["error"])
+    else:
+        report.shards_failed += 1
+        report.failures.append(f"shard {i}: {res.get('error')}")
 
 
 def shard_timeout(cfg: Config) -> float:
@@ -191,9 +225,7 @@ def shard_timeout(cfg: Config) -> float:
 
 
 def _last_log_line(out: Path, index: int) -> str:
-    from .records import log_path
-
-    path = log_path(out, index)
+    path = paths.log_path(out, index)
     try:
         lines = path.read_text().strip().splitlines()
     except OSError:

@@ -128,20 +128,22 @@ def plan_config(plan: dict) -> Config:
 
 def manifest_from(out: str | Path, plan: dict, extra: dict | None = None) -> dict:
     """OUT/manifest.json as the plan and the shards' status records say it is now."""
-    from . import records
-
-    entries = []
-    for s in plan["shards"]:
-        i, rng = s["index"], tuple(s["scenes"])
-        rec = records.read_record(out, i)
-        state = records.shard_state(out, i, rng, rec)
-        e = {"index": i, "scenes": list(rng), "status": state, "rows": 0}
-        if rec is not None and state == "complete":
-            e.update({k: rec[k] for k in ("rows", "files", "seconds", "scenes_failed") if k in rec})
-        elif rec is not None and rec.get("error"):
-            e["reason"] = rec["error"]
-        entries.append(e)
     man = {k: v for k, v in plan.items() if k != "shards"}
-    man["shards"] = entries
+    man["shards"] = [manifest_entry(out, s) for s in plan["shards"]]
     man.update(extra or {})
     return man
+
+
+def manifest_entry(out: str | Path, shard: dict) -> dict:
+    """One shard's manifest entry (`shard`: its plan entry) from its record, lock and files."""
+    from . import records
+
+    i, rng = shard["index"], tuple(shard["scenes"])
+    rec = records.read_record(out, i)
+    state, why = records.shard_state_why(out, i, rng, rec)
+    e = {"index": i, "scenes": list(rng), "status": state, "rows": 0}
+    if state == "complete":
+        e.update({k: rec[k] for k in ("rows", "files", "seconds", "scenes_failed") if k in rec})
+    elif why:
+        e["reason"] = why
+    return e

@@ -24,30 +24,15 @@ import time
 from pathlib import Path
 
 from ..store import paths
-from ..store.manifest import atomic_write_text, shard_is_complete
+from ..store.manifest import atomic_write_text, shard_files_problem
 
-STATES = ("complete", "running", "partial", "failed", "missing")
-
-
-def _shard_file(out: str | Path, folder: str, suffix: str, index: int) -> Path:
-    return Path(out) / folder / paths.shard_name(index).replace(".parquet", suffix)
-
-
-def record_path(out: str | Path, index: int) -> Path:
-    return _shard_file(out, paths.STATUS, ".json", index)
-
-
-def lock_path(out: str | Path, index: int) -> Path:
-    return _shard_file(out, paths.STATUS, ".lock", index)
-
-
-def log_path(out: str | Path, index: int) -> Path:
-    return _shard_file(out, paths.LOGS, ".log", index)
+STATES = ("complete", "running", "partial", "failed", "corrupt", "missing")
+TO_DO = ("missing", "partial", "failed", "corrupt")
 
 
 def read_record(out: str | Path, index: int) -> dict | None:
     try:
-        return json.loads(record_path(out, index).read_text())
+        return json.loads(paths.record_path(out, index).read_text())
     except FileNotFoundError:
         return None
     except (OSError, ValueError):  # a record is written atomically; unreadable means damaged
@@ -55,7 +40,7 @@ def read_record(out: str | Path, index: int) -> dict | None:
 
 
 def write_record(out: str | Path, index: int, record: dict) -> None:
-    p = record_path(out, index)
+    p = paths.record_path(out, index)
     p.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(p, json.dumps(record, indent=1, sort_keys=True))
 
@@ -79,7 +64,7 @@ class ShardBusy(Exception):
 @contextlib.contextmanager
 def shard_lock(out: str | Path, index: int):
     """Hold the shard's lock for the body; raises ShardBusy at once if another process has it."""
-    p = lock_path(out, index)
+    p = paths.lock_path(out, index)
     p.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(p, os.O_RDWR | os.O_CREAT, 0o644)
     try:
@@ -100,7 +85,7 @@ def shard_lock(out: str | Path, index: int):
 
 def is_locked(out: str | Path, index: int) -> bool:
     """Whether some process holds the shard's lock now (never call it while holding it)."""
-    p = lock_path(out, index)
+    p = paths.lock_path(out, index)
     try:
         fd = os.open(p, os.O_RDONLY)
     except FileNotFoundError:
@@ -117,16 +102,41 @@ def is_locked(out: str | Path, index: int) -> bool:
 def shard_state(out: str | Path, index: int, scene_range: tuple[int, int],
                 record: dict | None = None) -> str:
     """One of STATES, from the record, the lock and the files."""
+    return shard_state_why(out, index, scene_range, record)[0]
+
+
+def shard_state_why(out: str | Path, index: int, scene_range: tuple[int, int],
+                    record: dict | None = None) -> tuple[str, str]:
+    """(state, why): "complete" when the record says so for the planned scenes and the files'
+    bytes match its checksums; "corrupt" when they do not (why says which file and how);
+    "running" while a process holds the lock; "failed" (why: the recorded error), "partial"
+    (a running record whose worker stopped) or "missing"."""
     rec = read_record(out, index) if record is None else record
-    if rec is not None and shard_is_complete(out, rec, scene_range):
-        return "complete"
+    problem = None
+    if (rec is not None and rec.get("status") == "complete"
+            and list(rec.get("scenes", [])) == list(scene_range)):
+        problem = shard_files_problem(out, rec)
+        if problem is None:
+            return "complete", ""
     if is_locked(out, index):
-        return "running"
+        return "running", ""
     if rec is None:
-        return "missing"
+        return "missing", ""
+    if problem is not None:
+        return "corrupt", problem
     if rec.get("status") == "failed":
-        return "failed"
-    return "partial"  # a running record whose worker died, or a complete one whose files differ
+        return "failed", rec.get("error") or "failed"
+    if rec.get("status") == "complete":  # built for another scene range (a re-plan)
+        return "partial", f"built for scenes {rec.get('scenes')}, planned {list(scene_range)}"
+    return "partial", rec.get("error") or (f"its worker stopped (killed or lost) during attempt "
+                                           f"{rec.get('attempt', 1)}")
+
+
+def shards_to_do(out: str | Path, plan: dict) -> list[int]:
+    """The shards a build, a resume or `submit --retry-failed` runs: every one that is not
+    complete and not running (missing, partial, failed, corrupt)."""
+    return [s["index"] for s in plan["shards"]
+            if shard_state(out, s["index"], tuple(s["scenes"])) in TO_DO]
 
 
 def now() -> str:

@@ -15,12 +15,15 @@ import logging
 import os
 import time
 import traceback
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
-from ..errors import UsageError
+from ..errors import UsageError, one_line
 from ..logs import log_to_file
+from ..stopping import Stopped
 from ..store import paths
-from ..store.manifest import shard_is_complete
+from ..store.manifest import remember_hashes, shard_is_complete
 from . import records
 from .plan import plan_config, read_plan
 from .shard import clean_sys_path, run_shard
@@ -83,30 +86,43 @@ def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
             rec = records.read_record(out, index)
             if rec is not None and shard_is_complete(out, rec, rng):
                 return {**rec, "skipped": True}
+            state, why = records.shard_state_why(out, index, rng, rec)
+            if state == "corrupt":
+                log.warning("shard %d was complete but %s: rebuilding it", index, why)
             attempt = int((rec or {}).get("attempt", 0)) + 1
             base = {"index": index, "scenes": list(rng), "attempt": attempt,
                     "config_hash": plan["config_hash"], **records.who(),
-                    "started": records.now(), "log": str(records.log_path(out, index).relative_to(out))}
+                    "started": records.now(), "log": str(paths.log_path(out, index).relative_to(out))}
             records.write_record(out, index, {**base, "status": "running"})
             t0 = time.perf_counter()
-            with log_to_file(records.log_path(out, index)):
+            with log_to_file(paths.log_path(out, index)):
                 log.info("shard %d attempt %d on %s (pid %d), scenes %d..%d, threads %s",
                          index, attempt, base["host"], base["pid"], *rng, threads or "config")
                 try:
                     _clear_attempt(out, index)
                     entry = run_shard(out, index, rng, plan_config(plan), keep_frames=keep_frames,
                                       progress_queue=progress_queue, threads=threads)
+                except Stopped as stop:  # SIGTERM / SIGINT: say so, not "running", then stop
+                    log.warning("shard %d stopped by %s", index, stop.name)
+                    records.write_record(out, index, {
+                        **base, "status": "failed", "ended": records.now(),
+                        "seconds": round(time.perf_counter() - t0, 2),
+                        "error": f"{stop.name}: stopped during the build (a scheduler's time "
+                                 f"limit or preemption, or a user); re-running redoes it"})
+                    stop.detail = f"shard {index} recorded as failed ({stop.name}); re-run to redo it"
+                    raise
                 except Exception as exc:
                     log.exception("shard %d failed", index)
                     rec = {**base, "status": "failed", "ended": records.now(),
                            "seconds": round(time.perf_counter() - t0, 2),
-                           "error": f"{type(exc).__name__}: {exc}".splitlines()[0][:300],
+                           "error": one_line(f"{type(exc).__name__}: {exc}"),
                            "traceback": traceback.format_exc()}
                     records.write_record(out, index, rec)
                     return rec
                 rec = {**base, **entry, "ended": records.now(),
                        "scene_failures": entry.get("scene_failures", [])[:50]}
                 records.write_record(out, index, rec)
+                remember_hashes(out, index, rec["files"])
                 log.info("shard %d complete: %d rows in %.1f s; stages %s", index, rec["rows"],
                          rec["seconds"], rec.get("stage_seconds"))
                 return rec
@@ -114,9 +130,18 @@ def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
         return {"index": index, "scenes": list(rng), "status": "busy", "error": str(busy)}
 
 
-def pool_job(args) -> dict:
+@dataclass(frozen=True)
+class ShardJob:
+    """What a local pool worker is sent (pickled to a spawned process): one planned shard."""
+
+    out: str
+    index: int
+    keep_frames: bool = False
+    progress_queue: Any = None  # a manager queue proxy: one message per scene
+
+
+def pool_job(job: ShardJob) -> dict:
     """A local pool worker's job (pipeline.local): one planned shard."""
-    out, index, keep_frames, queue, threads = args
     clean_sys_path()
-    return run_planned_shard(Path(out), index, threads=threads, keep_frames=keep_frames,
-                             progress_queue=queue)
+    return run_planned_shard(Path(job.out), job.index, keep_frames=job.keep_frames,
+                             progress_queue=job.progress_queue)

@@ -25,17 +25,15 @@ def status(out: str | Path) -> dict:
     for s in plan["shards"]:
         i, rng = s["index"], tuple(s["scenes"])
         rec = records.read_record(out, i)
-        state = records.shard_state(out, i, rng, rec)
+        state, why = records.shard_state_why(out, i, rng, rec)
         by_state[state].append(i)
         if state == "complete":
             samples += rec.get("rows", 0)
             if rec.get("seconds"):
                 seconds.append(rec["seconds"])
-        elif state in ("failed", "partial") and rec is not None:
-            failed.append({"index": i, "state": state, "host": rec.get("host"),
-                           "error": rec.get("error") or ("its worker stopped (killed or lost) "
-                                                         f"during attempt {rec.get('attempt', 1)}"),
-                           "log": str(records.log_path(out, i))})
+        elif state in ("failed", "partial", "corrupt") and rec is not None:
+            failed.append({"index": i, "state": state, "host": rec.get("host"), "error": why,
+                           "log": str(paths.log_path(out, i))})
         elif state == "running" and rec is not None:
             busy.append({"index": i, "host": rec.get("host"), "started": rec.get("started")})
     left = len(plan["shards"]) - len(by_state["complete"])
@@ -65,8 +63,9 @@ def status(out: str | Path) -> dict:
 def format_status(st: dict) -> str:
     c = st["counts"]
     lines = [f"{st['out']}: {c['complete']}/{st['shards']} shards complete, {c['running']} running, "
-             f"{c['partial']} partial, {c['missing']} missing, {c['failed']} failed; "
-             f"{st['samples']} samples, {st['scenes_done']}/{st['scenes_planned']} scenes"]
+             f"{c['partial']} partial, {c['missing']} missing, {c['failed']} failed"
+             + (f", {c['corrupt']} corrupt" if c["corrupt"] else "")
+             + f"; {st['samples']} samples, {st['scenes_done']}/{st['scenes_planned']} scenes"]
     if st["eta_seconds"]:
         lines.append(f"ETA {_hms(st['eta_seconds'])} at {st['eta_assumes_parallel']} shard(s) at "
                      f"a time ({st['mean_shard_seconds']} s per shard so far)")
@@ -76,9 +75,9 @@ def format_status(st: dict) -> str:
         lines.append(f"  ... and {len(st['failed']) - 30} more (scenegen status --json)")
     if st["finished"]:
         lines.append(f"all shards complete: next, scenegen finalize {st['out']}")
-    elif c["failed"] or c["partial"] or c["missing"]:
-        lines.append(f"to finish: scenegen submit {st['out']} --backend slurm --retry-failed "
-                     f"(or scenegen run-shard {st['out']} --index I)")
+    elif c["failed"] or c["partial"] or c["missing"] or c["corrupt"]:
+        lines.append(f"to finish: re-run the same build command, or scenegen submit {st['out']} "
+                     f"--backend slurm --retry-failed (or scenegen run-shard {st['out']} --index I)")
     return "\n".join(lines)
 
 
@@ -110,7 +109,7 @@ def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
         if not f.exists():
             bad.append(f"shard {index}: {f.relative_to(out)} is missing")
             continue
-        if sha256_file(f) != want.get("sha256"):
+        if sha256_file(f) != want.get("sha256"):  # every byte, whatever the stat cache says
             bad.append(f"shard {index}: {f.relative_to(out)} checksum differs from its record")
             continue
         try:
@@ -146,7 +145,7 @@ def finalize(out: str | Path, run_qa: bool = True, progress: bool = True) -> Fin
     rep = FinalizeReport(out=out, ok=False, shards=len(plan["shards"]))
     st = status(out)
     if not st["finished"]:
-        for state in ("missing", "partial", "failed", "running"):
+        for state in ("missing", "partial", "failed", "corrupt", "running"):
             for i in st["shards_by_state"][state]:
                 why = next((f["error"] for f in st["failed"] if f["index"] == i), "")
                 rep.problems.append(f"shard {i} (scenes {plan['shards'][i]['scenes'][0]}.."

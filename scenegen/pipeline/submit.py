@@ -43,11 +43,10 @@ def scenegen_command() -> str:
 
 
 def select_shards(out: Path, plan: dict, retry_failed: bool) -> list[int]:
-    """Every shard, or with retry_failed the ones missing, partial or failed."""
+    """Every shard, or with retry_failed the ones missing, partial, failed or corrupt."""
     if not retry_failed:
         return [s["index"] for s in plan["shards"]]
-    return [s["index"] for s in plan["shards"]
-            if records.shard_state(out, s["index"], tuple(s["scenes"])) in ("missing", "partial", "failed")]
+    return records.shards_to_do(out, plan)
 
 
 def array_spec(indices: list[int], max_parallel: int | None = None) -> str:

@@ -24,6 +24,7 @@ from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
 from ..config import RenderPreset
 from ..logs import quiet_c_output
+from ..stopping import deferred
 from . import convert
 from .exr import CLIP_END, read_exr, read_exr_normals
 
@@ -251,7 +252,7 @@ class BlenderRenderer:
         path = self._tmp / f"{tag}.exr"
         r.filepath = str(path)
         t0 = time.perf_counter()
-        with quiet_c_output():
+        with quiet_c_output(), deferred():  # Blender would swallow a Stopped raised inside
             self.bpy.ops.render.render(write_still=True)
         t1 = time.perf_counter()
         rgb, depth, inst = read_exr(path)

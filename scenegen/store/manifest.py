@@ -1,7 +1,14 @@
-"""OUT/manifest.json: the build record. Read, written atomically, and shard completeness.
+"""OUT/manifest.json, the build record: read, written atomically; and shard integrity.
 
-A shard is complete when its manifest entry says so, covers the planned scene range, and both
-of its files exist with the recorded sizes.
+A shard is complete when its record says so, covers the planned scene range, and the bytes of
+both of its files hash to the sha256 recorded when they were written. Hashing every file on
+every `status` would cost minutes on a large dataset, so each successful hash leaves the
+files' stat (size, mtime, ctime, inode, device) in OUT/status/shard-NNNNN.hashed; a file
+whose stat is unchanged since is trusted without hashing it again. Any write to a file
+changes its ctime (which no user call can set back), so an edited, truncated or replaced
+file is hashed again and found out; what the stat cannot see (a disk returning other bytes
+than were written) the page checksums of every Parquet page catch when the reader reads it,
+and `finalize` and `dataset.open(verify=True)` hash every byte whatever the stat says.
 """
 
 from __future__ import annotations
@@ -10,12 +17,30 @@ import json
 import os
 from pathlib import Path
 
+from ..errors import DamagedFileError
 from . import paths
+from .hashing import sha256_file
+
+
+def read_json(path: Path, what: str, fix: str) -> dict:
+    """A JSON file scenegen wrote, or DamagedFileError naming it, what it is and the fix."""
+    try:
+        doc = json.loads(path.read_text())
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise DamagedFileError(f"{path}: {what} is damaged ({type(exc).__name__}: "
+                               f"{str(exc)[:80]}); {fix}") from None
+    if not isinstance(doc, dict):
+        raise DamagedFileError(f"{path}: {what} is damaged (not a JSON object); {fix}")
+    return doc
 
 
 def read_manifest(out: str | Path) -> dict | None:
     p = Path(out) / paths.MANIFEST
-    return json.loads(p.read_text()) if p.exists() else None
+    if not p.exists():
+        return None
+    return read_json(p, "the dataset manifest",
+                     f"`scenegen status {out}` or a re-run of the build rewrites it from the "
+                     f"shards' records (or delete it)")
 
 
 def write_manifest(out: str | Path, manifest: dict) -> None:
@@ -23,17 +48,85 @@ def write_manifest(out: str | Path, manifest: dict) -> None:
 
 
 def atomic_write_text(path: Path, text: str) -> None:
-    """Write to a temporary name beside `path`, then rename it into place."""
+    """Write to a temporary name beside `path`, then rename it into place; nothing is left
+    behind when the write fails (a full disk, a read-only folder)."""
     tmp = paths.temp_beside(path, os.getpid())
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
-def shard_is_complete(out: str | Path, entry: dict, scene_range: tuple[int, int]) -> bool:
+def _stat_key(st: os.stat_result, sha: str | None) -> list:
+    return [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino, st.st_dev, sha]
+
+
+def _read_hashed(out: Path, index: int) -> dict:
+    try:
+        doc = json.loads(paths.hashed_path(out, index).read_text())
+        return doc if isinstance(doc, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def _write_hashed(out: Path, index: int, doc: dict) -> None:
+    try:
+        atomic_write_text(paths.hashed_path(out, index), json.dumps(doc, sort_keys=True))
+    except OSError:  # a read-only dataset: the next check hashes again
+        pass
+
+
+def remember_hashes(out: str | Path, index: int, files: dict) -> None:
+    """Called by the writer once the shard's files are in place with the sha256 it computed."""
+    out = Path(out)
+    doc = {}
+    for kind in paths.SHARD_KINDS:
+        try:
+            doc[kind] = _stat_key(paths.shard_path(out, kind, index).stat(),
+                                  files.get(kind, {}).get("sha256"))
+        except OSError:
+            pass
+    _write_hashed(out, index, doc)
+
+
+def shard_files_problem(out: str | Path, entry: dict, rehash: bool = False) -> str | None:
+    """None when both files of the shard hash to their recorded sha256, else what is wrong
+    ("crops/shard-00001.parquet checksum differs from its record"). `rehash`: hash every
+    byte even where the stat is unchanged since the last successful hash."""
+    out = Path(out)
+    index = entry["index"]
+    cache = {} if rehash else _read_hashed(out, index)
+    fresh = dict(cache)
+    problem = None
+    for kind in paths.SHARD_KINDS:
+        f = paths.shard_path(out, kind, index)
+        want = entry.get("files", {}).get(kind, {})
+        rel = f"{kind}/{f.name}"
+        try:
+            st = f.stat()
+        except OSError:
+            problem = problem or f"{rel} is missing (deleted after it was built)"
+            continue
+        if st.st_size != want.get("bytes"):
+            problem = problem or (f"{rel} has {st.st_size} bytes, its record {want.get('bytes')} "
+                                  f"(truncated or replaced after it was built)")
+            continue
+        key = _stat_key(st, want.get("sha256"))
+        if cache.get(kind) == key:
+            continue
+        if sha256_file(f) != want.get("sha256"):
+            problem = problem or f"{rel} checksum differs from its record (damaged after it was built)"
+            continue
+        fresh[kind] = key
+    if fresh != cache and problem is None:
+        _write_hashed(out, index, fresh)
+    return problem
+
+
+def shard_is_complete(out: str | Path, entry: dict, scene_range: tuple[int, int],
+                      rehash: bool = False) -> bool:
     if entry.get("status") != "complete" or list(entry.get("scenes", [])) != list(scene_range):
         return False
-    for kind in paths.SHARD_KINDS:
-        f = paths.shard_path(out, kind, entry["index"])
-        if not f.exists() or f.stat().st_size != entry.get("files", {}).get(kind, {}).get("bytes"):
-            return False
-    return True
+    return shard_files_problem(out, entry, rehash=rehash) is None

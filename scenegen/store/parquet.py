@@ -6,6 +6,7 @@ reader never sees a half-written file.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from pathlib import Path
@@ -15,8 +16,53 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ..errors import DamagedFileError
 from . import paths
 from .schema import SCHEMA_VERSION
+
+FIX = ("it changed after it was written; `scenegen status` lists it as corrupt and re-running "
+       "the build (or `scenegen run-shard OUT --index I`) rebuilds it")
+
+
+def _damaged(path: Path, exc: Exception) -> DamagedFileError:
+    """Which row group of `path` fails to read (each page's checksum is verified)."""
+    first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else type(exc).__name__
+    try:
+        f = pq.ParquetFile(path, page_checksum_verification=True)
+    except Exception as footer:
+        return DamagedFileError(f"{path}: not a readable Parquet file ({str(footer)[:120]}); {FIX}")
+    start = 0
+    for g in range(f.num_row_groups):
+        n = f.metadata.row_group(g).num_rows
+        try:
+            f.read_row_group(g)
+        except Exception as bad:
+            return DamagedFileError(f"{path}: row group {g} (rows {start}..{start + n - 1}) is "
+                                    f"damaged ({str(bad).strip()[:120]}); {FIX}")
+        start += n
+    return DamagedFileError(f"{path}: {first}; {FIX}")
+
+
+def _verified(read):
+    """Every read checks each page's CRC; a damaged file raises DamagedFileError naming the
+    file and the row group, never returns wrong values."""
+    @functools.wraps(read)
+    def wrapper(path, *args, **kwargs):
+        try:
+            return read(path, *args, **kwargs)
+        except (FileNotFoundError, PermissionError, IsADirectoryError):
+            raise
+        except (OSError, pa.ArrowException) as exc:
+            raise _damaged(Path(path), exc) from None
+    return wrapper
+
+
+def _file(path: str | Path) -> pq.ParquetFile:
+    return pq.ParquetFile(path, page_checksum_verification=True)
+
+
+def _table(path: str | Path, columns: list[str] | None = None) -> pa.Table:
+    return pq.read_table(path, columns=columns, page_checksum_verification=True)
 
 
 def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None = None,
@@ -31,26 +77,34 @@ def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None
                                              else json.dumps(value, sort_keys=True)).encode()
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
     tmp = paths.temp_beside(path, os.getpid())
-    pq.write_table(table, tmp, compression="zstd", row_group_size=row_group_size)
-    os.replace(tmp, path)
+    try:  # page checksums: a damaged page is an error when read, never wrong values
+        pq.write_table(table, tmp, compression="zstd", row_group_size=row_group_size,
+                       write_page_checksum=True)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path.stat().st_size
 
 
+@_verified
 def read(path: str | Path, columns: list[str] | None = None) -> list[dict[str, Any]]:
-    return pq.read_table(path, columns=columns).to_pylist()
+    return _table(path, columns).to_pylist()
 
 
+@_verified
 def read_table(path: str | Path, columns: list[str] | None = None) -> pa.Table:
-    return pq.read_table(path, columns=columns)
+    return _table(path, columns)
 
 
+@_verified
 def read_rows(path: str | Path, rows: list[int], columns: list[str] | None = None
               ) -> list[dict[str, Any]]:
     """Rows by index, reading only the row groups that hold them (random access to big
     shards without reading whole files)."""
     import bisect
 
-    f = pq.ParquetFile(path)
+    f = _file(path)
     starts, total = [], 0
     for g in range(f.num_row_groups):
         starts.append(total)
@@ -66,11 +120,12 @@ def read_rows(path: str | Path, rows: list[int], columns: list[str] | None = Non
     return [out[r] for r in rows]
 
 
+@_verified
 def rows_where(path: str | Path, equal: dict[str, Any], columns: list[str]) -> list[dict]:
     """Rows of one file whose columns equal the given values (a pushed-down filter)."""
     import pyarrow.compute as pc
 
-    t = pq.read_table(path, columns=sorted(set(columns) | set(equal)))
+    t = _table(path, sorted(set(columns) | set(equal)))
     mask = None
     for k, v in equal.items():
         m = pc.equal(t.column(k), v)
@@ -93,13 +148,14 @@ def schema(columns: list[tuple[str, str, str]]) -> pa.Schema:
     return pa.schema([pa.field(n, _arrow_type(t)) for n, t, _ in columns])
 
 
+@_verified
 def columns(path: str | Path) -> dict[str, Any]:
     """A whole file as columns for fast row access: list columns of equal length become 2-D
     numpy arrays, numeric columns numpy arrays, binaries whose values all have one length
     (fixed-size encoded arrays) a 2-D uint8 array over Arrow's buffer (no copy), other
     strings and binaries Python lists."""
 
-    table = pq.read_table(path)
+    table = _table(path)
     out: dict[str, Any] = {}
     n = table.num_rows
     for name in table.column_names:
@@ -124,9 +180,10 @@ def columns(path: str | Path) -> dict[str, Any]:
     return out
 
 
+@_verified
 def file_info(path: str | Path) -> dict[str, Any]:
     """Columns, row count and scenegen metadata (decoded) from the footer alone."""
-    f = pq.ParquetFile(path)
+    f = _file(path)
     meta = {}
     for k, v in (f.schema_arrow.metadata or {}).items():
         if k.startswith(b"scenegen."):

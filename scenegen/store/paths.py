@@ -9,6 +9,7 @@
     OUT/logs/                          per-shard logs (shard-NNNNN.log), scheduler output
     OUT/plan.json                      the plan: config, hash, seed, shard -> scene range
     OUT/status/shard-NNNNN.json|.lock  per-shard status record and lock (pipeline.records)
+    OUT/status/shard-NNNNN.hashed      when the shard's files were last hashed (manifest.py)
     OUT/jobs/                          scheduler scripts and manifests written by `submit`
 """
 
@@ -46,3 +47,28 @@ def depth_view_path(out: str | Path, model_id: str) -> Path:
 def temp_beside(path: Path, pid: int) -> Path:
     """The temporary name a file is written under before it is renamed into place."""
     return path.with_name(f".{path.name}.tmp{pid}")
+
+
+def _status_file(out: str | Path, folder: str, suffix: str, index: int) -> Path:
+    return Path(out) / folder / shard_name(index).replace(".parquet", suffix)
+
+
+def record_path(out: str | Path, index: int) -> Path:
+    """OUT/status/shard-NNNNN.json: the shard's status record."""
+    return _status_file(out, STATUS, ".json", index)
+
+
+def lock_path(out: str | Path, index: int) -> Path:
+    """OUT/status/shard-NNNNN.lock: held (flock) while a process builds the shard."""
+    return _status_file(out, STATUS, ".lock", index)
+
+
+def hashed_path(out: str | Path, index: int) -> Path:
+    """OUT/status/shard-NNNNN.hashed: the stat of each shard file when its bytes last hashed
+    to the recorded sha256 (so that `status` need not hash unchanged files again)."""
+    return _status_file(out, STATUS, ".hashed", index)
+
+
+def log_path(out: str | Path, index: int) -> Path:
+    """OUT/logs/shard-NNNNN.log: every attempt's log."""
+    return _status_file(out, LOGS, ".log", index)

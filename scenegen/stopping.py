@@ -1,0 +1,128 @@
+"""Ending a run cleanly: SIGTERM and SIGINT become an exception, workers never outlive their
+parent, and a run's temporary files live in one folder that goes with it.
+
+A scheduler, systemd or a container stop sends SIGTERM first; a terminal sends SIGINT to the
+whole process group. `stop_on_signals()` turns either into `Stopped` in the main thread, so
+the run unwinds through its `finally` blocks: the pool stops its workers, the manifest is
+written as it stands, the temporary folder is removed, and the CLI prints one line and exits
+128 + the signal (143, 130). Workers ignore SIGINT (their parent decides), stop on SIGTERM
+the same way, and ask the kernel to kill them when their parent dies (`die_with_parent`), so
+even a SIGKILLed parent leaves no renderer running unsupervised.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import signal
+import tempfile
+from pathlib import Path
+
+SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+
+class Stopped(BaseException):
+    """The run was stopped by a signal (a BaseException, like KeyboardInterrupt, so that no
+    `except Exception` on the way swallows it). `detail` is filled in by whoever knows how far
+    the run got ("1 of 2 shards complete")."""
+
+    def __init__(self, signum: int, detail: str = ""):
+        super().__init__(signum)
+        self.signum = int(signum)
+        self.name = signal.Signals(self.signum).name
+        self.detail = detail
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+    def __str__(self) -> str:
+        return f"stopped by {self.name}" + (f": {self.detail}" if self.detail else "")
+
+
+_state = {"deferred": 0, "pending": None}
+
+
+def _raise_stopped(signum, frame):
+    for s in SIGNALS:  # the first signal stops the run; more while it unwinds change nothing
+        signal.signal(s, signal.SIG_IGN)
+    if _state["deferred"]:
+        _state["pending"] = signum  # raised when the deferred call returns
+        return
+    raise Stopped(signum)
+
+
+@contextlib.contextmanager
+def deferred():
+    """Around a call into code that catches every exception itself (Blender runs Cycles'
+    Python render callback and prints, then swallows, whatever it raises): a signal that
+    arrives during the call is raised as Stopped when the call returns."""
+    _state["deferred"] += 1
+    try:
+        yield
+    finally:
+        _state["deferred"] -= 1
+    if not _state["deferred"] and _state["pending"] is not None:
+        signum, _state["pending"] = _state["pending"], None
+        raise Stopped(signum)
+
+
+@contextlib.contextmanager
+def stop_on_signals():
+    """SIGTERM and SIGINT raise Stopped in the main thread while the body runs."""
+    old = {s: signal.signal(s, _raise_stopped) for s in SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def worker_signals(parent_pid: int) -> None:
+    """In a worker process: die with the parent, leave SIGINT to it, stop on SIGTERM."""
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _raise_stopped)
+
+
+def quiet_helper(parent_pid: int) -> None:
+    """In a helper process (the multiprocessing manager): die with the parent, which alone
+    handles SIGINT and SIGTERM and shuts the helper down."""
+    die_with_parent(parent_pid)
+    for s in SIGNALS:
+        signal.signal(s, signal.SIG_IGN)
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Linux: SIGKILL this process when its parent exits (prctl PR_SET_PDEATHSIG); exit at
+    once if the parent is already gone. Elsewhere nothing (the pool still stops its workers
+    on a signal; only a SIGKILLed parent would leave them)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1 = PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent_pid:
+        os._exit(1)
+
+
+@contextlib.contextmanager
+def run_temp_dir():
+    """A temporary folder for this run, its workers and Blender (TMPDIR points into it for
+    the body, and spawned workers inherit it), removed when the run ends, stopped or not."""
+    base = tempfile.gettempdir()
+    d = tempfile.mkdtemp(prefix=f"scenegen-run-{os.getpid()}-", dir=base)
+    old = os.environ.get("TMPDIR")
+    os.environ["TMPDIR"] = d
+    tempfile.tempdir = None  # gettempdir() reads TMPDIR again
+    try:
+        yield Path(d)
+    finally:
+        if old is None:
+            os.environ.pop("TMPDIR", None)
+        else:
+            os.environ["TMPDIR"] = old
+        tempfile.tempdir = None
+        shutil.rmtree(d, ignore_errors=True)
