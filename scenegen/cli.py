@@ -15,7 +15,14 @@ import logging
 import sys
 from pathlib import Path
 
-from .cli_args import check_models, check_out, check_workers, config_from, dataset_config
+from .cli_args import (
+    check_models,
+    check_out,
+    check_workers,
+    check_writable,
+    config_from,
+    dataset_config,
+)
 from .config import PRESETS
 from .errors import EXIT_CANNOT_START, EXIT_OK, EXIT_PARTIAL, ScenegenError, UsageError
 
@@ -166,6 +173,8 @@ def parser() -> argparse.ArgumentParser:
     q.add_argument("--sample", type=int, default=300,
                    help="rows decoded and reprojected for the expensive checks (default 300)")
     q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--out", type=Path, dest="report_dir",
+                   help="folder for report.html and qa.json (default OUT/qa)")
 
     mat = sub.add_parser("materials", help="material library")
     matsub = mat.add_subparsers(dest="materials_cmd", required=True)
@@ -207,7 +216,8 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"error: {exc.filename or 'a file'}: {exc.strerror}; "
               f"{DISK_ERRORS[exc.errno]}", file=sys.stderr)
-        return EXIT_CANNOT_START
+        # a full disk stopped a run part way (it resumes); a read-only one stops it starting
+        return EXIT_PARTIAL if exc.errno in (errno.ENOSPC, errno.EDQUOT) else EXIT_CANNOT_START
 
 
 def _preview(args) -> int:
@@ -229,7 +239,10 @@ def _ingest(args) -> int:
                          workers=args.workers)
     print(res.summary())
     print(f"records: {args.out / 'models.parquet'}")
-    return EXIT_OK if res.ok else EXIT_PARTIAL
+    if res.rejected:
+        print(f"{len(res.rejected)} of {len(res.records)} files rejected (listed above)",
+              file=sys.stderr)
+    return EXIT_OK if res.ok and not res.rejected else EXIT_PARTIAL
 
 
 def _qa(args) -> int:
@@ -238,7 +251,10 @@ def _qa(args) -> int:
 
     if not (args.out / paths.MANIFEST).exists():
         raise UsageError(f"{args.out}: no manifest.json; is this a scenegen build output?")
-    path, doc, ok = run_qa(args.out, sample_size=args.sample, seed=args.seed)
+    report_dir = args.report_dir or args.out / "qa"
+    check_writable(report_dir, f"write the report elsewhere: scenegen qa {args.out} --out DIR")
+    path, doc, ok = run_qa(args.out, sample_size=args.sample, seed=args.seed,
+                           report_dir=report_dir)
     for c in doc["checks"]:
         print(f"  {'pass' if c['passed'] else 'FAIL'}  {c['name']}: {c['detail']}")
     if doc["missing"]:
@@ -316,6 +332,11 @@ def _build(args) -> int:
               + f" (scenegen status {args.out}; or re-run with --wait)", file=sys.stderr)
     for f in rep.failures[:20]:
         print(f"  failed: {f}")
+    if rep.models_rejected:
+        print(f"{len(rep.models_rejected)} model file(s) rejected, the dataset has none of them:",
+              file=sys.stderr)
+        for r in rep.models_rejected[:20]:
+            print(f"  rejected: {r}", file=sys.stderr)
     if rep.shards_built and rep.samples == 0:
         print("error: the build produced no samples: every object view was below "
               "crops.min_visib_fract / crops.min_px_visib, or every scene failed",

@@ -65,3 +65,16 @@ def dataset_config(args) -> Config | None:
         check_models(args.models, "--models")
     check_out(args.out)
     return cfg
+
+
+def check_writable(folder: Path, fix: str) -> None:
+    """`folder` can be created and written (tried for real: permission bits do not stop root,
+    a read-only mount does); else UsageError naming it and `fix`."""
+    import tempfile
+
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{folder}: cannot write there ({exc.strerror or exc}); {fix}") from None

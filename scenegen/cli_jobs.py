@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import sys
 
-from .cli_args import dataset_config
+from .cli_args import check_writable, dataset_config
 from .errors import EXIT_OK, EXIT_PARTIAL, UsageError
 from .extras import require
 
@@ -69,6 +69,8 @@ def finalize(args) -> int:
 
     if not args.no_qa:
         require("qa", "finalize")  # before the work, not after it
+    check_writable(args.out, "finalize records the verified manifest (and the QA report) in the "
+                             "dataset: run it where the dataset is writable")
     rep = verify(args.out, run_qa=not args.no_qa)
     if not rep.ok and rep.qa is None:
         print(f"{args.out}: not finalized, {len(rep.problems)} problem(s):", file=sys.stderr)

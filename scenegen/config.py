@@ -22,6 +22,12 @@ try:
 except ModuleNotFoundError:  # Python 3.10: the same parser, as a package
     import tomli as tomllib
 
+# Limits the simulator and storage are built for: a scene's objects settle together (contact
+# pairs grow with their square); a plan's shards are files in two folders and entries of
+# plan.json and manifest.json, read whole by status and finalize.
+MAX_OBJECTS = 100
+MAX_SHARDS = 100_000
+
 # The table: a 1 m x 1 m slab whose top face is z = 0. Physics and renderer share it.
 TABLE_HALF_M = 0.5
 TABLE_THICKNESS_M = 0.05
@@ -41,15 +47,8 @@ class Rule:
         if self.choices is not None:
             return "one of " + ", ".join(_toml_value(c) if isinstance(c, bool) else str(c)
                                          for c in self.choices)
-        parts = []
-        if self.ge is not None:
-            parts.append(f">= {self.ge:g}")
-        if self.gt is not None:
-            parts.append(f"> {self.gt:g}")
-        if self.le is not None:
-            parts.append(f"<= {self.le:g}")
-        if self.lt is not None:
-            parts.append(f"< {self.lt:g}")
+        parts = [f"{op} {_num(v)}" for op, v in ((">=", self.ge), (">", self.gt),
+                                                  ("<=", self.le), ("<", self.lt)) if v is not None]
         return " and ".join(parts) or "any value"
 
     def ok(self, v) -> bool:
@@ -57,6 +56,10 @@ class Rule:
             return v in self.choices
         return ((self.ge is None or v >= self.ge) and (self.gt is None or v > self.gt)
                 and (self.le is None or v <= self.le) and (self.lt is None or v < self.lt))
+
+
+def _num(v: float) -> str:
+    return f"{int(v):,}" if float(v).is_integer() and abs(v) >= 10_000 else f"{v:g}"
 
 
 def rule(default, **kw):
@@ -75,18 +78,18 @@ class CatalogConfig:
     # "shrink": keep metric size, scale down only models whose diagonal exceeds max_diagonal_m;
     # "none": keep metric size (still rejected above max_diagonal_m).
     scale_policy: str = rule("fit", choices=SCALE_POLICIES)
-    target_diagonal_m: float = rule(0.2, gt=0.0)
-    max_diagonal_m: float = rule(0.3, gt=0.0)  # every bbox diagonal under 30 cm (the paper)
-    face_budget: int = rule(200_000, ge=100)  # render meshes above this are decimated
+    target_diagonal_m: float = rule(0.2, gt=0.0, le=10.0)
+    max_diagonal_m: float = rule(0.3, gt=0.0, le=10.0)  # every bbox diagonal under 30 cm (the paper)
+    face_budget: int = rule(200_000, ge=100, le=20_000_000)  # render meshes above this are decimated
     # volume / hull volume above this -> the hull is the collision shape
     convex_ratio: float = rule(0.85, gt=0.0, le=1.0)
-    vhacd_resolution: int = rule(20_000, ge=1_000)
+    vhacd_resolution: int = rule(20_000, ge=1_000, le=64_000_000)
     vhacd_depth: int = rule(10, ge=1, le=32)
-    vhacd_timeout_s: float = rule(60.0, gt=0.0)  # past this the convex hull is used (noted)
+    vhacd_timeout_s: float = rule(60.0, gt=0.0, le=86_400.0)  # past this the convex hull is used (noted)
     # every file is read in a supervised worker process: past these limits (or on a crash of
     # the reader) that file is rejected with the reason and the others go on
-    reader_timeout_s: float = rule(300.0, gt=0.0)
-    reader_memory_mb: int = rule(8192, ge=256)
+    reader_timeout_s: float = rule(300.0, gt=0.0, le=86_400.0)
+    reader_memory_mb: int = rule(8192, ge=256, le=4_194_304)
     # Symmetry from the geometry (catalog/symmetry.py): a rotation is a symmetry when at most
     # `symmetry_outlier_fraction` of the surface moves farther than `symmetry_tolerance` x the
     # diameter from it (0.5%: about half a pixel of a 128 px crop, which shifts the
@@ -96,8 +99,8 @@ class CatalogConfig:
     symmetry_tolerance: float = rule(0.005, gt=0.0, lt=0.2)
     symmetry_outlier_fraction: float = rule(0.005, ge=0.0, lt=0.5)
     symmetry_max_order: int = rule(60, ge=2, le=360)
-    symmetry_samples: int = rule(2000, ge=100)  # surface points moved by each rotation
-    symmetry_dense_samples: int = rule(40_000, ge=1000)  # points distances are measured to
+    symmetry_samples: int = rule(2000, ge=100, le=1_000_000)  # surface points moved by each rotation
+    symmetry_dense_samples: int = rule(40_000, ge=1000, le=10_000_000)  # points distances are measured to
 
     RELATIONS: ClassVar = [("target_diagonal_m <= max_diagonal_m",
                             lambda c: c.target_diagonal_m <= c.max_diagonal_m)]
@@ -105,12 +108,12 @@ class CatalogConfig:
 
 @dataclass
 class SceneConfig:
-    objects_min: int = rule(3, ge=1)
-    objects_max: int = rule(8, ge=1)
+    objects_min: int = rule(3, ge=1, le=MAX_OBJECTS)
+    objects_max: int = rule(8, ge=1, le=MAX_OBJECTS)
     spawn_half_extent_m: float = rule(0.3, gt=0.0, le=TABLE_HALF_M)  # initial x, y in U(-h, h)
-    spawn_z_min_m: float = rule(0.02, ge=0.0)  # above the object's bounding radius
-    spawn_z_max_m: float = rule(0.30, ge=0.0)
-    placement_tries: int = rule(50, ge=1)  # per object, before it is dropped from the scene
+    spawn_z_min_m: float = rule(0.02, ge=0.0, le=10.0)  # above the object's bounding radius
+    spawn_z_max_m: float = rule(0.30, ge=0.0, le=10.0)
+    placement_tries: int = rule(50, ge=1, le=10_000)  # per object, before it is dropped from the scene
 
     RELATIONS: ClassVar = [("objects_min <= objects_max", lambda c: c.objects_min <= c.objects_max),
                            ("spawn_z_min_m <= spawn_z_max_m",
@@ -120,20 +123,20 @@ class SceneConfig:
 @dataclass
 class PhysicsConfig:
     time_step_s: float = rule(1.0 / 240.0, gt=0.0, le=0.1)
-    substeps: int = rule(1, ge=1)
-    density_kg_m3: float = rule(2700.0, gt=0.0)
-    lateral_friction: float = rule(0.6, ge=0.0)
-    rolling_friction: float = rule(0.001, ge=0.0)
-    spinning_friction: float = rule(0.001, ge=0.0)
+    substeps: int = rule(1, ge=1, le=100)
+    density_kg_m3: float = rule(2700.0, gt=0.0, le=100_000.0)
+    lateral_friction: float = rule(0.6, ge=0.0, le=10.0)
+    rolling_friction: float = rule(0.001, ge=0.0, le=10.0)
+    spinning_friction: float = rule(0.001, ge=0.0, le=10.0)
     restitution: float = rule(0.05, ge=0.0, le=1.0)
-    linear_damping: float = rule(0.04, ge=0.0)
-    angular_damping: float = rule(0.04, ge=0.0)
-    rest_linear_speed_m_s: float = rule(5e-3, gt=0.0)
-    rest_angular_speed_rad_s: float = rule(5e-2, gt=0.0)
-    rest_window_s: float = rule(0.25, gt=0.0)
-    time_limit_s: float = rule(4.0, gt=0.0)
-    penetration_tolerance_m: float = rule(0.004, ge=0.0)
-    max_restarts: int = rule(5, ge=0)
+    linear_damping: float = rule(0.04, ge=0.0, le=10.0)
+    angular_damping: float = rule(0.04, ge=0.0, le=10.0)
+    rest_linear_speed_m_s: float = rule(5e-3, gt=0.0, le=10.0)
+    rest_angular_speed_rad_s: float = rule(5e-2, gt=0.0, le=100.0)
+    rest_window_s: float = rule(0.25, gt=0.0, le=600.0)
+    time_limit_s: float = rule(4.0, gt=0.0, le=600.0)
+    penetration_tolerance_m: float = rule(0.004, ge=0.0, le=0.1)
+    max_restarts: int = rule(5, ge=0, le=1000)
 
     RELATIONS: ClassVar = [("rest_window_s <= time_limit_s",
                             lambda c: c.rest_window_s <= c.time_limit_s)]
@@ -141,15 +144,15 @@ class PhysicsConfig:
 
 @dataclass
 class CameraConfig:
-    n_oblique: int = rule(15, ge=0)
-    n_overhead: int = rule(2, ge=0)
-    radius_mean_m: float = rule(0.75, gt=0.0)  # mu
-    height_mean_m: float = rule(0.50, gt=0.0)
-    height_std_m: float = rule(0.10, ge=0.0)
-    distance_std_m: float = rule(0.10, ge=0.0)
-    min_height_m: float = rule(0.10, ge=0.0)  # redraw below this (looking along the table)
-    min_distance_m: float = rule(0.05, ge=0.0)  # redraw horizontal distances closer than this
-    overhead_xy_m: float = rule(0.05, ge=0.0)
+    n_oblique: int = rule(15, ge=0, le=1000)
+    n_overhead: int = rule(2, ge=0, le=1000)
+    radius_mean_m: float = rule(0.75, gt=0.0, le=10.0)  # mu
+    height_mean_m: float = rule(0.50, gt=0.0, le=10.0)
+    height_std_m: float = rule(0.10, ge=0.0, le=10.0)
+    distance_std_m: float = rule(0.10, ge=0.0, le=10.0)
+    min_height_m: float = rule(0.10, ge=0.0, le=10.0)  # redraw below this (looking along the table)
+    min_distance_m: float = rule(0.05, ge=0.0, le=10.0)  # redraw horizontal distances closer than this
+    overhead_xy_m: float = rule(0.05, ge=0.0, le=TABLE_HALF_M)
     hfov_deg: float = rule(55.0, gt=0.0, lt=180.0)  # fx = fy = (W / 2) / tan(hfov / 2)
 
     RELATIONS: ClassVar = [
@@ -161,12 +164,12 @@ class CameraConfig:
 
 @dataclass
 class LightConfig:
-    xy_range_m: float = rule(1.0, ge=0.0)  # point light x, y in U(-r, r)
-    z_min_m: float = rule(0.6, gt=0.0)
-    z_max_m: float = rule(1.6, gt=0.0)
-    power_min_w: float = rule(60.0, ge=0.0)
-    power_max_w: float = rule(300.0, gt=0.0)
-    ambient_strength: float = rule(0.15, ge=0.0)  # weak world light so shadows are not black
+    xy_range_m: float = rule(1.0, ge=0.0, le=100.0)  # point light x, y in U(-r, r)
+    z_min_m: float = rule(0.6, gt=0.0, le=100.0)
+    z_max_m: float = rule(1.6, gt=0.0, le=100.0)
+    power_min_w: float = rule(60.0, ge=0.0, le=1e6)
+    power_max_w: float = rule(300.0, gt=0.0, le=1e6)
+    ambient_strength: float = rule(0.15, ge=0.0, le=100.0)  # weak world light so shadows are not black
 
     RELATIONS: ClassVar = [("z_min_m <= z_max_m", lambda c: c.z_min_m <= c.z_max_m),
                            ("power_min_w <= power_max_w", lambda c: c.power_min_w <= c.power_max_w)]
@@ -177,28 +180,35 @@ DEVICES = ("CPU", "CUDA", "OPTIX", "HIP", "METAL", "ONEAPI")
 
 @dataclass
 class RenderPreset:
-    width: int
-    height: int
-    spp: int  # Cycles samples per pixel
-    adaptive_threshold: float  # 0 disables adaptive sampling
-    denoise: bool
-    max_bounces: int
-    threads: int = 0  # 0: Blender's automatic choice
+    """Every render setting, declared once here with what it accepts. A preset (PRESETS) is a
+    set of values for them; [render] in a config overrides any of them by name (RenderConfig,
+    made from this class: a new setting is one line here)."""
+
+    width: int = rule(640, ge=8, le=16384)
+    height: int = rule(480, ge=8, le=16384)
+    spp: int = rule(32, ge=1, le=65536)  # Cycles samples per pixel
+    adaptive_threshold: float = rule(0.05, ge=0.0, lt=1.0)  # 0 disables adaptive sampling
+    denoise: bool = rule(True, choices=(True, False))
+    max_bounces: int = rule(3, ge=0, le=1024)
+    threads: int = rule(0, ge=0, le=4096)  # 0: Blender's automatic choice
     # shading normals split where faces meet at more than this (hard CAD edges stay sharp,
     # curved surfaces stay smooth)
-    crease_angle_deg: float = 30.0
+    crease_angle_deg: float = rule(30.0, ge=0.0, le=180.0)
     # "crops": Cycles renders only the pixels crops use (a border around the union of the
     # frame's crop windows, plus region_margin_px for the denoiser); camera 0 of each scene
     # stays whole (the scene thumbnail). "frame": every pixel.
-    region: str = "frame"
-    region_margin_px: int = 16
-    region_merge_px: int = 4096  # windows are joined when that saves more than this many pixels
-    persistent_data: bool = True  # keep the scene's BVH and shaders between its cameras
-    denoise_prefilter: str = "ACCURATE"  # OIDN prefilter of the albedo and normal guides
-    denoise_passes: str = "RGB_ALBEDO_NORMAL"
-    denoise_quality: str = "HIGH"  # OIDN quality: HIGH, BALANCED, FAST
-    device: str = "CPU"  # CPU, CUDA, OPTIX, HIP, METAL, ONEAPI; a missing device is an error
-    light_tree: bool = True  # Cycles' light tree (helps many lights; a scene here has one)
+    region: str = rule("frame", choices=("frame", "crops"))
+    region_margin_px: int = rule(16, ge=0, le=1024)
+    # windows are joined when that saves more than this many pixels
+    region_merge_px: int = rule(4096, ge=0, le=16384 * 16384)
+    persistent_data: bool = rule(True, choices=(True, False))  # keep BVH, shaders per scene
+    # OIDN prefilter of the albedo and normal guides
+    denoise_prefilter: str = rule("ACCURATE", choices=("NONE", "FAST", "ACCURATE"))
+    denoise_passes: str = rule("RGB_ALBEDO_NORMAL", choices=("RGB", "RGB_ALBEDO",
+                                                             "RGB_ALBEDO_NORMAL"))
+    denoise_quality: str = rule("HIGH", choices=("HIGH", "BALANCED", "FAST"))
+    device: str = rule("CPU", choices=DEVICES)  # a device Cycles does not find is an error
+    light_tree: bool = rule(True, choices=(True, False))  # helps many lights; a scene has one
 
 
 PRESETS: dict[str, RenderPreset] = {
@@ -217,40 +227,28 @@ PRESETS: dict[str, RenderPreset] = {
 }
 
 
-@dataclass
-class RenderConfig:
-    preset: str = rule("default", choices=tuple(PRESETS))
-    # Per-field overrides of the preset; None keeps the preset's value.
-    width: int | None = rule(None, ge=8, le=16384)
-    height: int | None = rule(None, ge=8, le=16384)
-    spp: int | None = rule(None, ge=1)
-    adaptive_threshold: float | None = rule(None, ge=0.0, lt=1.0)  # 0 disables it
-    denoise: bool | None = rule(None, choices=(True, False))
-    max_bounces: int | None = rule(None, ge=0, le=1024)
-    threads: int | None = rule(None, ge=0)  # 0: Blender's automatic choice
-    crease_angle_deg: float | None = rule(None, ge=0.0, le=180.0)  # default 30
-    region: str | None = rule(None, choices=("frame", "crops"))
-    region_margin_px: int | None = rule(None, ge=0, le=1024)
-    region_merge_px: int | None = rule(None, ge=0)
-    persistent_data: bool | None = rule(None, choices=(True, False))
-    denoise_prefilter: str | None = rule(None, choices=("NONE", "FAST", "ACCURATE"))
-    denoise_passes: str | None = rule(None, choices=("RGB", "RGB_ALBEDO", "RGB_ALBEDO_NORMAL"))
-    denoise_quality: str | None = rule(None, choices=("HIGH", "BALANCED", "FAST"))
-    device: str | None = rule(None, choices=DEVICES)
-    light_tree: bool | None = rule(None, choices=(True, False))
+def _resolved(self) -> RenderPreset:
+    """The preset's values with every override that is not None applied."""
+    if self.preset not in PRESETS:
+        raise ConfigError(f"render.preset: unknown preset {self.preset!r}; "
+                          f"choose one of {', '.join(PRESETS)}")
+    base = dataclasses.asdict(PRESETS[self.preset])
+    for key in base:
+        value = getattr(self, key)
+        if value is not None:
+            base[key] = value
+    return RenderPreset(**base)
 
-    RELATIONS: ClassVar = []
 
-    def resolved(self) -> RenderPreset:
-        if self.preset not in PRESETS:
-            raise ConfigError(f"render.preset: unknown preset {self.preset!r}; "
-                              f"choose one of {', '.join(PRESETS)}")
-        base = dataclasses.asdict(PRESETS[self.preset])
-        for key in base:
-            value = getattr(self, key)
-            if value is not None:
-                base[key] = value
-        return RenderPreset(**base)
+# [render]: the preset's name, then every RenderPreset field as an optional override (None
+# keeps the preset's value), with the same rule.
+RenderConfig = dataclasses.make_dataclass(
+    "RenderConfig",
+    [("preset", "str", rule("default", choices=tuple(PRESETS)))]
+    + [(f.name, f"{f.type} | None", field(default=None, metadata=f.metadata))
+       for f in dataclasses.fields(RenderPreset)],
+    namespace={"RELATIONS": [], "resolved": _resolved,
+               "__doc__": "[render]: a preset and per-field overrides of it."})
 
 
 @dataclass
@@ -258,8 +256,8 @@ class CropConfig:
     size: int = rule(128, ge=8, le=4096)
     context_margin: float = rule(0.2, ge=0.0, le=5.0)  # side = longest bbox side * (1 + m)
     min_visib_fract: float = rule(0.1, ge=0.0, le=1.0)
-    min_px_visib: int = rule(30, ge=0)
-    depth_scale_mm: float = rule(0.1, gt=0.0)  # stored uint16 * scale = depth in mm (BOP)
+    min_px_visib: int = rule(30, ge=0, le=16384 * 16384)
+    depth_scale_mm: float = rule(0.1, ge=0.05, le=100.0)  # stored uint16 * scale = depth in mm (BOP)
 
     RELATIONS: ClassVar = []
 
@@ -274,14 +272,16 @@ class LabelConfig:
 
 @dataclass
 class DatasetConfig:
-    seed: int = rule(0, ge=0)
-    scenes: int = rule(5000, ge=1)
-    shard_size: int = rule(50, ge=1)
+    seed: int = rule(0, ge=0, le=2**63 - 1)  # stored as int64
+    scenes: int = rule(5000, ge=1, le=MAX_SHARDS * 1000)
+    shard_size: int = rule(50, ge=1, le=100_000)
     # a shard running longer than this is stopped and recorded as failed; 0: generous auto
     # limit (10 min + 30 s per frame, about 3x the default preset's frame time)
-    shard_timeout_s: float = rule(0.0, ge=0.0)
+    shard_timeout_s: float = rule(0.0, ge=0.0, le=30 * 86_400.0)
 
-    RELATIONS: ClassVar = []
+    RELATIONS: ClassVar = [(f"scenes / shard_size <= {MAX_SHARDS:,} shards in one plan (a larger "
+                            f"shard_size, or several datasets)",
+                            lambda c: -(-c.scenes // c.shard_size) <= MAX_SHARDS)]
 
 
 # fields that do not change what a scene looks like (how many, how long one may take)

@@ -11,6 +11,7 @@ per file) and by the build's local pool (one job per shard).
 
 from __future__ import annotations
 
+import errno
 import logging
 import multiprocessing as mp
 import os
@@ -26,6 +27,10 @@ from typing import Any
 from .errors import one_line
 
 log = logging.getLogger(__name__)
+
+# a disk that is full or read-only fails every job alike: it stops the run (re-raised in the
+# parent as OSError), it is not blamed on the job (an ingested file would be rejected)
+DISK_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS)
 
 
 @dataclass
@@ -65,6 +70,11 @@ def _serve(conn, memory_mb: int | None) -> None:
             conn.send(("ok", fn(job)))
         except MemoryError:
             conn.send(("error", f"ran out of memory (limit {memory_mb} MB)"))
+        except OSError as exc:
+            if exc.errno not in DISK_ERRNOS:
+                conn.send(("error", one_line(f"{type(exc).__name__}: {exc}")))
+            else:  # not this job's fault: the whole run stops (the parent raises it)
+                conn.send(("disk", (exc.errno, exc.strerror, str(exc.filename or ""))))
         except Exception as exc:  # reported to the parent, the worker goes on
             tb = traceback.format_exc(limit=4).strip().splitlines()
             where = tb[-3].strip() if len(tb) >= 3 else ""
@@ -156,6 +166,8 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
                         status, value = slot.conn.recv()
                     except (EOFError, OSError):
                         status = "dead"  # the worker died while answering
+                    if status == "disk":
+                        raise OSError(*value)
                     if status in ("ok", "error"):
                         slot.job = None
                         slot.done += 1

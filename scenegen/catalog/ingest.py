@@ -28,6 +28,7 @@ from ..errors import GeometryError, ModelLoadError
 from ..posemath import symmetry
 from ..store import paths
 from ..store.hashing import sha256_file
+from ..store.manifest import atomic_write_text
 from . import cad
 from . import symmetry as estimator
 from .collision import build_collision
@@ -60,7 +61,7 @@ class ModelRecord:
     volume_m3: float
     sym_orders: list[int]
     sym_source: str
-    status: str  # "ok" | "rejected"
+    status: str  # "ok" | "rejected" | "duplicate" (byte-identical to an earlier file: one model)
     reason: str  # rejection reason, or what was repaired ("" when nothing)
     repaired: bool = False
     mesh_path: str = ""  # relative to the catalog dir
@@ -84,14 +85,23 @@ class IngestResult:
     def ok(self) -> list[ModelRecord]:
         return [r for r in self.records if r.status == "ok"]
 
+    @property
+    def rejected(self) -> list[ModelRecord]:
+        return [r for r in self.records if r.status == "rejected"]
+
+    @property
+    def duplicates(self) -> list[ModelRecord]:
+        return [r for r in self.records if r.status == "duplicate"]
+
     def summary(self) -> str:
         n_ok = sum(r.status == "ok" and not r.repaired for r in self.records)
         n_rep = sum(r.status == "ok" and r.repaired for r in self.records)
-        n_rej = sum(r.status == "rejected" for r in self.records)
         lines = [f"catalog: {len(self.records)} files in {self.seconds:.2f} s "
                  f"({self.cached} from cache) -> {self.catalog_dir}",
                  f"  {'ok':<10}{n_ok:>5}", f"  {'repaired':<10}{n_rep:>5}",
-                 f"  {'rejected':<10}{n_rej:>5}"]
+                 f"  {'rejected':<10}{len(self.rejected):>5}"]
+        if self.duplicates:
+            lines.append(f"  {'duplicate':<10}{len(self.duplicates):>5}")
         ok = [r for r in self.records if r.status == "ok"]
         n_lab = sum(r.sym_source == "label" for r in ok)
         n_est = sum(r.sym_source == "estimated" for r in ok)
@@ -99,8 +109,8 @@ class IngestResult:
         lines.append(f"  symmetry: {n_sym} of {len(ok)} symmetric; {n_est} estimated, "
                      f"{n_lab} hand-labelled")
         for r in self.records:
-            if r.repaired or r.status == "rejected":
-                tag = "repaired" if r.status == "ok" else "rejected"
+            if r.repaired or r.status != "ok":
+                tag = "repaired" if r.status == "ok" else r.status
                 lines.append(f"  {tag:<9} {r.source_path}: {r.reason}")
             if r.sym_note:
                 lines.append(f"  symmetry  {r.source_path}: {r.sym_note}")
@@ -187,11 +197,17 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
     records: list[ModelRecord | None] = []
     todo: list[tuple[int, tuple, Path]] = []
     cached = 0
+    first_of: dict[str, str] = {}  # sha256 -> the first file with those bytes
     for rel, path, reason in discover(root):
         if reason is not None:
             records.append(_rejected(rel, "", reason))
             continue
         digest = sha256_file(path)
+        if digest in first_of:  # the same geometry twice would be two models (and could sit
+            records.append(_rejected(rel, digest, f"byte-identical to {first_of[digest]}, which "
+                                                  f"is the model", status="duplicate"))
+            continue  # on both sides of the object-disjoint split)
+        first_of[digest] = rel
         label = hand.get(rel)
         key = hashlib.sha256(f"{params}\0{rel}\0{digest}\0{json.dumps(label)}".encode()).hexdigest()
         cache_file = out / "cache" / f"{key}.json"
@@ -205,7 +221,7 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
     cache_files = {k: c for k, _, c in todo}
     for k, rec in _run_all(todo, cfg, workers, progress):
         records[k] = rec
-        cache_files[k].write_text(json.dumps(dataclasses.asdict(rec)))
+        atomic_write_text(cache_files[k], json.dumps(dataclasses.asdict(rec)))
     done = [r for r in records if r is not None]
     parquet.write(out / paths.MODELS, [dataclasses.asdict(r) for r in done],
                   metadata={"catalog_params": params})
@@ -260,7 +276,7 @@ def write_models_info(out: Path, records: list[ModelRecord]) -> Path:
                       "scenegen_model_id": r.model_id, "sym_source": r.sym_source})
         info[str(k)] = entry
     path = out / "models_info.json"
-    path.write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(path, json.dumps(info, indent=1, sort_keys=True) + "\n")
     return path
 
 
@@ -284,13 +300,14 @@ def _from_cache(cache_file: Path, out: Path) -> ModelRecord | None:
     return rec
 
 
-def _rejected(rel: str, digest: str, reason: str, fmt: str = "") -> ModelRecord:
+def _rejected(rel: str, digest: str, reason: str, fmt: str = "",
+              status: str = "rejected") -> ModelRecord:
     return ModelRecord(model_id=model_id_for(rel, digest), source_path=rel, sha256=digest,
                        format=fmt or (cad.format_of(Path(rel)) or Path(rel).suffix.lstrip(".")),
                        units="", units_source="", scale=0.0, scale_policy="", extents=[0.0] * 3,
                        diameter=0.0, n_faces_source=0, n_faces_render=0, n_hulls=0,
                        watertight=False, volume_m3=0.0, sym_orders=[1, 1, 1], sym_source="",
-                       status="rejected", reason=reason)
+                       status=status, reason=reason)
 
 
 def _ingest_one(root: Path, rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig,
@@ -389,6 +406,6 @@ def estimate_catalog(catalog_dir: str | Path, cfg: CatalogConfig | None = None,
             est = estimator.estimate(m.vertices, m.faces, cfg)
             res = {"orders": est.orders_int, "note": est.note, "residuals": est.residuals,
                    "seconds": round(time.perf_counter() - t, 3)}
-            path.write_text(json.dumps(res, sort_keys=True))
+            atomic_write_text(path, json.dumps(res, sort_keys=True))
         result[rec.source_path] = (rec, res)
     return result

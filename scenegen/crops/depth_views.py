@@ -15,12 +15,14 @@ farthest at EPS; missing depth is 0.  depth_m = max - (n - EPS) / (1 - EPS) * (m
 from __future__ import annotations
 
 import hashlib
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
 from ..posemath import views
+from ..store.manifest import atomic_write_bytes
 
 EPS = 0.1
 DISTANCE_FACTOR = 3.0
@@ -121,9 +123,9 @@ def cached_depth_views(vertices: np.ndarray, faces: np.ndarray, n_views: int, si
             return {k: (z[k] if z[k].ndim else float(z[k])) for k in z.files}
     res = depth_views(vertices, faces, n_views, size)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, **res)
-    tmp.replace(path)
+    buf = io.BytesIO()  # whole in memory, then one atomic write (a full disk leaves nothing)
+    np.savez(buf, **res)
+    atomic_write_bytes(path, buf.getvalue())
     return res
 
 

@@ -40,13 +40,14 @@ class BuildReport:
     samples: int
     seconds: float = 0.0
     failures: list[str] = field(default_factory=list)
+    models_rejected: list[str] = field(default_factory=list)  # "path: reason" of each file
 
     @property
     def ok(self) -> bool:
-        """No failed, busy or unbuilt shard, no failed scene, and some samples if anything
-        was built."""
+        """No failed or busy shard, no failed scene, no rejected model file, and some
+        samples if anything was built."""
         return (self.shards_failed == 0 and self.scenes_failed == 0 and self.shards_busy == 0
-                and (self.samples > 0 or self.shards_built == 0))
+                and not self.models_rejected and (self.samples > 0 or self.shards_built == 0))
 
 
 def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
@@ -73,6 +74,7 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
         again.failures = report.failures + again.failures
         again.shards_skipped -= report.shards_built  # complete now because this build made them
         report = again
+    report.models_rejected = plan.get("models_rejected", [])
     report.seconds = time.perf_counter() - t0
     return report
 

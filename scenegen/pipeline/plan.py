@@ -74,11 +74,10 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
     import shutil
 
     from ..store import paths
-    from ..store.manifest import read_manifest
 
     out = Path(out)
     cfg.validate()
-    old = read_plan(out, required=False) or read_manifest(out)
+    old = _previous_plan(out, cfg, force)
     if old is not None and old.get("config_hash") != cfg.hash():
         if not force:
             raise BuildError(
@@ -99,6 +98,7 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
         "shard_size": cfg.dataset.shard_size,
         "models_dir": str(Path(models_dir).resolve()) if models_dir else "(bundled demo models)",
         "models": len(result.ok),
+        "models_rejected": [f"{r.source_path}: {r.reason}" for r in result.rejected],
         "shards": [{"index": i, "scenes": list(r)}
                    for i, r in enumerate(plan_shards(cfg.dataset.scenes, cfg.dataset.shard_size))],
     }
@@ -107,6 +107,29 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
     atomic_write_text(out / paths.PLAN, json.dumps(plan, indent=1, sort_keys=True))
     write_manifest(out, manifest_from(out, plan))
     return plan
+
+
+def _previous_plan(out: Path, cfg: Config, force: bool) -> dict | None:
+    """What OUT was planned with: plan.json, else manifest.json. A damaged one is rewritten
+    when the other says this config made it (or with `force`); otherwise the error says
+    which file and how to rebuild it."""
+    from ..errors import DamagedFileError
+    from ..store.manifest import read_manifest
+
+    found, damaged = [], []
+    for read in (lambda: read_plan(out, required=False), lambda: read_manifest(out)):
+        try:
+            doc = read()
+        except DamagedFileError as exc:
+            damaged.append(exc)
+            continue
+        if doc is not None:
+            found.append(doc)
+    if damaged and not force and not any(d.get("config_hash") == cfg.hash() for d in found):
+        raise damaged[0]
+    for exc in damaged:
+        log.warning("%s: writing it again", str(exc).split(": ", 1)[0])
+    return found[0] if found else None
 
 
 def read_plan(out: str | Path, required: bool = True) -> dict | None:
@@ -119,7 +142,10 @@ def read_plan(out: str | Path, required: bool = True) -> dict | None:
             return None
         raise UsageError(f"{out}: no plan.json; run `scenegen plan --out {out} ...` first "
                          f"(or `scenegen build`, which plans and builds)")
-    return json.loads(p.read_text())
+    from ..store.manifest import read_json
+
+    return read_json(p, "the build plan", "re-run `scenegen plan` (or `scenegen build`) with "
+                     "the same options and --force to write it again, or delete it")
 
 
 def plan_config(plan: dict) -> Config:

@@ -64,8 +64,9 @@ def _b64(png: bytes) -> str:
 
 
 def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 24,
-           frames: int = 4) -> tuple[Path, dict, bool]:
-    """Write OUT/qa/report.html and qa.json; returns (report path, figures dict, all passed)."""
+           frames: int = 4, report_dir: str | Path | None = None) -> tuple[Path, dict, bool]:
+    """Write report.html and qa.json into `report_dir` (default OUT/qa); returns (report
+    path, figures dict, all passed)."""
     from jinja2 import Template
 
     from .. import __version__, dataset
@@ -266,7 +267,7 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
            "sample": {k: v for k, v in info.items() if k not in ("ious", "decoded", "columns")},
            "figures": figures_json,
            "seconds": round(time.perf_counter() - t0, 1)}
-    qa_dir = out / "qa"
+    qa_dir = Path(report_dir) if report_dir is not None else out / "qa"
     qa_dir.mkdir(parents=True, exist_ok=True)
     (qa_dir / "qa.json").write_text(json.dumps(doc, indent=1, sort_keys=True, default=str) + "\n")
     html = Template(PAGE, autoescape=True).render(

@@ -39,8 +39,8 @@ def read_manifest(out: str | Path) -> dict | None:
     if not p.exists():
         return None
     return read_json(p, "the dataset manifest",
-                     f"`scenegen status {out}` or a re-run of the build rewrites it from the "
-                     f"shards' records (or delete it)")
+                     f"re-running the build command (or `scenegen finalize {out}` on a cluster "
+                     f"build) writes it again from the shards' records")
 
 
 def write_manifest(out: str | Path, manifest: dict) -> None:
@@ -48,12 +48,19 @@ def write_manifest(out: str | Path, manifest: dict) -> None:
 
 
 def atomic_write_text(path: Path, text: str) -> None:
+    atomic_write_bytes(path, text.encode())
+
+
+def atomic_write_bytes(path: Path, data: bytes) -> None:
     """Write to a temporary name beside `path`, then rename it into place; nothing is left
-    behind when the write fails (a full disk, a read-only folder)."""
+    behind when the write fails, and the error names `path` (a full disk reports no file)."""
     tmp = paths.temp_beside(path, os.getpid())
     try:
-        tmp.write_text(text)
+        tmp.write_bytes(data)
         os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
