@@ -41,16 +41,32 @@ class Stopped(BaseException):
         return f"stopped by {self.name}" + (f": {self.detail}" if self.detail else "")
 
 
-_state = {"deferred": 0, "pending": None}
+# "deferred": inside `deferred()`; "blender": Blender is loaded in this process, so Python
+# may be running under its C code anywhere (add-on registration, render and property
+# callbacks), which prints and swallows what is raised there: a signal is only noted then,
+# and raised at the next `check()` (each scene, each render call).
+_state = {"deferred": 0, "blender": False, "pending": None}
 
 
 def _raise_stopped(signum, frame):
     for s in SIGNALS:  # the first signal stops the run; more while it unwinds change nothing
         signal.signal(s, signal.SIG_IGN)
-    if _state["deferred"]:
-        _state["pending"] = signum  # raised when the deferred call returns
+    if _state["deferred"] or _state["blender"]:
+        _state["pending"] = signum
         return
     raise Stopped(signum)
+
+
+def blender_loading() -> None:
+    """Called just before `import bpy`: from now on signals are raised at `check()` only."""
+    _state["blender"] = True
+
+
+def check() -> None:
+    """Raise Stopped if a signal arrived while it could not be raised."""
+    if _state["pending"] is not None and not _state["deferred"]:
+        signum, _state["pending"] = _state["pending"], None
+        raise Stopped(signum)
 
 
 @contextlib.contextmanager
@@ -63,9 +79,7 @@ def deferred():
         yield
     finally:
         _state["deferred"] -= 1
-    if not _state["deferred"] and _state["pending"] is not None:
-        signum, _state["pending"] = _state["pending"], None
-        raise Stopped(signum)
+    check()
 
 
 @contextlib.contextmanager
@@ -84,14 +98,6 @@ def worker_signals(parent_pid: int) -> None:
     die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _raise_stopped)
-
-
-def quiet_helper(parent_pid: int) -> None:
-    """In a helper process (the multiprocessing manager): die with the parent, which alone
-    handles SIGINT and SIGTERM and shuts the helper down."""
-    die_with_parent(parent_pid)
-    for s in SIGNALS:
-        signal.signal(s, signal.SIG_IGN)
 
 
 def die_with_parent(parent_pid: int) -> None:

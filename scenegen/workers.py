@@ -52,7 +52,18 @@ def _worker(conn, memory_mb: int | None, parent_pid: int) -> None:
         return
 
 
+_CONN = None  # in a worker: the pipe to its parent (report_progress writes to it)
+
+
+def report_progress(message) -> None:
+    """From inside a job: send `message` to the parent's `on_progress` (nothing elsewhere)."""
+    if _CONN is not None:
+        _CONN.send(("progress", message))
+
+
 def _serve(conn, memory_mb: int | None) -> None:
+    global _CONN
+    _CONN = conn
     if memory_mb:
         import resource
 
@@ -123,7 +134,8 @@ class _Slot:
 def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
                  timeout_s: float | None = None, memory_mb: int | None = None,
                  retries: int = 0,
-                 describe: Callable[[int], str] | None = None, max_tasks: int | None = None
+                 describe: Callable[[int], str] | None = None, max_tasks: int | None = None,
+                 on_progress: Callable[[int, Any], None] | None = None
                  ) -> Iterator[tuple[int, Any]]:
     """Yield (job index, fn(job) or Failure) as jobs finish, in completion order.
 
@@ -131,7 +143,8 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
     each job; a job whose worker crashed or timed out is tried again up to `retries` times
     (a Python exception is not retried: it would raise again). `describe(i)` adds context to
     a crash reason (e.g. the last stage a shard logged); `max_tasks` replaces a worker after
-    that many jobs (a renderer's memory stays flat)."""
+    that many jobs (a renderer's memory stays flat); `on_progress(i, message)` receives what
+    job i sends with `report_progress` while it runs."""
     ctx = mp.get_context("spawn")
     pending = deque(range(len(jobs)))
     attempts = [0] * len(jobs)
@@ -168,6 +181,10 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
                         status = "dead"  # the worker died while answering
                     if status == "disk":
                         raise OSError(*value)
+                    if status == "progress":
+                        if on_progress is not None:
+                            on_progress(i, value)
+                        continue
                     if status in ("ok", "error"):
                         slot.job = None
                         slot.done += 1

@@ -5,6 +5,7 @@ import signal
 import time
 
 import pytest
+from helpers import descendants
 
 from scenegen.workers import Failure, run_isolated
 
@@ -86,25 +87,6 @@ def test_corrupt_copies_of_real_cad_files_cost_only_themselves(tmp_path, gmsh_bo
     print({n: (r.status, r.reason[:80]) for n, r in recs.items() if not n.startswith("good")})
 
 
-def _descendants(pid: int) -> list[int]:
-    kids, found = {pid}, []
-    changed = True
-    while changed:
-        changed = False
-        for d in os.listdir("/proc"):
-            if not d.isdigit():
-                continue
-            try:
-                ppid = int(open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()[1])
-            except (OSError, IndexError, ValueError):
-                continue
-            if ppid in kids and int(d) not in kids:
-                kids.add(int(d))
-                found.append(int(d))
-                changed = True
-    return found
-
-
 def _has_open(pid: int, name: str) -> bool:
     """Whether process pid holds a file called `name` open (a shard worker keeps its log)."""
     try:
@@ -141,7 +123,7 @@ def test_worker_killed_mid_shard_fails_that_shard_and_a_rerun_completes_it(tmp_p
     while kills < 2 and time.monotonic() - t0 < 240 and build.poll() is None:
         attempts = log0.read_text().count("rendering") if log0.exists() else 0
         if attempts > kills:  # shard 0 is rendering (first try, then its retry): kill it
-            for pid in _descendants(build.pid):
+            for pid in descendants(build.pid):
                 if _has_open(pid, "shard-00000.log"):
                     os.kill(pid, signal.SIGKILL)
                     kills += 1

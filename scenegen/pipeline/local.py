@@ -11,15 +11,13 @@ worker logs to OUT/logs/shard-NNNNN.log.
 from __future__ import annotations
 
 import logging
-import multiprocessing as mp
 import os
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import Config
-from ..stopping import Stopped, quiet_helper
+from ..stopping import Stopped
 from ..store import paths
 from ..store.manifest import write_manifest
 from ..workers import Failure, run_isolated
@@ -141,9 +139,7 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
 
 def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_frames: bool,
               progress: bool, report: BuildReport, manifest: dict) -> None:
-    """The shards `todo` in supervised workers, with a progress bar fed through a queue."""
-    from multiprocessing.managers import SyncManager
-
+    """The shards `todo` in supervised workers; a progress bar fed by each scene's message."""
     from tqdm import tqdm
 
     from . import records
@@ -155,37 +151,25 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_
     # `default` on 2 cores (docs/PERFORMANCE.md): 2 workers x 2 threads 1,450 crops/core-h,
     # 1 x 2 1,324, 2 x 1 1,224: the other process fills the cores during serial phases.
     log.info("%d shards to build on %d workers", len(todo), workers)
-    ctx = mp.get_context("spawn")
     bar = tqdm(total=sum(ranges[i][1] - ranges[i][0] for i in todo), desc="scenes",
                unit="scene", disable=not progress, dynamic_ncols=True)
     started = time.perf_counter()
     counters = {"samples": 0, "failed": 0}
-    manager = SyncManager(ctx=ctx)
-    manager.start(quiet_helper, (os.getpid(),))  # ignores the signals its parent handles
+
+    def scene_done(_, msg: dict) -> None:
+        counters["samples"] += msg["samples"]
+        counters["failed"] += msg["failed"]
+        rate = counters["samples"] / max((time.perf_counter() - started) / 60.0, 1e-9)
+        bar.set_postfix(samples=counters["samples"], per_min=f"{rate:.0f}",
+                        failed=counters["failed"], refresh=False)
+        bar.update(1)
+
+    jobs = [ShardJob(str(out), i, keep_frames) for i in todo]
     try:
-        queue = manager.Queue()
-
-        def pump():
-            while True:
-                try:
-                    msg = queue.get()
-                except (EOFError, OSError):  # the manager is gone: the run is stopping
-                    return
-                if msg is None:
-                    return
-                counters["samples"] += msg["samples"]
-                counters["failed"] += msg["failed"]
-                rate = counters["samples"] / max((time.perf_counter() - started) / 60.0, 1e-9)
-                bar.set_postfix(samples=counters["samples"], per_min=f"{rate:.0f}",
-                                failed=counters["failed"], refresh=False)
-                bar.update(1)
-
-        th = threading.Thread(target=pump, daemon=True)
-        th.start()
-        jobs = [ShardJob(str(out), i, keep_frames, queue) for i in todo]
         for k, res in run_isolated(pool_job, jobs, workers=workers,
                                    timeout_s=shard_timeout(cfg), retries=1,
-                                   describe=lambda k: _last_log_line(out, todo[k]), max_tasks=1):
+                                   describe=lambda k: _last_log_line(out, todo[k]), max_tasks=1,
+                                   on_progress=scene_done):
             i = todo[k]
             if isinstance(res, Failure):  # the worker died: it could not write its record
                 rec = records.read_record(out, i) or {}
@@ -197,11 +181,8 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_
             _count(report, i, res)
             manifest["shards"][i] = manifest_entry(out, plan["shards"][i])
             write_manifest(out, manifest)
-        queue.put(None)
-        th.join(timeout=5)
     finally:
         bar.close()
-        manager.shutdown()
 
 
 def _count(report: BuildReport, i: int, res: dict) -> None:

@@ -17,7 +17,6 @@ import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from ..errors import UsageError, one_line
 from ..logs import log_to_file
@@ -69,7 +68,7 @@ def _clear_attempt(out: Path, index: int) -> None:
 
 
 def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
-                      keep_frames: bool = False, progress_queue=None) -> dict:
+                      keep_frames: bool = False, progress=None) -> dict:
     """Build shard `index` of OUT's plan unless complete; returns its status record.
 
     The record's "status" is "complete" (built now, or "skipped": true when it already was),
@@ -101,7 +100,7 @@ def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
                 try:
                     _clear_attempt(out, index)
                     entry = run_shard(out, index, rng, plan_config(plan), keep_frames=keep_frames,
-                                      progress_queue=progress_queue, threads=threads)
+                                      progress=progress, threads=threads)
                 except Stopped as stop:  # SIGTERM / SIGINT: say so, not "running", then stop
                     log.warning("shard %d stopped by %s", index, stop.name)
                     records.write_record(out, index, {
@@ -137,11 +136,13 @@ class ShardJob:
     out: str
     index: int
     keep_frames: bool = False
-    progress_queue: Any = None  # a manager queue proxy: one message per scene
 
 
 def pool_job(job: ShardJob) -> dict:
-    """A local pool worker's job (pipeline.local): one planned shard."""
+    """A local pool worker's job (pipeline.local): one planned shard, a progress message per
+    scene sent to the pool (workers.report_progress)."""
+    from ..workers import report_progress
+
     clean_sys_path()
     return run_planned_shard(Path(job.out), job.index, keep_frames=job.keep_frames,
-                             progress_queue=job.progress_queue)
+                             progress=report_progress)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import stopping
 from ..config import Config
 from ..scene.spec import SceneSpec
 from ..store import paths, schema
@@ -25,7 +26,7 @@ log = logging.getLogger(__name__)
 
 
 def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
-              keep_frames: bool = False, progress_queue=None, threads: int | None = None) -> dict:
+              keep_frames: bool = False, progress=None, threads: int | None = None) -> dict:
     """Build one shard; returns its manifest entry (status "complete").
 
     `threads` sets Cycles' threads for this run only (a scheduler's CPUs per task); it does
@@ -60,6 +61,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     stages["setup"] = time.perf_counter() - t0
     try:
         for s in range(*scene_range):
+            stopping.check()  # a SIGTERM noted while Blender ran
             spec = sample_scene(cfg, recs, cfg.dataset.seed, s)
             rows, skipped, render_s, crop_s, thumb = [], 0, 0.0, 0.0, b""
             try:
@@ -93,8 +95,8 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                 rows = []
             crop_rows += rows
             scene_table.append(scene_row(spec, len(rows), skipped, render_s, crop_s, thumb))
-            if progress_queue is not None:
-                progress_queue.put({"samples": len(rows), "failed": int(spec["status"] != "ok")})
+            if progress is not None:
+                progress({"samples": len(rows), "failed": int(spec["status"] != "ok")})
     finally:
         renderer.close()
         for k in ("scene_build", "render", "readback"):

@@ -24,7 +24,7 @@ from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
 from ..config import RenderPreset
 from ..logs import quiet_c_output
-from ..stopping import deferred
+from ..stopping import blender_loading, deferred
 from . import convert
 from .exr import CLIP_END, read_exr, read_exr_normals
 
@@ -40,7 +40,9 @@ class Frame:
 
 
 def _bpy():
-    import bpy  # the package's only import of bpy (materials.py imports it once this ran)
+    blender_loading()  # Blender would print and swallow a Stopped raised under its C code
+    with deferred():
+        import bpy  # the package's only import of bpy (materials.py imports it once this ran)
 
     return bpy
 
