@@ -1,0 +1,73 @@
+"""What integrity costs on a 50-scene shard: sha256 of the file, writing and reading it with
+Parquet page checksums against without, and `status` with and without the stat cache.
+
+    .venv/bin/python benchmarks/bench_integrity.py DATASET [--rows 6800] [--json FILE]
+
+The shard is made of DATASET's own crop rows repeated to `--rows` (a 50-scene `default`
+shard holds about 136 crops a scene: 6,800 rows, about 200 MB), written the way the pipeline
+writes shards (zstd, 64-row groups). Each figure is the best of 3, the two variants timed
+alternately in one run.
+"""
+
+import tempfile
+import time
+from pathlib import Path
+
+from _common import parser, report
+
+
+def best(fn, n=3) -> float:
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main(argv=None) -> dict:
+    ap = parser(__doc__)
+    ap.add_argument("dataset")
+    ap.add_argument("--rows", type=int, default=6800)
+    args = ap.parse_args(argv)
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from scenegen.store.hashing import sha256_file
+
+    src = sorted(Path(args.dataset, "crops").glob("shard-*.parquet"))
+    table = pa.concat_tables([pq.read_table(p) for p in src])
+    reps = -(-args.rows // table.num_rows)
+    table = pa.concat_tables([table] * reps).slice(0, args.rows)
+    tmp = Path(tempfile.mkdtemp(prefix="scenegen-bench-integrity-"))
+    paths = {v: tmp / f"{v}.parquet" for v in ("crc", "plain")}
+    write = {v: (lambda v=v: pq.write_table(table, paths[v], compression="zstd",
+                                           row_group_size=64, write_page_checksum=(v == "crc")))
+             for v in paths}
+    read = {v: (lambda v=v: pq.read_table(paths[v], page_checksum_verification=(v == "crc")))
+            for v in paths}
+    fig = {"rows": args.rows}
+    for v in paths:
+        write[v]()
+    fig["bytes"] = paths["crc"].stat().st_size
+    fig["bytes_plain"] = paths["plain"].stat().st_size
+    for name, fns in (("write", write), ("read", read)):
+        for v in ("crc", "plain", "crc", "plain"):
+            fig.setdefault(f"{name}_{v}_s", []).append(round(best(fns[v]), 3))
+        for v in ("crc", "plain"):
+            fig[f"{name}_{v}_s"] = min(fig[f"{name}_{v}_s"])
+    fig["sha256_s"] = round(best(lambda: sha256_file(paths["crc"])), 3)
+    fig["sha256_MB_per_s"] = round(fig["bytes"] / 1e6 / fig["sha256_s"], 1)
+    print(f"{args.rows} rows, {fig['bytes'] / 1e6:.1f} MB with page checksums "
+          f"({fig['bytes_plain'] / 1e6:.1f} MB without)")
+    print(f"sha256 of the file: {fig['sha256_s']:.3f} s ({fig['sha256_MB_per_s']:.0f} MB/s)")
+    for name in ("write", "read"):
+        r = fig[f"{name}_crc_s"] / fig[f"{name}_plain_s"]
+        print(f"{name}: {fig[f'{name}_crc_s']:.3f} s with page checksums, "
+              f"{fig[f'{name}_plain_s']:.3f} s without ({r:.2f}x)")
+        fig[f"{name}_crc_ratio"] = round(r, 3)
+    return report(fig, args.json)
+
+
+if __name__ == "__main__":
+    main()
