@@ -170,15 +170,17 @@ def test_demo_models_carry_their_hand_labelled_symmetry(demo_catalog):
     assert all(np.linalg.norm(r.extents) < 0.3 for r in recs.values())
 
 
-def test_ingest_command_exits_nonzero_only_when_nothing_is_usable(tmp_path, capsys):
+def test_ingest_command_exits_nonzero_while_any_file_is_rejected(tmp_path, capsys):
     src = tmp_path / "models"
     src.mkdir()
     (src / "broken.stl").write_bytes(b"solid x\nfacet nonsense\n")
     assert cli.main(["models", "ingest", str(src), "--out", str(tmp_path / "cat")]) == 1
     trimesh.creation.box((3, 3, 3)).export(src / "ok.stl")
-    assert cli.main(["models", "ingest", str(src), "--out", str(tmp_path / "cat")]) == 0
+    assert cli.main(["models", "ingest", str(src), "--out", str(tmp_path / "cat")]) == 1
     out = capsys.readouterr().out
     assert "broken.stl" in out and "rejected" in out
+    (src / "broken.stl").unlink()
+    assert cli.main(["models", "ingest", str(src), "--out", str(tmp_path / "cat")]) == 0
 
 
 def test_bytecode_caches_and_hidden_folders_are_not_models(tmp_path):

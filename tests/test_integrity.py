@@ -328,7 +328,7 @@ def test_duplicate_and_rejected_model_files(tmp_path):
     res = _cli("models", "ingest", models, "--out", tmp_path / "cat", "--workers", 1)
     assert res.returncode == 1, res.stdout + res.stderr
     assert "duplicate same_nut_again.ply: byte-identical to nut.ply" in res.stdout, res.stdout
-    assert "rejected broken.stl" in res.stdout and "1 of 4 files rejected" in res.stderr
+    assert "rejected  broken.stl" in res.stdout and "1 of 4 files rejected" in res.stderr
     recs = {r.source_path: r for r in catalog.read_catalog(tmp_path / "cat")}
     assert [p for p, r in recs.items() if r.status == "ok"] == ["nut.ply", "washer.ply"]
     info = json.loads((tmp_path / "cat" / "models_info.json").read_text())

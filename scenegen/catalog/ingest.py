@@ -72,6 +72,9 @@ class ModelRecord:
     sym_note: str = ""  # e.g. a hand label that disagrees with the estimate
     # 4x4 row-major: model-frame metres = T @ [x, y, z, 1] of the source file's own coordinates
     source_to_model: list[float] = field(default_factory=lambda: np.eye(4).ravel().tolist())
+    # BOP object id: given at the model's first ingest into this catalog, never changed or
+    # reused (OBJ_IDS); 0 for a file that is not a usable model
+    obj_id: int = 0
 
 
 @dataclass
@@ -193,6 +196,10 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
     for sub in ("models", "collision", "cache"):
         (out / sub).mkdir(parents=True, exist_ok=True)
     hand = load_labels(labels)
+    bop = bop_folder(root)
+    if bop is not None:  # a BOP model folder: mm, its symmetries as hand labels (yours win)
+        cfg = dataclasses.replace(cfg, units="mm")
+        hand = {**bop["labels"], **hand}
     params = json.dumps({"v": CATALOG_VERSION, **dataclasses.asdict(cfg)}, sort_keys=True)
     records: list[ModelRecord | None] = []
     todo: list[tuple[int, tuple, Path]] = []
@@ -222,12 +229,75 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
     for k, rec in _run_all(todo, cfg, workers, progress):
         records[k] = rec
         atomic_write_text(cache_files[k], json.dumps(dataclasses.asdict(rec)))
-    done = [r for r in records if r is not None]
+    done = assign_obj_ids(out, [r for r in records if r is not None],
+                          bop["obj_ids"] if bop is not None else {})
     parquet.write(out / paths.MODELS, [dataclasses.asdict(r) for r in done],
                   metadata={"catalog_params": params})
     write_models_info(out, done)
     return IngestResult(records=done, seconds=time.perf_counter() - t0, cached=cached,
                         catalog_dir=out)
+
+
+OBJ_IDS = "obj_ids.json"  # in the catalog folder: {"ids": {model_id: obj_id}, "next": n}
+
+
+def assign_obj_ids(out: Path, records: list[ModelRecord], wanted: dict[str, int]) -> list[ModelRecord]:
+    """Give every usable model its obj_id: the one it got at its first ingest into this
+    catalog (OUT/obj_ids.json), else the next unused one (in model_id order), else the id its
+    BOP file name carries (`wanted`, by source path) when no other model holds it. An id,
+    once given, is never given to another model, even after its model is removed."""
+    reg_path = out / OBJ_IDS
+    reg = {"ids": {}, "next": 1}
+    if reg_path.exists():
+        reg = json.loads(reg_path.read_text())
+    ids: dict[str, int] = reg["ids"]
+    taken = set(ids.values())
+    for r in sorted((r for r in records if r.status == "ok"), key=lambda r: r.model_id):
+        if r.model_id not in ids:
+            want = wanted.get(r.source_path)
+            if want is not None and want not in taken:
+                ids[r.model_id] = want
+            else:
+                while reg["next"] in taken:
+                    reg["next"] += 1
+                ids[r.model_id] = reg["next"]
+            taken.add(ids[r.model_id])
+        r.obj_id = ids[r.model_id]
+    reg["next"] = max([reg["next"], *[v + 1 for v in taken]])
+    atomic_write_text(reg_path, json.dumps(reg, indent=1, sort_keys=True) + "\n")
+    return records
+
+
+def bop_folder(root: Path) -> dict | None:
+    """A BOP model folder (`models_info.json` beside `obj_NNNNNN.ply`): obj ids by file name,
+    and the symmetries of models_info.json as hand labels about the file's own axes (BOP
+    models are expressed in their symmetry frame); None for any other folder."""
+    info_path = root / "models_info.json"
+    plys = sorted(root.glob("obj_*.ply"))
+    if not info_path.exists() or not plys:
+        return None
+    try:
+        info = json.loads(info_path.read_text())
+    except ValueError as exc:
+        raise ModelLoadError(info_path, f"not valid JSON ({exc}); a BOP models_info.json is "
+                                        f"{{obj_id: {{diameter, symmetries_*...}}}}") from None
+    out = {"obj_ids": {}, "labels": {}, "notes": {}}
+    for p in plys:
+        m = re.fullmatch(r"obj_(\d+)\.ply", p.name)
+        if not m:
+            continue
+        obj_id = int(m.group(1))
+        out["obj_ids"][p.name] = obj_id
+        entry = info.get(str(obj_id))
+        if entry is None:
+            continue
+        try:
+            orders = symmetry.orders_to_ints(symmetry.from_bop(entry))
+        except ValueError as exc:  # a symmetry about an axis that is not a model axis
+            log.warning("%s: its BOP symmetries are not used (%s); estimated instead", p, exc)
+            continue
+        out["labels"][p.name] = {"sym_orders": orders, "source": "BOP models_info.json"}
+    return out
 
 
 def _ingest_job(args) -> ModelRecord:
@@ -263,18 +333,18 @@ def _run_all(todo: list, cfg: CatalogConfig, workers: int | None, progress: bool
 
 
 def write_models_info(out: Path, records: list[ModelRecord]) -> Path:
-    """BOP models_info.json for the usable models: obj_id 1.. in model_id order, sizes in mm,
+    """BOP models_info.json for the usable models, keyed by their stable obj_id, sizes in mm,
     symmetries about the model frame (whose origin lies on the symmetry axes)."""
     info = {}
-    ok = sorted((r for r in records if r.status == "ok"), key=lambda r: r.model_id)
-    for k, r in enumerate(ok, start=1):
+    ok = sorted((r for r in records if r.status == "ok"), key=lambda r: r.obj_id)
+    for r in ok:
         e = np.asarray(r.extents) * 1000.0
         entry = symmetry.to_bop(r.sym_orders, r.diameter)
         lo = _model_min_mm(out, r)
         entry.update({"min_x": lo[0], "min_y": lo[1], "min_z": lo[2],
                       "size_x": float(e[0]), "size_y": float(e[1]), "size_z": float(e[2]),
                       "scenegen_model_id": r.model_id, "sym_source": r.sym_source})
-        info[str(k)] = entry
+        info[str(r.obj_id)] = entry
     path = out / "models_info.json"
     atomic_write_text(path, json.dumps(info, indent=1, sort_keys=True) + "\n")
     return path

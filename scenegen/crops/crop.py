@@ -1,11 +1,12 @@
 """The cropper: one training sample per visible object per camera (BOP visibility fields).
 
-Visible mask: rendered instance ids. Amodal silhouette: the normalised mesh projected with the
-pose and rasterised (one cv2.fillConvexPoly per front-facing triangle, 4x supersampled,
-a pixel in when at least half covered), within the frame. `visib_fract` =
-px_count_visib / px_count_all, as BOP defines it. Bounding boxes are
-[x, y, w, h] in frame pixels: `bbox_obj` of the projected model clipped to the frame,
-`bbox_visib` of the visible mask.
+Visible mask: rendered instance ids. Whole (amodal) silhouette: the normalised mesh projected
+with the pose and rasterised (one cv2.fillConvexPoly per front-facing triangle, 4x
+supersampled, a pixel in when at least half covered) on a canvas three times the frame, so
+its part outside the frame counts, as in BOP. `visib_fract` = px_count_visib / px_count_all
+and boxes [x, y, w = x_max - x_min, h = y_max - y_min] in frame pixels, both as the BOP
+toolkit computes them: `bbox_obj` of the whole silhouette (not clipped), `bbox_visib` of the
+visible mask.
 
 The crop is a square of side `longest bbox side * (1 + context_margin)` centred on the
 unclipped projected bbox, then shifted to lie inside the frame where it fits (as a real
@@ -30,14 +31,20 @@ SUPERSAMPLE = 4
 
 
 def amodal_mask(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, R: np.ndarray,
-                t: np.ndarray, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
-    """(mask (H, W) bool, projected vertices (N, 3) [u, v, z]) of a mesh at pose (R, t).
+                t: np.ndarray, width: int, height: int, pad: tuple[int, int] = (0, 0)
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(mask (H + 2 pad_y, W + 2 pad_x) bool, projected vertices (N, 3) [u, v, z]) of a mesh
+    at pose (R, t). `pad` widens the canvas on every side (frame pixel (0, 0) is mask pixel
+    (pad_y, pad_x)), so the part of a silhouette outside the frame is counted too, as BOP
+    counts it (its toolkit renders into a canvas 3x the image: pad = (W, H)).
 
     The silhouette is the union of the projected triangles. cv2.fillPoly over many polygons
     uses an even-odd rule (overlaps cancel), so each triangle is filled on its own; for a
     closed mesh the front-facing ones already cover the silhouette, which halves the work.
     """
     uvz = project(K, R, t, np.asarray(vertices, dtype=np.float64))
+    px, py = pad
+    width, height = width + 2 * px, height + 2 * py
     faces = np.asarray(faces)
     front = uvz[:, 2] > 1e-3
     tri = uvz[faces]  # (F, 3, 3)
@@ -51,7 +58,7 @@ def amodal_mask(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, R: np.nd
     mask = np.zeros((height, width), bool)
     if not ok.any():
         return mask, uvz
-    uv = tri[ok, :, :2]
+    uv = tri[ok, :, :2] + [px, py]
     # only the object's bounding box, 4x supersampled: cv2 fills every pixel an edge touches
     # (half a pixel of dilation); at 4x that is 1/8 px, and a pixel is in when >= half covered
     x0 = int(max(np.floor(uv[..., 0].min()), 0))
@@ -72,21 +79,20 @@ def amodal_mask(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, R: np.nd
     return mask, uvz
 
 
-def bbox_of_mask(mask: np.ndarray) -> list[int]:
+def bbox_of_mask(mask: np.ndarray, offset: tuple[int, int] = (0, 0)) -> list[int]:
+    """BOP's box of a mask's pixels: [x_min, y_min, x_max - x_min, y_max - y_min] (its
+    misc.calc_2d_bbox), minus `offset` (a padded canvas); [-1, -1, -1, -1] when empty."""
     ys, xs = np.nonzero(mask)
     if len(xs) == 0:
-        return [0, 0, 0, 0]
-    return [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)]
+        return [-1, -1, -1, -1]
+    return [int(xs.min()) - offset[0], int(ys.min()) - offset[1], int(xs.max() - xs.min()),
+            int(ys.max() - ys.min())]
 
 
-def bbox_of_points(uv: np.ndarray, width: int, height: int, clip: bool = True) -> list[float]:
+def bbox_of_points(uv: np.ndarray) -> list[float]:
+    """[x, y, w, h] of projected points, unclipped floats (what the crop window is cut by)."""
     x0, y0 = uv[:, 0].min(), uv[:, 1].min()
     x1, y1 = uv[:, 0].max(), uv[:, 1].max()
-    if clip:
-        x0, x1 = np.clip([x0, x1], 0, width - 1)
-        y0, y1 = np.clip([y0, y1], 0, height - 1)
-        return [int(np.floor(x0)), int(np.floor(y0)), int(np.ceil(x1) - np.floor(x0) + 1),
-                int(np.ceil(y1) - np.floor(y0) + 1)]
     return [float(x0), float(y0), float(x1 - x0), float(y1 - y0)]
 
 
@@ -145,10 +151,16 @@ def _inside(start: float, side: float, extent: int) -> float:
     return min(max(start, lo), hi)
 
 
-def visibility(visible: np.ndarray, amodal: np.ndarray) -> dict:
-    """BOP visibility fields from the visible and amodal masks of one object."""
-    amodal = amodal | visible  # rasterisation may miss a rendered edge pixel
+def visibility(visible: np.ndarray, amodal: np.ndarray, pad: tuple[int, int] = (0, 0)) -> dict:
+    """BOP's visibility fields of one object from its visible mask (H, W) and its whole
+    silhouette on a canvas padded by `pad` (amodal_mask): px_count_all counts the silhouette
+    outside the frame too, bbox_obj is its unclipped box; `in_frame` is its pixels within."""
+    px, py = pad
+    H, W = visible.shape
+    amodal = amodal.copy()
+    amodal[py:py + H, px:px + W] |= visible  # rasterisation may miss a rendered edge pixel
     px_all, px_vis = int(amodal.sum()), int(visible.sum())
     return {"px_count_all": px_all, "px_count_visib": px_vis,
+            "in_frame": int(amodal[py:py + H, px:px + W].sum()),
             "visib_fract": float(px_vis / px_all) if px_all else 0.0,
-            "bbox_visib": bbox_of_mask(visible)}
+            "bbox_obj": bbox_of_mask(amodal, pad), "bbox_visib": bbox_of_mask(visible)}

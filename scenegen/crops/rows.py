@@ -31,15 +31,15 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
             rec = models[obj["model_id"]]
             verts, faces = meshes[obj["model_id"]]
             R, t = model_to_camera(obj, cam)
-            amodal, uvz = crop.amodal_mask(verts, faces, K, R, t, W, H)
+            amodal, uvz = crop.amodal_mask(verts, faces, K, R, t, W, H, pad=(W, H))
             visible = fr.instance == obj["instance_index"] + 1
-            vis = crop.visibility(visible, amodal)
-            if vis["px_count_all"] == 0:
+            vis = crop.visibility(visible, amodal, pad=(W, H))
+            if vis["in_frame"] == 0:
                 continue  # not in this frame at all
             if vis["visib_fract"] < cc.min_visib_fract or vis["px_count_visib"] < cc.min_px_visib:
                 skipped += 1
                 continue
-            box = crop.bbox_of_points(uvz[:, :2], W, H, clip=False)
+            box = crop.bbox_of_points(uvz[:, :2])
             c = crop.make_crop(fr.rgb, fr.depth, visible, K, box, cc)
             q = matrix_to_quat(R)
             q_allo = matrix_to_quat(allocentric(R, t))
@@ -48,7 +48,7 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 "scene_id": spec["scene_id"], "scene_index": spec["scene_index"],
                 "dataset_seed": spec["dataset_seed"], "camera_index": cam["index"],
                 "camera_kind": cam["kind"], "instance_index": obj["instance_index"],
-                "model_id": obj["model_id"], "image_size": [W, H],
+                "model_id": obj["model_id"], "obj_id": rec.obj_id, "image_size": [W, H],
                 "cam_K": K.ravel().tolist(), "crop_box": c.crop_box,
                 "crop_K": c.crop_K.ravel().tolist(), "crop_size": cc.size,
                 "rgb": encode_rgb(c.rgb),
@@ -58,7 +58,7 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 "cam_R_m2c": R.ravel().tolist(), "cam_t_m2c": t.tolist(),
                 "quat_m2c": q.tolist(), "quat_allo": q_allo.tolist(),
                 "cam_R_w2c": R_wc.ravel().tolist(), "cam_t_w2c": t_wc.tolist(),
-                "bbox_obj": crop.bbox_of_points(uvz[:, :2], W, H, clip=True),
+                "bbox_obj": vis["bbox_obj"],
                 "bbox_visib": vis["bbox_visib"], "px_count_all": vis["px_count_all"],
                 "px_count_visib": vis["px_count_visib"], "visib_fract": vis["visib_fract"],
                 "sym_orders": list(rec.sym_orders), "sym_source": rec.sym_source,
@@ -115,7 +115,7 @@ def render_regions(spec: SceneSpec, meshes: dict[str, tuple[np.ndarray, np.ndarr
             if not (uvz[:, 2] > 1e-3).all():
                 behind = True
                 break
-            box = crop.bbox_of_points(uvz[:, :2], W, H, clip=False)
+            box = crop.bbox_of_points(uvz[:, :2])
             if box[0] > W or box[1] > H or box[0] + box[2] < 0 or box[1] + box[3] < 0:
                 continue  # not in this frame
             x0, y0, side = crop.crop_window(box, W, H, cfg.crops)

@@ -69,6 +69,8 @@ def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None
           metadata: dict[str, Any] | None = None, row_group_size: int | None = None) -> int:
     """Write rows (a list of dicts) atomically; returns the file size in bytes."""
     path = Path(path)
+    if schema is not None:
+        _check_rows(path, rows, schema.names)
     path.parent.mkdir(parents=True, exist_ok=True)
     table = pa.Table.from_pylist(rows, schema=schema) if rows or schema is not None else pa.table({})
     meta = {b"scenegen.schema_version": SCHEMA_VERSION.encode()}
@@ -85,6 +87,17 @@ def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None
         tmp.unlink(missing_ok=True)
         raise
     return path.stat().st_size
+
+
+def _check_rows(path: Path, rows: list[dict], names: list[str]) -> None:
+    """Every row has exactly the schema's columns: Arrow would write a forgotten one as null
+    and drop an extra one, without a word."""
+    want = set(names)
+    for i, row in enumerate(rows):
+        if row.keys() != want:
+            missing, extra = sorted(want - row.keys()), sorted(row.keys() - want)
+            raise ValueError(f"{path.name}: row {i} does not match the schema (missing "
+                             f"{missing}, not in the schema {extra}); see store/schema.py")
 
 
 @_verified

@@ -7,7 +7,8 @@ types. Never rename a column: add new ones.
 
 from __future__ import annotations
 
-# 3: depth views as SGA1 too (the reader needs no PNG decoder); 2: crops as SGA1 arrays
+# 3: depth views as SGA1 too (the reader needs no PNG decoder), obj_id, BOP boxes and
+# px_count_all (the whole silhouette), optional whole frames; 2: crops as SGA1 arrays
 # (store/images.py); 1: PNG. Every older version is still read.
 SCHEMA_VERSION = "3"
 
@@ -20,6 +21,8 @@ CROP_COLUMNS: list[tuple[str, str, str]] = [
     ("camera_kind", "string", "oblique | overhead"),
     ("instance_index", "int32", "object within the scene; instance id in the frame = this + 1"),
     ("model_id", "string", "catalog model id (models.parquet, models/<model_id>.ply)"),
+    ("obj_id", "int32", "the model's BOP object id: given at its first ingest, never changed or "
+                        "reused (models.parquet, models_info.json)"),
     ("image_size", "list<int32>[2]", "frame width, height in pixels"),
     ("cam_K", "list<float64>[9]", "frame intrinsics, row-major; pixel centres at integers"),
     ("crop_box", "list<float64>[4]", "x0, y0, x1, y1 of the square crop in frame pixels"),
@@ -37,9 +40,11 @@ CROP_COLUMNS: list[tuple[str, str, str]] = [
     ("quat_allo", "list<float64>[4]", "allocentric rotation (ray to the object onto the axis)"),
     ("cam_R_w2c", "list<float64>[9]", "world-to-camera rotation, row-major"),
     ("cam_t_w2c", "list<float64>[3]", "world-to-camera translation, metres"),
-    ("bbox_obj", "list<int32>[4]", "x, y, w, h of the projected model, clipped to the frame"),
-    ("bbox_visib", "list<int32>[4]", "x, y, w, h of the visible mask"),
-    ("px_count_all", "int64", "pixels of the amodal silhouette within the frame"),
+    ("bbox_obj", "list<int32>[4]", "x, y, w, h of the whole silhouette, not clipped to the "
+                                   "frame, w = x_max - x_min (BOP)"),
+    ("bbox_visib", "list<int32>[4]", "x, y, w, h of the visible mask, w = x_max - x_min (BOP)"),
+    ("px_count_all", "int64", "pixels of the whole silhouette, its part outside the frame "
+                              "included (BOP)"),
     ("px_count_visib", "int64", "visible pixels"),
     ("visib_fract", "float64", "px_count_visib / px_count_all"),
     ("view_80", "int32", "nearest of the 80 views (symmetry-aware, allocentric)"),
@@ -76,6 +81,23 @@ SCENE_COLUMNS: list[tuple[str, str, str]] = [
     ("thumbnail", "binary", "PNG, 8-bit BGR: camera 0's frame at half size (for the QA report)"),
 ]
 
+FRAME_COLUMNS: list[tuple[str, str, str]] = [
+    ("scene_id", "string", "s<seed>-<index>"),
+    ("scene_index", "int64", "index of the scene"),
+    ("camera_index", "int32", "camera within the scene (the scene spec's cameras)"),
+    ("camera_kind", "string", "oblique | overhead"),
+    ("width", "int32", "frame width, pixels"),
+    ("height", "int32", "frame height, pixels"),
+    ("cam_K", "list<float64>[9]", "intrinsics, row-major"),
+    ("cam_R_w2c", "list<float64>[9]", "world-to-camera rotation, row-major"),
+    ("cam_t_w2c", "list<float64>[3]", "world-to-camera translation, metres"),
+    ("rgb", "binary", "SGA1 uint8 H x W x 3 RGB, Up filtered: the whole rendered frame"),
+    ("depth", "binary", "SGA1 uint16 H x W: z-depth, mm = value * depth_scale_mm; 0 = no hit"),
+    ("depth_scale_mm", "float64", "BOP depth scale"),
+    ("instance", "binary", "SGA1 uint16 H x W, unfiltered: instance_index + 1 per pixel, 0 = "
+                           "table or nothing (exact, not anti-aliased)"),
+]
+
 DEPTH_VIEW_COLUMNS: list[tuple[str, str, str]] = [
     ("model_id", "string", "catalog model id"),
     ("n_views", "int32", "80 or 168"),
@@ -98,6 +120,7 @@ def schema_markdown() -> str:
     out = []
     for title, cols in (("crops/shard-NNNNN.parquet", CROP_COLUMNS),
                         ("scenes/shard-NNNNN.parquet", SCENE_COLUMNS),
+                        ("frames/shard-NNNNN.parquet (output.frames = true)", FRAME_COLUMNS),
                         ("depth_views/<model_id>.parquet", DEPTH_VIEW_COLUMNS)):
         out += [f"### `{title}`", "", "| column | type | meaning |", "|---|---|---|"]
         out += [f"| `{n}` | `{t}` | {d} |" for n, t, d in cols]
