@@ -168,6 +168,15 @@ def parser() -> argparse.ArgumentParser:
                      help="labels JSON to score the estimates against (precision/recall/F1)")
     sym.add_argument("--json", type=Path, help="write the table and scores to this file")
 
+    ex = sub.add_parser("export", help="a built dataset in another format")
+    exsub = ex.add_subparsers(dest="export_cmd", required=True)
+    eb = command(exsub, "bop", "write a BOP dataset (needs a build with output.frames = true)",
+                 _export_bop, "build")
+    eb.add_argument("dataset", type=Path, help="a dataset folder built with whole frames")
+    eb.add_argument("dest", type=Path, help="the BOP dataset folder to write (resumable)")
+    eb.add_argument("--rgb", choices=["png", "jpg"], default="png",
+                    help="rgb/ images as PNG (lossless, default) or JPEG (quality 95)")
+
     q = command(sub, "qa", "dataset QA report: OUT/qa/report.html and qa.json", _qa, "qa")
     q.add_argument("out", type=Path, help="a dataset folder (scenegen build --out)")
     q.add_argument("--sample", type=int, default=300,
@@ -218,6 +227,22 @@ def main(argv: list[str] | None = None) -> int:
               f"{DISK_ERRORS[exc.errno]}", file=sys.stderr)
         # a full disk stopped a run part way (it resumes); a read-only one stops it starting
         return EXIT_PARTIAL if exc.errno in (errno.ENOSPC, errno.EDQUOT) else EXIT_CANNOT_START
+
+
+def _export_bop(args) -> int:
+    from .export.bop import export_bop
+    from .pipeline.plan import read_plan
+
+    check_writable(args.dest, "give another DEST")
+    counts = export_bop(args.dataset, args.dest, rgb_format=args.rgb)
+    print(f"BOP dataset: {args.dest} ({counts['scenes']} scenes written, {counts['skipped']} "
+          f"already there; {counts['images']} images, {counts['gt']} object instances)")
+    policy = read_plan(args.dataset)["config"]["catalog"]["scale_policy"]
+    if policy != "none":
+        print(f"note: catalog.scale_policy = {policy}: the models were scaled (fit: to a 20 cm "
+              f"diagonal), so sizes and translations are not the CAD's own; build with "
+              f"--set catalog.scale_policy=none for metric size")
+    return EXIT_OK
 
 
 def _preview(args) -> int:

@@ -284,6 +284,15 @@ class DatasetConfig:
                             lambda c: -(-c.scenes // c.shard_size) <= MAX_SHARDS)]
 
 
+@dataclass
+class OutputConfig:
+    # keep every camera's whole frame (RGB, depth, instance ids) in OUT/frames/, for
+    # `scenegen export bop`; renders whole frames (render windows off)
+    frames: bool = rule(False, choices=(True, False))
+
+    RELATIONS: ClassVar = []
+
+
 # fields that do not change what a scene looks like (how many, how long one may take)
 _NOT_HASHED = ("scenes", "shard_timeout_s")
 
@@ -299,6 +308,7 @@ class Config:
     render: RenderConfig = field(default_factory=RenderConfig)
     crops: CropConfig = field(default_factory=CropConfig)
     labels: LabelConfig = field(default_factory=LabelConfig)
+    output: OutputConfig = field(default_factory=OutputConfig)
 
     def __post_init__(self):
         self._sources: dict[str, str] = {}  # field -> where its value came from (not data)

@@ -63,7 +63,7 @@ def threads_from_env(env: dict | None = None) -> int | None:
 
 def _clear_attempt(out: Path, index: int) -> None:
     """The files an earlier attempt of this shard finished (run_shard removes its temporaries)."""
-    for kind in paths.SHARD_KINDS:
+    for kind in (*paths.SHARD_KINDS, *paths.OPTIONAL_KINDS):
         paths.shard_path(out, kind, index).unlink(missing_ok=True)
 
 

@@ -42,7 +42,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     from ..store import parquet
 
     t0 = time.perf_counter()
-    for kind in paths.SHARD_KINDS:  # leftovers of a worker killed while writing this shard
+    for kind in (*paths.SHARD_KINDS, *paths.OPTIONAL_KINDS):  # a killed writer's leftovers
         for stale in (out / kind).glob(f".{paths.shard_name(index)}.tmp*"):
             stale.unlink(missing_ok=True)
     recs = [r for r in catalog.read_catalog(out) if r.status == "ok"]
@@ -55,8 +55,8 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     stages = dict.fromkeys(("setup", "physics", "scene_build", "render", "readback", "crop",
                             "write"), 0.0)
     renderer = BlenderRenderer(preset,
-                               keep_frames=(out / paths.FRAMES) if keep_frames else None)
-    crop_rows, scene_table, failures = [], [], []
+                               keep_frames=(out / paths.PASSES) if keep_frames else None)
+    crop_rows, scene_table, frame_rows, failures = [], [], [], []
     log.info("shard %d: scenes %d..%d", index, *scene_range)
     stages["setup"] = time.perf_counter() - t0
     try:
@@ -79,8 +79,10 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                              len(spec["cameras"]))
                     regions = (render_regions(spec, meshes, cfg, preset.region_margin_px,
                                               preset.region_merge_px)
-                               if preset.region == "crops" else None)
+                               if preset.region == "crops" and not cfg.output.frames else None)
                     frames = renderer.render_scene(spec, mesh_paths, regions)
+                    if cfg.output.frames:
+                        frame_rows += [frame_row(spec, f, cfg.crops.depth_scale_mm) for f in frames]
                     log.info("scene %s: cropping", spec["scene_id"])
                     t2 = time.perf_counter()
                     rows, skipped = scene_rows(spec, frames, models, meshes, cfg)
@@ -110,8 +112,12 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                   metadata=meta, row_group_size=64)
     parquet.write(scenes_path, scene_table, schema=parquet.schema(schema.SCENE_COLUMNS),
                   metadata=meta)
-    files = {k: {"bytes": p.stat().st_size, "sha256": sha256_file(p)}
-             for k, p in ((paths.CROPS, crops_path), (paths.SCENES, scenes_path))}
+    written = {paths.CROPS: crops_path, paths.SCENES: scenes_path}
+    if cfg.output.frames:
+        written[paths.FRAMES] = paths.shard_path(out, paths.FRAMES, index)
+        parquet.write(written[paths.FRAMES], frame_rows,
+                      schema=parquet.schema(schema.FRAME_COLUMNS), metadata=meta, row_group_size=8)
+    files = {k: {"bytes": p.stat().st_size, "sha256": sha256_file(p)} for k, p in written.items()}
     stages["write"] = time.perf_counter() - tw
     seconds = round(time.perf_counter() - t0, 2)
     log.info("shard %d: %d rows, %d scenes failed, %.1f s", index, len(crop_rows),
@@ -120,6 +126,22 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
             "rows": len(crop_rows), "scenes_failed": len(failures), "files": files,
             "seconds": seconds, "stage_seconds": {k: round(v, 3) for k, v in stages.items()},
             "scene_failures": failures}
+
+
+def frame_row(spec: SceneSpec, frame, depth_scale_mm: float) -> dict:
+    """The frames-table row of one rendered camera (schema.FRAME_COLUMNS): the whole frame."""
+    from ..scene.cameras import camera_arrays
+    from ..store.images import encode_array, encode_depth
+
+    cam = next(c for c in spec["cameras"] if c["index"] == frame.camera_index)
+    K, R, t = camera_arrays(cam)
+    return {"scene_id": spec["scene_id"], "scene_index": spec["scene_index"],
+            "camera_index": cam["index"], "camera_kind": cam["kind"],
+            "width": cam["width"], "height": cam["height"], "cam_K": K.ravel().tolist(),
+            "cam_R_w2c": R.ravel().tolist(), "cam_t_w2c": t.tolist(),
+            "rgb": encode_array(frame.rgb), "depth": encode_depth(frame.depth, depth_scale_mm),
+            "depth_scale_mm": depth_scale_mm,
+            "instance": encode_array(frame.instance.astype(np.uint16), up=False)}
 
 
 def thumbnail(rgb: np.ndarray) -> bytes:

@@ -103,7 +103,10 @@ def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
 
     bad = []
     rng = tuple(plan["shards"][index]["scenes"])
-    for kind, columns in ((paths.CROPS, schema.CROP_COLUMNS), (paths.SCENES, schema.SCENE_COLUMNS)):
+    kinds = [(paths.CROPS, schema.CROP_COLUMNS), (paths.SCENES, schema.SCENE_COLUMNS)]
+    if paths.FRAMES in rec.get("files", {}):
+        kinds.append((paths.FRAMES, schema.FRAME_COLUMNS))
+    for kind, columns in kinds:
         f = paths.shard_path(out, kind, index)
         want = rec.get("files", {}).get(kind, {})
         if not f.exists():

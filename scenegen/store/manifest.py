@@ -89,7 +89,7 @@ def remember_hashes(out: str | Path, index: int, files: dict) -> None:
     """Called by the writer once the shard's files are in place with the sha256 it computed."""
     out = Path(out)
     doc = {}
-    for kind in paths.SHARD_KINDS:
+    for kind in files:
         try:
             doc[kind] = _stat_key(paths.shard_path(out, kind, index).stat(),
                                   files.get(kind, {}).get("sha256"))
@@ -99,7 +99,8 @@ def remember_hashes(out: str | Path, index: int, files: dict) -> None:
 
 
 def shard_files_problem(out: str | Path, entry: dict, rehash: bool = False) -> str | None:
-    """None when both files of the shard hash to their recorded sha256, else what is wrong
+    """None when every file of the shard (crops, scenes, and frames where its record lists them)
+    hashes to its recorded sha256, else what is wrong
     ("crops/shard-00001.parquet checksum differs from its record"). `rehash`: hash every
     byte even where the stat is unchanged since the last successful hash."""
     out = Path(out)
@@ -107,7 +108,7 @@ def shard_files_problem(out: str | Path, entry: dict, rehash: bool = False) -> s
     cache = {} if rehash else _read_hashed(out, index)
     fresh = dict(cache)
     problem = None
-    for kind in paths.SHARD_KINDS:
+    for kind in (*paths.SHARD_KINDS, *(k for k in entry.get("files", {}) if k not in paths.SHARD_KINDS)):
         f = paths.shard_path(out, kind, index)
         want = entry.get("files", {}).get(kind, {})
         rel = f"{kind}/{f.name}"

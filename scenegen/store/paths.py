@@ -6,6 +6,7 @@
     OUT/depth_views/<model_id>.parquet depth views of each model
     OUT/crops/shard-NNNNN.parquet      training samples
     OUT/scenes/shard-NNNNN.parquet     one row per scene
+    OUT/frames/shard-NNNNN.parquet     one row per camera: the whole frame (output.frames)
     OUT/logs/                          per-shard logs (shard-NNNNN.log), scheduler output
     OUT/plan.json                      the plan: config, hash, seed, shard -> scene range
     OUT/status/shard-NNNNN.json|.lock  per-shard status record and lock (pipeline.records)
@@ -24,11 +25,13 @@ DEPTH_VIEWS = "depth_views"
 CROPS = "crops"
 SCENES = "scenes"
 LOGS = "logs"
-FRAMES = "frames"
+FRAMES = "frames"  # whole frames of every camera (output.frames = true)
+PASSES = "passes"  # the pass EXRs `--keep-frames` keeps (debugging)
 PLAN = "plan.json"
 STATUS = "status"
 JOBS = "jobs"
-SHARD_KINDS = (CROPS, SCENES)
+SHARD_KINDS = (CROPS, SCENES)  # every shard writes these
+OPTIONAL_KINDS = (FRAMES,)  # and these when the config asks; its record lists what it wrote
 
 
 def shard_name(index: int) -> str:
@@ -36,7 +39,7 @@ def shard_name(index: int) -> str:
 
 
 def shard_path(out: str | Path, kind: str, index: int) -> Path:
-    """OUT/<kind>/shard-NNNNN.parquet, kind one of SHARD_KINDS."""
+    """OUT/<kind>/shard-NNNNN.parquet, kind one of SHARD_KINDS or OPTIONAL_KINDS."""
     return Path(out) / kind / shard_name(index)
 
 

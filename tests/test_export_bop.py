@@ -1,0 +1,185 @@
+"""BOP in and out: `scenegen export bop` of a build with whole frames, read back by a small
+reader written here from the BOP format description (JSON files, 16-bit depth PNG, 0/255
+masks, PLY models in mm), never by scenegen's own code; stable obj ids; BOP model folders in."""
+
+import json
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import cKDTree
+
+from scenegen import catalog, cli, dataset
+from scenegen.config import Config
+from scenegen.pipeline import build
+from scenegen.posemath import symmetry
+
+pytestmark = [pytest.mark.blender, pytest.mark.slow]
+
+
+def _read_json(path: Path) -> dict:
+    return {int(k): v for k, v in json.loads(path.read_text()).items()}
+
+
+def _silhouette(pts_mm, faces, K, R, t, W, H) -> np.ndarray:
+    """The model's projected triangles filled at pixel centres (this test's own raster)."""
+    pc = pts_mm @ R.T + t
+    uv = (pc @ K.T)[:, :2] / pc[:, 2:3]
+    out = np.zeros((H, W), np.uint8)
+    for tri in np.round(uv[faces] * 16).astype(np.int32):
+        cv2.fillConvexPoly(out, tri, 1, lineType=cv2.LINE_8, shift=4)
+    return out.astype(bool)
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory, small_config, three_demo_models):
+    root = tmp_path_factory.mktemp("bop")
+    models, labels = three_demo_models(root / "models")
+    cfg = small_config(width=160, height=120)
+    cfg.dataset.scenes, cfg.dataset.shard_size = 1, 1
+    cfg.output.frames = True
+    cfg.catalog.scale_policy = "none"  # metric size: the CAD's own millimetres
+    rep = build(cfg, root / "ds", models_dir=models, labels_path=labels, workers=1, progress=False)
+    assert rep.ok, rep.failures
+    assert cli.main(["export", "bop", str(root / "ds"), str(root / "bop")]) == 0
+    return cfg, root / "ds", root / "bop", models
+
+
+def test_every_gt_pose_projects_the_model_onto_its_masks_and_depth(exported):
+    cfg, ds_dir, bop, _ = exported
+    cam = json.loads((bop / "camera.json").read_text())
+    W, H = cam["width"], cam["height"]
+    info = _read_json(bop / "models" / "models_info.json")
+    meshes = {oid: trimesh.load(bop / "models" / f"obj_{oid:06d}.ply", process=False)
+              for oid in info}
+    for oid, m in meshes.items():  # metric size kept: diameters as the source files' mm
+        assert abs(np.linalg.norm(m.extents) - np.linalg.norm(m.bounding_box.extents)) < 1e-6
+        assert info[oid]["diameter"] > 10.0  # millimetres, not metres
+    (scene,) = sorted((bop / "train_pbr").iterdir())
+    sc, sg = _read_json(scene / "scene_camera.json"), _read_json(scene / "scene_gt.json")
+    si = _read_json(scene / "scene_gt_info.json")
+    checked = 0
+    for im_id, gts in sg.items():
+        K = np.array(sc[im_id]["cam_K"]).reshape(3, 3)
+        depth = cv2.imread(str(scene / "depth" / f"{im_id:06d}.png"), cv2.IMREAD_UNCHANGED)
+        assert depth.dtype == np.uint16 and depth.shape == (H, W)
+        depth_mm = depth * sc[im_id]["depth_scale"]
+        assert cv2.imread(str(scene / "rgb" / f"{im_id:06d}.png")).shape == (H, W, 3)
+        for gt_id, gt in enumerate(gts):
+            R, t = np.array(gt["cam_R_m2c"]).reshape(3, 3), np.array(gt["cam_t_m2c"])
+            assert 100.0 < np.linalg.norm(t) < 3000.0  # millimetres
+            name = f"{im_id:06d}_{gt_id:06d}.png"
+            visib = cv2.imread(str(scene / "mask_visib" / name), cv2.IMREAD_GRAYSCALE) > 127
+            whole = cv2.imread(str(scene / "mask" / name), cv2.IMREAD_GRAYSCALE) > 127
+            m = meshes[gt["obj_id"]]
+            sil = _silhouette(np.asarray(m.vertices), np.asarray(m.faces), K, R, t, W, H)
+            g = si[im_id][gt_id]
+            # scene_gt_info recomputed from the masks
+            assert g["px_count_visib"] == visib.sum()
+            assert g["px_count_valid"] == ((depth > 0) & whole).sum()
+            assert g["px_count_all"] >= whole.sum()
+            assert abs(g["visib_fract"] - g["px_count_visib"] / max(g["px_count_all"], 1)) < 1e-9
+            ys, xs = np.nonzero(visib)
+            if len(xs):
+                assert g["bbox_visib"] == [xs.min(), ys.min(), xs.max() - xs.min(), ys.max() - ys.min()]
+                ys, xs = np.nonzero(whole)
+                if xs.min() > 0 and ys.min() > 0 and xs.max() < W - 1 and ys.max() < H - 1:
+                    assert g["bbox_obj"] == [xs.min(), ys.min(), xs.max() - xs.min(),
+                                             ys.max() - ys.min()]  # not truncated: the mask's box
+            else:
+                assert g["bbox_visib"] == [-1, -1, -1, -1]
+            assert (visib <= whole).all()
+            if whole.sum() < 30:
+                continue
+            # the pose projects the model onto its silhouette (they differ only on its
+            # one-pixel rim, where rasterisation rules differ), and the visible mask lies on it
+            k = np.ones((3, 3), np.uint8)
+            rim = (cv2.dilate(whole.astype(np.uint8), k) > 0) & ~(cv2.erode(whole.astype(np.uint8), k) > 0)
+            assert not ((sil ^ whole) & ~rim).any(), (im_id, gt_id)
+            assert (sil & whole).sum() > 0.5 * whole.sum()
+            grown = cv2.dilate(sil.astype(np.uint8), k).astype(bool)
+            assert not (visib & ~grown).any()
+            # depth agrees with the pose: visible pixels back-projected land on the surface
+            vv, uu = np.nonzero(visib & (depth > 0))
+            pick = np.linspace(0, len(uu) - 1, min(60, len(uu))).astype(int)
+            z = depth_mm[vv[pick], uu[pick]]
+            rays = np.linalg.inv(K) @ np.stack([uu[pick], vv[pick], np.ones(len(pick))])
+            pts_cam = (rays * z).T
+            pts_model = (pts_cam - t) @ R
+            surface = trimesh.sample.sample_surface(m, 20000, seed=0)[0]
+            dist, _ = cKDTree(surface).query(pts_model)
+            assert np.median(dist) < 0.01 * info[gt["obj_id"]]["diameter"] + 0.5, np.median(dist)
+            checked += 1
+    assert checked >= 3
+
+
+def test_the_export_is_resumable_and_refuses_a_build_without_frames(exported, tiny_build,
+                                                                     tmp_path, capsys):
+    _, ds_dir, bop, _ = exported
+    assert cli.main(["export", "bop", str(ds_dir), str(bop)]) == 0
+    assert "0 scenes written, 1 already there" in capsys.readouterr().out
+    _, plain, *_ = tiny_build
+    assert cli.main(["export", "bop", str(plain), str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "output.frames=true" in err[0], err
+
+
+def test_qa_and_reader_work_on_a_dataset_with_frames(exported, tmp_path):
+    _, ds_dir, _, _ = exported
+    ds = dataset.open(ds_dir)
+    assert len(ds) > 0 and ds[0]["obj_id"] >= 1
+    assert cli.main(["qa", str(ds_dir), "--out", str(tmp_path / "qa")]) == 0
+
+
+def test_obj_ids_never_change_when_models_are_added_or_removed(tmp_path):
+    src, cat = tmp_path / "models", tmp_path / "cat"
+    src.mkdir()
+    cfg = Config().catalog
+    cfg.estimate_symmetry = False
+    shutil.copy(catalog.DEMO_DIR / "hex_nut.ply", src / "m_nut.ply")
+    shutil.copy(catalog.DEMO_DIR / "plain_washer.ply", src / "z_washer.ply")
+
+    def ids():
+        res = catalog.ingest(src, cat, cfg, progress=False)
+        return {r.source_path: r.obj_id for r in res.ok}
+
+    first = ids()
+    assert sorted(first.values()) == [1, 2]
+    shutil.copy(catalog.DEMO_DIR / "l_bracket.ply", src / "a_bracket.ply")  # sorts first
+    second = ids()
+    assert {k: second[k] for k in first} == first and second["a_bracket.ply"] == 3
+    (src / "m_nut.ply").unlink()
+    shutil.copy(catalog.DEMO_DIR / "dowel_pin.ply", src / "b_pin.ply")
+    third = ids()
+    assert third["b_pin.ply"] == 4 and first["m_nut.ply"] not in third.values()
+    info = json.loads((cat / "models_info.json").read_text())
+    assert sorted(map(int, info)) == sorted(third.values())
+
+
+def test_a_bop_model_folder_is_read_in_mm_with_its_ids_and_symmetries(tmp_path):
+    bop = tmp_path / "bop_models"
+    bop.mkdir()
+    labels = json.loads(catalog.DEMO_LABELS.read_text())["models"]
+    info = {}
+    for oid, name in ((3, "hex_nut.ply"), (7, "plain_washer.ply")):
+        shutil.copy(catalog.DEMO_DIR / name, bop / f"obj_{oid:06d}.ply")  # the parts are in mm
+        m = trimesh.load(catalog.DEMO_DIR / name)
+        info[str(oid)] = {"diameter": float(np.linalg.norm(m.extents)),
+                          **symmetry.to_bop(labels[name]["sym_orders"])}
+    (bop / "models_info.json").write_text(json.dumps(info))
+    cfg = Config().catalog
+    cfg.estimate_symmetry = False
+    cfg.units = "inch"  # a BOP folder is mm whatever the default
+    cfg.scale_policy = "none"
+    res = catalog.ingest(bop, tmp_path / "cat", cfg, progress=False)
+    recs = {r.source_path: r for r in res.ok}
+    assert {k: r.obj_id for k, r in recs.items()} == {"obj_000003.ply": 3, "obj_000007.ply": 7}
+    for oid, name in ((3, "hex_nut.ply"), (7, "plain_washer.ply")):
+        r = recs[f"obj_{oid:06d}.ply"]
+        assert r.sym_source == "label"
+        assert r.sym_orders == symmetry.orders_to_ints(labels[name]["sym_orders"])
+        source_mm = trimesh.load(catalog.DEMO_DIR / name).extents
+        assert np.allclose(sorted(np.asarray(r.extents) * 1000.0), sorted(source_mm), atol=1e-3)
