@@ -17,7 +17,7 @@ READER_VENV := .venv-reader
 OLDEST_VENV := .venv-reader-oldest
 OLDEST_PINS := "numpy==1.26.*" "pyarrow==15.*" "scipy==1.11.*" "tqdm==4.60.*"
 
-.PHONY: demo test test-fast lint install install-test install-readers clean
+.PHONY: demo test test-fast lint install install-test install-readers install-slurm clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -45,11 +45,17 @@ install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 install-readers: $(READER_VENV)/.installed $(OLDEST_VENV)/.installed
 
+# a real single-node SLURM for the cluster tests (Debian packages; root, as CI is): nothing
+# when it is already installed or when not root (those tests then skip, saying so)
+install-slurm:
+	@if [ "$$(id -u)" = 0 ]; then render_jobs/local_slurm.sh install; \
+	else echo "not root: the SLURM tests will be skipped"; fi
+
 demo: $(VENV)/.installed
 	$(VENV)/bin/scenegen build --scenes $(SCENES) --preset preview --shard-size 2 --out $(DEMO_OUT) --force
 	$(VENV)/bin/scenegen qa $(DEMO_OUT)
 
-test: $(VENV)/.installed-test install-readers
+test: $(VENV)/.installed-test install-readers install-slurm
 	$(PY) -m pytest -q
 
 # pure-Python tests only (no Blender renders, no long runs)

@@ -301,3 +301,21 @@ def test_duckdb_and_hugging_face_read_the_shards(built):
         assert len(d) == len(ds) and set(d.column_names) >= {"rgb", "model_id", "view_80"}
     if duckdb is None and hf is None:
         pytest.skip("neither duckdb nor datasets is installed")
+
+
+def test_no_column_of_a_real_build_holds_a_null(built):
+    _, out, *_ = built
+    for kind in (paths.CROPS, paths.SCENES):
+        for f in sorted((out / kind).glob("shard-*.parquet")):
+            t = pq.read_table(f)
+            nulls = {n: t.column(n).null_count for n in t.column_names if t.column(n).null_count}
+            assert not nulls, (f.name, nulls)
+
+
+def test_a_row_missing_a_schema_column_is_an_error_when_written(tmp_path):
+    from scenegen.store import parquet
+
+    sch = parquet.schema(shards.SCENE_COLUMNS[:2])
+    with pytest.raises(ValueError, match=r"row 1 does not match the schema \(missing \['scene_index'\]"):
+        parquet.write(tmp_path / "x.parquet", [{"scene_id": "a", "scene_index": 0},
+                                               {"scene_id": "b"}], schema=sch)

@@ -180,9 +180,9 @@ def slurm(tmp_path):
     if os.geteuid() != 0:
         pytest.skip("a local SLURM cluster needs root (slurmd runs jobs as root here)")
     script = ROOT / "render_jobs" / "local_slurm.sh"
-    inst = subprocess.run([str(script), "install"], capture_output=True, text=True, timeout=600)
-    if inst.returncode != 0:
-        pytest.skip(f"could not install the SLURM packages (apt-get): {inst.stderr[-500:]}")
+    missing = [c for c in ("slurmctld", "slurmd", "sbatch", "munged") if shutil.which(c) is None]
+    assert not missing, (f"SLURM is not installed ({', '.join(missing)}): `make install-slurm` "
+                         f"(a step of `make test`) installs it")
     d = tmp_path / "slurm"
     up = subprocess.run([str(script), "start", str(d)], capture_output=True, text=True, timeout=120)
     assert up.returncode == 0, up.stdout + up.stderr

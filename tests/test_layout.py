@@ -96,3 +96,13 @@ def test_wheel_carries_every_data_file_the_code_loads(tmp_path):
     for package, files in resources.FILES.items():  # and the code finds them where they are
         for f in files:
             assert resources.path(package, f).is_file()
+
+
+def test_the_readme_states_the_symmetry_rule_with_the_config_numbers():
+    from scenegen.config import CatalogConfig
+
+    readme = (ROOT / "README.md").read_text().replace("\n", " ")
+    c = CatalogConfig()
+    assert (f"at most {c.symmetry_outlier_fraction * 100:g}% of the surface "
+            f"(`symmetry_outlier_fraction`) moves farther than {c.symmetry_tolerance * 100:g}% "
+            f"of the model's diameter") in readme

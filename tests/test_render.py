@@ -15,7 +15,8 @@ from scenegen.render import library as materials
 from scenegen.scene import cameras
 
 pytestmark = pytest.mark.blender
-bpy = pytest.importorskip("bpy")
+import bpy  # noqa: E402  (a broken Blender install fails these tests, it does not skip them)
+
 from scenegen.render.blender import BlenderRenderer  # noqa: E402
 
 TINY = RenderPreset(width=96, height=72, spp=2, adaptive_threshold=0.0, denoise=False,

@@ -25,7 +25,15 @@ from pathlib import Path
 import numpy as np
 
 from ..posemath.rotations import axis_angle_matrix
-from ..posemath.symmetry import INF, axis_order, closure, is_valid, order_rank, orders_to_ints
+from ..posemath.symmetry import (
+    INF,
+    PROXY_ORDER,
+    axis_order,
+    closure,
+    is_valid,
+    order_rank,
+    orders_to_ints,
+)
 
 # ISO metric sizes: d, pitch, nut s (across flats), nut m, bolt head k, washer d1 d2 h,
 # socket cap dk k s (socket across flats)
@@ -456,8 +464,8 @@ def frame_orders(generators: list) -> list[int]:
     """Orders (X, Y, Z; 0 = infinite) of the group the generators close to, arranged as the
     catalog's symmetry frame: Z the axis of highest order, X a 2-fold axis orthogonal to it
     where there is one."""
-    proxy = 36
-    mats = [axis_angle_matrix(np.asarray(a, float), 2 * math.pi / (proxy if math.isinf(n) else n))
+    mats = [axis_angle_matrix(np.asarray(a, float),
+                              2 * math.pi / (PROXY_ORDER if math.isinf(n) else n))
             for a, n in generators if math.isinf(n) or n > 1]
     if not mats:
         return [1, 1, 1]

@@ -222,8 +222,8 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
         if rec is not None:
             cached += 1
         else:
-            todo.append((len(records), (str(root), rel, str(path), digest, str(out),
-                                        dataclasses.asdict(cfg), label), cache_file))
+            todo.append((len(records), IngestJob(rel, str(path), digest, str(out),
+                                                 dataclasses.asdict(cfg), label), cache_file))
         records.append(rec)
     cache_files = {k: c for k, _, c in todo}
     for k, rec in _run_all(todo, cfg, workers, progress):
@@ -300,10 +300,21 @@ def bop_folder(root: Path) -> dict | None:
     return out
 
 
-def _ingest_job(args) -> ModelRecord:
-    root, rel, path, digest, out, cfg_dict, label = args
-    return _ingest_one(Path(root), rel, Path(path), digest, Path(out), CatalogConfig(**cfg_dict),
-                       label)
+@dataclass(frozen=True)
+class IngestJob:
+    """What an ingest worker is sent (pickled to a spawned process): one file."""
+
+    rel: str  # path relative to the models folder
+    path: str
+    digest: str  # sha256 of the file
+    out: str  # the catalog folder
+    cfg: dict  # CatalogConfig as a dict
+    label: dict | None  # its hand label, if any
+
+
+def _ingest_job(job: IngestJob) -> ModelRecord:
+    return _ingest_one(job.rel, Path(job.path), job.digest, Path(job.out),
+                       CatalogConfig(**job.cfg), job.label)
 
 
 def _run_all(todo: list, cfg: CatalogConfig, workers: int | None, progress: bool):
@@ -323,9 +334,8 @@ def _run_all(todo: list, cfg: CatalogConfig, workers: int | None, progress: bool
                                    timeout_s=cfg.reader_timeout_s, memory_mb=cfg.reader_memory_mb):
             idx, job, _ = todo[k]
             if isinstance(res, Failure):
-                _, rel, path, digest, *_ = job
-                fmt = (cad.format_of(Path(path)) or Path(path).suffix.lstrip(".")).upper()
-                res = _rejected(rel, digest, f"the {fmt} reader failed: {res.reason}")
+                fmt = (cad.format_of(Path(job.path)) or Path(job.path).suffix.lstrip(".")).upper()
+                res = _rejected(job.rel, job.digest, f"the {fmt} reader failed: {res.reason}")
             yield idx, res
             bar.update(1)
     finally:
@@ -370,17 +380,16 @@ def _from_cache(cache_file: Path, out: Path) -> ModelRecord | None:
     return rec
 
 
-def _rejected(rel: str, digest: str, reason: str, fmt: str = "",
-              status: str = "rejected") -> ModelRecord:
+def _rejected(rel: str, digest: str, reason: str, status: str = "rejected") -> ModelRecord:
     return ModelRecord(model_id=model_id_for(rel, digest), source_path=rel, sha256=digest,
-                       format=fmt or (cad.format_of(Path(rel)) or Path(rel).suffix.lstrip(".")),
+                       format=cad.format_of(Path(rel)) or Path(rel).suffix.lstrip("."),
                        units="", units_source="", scale=0.0, scale_policy="", extents=[0.0] * 3,
                        diameter=0.0, n_faces_source=0, n_faces_render=0, n_hulls=0,
                        watertight=False, volume_m3=0.0, sym_orders=[1, 1, 1], sym_source="",
                        status=status, reason=reason)
 
 
-def _ingest_one(root: Path, rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig,
+def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig,
                 label: dict | None) -> ModelRecord:
     suffix = path.suffix.lower()
     if suffix in cad.CODE_EXTENSIONS:

@@ -243,17 +243,18 @@ class _Estimator:
             main = axes[2] if gaps[0] < _DEGENERATE else axes[0]  # the distinct eigenvector
         else:
             main = None
+        known = {}  # frame index -> (order, record) already measured
         if main is not None:
-            oz, rz = self.axis_order(main)
-            x = self.perpendicular_two_fold(main, oz)
+            known[2] = self.axis_order(main)
+            x = self.perpendicular_two_fold(main, known[2][0])
             if x is None:
                 x = _closest_perpendicular(main)
             frame = [x, np.cross(main, x), main]
         else:  # three distinct moments: the symmetry axes (if any) are the eigenvectors
             frame = axes
         orders, recs = [], []
-        for a in frame:
-            o, r = self.axis_order(a)
+        for k, a in enumerate(frame):
+            o, r = known[k] if k in known else self.axis_order(a)
             orders.append(o)
             recs.append(r)
         frame, orders, recs = _arrange(frame, orders, recs)

@@ -29,8 +29,6 @@ from ..store import paths
 from . import records
 from .plan import read_plan
 
-BACKENDS = ("slurm", "k8s", "local")
-
 
 def scenegen_command() -> str:
     """The executable that runs this process, absolute, so tasks run the same install."""

@@ -24,7 +24,7 @@ from .rotations import axis_angle_matrix, matrix_to_quat, quat_to_matrix
 
 INF = math.inf
 AXES = np.eye(3)
-_PROXY = 36  # stand-in order for an infinite axis when testing closure
+PROXY_ORDER = 36  # stand-in order for an infinite axis when testing closure
 _MAX_GROUP = 2000  # closure larger than this is not a finite proxy group: the triple is invalid
 
 
@@ -74,12 +74,12 @@ def is_valid(orders: tuple) -> bool:
     orders = normalize_orders(orders)
     if sum(math.isinf(o) for o in orders) > 1:
         return False
-    group = closure(_generators(orders, _PROXY))
+    group = closure(_generators(orders, PROXY_ORDER))
     if group is None:
         return False
     for axis, o in zip(AXES, orders):
         got = axis_order(group, axis)
-        want = _PROXY if math.isinf(o) else int(o)
+        want = PROXY_ORDER if math.isinf(o) else int(o)
         if got != want:
             return False
     return True
@@ -145,7 +145,7 @@ def group(orders) -> SymmetryGroup:
                          f"they generate has other orders about X, Y, Z")
     inf_axes = [i for i, o in enumerate(orders) if math.isinf(o)]
     if not inf_axes:
-        mats = closure(_generators(orders, _PROXY))
+        mats = closure(_generators(orders, PROXY_ORDER))
         return SymmetryGroup(orders, _unique_quats(matrix_to_quat(mats)), None)
     a = inf_axes[0]
     # A continuous axis admits only 2-fold axes orthogonal to it: the group is

@@ -180,7 +180,7 @@ class BlenderRenderer:
         self._link(light)
         bg = self._background
         bg.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-        bg.inputs["Strength"].default_value = spec["light"].get("ambient_strength", 0.25)
+        bg.inputs["Strength"].default_value = spec["light"]["ambient_strength"]
 
     def _link(self, ob) -> None:
         self.scene.collection.objects.link(ob)

@@ -9,7 +9,6 @@ speeds for a continuous window, or until the time limit (the paper's rule).
 from __future__ import annotations
 
 import tempfile
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,7 +34,6 @@ class SimResult:
     quats: np.ndarray  # (N, 4) w, x, y, z
     sim_time_s: float
     steps: int
-    wall_s: float
     hit_time_limit: bool
     max_penetration_m: float  # deepest object-object contact (positive = overlap)
     pairs_penetrating: list[tuple[int, int]] = field(default_factory=list)
@@ -92,7 +90,6 @@ def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
              cfg: PhysicsConfig) -> SimResult:
     """Drop bodies from their initial poses and step until rest or the time limit."""
     p = _bullet()
-    t0 = time.perf_counter()
     client = p.connect(p.DIRECT)
     try:
         p.setGravity(0, 0, -9.81, physicsClientId=client)
@@ -127,7 +124,7 @@ def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
         if initial:  # the paper's rule: intersecting objects restart the scene
             return SimResult(positions=np.asarray(positions, dtype=np.float64),
                              quats=np.asarray(quats, dtype=np.float64), sim_time_s=0.0, steps=0,
-                             wall_s=time.perf_counter() - t0, hit_time_limit=False,
+                             hit_time_limit=False,
                              max_penetration_m=0.0, initial_penetrating=initial)
         dt = cfg.time_step_s
         max_steps = int(round(cfg.time_limit_s / dt))
@@ -157,7 +154,7 @@ def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
             com = np.asarray([b.com for b in bodies])
             positions_arr = positions_arr - np.einsum("nij,nj->ni", R, com)
         return SimResult(positions=positions_arr, quats=quats_arr, sim_time_s=steps * dt,
-                         steps=steps, wall_s=time.perf_counter() - t0, hit_time_limit=hit_limit,
+                         steps=steps, hit_time_limit=hit_limit,
                          max_penetration_m=float(deepest), pairs_penetrating=pairs)
     finally:
         p.disconnect(physicsClientId=client)
