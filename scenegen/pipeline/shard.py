@@ -32,100 +32,137 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     `threads` sets Cycles' threads for this run only (a scheduler's CPUs per task); it does
     not change the data, so it is not part of the config or its hash.
     """
-    import trimesh
-
-    from .. import catalog
-    from ..crops.rows import render_regions, scene_rows
-    from ..render.blender import BlenderRenderer
-    from ..scene.sample import sample_scene
-    from ..scene.settle import settle_scene
-    from ..store import parquet
-
     t0 = time.perf_counter()
-    for kind in (*paths.SHARD_KINDS, *paths.OPTIONAL_KINDS):  # a killed writer's leftovers
-        for stale in (out / kind).glob(f".{paths.shard_name(index)}.tmp*"):
-            stale.unlink(missing_ok=True)
-    recs = [r for r in catalog.read_catalog(out) if r.status == "ok"]
-    models = {r.model_id: r for r in recs}
-    mesh_paths = {r.model_id: out / r.mesh_path for r in recs}
-    meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    preset = cfg.render.resolved()
-    if threads:
-        preset.threads = int(threads)
-    stages = dict.fromkeys(("setup", "physics", "scene_build", "render", "readback", "crop",
-                            "write"), 0.0)
-    renderer = BlenderRenderer(preset,
-                               keep_frames=(out / paths.PASSES) if keep_frames else None)
-    crop_rows, scene_table, frame_rows, failures = [], [], [], []
+    _clear_temporaries(out, index)
+    work = _ShardWork(out, cfg, threads, keep_frames)
     log.info("shard %d: scenes %d..%d", index, *scene_range)
-    stages["setup"] = time.perf_counter() - t0
+    work.stages["setup"] = time.perf_counter() - t0
     try:
         for s in range(*scene_range):
             stopping.check()  # a SIGTERM noted while Blender ran
-            spec = sample_scene(cfg, recs, cfg.dataset.seed, s)
-            rows, skipped, render_s, crop_s, thumb = [], 0, 0.0, 0.0, b""
-            try:
-                log.info("scene %s: physics", spec["scene_id"])
-                tp = time.perf_counter()
-                spec = settle_scene(spec, models, out, cfg)
-                stages["physics"] += time.perf_counter() - tp
-                if spec["status"] == "ok":
-                    for o in spec["objects"]:
-                        if o["model_id"] not in meshes:
-                            m = trimesh.load(mesh_paths[o["model_id"]], process=False)
-                            meshes[o["model_id"]] = (np.asarray(m.vertices), np.asarray(m.faces))
-                    t1 = time.perf_counter()
-                    log.info("scene %s: rendering %d cameras", spec["scene_id"],
-                             len(spec["cameras"]))
-                    regions = (render_regions(spec, meshes, cfg, preset.region_margin_px,
-                                              preset.region_merge_px)
-                               if preset.region == "crops" and not cfg.output.frames else None)
-                    frames = renderer.render_scene(spec, mesh_paths, regions)
-                    if cfg.output.frames:
-                        frame_rows += [frame_row(spec, f, cfg.crops.depth_scale_mm) for f in frames]
-                    log.info("scene %s: cropping", spec["scene_id"])
-                    t2 = time.perf_counter()
-                    rows, skipped = scene_rows(spec, frames, models, meshes, cfg)
-                    thumb = thumbnail(frames[0].rgb) if frames else b""
-                    render_s, crop_s = t2 - t1, time.perf_counter() - t2
-                    stages["crop"] += crop_s
-            except Exception as exc:  # a failing scene is recorded and the shard goes on
-                log.exception("scene %s failed", spec["scene_id"])
-                spec["status"], spec["reason"] = "failed", f"{type(exc).__name__}: {exc}"
-            if spec["status"] != "ok":
-                failures.append(f"{spec['scene_id']}: {spec['reason']}")
-                rows = []
-            crop_rows += rows
-            scene_table.append(scene_row(spec, len(rows), skipped, render_s, crop_s, thumb))
+            n_rows, failed = work.scene(s)
             if progress is not None:
-                progress({"samples": len(rows), "failed": int(spec["status"] != "ok")})
+                progress({"samples": n_rows, "failed": int(failed)})
     finally:
-        renderer.close()
-        for k in ("scene_build", "render", "readback"):
-            stages[k] = renderer.stats[k]
-    tw = time.perf_counter()
-    meta = {"config_hash": cfg.hash(), "shard_index": index, "scenes": list(scene_range),
-            "config": cfg.to_dict()}
-    crops_path = paths.shard_path(out, paths.CROPS, index)
-    scenes_path = paths.shard_path(out, paths.SCENES, index)
-    parquet.write(crops_path, crop_rows, schema=parquet.schema(schema.CROP_COLUMNS),
-                  metadata=meta, row_group_size=64)
-    parquet.write(scenes_path, scene_table, schema=parquet.schema(schema.SCENE_COLUMNS),
-                  metadata=meta)
-    written = {paths.CROPS: crops_path, paths.SCENES: scenes_path}
-    if cfg.output.frames:
-        written[paths.FRAMES] = paths.shard_path(out, paths.FRAMES, index)
-        parquet.write(written[paths.FRAMES], frame_rows,
-                      schema=parquet.schema(schema.FRAME_COLUMNS), metadata=meta, row_group_size=8)
-    files = {k: {"bytes": p.stat().st_size, "sha256": sha256_file(p)} for k, p in written.items()}
-    stages["write"] = time.perf_counter() - tw
+        work.close()
+    files = work.write(index, scene_range)
     seconds = round(time.perf_counter() - t0, 2)
-    log.info("shard %d: %d rows, %d scenes failed, %.1f s", index, len(crop_rows),
-             len(failures), seconds)
+    log.info("shard %d: %d rows, %d scenes failed, %.1f s", index, len(work.crop_rows),
+             len(work.failures), seconds)
     return {"index": index, "scenes": list(scene_range), "status": "complete",
-            "rows": len(crop_rows), "scenes_failed": len(failures), "files": files,
-            "seconds": seconds, "stage_seconds": {k: round(v, 3) for k, v in stages.items()},
-            "scene_failures": failures}
+            "rows": len(work.crop_rows), "scenes_failed": len(work.failures), "files": files,
+            "seconds": seconds, "stage_seconds": {k: round(v, 3) for k, v in work.stages.items()},
+            "scene_failures": work.failures}
+
+
+def _clear_temporaries(out: Path, index: int) -> None:
+    """What a writer killed while writing this shard left (files are renamed into place)."""
+    for kind in (*paths.SHARD_KINDS, *paths.OPTIONAL_KINDS):
+        for stale in (out / kind).glob(f".{paths.shard_name(index)}.tmp*"):
+            stale.unlink(missing_ok=True)
+
+
+class _ShardWork:
+    """One shard's state: the catalog, one renderer for all its scenes (flat memory), the
+    rows so far, and the seconds spent per stage."""
+
+    def __init__(self, out: Path, cfg: Config, threads: int | None, keep_frames: bool):
+        from .. import catalog
+        from ..render.blender import BlenderRenderer
+
+        self.out, self.cfg = out, cfg
+        self.recs = [r for r in catalog.read_catalog(out) if r.status == "ok"]
+        self.models = {r.model_id: r for r in self.recs}
+        self.mesh_paths = {r.model_id: out / r.mesh_path for r in self.recs}
+        self.meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.preset = cfg.render.resolved()
+        if threads:
+            self.preset.threads = int(threads)
+        self.stages = dict.fromkeys(("setup", "physics", "scene_build", "render", "readback",
+                                     "crop", "write"), 0.0)
+        self.renderer = BlenderRenderer(self.preset, keep_frames=(out / paths.PASSES)
+                                        if keep_frames else None)
+        self.crop_rows: list[dict] = []
+        self.scene_table: list[dict] = []
+        self.frame_rows: list[dict] = []
+        self.failures: list[str] = []
+
+    def scene(self, s: int) -> tuple[int, bool]:
+        """Sample, settle, render and crop scene s; a failing scene is recorded (its reason
+        in the scenes table) and the shard goes on. Returns (rows, failed)."""
+        from ..scene.sample import sample_scene
+        from ..scene.settle import settle_scene
+
+        spec = sample_scene(self.cfg, self.recs, self.cfg.dataset.seed, s)
+        rows, skipped, render_s, crop_s, thumb = [], 0, 0.0, 0.0, b""
+        try:
+            log.info("scene %s: physics", spec["scene_id"])
+            tp = time.perf_counter()
+            spec = settle_scene(spec, self.models, self.out, self.cfg)
+            self.stages["physics"] += time.perf_counter() - tp
+            if spec["status"] == "ok":
+                rows, skipped, render_s, crop_s, thumb = self._render_and_crop(spec)
+        except Exception as exc:
+            log.exception("scene %s failed", spec["scene_id"])
+            spec["status"], spec["reason"] = "failed", f"{type(exc).__name__}: {exc}"
+        if spec["status"] != "ok":
+            self.failures.append(f"{spec['scene_id']}: {spec['reason']}")
+            rows = []
+        self.crop_rows += rows
+        self.scene_table.append(scene_row(spec, len(rows), skipped, render_s, crop_s, thumb))
+        return len(rows), spec["status"] != "ok"
+
+    def _render_and_crop(self, spec: SceneSpec) -> tuple[list[dict], int, float, float, bytes]:
+        import trimesh
+
+        from ..crops.rows import render_regions, scene_rows
+
+        cfg = self.cfg
+        for o in spec["objects"]:
+            if o["model_id"] not in self.meshes:
+                m = trimesh.load(self.mesh_paths[o["model_id"]], process=False)
+                self.meshes[o["model_id"]] = (np.asarray(m.vertices), np.asarray(m.faces))
+        t1 = time.perf_counter()
+        log.info("scene %s: rendering %d cameras", spec["scene_id"], len(spec["cameras"]))
+        whole = self.preset.region != "crops" or cfg.output.frames  # frames kept: every pixel
+        regions = None if whole else render_regions(spec, self.meshes, cfg,
+                                                    self.preset.region_margin_px,
+                                                    self.preset.region_merge_px)
+        frames = self.renderer.render_scene(spec, self.mesh_paths, regions)
+        if cfg.output.frames:
+            self.frame_rows += [frame_row(spec, f, cfg.crops.depth_scale_mm) for f in frames]
+        log.info("scene %s: cropping", spec["scene_id"])
+        t2 = time.perf_counter()
+        rows, skipped = scene_rows(spec, frames, self.models, self.meshes, cfg)
+        thumb = thumbnail(frames[0].rgb) if frames else b""
+        crop_s = time.perf_counter() - t2
+        self.stages["crop"] += crop_s
+        return rows, skipped, t2 - t1, crop_s, thumb
+
+    def close(self) -> None:
+        self.renderer.close()
+        for k in ("scene_build", "render", "readback"):
+            self.stages[k] = self.renderer.stats[k]
+
+    def write(self, index: int, scene_range: tuple[int, int]) -> dict:
+        """The shard's files, each written atomically; returns their sizes and checksums."""
+        from ..store import parquet
+
+        tw = time.perf_counter()
+        meta = {"config_hash": self.cfg.hash(), "shard_index": index,
+                "scenes": list(scene_range), "config": self.cfg.to_dict()}
+        tables = [(paths.CROPS, self.crop_rows, schema.CROP_COLUMNS, 64),
+                  (paths.SCENES, self.scene_table, schema.SCENE_COLUMNS, None)]
+        if self.cfg.output.frames:
+            tables.append((paths.FRAMES, self.frame_rows, schema.FRAME_COLUMNS, 8))
+        files = {}
+        for kind, rows, columns, group in tables:
+            p = paths.shard_path(self.out, kind, index)
+            parquet.write(p, rows, schema=parquet.schema(columns), metadata=meta,
+                          row_group_size=group)
+            files[kind] = {"bytes": p.stat().st_size, "sha256": sha256_file(p)}
+        self.stages["write"] = time.perf_counter() - tw
+        return files
 
 
 def frame_row(spec: SceneSpec, frame, depth_scale_mm: float) -> dict:
