@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from ..config import CropConfig
-from ..scene.cameras import project
+from ..posemath.projection import project
 
 SUPERSAMPLE = 4
 

@@ -96,7 +96,7 @@ def render_regions(spec: SceneSpec, meshes: dict[str, tuple[np.ndarray, np.ndarr
     < sum of areas + `merge_px` (what one more render call costs, in pixels of path tracing).
     Cameras in `whole` (default: the first, whose frame is the scene thumbnail) get None,
     the whole frame, as does a camera with an object behind it."""
-    from ..scene.cameras import project
+    from ..posemath.projection import project
 
     if whole is None:
         whole = (spec["cameras"][0]["index"],) if spec["cameras"] else ()

@@ -1,9 +1,11 @@
 """Integrity checks of a built dataset: each a pass / fail with the offending sample ids.
 
 The geometry checks (the pose reprojected onto the visible mask, depth against the pose, the
-view labels recomputed) are the same functions the end-to-end test uses. Cheap checks run
-over every row from the label columns alone; the expensive ones (image decoding, reprojection)
-over a seeded sample whose size is recorded.
+view labels recomputed) are the same functions the end-to-end test uses. They reproject with
+QA's own raster (`silhouette`, pixel-centre triangles on top of posemath's projection), not
+the cropper's, so a bug in the cropper's silhouette cannot pass its own check. Cheap checks
+run over every row from the label columns alone; the expensive ones (image decoding,
+reprojection) over a seeded sample whose size is recorded.
 """
 
 from __future__ import annotations
@@ -14,8 +16,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..crops import crop
 from ..posemath import labels, symmetry, views
+from ..posemath.projection import project
 from ..posemath.rotations import quat_to_matrix
 
 MAX_IDS = 20  # offending sample ids listed per check
@@ -41,6 +43,22 @@ def _check(name: str, bad_ids: list[str], checked: int, what: str, allowed: int 
 
 # ---- one sample's geometry (shared with tests/test_build_e2e.py) ---------------------------
 
+def silhouette(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, R: np.ndarray,
+               t: np.ndarray, width: int, height: int) -> np.ndarray:
+    """(H, W) bool: the pixels at least half covered by the mesh's triangles in front of the
+    camera, every triangle filled at 4x (QA's own raster: cv2 fills each pixel a triangle's
+    edge touches, half a pixel too many at 1x)."""
+    ss = 4
+    uvz = project(K, R, t, np.asarray(vertices, dtype=np.float64))
+    tri = uvz[np.asarray(faces)]
+    tri = tri[(tri[:, :, 2] > 1e-3).all(axis=1)]
+    hi = np.zeros((height * ss, width * ss), np.uint8)
+    pts = np.round(((tri[:, :, :2] + 0.5) * ss - 0.5) * 16.0)
+    for p in pts[(np.abs(pts) < 2 ** 27).all(axis=(1, 2))].astype(np.int32):
+        cv2.fillConvexPoly(hi, p, 1, lineType=cv2.LINE_8, shift=4)
+    return hi.reshape(height, ss, width, ss).mean(axis=(1, 3)) >= 0.5
+
+
 def reprojection(sample: dict, vertices: np.ndarray, faces: np.ndarray) -> dict:
     """The model's silhouette at the stored pose, projected with crop_K, against the mask.
 
@@ -50,7 +68,7 @@ def reprojection(sample: dict, vertices: np.ndarray, faces: np.ndarray) -> dict:
     S = sample["mask"].shape[0]
     R, t = np.asarray(sample["cam_R_m2c"]).reshape(3, 3), np.asarray(sample["cam_t_m2c"])
     K = np.asarray(sample["crop_K"]).reshape(3, 3)
-    amodal, _ = crop.amodal_mask(vertices, faces, K, R, t, S, S)
+    amodal = silhouette(vertices, faces, K, R, t, S, S)
     m = sample["mask"]
     side = sample["crop_box"][2] - sample["crop_box"][0]
     k = int(np.ceil(S / side)) + 1  # one frame pixel is S / side crop pixels
@@ -82,84 +100,91 @@ def recompute_view_labels(quat_allo: np.ndarray, orders) -> dict[int, np.ndarray
 def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], dict]:
     """All integrity checks on a `scenegen.dataset.Dataset`; returns (checks, info): info has
     the sample's size and seed, its decoded rows and IoUs, and the label columns read."""
-    import trimesh
-
-    from ..store import parquet, paths
-
-    root = Path(ds.root)
-    checks: list[Check] = []
     cols = _label_columns(ds)
+    checks = [_shard_check(ds), *_label_checks(ds, cols)]
+    sampled, info = _sampled_checks(ds, cols, sample_size, seed)
+    return checks + sampled, {**info, "columns": cols}
+
+
+def _shard_check(ds) -> Check:
+    """Every complete shard's files hash to their recorded checksums and its row count is
+    the manifest's (what `scenegen status` checks, from the same function)."""
+    from ..store import parquet, paths
+    from ..store.manifest import shard_files_problem
+
+    bad = []
+    done = [e for e in ds.manifest["shards"] if e.get("status") == "complete"]
+    for e in done:
+        problem = shard_files_problem(ds.root, e)
+        if problem is not None:
+            bad.append(f"shard {e['index']}: {problem}")
+            continue
+        try:
+            rows = parquet.read_table(paths.shard_path(ds.root, paths.CROPS, e["index"]),
+                                      columns=["sample_id"]).num_rows
+        except Exception as exc:  # a damaged page
+            bad.append(f"shard {e['index']}: unreadable ({exc})")
+            continue
+        if rows != e.get("rows"):
+            bad.append(f"shard {e['index']}: {rows} rows, manifest says {e.get('rows')}")
+    return Check("row counts match the manifest", not bad,
+                 f"{len(done) - len(bad)} of {len(done)} complete shards"
+                 + (f"; {bad[0]}" if bad else ""), len(done), bad[:MAX_IDS])
+
+
+def _label_checks(ds, cols: dict) -> list[Check]:
+    """Over every row, from the label columns alone: unique ids, valid rotations, view labels
+    recomputed, depth views present."""
+    from ..store import paths
+
     ids = cols["sample_id"]
     n = len(ids)
-    # row counts against the manifest, shard files present and whole
-    man = ds.manifest
-    bad = []
-    for e in man["shards"]:
-        if e.get("status") != "complete":
-            continue
-        for kind in paths.SHARD_KINDS:
-            f = paths.shard_path(root, kind, e["index"])
-            want = e.get("files", {}).get(kind, {}).get("bytes")
-            if not f.exists() or f.stat().st_size != want:
-                bad.append(f"shard {e['index']} {kind}: "
-                           f"{'missing' if not f.exists() else 'size differs from manifest'}")
-                continue
-        crops_f = paths.shard_path(root, paths.CROPS, e["index"])
-        if crops_f.exists():
-            try:
-                rows = parquet.read_table(crops_f, columns=["sample_id"]).num_rows
-            except Exception as exc:  # a truncated file
-                bad.append(f"shard {e['index']}: unreadable ({type(exc).__name__})")
-                continue
-            if rows != e.get("rows"):
-                bad.append(f"shard {e['index']}: {rows} rows, manifest says {e.get('rows')}")
-    done = [e for e in man["shards"] if e.get("status") == "complete"]
-    checks.append(Check("row counts match the manifest", not bad,
-                        f"{len(done) - len(bad)} of {len(done)} complete shards"
-                        + (f"; {bad[0]}" if bad else ""), len(done), bad[:MAX_IDS]))
-    # duplicates
+    checks = []
     seen, dup = set(), []
     for s in ids:
         if s in seen:
             dup.append(s)
         seen.add(s)
     checks.append(_check("no duplicate sample_id", dup, n, "sample ids unique"))
-    # rotations: orthonormal, det +1, quaternions match (every row, labels only)
+    # rotations: orthonormal, det +1, quaternions match
     R = np.asarray(cols["cam_R_m2c"], dtype=np.float64).reshape(-1, 3, 3)
     q = np.asarray(cols["quat_m2c"], dtype=np.float64).reshape(-1, 4)
+    bad_rot = []
     if n:
         ortho = np.abs(np.einsum("nij,nkj->nik", R, R) - np.eye(3)).max(axis=(1, 2)) < 1e-6
         det = np.abs(np.linalg.det(R) - 1) < 1e-6
         qm = np.abs(quat_to_matrix(q) - R).max(axis=(1, 2)) < 1e-6
         bad_rot = [ids[i] for i in np.nonzero(~(ortho & det & qm))[0]]
-    else:
-        bad_rot = []
     checks.append(_check("rotations orthonormal, quaternions match", bad_rot, n,
                          "rotations valid"))
-    # view labels recomputed from quat_allo and the model's symmetry (every row)
+    # view labels recomputed from quat_allo and the model's symmetry
     bad_view = []
     qa = np.asarray(cols["quat_allo"], dtype=np.float64).reshape(-1, 4)
-    orders = [tuple(o) for o in np.asarray(cols["sym_orders"]).reshape(-1, 3).tolist()]
     by_group: dict[tuple, list[int]] = {}
-    for i, o in enumerate(orders):
-        by_group.setdefault(o, []).append(i)
+    for i, o in enumerate(np.asarray(cols["sym_orders"]).reshape(-1, 3).tolist()):
+        by_group.setdefault(tuple(o), []).append(i)
     for o, idx in by_group.items():
         dist = recompute_view_labels(qa[idx], o)
         for nv in views.SUPPORTED:
             stored = np.asarray(cols[f"view_{nv}"])[idx]
             d = dist[nv]
-            best = d.min(axis=1)
-            got = d[np.arange(len(idx)), stored]
-            wrong = got > best + 1e-3  # the stored view must be (one of) the nearest
+            wrong = d[np.arange(len(idx)), stored] > d.min(axis=1) + 1e-3  # must be a nearest
             bad_view += [ids[idx[k]] for k in np.nonzero(wrong)[0]]
     checks.append(_check("view labels are the nearest views (recomputed)", sorted(set(bad_view)),
                          n, "labels recomputed equal"))
-    # every model used has depth views
     used = sorted(set(cols["model_id"]))
-    missing = [m for m in used if not paths.depth_view_path(root, m).exists()]
+    missing = [m for m in used if not paths.depth_view_path(ds.root, m).exists()]
     checks.append(Check("every model used has depth views", not missing,
                         f"{len(used) - len(missing)} of {len(used)} models", len(used), missing))
-    # sampled: decoding and geometry
+    return checks
+
+
+def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[Check], dict]:
+    """Over a seeded sample of rows: decoding, the pose reprojected onto the mask, depth."""
+    import trimesh
+
+    ids = cols["sample_id"]
+    n = len(ids)
     rng = np.random.default_rng(seed)
     pick = np.sort(rng.choice(n, size=min(sample_size, n), replace=False)) if n else []
     meshes: dict[str, tuple] = {}
@@ -175,7 +200,7 @@ def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], 
             continue
         mid = s["model_id"]
         if mid not in meshes:
-            m = trimesh.load(root / "models" / f"{mid}.ply", process=False)
+            m = trimesh.load(Path(ds.root) / ds.models[mid]["mesh_path"], process=False)
             meshes[mid] = (np.asarray(m.vertices), np.asarray(m.faces))
         r = reprojection(s, *meshes[mid])
         ious.append((r["iou"], int(i)))
@@ -189,14 +214,15 @@ def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], 
         if not r["depth_ok"]:
             bad_depth.append(s["sample_id"])
     k = len(pick)
-    checks.append(_check("every sampled row decodes", undecodable, k, "rows decode"))
-    checks.append(_check("visible mask inside the reprojected silhouette (>= 99%)", outside, k,
-                         "samples inside", allowed=int(0.01 * k)))
-    checks.append(_check("unoccluded samples: mask IoU with the silhouette >= 0.9", low_iou,
-                         n_unocc, "unoccluded samples"))
-    checks.append(_check("depth agrees with the pose", bad_depth, k, "samples agree"))
+    checks = [
+        _check("every sampled row decodes", undecodable, k, "rows decode"),
+        _check("visible mask inside the reprojected silhouette (>= 99%)", outside, k,
+               "samples inside", allowed=int(0.01 * k)),
+        _check("unoccluded samples: mask IoU with the silhouette >= 0.9", low_iou, n_unocc,
+               "unoccluded samples"),
+        _check("depth agrees with the pose", bad_depth, k, "samples agree")]
     return checks, {"rows": n, "sample_size": int(k), "sample_seed": seed, "ious": ious,
-                    "decoded": decoded, "columns": cols}
+                    "decoded": decoded}
 
 
 def _label_columns(ds) -> dict:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import base64
 import collections
 import json
+import logging
 import math
 import time
 from pathlib import Path
@@ -21,6 +22,8 @@ import cv2
 import numpy as np
 
 from . import checks as qa_checks
+
+log = logging.getLogger(__name__)
 
 PAGE = """<!doctype html>
 <html><head><meta charset="utf-8"><title>scenegen QA: {{ title }}</title>
@@ -66,174 +69,226 @@ def _b64(png: bytes) -> str:
 def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 24,
            frames: int = 4, report_dir: str | Path | None = None) -> tuple[Path, dict, bool]:
     """Write report.html and qa.json into `report_dir` (default OUT/qa); returns (report
-    path, figures dict, all passed)."""
-    from jinja2 import Template
-
-    from .. import __version__, dataset
-    from ..scene import cameras
-    from ..store import parquet, paths
-    from ..store.images import decode_png
-    from . import plots
+    path, figures dict, all passed). One builder per section of the page."""
+    from .. import dataset
+    from ..config import Config
+    from ..errors import ConfigError
 
     t0 = time.perf_counter()
     out = Path(out)
     ds = dataset.open(out, on_error="skip")
-    man = ds.manifest
-    cfg = man.get("config", {})
+    try:
+        cfg = Config.from_dict(ds.manifest["config"], source="manifest.json")
+    except ConfigError as exc:  # built by another scenegen version: the recipe's defaults
+        log.warning("%s; the camera figures compare against the default recipe", exc)
+        cfg = Config()
     checks, info = qa_checks.run_checks(ds, sample_size=sample_size, seed=seed)
     if ds.unreadable:
         checks.insert(0, qa_checks.Check("every shard file reads", False,
                                          f"{len(ds.unreadable)} unreadable", len(ds.unreadable),
                                          [str(p) for p in ds.unreadable]))
     cols = info["columns"]  # read once, by the checks
-    n = len(cols["sample_id"])
-    # scenes tables
+    built = _built(out, ds.manifest)
+    figures_json: dict = {}
+    figs = {"Coverage": _coverage(cols, built, cfg, figures_json),
+            "Quality": _quality(cols, built),
+            "Looking at the data": _looking(out, ds, info, built, sheet, frames, seed)}
+    doc = {"ok": all(c.passed for c in checks), "summary": dict(_summary(ds.manifest, cols, built)),
+           "missing": built["missing"], "failures": built["failures"],
+           "rejected_models": built["rejected"], "checks": [c.to_dict() for c in checks],
+           "sample": {k: v for k, v in info.items() if k not in ("ious", "decoded", "columns")},
+           "figures": figures_json, "seconds": round(time.perf_counter() - t0, 1)}
+    path = _write(out, report_dir, doc, checks, figs, info)
+    return path, doc, doc["ok"]
+
+
+def _built(out: Path, man: dict) -> dict:
+    """What was planned, built and failed: the scenes tables, failures, missing shards,
+    the catalog's records and its rejected files."""
+    from ..store import parquet, paths
+
     scenes = []
     for e in man["shards"]:
         f = paths.shard_path(out, paths.SCENES, e["index"])
         if f.exists():
             try:
                 scenes += [dict(r, _shard=e["index"]) for r in parquet.read(f)]
-            except Exception:
+            except Exception:  # reported by the integrity checks
                 pass
-    ok_scenes = [s for s in scenes if s["status"] == "ok"]
     failures = [f"{s['scene_id']}: {s['reason']}" for s in scenes if s["status"] != "ok"]
     failures += [f"shard {e['index']}: {e.get('reason', e.get('status'))}" for e in man["shards"]
                  if e.get("status") == "failed"]
-    missing_shards = [e["index"] for e in man["shards"] if e.get("status") != "complete"]
-    n_missing = sum(e["scenes"][1] - e["scenes"][0] for e in man["shards"]
-                    if e["index"] in missing_shards)
+    missing_shards = [e for e in man["shards"] if e.get("status") != "complete"]
+    n_missing = sum(e["scenes"][1] - e["scenes"][0] for e in missing_shards)
     missing = (f"{len(missing_shards)} of {len(man['shards'])} shards not complete "
-               f"({', '.join(str(i) for i in missing_shards[:30])}); {n_missing} of "
+               f"({', '.join(str(e['index']) for e in missing_shards[:30])}); {n_missing} of "
                f"{man.get('scenes_planned')} scenes missing") if missing_shards else ""
     models = parquet.read(out / paths.MODELS)
-    rejected = [(m["source_path"], m["reason"]) for m in models if m["status"] != "ok"]
+    return {"scenes": scenes, "ok_scenes": [s for s in scenes if s["status"] == "ok"],
+            "failures": failures, "missing": missing, "models": models,
+            "rejected": [(m["source_path"], m["reason"]) for m in models if m["status"] != "ok"]}
+
+
+def _summary(man: dict, cols: dict, built: dict) -> list[tuple[str, str]]:
+    scenes, models = built["scenes"], built["models"]
     kinds = collections.Counter(cols["camera_kind"])
-    summary = [
+    render_s = sum(s["render_s"] for s in scenes)
+    return [
         ("scenes planned / rendered / failed",
-         f"{man.get('scenes_planned')} / {len(ok_scenes)} / {len(scenes) - len(ok_scenes)}"),
-        ("samples", f"{n} (oblique {kinds.get('oblique', 0)}, overhead {kinds.get('overhead', 0)})"),
+         f"{man.get('scenes_planned')} / {len(built['ok_scenes'])} / "
+         f"{len(scenes) - len(built['ok_scenes'])}"),
+        ("samples", f"{len(cols['sample_id'])} (oblique {kinds.get('oblique', 0)}, overhead "
+                    f"{kinds.get('overhead', 0)})"),
         ("models used / in the catalog / rejected",
          f"{len(set(cols['model_id']))} / {sum(m['status'] == 'ok' for m in models)} / "
-         f"{len(rejected)}"),
+         f"{len(built['rejected'])}"),
         ("config hash, dataset seed", f"{man.get('config_hash')}, {man.get('dataset_seed')}"),
-        ("render preset", f"{cfg.get('render', {}).get('preset')}"),
+        ("render preset", f"{man.get('config', {}).get('render', {}).get('preset')}"),
         ("versions", ", ".join(f"{k} {v}" for k, v in man.get("versions", {}).items())),
-        ("render time (sum over scenes)", f"{sum(s['render_s'] for s in scenes) / 3600:.2f} h "
-                                          f"({sum(s['render_s'] for s in scenes):.0f} s)"),
+        ("render time (sum over scenes)", f"{render_s / 3600:.2f} h ({render_s:.0f} s)"),
         ("samples skipped (low visibility)", f"{sum(s['skipped'] for s in scenes)}"),
     ]
-    figs: dict[str, list] = {"Coverage": [], "Quality": [], "Looking at the data": []}
-    figures_json: dict = {}
-    # coverage: viewpoints
+
+
+def _coverage(cols: dict, built: dict, cfg, figures_json: dict) -> list:
+    """Viewpoints, viewing directions, in-plane rotation, models, symmetry classes, and the
+    cameras against the recipe's distributions (the build's own config, not defaults)."""
+    from ..posemath import views as pviews
+    from ..posemath.projection import camera_centre
+    from ..posemath.rotations import quat_to_matrix
+    from . import plots
+
+    figs = []
     for nv in (80, 168):
         v = np.bincount(np.asarray(cols[f"view_{nv}"], dtype=int), minlength=nv)
         figures_json[f"view_{nv}_counts"] = v.tolist()
-        figs["Coverage"].append((f"view_{nv}: {int((v == 0).sum())} of {nv} viewpoints unused",
-                                 plots.bars(v, None, f"samples per view ({nv} views)",
-                                            "view index", width=7)))
+        figs.append((f"view_{nv}: {int((v == 0).sum())} of {nv} viewpoints unused",
+                     plots.bars(v, None, f"samples per view ({nv} views)", "view index", width=7)))
     qa = np.asarray(cols["quat_allo"], dtype=np.float64).reshape(-1, 4)
-    if n:
-        from ..posemath import views as pviews
-        from ..posemath.rotations import quat_to_matrix
-
+    if len(qa):
         Ra = quat_to_matrix(qa[:5000])
         dirs = -Ra[:, 2, :]  # camera position direction in the model frame
-        figs["Coverage"].append(("viewing directions (allocentric, model frame)",
-                                 plots.sphere_directions(dirs, "viewing directions")))
+        figs.append(("viewing directions (allocentric, model frame)",
+                     plots.sphere_directions(dirs, "viewing directions")))
         ref = np.stack([pviews.look_at_origin(d) for d in dirs])
         roll = np.degrees(np.arctan2(np.einsum("ni,ni->n", Ra[:, 0], ref[:, 1]),
                                      np.einsum("ni,ni->n", Ra[:, 0], ref[:, 0])))
-        figs["Coverage"].append(("in-plane rotation about the optical axis",
-                                 plots.histogram(roll, "in-plane rotation", "degrees", bins=36)))
+        figs.append(("in-plane rotation about the optical axis",
+                     plots.histogram(roll, "in-plane rotation", "degrees", bins=36)))
     per_model = collections.Counter(cols["model_id"])
-    names = {m["model_id"]: Path(m["source_path"]).stem for m in models}
+    names = {m["model_id"]: Path(m["source_path"]).stem for m in built["models"]}
     mids = sorted(per_model, key=lambda m: -per_model[m])
     figures_json["samples_per_model"] = {m: per_model[m] for m in mids}
-    figs["Coverage"].append(("samples per model", plots.bars(
+    figs.append(("samples per model", plots.bars(
         [per_model[m] for m in mids], [names.get(m, m)[:18] for m in mids], "samples per model",
         rotate=True, width=7)))
     per_sym = collections.Counter(str(tuple(o)) for o in cols["sym_orders"])
     figures_json["samples_per_symmetry"] = dict(per_sym)
-    figs["Coverage"].append(("samples per symmetry class (orders X, Y, Z; 0 = infinite)",
-                             plots.bars(list(per_sym.values()), list(per_sym), "per symmetry class",
-                                        rotate=True)))
+    figs.append(("samples per symmetry class (orders X, Y, Z; 0 = infinite)",
+                 plots.bars(list(per_sym.values()), list(per_sym), "per symmetry class",
+                            rotate=True)))
     heights, dists = [], []
-    for s in ok_scenes:
+    for s in built["ok_scenes"]:
         for kind, R, t in zip(s["camera_kind"], s["cam_R_w2c"], s["cam_t_w2c"]):
-            if kind != "oblique":
-                continue
-            c = cameras.camera_centre(np.reshape(R, (3, 3)), np.asarray(t))
-            heights.append(c[2])
-            dists.append(float(np.hypot(c[0], c[1])))
-    cc = cfg.get("cameras", {})
-    mu, hm = cc.get("radius_mean_m", 0.75), cc.get("height_mean_m", 0.5)
-    figs["Coverage"].append(("camera height (oblique) against the recipe", plots.histogram(
-        heights, "camera height", "m", normal=(hm, cc.get("height_std_m", 0.1)))))
-    figs["Coverage"].append(("horizontal distance (oblique) against the recipe", plots.histogram(
-        dists, "camera distance", "m",
-        normal=(math.sqrt(max(mu * mu - hm * hm, 0.0)), cc.get("distance_std_m", 0.1)))))
-    # quality
-    figs["Quality"].append(("visib_fract", plots.histogram(cols["visib_fract"], "visib_fract",
-                                                            "fraction visible")))
-    sides = [b[2] - b[0] for b in cols["crop_box"]]
-    figs["Quality"].append(("crop window side in frame pixels",
-                            plots.histogram(sides, "crop size", "frame pixels")))
+            if kind == "oblique":
+                c = camera_centre(np.reshape(R, (3, 3)), np.asarray(t))
+                heights.append(c[2])
+                dists.append(float(np.hypot(c[0], c[1])))
+    cc = cfg.cameras
+    mu, hm = cc.radius_mean_m, cc.height_mean_m
+    figs.append(("camera height (oblique) against the recipe", plots.histogram(
+        heights, "camera height", "m", normal=(hm, cc.height_std_m))))
+    figs.append(("horizontal distance (oblique) against the recipe", plots.histogram(
+        dists, "camera distance", "m", normal=(math.sqrt(max(mu * mu - hm * hm, 0.0)),
+                                               cc.distance_std_m))))
+    return figs
+
+
+def _quality(cols: dict, built: dict) -> list:
+    """Visibility, crop sizes, physics, materials and light."""
+    from . import plots
+
+    scenes = built["scenes"]
+    figs = [("visib_fract", plots.histogram(cols["visib_fract"], "visib_fract", "fraction visible")),
+            ("crop window side in frame pixels", plots.histogram(
+                [b[2] - b[0] for b in cols["crop_box"]], "crop size", "frame pixels"))]
     phys = [json.loads(s["physics"]) for s in scenes if s.get("physics")]
     if phys:
-        figs["Quality"].append((
+        figs.append((
             f"physics: {sum(p.get('restarts', 0) for p in phys)} restarts, "
             f"{sum(p.get('time_limit_hits', 0) for p in phys)} time-limit hits, "
             f"{sum(p.get('dropped', 0) for p in phys)} objects dropped",
             plots.histogram([p.get("sim_time_s", 0) for p in phys], "simulated time to rest",
                             "s", bins=20)))
     mats = collections.Counter(cols["material_id"])
-    figs["Quality"].append(("object materials used", plots.bars(
+    figs.append(("object materials used", plots.bars(
         list(mats.values()), list(mats), "object materials", rotate=True, width=6)))
-    tables = collections.Counter(s["table_material_id"] for s in ok_scenes)
-    figs["Quality"].append(("table woods used", plots.bars(
+    tables = collections.Counter(s["table_material_id"] for s in built["ok_scenes"])
+    figs.append(("table woods used", plots.bars(
         list(tables.values()), [t.removeprefix("wood_") for t in tables], "table woods",
         "", "scenes", rotate=True)))
-    figs["Quality"].append(("point light power", plots.histogram(
+    figs.append(("point light power", plots.histogram(
         [s["light_power_w"] for s in scenes], "light power", "W", bins=15)))
-    # looking at the data: a contact sheet
-    rng = np.random.default_rng(seed)
-    tiles = []
+    return figs
+
+
+def _outlined(s: dict, label: str | None = None) -> np.ndarray:
+    """A decoded sample's crop (BGR) with its visible mask outlined (and a label)."""
+    rgb = cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR)
+    cnt, _ = cv2.findContours(s["mask"].astype(np.uint8), cv2.RETR_EXTERNAL,
+                              cv2.CHAIN_APPROX_NONE)
+    cv2.drawContours(rgb, cnt, -1, (60, 255, 60), 1)
+    if label:
+        cv2.putText(rgb, label, (3, 12), cv2.FONT_HERSHEY_PLAIN, 0.9, (0, 0, 255), 1)
+    return rgb
+
+
+def _looking(out: Path, ds, info: dict, built: dict, sheet: int, frames: int, seed: int) -> list:
+    """The data itself: a contact sheet, whole frames with boxes, the worst reprojections."""
+    figs = []
     decoded = info.get("decoded", {})
+    rng = np.random.default_rng(seed)
     keys = sorted(decoded)
+    tiles = []
     for i in rng.choice(len(keys), size=min(sheet, len(keys)), replace=False) if keys else []:
         s = decoded[keys[int(i)]]
-        rgb = cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR)
-        outline = rgb.copy()
-        cnt, _ = cv2.findContours(s["mask"].astype(np.uint8), cv2.RETR_EXTERNAL,
-                                  cv2.CHAIN_APPROX_NONE)
-        cv2.drawContours(outline, cnt, -1, (60, 255, 60), 1)
         dv = ds.depth_views(s["model_id"], 80)[s["view_80"]]
-        dv = cv2.resize((dv * 255).astype(np.uint8), rgb.shape[:2][::-1],
+        dv = cv2.resize((dv * 255).astype(np.uint8), s["rgb"].shape[:2][::-1],
                         interpolation=cv2.INTER_NEAREST)
-        tiles.append(np.hstack([rgb, outline, cv2.cvtColor(dv, cv2.COLOR_GRAY2BGR)]))
+        tiles.append(np.hstack([cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR), _outlined(s),
+                                cv2.cvtColor(dv, cv2.COLOR_GRAY2BGR)]))
     if tiles:
-        cols_n = 3
-        while len(tiles) % cols_n:
+        while len(tiles) % 3:
             tiles.append(np.zeros_like(tiles[0]))
-        sheet_img = np.vstack([np.hstack(tiles[k:k + cols_n]) for k in range(0, len(tiles), cols_n)])
-        figs["Looking at the data"].append((
-            "random samples: crop, visible-mask outline, depth view of the labelled nearest "
-            "viewpoint (view_80)", plots_png(sheet_img)))
-    # whole frames with boxes, from the thumbnails the build keeps
-    shown = 0
+        sheet_img = np.vstack([np.hstack(tiles[k:k + 3]) for k in range(0, len(tiles), 3)])
+        figs.append(("random samples: crop, visible-mask outline, depth view of the labelled "
+                     "nearest viewpoint (view_80)", plots_png(sheet_img)))
+    figs += _frames_with_boxes(out, built["ok_scenes"], frames)
+    worst = sorted(info.get("ious", []))[:6]
+    if worst:
+        figs.append((
+            "lowest mask / reprojected-silhouette IoU among the sampled rows (occlusion lowers "
+            "it; the checks use unoccluded samples only)",
+            plots_png(np.hstack([_outlined(decoded[int(i)], f"{iou:.2f}") for iou, i in worst]))))
+    return figs
+
+
+def _frames_with_boxes(out: Path, ok_scenes: list[dict], frames: int) -> list:
+    """Whole frames (the thumbnails the build keeps) with every visible box and instance id."""
+    from ..store import parquet, paths
+    from ..store.images import decode_png
+
+    figs = []
     for s in ok_scenes:
-        if shown >= frames or not s.get("thumbnail"):
+        if len(figs) >= frames or not s.get("thumbnail"):
             continue
-        shard = int(s["_shard"])
         img = decode_png(s["thumbnail"])
         if img.shape[1] < 400:  # a preview frame's half-size thumbnail: show it at 2x
             img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2),
                              interpolation=cv2.INTER_NEAREST)
-        W = s["cam_K"][0][2] * 2 + 1  # principal point is the image centre
-        k = img.shape[1] / W
+        k = img.shape[1] / (s["cam_K"][0][2] * 2 + 1)  # principal point is the image centre
         try:
-            boxes = parquet.rows_where(paths.shard_path(out, paths.CROPS, shard),
+            boxes = parquet.rows_where(paths.shard_path(out, paths.CROPS, int(s["_shard"])),
                                        {"scene_id": s["scene_id"], "camera_index": 0},
                                        ["bbox_visib", "instance_index"])
         except Exception:  # an unreadable shard: reported by the integrity checks
@@ -244,42 +299,30 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
                           (60, 255, 60), 1)
             cv2.putText(img, str(r["instance_index"]), (int(x * k) + 2, int(y * k) + 10),
                         cv2.FONT_HERSHEY_PLAIN, 0.8, (60, 255, 60), 1)
-        figs["Looking at the data"].append((f"{s['scene_id']}, camera 0, visible boxes and "
-                                            f"instance ids", plots_png(img)))
-        shown += 1
-    worst = sorted(info.get("ious", []))[:6]
-    wt = []
-    for iou, i in worst:
-        s = decoded[int(i)]
-        rgb = cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR)
-        cnt, _ = cv2.findContours(s["mask"].astype(np.uint8), cv2.RETR_EXTERNAL,
-                                  cv2.CHAIN_APPROX_NONE)
-        cv2.drawContours(rgb, cnt, -1, (60, 255, 60), 1)
-        cv2.putText(rgb, f"{iou:.2f}", (3, 12), cv2.FONT_HERSHEY_PLAIN, 0.9, (0, 0, 255), 1)
-        wt.append(rgb)
-    if wt:
-        figs["Looking at the data"].append((
-            "lowest mask / reprojected-silhouette IoU among the sampled rows (occlusion lowers "
-            "it; the checks use unoccluded samples only)", plots_png(np.hstack(wt))))
-    all_ok = all(c.passed for c in checks)
-    doc = {"ok": all_ok, "summary": dict(summary), "missing": missing, "failures": failures,
-           "rejected_models": rejected, "checks": [c.to_dict() for c in checks],
-           "sample": {k: v for k, v in info.items() if k not in ("ious", "decoded", "columns")},
-           "figures": figures_json,
-           "seconds": round(time.perf_counter() - t0, 1)}
+        figs.append((f"{s['scene_id']}, camera 0, visible boxes and instance ids", plots_png(img)))
+    return figs
+
+
+def _write(out: Path, report_dir, doc: dict, checks: list, figs: dict, info: dict) -> Path:
+    """qa.json and report.html into report_dir (default OUT/qa)."""
+    from jinja2 import Template
+
+    from .. import __version__
+
     qa_dir = Path(report_dir) if report_dir is not None else out / "qa"
     qa_dir.mkdir(parents=True, exist_ok=True)
     (qa_dir / "qa.json").write_text(json.dumps(doc, indent=1, sort_keys=True, default=str) + "\n")
     html = Template(PAGE, autoescape=True).render(
-        title=str(out.resolve()), ok=all_ok, missing=missing, summary=summary,
-        failures=failures[:50], rejected=rejected[:50], checks=checks,
+        title=str(out.resolve()), ok=doc["ok"], missing=doc["missing"],
+        summary=list(doc["summary"].items()), failures=doc["failures"][:50],
+        rejected=doc["rejected_models"][:50], checks=checks,
         sample_note=(f"Label checks over all {info['rows']} samples; decoding and geometry over "
                      f"a seeded sample of {info['sample_size']} (seed {info['sample_seed']})."),
         figures=[(k, [(c, _b64(p)) for c, p in v]) for k, v in figs.items() if v],
         version=__version__, seconds=doc["seconds"])
     path = qa_dir / "report.html"
     path.write_text(html)
-    return path, doc, all_ok
+    return path
 
 
 def plots_png(img_bgr: np.ndarray) -> bytes:

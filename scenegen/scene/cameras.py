@@ -21,6 +21,7 @@ from typing import TypedDict
 import numpy as np
 
 from ..config import CameraConfig
+from ..posemath.projection import camera_centre, project  # noqa: F401 (re-exported)
 
 
 class Camera(TypedDict):
@@ -101,15 +102,3 @@ def camera_record(index: int, kind: str, K: np.ndarray, R: np.ndarray, t: np.nda
 def camera_arrays(cam: Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return (np.asarray(cam["cam_K"]).reshape(3, 3), np.asarray(cam["cam_R_w2c"]).reshape(3, 3),
             np.asarray(cam["cam_t_w2c"]))
-
-
-def camera_centre(R_w2c: np.ndarray, t_w2c: np.ndarray) -> np.ndarray:
-    return -R_w2c.T @ t_w2c
-
-
-def project(K: np.ndarray, R: np.ndarray, t: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Pixel coordinates (N, 2) and depths (N,) of points (N, 3): returns (N, 3) [u, v, z]."""
-    pc = points @ R.T + t
-    z = pc[:, 2]
-    uv = (pc @ K.T)[:, :2] / z[:, None]
-    return np.concatenate([uv, z[:, None]], axis=1)
