@@ -127,7 +127,8 @@ def test_every_material_in_the_library_compiles_and_renders(tmp_path, renderer):
     K = cameras.intrinsics(128, 128, 40.0)
     cam = cameras.camera_record(0, "overhead", K, R, t, 128, 128)
     spec = {"scene_id": "materials", "objects": objs, "table_material_id": "wood_oak_natural",
-            "table_jitter": {}, "light": {"position": [0, 0, 1.5], "power_w": 300.0, "ambient_strength": 0.25},
+            "table_jitter": {},
+            "light": {"position": [0, 0, 1.5], "power_w": 300.0, "ambient_strength": 0.25},
             "cameras": [cam]}
     frame = renderer.render_scene(spec, {"ball": path})[0]
     for i in range(n):
