@@ -75,57 +75,65 @@ def _dataset_flags(b: argparse.ArgumentParser) -> None:
 
 def parser() -> argparse.ArgumentParser:
     """Every command; each sets `func` (its handler) and `needs` (the extra it needs)."""
-    from . import cli_jobs
-
-    logp = _flags(_log_flag)
-    cfgp = _flags(_config_flags, _log_flag)
-    datap = _flags(_dataset_flags, _config_flags, _log_flag)
     ap = argparse.ArgumentParser(prog="scenegen", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
+    parents = {"log": _flags(_log_flag), "config": _flags(_config_flags, _log_flag),
+               "dataset": _flags(_dataset_flags, _config_flags, _log_flag)}
+    for group in (_dataset_commands, _cluster_commands, _model_commands, _other_commands):
+        group(sub, parents)
+    return ap
 
-    def command(parent, name, help, func, needs=None, parents=(logp,)):
-        p = parent.add_parser(name, help=help, parents=list(parents))
-        p.set_defaults(func=func, needs=needs, command=f"{p.prog.split(' ', 1)[1]}")
-        return p
 
-    b = command(sub, "build", "build a dataset: catalog, scenes, renders, crops, shards", _build,
-                "build", (datap,))
+def _command(parent, name: str, help: str, func, needs: str | None, parents) -> argparse.ArgumentParser:
+    p = parent.add_parser(name, help=help, parents=list(parents))
+    p.set_defaults(func=func, needs=needs, command=p.prog.split(" ", 1)[1])
+    return p
+
+
+def _dataset_commands(sub, parents: dict) -> None:
+    """build and plan: every config option."""
+    from . import cli_jobs
+
+    b = _command(sub, "build", "build a dataset: catalog, scenes, renders, crops, shards",
+                 _build, "build", (parents["dataset"],))
     b.add_argument("--workers", type=int, help="worker processes (default: one per core)")
     b.add_argument("--dry-run", action="store_true", help="catalog and plan only, no rendering")
     b.add_argument("--keep-frames", action="store_true",
-                   help="keep each frame's pass EXR under OUT/frames (debugging)")
+                   help="keep each frame's pass EXR under OUT/passes (debugging)")
     b.add_argument("--wait", action="store_true",
                    help="wait for shards another process is building, then build what is left")
-
-    pl = command(sub, "plan", "ingest the catalog and write OUT/plan.json for a cluster run",
-                 cli_jobs.plan, "build", (datap,))
+    pl = _command(sub, "plan", "ingest the catalog and write OUT/plan.json for a cluster run",
+                  cli_jobs.plan, "build", (parents["dataset"],))
     pl.add_argument("--workers", type=int, help="ingest processes (default: one per core)")
 
-    rs = command(sub, "run-shard", "build one planned shard (a scheduler task)",
-                 cli_jobs.run_shard, "build")
+
+def _cluster_commands(sub, parents: dict) -> None:
+    """run-shard, status, finalize, submit."""
+    from . import cli_jobs
+
+    logp = (parents["log"],)
+    rs = _command(sub, "run-shard", "build one planned shard (a scheduler task)",
+                  cli_jobs.run_shard, "build", logp)
     rs.add_argument("out", type=Path, help="the planned dataset folder")
     rs.add_argument("--index", type=int, help="shard index (default: SLURM_ARRAY_TASK_ID or "
                                               "JOB_COMPLETION_INDEX)")
     rs.add_argument("--threads", type=int, help="Cycles threads (default: SCENEGEN_THREADS, "
                                                 "SLURM_CPUS_PER_TASK, else the config's)")
     rs.add_argument("--keep-frames", action="store_true", help=argparse.SUPPRESS)
-
-    st = command(sub, "status", "shards done, running, partial, missing, failed; ETA",
-                 cli_jobs.status)
+    st = _command(sub, "status", "shards done, running, partial, missing, failed; ETA",
+                  cli_jobs.status, None, logp)
     st.add_argument("out", type=Path)
     st.add_argument("--json", action="store_true", help="print the status as JSON")
-
-    fz = command(sub, "finalize", "verify every shard, write the final manifest, run QA",
-                 cli_jobs.finalize)
+    fz = _command(sub, "finalize", "verify every shard, write the final manifest, run QA",
+                  cli_jobs.finalize, None, logp)
     fz.add_argument("out", type=Path)
     fz.add_argument("--no-qa", action="store_true", help="skip the QA report")
-
-    sm = command(sub, "submit", "send a planned build's shards to SLURM, Kubernetes or a "
-                                "local pool", cli_jobs.submit)
+    sm = _command(sub, "submit", "send a planned build's shards to SLURM, Kubernetes or a "
+                                 "local pool", cli_jobs.submit, None, logp)
     sm.add_argument("out", type=Path)
     sm.add_argument("--backend", choices=["slurm", "k8s", "local"], required=True)
     sm.add_argument("--retry-failed", action="store_true",
-                    help="only the shards missing, partial or failed (never a running one)")
+                    help="only the shards missing, partial, failed or corrupt (never a running one)")
     sm.add_argument("--max-parallel", type=int, help="tasks at a time (SLURM %%M, k8s "
                                                      "parallelism, local workers)")
     sm.add_argument("--cpus-per-task", type=int, default=2,
@@ -142,15 +150,18 @@ def parser() -> argparse.ArgumentParser:
     sm.add_argument("--memory", default="8Gi", help="k8s: memory per pod (default 8Gi)")
     sm.add_argument("--dry-run", action="store_true", help="write the script or manifest, submit nothing")
 
+
+def _model_commands(sub, parents: dict) -> None:
+    """models ingest / generate / symmetry."""
     m = sub.add_parser("models", help="model catalog")
     msub = m.add_subparsers(dest="models_cmd", required=True)
-    ing = command(msub, "ingest", "ingest a folder of CAD files into a catalog", _ingest,
-                  "build", (cfgp,))
+    ing = _command(msub, "ingest", "ingest a folder of CAD files into a catalog", _ingest,
+                   "build", (parents["config"],))
     ing.add_argument("dir", type=Path)
     ing.add_argument("--out", type=Path, required=True, help="catalog folder")
     ing.add_argument("--workers", type=int, help="processes (default: one per core)")
-    gen = command(msub, "generate", "write a procedural hardware catalog with labels", _generate,
-                  "build")
+    gen = _command(msub, "generate", "write a procedural hardware catalog with labels",
+                   _generate, "build", (parents["log"],))
     gen.add_argument("--count", type=int, default=100, help="number of parts (default 100)")
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--out", type=Path, required=True, help="folder for the parts and labels")
@@ -161,38 +172,39 @@ def parser() -> argparse.ArgumentParser:
     gen.add_argument("--random-orientation", action="store_true",
                      help="write each part turned by a random rotation")
     gen.add_argument("--families", help="comma-separated families (default: all)")
-    sym = command(msub, "symmetry", "estimate (and evaluate) the symmetry of a catalog",
-                  _symmetry, "build", (cfgp,))
+    sym = _command(msub, "symmetry", "estimate (and evaluate) the symmetry of a catalog",
+                   _symmetry, "build", (parents["config"],))
     sym.add_argument("catalog_dir", type=Path)
     sym.add_argument("--eval", type=Path, metavar="LABELS",
                      help="labels JSON to score the estimates against (precision/recall/F1)")
     sym.add_argument("--json", type=Path, help="write the table and scores to this file")
 
+
+def _other_commands(sub, parents: dict) -> None:
+    """export bop, qa, materials preview."""
+    logp = (parents["log"],)
     ex = sub.add_parser("export", help="a built dataset in another format")
     exsub = ex.add_subparsers(dest="export_cmd", required=True)
-    eb = command(exsub, "bop", "write a BOP dataset (needs a build with output.frames = true)",
-                 _export_bop, "build")
+    eb = _command(exsub, "bop", "write a BOP dataset (needs a build with output.frames = true)",
+                  _export_bop, "build", logp)
     eb.add_argument("dataset", type=Path, help="a dataset folder built with whole frames")
     eb.add_argument("dest", type=Path, help="the BOP dataset folder to write (resumable)")
     eb.add_argument("--rgb", choices=["png", "jpg"], default="png",
                     help="rgb/ images as PNG (lossless, default) or JPEG (quality 95)")
-
-    q = command(sub, "qa", "dataset QA report: OUT/qa/report.html and qa.json", _qa, "qa")
+    q = _command(sub, "qa", "dataset QA report: OUT/qa/report.html and qa.json", _qa, "qa", logp)
     q.add_argument("out", type=Path, help="a dataset folder (scenegen build --out)")
     q.add_argument("--sample", type=int, default=300,
                    help="rows decoded and reprojected for the expensive checks (default 300)")
     q.add_argument("--seed", type=int, default=0)
     q.add_argument("--out", type=Path, dest="report_dir",
                    help="folder for report.html and qa.json (default OUT/qa)")
-
     mat = sub.add_parser("materials", help="material library")
     matsub = mat.add_subparsers(dest="materials_cmd", required=True)
-    prev = command(matsub, "preview", "render a swatch sheet of every material", _preview,
-                   "build")
+    prev = _command(matsub, "preview", "render a swatch sheet of every material", _preview,
+                    "build", logp)
     prev.add_argument("--out", type=Path, default=Path("materials_sheet.png"))
     prev.add_argument("--size", type=int, default=96, help="swatch size in pixels")
     prev.add_argument("--spp", type=int, default=8, help="Cycles samples per pixel")
-    return ap
 
 
 def main(argv: list[str] | None = None) -> int:

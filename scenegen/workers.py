@@ -145,75 +145,106 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
     a crash reason (e.g. the last stage a shard logged); `max_tasks` replaces a worker after
     that many jobs (a renderer's memory stays flat); `on_progress(i, message)` receives what
     job i sends with `report_progress` while it runs."""
-    ctx = mp.get_context("spawn")
-    pending = deque(range(len(jobs)))
-    attempts = [0] * len(jobs)
-    slots: list[_Slot] = []
-    n = max(1, min(workers, len(jobs)))
+    pool = _Pool(fn, jobs, workers, memory_mb)
     try:
-        while pending or any(s.job is not None for s in slots):
-            while len([s for s in slots if s.job is not None]) < n and pending:
-                slot = next((s for s in slots if s.job is None), None)
-                if slot is None:
-                    slot = _Slot(ctx, memory_mb)
-                    slots.append(slot)
-                i = pending.popleft()
-                attempts[i] += 1
-                try:
-                    slot.conn.send((fn, jobs[i]))
-                except (BrokenPipeError, OSError):  # died while idle: replace it
-                    slots.remove(slot)
-                    slot.stop(kill=True)
-                    pending.appendleft(i)
-                    attempts[i] -= 1
-                    continue
-                slot.job, slot.started = i, time.monotonic()
-            busy = [s for s in slots if s.job is not None]
+        while pool.pending or pool.busy():
+            pool.fill()
+            busy = pool.busy()
             ready = wait([s.conn for s in busy] + [s.proc.sentinel for s in busy], timeout=0.5)
-            now = time.monotonic()
             for slot in busy:
                 i = slot.job
-                status = None
-                if slot.conn in ready:
-                    try:
-                        status, value = slot.conn.recv()
-                    except (EOFError, OSError):
-                        status = "dead"  # the worker died while answering
-                    if status == "disk":
-                        raise OSError(*value)
-                    if status == "progress":
-                        if on_progress is not None:
-                            on_progress(i, value)
-                        continue
-                    if status in ("ok", "error"):
-                        slot.job = None
-                        slot.done += 1
-                        if max_tasks is not None and slot.done >= max_tasks:
-                            slots.remove(slot)
-                            slot.stop()
-                        yield i, value if status == "ok" else Failure(value, attempts[i])
-                        continue
-                reason = None
-                if status == "dead" or slot.proc.sentinel in ready or not slot.proc.is_alive():
-                    slot.proc.join(timeout=5)
-                    reason = _death_reason(slot.proc.exitcode)
-                elif timeout_s is not None and now - slot.started > timeout_s:
-                    reason = f"timed out after {timeout_s:.0f} s"
+                status, value = pool.receive(slot, ready)
+                if status == "progress":
+                    if on_progress is not None:
+                        on_progress(i, value)
+                    continue
+                if status in ("ok", "error"):
+                    pool.finished(slot, max_tasks)
+                    yield i, value if status == "ok" else Failure(value, pool.attempts[i])
+                    continue
+                reason = pool.lost(slot, status == "dead" or slot.proc.sentinel in ready,
+                                   timeout_s)
                 if reason is None:
                     continue
-                slots.remove(slot)
-                slot.stop(kill=True)
-                if describe is not None:
-                    extra = describe(i)
-                    if extra:
-                        reason = f"{reason}; {extra}"
-                log.warning("job %d: %s (attempt %d)", i, reason, attempts[i])
-                if attempts[i] <= retries:
-                    pending.append(i)
+                extra = describe(i) if describe is not None else ""
+                reason = f"{reason}; {extra}" if extra else reason
+                log.warning("job %d: %s (attempt %d)", i, reason, pool.attempts[i])
+                if pool.attempts[i] <= retries:
+                    pool.pending.append(i)
                 else:
-                    yield i, Failure(reason, attempts[i], crashed=True)
+                    yield i, Failure(reason, pool.attempts[i], crashed=True)
     finally:  # done, or stopped (a signal, an exception in the caller): no worker outlives it
-        _stop_all(slots)
+        _stop_all(pool.slots)
+
+
+class _Pool:
+    """run_isolated's bookkeeping: the jobs still to send, the attempts, the worker slots."""
+
+    def __init__(self, fn, jobs: list, workers: int, memory_mb: int | None):
+        self.ctx = mp.get_context("spawn")
+        self.fn, self.jobs, self.memory_mb = fn, jobs, memory_mb
+        self.pending = deque(range(len(jobs)))
+        self.attempts = [0] * len(jobs)
+        self.slots: list[_Slot] = []
+        self.n = max(1, min(workers, len(jobs)))
+
+    def busy(self) -> list[_Slot]:
+        return [s for s in self.slots if s.job is not None]
+
+    def fill(self) -> None:
+        """Send pending jobs to idle workers (starting workers as needed) up to n at once."""
+        while len(self.busy()) < self.n and self.pending:
+            slot = next((s for s in self.slots if s.job is None), None)
+            if slot is None:
+                slot = _Slot(self.ctx, self.memory_mb)
+                self.slots.append(slot)
+            i = self.pending.popleft()
+            self.attempts[i] += 1
+            try:
+                slot.conn.send((self.fn, self.jobs[i]))
+            except (BrokenPipeError, OSError):  # died while idle: replace it
+                self.slots.remove(slot)
+                slot.stop(kill=True)
+                self.pending.appendleft(i)
+                self.attempts[i] -= 1
+                continue
+            slot.job, slot.started = i, time.monotonic()
+
+    @staticmethod
+    def receive(slot: _Slot, ready: list) -> tuple[str | None, Any]:
+        """(status, value) of what the worker sent: "ok", "error", "progress", "dead" (it
+        died while answering), or (None, None) when it sent nothing. A full or read-only
+        disk in a worker is raised here (OSError): it stops the run."""
+        if slot.conn not in ready:
+            return None, None
+        try:
+            status, value = slot.conn.recv()
+        except (EOFError, OSError):
+            return "dead", None
+        if status == "disk":
+            raise OSError(*value)
+        return status, value
+
+    def finished(self, slot: _Slot, max_tasks: int | None) -> None:
+        slot.job = None
+        slot.done += 1
+        if max_tasks is not None and slot.done >= max_tasks:
+            self.slots.remove(slot)
+            slot.stop()
+
+    def lost(self, slot: _Slot, died: bool, timeout_s: float | None) -> str | None:
+        """Why a busy worker is lost (it died, or ran past the time limit), after removing
+        it; None while it is fine."""
+        reason = None
+        if died or not slot.proc.is_alive():
+            slot.proc.join(timeout=5)
+            reason = _death_reason(slot.proc.exitcode)
+        elif timeout_s is not None and time.monotonic() - slot.started > timeout_s:
+            reason = f"timed out after {timeout_s:.0f} s"
+        if reason is not None:
+            self.slots.remove(slot)
+            slot.stop(kill=True)
+        return reason
 
 
 def _stop_all(slots: list[_Slot], grace_s: float = 5.0) -> None:

@@ -115,7 +115,8 @@ def _meshes_of(obj) -> list[trimesh.Trimesh]:
 
 
 def load(path: str | Path, default_units: str = "mm") -> Loaded:
-    """Read one model file into a single mesh in metres (several bodies merged)."""
+    """Read one model file into a single mesh in metres (several bodies merged). Long: one
+    branch per family of formats, each with its own units rule, read top to bottom."""
     path = Path(path)
     fmt = format_of(path)
     if fmt is None:

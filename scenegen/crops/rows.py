@@ -19,7 +19,6 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                ) -> tuple[list[dict], int]:
     """Crop rows for every visible object in every frame; returns (rows, skipped)."""
     cc = cfg.crops
-    rows: list[dict] = []
     pending: list[tuple[dict, np.ndarray, str]] = []
     skipped = 0
     cams = {c["index"]: c for c in spec["cameras"]}
@@ -66,7 +65,14 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 "table_material_id": spec["table_material_id"],
             }
             pending.append((row, q_allo, obj["model_id"]))
-    # labels in one vectorised pass per model (one symmetry group each)
+    _add_view_labels(pending, models, cfg.labels.equal_tolerance_deg)
+    return [p[0] for p in pending], skipped
+
+
+def _add_view_labels(pending: list[tuple[dict, np.ndarray, str]], models: dict[str, ModelRecord],
+                     equal_tolerance_deg: float) -> None:
+    """view_80 / view_168 and their distances into each (row, allocentric quat, model id), in
+    one vectorised pass per model (one symmetry group each)."""
     by_model: dict[str, list[int]] = {}
     for i, (_, _, mid) in enumerate(pending):
         by_model.setdefault(mid, []).append(i)
@@ -74,12 +80,10 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
         g = symmetry.group(models[mid].sym_orders)
         q = np.stack([pending[i][1] for i in idx])
         for n in (80, 168):
-            lab = labels.view_labels(q, g, n, cfg.labels.equal_tolerance_deg)
+            lab = labels.view_labels(q, g, n, equal_tolerance_deg)
             for k, i in enumerate(idx):
                 pending[i][0][f"view_{n}"] = int(lab["nearest"][k])
                 pending[i][0][f"view_dist_{n}"] = lab["dist_deg"][k].tolist()
-    rows = [p[0] for p in pending]
-    return rows, skipped
 
 
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 in pixels, y down, end exclusive

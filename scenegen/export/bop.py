@@ -86,98 +86,124 @@ def export_models(dataset: Path, dest: Path) -> dict:
 def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "png",
                progress: bool = True) -> dict:
     """Write DEST as a BOP dataset (see the module doc); returns counts for the summary."""
-    import cv2
     from tqdm import tqdm
 
-    from ..crops import crop
-    from ..scene.cameras import camera_arrays
-    from ..scene.spec import model_to_camera
     from ..store import parquet
-    from ..store.images import decode_array
 
     dataset, dest = Path(dataset), Path(dest)
     shards = frame_shards(dataset)
     if rgb_format not in ("png", "jpg"):
         raise UsageError(f"--rgb {rgb_format}: png or jpg")
-    obj_ids = export_models(dataset, dest)
-    meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    scene = _SceneWriter(dataset, export_models(dataset, dest), rgb_format)
     counts = {"scenes": 0, "skipped": 0, "images": 0, "gt": 0}
-    camera = None
-    bar = tqdm(total=len(shards), desc="export bop", unit="shard", disable=not progress)
-    for index in shards:
-        scenes = {r["scene_index"]: r for r in parquet.read(
-            paths.shard_path(dataset, paths.SCENES, index), columns=["scene_index", "status", "spec"])}
-        frames = parquet.read(paths.shard_path(dataset, paths.FRAMES, index))
+    for index in tqdm(shards, desc="export bop", unit="shard", disable=not progress):
+        specs = {r["scene_index"]: json.loads(r["spec"]) for r in parquet.read(
+            paths.shard_path(dataset, paths.SCENES, index), columns=["scene_index", "spec"])}
         by_scene: dict[int, list[dict]] = {}
-        for f in frames:
+        for f in parquet.read(paths.shard_path(dataset, paths.FRAMES, index)):
             by_scene.setdefault(f["scene_index"], []).append(f)
-        for s_index, rows in sorted(by_scene.items()):
+        for s_index, frames in sorted(by_scene.items()):
             folder = dest / SPLIT / f"{s_index:06d}"
             if (folder / "scene_gt_info.json").exists():
                 counts["skipped"] += 1
                 continue
-            spec = json.loads(scenes[s_index]["spec"])
-            cams = {c["index"]: c for c in spec["cameras"]}
-            for sub in ("rgb", "depth", "mask", "mask_visib"):
-                (folder / sub).mkdir(parents=True, exist_ok=True)
-            scene_camera, scene_gt, scene_gt_info = {}, {}, {}
-            for f in sorted(rows, key=lambda f: f["camera_index"]):
-                im_id = f["camera_index"]
-                cam = cams[im_id]
-                K, R_wc, t_wc = camera_arrays(cam)
-                W, H = f["width"], f["height"]
-                rgb = decode_array(f["rgb"])
-                depth = decode_array(f["depth"])
-                instance = decode_array(f["instance"])
-                ext = "png" if rgb_format == "png" else "jpg"
-                params = [cv2.IMWRITE_JPEG_QUALITY, 95] if ext == "jpg" else []
-                cv2.imwrite(str(folder / "rgb" / f"{im_id:06d}.{ext}"), rgb[:, :, ::-1], params)
-                cv2.imwrite(str(folder / "depth" / f"{im_id:06d}.png"), depth)
-                if camera is None:
-                    camera = {"cx": float(K[0, 2]), "cy": float(K[1, 2]), "fx": float(K[0, 0]),
-                              "fy": float(K[1, 1]), "width": W, "height": H,
-                              "depth_scale": float(f["depth_scale_mm"])}
-                scene_camera[str(im_id)] = {"cam_K": K.ravel().tolist(),
-                                            "depth_scale": float(f["depth_scale_mm"]),
-                                            "cam_R_w2c": R_wc.ravel().tolist(),
-                                            "cam_t_w2c": (t_wc * 1000.0).tolist()}
-                gts, infos = [], []
-                for gt_id, obj in enumerate(spec["objects"]):
-                    mid = obj["model_id"]
-                    if mid not in meshes:
-                        import trimesh
-
-                        m = trimesh.load(dataset / "models" / f"{mid}.ply", process=False)
-                        meshes[mid] = (np.asarray(m.vertices), np.asarray(m.faces))
-                    R, t = model_to_camera(obj, cam)
-                    gts.append({"obj_id": int(obj_ids[mid]), "cam_R_m2c": R.ravel().tolist(),
-                                "cam_t_m2c": (t * 1000.0).tolist()})
-                    visible = instance == obj["instance_index"] + 1
-                    amodal, _ = crop.amodal_mask(*meshes[mid], K, R, t, W, H, pad=(W, H))
-                    vis = crop.visibility(visible, amodal, pad=(W, H))
-                    whole = amodal[H:2 * H, W:2 * W] | visible
-                    seen = vis["px_count_visib"] > 0
-                    infos.append({
-                        "bbox_obj": vis["bbox_obj"] if seen else [-1, -1, -1, -1],
-                        "bbox_visib": vis["bbox_visib"] if seen else [-1, -1, -1, -1],
-                        "px_count_all": vis["px_count_all"],
-                        "px_count_valid": int((depth[whole] > 0).sum()),
-                        "px_count_visib": vis["px_count_visib"],
-                        "visib_fract": vis["visib_fract"]})
-                    name = f"{im_id:06d}_{gt_id:06d}.png"
-                    cv2.imwrite(str(folder / "mask" / name), whole.astype(np.uint8) * 255)
-                    cv2.imwrite(str(folder / "mask_visib" / name), visible.astype(np.uint8) * 255)
-                    counts["gt"] += 1
-                scene_gt[str(im_id)], scene_gt_info[str(im_id)] = gts, infos
-                counts["images"] += 1
-            _json(folder / "scene_camera.json", scene_camera)
-            _json(folder / "scene_gt.json", scene_gt)
-            _json(folder / "scene_gt_info.json", scene_gt_info)  # last: the scene is done
+            images, gts = scene.write(folder, specs[s_index], frames)
             counts["scenes"] += 1
-        bar.update(1)
-    bar.close()
-    if camera is not None:
-        _json(dest / "camera.json", camera)
+            counts["images"] += images
+            counts["gt"] += gts
+    if scene.camera is not None:
+        _json(dest / "camera.json", scene.camera)
     elif not (dest / "camera.json").exists():
         raise UsageError(f"{dataset}: no frames in its shards' frame tables")
     return counts
+
+
+class _SceneWriter:
+    """One BOP scene folder from a scenegen scene's spec and its whole frames."""
+
+    def __init__(self, dataset: Path, obj_ids: dict[str, int], rgb_format: str):
+        self.dataset, self.obj_ids, self.ext = dataset, obj_ids, rgb_format
+        self.meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.camera: dict | None = None  # camera.json, from the first frame written
+
+    def write(self, folder: Path, spec: dict, frames: list[dict]) -> tuple[int, int]:
+        """Images, masks and the three JSON files (scene_gt_info.json last: the scene is done
+        when it exists); returns (images, object instances)."""
+        from ..store.images import decode_array
+
+        for sub in ("rgb", "depth", "mask", "mask_visib"):
+            (folder / sub).mkdir(parents=True, exist_ok=True)
+        cams = {c["index"]: c for c in spec["cameras"]}
+        scene_camera, scene_gt, scene_gt_info = {}, {}, {}
+        for f in sorted(frames, key=lambda f: f["camera_index"]):
+            im_id, cam = f["camera_index"], cams[f["camera_index"]]
+            depth, instance = decode_array(f["depth"]), decode_array(f["instance"])
+            scene_camera[str(im_id)] = self._image(folder, f, cam, decode_array(f["rgb"]), depth)
+            scene_gt[str(im_id)], scene_gt_info[str(im_id)] = [], []
+            for gt_id, obj in enumerate(spec["objects"]):
+                gt, info, whole, visible = self._object(obj, cam, depth, instance)
+                scene_gt[str(im_id)].append(gt)
+                scene_gt_info[str(im_id)].append(info)
+                name = f"{im_id:06d}_{gt_id:06d}.png"
+                _png(folder / "mask" / name, whole.astype(np.uint8) * 255)
+                _png(folder / "mask_visib" / name, visible.astype(np.uint8) * 255)
+        _json(folder / "scene_camera.json", scene_camera)
+        _json(folder / "scene_gt.json", scene_gt)
+        _json(folder / "scene_gt_info.json", scene_gt_info)
+        return len(scene_camera), sum(len(v) for v in scene_gt.values())
+
+    def _image(self, folder: Path, f: dict, cam: dict, rgb: np.ndarray, depth: np.ndarray) -> dict:
+        """rgb/ and depth/ of one camera; returns its scene_camera.json entry."""
+        import cv2
+
+        from ..scene.cameras import camera_arrays
+
+        K, R_wc, t_wc = camera_arrays(cam)
+        im_id = f["camera_index"]
+        params = [cv2.IMWRITE_JPEG_QUALITY, 95] if self.ext == "jpg" else []
+        _png(folder / "rgb" / f"{im_id:06d}.{self.ext}", rgb[:, :, ::-1], params)
+        _png(folder / "depth" / f"{im_id:06d}.png", depth)  # uint16: mm = value * depth_scale
+        if self.camera is None:
+            self.camera = {"cx": float(K[0, 2]), "cy": float(K[1, 2]), "fx": float(K[0, 0]),
+                           "fy": float(K[1, 1]), "width": f["width"], "height": f["height"],
+                           "depth_scale": float(f["depth_scale_mm"])}
+        return {"cam_K": K.ravel().tolist(), "depth_scale": float(f["depth_scale_mm"]),
+                "cam_R_w2c": R_wc.ravel().tolist(), "cam_t_w2c": (t_wc * 1000.0).tolist()}
+
+    def _object(self, obj: dict, cam: dict, depth: np.ndarray, instance: np.ndarray):
+        """(scene_gt entry, scene_gt_info entry, whole silhouette, visible mask) of one object
+        in one image, in BOP's definitions (millimetres; -1 boxes when not visible)."""
+        import trimesh
+
+        from ..crops import crop
+        from ..scene.cameras import camera_arrays
+        from ..scene.spec import model_to_camera
+
+        mid = obj["model_id"]
+        if mid not in self.meshes:
+            m = trimesh.load(self.dataset / "models" / f"{mid}.ply", process=False)
+            self.meshes[mid] = (np.asarray(m.vertices), np.asarray(m.faces))
+        K = camera_arrays(cam)[0]
+        W, H = cam["width"], cam["height"]
+        R, t = model_to_camera(obj, cam)
+        visible = instance == obj["instance_index"] + 1
+        amodal, _ = crop.amodal_mask(*self.meshes[mid], K, R, t, W, H, pad=(W, H))
+        vis = crop.visibility(visible, amodal, pad=(W, H))
+        whole = amodal[H:2 * H, W:2 * W] | visible
+        seen = vis["px_count_visib"] > 0
+        gt = {"obj_id": int(self.obj_ids[mid]), "cam_R_m2c": R.ravel().tolist(),
+              "cam_t_m2c": (t * 1000.0).tolist()}
+        info = {"bbox_obj": vis["bbox_obj"] if seen else [-1, -1, -1, -1],
+                "bbox_visib": vis["bbox_visib"] if seen else [-1, -1, -1, -1],
+                "px_count_all": vis["px_count_all"],
+                "px_count_valid": int((depth[whole] > 0).sum()),
+                "px_count_visib": vis["px_count_visib"], "visib_fract": vis["visib_fract"]}
+        return gt, info, whole, visible
+
+
+def _png(path: Path, img: np.ndarray, params=()) -> None:
+    """An image file (PNG or JPEG by the name), or an error that names it."""
+    import cv2
+
+    if not cv2.imwrite(str(path), img, list(params)):
+        raise OSError(f"{path}: could not be written")

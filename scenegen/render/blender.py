@@ -50,7 +50,10 @@ def _bpy():
 class BlenderRenderer:
     def __init__(self, preset: RenderPreset, keep_frames: str | Path | None = None,
                  normals: bool = False):
-        """`normals`: also read back the world-space shading normal pass (tests, QA)."""
+        """`normals`: also read back the world-space shading normal pass (tests, QA).
+
+        Long on purpose: the scene's fixed settings, one bpy call after another in the order
+        Blender applies them (engine, device, samples, denoiser, passes, output file)."""
         bpy = _bpy()
         self.bpy = bpy
         self.preset = preset

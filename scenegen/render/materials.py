@@ -92,7 +92,7 @@ def _stretched(nt, vec, sx: float, sy: float, sz: float):
     return m.outputs["Vector"]
 
 
-def _wood(nt, bsdf, e: dict, j: dict) -> None:
+def _wood(nt, bsdf, e: dict, j: dict) -> None:  # long: one node graph, wired top to bottom
     """Sawn boards: rings around a log axis below the surface, seen as arcs and stripes,
     fine grain streaked along the board, colour and ring offset varying board to board,
     dark seams between boards, a little bump. Board direction from the jitter (rotation
