@@ -180,7 +180,8 @@ def test_a_signal_stops_the_build_cleanly_and_a_rerun_is_identical(sig, slow_ref
     assert man["shards"] and not all(s["status"] == "complete" for s in man["shards"])
     stopped = [records.read_record(out, s["index"]) for s in man["shards"]
                if s["status"] != "complete"]
-    assert any(r and r["status"] == "failed" and "SIGTERM" in r["error"] for r in stopped), stopped
+    assert stopped and all(r is None or (r["status"] == "failed" and r["error"].startswith(
+        ("SIGTERM", "SIGINT"))) for r in stopped), stopped  # never left "running"
     rerun = subprocess.run(argv(out), capture_output=True, text=True, timeout=600, env=env)
     assert rerun.returncode == 0, rerun.stdout + rerun.stderr
     _assert_same_data(out, original)

@@ -111,22 +111,27 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
 
     t0 = time.perf_counter()
     out = Path(out)
-    states = [records.shard_state(out, s["index"], tuple(s["scenes"])) for s in plan["shards"]]
+    manifest = manifest_from(out, plan)  # every shard's state, once
+    write_manifest(out, manifest)
+    states = [e["status"] for e in manifest["shards"]]
     todo = ([i for i, st in enumerate(states) if st in records.TO_DO] if indices is None
             else list(indices))
     report = BuildReport(out=out, shards_built=0, shards_skipped=states.count("complete"),
                          shards_busy=states.count("running") if indices is None else 0,
-                         shards_failed=0, scenes_failed=0, samples=0)
-    report.samples = sum((records.read_record(out, i) or {}).get("rows", 0)
-                         for i, st in enumerate(states) if st == "complete")
-    manifest = manifest_from(out, plan)
-    write_manifest(out, manifest)
+                         shards_failed=0, scenes_failed=0,
+                         samples=sum(e["rows"] for e in manifest["shards"]))
     if dry_run or not todo:
         report.seconds = time.perf_counter() - t0
         return report
     try:
         _run_pool(out, plan, todo, workers, keep_frames, progress, report, manifest)
     except Stopped as stop:
+        for i in todo:  # a worker killed before it could say so: its record says why
+            rec = records.read_record(out, i)
+            if rec is not None and rec.get("status") == "running" and not records.is_locked(out, i):
+                records.write_record(out, i, {**rec, "status": "failed", "ended": records.now(),
+                                              "error": f"{stop.name}: the build was stopped "
+                                                       f"while this shard ran; re-running redoes it"})
         manifest = manifest_from(out, plan)
         write_manifest(out, manifest)
         done = sum(e["status"] == "complete" for e in manifest["shards"])
@@ -165,11 +170,11 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_
         bar.update(1)
 
     jobs = [ShardJob(str(out), i, keep_frames) for i in todo]
+    results = run_isolated(pool_job, jobs, workers=workers, timeout_s=shard_timeout(cfg),
+                           retries=1, describe=lambda k: _last_log_line(out, todo[k]),
+                           max_tasks=1, on_progress=scene_done)
     try:
-        for k, res in run_isolated(pool_job, jobs, workers=workers,
-                                   timeout_s=shard_timeout(cfg), retries=1,
-                                   describe=lambda k: _last_log_line(out, todo[k]), max_tasks=1,
-                                   on_progress=scene_done):
+        for k, res in results:
             i = todo[k]
             if isinstance(res, Failure):  # the worker died: it could not write its record
                 rec = records.read_record(out, i) or {}
@@ -182,6 +187,7 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_
             manifest["shards"][i] = manifest_entry(out, plan["shards"][i])
             write_manifest(out, manifest)
     finally:
+        results.close()  # however this ends (a signal raised here too), the workers stop now
         bar.close()
 
 
