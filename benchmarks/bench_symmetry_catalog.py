@@ -32,6 +32,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--threads", action="store_true")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--max-move", type=float, default=None,
+                    help="catalog.symmetry_outlier_max_move (0.49: no bound, the old rule)")
     args = ap.parse_args(argv)
     import dataclasses
     import json
@@ -51,6 +53,8 @@ def main(argv=None) -> dict:
                                         progress=False)
     labels = json.loads(labels_path.read_text())["models"]
     cfg = dataclasses.asdict(CatalogConfig())
+    if args.max_move is not None:
+        cfg["symmetry_outlier_max_move"] = args.max_move
     jobs = [(str(out / name), cfg) for name in labels]
     with timer() as te, ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool:
         results = list(pool.map(_one, jobs, chunksize=4))
@@ -64,6 +68,7 @@ def main(argv=None) -> dict:
                                                        f"{labels[k]['variant']} {labels[k]['params']}")))
     score["median_s"] = float(np.median(secs))
     score["count"], score["threads"] = args.count, args.threads
+    score["max_move"] = cfg["symmetry_outlier_max_move"]
     return report(score, args.json)
 
 

@@ -241,6 +241,29 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_PARTIAL if exc.errno in (errno.ENOSPC, errno.EDQUOT) else EXIT_CANNOT_START
 
 
+def _decided_by(res: dict) -> str:
+    """What decided an estimate, per symmetry-frame axis: the outlier fraction and the
+    farthest move at the order found (or at the half turn when none was), and for a round
+    axis at the test angles: the numbers the rule compares with its limits."""
+    import json
+
+    rec = res.get("residuals") or {}
+    rec = json.loads(rec) if isinstance(rec, str) else rec
+    parts = []
+    for ax, r in rec.get("axes", {}).items():
+        if "outliers" in r:
+            parts.append(f"{ax}: {r['outliers']:.2%} of the surface off, farthest "
+                         f"{r.get('move', 0):.2%} of the diameter at the order found, "
+                         f"{r.get('outliers_next', 0):.2%} off one order up")
+        else:
+            parts.append(f"{ax}: {r.get('outliers_half_turn', 0):.2%} off at the half turn, "
+                         f"round test {r.get('inf_outliers_max', 0):.2%} off / farthest "
+                         f"{r.get('inf_move_max', 0):.2%}")
+    limits = (f"limits: {rec.get('outlier_fraction', 0):.2%} off beyond "
+              f"{rec.get('tolerance', 0):.2%}, farthest {rec.get('outlier_max_move', 0):.2%}")
+    return "; ".join(parts + [limits])
+
+
 def _export_bop(args) -> int:
     from .export.bop import export_bop
     from .pipeline.plan import read_plan
@@ -343,7 +366,8 @@ def _symmetry(args) -> int:
         truth = {k: orders_to_ints(v) for k, v in truth.items()}
         score = evaluate({src: res["orders"] for src, (_, res) in table.items()}, truth)
         doc["eval"] = score
-        print(f"\nagainst {args.eval}: " + "\n".join(score_lines(score)))
+        print(f"\nagainst {args.eval}: " + "\n".join(score_lines(
+            score, about=lambda src: _decided_by(table[src][1]))))
     if args.json is not None:
         args.json.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
     return EXIT_OK

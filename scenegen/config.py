@@ -93,11 +93,15 @@ class CatalogConfig:
     # Symmetry from the geometry (catalog/symmetry.py): a rotation is a symmetry when at most
     # `symmetry_outlier_fraction` of the surface moves farther than `symmetry_tolerance` x the
     # diameter from it (0.5%: about half a pixel of a 128 px crop, which shifts the
-    # anti-aliased edge pixels it crosses by half their value).
+    # anti-aliased edge pixels it crosses by half their value) and none of it farther than
+    # `symmetry_outlier_max_move` x the diameter.
     estimate_symmetry: bool = rule(True, choices=(True, False))
     align_to_symmetry: bool = rule(True, choices=(True, False))  # re-express in the sym frame
     symmetry_tolerance: float = rule(0.005, gt=0.0, lt=0.2)
     symmetry_outlier_fraction: float = rule(0.005, ge=0.0, lt=0.5)
+    # ... and no part of it, of any area, moves farther than this x the diameter (about 2
+    # crop pixels: a visible feature, a pair of bolt holes, breaks the symmetry)
+    symmetry_outlier_max_move: float = rule(0.015, gt=0.0, lt=0.5)
     symmetry_max_order: int = rule(60, ge=2, le=360)
     symmetry_samples: int = rule(2000, ge=100, le=1_000_000)  # surface points moved by each rotation
     symmetry_dense_samples: int = rule(40_000, ge=1000, le=10_000_000)  # points distances are measured to

@@ -106,3 +106,5 @@ def test_the_readme_states_the_symmetry_rule_with_the_config_numbers():
     assert (f"at most {c.symmetry_outlier_fraction * 100:g}% of the surface "
             f"(`symmetry_outlier_fraction`) moves farther than {c.symmetry_tolerance * 100:g}% "
             f"of the model's diameter") in readme
+    assert (f"moves farther than {c.symmetry_outlier_max_move * 100:g}% of the diameter "
+            f"(`symmetry_outlier_max_move`)") in readme

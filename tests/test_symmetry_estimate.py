@@ -28,7 +28,8 @@ def orders_of(mesh: trimesh.Trimesh) -> list[int]:
     return est.estimate(mesh.vertices, mesh.faces, CFG).orders_int
 
 
-def gear(teeth: int, holes: int = 0) -> trimesh.Trimesh:
+def gear(teeth: int, holes: int = 0, hole_r: float = 2.0, width: float = 6.0
+         ) -> trimesh.Trimesh:
     """A spur-gear-like plate: `teeth` trapezoid teeth on a 40 mm disc, a bore, and
     `holes` mounting holes evenly on a 14 mm circle, the first on +X (a tooth is on +X)."""
     pts = []
@@ -37,13 +38,13 @@ def gear(teeth: int, holes: int = 0) -> trimesh.Trimesh:
         w = math.pi / teeth
         for da, r in ((-0.5 * w, 20.0), (-0.25 * w, 22.0), (0.25 * w, 22.0), (0.5 * w, 20.0)):
             pts.append((r * math.cos(a + da), r * math.sin(a + da)))
-    body = m3.Manifold.extrude(m3.CrossSection([pts]), 6.0) - \
+    body = m3.Manifold.extrude(m3.CrossSection([pts]), width) - \
         m3.Manifold.cylinder(20, 5.0, 5.0, 64).translate((0, 0, -5))
     for k in range(holes):
         a = 2 * math.pi * k / holes
-        body -= m3.Manifold.cylinder(20, 2.0, 2.0, 32).translate(
+        body -= m3.Manifold.cylinder(20, hole_r, hole_r, 32).translate(
             (14 * math.cos(a), 14 * math.sin(a), -5))
-    return solid(body.translate((0, 0, -3)))
+    return solid(body.translate((0, 0, -width / 2)))
 
 
 def test_hex_nut_has_order_6_about_its_axis_and_2_across():
@@ -70,6 +71,22 @@ def test_forty_tooth_gear_has_order_40_and_two_holes_break_it_to_two():
     assert orders_of(gear(40)) == [2, 2, 40]
     assert orders_of(gear(40, holes=2)) == [2, 2, 2]
     assert orders_of(gear(40, holes=5)) == [2, 1, 5]
+
+
+def test_two_small_holes_break_a_gear_whatever_their_area():
+    # a 44-tooth, 5 mm gear (66 mm pitch circle) with two holes of 0.6 mm radius: their walls
+    # are under the outlier fraction (0.5% of the surface), but a one-tooth turn moves them
+    # farther than 1.5% of the diameter, which a camera sees
+    from scenegen.catalog import generate as gen
+    from scenegen.catalog.normalise import normalise
+
+    r = 1.5 * 44 / 2
+    body = gen.bolt_circle(gen._toothed(44, r, 1.5, 5.0) - gen.cyl(r * 0.25, 1000, -500), 2,
+                           r * 0.55, r * 0.018)
+    mesh, _, _ = normalise(solid(body), CFG)
+    unbounded = CatalogConfig(symmetry_outlier_max_move=0.49)  # the rule without the bound
+    assert est.estimate(mesh.vertices, mesh.faces, unbounded).orders_int == [2, 2, 44]
+    assert orders_of(mesh) == [2, 2, 2]
 
 
 def test_slightly_noisy_mesh_keeps_its_orders():
@@ -196,3 +213,19 @@ def test_evaluate_counts_per_class_precision_and_recall():
     assert s["per_class"]["1"]["recall"] == pytest.approx(4 / 5)
     assert s["per_class"]["2"]["precision"] == pytest.approx(2 / 3)
     assert list(s["disagreements"]) == ["c"]
+
+
+def test_eval_prints_what_decided_each_disagreement(tmp_path, capsys):
+    from scenegen.catalog import generate as gen
+
+    r = 1.5 * 44 / 2
+    body = gen.bolt_circle(gen._toothed(44, r, 1.5, 5.0) - gen.cyl(r * 0.25, 1000, -500), 2,
+                           r * 0.55, r * 0.018)
+    (tmp_path / "m").mkdir()
+    solid(body).export(tmp_path / "m" / "gear.stl")
+    (tmp_path / "labels.json").write_text(json.dumps({"models": {"gear.stl": {"sym_orders": [2, 2, 2]}}}))
+    assert cli.main(["models", "ingest", str(tmp_path / "m"), "--out", str(tmp_path / "c")]) == 0
+    assert cli.main(["models", "symmetry", str(tmp_path / "c"), "--eval", str(tmp_path / "labels.json"),
+                     "--set", "catalog.symmetry_outlier_max_move=0.49"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if "differs: gear.stl" in x)
+    assert "Z: 0." in line and "farthest" in line and "limits:" in line, line

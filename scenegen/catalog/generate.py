@@ -323,7 +323,7 @@ def spur_gear(rng, threads):
     r = module * n / 2
     width = float(rng.uniform(4, 15))
     g = _toothed(n, r, module, width)
-    variant = str(rng.choice(["plain", "lightening", "keyway", "hub"]))
+    variant = str(rng.choice(["plain", "lightening", "keyway", "hub", "two_holes"]))
     bore = r * 0.25
     g = g - cyl(bore, 1000, -500)
     gens = [(Z, n), (X, 2)]
@@ -337,6 +337,10 @@ def spur_gear(rng, threads):
     elif variant == "hub":
         g = g + cyl(bore * 1.8, width * 0.6, width / 2) - cyl(bore, 1000, -500)
         gens = [(Z, n)]
+    elif variant == "two_holes":  # two small mounting holes on X: a few tenths of a percent
+        # of the surface that a camera sees; they leave the half turns only
+        g = bolt_circle(g, 2, r * 0.55, r * float(rng.uniform(0.018, 0.026)))
+        gens = [(Z, math.gcd(n, 2)), (X, 2)]
     return Part(g, gens, "spur_gear", variant, {"teeth": n, "module": round(module, 3)})
 
 

@@ -2,7 +2,9 @@
 
 The rule (README, "Symmetry from the geometry"): a rotation is a symmetry of a model when at
 most `symmetry_outlier_fraction` (0.5%) of its surface moves farther than
-`symmetry_tolerance` (0.5% of the diameter) from the surface. 0.5% of the diameter is about
+`symmetry_tolerance` (0.5% of the diameter) from the surface, and nothing moves farther than
+`symmetry_outlier_max_move` (1.5%, about 2 crop pixels), so a small visible feature of any
+area breaks it. 0.5% of the diameter is about
 half a pixel of a 128 px crop (the crop spans the object's box plus a 20% margin), so a
 symmetry is what a camera cannot tell apart at crop resolution: a 48-sided "cylinder" counts
 as round, a helical thread whose pitch is several pixels does not, two bolt holes in a
@@ -146,10 +148,25 @@ class _Estimator:
     # ---- one rotation ------------------------------------------------------------------
     def outliers(self, R: np.ndarray, coarse: bool = False, tol: float | None = None) -> float:
         """Fraction of surface samples that rotation R about the centre moves off the surface."""
+        return self.moves(R, coarse, tol)[0]
+
+    def moves(self, R: np.ndarray, coarse: bool = False, tol: float | None = None
+              ) -> tuple[float, float]:
+        """(fraction of surface samples that rotation R about the centre moves farther than
+        the tolerance from the surface, the farthest any sample moves from it as a fraction
+        of the diameter)."""
         q = self.q_coarse if coarse else self.q
         self.tests += 1
         moved = (q - self.c) @ R.T + self.c
-        return float((self.surf.distances(moved) > (tol or self.tol)).mean())
+        d = self.surf.distances(moved)
+        return float((d > (tol or self.tol)).mean()), float(d.max()) / self.diameter
+
+    def passes(self, R: np.ndarray, lim: float, tol: float | None = None) -> bool:
+        """At most `lim` of the surface moves beyond the tolerance, and what moves stays
+        within `symmetry_outlier_max_move` of the diameter (a visible feature of any area,
+        a few bolt holes, breaks the symmetry)."""
+        frac, far = self.moves(R, tol=tol)
+        return frac <= lim and far <= self.cfg.symmetry_outlier_max_move
 
     def is_symmetry(self, R: np.ndarray, strict: bool = False) -> bool:
         """The rule; `strict` halves the tolerance, allowing for the measuring noise (what
@@ -159,18 +176,20 @@ class _Estimator:
         if self.outliers(R, coarse=True) > 4 * lim + 0.02:  # clearly not: skip the full test
             return False
         if not strict:
-            return self.outliers(R) <= lim
+            return self.passes(R, lim)
         if self.floor is None:
             self.floor = self.outliers(np.eye(3), tol=self.tol / 2)
-        return self.outliers(R, tol=self.tol / 2) <= lim + 2 * self.floor
+        return self.passes(R, lim + 2 * self.floor, tol=self.tol / 2)
 
     # ---- one axis ----------------------------------------------------------------------
     def axis_order(self, axis: np.ndarray) -> tuple:
         """(order, residual record) of a candidate axis through the centre."""
         rec: dict = {}
-        inf_out = [self.outliers(axis_angle_matrix(axis, math.radians(a))) for a in _INF_ANGLES]
-        rec["inf_outliers_max"] = round(max(inf_out), 4)
-        if max(inf_out) <= self.cfg.symmetry_outlier_fraction:
+        inf_moves = [self.moves(axis_angle_matrix(axis, math.radians(a))) for a in _INF_ANGLES]
+        rec["inf_outliers_max"] = round(max(m[0] for m in inf_moves), 4)
+        rec["inf_move_max"] = round(max(m[1] for m in inf_moves), 4)
+        if (rec["inf_outliers_max"] <= self.cfg.symmetry_outlier_fraction
+                and rec["inf_move_max"] <= self.cfg.symmetry_outlier_max_move):
             return INF, rec
         passing = [n for n in range(2, self.cfg.symmetry_max_order + 1)
                    if self.is_symmetry(axis_angle_matrix(axis, 2 * math.pi / n))]
@@ -181,7 +200,8 @@ class _Estimator:
                 continue
             ks = sorted(range(2, N // 2 + 1), key=lambda k: abs(k - N / 2))  # half turn first
             if all(self.is_symmetry(axis_angle_matrix(axis, 2 * math.pi * k / N)) for k in ks):
-                rec["outliers"] = round(self.outliers(axis_angle_matrix(axis, 2 * math.pi / N)), 4)
+                rec["outliers"], rec["move"] = (round(v, 4) for v in self.moves(
+                    axis_angle_matrix(axis, 2 * math.pi / N)))
                 nxt = N + 1
                 rec["outliers_next"] = round(
                     self.outliers(axis_angle_matrix(axis, 2 * math.pi / nxt)), 4)
@@ -235,6 +255,7 @@ class _Estimator:
         gaps = [abs(lam[1] - lam[0]) / scale, abs(lam[2] - lam[1]) / scale]
         rec: dict = {"tolerance": self.cfg.symmetry_tolerance,
                      "outlier_fraction": self.cfg.symmetry_outlier_fraction,
+                     "outlier_max_move": self.cfg.symmetry_outlier_max_move,
                      "moments": [float(x / scale) for x in lam]}
         if gaps[0] < _DEGENERATE and gaps[1] < _DEGENERATE:
             cands = axes + self.surf.dominant_normals() + list(np.eye(3))
