@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from itertools import permutations
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,7 @@ from ..posemath.symmetry import (
     PROXY_ORDER,
     axis_order,
     closure,
+    frame_key,
     is_valid,
     order_rank,
     orders_to_ints,
@@ -500,7 +502,7 @@ def frame_orders(generators: list) -> list[int]:
         oy = order(y) if any(abs(abs(a @ y) - 1) < 1e-6 for _, a in orders) else 1
     else:
         ox, oy = 1, 1
-    out = (ox, oy, oz)
+    out = max(permutations((ox, oy, oz)), key=frame_key)  # the estimator's arrangement
     if not is_valid(out):
         raise ValueError(f"construction generators give an invalid triple {out}")
     return orders_to_ints(out)

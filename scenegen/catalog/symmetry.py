@@ -42,7 +42,7 @@ from scipy.spatial import cKDTree
 
 from ..config import CatalogConfig
 from ..posemath.rotations import axis_angle_matrix
-from ..posemath.symmetry import INF, is_valid, order_rank, orders_to_ints
+from ..posemath.symmetry import INF, frame_key, is_valid, order_rank, orders_to_ints
 
 # unrelated angles (degrees): all symmetries -> a surface of revolution
 _INF_ANGLES = (7.3, 23.9, 47.1, 91.7, 137.5, 173.3)
@@ -339,9 +339,8 @@ def _arrange(frame, orders, recs):
     for perm in permutations(range(3)):
         o = [orders[i] for i in perm]
         f = [frame[i] for i in perm]
-        key_order = (order_rank(o[2]), order_rank(o[0]), order_rank(o[1]))
         align = sum(abs(f[k][k]) for k in range(3))
-        key = (key_order, align)
+        key = (frame_key(o), align)
         if best is None or key > best[0]:
             best = (key, perm)
     perm = best[1]

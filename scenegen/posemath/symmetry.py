@@ -113,6 +113,14 @@ def order_rank(o) -> float:
     return math.inf if math.isinf(o) else float(o)
 
 
+def frame_key(orders) -> tuple:
+    """The arrangement of a symmetry frame, as a key over its (X, Y, Z) orders to maximise:
+    Z the axis of highest order, then X the higher of the other two (a 2-fold axis
+    orthogonal to Z where there is one). The estimator and the generator's labels both
+    arrange their frames by it."""
+    return (order_rank(orders[2]), order_rank(orders[0]), order_rank(orders[1]))
+
+
 def orders_to_ints(orders) -> list[int]:
     """Parquet form: infinite as 0."""
     return [0 if math.isinf(o) else int(o) for o in normalize_orders(orders)]
