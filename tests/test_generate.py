@@ -86,3 +86,36 @@ def test_generate_command_writes_parts_and_says_how_to_build(tmp_path, capsys):
     assert "scenegen build --models" in capsys.readouterr().out
     assert cli.main(["models", "generate", "--count", "2", "--out", str(tmp_path / "h"),
                      "--families", "hex_nut,bogus"]) == 2
+
+
+def test_every_label_holds_about_the_frame_it_states(tmp_path):
+    """About its own `source_to_symmetry` (not the file's axes), every labelled rotation maps
+    the part onto itself: an outside tool can check a label without searching for its axes."""
+    import math
+
+    from scipy.spatial import cKDTree
+
+    from scenegen.posemath.rotations import axis_angle_matrix
+
+    path = generate.generate(40, 1, tmp_path, random_orientation=True, formats=("stl",),
+                             progress=False)
+    labels = json.loads(path.read_text())["models"]
+    checked = 0
+    for name, lab in labels.items():
+        mesh = trimesh.load(tmp_path / name)
+        T = np.asarray(lab["source_to_symmetry"]).reshape(4, 4)
+        assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
+        assert np.linalg.det(T[:3, :3]) > 0
+        pts = trimesh.sample.sample_surface(mesh, 4000, seed=0)[0]
+        tree = cKDTree(trimesh.sample.sample_surface(mesh, 60000, seed=1)[0])
+        diam = float(np.linalg.norm(mesh.extents))
+        local = pts @ T[:3, :3].T + T[:3, 3]
+        for axis, n in zip(np.eye(3), lab["sym_orders"]):
+            angle = math.radians(37.0) if n == 0 else 2 * math.pi / n
+            if n == 1:
+                continue
+            moved = (local @ axis_angle_matrix(axis, angle).T - T[:3, 3]) @ T[:3, :3]
+            d, _ = tree.query(moved)
+            assert np.quantile(d, 0.99) < 0.01 * diam, (name, lab["sym_orders"], axis)
+            checked += 1
+    assert checked > 30

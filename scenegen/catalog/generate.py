@@ -470,11 +470,17 @@ def frame_orders(generators: list) -> list[int]:
     """Orders (X, Y, Z; 0 = infinite) of the group the generators close to, arranged as the
     catalog's symmetry frame: Z the axis of highest order, X a 2-fold axis orthogonal to it
     where there is one."""
+    return symmetry_frame(generators)[0]
+
+
+def symmetry_frame(generators: list) -> tuple[list[int], np.ndarray]:
+    """(orders as frame_orders gives them, (3, 3) rows: the frame's X, Y, Z axes in the
+    construction's coordinates, right-handed; they pass through the surface's centroid)."""
     mats = [axis_angle_matrix(np.asarray(a, float),
                               2 * math.pi / (PROXY_ORDER if math.isinf(n) else n))
             for a, n in generators if math.isinf(n) or n > 1]
     if not mats:
-        return [1, 1, 1]
+        return [1, 1, 1], np.eye(3)
     G = closure(mats)
     inf_axes = {tuple(np.round(a / np.linalg.norm(a), 9)) for a, n in generators if math.isinf(n)}
     # candidate axes: every group element's rotation axis
@@ -486,6 +492,7 @@ def frame_orders(generators: list) -> list[int]:
         a = a / np.linalg.norm(a)
         if not any(abs(abs(a @ b) - 1) < 1e-6 for b in axes):
             axes.append(a)
+
     def order(a):
         if any(abs(abs(np.array(b) @ a) - 1) < 1e-6 for b in inf_axes):
             return INF
@@ -493,7 +500,7 @@ def frame_orders(generators: list) -> list[int]:
 
     orders = [(order(a), a) for a in axes if order(a) > 1]
     if not orders:
-        return [1, 1, 1]
+        return [1, 1, 1], np.eye(3)
     oz, z = max(orders, key=lambda t: order_rank(t[0]))
     perp = [(o, a) for o, a in orders if abs(a @ z) < 1e-6]
     if perp:
@@ -502,10 +509,18 @@ def frame_orders(generators: list) -> list[int]:
         oy = order(y) if any(abs(abs(a @ y) - 1) < 1e-6 for _, a in orders) else 1
     else:
         ox, oy = 1, 1
-    out = max(permutations((ox, oy, oz)), key=frame_key)  # the estimator's arrangement
+        x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+        x /= np.linalg.norm(x)
+        y = np.cross(z, x)
+    frame = [x, y, z]
+    perm = max(permutations(range(3)), key=lambda p: frame_key([(ox, oy, oz)[k] for k in p]))
+    out = tuple((ox, oy, oz)[k] for k in perm)  # the estimator's arrangement
     if not is_valid(out):
         raise ValueError(f"construction generators give an invalid triple {out}")
-    return orders_to_ints(out)
+    F = np.array([frame[k] for k in perm], dtype=np.float64)
+    if np.linalg.det(F) < 0:
+        F[1] = -F[1]  # a right-handed frame; an axis's sign does not change its order
+    return orders_to_ints(out), F
 
 
 # ---- the command -----------------------------------------------------------------------------
@@ -548,22 +563,32 @@ def generate(count: int, seed: int, out: str | Path, threads: bool = False,
         mesh = part.solid.to_mesh()
         tm = trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts),
                              process=False)
+        # every symmetry fixes the surface's centroid: the frame's origin, on its axes
+        centre = (tm.triangles_center * tm.area_faces[:, None]).sum(axis=0) / tm.area
+        T = np.eye(4)
         if random_orientation:
-            T = np.eye(4)
             T[:3, :3] = random_rotations(rng, 1)[0]
             T[:3, 3] = rng.uniform(-20, 20, size=3)
             tm.apply_transform(T)
         fmt = formats[i % len(formats)]
         name = f"{i:05d}_{part.family}_{part.variant}.{fmt}"
         tm.export(out / name)
-        labels[name] = {"sym_orders": frame_orders(part.generators), "units": "mm",
+        orders, F = symmetry_frame(part.generators)
+        to_sym = np.eye(4)
+        to_sym[:3, :3], to_sym[:3, 3] = F, -F @ centre
+        to_sym = to_sym @ np.linalg.inv(T)  # file coordinates -> construction -> symmetry frame
+        labels[name] = {"sym_orders": orders, "units": "mm",
+                        "source_to_symmetry": [round(float(v), 12) + 0.0 for v in to_sym.ravel()],
                         "family": part.family, "variant": part.variant, "params": part.params,
                         "watertight": bool(tm.is_watertight)}
     path = out / "symmetry_labels.json"
     doc = {"about": f"scenegen models generate --count {count} --seed {seed}"
                     f"{' --threads' if threads else ''}: symmetry orders by construction "
                     "(X, Y, Z about the symmetry frame: Z the highest order, X a 2-fold axis "
-                    "where there is one; 0 = infinite). Every triple is a closed group.",
+                    "where there is one; 0 = infinite). Every triple is a closed group. "
+                    "source_to_symmetry: 4x4 row-major, the symmetry frame's coordinates (mm) "
+                    "of a point given in the file's own coordinates: its rows are the frame's "
+                    "X, Y, Z axes, its origin on them.",
            "models": labels}
     path.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
     return path
