@@ -119,3 +119,34 @@ def test_every_label_holds_about_the_frame_it_states(tmp_path):
             assert np.quantile(d, 0.99) < 0.01 * diam, (name, lab["sym_orders"], axis)
             checked += 1
     assert checked > 30
+
+
+@pytest.mark.slow
+def test_a_labelled_frame_is_the_model_frame_and_a_wrong_one_is_reported(tmp_path):
+    src = tmp_path / "parts"
+    path = generate.generate(8, 3, src, random_orientation=True, progress=False)
+    doc = json.loads(path.read_text())
+    res = catalog.ingest(src, tmp_path / "cat", CatalogConfig(), labels=path, progress=False)
+    recs = {r.source_path: r for r in res.ok}
+    assert len(recs) == 8
+    for name, lab in doc["models"].items():
+        r = recs[name]
+        L = np.asarray(lab["source_to_symmetry"]).reshape(4, 4)
+        T = np.asarray(r.source_to_model).reshape(4, 4)
+        s = np.cbrt(np.linalg.det(T[:3, :3]))
+        assert np.allclose(T[:3, :3] / s, L[:3, :3], atol=1e-6), name  # the label's axes
+        origin = np.linalg.inv(L) @ [0, 0, 0, 1]
+        assert np.allclose(T @ origin, [0, 0, 0, 1], atol=1e-6), name  # on the label's origin
+        assert "labelled symmetry frame's Z axis" not in r.reason, (name, r.reason)
+    # a label whose frame is turned 30 degrees off the part's axes: used, and reported
+    from scenegen.posemath.rotations import axis_angle_matrix
+
+    name = next(k for k, v in doc["models"].items() if v["sym_orders"][2] != 1)
+    L = np.asarray(doc["models"][name]["source_to_symmetry"]).reshape(4, 4)
+    L[:3] = np.block([[axis_angle_matrix([1.0, 0, 0], np.radians(30)), np.zeros((3, 1))]]) @ L
+    doc["models"][name]["source_to_symmetry"] = L.ravel().tolist()
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps(doc))  # the other parts come from the cache
+    res = catalog.ingest(src, tmp_path / "cat", CatalogConfig(), labels=wrong, progress=False)
+    r = next(r for r in res.ok if r.source_path == name)
+    assert "labelled symmetry frame's Z axis is 30.0 degrees" in r.reason, r.reason

@@ -14,6 +14,7 @@ import dataclasses
 import hashlib
 import json
 import logging
+import math
 import os
 import re
 import time
@@ -404,9 +405,19 @@ def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig
         est = None
         if cfg.estimate_symmetry:
             est = estimator.estimate(mesh.vertices, mesh.faces, cfg)
-            if cfg.align_to_symmetry and not np.allclose(est.transform(), np.eye(4)):
-                realign(mesh, est.transform(), cfg)
-                notes.append("re-expressed in its symmetry frame")
+        frame = _label_frame(mesh, loaded, label)
+        if frame is not None:  # the label states its frame: it is the model frame
+            if est is not None:
+                frame_note = _frame_disagreement(frame, est)
+                if frame_note:
+                    notes.append(frame_note)
+                    log.warning("%s: %s", rel, frame_note)
+            realign(mesh, frame, cfg)
+            notes.append("re-expressed in its labelled symmetry frame")
+        elif est is not None and cfg.align_to_symmetry and not np.allclose(est.transform(),
+                                                                         np.eye(4)):
+            realign(mesh, est.transform(), cfg)
+            notes.append("re-expressed in its symmetry frame")
     except ModelLoadError as exc:
         return _rejected(rel, digest, exc.reason)
     except GeometryError as exc:
@@ -445,6 +456,35 @@ def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig
         sym_orders_estimated=est.orders_int if est is not None else [1, 1, 1],
         sym_residuals=json.dumps(est.residuals, sort_keys=True) if est is not None else "",
         sym_note=sym_note, source_to_model=[float(v) for v in to_model.ravel()])
+
+
+def _label_frame(mesh, loaded, label: dict | None) -> np.ndarray | None:
+    """The rigid 4x4 that takes the normalised mesh's coordinates to the label's symmetry
+    frame (its `source_to_symmetry`, given in the file's coordinates and units), or None."""
+    if not label or "source_to_symmetry" not in label:
+        return None
+    L = np.asarray(label["source_to_symmetry"], dtype=np.float64).reshape(4, 4)
+    M = mesh.metadata["to_model"] @ loaded.file_to_mesh  # file -> the mesh now (scaled)
+    if not np.allclose(L[:3, :3] @ L[:3, :3].T, np.eye(3), atol=1e-6) or np.linalg.det(L[:3, :3]) < 0:
+        raise GeometryError("the source_to_symmetry of its label is not a rotation and a "
+                            "translation (4x4 row-major, rows of the rotation = the frame's axes)")
+    c = float(np.cbrt(np.linalg.det(M[:3, :3])))  # file units -> the mesh's (scaled) metres
+    target = np.diag([c, c, c, 1.0]) @ L
+    return target @ np.linalg.inv(M)
+
+
+def _frame_disagreement(frame: np.ndarray, est) -> str:
+    """A note when the labelled frame's axis of highest order is more than 2 degrees from the
+    estimated one (either sign), for a model whose estimate has an axis."""
+    if est.orders_int == [1, 1, 1]:
+        return ""
+    z_label = frame[:3, :3][2]
+    z_est = est.transform()[:3, :3][2]
+    angle = math.degrees(math.acos(min(1.0, abs(float(z_label @ z_est)))))
+    if angle <= 2.0:
+        return ""
+    return (f"its labelled symmetry frame's Z axis is {angle:.1f} degrees from the estimated "
+            f"one: the label's frame is used; check the part or the label")
 
 
 def read_catalog(catalog_dir: str | Path) -> list[ModelRecord]:
