@@ -24,9 +24,8 @@ import numpy as np
 
 from .errors import DamagedFileError
 from .store import parquet, paths
-from .store.hashing import sha256_file
 from .store.images import decode_arrays, decode_depth, decode_mask, decode_rgb, decode_unit_depth
-from .store.manifest import read_manifest
+from .store.manifest import file_problem, read_manifest
 from .store.schema import IMAGE_COLUMNS, LABEL_FIELDS
 
 _ARRAYS = {"cam_K": (3, 3), "crop_K": (3, 3), "cam_R_m2c": (3, 3), "cam_R_w2c": (3, 3)}
@@ -68,7 +67,7 @@ class Dataset:
                 continue
             path = paths.shard_path(self.root, paths.CROPS, e["index"])
             if verify:
-                _verify_file(path, e.get("files", {}).get(paths.CROPS, {}).get("sha256"))
+                _verify_file(path, e.get("files", {}).get(paths.CROPS, {}))
             try:
                 mids = parquet.read_table(path, columns=["model_id"]).column(0).to_pylist()
             except Exception:
@@ -318,16 +317,14 @@ def open(root: str | Path, **kwargs) -> Dataset:  # noqa: A001 - the documented 
     return Dataset(root, **kwargs)
 
 
-def _verify_file(path: Path, sha256: str | None) -> None:
-    if sha256 is None:
+def _verify_file(path: Path, want: dict) -> None:
+    """Every byte of a crop shard against the manifest's record of it."""
+    if want.get("sha256") is None:
         raise DamagedFileError(f"{path}: the manifest records no checksum for it; run "
                                f"`scenegen finalize` on the dataset first")
-    if not path.exists():
-        raise DamagedFileError(f"{path}: missing, though the manifest lists it as complete; "
-                               f"re-running the build rebuilds it")
-    if sha256_file(path) != sha256:
-        raise DamagedFileError(f"{path}: checksum differs from the manifest's (damaged after it "
-                               f"was written); re-running the build rebuilds it")
+    problem, _ = file_problem(path, want)
+    if problem is not None:
+        raise DamagedFileError(f"{path}: {problem}; re-running the build rebuilds it")
 
 
 def _decode_images(row: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

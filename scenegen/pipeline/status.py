@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..store import paths, schema
-from ..store.hashing import sha256_file
+from ..store.manifest import file_problem
 from . import records
 from .plan import manifest_from, read_plan
 
@@ -103,17 +103,15 @@ def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
 
     bad = []
     rng = tuple(plan["shards"][index]["scenes"])
-    kinds = [(paths.CROPS, schema.CROP_COLUMNS), (paths.SCENES, schema.SCENE_COLUMNS)]
-    if paths.FRAMES in rec.get("files", {}):
-        kinds.append((paths.FRAMES, schema.FRAME_COLUMNS))
-    for kind, columns in kinds:
+    columns_of = {paths.CROPS: schema.CROP_COLUMNS, paths.SCENES: schema.SCENE_COLUMNS,
+                  paths.FRAMES: schema.FRAME_COLUMNS}
+    files = rec.get("files", {})
+    for kind in paths.shard_kinds(files):
+        columns = columns_of[kind]
         f = paths.shard_path(out, kind, index)
-        want = rec.get("files", {}).get(kind, {})
-        if not f.exists():
-            bad.append(f"shard {index}: {f.relative_to(out)} is missing")
-            continue
-        if sha256_file(f) != want.get("sha256"):  # every byte, whatever the stat cache says
-            bad.append(f"shard {index}: {f.relative_to(out)} checksum differs from its record")
+        problem, _ = file_problem(f, files.get(kind, {}))  # every byte: no stat cache
+        if problem is not None:
+            bad.append(f"shard {index}: {problem}")
             continue
         try:
             info = parquet.file_info(f)

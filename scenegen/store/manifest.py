@@ -98,43 +98,48 @@ def remember_hashes(out: str | Path, index: int, files: dict) -> None:
     _write_hashed(out, index, doc)
 
 
-def shard_files_problem(out: str | Path, entry: dict, rehash: bool = False) -> str | None:
-    """None when every file of the shard (crops, scenes, and frames where its record lists them)
-    hashes to its recorded sha256, else what is wrong
-    ("crops/shard-00001.parquet checksum differs from its record"). `rehash`: hash every
-    byte even where the stat is unchanged since the last successful hash."""
+def file_problem(path: Path, want: dict, cached: list | None = None
+                 ) -> tuple[str | None, list | None]:
+    """(what is wrong with one shard file against its record's {"bytes", "sha256"}, or None;
+    the stat key to remember when it is right). A file whose stat key equals `cached` is
+    trusted without hashing; without `cached` every byte is hashed."""
+    rel = f"{path.parent.name}/{path.name}"
+    try:
+        st = path.stat()
+    except OSError:
+        return f"{rel} is missing (deleted after it was built)", None
+    if st.st_size != want.get("bytes"):
+        return (f"{rel} has {st.st_size} bytes, its record {want.get('bytes')} (truncated or "
+                f"replaced after it was built)"), None
+    key = _stat_key(st, want.get("sha256"))
+    if cached != key and sha256_file(path) != want.get("sha256"):
+        return f"{rel} checksum differs from its record (damaged after it was built)", None
+    return None, key
+
+
+def shard_files_problem(out: str | Path, entry: dict) -> str | None:
+    """None when every file of the shard (crops, scenes, and frames where its record lists
+    them) hashes to its recorded sha256, else what is wrong with the first that does not
+    ("crops/shard-00001.parquet checksum differs from its record"); files unchanged since
+    their last successful hash are trusted (the stat cache)."""
     out = Path(out)
     index = entry["index"]
-    cache = {} if rehash else _read_hashed(out, index)
+    files = entry.get("files", {})
+    cache = _read_hashed(out, index)
     fresh = dict(cache)
     problem = None
-    for kind in (*paths.SHARD_KINDS, *(k for k in entry.get("files", {}) if k not in paths.SHARD_KINDS)):
-        f = paths.shard_path(out, kind, index)
-        want = entry.get("files", {}).get(kind, {})
-        rel = f"{kind}/{f.name}"
-        try:
-            st = f.stat()
-        except OSError:
-            problem = problem or f"{rel} is missing (deleted after it was built)"
-            continue
-        if st.st_size != want.get("bytes"):
-            problem = problem or (f"{rel} has {st.st_size} bytes, its record {want.get('bytes')} "
-                                  f"(truncated or replaced after it was built)")
-            continue
-        key = _stat_key(st, want.get("sha256"))
-        if cache.get(kind) == key:
-            continue
-        if sha256_file(f) != want.get("sha256"):
-            problem = problem or f"{rel} checksum differs from its record (damaged after it was built)"
-            continue
-        fresh[kind] = key
+    for kind in paths.shard_kinds(files):
+        bad, key = file_problem(paths.shard_path(out, kind, index), files.get(kind, {}),
+                                cache.get(kind))
+        problem = problem or bad
+        if key is not None:
+            fresh[kind] = key
     if fresh != cache and problem is None:
         _write_hashed(out, index, fresh)
     return problem
 
 
-def shard_is_complete(out: str | Path, entry: dict, scene_range: tuple[int, int],
-                      rehash: bool = False) -> bool:
+def shard_is_complete(out: str | Path, entry: dict, scene_range: tuple[int, int]) -> bool:
     if entry.get("status") != "complete" or list(entry.get("scenes", [])) != list(scene_range):
         return False
-    return shard_files_problem(out, entry, rehash=rehash) is None
+    return shard_files_problem(out, entry) is None

@@ -34,6 +34,11 @@ SHARD_KINDS = (CROPS, SCENES)  # every shard writes these
 OPTIONAL_KINDS = (FRAMES,)  # and these when the config asks; its record lists what it wrote
 
 
+def shard_kinds(files: dict) -> tuple[str, ...]:
+    """The kinds of file a shard has: SHARD_KINDS, and the optional ones its record lists."""
+    return (*SHARD_KINDS, *(k for k in OPTIONAL_KINDS if k in files))
+
+
 def shard_name(index: int) -> str:
     return f"shard-{index:05d}.parquet"
 
