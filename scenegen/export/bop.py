@@ -60,17 +60,15 @@ def frame_shards(dataset: Path) -> list[int]:
 
 
 def export_models(dataset: Path, dest: Path) -> dict:
-    """models/obj_OOOOOO.ply in mm and models_info.json; returns model_id -> obj_id."""
+    """models/obj_OOOOOO.ply in mm and models_info.json; returns the usable catalog records
+    by model_id (obj_id, mesh_path)."""
     import trimesh
 
     from ..catalog import read_catalog
 
     (dest / "models").mkdir(parents=True, exist_ok=True)
-    obj_ids = {}
-    for r in read_catalog(dataset):
-        if r.status != "ok":
-            continue
-        obj_ids[r.model_id] = r.obj_id
+    records = {r.model_id: r for r in read_catalog(dataset) if r.status == "ok"}
+    for r in records.values():
         target = dest / "models" / f"obj_{r.obj_id:06d}.ply"
         if not target.exists():
             mesh = trimesh.load(dataset / r.mesh_path, process=False)
@@ -80,7 +78,7 @@ def export_models(dataset: Path, dest: Path) -> dict:
             tmp.replace(target)
     info = json.loads((dataset / "models_info.json").read_text())
     _json(dest / "models" / "models_info.json", info)
-    return obj_ids
+    return records
 
 
 def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "png",
@@ -121,8 +119,8 @@ def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "png",
 class _SceneWriter:
     """One BOP scene folder from a scenegen scene's spec and its whole frames."""
 
-    def __init__(self, dataset: Path, obj_ids: dict[str, int], rgb_format: str):
-        self.dataset, self.obj_ids, self.ext = dataset, obj_ids, rgb_format
+    def __init__(self, dataset: Path, records: dict, rgb_format: str):
+        self.dataset, self.records, self.ext = dataset, records, rgb_format
         self.meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.camera: dict | None = None  # camera.json, from the first frame written
 
@@ -181,7 +179,7 @@ class _SceneWriter:
 
         mid = obj["model_id"]
         if mid not in self.meshes:
-            m = trimesh.load(self.dataset / "models" / f"{mid}.ply", process=False)
+            m = trimesh.load(self.dataset / self.records[mid].mesh_path, process=False)
             self.meshes[mid] = (np.asarray(m.vertices), np.asarray(m.faces))
         K = camera_arrays(cam)[0]
         W, H = cam["width"], cam["height"]
@@ -191,7 +189,7 @@ class _SceneWriter:
         vis = crop.visibility(visible, amodal, pad=(W, H))
         whole = amodal[H:2 * H, W:2 * W] | visible
         seen = vis["px_count_visib"] > 0
-        gt = {"obj_id": int(self.obj_ids[mid]), "cam_R_m2c": R.ravel().tolist(),
+        gt = {"obj_id": int(self.records[mid].obj_id), "cam_R_m2c": R.ravel().tolist(),
               "cam_t_m2c": (t * 1000.0).tolist()}
         info = {"bbox_obj": vis["bbox_obj"] if seen else [-1, -1, -1, -1],
                 "bbox_visib": vis["bbox_visib"] if seen else [-1, -1, -1, -1],
