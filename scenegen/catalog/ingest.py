@@ -239,7 +239,7 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
                         catalog_dir=out)
 
 
-OBJ_IDS = "obj_ids.json"  # in the catalog folder: {"ids": {model_id: obj_id}, "next": n}
+OBJ_IDS = "obj_ids.json"  # in the catalog folder: {"ids": {model_id: obj_id}}
 
 
 def assign_obj_ids(out: Path, records: list[ModelRecord], wanted: dict[str, int]) -> list[ModelRecord]:
@@ -248,24 +248,21 @@ def assign_obj_ids(out: Path, records: list[ModelRecord], wanted: dict[str, int]
     BOP file name carries (`wanted`, by source path) when no other model holds it. An id,
     once given, is never given to another model, even after its model is removed."""
     reg_path = out / OBJ_IDS
-    reg = {"ids": {}, "next": 1}
-    if reg_path.exists():
-        reg = json.loads(reg_path.read_text())
-    ids: dict[str, int] = reg["ids"]
-    taken = set(ids.values())
+    ids: dict[str, int] = json.loads(reg_path.read_text())["ids"] if reg_path.exists() else {}
+    taken = set(ids.values())  # every id ever given: the registry never forgets a model
+    nxt = max(taken, default=0) + 1  # new ids count on from the highest ever given
     for r in sorted((r for r in records if r.status == "ok"), key=lambda r: r.model_id):
         if r.model_id not in ids:
             want = wanted.get(r.source_path)
             if want is not None and want not in taken:
                 ids[r.model_id] = want
             else:
-                while reg["next"] in taken:
-                    reg["next"] += 1
-                ids[r.model_id] = reg["next"]
+                while nxt in taken:
+                    nxt += 1
+                ids[r.model_id] = nxt
             taken.add(ids[r.model_id])
         r.obj_id = ids[r.model_id]
-    reg["next"] = max([reg["next"], *[v + 1 for v in taken]])
-    atomic_write_text(reg_path, json.dumps(reg, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(reg_path, json.dumps({"ids": ids}, indent=1, sort_keys=True) + "\n")
     return records
 
 
@@ -282,7 +279,7 @@ def bop_folder(root: Path) -> dict | None:
     except ValueError as exc:
         raise ModelLoadError(info_path, f"not valid JSON ({exc}); a BOP models_info.json is "
                                         f"{{obj_id: {{diameter, symmetries_*...}}}}") from None
-    out = {"obj_ids": {}, "labels": {}, "notes": {}}
+    out = {"obj_ids": {}, "labels": {}}
     for p in plys:
         m = re.fullmatch(r"obj_(\d+)\.ply", p.name)
         if not m:
