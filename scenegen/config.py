@@ -200,8 +200,11 @@ class RenderPreset:
     crease_angle_deg: float = rule(30.0, ge=0.0, le=180.0)
     # "crops": Cycles renders only the pixels crops use (a border around the union of the
     # frame's crop windows, plus region_margin_px for the denoiser); camera 0 of each scene
-    # stays whole (the scene thumbnail). "frame": every pixel.
-    region: str = rule("frame", choices=("frame", "crops"))
+    # stays whole (the scene thumbnail). "frame": every pixel. "crop_cameras": every crop
+    # rendered by its own camera at crops.size x crops.size through crop_K (ids and depth of
+    # each frame first, 1 sample, to choose the crops; the thumbnail at half size, 8 spp).
+    # With output.frames every mode renders whole frames and cuts crops from them.
+    region: str = rule("frame", choices=("frame", "crops", "crop_cameras"))
     region_margin_px: int = rule(16, ge=0, le=1024)
     # windows are joined when that saves more than this many pixels
     region_merge_px: int = rule(4096, ge=0, le=16384 * 16384)

@@ -319,3 +319,50 @@ def test_a_row_missing_a_schema_column_is_an_error_when_written(tmp_path):
     with pytest.raises(ValueError, match=r"row 1 does not match the schema \(missing \['scene_index'\]"):
         parquet.write(tmp_path / "x.parquet", [{"scene_id": "a", "scene_index": 0},
                                                {"scene_id": "b"}], schema=sch)
+
+
+def test_a_crop_camera_build_passes_qa_and_its_crops_are_rendered_at_crop_size(
+        tmp_path, small_config, three_demo_models):
+    """`render.region=crop_cameras`: the same crops as whole-frame rendering (ids and BOP
+    fields from the 1-sample ids pass equal the frame's), each rendered by its own camera:
+    one render call per crop plus a half-size thumbnail per scene, every QA check passes, and
+    each mask is the model reprojected through crop_K."""
+    from scenegen.qa.report import run_qa
+    from scenegen.store.images import decode_png
+
+    models, labels = three_demo_models(tmp_path / "models")
+    outs = {}
+    for region in ("frame", "crop_cameras"):
+        cfg = small_config()
+        cfg.render.region = region
+        cfg.dataset.scenes, cfg.dataset.shard_size = 1, 1
+        outs[region] = tmp_path / region
+        assert build(cfg, outs[region], models_dir=models, labels_path=labels, workers=1,
+                     progress=False).ok
+    a, b = dataset.open(outs["frame"]), dataset.open(outs["crop_cameras"])
+    keys = ("sample_id", "crop_box", "crop_K", "bbox_obj", "bbox_visib", "px_count_all",
+            "px_count_visib", "view_80")
+    rows_a = [{k: a[i][k] for k in keys} for i in range(len(a))]
+    rows_b = [{k: b[i][k] for k in keys} for i in range(len(b))]
+    assert len(rows_b) > 3 and [r["sample_id"] for r in rows_a] == [r["sample_id"] for r in rows_b]
+    for ra, rb in zip(rows_a, rows_b):
+        for k in keys:
+            assert np.array_equal(np.asarray(ra[k]), np.asarray(rb[k])), k
+    rec = json.loads((outs["crop_cameras"] / "status" / "shard-00000.json").read_text())
+    cameras = cfg.cameras.n_oblique + cfg.cameras.n_overhead
+    assert rec["render_calls"]["calls"] == len(b) + 1  # the crops and the thumbnail
+    assert rec["render_calls"]["id_calls"] == cameras
+    assert rec["render_calls"]["pixels"] == len(b) * 64 * 64 + (96 // 2) * (72 // 2)
+    scene = pq.read_table(outs["crop_cameras"] / "scenes" / "shard-00000.parquet").to_pylist()[0]
+    assert decode_png(scene["thumbnail"]).shape == (36, 48, 3)
+    meshes = {}
+    for i in range(len(b)):
+        s = b[i]
+        mid = s["model_id"]
+        meshes.setdefault(mid, trimesh.load(outs["crop_cameras"] / "models" / f"{mid}.ply"))
+        r = qa_checks.reprojection(s, meshes[mid].vertices, meshes[mid].faces)
+        assert r["outside"] == 0 and r["depth_ok"], s["sample_id"]
+        if s["visib_fract"] > 0.95:
+            assert r["iou"] >= 0.9, (s["sample_id"], r)
+    _, doc, ok = run_qa(outs["crop_cameras"])
+    assert ok, [c for c in doc["checks"] if not c["passed"]]

@@ -340,3 +340,104 @@ def test_a_gpu_device_that_is_absent_is_an_error_not_a_silent_cpu_render(tmp_pat
     assert res.returncode == 2, res.stderr
     assert f"render.device={missing[0]}: Cycles finds no {missing[0]} device" in res.stderr
     assert "CPU" in res.stderr and not (tmp_path / "o" / "crops").exists()
+
+
+# ---- crop cameras (render.region = "crop_cameras") -------------------------------------------
+
+def _crop_of(spec, paths, cam, size):
+    """The frame, its ids-only pass, the crop its object gets from a camera of its own at
+    size x size and the crop cut from the frame (a fresh renderer: one made by a later test
+    resets the module's)."""
+    from scenegen.config import CropConfig
+    from scenegen.scene.spec import model_to_camera
+
+    mesh = trimesh.load(next(iter(paths.values())))
+    K = np.asarray(cam["cam_K"]).reshape(3, 3)
+    R, t = model_to_camera(spec["objects"][0], cam)
+    box = crop.bbox_of_points(crop.project(K, R, t, mesh.vertices)[:, :2])
+    cfg = CropConfig(size=size)
+    crop_box, crop_K, crop_cam = crop.crop_camera(cam, K, box, cfg)
+    renderer = BlenderRenderer(TINY)
+    with renderer.scene_built(spec, paths):
+        frame = renderer.render_camera(cam)
+        with renderer.ids_only():
+            ids = renderer.render_camera(cam)
+        c = crop.rendered_crop(renderer.render_camera(crop_cam), crop_box, crop_K, 1,
+                               cam["width"], cam["height"])
+    renderer.close()
+    return frame, ids, c, crop.make_crop(frame.rgb, frame.depth, frame.instance == 1, K, box,
+                                         cfg), mesh, R, t
+
+
+def test_a_crop_camera_renders_the_crop_window_at_crop_resolution(tmp_path):
+    """The crop camera's mask is the model projected through crop_K (IoU >= 0.98 at 64 px,
+    no blended ids), its depth lies in the cube's z-range, and it is the window the frame's
+    crop is cut from (the same crop_K; the resampled mask agrees). The ids-only pass gives
+    the frame's ids and depth byte for byte."""
+    cam = camera([0.35, -0.25, 0.3], width=192, height=144)
+    spec, paths = cube_spec(tmp_path, cam)
+    frame, ids, c, cut, mesh, R, t = _crop_of(spec, paths, cam, 64)
+    assert np.array_equal(ids.instance, frame.instance) and np.array_equal(ids.depth, frame.depth)
+    assert np.allclose(c.crop_K, cut.crop_K) and c.crop_box == cut.crop_box
+    sil, _ = crop.amodal_mask(mesh.vertices, mesh.faces, c.crop_K, R, t, 64, 64)
+    assert (sil & c.mask).sum() / (sil | c.mask).sum() >= 0.98
+    assert (cut.mask & c.mask).sum() / (cut.mask | c.mask).sum() >= 0.9
+    zc = (mesh.vertices @ R.T + t)[:, 2]
+    d = c.depth[c.mask]
+    assert len(d) > 500 and d.min() >= zc.min() - 1e-3 and d.max() <= zc.max() + 1e-3
+    assert c.rgb.shape == (64, 64, 3) and c.rgb[c.mask].any()
+
+
+def test_a_sphere_seen_by_a_crop_camera_has_the_analytic_depth(tmp_path):
+    """Every crop pixel inside a sphere's disc holds the z of the ray through it hitting the
+    sphere: within how much z changes over one crop pixel (Cycles' first sample lies inside
+    the pixel's filter footprint, not on its centre)."""
+    radius = 0.05
+    path = tmp_path / "ball.ply"
+    trimesh.creation.icosphere(subdivisions=5, radius=radius).export(path)
+    cam = camera([0.3, -0.2, 0.35], width=160, height=120)
+    spec = {"scene_id": "ball", "objects": [{
+        "instance_index": 0, "model_id": "ball", "material_id": "metal_steel",
+        "material_jitter": {}, "pose": {"t": [0.0, 0.0, radius], "q": [1.0, 0, 0, 0]}}],
+        "table_material_id": "wood_oak_natural", "table_jitter": {},
+        "light": {"position": [0.3, 0.2, 1.0], "power_w": 100.0, "ambient_strength": 0.3},
+        "cameras": [cam]}
+    _, _, c, _, _, R, t = _crop_of(spec, {"ball": path}, cam, 64)
+    centre = t  # the model origin is the sphere's centre
+    Kinv = np.linalg.inv(c.crop_K)
+
+    def z_hit(u, v):
+        d = np.stack([u, v, np.ones_like(u)], -1) @ Kinv.T  # rays with d_z = 1
+        b = d @ centre
+        disc = b ** 2 - (d * d).sum(-1) * (centre @ centre - radius ** 2)
+        return (b - np.sqrt(np.maximum(disc, 0))) / (d * d).sum(-1), disc
+
+    inner = cv2_erode(c.mask)
+    v, u = np.nonzero(inner)
+    z, disc = z_hit(u.astype(float), v.astype(float))
+    assert len(z) > 800 and (disc > 0).all()
+    slope = np.max([np.abs(z_hit(u + du, v + dv)[0] - z) for du in (-1, 1) for dv in (-1, 1)], 0)
+    err = np.abs(c.depth[v, u] - z)
+    assert (err <= slope + 2e-4).all(), err.max()
+    assert np.median(err) < 1e-3
+
+
+def cv2_erode(mask: np.ndarray) -> np.ndarray:
+    import cv2
+
+    return cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+
+
+def test_crop_camera_pixels_outside_the_frame_are_zero_as_a_cut_crop_is_padded():
+    from scenegen.render.blender import Frame
+
+    S, W, H = 84, 64, 48
+    full = Frame(0, np.full((S, S, 3), 9, np.uint8), np.full((S, S), 0.5, np.float32),
+                 np.ones((S, S), np.int32), 0.0)
+    box = [-10.0, -18.0, 74.0, 66.0]  # a window larger than the frame, one px per crop px
+    c = crop.rendered_crop(full, box, np.eye(3), 1, W, H)
+    inside = np.zeros((S, S), bool)
+    inside[18:18 + H, 10:10 + W] = True  # crop pixel j is frame pixel j - 10 (x), - 18 (y)
+    assert np.array_equal(c.mask, inside)
+    assert (c.rgb[~inside] == 0).all() and (c.depth[~inside] == 0).all()
+    assert (c.rgb[inside] == 9).all() and (c.depth[inside] == 0.5).all()

@@ -15,6 +15,12 @@ resampled to S x S: RGB bilinear, mask and depth nearest (depth is never interpo
 Only a window larger than the frame stays centred and is padded with 0 where it leaves it. Its intrinsics are
 crop_K = A @ cam_K with A the affine map from frame to crop pixels (pixel centres at integer
 coordinates in both).
+
+With `render.region = "crop_cameras"` the same window is rendered instead of resampled: a
+camera with the frame camera's pose and intrinsics crop_K at S x S (`crop_camera`), so every
+pass is sampled at crop resolution and masks and depth stay exact per crop pixel; pixels
+whose centre falls outside the frame are 0, as a crop cut from the frame is padded
+(`rendered_crop`).
 """
 
 from __future__ import annotations
@@ -140,6 +146,35 @@ def make_crop(rgb: np.ndarray, depth: np.ndarray, visible: np.ndarray, K: np.nda
                              borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     return Crop([float(x0), float(y0), float(x0 + side), float(y0 + side)], A @ K,
                 rgb_c, mask_c, depth_c)
+
+
+def crop_camera(cam: dict, K: np.ndarray, box_xywh: list[float], cfg: CropConfig
+                ) -> tuple[list[float], np.ndarray, dict]:
+    """(crop_box, crop_K, camera record) of the crop window `make_crop` would cut for this
+    box: the frame camera's pose with intrinsics crop_K at S x S (scene.cameras' record)."""
+    W, H = cam["width"], cam["height"]
+    x0, y0, side = crop_window(box_xywh, W, H, cfg)
+    K_c = crop_affine(x0, y0, side, cfg.size) @ K
+    record = {**cam, "cam_K": K_c.ravel().tolist(), "width": cfg.size, "height": cfg.size}
+    return [float(x0), float(y0), float(x0 + side), float(y0 + side)], K_c, record
+
+
+def rendered_crop(frame, crop_box: list[float], crop_K: np.ndarray, instance_id: int,
+                  width: int, height: int) -> Crop:
+    """The Crop of a crop camera's render (`frame`: rgb, depth, instance at S x S): the
+    object's visible mask is its id there; crop pixels whose centre maps outside the frame
+    camera's width x height are 0 in every pass (what `make_crop` pads with)."""
+    S = frame.rgb.shape[0]
+    x0, y0, x1, _ = crop_box
+    scale = S / (x1 - x0)
+    centres = (np.arange(S) + 0.5) / scale - 0.5  # frame coordinate of each crop pixel centre
+    in_x = (centres + x0 >= -0.5) & (centres + x0 < width - 0.5)
+    in_y = (centres + y0 >= -0.5) & (centres + y0 < height - 0.5)
+    inside = in_y[:, None] & in_x[None, :]
+    rgb = np.where(inside[..., None], frame.rgb, 0).astype(np.uint8)
+    depth = np.where(inside, frame.depth, 0.0).astype(np.float32)
+    mask = inside & (frame.instance == instance_id)
+    return Crop(list(crop_box), crop_K, rgb, mask, depth)
 
 
 def _inside(start: float, side: float, extent: int) -> float:

@@ -15,9 +15,14 @@ from . import crop
 
 
 def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
-               meshes: dict[str, tuple[np.ndarray, np.ndarray]], cfg: Config
-               ) -> tuple[list[dict], int]:
-    """Crop rows for every visible object in every frame; returns (rows, skipped)."""
+               meshes: dict[str, tuple[np.ndarray, np.ndarray]], cfg: Config,
+               render_crop=None) -> tuple[list[dict], int]:
+    """Crop rows for every visible object in every frame; returns (rows, skipped).
+
+    `frames` decide which objects are cropped (their instance ids give BOP's visibility
+    fields in frame pixels). Without `render_crop` each crop is resampled from its frame;
+    with it (the crop-camera mode, where frames hold only ids and depth) each crop is
+    `render_crop(camera record)`, a render at S x S through crop_K."""
     cc = cfg.crops
     pending: list[tuple[dict, np.ndarray, str]] = []
     skipped = 0
@@ -39,7 +44,12 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 skipped += 1
                 continue
             box = crop.bbox_of_points(uvz[:, :2])
-            c = crop.make_crop(fr.rgb, fr.depth, visible, K, box, cc)
+            if render_crop is None:
+                c = crop.make_crop(fr.rgb, fr.depth, visible, K, box, cc)
+            else:
+                crop_box, crop_K, crop_cam = crop.crop_camera(cam, K, box, cc)
+                c = crop.rendered_crop(render_crop(crop_cam), crop_box, crop_K,
+                                       obj["instance_index"] + 1, W, H)
             q = matrix_to_quat(R)
             q_allo = matrix_to_quat(allocentric(R, t))
             row = {

@@ -7,6 +7,7 @@ complete. Nothing here knows about process pools or schedulers.
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import os
@@ -52,6 +53,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     return {"index": index, "scenes": list(scene_range), "status": "complete",
             "rows": len(work.crop_rows), "scenes_failed": len(work.failures), "files": files,
             "seconds": seconds, "stage_seconds": {k: round(v, 3) for k, v in work.stages.items()},
+            "render_calls": {k: round(v, 3) for k, v in work.renderer.calls.items()},
             "scene_failures": work.failures}
 
 
@@ -124,6 +126,8 @@ class _ShardWork:
                 self.meshes[o["model_id"]] = (np.asarray(m.vertices), np.asarray(m.faces))
         t1 = time.perf_counter()
         log.info("scene %s: rendering %d cameras", spec["scene_id"], len(spec["cameras"]))
+        if self.preset.region == "crop_cameras" and not cfg.output.frames:
+            return self._render_crop_cameras(spec, t1)
         whole = self.preset.region != "crops" or cfg.output.frames  # frames kept: every pixel
         regions = None if whole else render_regions(spec, self.meshes, cfg,
                                                     self.preset.region_margin_px,
@@ -138,6 +142,39 @@ class _ShardWork:
         crop_s = time.perf_counter() - t2
         self.stages["crop"] += crop_s
         return rows, skipped, t2 - t1, crop_s, thumb
+
+    def _render_crop_cameras(self, spec: SceneSpec, t1: float
+                             ) -> tuple[list[dict], int, float, float, bytes]:
+        """render.region = "crop_cameras": every camera's ids and depth (1 sample) choose the
+        crops, each crop is rendered by its own S x S camera, and camera 0 at half size and
+        8 spp is the thumbnail. Crop seconds are what is left after the render calls."""
+        from ..crops.crop import crop_affine
+        from ..crops.rows import scene_rows
+
+        r, scene_id = self.renderer, spec["scene_id"]
+        before = r.stats["render"] + r.stats["readback"]
+        n = itertools.count()
+        with r.scene_built(spec, self.mesh_paths):
+            with r.ids_only():
+                frames = [r.render_camera(c, tag=f"{scene_id}-ids{c['index']:02d}")
+                          for c in spec["cameras"]]
+            thumb = b""
+            if spec["cameras"]:
+                cam = spec["cameras"][0]
+                W, H = cam["width"] // 2, cam["height"] // 2
+                K = crop_affine(0.0, 0.0, 2.0, 1) @ np.asarray(cam["cam_K"]).reshape(3, 3)
+                with r.samples(8):
+                    small = r.render_camera({**cam, "cam_K": K.ravel().tolist(), "width": W,
+                                             "height": H}, tag=f"{scene_id}-thumb")
+                thumb = thumbnail(small.rgb, half=False)
+            rows, skipped = scene_rows(
+                spec, frames, self.models, self.meshes, self.cfg,
+                render_crop=lambda c: r.render_camera(c, tag=f"{scene_id}-crop{next(n)}"))
+        total = time.perf_counter() - t1
+        render_s = r.stats["render"] + r.stats["readback"] - before
+        crop_s = max(total - render_s, 0.0)
+        self.stages["crop"] += crop_s
+        return rows, skipped, render_s, crop_s, thumb
 
     def close(self) -> None:
         self.renderer.close()
@@ -181,13 +218,15 @@ def frame_row(spec: SceneSpec, frame, depth_scale_mm: float) -> dict:
             "instance": encode_array(frame.instance.astype(np.uint16), up=False)}
 
 
-def thumbnail(rgb: np.ndarray) -> bytes:
-    """A frame at half size, PNG (what the QA report draws boxes on)."""
+def thumbnail(rgb: np.ndarray, half: bool = True) -> bytes:
+    """A frame at half size, PNG (what the QA report draws boxes on); `half=False`: `rgb`
+    was rendered at half size already."""
     import cv2
 
     from ..store.images import encode_png
 
-    small = cv2.resize(rgb, (rgb.shape[1] // 2, rgb.shape[0] // 2), interpolation=cv2.INTER_AREA)
+    small = cv2.resize(rgb, (rgb.shape[1] // 2, rgb.shape[0] // 2),
+                       interpolation=cv2.INTER_AREA) if half else rgb
     return encode_png(cv2.cvtColor(small, cv2.COLOR_RGB2BGR), level=6)
 
 
