@@ -31,7 +31,6 @@ from ..stopping import blender_loading, deferred
 from . import convert
 from .exr import CLIP_END, read_exr, read_exr_normals
 
-
 PLAIN = "scenegen-ids-only"  # the material of ids_only() renders, kept between scenes
 
 
