@@ -16,10 +16,17 @@ Reported per variant: wall seconds, crops per core-hour (samples / (wall x cores
 machine) x 3600: the cores a cluster bills), the shard's seconds per stage (from its status
 record: setup, physics, scene build, Cycles render calls, pass read-back, crop and label, shard
 write), `overhead_fraction` (everything but Cycles' render calls, over the shard's wall),
-peak RSS, and `psnr_db`: the PSNR of all its crops pooled against the same crops rendered
-at `--ref-spp` samples, denoised, 8 bounces. `ratio_default_vs_baseline` compares crops per
-core-hour. `rss_growth_fraction`: RSS after 20 preview scenes in one worker over RSS after the
-second (its own run, `--rss-scenes`).
+peak RSS, render calls and the pixels they traced (`render_calls`), and `psnr_db`: the PSNR
+of all its crops pooled against the same crops rendered at `--ref-spp` samples, denoised, 8
+bounces, sampled the same way: a variant whose crops are resampled from frames (render.region
+frame or crops) against a reference of frame windows, a crop-camera variant
+(render.region=crop_cameras) against a reference rendered by crop cameras, so PSNR measures
+noise, not the difference between resampling and rendering at crop size. Only the references
+the variants need are rendered. `ratio_default_vs_baseline` compares crops per core-hour.
+`rss_growth_fraction`: RSS after 20 preview scenes in one worker over RSS after the second
+(its own run, `--rss-scenes`). `call_cost`: the fixed seconds of one render call (scene sync,
+EXR write and read-back) and of the denoiser's start, against its cost per pixel, from renders
+of one crop camera at two sizes (its own run).
 """
 
 from __future__ import annotations
@@ -36,9 +43,22 @@ from _common import parser, report
 
 CORES = os.cpu_count() or 1
 SCENEGEN = [sys.executable, "-m", "scenegen"]
-REFERENCE = ("reference", ["render.preset=default", "render.adaptive_threshold=0",
-                           "render.denoise=true", "render.max_bounces=8",
-                           "render.region=crops", "render.region_margin_px=32"])
+_REFERENCE = ["render.preset=default", "render.adaptive_threshold=0", "render.denoise=true",
+              "render.max_bounces=8"]
+# per sampling: the reference build's name and --set list
+REFERENCES = {"frame": ("reference", [*_REFERENCE, "render.region=crops",
+                                      "render.region_margin_px=32"]),
+              "crop_cameras": ("reference_crop_cameras", [*_REFERENCE,
+                                                          "render.region=crop_cameras"])}
+
+
+def sampling(sets: list[str]) -> str:
+    """"crop_cameras" when a variant's crops are rendered at crop size, else "frame"."""
+    from scenegen.config import PRESETS
+
+    values = dict(s.split("=", 1) for s in sets)
+    region = values.get("render.region", PRESETS[values.get("render.preset", "default")].region)
+    return "crop_cameras" if region == "crop_cameras" else "frame"
 
 
 def variant(spec: str) -> tuple[str, list[str]]:
@@ -121,6 +141,9 @@ def measure(name: str, sets: list[str], args, root: Path) -> dict:
         "peak_rss_mib": round(run["peak_rss_mib"], 1),
         "samples_per_core_hour": round(samples * 3600 / (run["wall_s"] * CORES), 1),
         "stage_seconds": {k: round(v, 2) for k, v in stages.items()},
+        "render_calls": {k: sum(r.get("render_calls", {}).get(k, 0) for r in recs) / len(recs)
+                         for k in ("calls", "pixels", "id_calls", "id_pixels", "id_s")},
+        "sampling": sampling(sets),
         "overhead_fraction": round(1 - stages.get("render", 0.0) / shard_s, 3) if shard_s else None,
         "out": [str(o) for o in outs]}
     return res
@@ -155,6 +178,15 @@ print(json.dumps(rss))
             "rss_growth_fraction": round((rss[-1] - rss[1]) / rss[1], 4)}
 
 
+def call_cost(root: Path, spp: int) -> dict:
+    """benchmarks/bench_call_cost.py in a fresh process: the fixed cost of a render call."""
+    out = root / "call_cost.json"
+    subprocess.run([sys.executable, str(Path(__file__).parent / "bench_call_cost.py"),
+                    "--spp", str(spp), "--catalog", str(root / "call-catalog"), "--json",
+                    str(out)], capture_output=True, text=True, check=True)
+    return json.loads(out.read_text())
+
+
 def main(argv=None) -> dict:
     ap = parser(__doc__)
     ap.add_argument("--scenes", type=int, default=2)
@@ -164,7 +196,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--ref-spp", type=int, default=1024, help="reference samples per pixel")
     ap.add_argument("--no-reference", action="store_true")
     ap.add_argument("--reference", type=Path,
-                    help="reuse the reference build of an earlier run (same --scenes/--cameras)")
+                    help="reuse the frame-sampled reference build of an earlier run (same "
+                         "--scenes/--cameras)")
+    ap.add_argument("--crop-reference", type=Path,
+                    help="reuse the crop-camera reference build of an earlier run")
+    ap.add_argument("--no-call-cost", action="store_true", help="skip the render-call timing")
     ap.add_argument("--procs", type=int, default=1, help="shards built at once per variant")
     ap.add_argument("--threads", type=int, help="Cycles threads per process (default: the preset's)")
     ap.add_argument("--rss-scenes", type=int, default=20, help="0 skips the RSS run")
@@ -182,17 +218,21 @@ def main(argv=None) -> dict:
               f"{r['samples_per_core_hour']:>9.0f} crops/core-h  overhead {r['overhead_fraction']:.3f}  "
               f"RSS {r['peak_rss_mib']:.0f} MiB  stages {r['stage_seconds']}", flush=True)
     if not args.no_reference:
-        if args.reference is not None:
-            results["reference"] = {"out": [str(args.reference)], "reused": True}
-        else:
-            name, sets = REFERENCE
-            sets = [*sets, f"render.spp={args.ref_spp}"]
-            one = argparse_copy(args, procs=1)
-            results["reference"] = measure(name, sets, one, root)
-        ref = crops_of(Path(results["reference"]["out"][0]))
+        reuse = {"frame": args.reference, "crop_cameras": args.crop_reference}
+        refs = {}
+        for kind in sorted({r["sampling"] for r in results["variants"].values()}):
+            name, sets = REFERENCES[kind]
+            if reuse[kind] is not None:
+                results[name] = {"out": [str(reuse[kind])], "reused": True}
+            else:
+                sets = [*sets, f"render.spp={args.ref_spp}"]
+                results[name] = measure(name, sets, argparse_copy(args, procs=1), root)
+                print(f"{name:<20} {results[name]['wall_s']:.1f} s", flush=True)
+            refs[kind] = crops_of(Path(results[name]["out"][0]))
         for name, r in results["variants"].items():
-            r["psnr_db"] = round(psnr(crops_of(Path(r["out"][0])), ref), 2)
-            print(f"{name:<20} PSNR {r['psnr_db']:.2f} dB against the reference", flush=True)
+            r["psnr_db"] = round(psnr(crops_of(Path(r["out"][0])), refs[r["sampling"]]), 2)
+            print(f"{name:<20} PSNR {r['psnr_db']:.2f} dB against the {r['sampling']} "
+                  "reference", flush=True)
     v = results["variants"]
     results["samples_per_core_hour"] = {k: r["samples_per_core_hour"] for k, r in v.items()}
     results["psnr_db"] = {k: r.get("psnr_db") for k, r in v.items()}
@@ -202,6 +242,13 @@ def main(argv=None) -> dict:
         results["ratio_default_vs_baseline"] = round(
             v["default"]["samples_per_core_hour"] / v["baseline"]["samples_per_core_hour"], 2)
         print(f"default / baseline crops per core-hour: {results['ratio_default_vs_baseline']}")
+    results["render_calls"] = {k: r["render_calls"] for k, r in v.items()}
+    if not args.no_call_cost:
+        results["call_cost"] = call_cost(root, 32)
+        print(f"one render call: {results['call_cost']['fixed_per_call_s']:.3f} s fixed, "
+              f"denoiser start {results['call_cost']['denoiser_start_s']:.3f} s, "
+              f"{results['call_cost']['trace_per_megapixel_s']:.1f} s per megapixel at 32 spp",
+              flush=True)
     if args.rss_scenes:
         results["rss"] = rss_growth(root, args.rss_scenes)
         results["rss_growth_fraction"] = results["rss"]["rss_growth_fraction"]

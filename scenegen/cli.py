@@ -22,6 +22,7 @@ from .cli_args import (
     check_writable,
     config_from,
     dataset_config,
+    print_estimate,
 )
 from .config import PRESETS
 from .errors import EXIT_CANNOT_START, EXIT_OK, EXIT_PARTIAL, ScenegenError, UsageError
@@ -386,6 +387,8 @@ def _build(args) -> int:
     print(f"{what}: {rep.shards_built} shards built, {rep.shards_skipped} already complete, "
           f"{rep.shards_failed} failed; {rep.samples} samples; {rep.scenes_failed} scenes "
           f"failed; {rep.seconds:.1f} s")
+    if args.dry_run:
+        print_estimate(cfg, rep.scenes_to_do, args.workers)
     if rep.shards_busy:
         print(f"{rep.shards_busy} shard(s) are being built by another process"
               + ("; nothing is complete yet" if not rep.shards_skipped + rep.shards_built else

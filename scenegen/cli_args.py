@@ -78,3 +78,18 @@ def check_writable(folder: Path, fix: str) -> None:
             pass
     except OSError as exc:
         raise UsageError(f"{folder}: cannot write there ({exc.strerror or exc}); {fix}") from None
+
+
+def print_estimate(cfg, scenes: int, workers: int | None) -> None:
+    """The planned build's expected crops and core-hours (pipeline.cost), or why there is none."""
+    import os
+
+    from .pipeline.cost import estimate
+
+    est = estimate(cfg, scenes)
+    if est is None:
+        print(f"no cost estimate: render.preset={cfg.render.preset} was not measured "
+              "(benchmarks/build_cost.py)")
+        return
+    for line in est.lines(workers or os.cpu_count() or 1):
+        print(line)

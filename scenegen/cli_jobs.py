@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import sys
 
-from .cli_args import check_writable, dataset_config
+from .cli_args import check_writable, dataset_config, print_estimate
 from .errors import EXIT_OK, EXIT_PARTIAL, UsageError
 from .extras import require
 
@@ -30,6 +30,10 @@ def plan(args) -> int:
     n = len(plan["shards"])
     print(f"planned: {plan['scenes_planned']} scenes in {n} shards of {plan['shard_size']}, "
           f"config {plan['config_hash']}, {plan['models']} models: {args.out / 'plan.json'}")
+    from .pipeline.cost import scenes_to_do
+    from .store.manifest import read_manifest
+
+    print_estimate(cfg, scenes_to_do(read_manifest(args.out)), args.workers)
     print(f"next: scenegen submit {args.out} --backend slurm   (or k8s, or local; one shard: "
           f"scenegen run-shard {args.out} --index 0)")
     return EXIT_OK

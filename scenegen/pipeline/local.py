@@ -39,6 +39,7 @@ class BuildReport:
     seconds: float = 0.0
     failures: list[str] = field(default_factory=list)
     models_rejected: list[str] = field(default_factory=list)  # "path: reason" of each file
+    scenes_to_do: int = 0  # scenes of the shards this run found not complete
 
     @property
     def ok(self) -> bool:
@@ -119,7 +120,9 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
     report = BuildReport(out=out, shards_built=0, shards_skipped=states.count("complete"),
                          shards_busy=states.count("running") if indices is None else 0,
                          shards_failed=0, scenes_failed=0,
-                         samples=sum(e["rows"] for e in manifest["shards"]))
+                         samples=sum(e["rows"] for e in manifest["shards"]),
+                         scenes_to_do=sum(manifest["shards"][i]["scenes"][1]
+                                          - manifest["shards"][i]["scenes"][0] for i in todo))
     if dry_run or not todo:
         report.seconds = time.perf_counter() - t0
         return report

@@ -20,7 +20,7 @@ DEMO_MODELS = "scenegen.catalog.demo_models"
 FILES = {
     MATERIALS: ("table_woods.json", "object_materials.json"),
     MANIFESTS: ("demo_symmetry_labels.json", "splits.example.json"),
-    RENDER_JOBS: ("slurm_array.sbatch",),
+    RENDER_JOBS: ("slurm_array.sbatch", "measured_cost.json"),
 }
 
 

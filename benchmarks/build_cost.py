@@ -1,0 +1,154 @@
+"""What the main job costs per preset: a real `scenegen build` on the demo parts, every camera.
+
+    .venv/bin/python benchmarks/build_cost.py --presets preview:4 default:2 baseline:2 final:1 \
+        --json benchmarks/results/build_cost.json --table
+
+For each preset (`name:scenes`), `scenegen plan` ingests the bundled demo parts into a fresh
+folder (not timed), then `scenegen build --scenes N --shard-size 1` builds them in a fresh
+process exactly as a user's build does (one worker per core while there are shards for them,
+every Cycles thread on every core; all 17 cameras of every scene at the preset's settings).
+Measured: wall seconds and the CPU seconds of the whole process tree, crops, views. Derived:
+crops per core-hour = crops x 3600 / (wall x cores of this machine: the cores a cluster
+bills), core-seconds per view and per crop, crops per view, and the crops and core-hours of
+`--scenes 5000` (5000 / N times the measured build: a run of whole scenes, not one frame).
+
+`--table` writes the rates to render_jobs/measured_cost.json, which `scenegen build
+--dry-run` and `scenegen plan` read to print a planned build's estimate (scenegen.pipeline.cost).
+Presets run one after another (never side by side on the same cores).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from _common import parser, report
+
+CORES = os.cpu_count() or 1
+SCENEGEN = [sys.executable, "-m", "scenegen"]
+TABLE = Path(__file__).resolve().parents[1] / "render_jobs" / "measured_cost.json"
+SCENES_5000 = 5000
+
+
+def machine() -> str:
+    name = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                name = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"a {CORES}-core {name}"
+
+
+def run(argv: list[str]) -> dict:
+    """Run a command; its wall seconds and the CPU seconds of its whole process tree."""
+    t0 = time.perf_counter()
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _, status, ru = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t0
+    out, err = p.stdout.read(), p.stderr.read()
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"{' '.join(argv[2:])} failed:\n{err[-3000:]}")
+    return {"wall_s": wall, "cpu_s": ru.ru_utime + ru.ru_stime, "stdout": out}
+
+
+def measure(preset: str, scenes: int, root: Path, sets: list[str]) -> dict:
+    from scenegen.store.manifest import read_manifest
+
+    out = root / preset
+    args = ["--scenes", str(scenes), "--shard-size", "1", "--out", str(out),
+            "--set", f"render.preset={preset}"]
+    for s in sets:
+        args += ["--set", s]
+    run([*SCENEGEN, "plan", *args])
+    res = run([*SCENEGEN, "build", *args])
+    man = read_manifest(out)
+    crops = sum(e["rows"] for e in man["shards"])
+    views_per_scene = man["config"]["cameras"]["n_oblique"] + man["config"]["cameras"]["n_overhead"]
+    views = scenes * views_per_scene
+    core_s = res["wall_s"] * CORES
+    render = man["config"]["render"]
+    resolved = dataclasses.asdict(_resolved(render))
+    return {
+        "preset": preset, "scenes": scenes, "views": views, "crops": crops,
+        "wall_s": round(res["wall_s"], 1), "cpu_s": round(res["cpu_s"], 1),
+        "cpu_utilisation": round(res["cpu_s"] / core_s, 3),
+        "crops_per_core_hour": round(crops * 3600 / core_s, 1),
+        "core_s_per_view": round(core_s / views, 2),
+        "core_s_per_crop": round(core_s / crops, 3) if crops else None,
+        "crops_per_view": round(crops / views, 3),
+        "crops_5000_scenes": round(crops * SCENES_5000 / scenes),
+        "core_hours_5000_scenes": round(core_s * SCENES_5000 / scenes / 3600, 1),
+        "workers": min(scenes, CORES),
+        "render": resolved, "scene": {k: man["config"]["scene"][k]
+                                      for k in ("objects_min", "objects_max")},
+        "crop_size": man["config"]["crops"]["size"],
+        "frames": bool(man["config"].get("output", {}).get("frames")),
+        "scenes_failed": sum(e.get("scenes_failed", 0) for e in man["shards"]),
+        "out": str(out)}
+
+
+def _resolved(render: dict):
+    """The render settings a build's stored config resolves to."""
+    from scenegen.config import RenderConfig
+
+    fields = {f.name for f in dataclasses.fields(RenderConfig)}
+    return RenderConfig(**{k: v for k, v in render.items() if k in fields}).resolved()
+
+
+def main(argv=None) -> dict:
+    ap = parser(__doc__)
+    ap.add_argument("--presets", nargs="+", default=["preview:4", "default:2", "baseline:2",
+                                                     "final:1"],
+                    help="preset:scenes, built one after another")
+    ap.add_argument("--set", action="append", default=[], dest="sets",
+                    help="a config override for every preset's build (key=value)")
+    ap.add_argument("--table", action="store_true",
+                    help=f"write the rates to {TABLE.relative_to(TABLE.parents[1])}")
+    ap.add_argument("--keep", type=Path, help="keep the builds here")
+    args = ap.parse_args(argv)
+    root = args.keep or Path(tempfile.mkdtemp(prefix="scenegen-build-cost-"))
+    root.mkdir(parents=True, exist_ok=True)
+    today = datetime.date.today().isoformat()
+    results = {"machine": machine(), "machine_cores": CORES, "date": today,
+               "command": "python benchmarks/build_cost.py " + " ".join(argv or sys.argv[1:]),
+               "presets": {}}
+    for spec in args.presets:
+        preset, _, n = spec.partition(":")
+        r = measure(preset, int(n or 1), root, args.sets)
+        r["date"], r["machine"] = today, results["machine"]
+        r["command"] = results["command"]
+        results["presets"][preset] = r
+        print(f"{preset:<9} {r['scenes']} scenes, {r['views']} views, {r['crops']} crops in "
+              f"{r['wall_s']:.0f} s: {r['crops_per_core_hour']:,.0f} crops/core-h; "
+              f"--scenes 5000: ~{r['crops_5000_scenes']:,} crops, "
+              f"~{r['core_hours_5000_scenes']:,.0f} core-hours", flush=True)
+    if args.table:
+        keep = ("scenes", "views", "crops", "wall_s", "crops_per_core_hour", "core_s_per_view",
+                "core_s_per_crop", "crops_per_view", "crops_5000_scenes",
+                "core_hours_5000_scenes", "render", "scene", "crop_size", "frames", "date",
+                "machine", "command")
+        table = {"about": "measured by benchmarks/build_cost.py on the bundled demo parts; read "
+                          "by scenegen.pipeline.cost (build --dry-run, plan)",
+                 "machine": results["machine"], "command": results["command"],
+                 "presets": {p: {k: r[k] for k in keep} for p, r in results["presets"].items()}}
+        if TABLE.exists():  # presets not re-measured this run stay as they were
+            old = json.loads(TABLE.read_text())
+            table["presets"] = {**old.get("presets", {}), **table["presets"]}
+        TABLE.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
+        print(f"rates: {TABLE}")
+    return report(results, args.json)
+
+
+if __name__ == "__main__":
+    main()

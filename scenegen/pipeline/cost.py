@@ -1,0 +1,95 @@
+"""What a planned build will cost: its expected crops and core-hours at the measured rate.
+
+The rates come from one real `scenegen build` per preset on the bundled demo parts, every
+camera of every scene (`benchmarks/build_cost.py --table`, which writes
+render_jobs/measured_cost.json; docs/PERFORMANCE.md, "What a build costs"). An estimate is
+the planned views (scenes x cameras) times the measured core-seconds per view, or per crop
+for `render.region = "crop_cameras"` (one render call per crop), and the views times the
+measured crops per view, both scaled by the mean objects per scene against the measured
+build's. Settings that change the cost but that the measurement did not have (another
+resolution, spp, crop size, device) are named, never silently extrapolated.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from ..config import Config
+from ..resources import RENDER_JOBS, read_json
+
+COST_FILE = "measured_cost.json"
+
+
+@dataclass
+class Estimate:
+    preset: str
+    scenes: int
+    views: int
+    crops: float
+    core_hours: float
+    crops_per_core_hour: float
+    measured: dict  # the measured preset's entry of measured_cost.json
+    machine: str
+    differences: list[str] = field(default_factory=list)  # "render.spp=64 (measured: 32)"
+
+    def lines(self, workers: int) -> list[str]:
+        """What `build --dry-run` and `plan` print."""
+        m = self.measured
+        out = [f"estimate for {self.scenes:,} scenes (render.preset={self.preset}), at the rate "
+               f"measured for it on the demo parts:",
+               f"  views        {self.views:,} ({self.views // max(self.scenes, 1)} cameras a scene)",
+               f"  crops        ~{self.crops:,.0f} ({self.crops / max(self.views, 1):.1f} a view)",
+               f"  core-hours   ~{self.core_hours:,.1f} at {self.crops_per_core_hour:,.0f} crops "
+               f"per core-hour",
+               f"  here         ~{self.core_hours / max(workers, 1):,.1f} h on {workers} cores",
+               f"  measured     {m['scenes']} scenes, {m['crops']} crops in {m['wall_s']:.0f} s "
+               f"on {self.machine} ({m['date']}; benchmarks/build_cost.py)"]
+        if self.differences:
+            out.append("  not measured with: " + ", ".join(self.differences)
+                       + "; the cost scales with them (benchmarks/build_cost.py measures yours)")
+        return out
+
+
+def measured_table() -> dict:
+    """render_jobs/measured_cost.json; empty when it is not there (nothing measured)."""
+    try:
+        return read_json(RENDER_JOBS, COST_FILE)
+    except FileNotFoundError:
+        return {"presets": {}}
+
+
+def _mean_objects(scene: dict) -> float:
+    return (scene["objects_min"] + scene["objects_max"]) / 2.0
+
+
+def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | None:
+    """The cost of building `scenes` scenes with `cfg`; None when its preset was not measured."""
+    table = table or measured_table()
+    m = table["presets"].get(cfg.render.preset)
+    if m is None:
+        return None
+    per_scene = cfg.cameras.n_oblique + cfg.cameras.n_overhead
+    views = scenes * per_scene
+    objects = _mean_objects(dataclasses.asdict(cfg.scene)) / _mean_objects(m["scene"])
+    crops = views * m["crops_per_view"] * objects
+    resolved = dataclasses.asdict(cfg.render.resolved())
+    if resolved["region"] == "crop_cameras" and not cfg.output.frames:
+        core_s = crops * m["core_s_per_crop"]
+    else:
+        core_s = views * m["core_s_per_view"]
+    diffs = [f"render.{k}={v} (measured: {m['render'][k]})" for k, v in resolved.items()
+             if k != "threads" and k in m["render"] and m["render"][k] != v]
+    if cfg.output.frames and not m.get("frames"):
+        diffs.append("output.frames=true (measured without whole frames)")
+    if cfg.crops.size != m["crop_size"]:
+        diffs.append(f"crops.size={cfg.crops.size} (measured: {m['crop_size']})")
+    return Estimate(cfg.render.preset, scenes, views, crops, core_s / 3600.0,
+                    crops * 3600.0 / core_s if core_s else 0.0, m,
+                    m.get("machine", table.get("machine", "")), diffs)
+
+
+def scenes_to_do(manifest: dict) -> int:
+    """Scenes of the shards a build would still run (every one not complete)."""
+    return sum(e["scenes"][1] - e["scenes"][0] for e in manifest["shards"]
+               if e["status"] != "complete")

@@ -1,0 +1,89 @@
+"""The cost estimate of a planned build (`build --dry-run`, `plan`) from the measured rates."""
+
+import dataclasses
+import json
+import re
+import subprocess
+import sys
+
+import pytest
+
+from scenegen.config import Config
+from scenegen.pipeline import cost
+
+
+def _table(cfg: Config) -> dict:
+    """A measured entry for cfg's preset: 8 crops a view, 20 core-s a view, 2.5 a crop, at
+    3..8 objects a scene (mean 5.5) and the preset's own settings."""
+    return {"machine": "a test machine", "presets": {cfg.render.preset: {
+        "scenes": 2, "views": 34, "crops": 272, "wall_s": 340.0, "crops_per_view": 8.0,
+        "core_s_per_view": 20.0, "core_s_per_crop": 2.5, "crop_size": 128, "frames": False,
+        "scene": {"objects_min": 3, "objects_max": 8}, "date": "2026-12-16",
+        "render": dataclasses.asdict(cfg.render.resolved())}}}
+
+
+@pytest.mark.parametrize("region", ["crops", "crop_cameras"])
+def test_an_estimate_is_views_times_the_measured_rates(region):
+    cfg = Config()
+    cfg.render.region = region
+    table = _table(cfg)
+    est = cost.estimate(cfg, 5000, table)
+    assert est.views == 5000 * 17 and est.crops == pytest.approx(5000 * 17 * 8.0)
+    per = 2.5 * est.crops if region == "crop_cameras" else 20.0 * est.views
+    assert est.core_hours == pytest.approx(per / 3600)
+    assert est.crops_per_core_hour == pytest.approx(est.crops / est.core_hours)
+    assert est.differences == []
+    # fewer objects a scene: fewer crops, in proportion to the mean (1..4: 2.5 of 5.5)
+    cfg.scene.objects_min, cfg.scene.objects_max = 1, 4
+    fewer = cost.estimate(cfg, 5000, table)
+    assert fewer.crops == pytest.approx(est.crops * 2.5 / 5.5)
+    # what the measurement did not cover is named, not extrapolated
+    cfg.render.spp, cfg.crops.size = 64, 96
+    diffs = cost.estimate(cfg, 5000, table).differences
+    assert any(d.startswith("render.spp=64 (measured:") for d in diffs)
+    assert "crops.size=96 (measured: 128)" in diffs
+    text = "\n".join(cost.estimate(cfg, 5000, table).lines(workers=2))
+    assert "not measured with: render.spp=64" in text and "85,000" in text
+
+
+def test_a_preset_not_measured_has_no_estimate():
+    cfg = Config()
+    assert cost.estimate(cfg, 10, {"machine": "m", "presets": {}}) is None
+
+
+def test_the_shipped_rates_cover_every_preset_and_agree_with_themselves():
+    from scenegen.config import PRESETS
+
+    table = cost.measured_table()
+    assert set(PRESETS) <= set(table["presets"])
+    for name, m in table["presets"].items():
+        assert m["views"] == m["scenes"] * 17 and m["crops"] > 0
+        assert m["crops_5000_scenes"] == pytest.approx(m["crops"] * 5000 / m["scenes"], abs=1)
+        core_s = m["core_s_per_view"] * m["views"]
+        assert m["core_hours_5000_scenes"] == pytest.approx(core_s * 5000 / m["scenes"] / 3600,
+                                                            rel=0.01)
+        # measured with the preset as it is now (else the rates describe another preset)
+        assert m["render"] == {k: v for k, v in dataclasses.asdict(PRESETS[name]).items()
+                               if k in m["render"]}, name
+
+
+@pytest.mark.slow  # a real catalog ingest and plan of 5,000 scenes, nothing rendered
+def test_build_dry_run_and_plan_print_the_estimate_of_the_planned_scenes(tmp_path):
+    table = cost.measured_table()["presets"]["default"]
+    res = subprocess.run([sys.executable, "-m", "scenegen", "build", "--scenes", "5000",
+                          "--dry-run", "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    crops = float(re.search(r"crops\s+~([\d,]+)", res.stdout).group(1).replace(",", ""))
+    hours = float(re.search(r"core-hours\s+~([\d,.]+)", res.stdout).group(1).replace(",", ""))
+    assert crops == pytest.approx(table["crops_5000_scenes"], rel=0.001)
+    assert hours == pytest.approx(table["core_hours_5000_scenes"], rel=0.01)
+    assert "85,000" in res.stdout and "not measured with" not in res.stdout
+    assert not (tmp_path / "o" / "crops").exists() or not any((tmp_path / "o" / "crops").iterdir())
+    # plan (the cluster path) prints it too, for the scenes still to build
+    res = subprocess.run([sys.executable, "-m", "scenegen", "plan", "--scenes", "100",
+                          "--out", str(tmp_path / "p"), "--set", "render.spp=64"],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert "estimate for 100 scenes" in res.stdout and "render.spp=64" in res.stdout
+    json.loads((tmp_path / "p" / "plan.json").read_text())
