@@ -42,7 +42,7 @@ class Estimate:
                f"  crops        ~{self.crops:,.0f} ({self.crops / max(self.views, 1):.1f} a view)",
                f"  core-hours   ~{self.core_hours:,.1f} at {self.crops_per_core_hour:,.0f} crops "
                f"per core-hour",
-               f"  here         ~{self.core_hours / max(workers, 1):,.1f} h on {workers} cores",
+               f"  wall         ~{self.core_hours / max(workers, 1):,.1f} h on {workers} such cores",
                f"  measured     {m['scenes']} scenes, {m['crops']} crops in {m['wall_s']:.0f} s "
                f"on {self.machine} ({m['date']}; benchmarks/build_cost.py)"]
         if self.differences:
