@@ -10,7 +10,9 @@ every Cycles thread on every core; all 17 cameras of every scene at the preset's
 Measured: wall seconds and the CPU seconds of the whole process tree, crops, views. Derived:
 crops per core-hour = crops x 3600 / (wall x cores of this machine: the cores a cluster
 bills), core-seconds per view and per crop, crops per view, and the crops and core-hours of
-`--scenes 5000` (5000 / N times the measured build: a run of whole scenes, not one frame).
+`--scenes 5000` at the recipe's 3..8 objects a scene (crops per view scaled from the mean
+objects of the scenes measured to the config's mean; scenegen.pipeline.cost.estimate, the
+same arithmetic `build --dry-run` prints).
 
 `--table` writes the rates to render_jobs/measured_cost.json, which `scenegen build
 --dry-run` and `scenegen plan` read to print a planned build's estimate (scenegen.pipeline.cost).
@@ -63,6 +65,10 @@ def run(argv: list[str]) -> dict:
 
 
 def measure(preset: str, scenes: int, root: Path, sets: list[str]) -> dict:
+    import pyarrow.parquet as pq
+
+    from scenegen.config import Config
+    from scenegen.pipeline.cost import estimate
     from scenegen.store.manifest import read_manifest
 
     out = root / preset
@@ -79,7 +85,9 @@ def measure(preset: str, scenes: int, root: Path, sets: list[str]) -> dict:
     core_s = res["wall_s"] * CORES
     render = man["config"]["render"]
     resolved = dataclasses.asdict(_resolved(render))
-    return {
+    n_objects = [n for p in sorted((out / "scenes").glob("shard-*.parquet"))
+                 for n in pq.read_table(p, columns=["n_objects"]).column(0).to_pylist()]
+    entry = {
         "preset": preset, "scenes": scenes, "views": views, "crops": crops,
         "wall_s": round(res["wall_s"], 1), "cpu_s": round(res["cpu_s"], 1),
         "cpu_utilisation": round(res["cpu_s"] / core_s, 3),
@@ -87,8 +95,7 @@ def measure(preset: str, scenes: int, root: Path, sets: list[str]) -> dict:
         "core_s_per_view": round(core_s / views, 2),
         "core_s_per_crop": round(core_s / crops, 3) if crops else None,
         "crops_per_view": round(crops / views, 3),
-        "crops_5000_scenes": round(crops * SCENES_5000 / scenes),
-        "core_hours_5000_scenes": round(core_s * SCENES_5000 / scenes / 3600, 1),
+        "objects_mean": sum(n_objects) / len(n_objects), "cameras": views_per_scene, "cores": CORES,
         "workers": min(scenes, CORES),
         "render": resolved, "scene": {k: man["config"]["scene"][k]
                                       for k in ("objects_min", "objects_max")},
@@ -96,6 +103,14 @@ def measure(preset: str, scenes: int, root: Path, sets: list[str]) -> dict:
         "frames": bool(man["config"].get("output", {}).get("frames")),
         "scenes_failed": sum(e.get("scenes_failed", 0) for e in man["shards"]),
         "out": str(out)}
+    cfg = Config()
+    cfg.render.preset = preset
+    for s in sets:
+        cfg.set(*s.split("=", 1))
+    est = estimate(cfg, SCENES_5000, {"presets": {preset: entry}, "machine": ""})
+    entry["crops_5000_scenes"] = round(est.crops)
+    entry["core_hours_5000_scenes"] = round(est.core_hours, 1)
+    return entry
 
 
 def _resolved(render: dict):
@@ -135,7 +150,8 @@ def main(argv=None) -> dict:
               f"~{r['core_hours_5000_scenes']:,.0f} core-hours", flush=True)
     if args.table:
         keep = ("scenes", "views", "crops", "wall_s", "crops_per_core_hour", "core_s_per_view",
-                "core_s_per_crop", "crops_per_view", "crops_5000_scenes",
+                "core_s_per_crop", "crops_per_view", "objects_mean", "cameras", "cores",
+                "crops_5000_scenes",
                 "core_hours_5000_scenes", "render", "scene", "crop_size", "frames", "date",
                 "machine", "command")
         table = {"about": "measured by benchmarks/build_cost.py on the bundled demo parts; read "

@@ -14,11 +14,11 @@ from scenegen.pipeline import cost
 
 def _table(cfg: Config) -> dict:
     """A measured entry for cfg's preset: 8 crops a view, 20 core-s a view, 2.5 a crop, at
-    3..8 objects a scene (mean 5.5) and the preset's own settings."""
+    a measured mean of 5.5 objects a scene and the preset's own settings."""
     return {"machine": "a test machine", "presets": {cfg.render.preset: {
         "scenes": 2, "views": 34, "crops": 272, "wall_s": 340.0, "crops_per_view": 8.0,
         "core_s_per_view": 20.0, "core_s_per_crop": 2.5, "crop_size": 128, "frames": False,
-        "scene": {"objects_min": 3, "objects_max": 8}, "date": "2026-12-16",
+        "objects_mean": 5.5, "cameras": 17, "date": "2026-12-16",
         "render": dataclasses.asdict(cfg.render.resolved())}}}
 
 
@@ -57,11 +57,14 @@ def test_the_shipped_rates_cover_every_preset_and_agree_with_themselves():
     table = cost.measured_table()
     assert set(PRESETS) <= set(table["presets"])
     for name, m in table["presets"].items():
-        assert m["views"] == m["scenes"] * 17 and m["crops"] > 0
-        assert m["crops_5000_scenes"] == pytest.approx(m["crops"] * 5000 / m["scenes"], abs=1)
-        core_s = m["core_s_per_view"] * m["views"]
-        assert m["core_hours_5000_scenes"] == pytest.approx(core_s * 5000 / m["scenes"] / 3600,
-                                                            rel=0.01)
+        assert m["views"] == m["scenes"] * m["cameras"] and m["crops"] > 0
+        assert m["core_s_per_view"] * m["views"] == pytest.approx(m["wall_s"] * m["cores"], rel=0.01)
+        # the 5,000-scene figures are the estimate `build --dry-run` prints for the preset
+        cfg = Config()
+        cfg.render.preset = name
+        est = cost.estimate(cfg, 5000, table)
+        assert m["crops_5000_scenes"] == pytest.approx(est.crops, abs=1)
+        assert m["core_hours_5000_scenes"] == pytest.approx(est.core_hours, abs=0.1)
         # measured with the preset as it is now (else the rates describe another preset)
         assert m["render"] == {k: v for k, v in dataclasses.asdict(PRESETS[name]).items()
                                if k in m["render"]}, name

@@ -5,8 +5,8 @@ camera of every scene (`benchmarks/build_cost.py --table`, which writes
 render_jobs/measured_cost.json; docs/PERFORMANCE.md, "What a build costs"). An estimate is
 the planned views (scenes x cameras) times the measured core-seconds per view, or per crop
 for `render.region = "crop_cameras"` (one render call per crop), and the views times the
-measured crops per view, both scaled by the mean objects per scene against the measured
-build's. Settings that change the cost but that the measurement did not have (another
+measured crops per view, scaled by the config's mean objects per scene against the mean of
+the scenes measured. Settings that change the cost but that the measurement did not have (another
 resolution, spp, crop size, device) are named, never silently extrapolated.
 """
 
@@ -59,8 +59,9 @@ def measured_table() -> dict:
         return {"presets": {}}
 
 
-def _mean_objects(scene: dict) -> float:
-    return (scene["objects_min"] + scene["objects_max"]) / 2.0
+def _mean_objects(scene) -> float:
+    """What a config's scenes hold on average (objects are drawn uniformly in the range)."""
+    return (scene.objects_min + scene.objects_max) / 2.0
 
 
 def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | None:
@@ -71,7 +72,7 @@ def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | 
         return None
     per_scene = cfg.cameras.n_oblique + cfg.cameras.n_overhead
     views = scenes * per_scene
-    objects = _mean_objects(dataclasses.asdict(cfg.scene)) / _mean_objects(m["scene"])
+    objects = _mean_objects(cfg.scene) / m["objects_mean"]
     crops = views * m["crops_per_view"] * objects
     resolved = dataclasses.asdict(cfg.render.resolved())
     if resolved["region"] == "crop_cameras" and not cfg.output.frames:
