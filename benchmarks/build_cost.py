@@ -125,7 +125,8 @@ def main(argv=None) -> dict:
     ap = parser(__doc__)
     ap.add_argument("--presets", nargs="+", default=["preview:4", "default:2", "baseline:2",
                                                      "final:1"],
-                    help="preset:scenes, built one after another")
+                    help="preset:scenes[:key=value,...], built one after another (the "
+                         "overrides apply to that preset's build alone)")
     ap.add_argument("--set", action="append", default=[], dest="sets",
                     help="a config override for every preset's build (key=value)")
     ap.add_argument("--table", action="store_true",
@@ -139,8 +140,9 @@ def main(argv=None) -> dict:
                "command": "python benchmarks/build_cost.py " + " ".join(argv or sys.argv[1:]),
                "presets": {}}
     for spec in args.presets:
-        preset, _, n = spec.partition(":")
-        r = measure(preset, int(n or 1), root, args.sets)
+        preset, _, rest = spec.partition(":")
+        n, _, own = rest.partition(":")
+        r = measure(preset, int(n or 1), root, [*args.sets, *filter(None, own.split(","))])
         r["date"], r["machine"] = today, results["machine"]
         r["command"] = results["command"]
         results["presets"][preset] = r
