@@ -10,7 +10,7 @@ every Cycles thread on every core; all 17 cameras of every scene at the preset's
 Measured: wall seconds and the CPU seconds of the whole process tree, crops, views. Derived:
 crops per core-hour = crops x 3600 / (wall x cores of this machine: the cores a cluster
 bills), core-seconds per view and per crop, crops per view, and the crops and core-hours of
-`--scenes 5000` at the recipe's 3..8 objects a scene (crops per view scaled from the mean
+`--scenes 5000` at the recipe's 17 cameras and 3..8 objects a scene (crops per view scaled from the mean
 objects of the scenes measured to the config's mean; scenegen.pipeline.cost.estimate, the
 same arithmetic `build --dry-run` prints).
 
@@ -103,10 +103,11 @@ def measure(preset: str, scenes: int, root: Path, sets: list[str]) -> dict:
         "frames": bool(man["config"].get("output", {}).get("frames")),
         "scenes_failed": sum(e.get("scenes_failed", 0) for e in man["shards"]),
         "out": str(out)}
-    cfg = Config()
+    cfg = Config()  # the 5,000 scenes with the recipe's cameras (cost is per view)
     cfg.render.preset = preset
     for s in sets:
-        cfg.set(*s.split("=", 1))
+        if not s.startswith("cameras."):
+            cfg.set(*s.split("=", 1))
     est = estimate(cfg, SCENES_5000, {"presets": {preset: entry}, "machine": ""})
     entry["crops_5000_scenes"] = round(est.crops)
     entry["core_hours_5000_scenes"] = round(est.core_hours, 1)
