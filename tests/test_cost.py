@@ -17,6 +17,7 @@ def _table(cfg: Config) -> dict:
     a measured mean of 5.5 objects a scene and the preset's own settings."""
     return {"machine": "a test machine", "presets": {cfg.render.preset: {
         "scenes": 2, "views": 34, "crops": 272, "wall_s": 340.0, "crops_per_view": 8.0,
+        "crops_per_core_hour": 1440.0,
         "core_s_per_view": 20.0, "core_s_per_crop": 2.5, "crop_size": 128, "frames": False,
         "objects_mean": 5.5, "cameras": 17, "date": "2026-12-16",
         "render": dataclasses.asdict(cfg.render.resolved())}}}

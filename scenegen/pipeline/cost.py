@@ -43,8 +43,9 @@ class Estimate:
                f"  core-hours   ~{self.core_hours:,.1f} at {self.crops_per_core_hour:,.0f} crops "
                f"per core-hour",
                f"  wall         ~{self.core_hours / max(workers, 1):,.1f} h on {workers} such cores",
-               f"  measured     {m['scenes']} scenes, {m['crops']} crops in {m['wall_s']:.0f} s "
-               f"on {self.machine} ({m['date']}; benchmarks/build_cost.py)"]
+               f"  measured     {m['scenes']} scenes ({m['objects_mean']:.1f} objects a scene), "
+               f"{m['crops']} crops in {m['wall_s']:.0f} s ({m['crops_per_core_hour']:,.0f} per "
+               f"core-hour) on {self.machine} ({m['date']}; benchmarks/build_cost.py)"]
         if self.differences:
             out.append("  not measured with: " + ", ".join(self.differences)
                        + "; the cost scales with them (benchmarks/build_cost.py measures yours)")
