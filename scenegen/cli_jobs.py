@@ -129,6 +129,13 @@ def submit(args) -> int:
         print(f"k8s: Indexed Job for {len(indices)} shards: {path}\n"
               f"next: kubectl apply -f {path}; then scenegen status {out}")
         return EXIT_OK
+    from .pipeline.cost import shard_over_limit
+    from .pipeline.plan import plan_config
+
+    longest = max(s["scenes"][1] - s["scenes"][0] for s in plan["shards"])
+    warning = shard_over_limit(plan_config(plan), longest, args.cpus_per_task, args.time)
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
     script = backends.slurm_script(out, indices, partition=args.partition,
                                  max_parallel=args.max_parallel, time_limit=args.time,
                                  cpus_per_task=args.cpus_per_task, scenegen=args.scenegen,

@@ -91,3 +91,23 @@ def test_build_dry_run_and_plan_print_the_estimate_of_the_planned_scenes(tmp_pat
     assert res.returncode == 0, res.stderr
     assert "estimate for 100 scenes" in res.stdout and "render.spp=64" in res.stdout
     json.loads((tmp_path / "p" / "plan.json").read_text())
+
+
+def test_slurm_time_limits_parse_in_every_form_sbatch_takes():
+    assert cost.slurm_seconds("30") == 1800
+    assert cost.slurm_seconds("30:15") == 1815
+    assert cost.slurm_seconds("04:00:00") == 4 * 3600
+    assert cost.slurm_seconds("1-02") == 86400 + 2 * 3600
+    assert cost.slurm_seconds("1-02:30") == 86400 + 2 * 3600 + 1800
+    assert cost.slurm_seconds("2-00:00:10") == 2 * 86400 + 10
+    assert cost.slurm_seconds("UNLIMITED") is None
+
+
+def test_a_shard_estimated_over_the_time_limit_is_warned_about():
+    cfg = Config()  # default, 17 cameras: 50 scenes are 850 views
+    m = cost.measured_table()["presets"]["default"]
+    hours = 50 * 17 * m["core_s_per_view"] / 2 / 3600  # on 2 CPUs
+    over = cost.shard_over_limit(cfg, 50, 2, f"{int(hours * 60) - 1}")
+    assert over is not None and "--shard-size" in over and f"~{hours:.1f} h on 2 CPUs" in over
+    assert cost.shard_over_limit(cfg, 50, 2, f"{int(hours * 60) + 2}") is None
+    assert cost.shard_over_limit(cfg, 50, 2, "UNLIMITED") is None

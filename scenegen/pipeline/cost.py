@@ -95,3 +95,39 @@ def scenes_to_do(manifest: dict) -> int:
     """Scenes of the shards a build would still run (every one not complete)."""
     return sum(e["scenes"][1] - e["scenes"][0] for e in manifest["shards"]
                if e["status"] != "complete")
+
+
+def slurm_seconds(limit: str) -> float | None:
+    """SLURM's --time ("MM", "MM:SS", "HH:MM:SS", "D-HH", "D-HH:MM", "D-HH:MM:SS") in
+    seconds; None for what it is not (UNLIMITED, a typo)."""
+    days, _, rest = limit.strip().rpartition("-")
+    try:
+        parts = [int(x) for x in rest.split(":")]
+        d = int(days) if days else 0
+    except ValueError:
+        return None
+    if days:  # D-HH[:MM[:SS]]
+        parts = (parts + [0, 0])[:3]
+        return float(d * 86400 + parts[0] * 3600 + parts[1] * 60 + parts[2])
+    if len(parts) == 1:
+        return parts[0] * 60.0
+    if len(parts) == 2:
+        return parts[0] * 60.0 + parts[1]
+    if len(parts) == 3:
+        return parts[0] * 3600.0 + parts[1] * 60 + parts[2]
+    return None
+
+
+def shard_over_limit(cfg: Config, shard_scenes: int, cpus: int, limit: str) -> str | None:
+    """A warning when one shard's estimate on `cpus` CPUs exceeds the task time limit."""
+    est, seconds = estimate(cfg, shard_scenes), slurm_seconds(limit)
+    if est is None or seconds is None:
+        return None
+    need = est.core_hours * 3600 / cpus
+    if need <= seconds:
+        return None
+    return (f"one shard of {shard_scenes} scenes is estimated at ~{need / 3600:.1f} h on {cpus} "
+            f"CPUs at the rate measured for render.preset={cfg.render.preset} "
+            f"(render_jobs/measured_cost.json), over --time {limit}: give --time more, more "
+            f"--cpus-per-task, or plan a smaller --shard-size (your CPUs may be faster than "
+            f"the measured ones)")
