@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 from ..config import Config
 from ..resources import RENDER_JOBS, read_json
+from .records import TO_DO
 
 COST_FILE = "measured_cost.json"
 
@@ -91,10 +92,13 @@ def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | 
                     m.get("machine", table.get("machine", "")), diffs)
 
 
-def scenes_to_do(manifest: dict) -> int:
-    """Scenes of the shards a build would still run (every one not complete)."""
-    return sum(e["scenes"][1] - e["scenes"][0] for e in manifest["shards"]
-               if e["status"] != "complete")
+def scenes_to_do(manifest: dict, indices: list[int] | None = None) -> int:
+    """Scenes of the given shards, by default of every shard a build would run (its state
+    in records.TO_DO)."""
+    shards = manifest["shards"]
+    if indices is None:
+        indices = [i for i, e in enumerate(shards) if e["status"] in TO_DO]
+    return sum(shards[i]["scenes"][1] - shards[i]["scenes"][0] for i in indices)
 
 
 def slurm_seconds(limit: str) -> float | None:

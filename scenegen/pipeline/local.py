@@ -21,6 +21,7 @@ from ..stopping import Stopped
 from ..store import paths
 from ..store.manifest import write_manifest
 from ..workers import Failure, run_isolated
+from .cost import scenes_to_do
 from .plan import make_plan, manifest_entry, manifest_from, plan_config
 from .runner import ShardJob, pool_job
 
@@ -121,8 +122,7 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
                          shards_busy=states.count("running") if indices is None else 0,
                          shards_failed=0, scenes_failed=0,
                          samples=sum(e["rows"] for e in manifest["shards"]),
-                         scenes_to_do=sum(manifest["shards"][i]["scenes"][1]
-                                          - manifest["shards"][i]["scenes"][0] for i in todo))
+                         scenes_to_do=scenes_to_do(manifest, todo))
     if dry_run or not todo:
         report.seconds = time.perf_counter() - t0
         return report
