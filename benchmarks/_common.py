@@ -12,6 +12,7 @@ import sys
 import tempfile
 import time
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
@@ -31,8 +32,25 @@ def report(results: dict, json_path: Path | None) -> dict:
     return results
 
 
-def demo_catalog(cfg=None, out: str | Path | None = None):
-    """The bundled demo parts ingested into a fresh (or given) folder: (out, IngestResult)."""
+@dataclass
+class DemoParts:
+    """The bundled demo parts ingested into `out`: the usable records, by id, and their
+    mesh files (what a renderer and the physics take)."""
+    out: Path
+    ok: list
+    models: dict
+    paths: dict
+
+    def settled(self, cfg, index: int, seed: int = 0) -> dict:
+        """Scene `index` of dataset `seed`, sampled and settled."""
+        from scenegen import scene
+
+        spec = scene.sample_scene(cfg, self.ok, seed, index)
+        return scene.settle_scene(spec, self.models, self.out, cfg)
+
+
+def demo_parts(cfg=None, out: str | Path | None = None) -> DemoParts:
+    """The bundled demo parts ingested into a fresh (or given) folder."""
     from scenegen import catalog
     from scenegen.config import Config
 
@@ -40,7 +58,8 @@ def demo_catalog(cfg=None, out: str | Path | None = None):
     out = Path(out or tempfile.mkdtemp(prefix="scenegen-bench-"))
     res = catalog.ingest(catalog.DEMO_DIR, out, cfg.catalog, labels=catalog.DEMO_LABELS,
                          progress=False)
-    return out, res
+    return DemoParts(out, res.ok, {r.model_id: r for r in res.ok},
+                     {r.model_id: out / r.mesh_path for r in res.ok})
 
 
 def rss_mib() -> float:

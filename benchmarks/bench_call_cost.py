@@ -15,14 +15,13 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from _common import demo_catalog, parser, report
+from _common import demo_parts, parser, report
 
 
 def measure(spp: int, catalog: Path | None = None) -> dict:
     import numpy as np
     import trimesh
 
-    from scenegen import scene
     from scenegen.config import Config, CropConfig
     from scenegen.crops import crop
     from scenegen.render.blender import BlenderRenderer
@@ -30,10 +29,9 @@ def measure(spp: int, catalog: Path | None = None) -> dict:
 
     cfg = Config()
     cfg.cameras.n_oblique, cfg.cameras.n_overhead = 2, 0
-    out, res = demo_catalog(cfg, catalog)
-    models = {r.model_id: r for r in res.ok}
-    paths = {r.model_id: out / r.mesh_path for r in res.ok}
-    spec = scene.settle_scene(scene.sample_scene(cfg, res.ok, 0, 0), models, out, cfg)
+    demo = demo_parts(cfg, catalog)
+    paths = demo.paths
+    spec = demo.settled(cfg, 0)
     cam, obj = spec["cameras"][1], spec["objects"][0]
     K = np.asarray(cam["cam_K"]).reshape(3, 3)
     R, t = model_to_camera(obj, cam)

@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_physics.py [--scenes 100] [--json FILE]
 """
 
-from _common import demo_catalog, parser, report, timer
+from _common import demo_parts, parser, report, timer
 
 
 def main(argv=None) -> dict:
@@ -17,13 +17,12 @@ def main(argv=None) -> dict:
 
     cfg = Config()
     cfg.scene.objects_min = cfg.scene.objects_max = 10
-    out, res = demo_catalog(cfg)
-    models = {r.model_id: r for r in res.ok}
+    demo = demo_parts(cfg)
     walls, restarts, limits, failed, sim = [], 0, 0, 0, []
     for i in range(args.scenes):
-        spec = scene.sample_scene(cfg, res.ok, 0, i)
+        spec = scene.sample_scene(cfg, demo.ok, 0, i)
         with timer() as t:
-            s = scene.settle_scene(spec, models, out, cfg)
+            s = scene.settle_scene(spec, demo.models, demo.out, cfg)
         walls.append(t())
         restarts += s["physics"]["restarts"]
         limits += s["physics"]["time_limit_hits"]

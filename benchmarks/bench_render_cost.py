@@ -6,7 +6,7 @@ Renders scenes 0.. (seed 0) of the demo catalog, each from --cameras cameras aft
 warm-up frame, and prints the mean seconds per frame.
 """
 
-from _common import demo_catalog, parser, report, timer
+from _common import demo_parts, parser, report, timer
 
 
 def main(argv=None) -> dict:
@@ -18,21 +18,18 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     import numpy as np
 
-    from scenegen import scene
     from scenegen.config import Config
     from scenegen.render.blender import BlenderRenderer
 
     cfg = Config()
     cfg.render.preset = args.preset
-    out, res = demo_catalog(cfg, args.catalog)
-    models = {r.model_id: r for r in res.ok}
-    paths = {r.model_id: f"{out}/{r.mesh_path}" for r in res.ok}
+    demo = demo_parts(cfg, args.catalog)
     r = BlenderRenderer(cfg.render.resolved())
     secs = []
     for k in range(args.scenes):
-        spec = scene.settle_scene(scene.sample_scene(cfg, res.ok, 0, k), models, out, cfg)
+        spec = demo.settled(cfg, k)
         spec["cameras"] = spec["cameras"][: args.cameras + 1]
-        r.build(spec, paths)
+        r.build(spec, demo.paths)
         r.render_camera(spec["cameras"][0])  # warm-up (scene sync, kernels)
         for cam in spec["cameras"][1:]:
             with timer() as t:

@@ -3,14 +3,13 @@
     .venv/bin/python benchmarks/bench_render_memory.py [--scenes 50] [--json FILE]
 """
 
-from _common import demo_catalog, parser, report, rss_mib, timer
+from _common import demo_parts, parser, report, rss_mib, timer
 
 
 def main(argv=None) -> dict:
     ap = parser(__doc__)
     ap.add_argument("--scenes", type=int, default=50)
     args = ap.parse_args(argv)
-    from scenegen import scene
     from scenegen.config import Config
     from scenegen.render.blender import BlenderRenderer
 
@@ -19,16 +18,14 @@ def main(argv=None) -> dict:
     cfg.render.preset = "preview"
     cfg.render.width, cfg.render.height, cfg.render.spp = 160, 120, 4
     cfg.cameras.n_oblique, cfg.cameras.n_overhead = 3, 1
-    out, res = demo_catalog(cfg)
-    models = {r.model_id: r for r in res.ok}
-    paths = {r.model_id: f"{out}/{r.mesh_path}" for r in res.ok}
+    demo = demo_parts(cfg)
     r = BlenderRenderer(cfg.render.resolved())
     rss = []
     with timer() as t:
         for i in range(n):
-            spec = scene.settle_scene(scene.sample_scene(cfg, res.ok, 0, i), models, out, cfg)
+            spec = demo.settled(cfg, i)
             if spec["status"] == "ok":
-                r.render_scene(spec, paths)
+                r.render_scene(spec, demo.paths)
             rss.append(rss_mib())
     figures = {"scenes": n, "seconds": round(t(), 2), "rss_first_mib": rss[0],
                "rss_10_mib": rss[min(9, n - 1)], "rss_last_mib": rss[-1], "rss_max_mib": max(rss)}

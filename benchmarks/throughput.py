@@ -154,21 +154,18 @@ def rss_growth(root: Path, scenes: int) -> dict:
     code = f"""
 import json, sys
 sys.path.insert(0, {str(Path(__file__).parent)!r})
-from _common import demo_catalog, rss_mib
-from scenegen import scene
+from _common import demo_parts, rss_mib
 from scenegen.config import Config
 from scenegen.render.blender import BlenderRenderer
 cfg = Config(); cfg.render.preset = "preview"
 cfg.cameras.n_oblique, cfg.cameras.n_overhead = 3, 1
-out, res = demo_catalog(cfg, {str(root / 'rss-catalog')!r})
-models = {{r.model_id: r for r in res.ok}}
-paths = {{r.model_id: f"{{out}}/{{r.mesh_path}}" for r in res.ok}}
+demo = demo_parts(cfg, {str(root / 'rss-catalog')!r})
 r = BlenderRenderer(cfg.render.resolved())
 rss = []
 for i in range({scenes}):
-    spec = scene.settle_scene(scene.sample_scene(cfg, res.ok, 0, i), models, out, cfg)
+    spec = demo.settled(cfg, i)
     if spec["status"] == "ok":
-        r.render_scene(spec, paths)
+        r.render_scene(spec, demo.paths)
     rss.append(rss_mib())
 print(json.dumps(rss))
 """
