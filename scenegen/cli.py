@@ -384,7 +384,9 @@ def _build(args) -> int:
                 workers=args.workers, force=args.force, dry_run=args.dry_run,
                 keep_frames=args.keep_frames, wait=args.wait)
     what = "planned (dry run)" if args.dry_run else "built"
-    print(f"{what}: {rep.shards_built} shards built, {rep.shards_skipped} already complete, "
+    stale = (f" ({rep.shards_stale} of them stale: built from another config or catalog)"
+             if rep.shards_stale else "")
+    print(f"{what}: {rep.shards_built} shards built{stale}, {rep.shards_skipped} already complete, "
           f"{rep.shards_failed} failed; {rep.samples} samples; {rep.scenes_failed} scenes "
           f"failed; {rep.seconds:.1f} s")
     if args.dry_run:

@@ -300,8 +300,14 @@ class OutputConfig:
     RELATIONS: ClassVar = []
 
 
-# fields that do not change what a scene looks like (how many, how long one may take)
-_NOT_HASHED = ("scenes", "shard_timeout_s")
+# Fields that do not change the data, by section: how many scenes, how long a shard or a
+# file reader may take and how much memory a reader may use (a file past them is rejected,
+# never read differently), and the threads Cycles renders on (pixels are identical).
+_NOT_HASHED = {"dataset": ("scenes", "shard_timeout_s"),
+               "catalog": ("reader_timeout_s", "reader_memory_mb"),
+               "render": ("threads",)}
+# bumped when what the hash covers changes; hashes of another version are compared by config
+HASH_VERSION = 2
 
 
 @dataclass
@@ -323,11 +329,21 @@ class Config:
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
-    def hash(self) -> str:
-        """A short id of everything that changes the data (the scene count does not)."""
+    def data_dict(self) -> dict[str, Any]:
+        """What makes the data, normalised: [render] as the values the preset resolves to
+        (an explicit default equals the default; two presets with the same values are the
+        same data), without the fields of _NOT_HASHED."""
         d = self.to_dict()
-        d["dataset"] = {k: v for k, v in d["dataset"].items() if k not in _NOT_HASHED}
-        blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
+        d["render"] = dataclasses.asdict(self.render.resolved())
+        for section, names in _NOT_HASHED.items():
+            d[section] = {k: v for k, v in d[section].items() if k not in names}
+        return d
+
+    def hash(self) -> str:
+        """A short id of exactly what changes the data (`data_dict`): two configs with the
+        same hash make the same scenes, pixels and labels."""
+        blob = json.dumps({"v": HASH_VERSION, **self.data_dict()}, sort_keys=True,
+                          separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
     def to_toml(self) -> str:

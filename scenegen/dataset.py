@@ -22,11 +22,19 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DamagedFileError
+from .errors import DamagedFileError, StaleShardError
 from .store import parquet, paths
-from .store.images import decode_arrays, decode_depth, decode_mask, decode_rgb, decode_unit_depth
+from .store.built_from import CatalogState
+from .store.images import (
+    decode_arrays,
+    decode_depth,
+    decode_mask,
+    decode_rgb,
+    decode_unit_depth,
+    is_array,
+)
 from .store.manifest import file_problem, read_manifest
-from .store.schema import IMAGE_COLUMNS, LABEL_FIELDS
+from .store.schema import CROP_COLUMNS, IMAGE_COLUMNS, LABEL_FIELDS, SCHEMA_VERSION
 
 _ARRAYS = {"cam_K": (3, 3), "crop_K": (3, 3), "cam_R_m2c": (3, 3), "cam_R_w2c": (3, 3)}
 
@@ -58,18 +66,27 @@ class Dataset:
                                     f"output? (scenegen build --out {self.root})")
         self.manifest = manifest
         self.models = {r["model_id"]: r for r in parquet.read(self.root / paths.MODELS)}
+        catalog = CatalogState(self.models.values())
         self.split_of = self._splits(split_file, split_seed)
         self._shards: list[Path] = []
+        self._digests: list[dict] = []  # each shard's {"bytes", "sha256"} when opened
         self.unreadable: list[Path] = []
+        self.stale: list[Path] = []
         index: list[tuple[int, int]] = []
         for e in sorted(self.manifest["shards"], key=lambda e: e["index"]):
             if e.get("status") != "complete":
                 continue
             path = paths.shard_path(self.root, paths.CROPS, e["index"])
+            want = e.get("files", {}).get(paths.CROPS, {})
             if verify:
-                _verify_file(path, e.get("files", {}).get(paths.CROPS, {}))
+                _verify_file(path, want)
             try:
-                mids = parquet.read_table(path, columns=["model_id"]).column(0).to_pylist()
+                mids = _open_shard(path, e, manifest, catalog, self.models)
+            except StaleShardError:
+                if on_error != "skip":
+                    raise
+                self.stale.append(path)
+                continue
             except Exception:
                 if on_error != "skip":
                     raise
@@ -77,6 +94,7 @@ class Dataset:
                 continue
             k = len(self._shards)
             self._shards.append(path)
+            self._digests.append(want)
             index += [(k, i) for i, mid in enumerate(mids)
                       if split is None or self.split_of.get(mid) == split]
         self._index = np.asarray(index, dtype=np.int64).reshape(-1, 2)
@@ -84,18 +102,39 @@ class Dataset:
         self._fresh_caches()
 
     def _fresh_caches(self) -> None:
-        """Per-process state: decoded shard columns, depth views, the lock guarding them."""
+        """Per-process state: decoded shard columns, depth views, the lock guarding them, and
+        the shards whose bytes this process has checked against the digests of `open`."""
         self._cache: OrderedDict[int, dict] = OrderedDict()
         self._depth_views: dict[tuple[str, int], dict] = {}
         self._lock = threading.Lock()
+        self._checked: set[int] = set()
 
     def __getstate__(self) -> dict:
-        """Paths and the index only: a DataLoader with spawned workers pickles the dataset
-        (no open handles or locks travel; each process rebuilds its caches lazily)."""
+        """Paths, the index and the shards' digests only: a DataLoader with spawned workers
+        pickles the dataset (no open handles or locks travel; each process rebuilds its
+        caches lazily, and checks each shard's bytes against the digests the dataset was
+        opened with before it serves a row of it: a file replaced since is refused)."""
         state = self.__dict__.copy()
-        for k in ("_cache", "_depth_views", "_lock"):
+        for k in ("_cache", "_depth_views", "_lock", "_checked"):
             state.pop(k, None)
         return state
+
+    def _check_once(self, k: int) -> None:
+        """Shard k's bytes against the digest it was opened with, once per process (the
+        whole-file sha256: page CRCs do not cover page headers or the footer)."""
+        if k in self._checked:
+            return
+        path = self._shards[k]
+        want = self._digests[k]
+        if want.get("sha256") is None:
+            raise DamagedFileError(f"{path}: the manifest records no checksum for it; re-run "
+                                   f"the build or `scenegen finalize` on the dataset")
+        problem, _ = file_problem(path, want)
+        if problem is not None:
+            raise DamagedFileError(f"{self.root}/{problem}, or replaced since this dataset "
+                                   f"was opened: nothing of it is served (open the dataset again; "
+                                   f"re-running the build rebuilds a damaged shard)")
+        self._checked.add(k)
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
@@ -122,7 +161,9 @@ class Dataset:
             if k in self._cache:
                 self._cache.move_to_end(k)
                 return self._cache[k]
+            self._check_once(k)
             cols = parquet.columns(self._shards[k])
+            validate_columns(self._shards[k], cols)
             self._cache[k] = cols
             if len(self._cache) > self._cache_size:
                 self._cache.popitem(last=False)
@@ -168,7 +209,11 @@ class Dataset:
             by_shard.setdefault(int(k), []).append((pos, int(r)))
         out: list[dict | None] = [None] * len(indices)
         for k, items in by_shard.items():
+            with self._lock:
+                self._check_once(k)
             rows = parquet.read_rows(self._shards[k], [r for _, r in items])
+            for row in rows:
+                validate_row(self._shards[k], row)
             for (pos, _), row in zip(items, rows):
                 out[pos] = row
         return out
@@ -315,6 +360,77 @@ class Dataset:
 
 def open(root: str | Path, **kwargs) -> Dataset:  # noqa: A001 - the documented entry point
     return Dataset(root, **kwargs)
+
+
+_FIXED = {n: int(t[t.rindex("[") + 1:-1]) for n, t, _ in CROP_COLUMNS if t.endswith("]")}
+_NAMES = [n for n, _, _ in CROP_COLUMNS]
+
+
+def _open_shard(path: Path, entry: dict, manifest: dict, catalog: CatalogState,
+                models: dict) -> list[str]:
+    """A complete shard's model ids, once its footer says it is what the manifest lists:
+    the schema's columns, the recorded row count, built with the dataset's config and from
+    its catalog (StaleShardError otherwise), and ids the catalog holds."""
+    info = parquet.file_info(path)
+    meta = info["metadata"]
+    version = str(meta.get("schema_version", SCHEMA_VERSION))
+    if version == SCHEMA_VERSION and info["columns"] != _NAMES:
+        raise DamagedFileError(f"{path}: its columns are not schema {SCHEMA_VERSION}'s (a "
+                               f"damaged footer?); re-running the build rebuilds it")
+    if "rows" in entry and info["rows"] != entry["rows"]:
+        raise DamagedFileError(f"{path}: {info['rows']} rows, the manifest says "
+                               f"{entry['rows']}; re-running the build rebuilds it")
+    built_with = {manifest.get("config_hash"), entry.get("file_config_hash")}
+    if meta.get("config_hash") not in built_with:
+        raise StaleShardError(f"{path}: built with config {meta.get('config_hash')}, the "
+                              f"dataset's is {manifest.get('config_hash')}; re-run the build "
+                              f"command, which rebuilds it")
+    why = catalog.stale_why(meta.get("catalog"))
+    if why is not None:
+        raise StaleShardError(f"{path}: {why}; re-run the build command, which rebuilds it")
+    mids = parquet.read_table(path, columns=["model_id"]).column(0).to_pylist()
+    unknown = {m for m in mids if m not in models}
+    if unknown:
+        raise StaleShardError(f"{path}: its rows name {len(unknown)} model(s) the catalog "
+                              f"(models.parquet) does not hold ({sorted(unknown)[0]}); re-run "
+                              f"the build command, which rebuilds it")
+    return mids
+
+
+def validate_columns(path: Path, cols: dict) -> None:
+    """Decoded shard columns against the schema (the column set was checked when the shard
+    was opened; older schemas lack some columns): fixed-length lists of their length in
+    every row, every image of one column with the same array header (DamagedFileError
+    naming the column otherwise)."""
+    for name in IMAGE_COLUMNS:
+        if name not in cols:
+            raise DamagedFileError(f"{path}: column {name} is missing (a damaged footer?); "
+                                   f"re-running the build rebuilds it")
+    for name, n in _FIXED.items():
+        if name not in cols:
+            continue
+        col = cols[name]
+        if not (isinstance(col, np.ndarray) and col.ndim == 2 and col.shape[1] == n):
+            raise DamagedFileError(f"{path}: column {name} has rows of other lengths than {n}; "
+                                   f"re-running the build rebuilds it")
+    for name in IMAGE_COLUMNS:
+        col = cols[name]
+        if isinstance(col, np.ndarray) and len(col) and is_array(col[0]):
+            if not (col[:, :16] == col[0, :16]).all():
+                raise DamagedFileError(f"{path}: column {name} holds images of other "
+                                       f"headers; re-running the build rebuilds it")
+
+
+def validate_row(path: Path, row: dict) -> None:
+    """One row read on its own (`rows_sampled`) against the schema, as validate_columns."""
+    for name in IMAGE_COLUMNS:
+        if name not in row:
+            raise DamagedFileError(f"{path}: column {name} is missing; re-running the build "
+                                   f"rebuilds it")
+    for name, n in _FIXED.items():
+        if name in row and (row[name] is None or len(row[name]) != n):
+            raise DamagedFileError(f"{path}: a row's {name} does not have {n} values; "
+                                   f"re-running the build rebuilds it")
 
 
 def _verify_file(path: Path, want: dict) -> None:

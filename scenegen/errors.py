@@ -44,6 +44,11 @@ class DamagedFileError(ScenegenError):
     written; the message names the file (and the row group of a shard) and the fix."""
 
 
+class StaleShardError(DamagedFileError):
+    """A complete shard built from another config or catalog than the dataset's now; the
+    message names the shard, what changed and the fix (re-run the build: it rebuilds it)."""
+
+
 class BuildError(ScenegenError, RuntimeError):
     """A build that cannot start; the message says why and what to do."""
 

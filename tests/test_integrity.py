@@ -21,7 +21,7 @@ from scenegen.pipeline import records
 from scenegen.pipeline.plan import read_plan
 from scenegen.pipeline.runner import run_planned_shard
 from scenegen.pipeline.status import status
-from scenegen.store import paths
+from scenegen.store import parquet, paths
 from scenegen.store.hashing import sha256_file
 
 SCENEGEN = [sys.executable, "-m", "scenegen"]
@@ -67,8 +67,10 @@ def test_flipped_byte_is_corrupt_everywhere_and_a_resume_rebuilds_it(copy_of_tin
     assert not st["finished"]
     assert records.shards_to_do(out, plan) == [1]  # what build, submit --retry-failed run
     ds = dataset.open(out)
+    with pytest.raises(DamagedFileError, match=r"shard-00001\.parquet checksum differs"):
+        ds.batch(np.arange(len(ds)))  # the whole file's sha256, on first use in a process
     with pytest.raises(DamagedFileError, match=r"shard-00001\.parquet: row group \d+ \(rows"):
-        ds.batch(np.arange(len(ds)))
+        parquet.columns(shard)  # below the reader, every page's CRC
     with pytest.raises(DamagedFileError, match="checksum differs"):
         dataset.open(out, verify=True)
     res = _cli("status", out)

@@ -180,11 +180,12 @@ def _inside(path: Path, root: Path) -> bool:
 
 def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig | None = None,
            labels: Path | None = None, progress: bool = True,
-           workers: int | None = 1) -> IngestResult:
+           workers: int | None = 1, cache_from: Path | None = None) -> IngestResult:
     """Ingest every file under models_dir into catalog_dir; never stops on a bad file.
 
     `workers` > 1 (None: one per core) ingests files in that many processes; records keep
-    the folder's order either way.
+    the folder's order either way. `cache_from`: another catalog folder whose cache and
+    obj_ids.json are read (its meshes linked or copied in), never written: a dry run's.
     """
     from ..store import parquet
 
@@ -196,6 +197,9 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
         raise ModelLoadError(root, "models folder does not exist")
     for sub in ("models", "collision", "cache"):
         (out / sub).mkdir(parents=True, exist_ok=True)
+    if cache_from is not None and (Path(cache_from) / OBJ_IDS).exists() \
+            and not (out / OBJ_IDS).exists():
+        _link_or_copy(Path(cache_from) / OBJ_IDS, out / OBJ_IDS)
     hand = load_labels(labels)
     bop = bop_folder(root)
     if bop is not None:  # a BOP model folder: mm, its symmetries as hand labels (yours win)
@@ -220,6 +224,11 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
         key = hashlib.sha256(f"{params}\0{rel}\0{digest}\0{json.dumps(label)}".encode()).hexdigest()
         cache_file = out / "cache" / f"{key}.json"
         rec = _from_cache(cache_file, out)
+        if rec is None and cache_from is not None:
+            rec = _from_cache(Path(cache_from) / "cache" / cache_file.name, Path(cache_from))
+            if rec is not None and rec.status == "ok":
+                for rel_file in (rec.mesh_path, rec.collision_path):
+                    _link_or_copy(Path(cache_from) / rel_file, out / rel_file)
         if rec is not None:
             cached += 1
         else:
@@ -376,6 +385,16 @@ def _from_cache(cache_file: Path, out: Path) -> ModelRecord | None:
                                    and (out / rec.collision_path).exists()):
         return None
     return rec
+
+
+def _link_or_copy(src: Path, dst: Path) -> None:
+    import shutil
+
+    dst.unlink(missing_ok=True)
+    try:
+        os.link(src, dst)
+    except OSError:  # another file system
+        shutil.copyfile(src, dst)
 
 
 def _rejected(rel: str, digest: str, reason: str, status: str = "rejected") -> ModelRecord:

@@ -41,6 +41,7 @@ class BuildReport:
     failures: list[str] = field(default_factory=list)
     models_rejected: list[str] = field(default_factory=list)  # "path: reason" of each file
     scenes_to_do: int = 0  # scenes of the shards this run found not complete
+    shards_stale: int = 0  # complete but built from another config or catalog: rebuilt
 
     @property
     def ok(self) -> bool:
@@ -60,12 +61,22 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
     t0 = time.perf_counter()
     out = Path(out)
     check_device(cfg.render.resolved().device)
+    if dry_run:  # the catalog in a temporary folder: nothing in OUT is written or removed
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="scenegen-dry-run-") as tmp:
+            plan = make_plan(cfg, out, Path(models_dir) if models_dir else None,
+                             Path(labels_path) if labels_path else None, force=force,
+                             progress=progress, workers=workers, dry_run_catalog=Path(tmp))
+            report = run_local(out, plan, dry_run=True, catalog_dir=Path(tmp))
+        report.models_rejected = plan.get("models_rejected", [])
+        report.seconds = time.perf_counter() - t0
+        return report
     plan = make_plan(cfg, out, Path(models_dir) if models_dir else None,
                      Path(labels_path) if labels_path else None, force=force,
                      progress=progress, workers=workers)
-    report = run_local(out, plan, workers=workers, keep_frames=keep_frames, progress=progress,
-                       dry_run=dry_run)
-    while wait and report.shards_busy and not dry_run:
+    report = run_local(out, plan, workers=workers, keep_frames=keep_frames, progress=progress)
+    while wait and report.shards_busy:
         time.sleep(poll_s)
         again = run_local(out, plan, workers=workers, keep_frames=keep_frames, progress=progress)
         again.shards_built += report.shards_built
@@ -104,17 +115,21 @@ def check_device(device: str) -> None:
 
 def run_local(out: str | Path, plan: dict, workers: int | None = None,
               indices: list[int] | None = None, keep_frames: bool = False,
-              progress: bool = True, dry_run: bool = False) -> BuildReport:
+              progress: bool = True, dry_run: bool = False,
+              catalog_dir: Path | None = None) -> BuildReport:
     """Run the given shards (default: every one to do) of OUT's plan in supervised local
     processes; manifest.json is rewritten after each shard. On SIGTERM / SIGINT (`Stopped`)
     the workers are stopped, the manifest is written as it stands and Stopped is raised
-    again with how far the build got."""
+    again with how far the build got. `dry_run`: count what would be built (against the
+    catalog in `catalog_dir`), write nothing."""
     from . import records
 
     t0 = time.perf_counter()
     out = Path(out)
-    manifest = manifest_from(out, plan)  # every shard's state, once
-    write_manifest(out, manifest)
+    # every shard's state, once
+    manifest = manifest_from(out, plan, expected=records.Expected(out, plan, catalog_dir))
+    if not dry_run:
+        write_manifest(out, manifest)
     states = [e["status"] for e in manifest["shards"]]
     todo = ([i for i, st in enumerate(states) if st in records.TO_DO] if indices is None
             else list(indices))
@@ -122,7 +137,12 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
                          shards_busy=states.count("running") if indices is None else 0,
                          shards_failed=0, scenes_failed=0,
                          samples=sum(e["rows"] for e in manifest["shards"]),
-                         scenes_to_do=scenes_to_do(manifest, todo))
+                         scenes_to_do=scenes_to_do(manifest, todo),
+                         shards_stale=states.count("stale") if indices is None else 0)
+    if report.shards_stale:
+        log.warning("%s: %d complete shard(s) were built from another config or catalog "
+                    "(stale): rebuilding them%s", out, report.shards_stale,
+                    " (dry run: would rebuild)" if dry_run else "")
     if dry_run or not todo:
         report.seconds = time.perf_counter() - t0
         return report
@@ -172,6 +192,7 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_
                         failed=counters["failed"], refresh=False)
         bar.update(1)
 
+    expected = records.Expected(out, plan)
     jobs = [ShardJob(str(out), i, keep_frames) for i in todo]
     results = run_isolated(pool_job, jobs, workers=workers, timeout_s=shard_timeout(cfg),
                            retries=1, describe=lambda k: _last_log_line(out, todo[k]),
@@ -187,7 +208,7 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_
                                 f"{paths.log_path(out, i).relative_to(out)})"}
                 records.write_record(out, i, res)
             _count(report, i, res)
-            manifest["shards"][i] = manifest_entry(out, plan["shards"][i])
+            manifest["shards"][i] = manifest_entry(out, plan["shards"][i], expected)
             write_manifest(out, manifest)
     finally:
         results.close()  # however this ends (a signal raised here too), the workers stop now

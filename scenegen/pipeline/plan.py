@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .. import __version__
-from ..config import Config
+from ..config import HASH_VERSION, Config
 from ..errors import BuildError
 from ..store import schema
 
@@ -42,8 +42,11 @@ def plan_shards(n_scenes: int, shard_size: int) -> list[tuple[int, int]]:
 
 
 def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path | None,
-            progress: bool = True, workers: int | None = None) -> IngestResult:
-    """Catalog, views.parquet and depth views: everything shards share."""
+            progress: bool = True, workers: int | None = None,
+            cache_from: Path | None = None, catalog_only: bool = False) -> IngestResult:
+    """Catalog, views.parquet and depth views: everything shards share. `catalog_only`:
+    the catalog alone (a dry run's); `cache_from`: another catalog folder whose ingest cache
+    is read, never written."""
     from .. import catalog  # trimesh and OpenCASCADE: the build extra, imported when used
     from ..crops.depth_views import write_depth_views
     from ..posemath import views
@@ -52,10 +55,12 @@ def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path |
     if models_dir is None:
         models_dir, labels_path = catalog.DEMO_DIR, labels_path or catalog.DEMO_LABELS
     result = catalog.ingest(models_dir, out, cfg.catalog, labels=labels_path,
-                            progress=progress, workers=workers)
+                            progress=progress, workers=workers, cache_from=cache_from)
     if not result.ok:
         raise BuildError(f"{models_dir}: no usable model among {len(result.records)} files\n"
                          f"{result.summary()}")
+    if catalog_only:
+        return result
     cols = views.views_table()
     rows = [dict(zip(cols, vals)) for vals in zip(*cols.values())]
     parquet.write(out / paths.VIEWS, rows)
@@ -65,35 +70,45 @@ def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path |
 
 def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
               labels_path: Path | None = None, force: bool = False, progress: bool = True,
-              workers: int | None = None) -> dict:
+              workers: int | None = None, dry_run_catalog: Path | None = None) -> dict:
     """`scenegen plan`: refuse a folder planned with another config (unless `force`), ingest
     the catalog once into OUT, and write OUT/plan.json and the initial OUT/manifest.json.
 
     Re-planning a folder with the same config keeps every shard done so far; only the scene
-    count may change (shard ranges are fixed by the shard size, which is hashed)."""
-    import shutil
+    count may change (shard ranges are fixed by the shard size, which is hashed). A folder
+    planned with a config that makes the same data under another hash (an older hash, or
+    the same values written another way) keeps its shards: their records take the new hash.
+    `--force` with another config refuses while any process holds a shard of OUT, then
+    removes every shard file, record and log before planning.
 
-    from ..store import paths
-
+    `dry_run_catalog`: a dry run. The catalog is ingested into that (temporary) folder, OUT's
+    ingest cache read but nothing in OUT written or removed; the plan is returned, not
+    written."""
     out = Path(out)
     cfg.validate()
     old = _previous_plan(out, cfg, force)
-    if old is not None and old.get("config_hash") != cfg.hash():
+    same_data = old is not None and _makes_same_data(old, cfg)
+    if old is not None and not same_data:
         if not force:
             raise BuildError(
                 f"{out}: planned with config {old.get('config_hash')}, this run's config is "
                 f"{cfg.hash()}; use another --out, or --force to rebuild it with the new config")
-        for kind in (*paths.SHARD_KINDS, paths.STATUS):
-            shutil.rmtree(out / kind, ignore_errors=True)
-    out.mkdir(parents=True, exist_ok=True)
-    result = prepare(cfg, out, Path(models_dir) if models_dir else None,
+        _refuse_if_held(out, "--force")
+        if dry_run_catalog is None:
+            _clear_shards(out)
+    legacy = _catalog_before(out) if dry_run_catalog is None else None
+    if dry_run_catalog is None:
+        out.mkdir(parents=True, exist_ok=True)
+    result = prepare(cfg, dry_run_catalog or out, Path(models_dir) if models_dir else None,
                      Path(labels_path) if labels_path else None, progress=progress,
-                     workers=workers)
+                     workers=workers, cache_from=out if dry_run_catalog is not None else None,
+                     catalog_only=dry_run_catalog is not None)
     if progress:
         print(result.summary(), file=sys.stderr)
     plan = {
         "schema_version": schema.SCHEMA_VERSION, "scenegen_version": __version__,
         "versions": versions(), "config": cfg.to_dict(), "config_hash": cfg.hash(),
+        "config_hash_version": HASH_VERSION,
         "dataset_seed": cfg.dataset.seed, "scenes_planned": cfg.dataset.scenes,
         "shard_size": cfg.dataset.shard_size,
         "models_dir": str(Path(models_dir).resolve()) if models_dir else "(bundled demo models)",
@@ -102,11 +117,94 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
         "shards": [{"index": i, "scenes": list(r)}
                    for i, r in enumerate(plan_shards(cfg.dataset.scenes, cfg.dataset.shard_size))],
     }
+    if dry_run_catalog is not None:
+        return plan
+    from ..store import paths
     from ..store.manifest import atomic_write_text, write_manifest
 
+    if old is not None and same_data:
+        _migrate_records(out, plan, old.get("config_hash"), legacy)
     atomic_write_text(out / paths.PLAN, json.dumps(plan, indent=1, sort_keys=True))
     write_manifest(out, manifest_from(out, plan))
     return plan
+
+
+def _makes_same_data(old: dict, cfg: Config) -> bool:
+    """Whether the plan `old` was made with a config that makes the data `cfg` makes (its
+    stored hash, or its stored config hashed as this version hashes)."""
+    if old.get("config_hash") == cfg.hash():
+        return True
+    try:
+        return Config.from_dict(old["config"], source="plan.json").hash() == cfg.hash()
+    except Exception:  # a config this version cannot read makes other data
+        return False
+
+
+def _refuse_if_held(out: Path, what: str) -> None:
+    """BuildError naming the shards some process is building in OUT (their locks held)."""
+    from ..store import paths
+    from . import records
+
+    held = sorted(int(p.stem.split("-")[1]) for p in (out / paths.STATUS).glob("shard-*.lock")
+                  if p.stem.split("-")[-1].isdigit()
+                  and records.is_locked(out, int(p.stem.split("-")[1])))
+    if held:
+        shown = ", ".join(map(str, held[:10])) + (" ..." if len(held) > 10 else "")
+        raise BuildError(f"{out}: {what} refused: {len(held)} shard(s) are being built by "
+                         f"another process now (shards {shown}); stop that build first, or "
+                         f"use another --out")
+
+
+def _clear_shards(out: Path) -> None:
+    """Every shard file of every kind, the records, locks and logs: what --force rebuilds."""
+    import shutil
+
+    from ..store import paths
+
+    for kind in (*paths.SHARD_KINDS, *paths.OPTIONAL_KINDS, paths.PASSES, paths.STATUS,
+                 paths.LOGS):
+        shutil.rmtree(out / kind, ignore_errors=True)
+    (out / paths.MANIFEST).unlink(missing_ok=True)
+
+
+def _catalog_before(out: Path):
+    """OUT's catalog as the shards built so far saw it (before this plan ingests again)."""
+    from . import records
+
+    return records.catalog_state(out)
+
+
+def _migrate_records(out: Path, plan: dict, old_hash: str | None, catalog_before) -> None:
+    """Records of a plan that makes the same data under another hash take the new hash
+    (`file_config_hash` keeps the one their files carry); complete records written before
+    catalog stamps existed get one from the catalog they were built with (their scenes'
+    model ids, read from the scenes file). Each record is rewritten once."""
+    from ..store import parquet, paths
+    from . import records
+
+    migrated = 0
+    for s in plan["shards"]:
+        rec = records.read_record(out, s["index"])
+        if rec is None or rec.get("status") != "complete":
+            continue
+        new = dict(rec)
+        if rec.get("config_hash") == old_hash and old_hash != plan["config_hash"]:
+            new["config_hash"] = plan["config_hash"]
+            new.setdefault("file_config_hash", old_hash)
+        if "catalog" not in rec and catalog_before is not None:
+            try:
+                used = [m for ids in parquet.read(paths.shard_path(out, paths.SCENES, s["index"]),
+                                                  columns=["model_ids"]) for m in ids["model_ids"]]
+                new["catalog"] = catalog_before.stamp(used)
+            except Exception:  # unreadable scenes or a model the old catalog lacks: rebuild
+                new["catalog"] = {"models": -1, "used": {}}
+        if new != rec:
+            records.write_record(out, s["index"], new)
+            migrated += 1
+    if migrated:
+        log.warning("%s: %d shard record(s) from an earlier version of the plan migrated "
+                    "(config hash %s -> %s, catalog stamps)", out, migrated, old_hash,
+                    plan["config_hash"])
 
 
 def _previous_plan(out: Path, cfg: Config, force: bool) -> dict | None:
@@ -125,7 +223,7 @@ def _previous_plan(out: Path, cfg: Config, force: bool) -> dict | None:
             continue
         if doc is not None:
             found.append(doc)
-    if damaged and not force and not any(d.get("config_hash") == cfg.hash() for d in found):
+    if damaged and not force and not any(_makes_same_data(d, cfg) for d in found):
         raise damaged[0]
     for exc in damaged:
         log.warning("%s: writing it again", str(exc).split(": ", 1)[0])
@@ -152,24 +250,31 @@ def plan_config(plan: dict) -> Config:
     return Config.from_dict(plan["config"], source="plan.json")
 
 
-def manifest_from(out: str | Path, plan: dict, extra: dict | None = None) -> dict:
-    """OUT/manifest.json as the plan and the shards' status records say it is now."""
+def manifest_from(out: str | Path, plan: dict, extra: dict | None = None,
+                  expected=None) -> dict:
+    """OUT/manifest.json as the plan and the shards' status records say it is now
+    (`expected`: what complete shards must be built from; default the plan and OUT's
+    catalog)."""
+    from . import records
+
+    expected = expected or records.Expected(out, plan)
     man = {k: v for k, v in plan.items() if k != "shards"}
-    man["shards"] = [manifest_entry(out, s) for s in plan["shards"]]
+    man["shards"] = [manifest_entry(out, s, expected) for s in plan["shards"]]
     man.update(extra or {})
     return man
 
 
-def manifest_entry(out: str | Path, shard: dict) -> dict:
+def manifest_entry(out: str | Path, shard: dict, expected) -> dict:
     """One shard's manifest entry (`shard`: its plan entry) from its record, lock and files."""
     from . import records
 
     i, rng = shard["index"], tuple(shard["scenes"])
     rec = records.read_record(out, i)
-    state, why = records.shard_state_why(out, i, rng, rec)
+    state, why = records.shard_state_why(out, i, rng, expected, rec)
     e = {"index": i, "scenes": list(rng), "status": state, "rows": 0}
     if state == "complete":
-        e.update({k: rec[k] for k in ("rows", "files", "seconds", "scenes_failed") if k in rec})
+        e.update({k: rec[k] for k in ("rows", "files", "seconds", "scenes_failed",
+                                      "config_hash", "file_config_hash") if k in rec})
     elif why:
         e["reason"] = why
     return e

@@ -22,7 +22,7 @@ from ..errors import UsageError, one_line
 from ..logs import log_to_file
 from ..stopping import Stopped
 from ..store import paths
-from ..store.manifest import remember_hashes, shard_is_complete
+from ..store.manifest import remember_hashes
 from . import records
 from .plan import plan_config, read_plan
 from .shard import clean_sys_path, run_shard
@@ -83,10 +83,12 @@ def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
     try:
         with records.shard_lock(out, index):
             rec = records.read_record(out, index)
-            if rec is not None and shard_is_complete(out, rec, rng):
+            # we hold the lock: the state is what the record and files say, never "running"
+            state, why = records.shard_state_why(out, index, rng, records.Expected(out, plan),
+                                                 rec, locked=False)
+            if state == "complete":
                 return {**rec, "skipped": True}
-            state, why = records.shard_state_why(out, index, rng, rec)
-            if state == "corrupt":
+            if state in ("corrupt", "stale"):
                 log.warning("shard %d was complete but %s: rebuilding it", index, why)
             attempt = int((rec or {}).get("attempt", 0)) + 1
             base = {"index": index, "scenes": list(rng), "attempt": attempt,

@@ -21,6 +21,7 @@ from .. import stopping
 from ..config import Config
 from ..scene.spec import SceneSpec
 from ..store import paths, schema
+from ..store.built_from import CatalogState
 from ..store.hashing import sha256_file
 
 log = logging.getLogger(__name__)
@@ -46,12 +47,14 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
                 progress({"samples": n_rows, "failed": int(failed)})
     finally:
         work.close()
-    files = work.write(index, scene_range)
+    stamp = work.catalog_stamp()
+    files = work.write(index, scene_range, stamp)
     seconds = round(time.perf_counter() - t0, 2)
     log.info("shard %d: %d rows, %d scenes failed, %.1f s", index, len(work.crop_rows),
              len(work.failures), seconds)
     return {"index": index, "scenes": list(scene_range), "status": "complete",
-            "rows": len(work.crop_rows), "scenes_failed": len(work.failures), "files": files,
+            "config_hash": cfg.hash(), "catalog": stamp, "rows": len(work.crop_rows),
+            "scenes_failed": len(work.failures), "files": files,
             "seconds": seconds, "stage_seconds": {k: round(v, 3) for k, v in work.stages.items()},
             "render_calls": {k: round(v, 3) for k, v in work.renderer.calls.items()},
             "scene_failures": work.failures}
@@ -84,6 +87,7 @@ class _ShardWork:
                                      "crop", "write"), 0.0)
         self.renderer = BlenderRenderer(self.preset, keep_frames=(out / paths.PASSES)
                                         if keep_frames else None)
+        self.used: set[str] = set()  # the models its scenes drew (the catalog stamp)
         self.crop_rows: list[dict] = []
         self.scene_table: list[dict] = []
         self.frame_rows: list[dict] = []
@@ -96,6 +100,7 @@ class _ShardWork:
         from ..scene.settle import settle_scene
 
         spec = sample_scene(self.cfg, self.recs, self.cfg.dataset.seed, s)
+        self.used.update(o["model_id"] for o in spec["objects"])
         rows, skipped, render_s, crop_s, thumb = [], 0, 0.0, 0.0, b""
         try:
             log.info("scene %s: physics", spec["scene_id"])
@@ -181,13 +186,20 @@ class _ShardWork:
         for k in ("scene_build", "render", "readback"):
             self.stages[k] = self.renderer.stats[k]
 
-    def write(self, index: int, scene_range: tuple[int, int]) -> dict:
+    def catalog_stamp(self) -> dict:
+        """What this shard took from the catalog (store.built_from): the pool's size and the
+        fingerprint of every model its scenes drew."""
+        import dataclasses
+
+        return CatalogState(dataclasses.asdict(r) for r in self.recs).stamp(self.used)
+
+    def write(self, index: int, scene_range: tuple[int, int], stamp: dict) -> dict:
         """The shard's files, each written atomically; returns their sizes and checksums."""
         from ..store import parquet
 
         tw = time.perf_counter()
         meta = {"config_hash": self.cfg.hash(), "shard_index": index,
-                "scenes": list(scene_range), "config": self.cfg.to_dict()}
+                "scenes": list(scene_range), "config": self.cfg.to_dict(), "catalog": stamp}
         tables = [(paths.CROPS, self.crop_rows, schema.CROP_COLUMNS, 64),
                   (paths.SCENES, self.scene_table, schema.SCENE_COLUMNS, None)]
         if self.cfg.output.frames:

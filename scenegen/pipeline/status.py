@@ -22,16 +22,17 @@ def status(out: str | Path) -> dict:
     plan = read_plan(out)
     by_state: dict[str, list[int]] = {s: [] for s in records.STATES}
     failed, samples, seconds, busy = [], 0, [], []
+    expected = records.Expected(out, plan)
     for s in plan["shards"]:
         i, rng = s["index"], tuple(s["scenes"])
         rec = records.read_record(out, i)
-        state, why = records.shard_state_why(out, i, rng, rec)
+        state, why = records.shard_state_why(out, i, rng, expected, rec)
         by_state[state].append(i)
         if state == "complete":
             samples += rec.get("rows", 0)
             if rec.get("seconds"):
                 seconds.append(rec["seconds"])
-        elif state in ("failed", "partial", "corrupt") and rec is not None:
+        elif state in ("failed", "partial", "corrupt", "stale") and rec is not None:
             failed.append({"index": i, "state": state, "host": rec.get("host"), "error": why,
                            "log": str(paths.log_path(out, i))})
         elif state == "running" and rec is not None:
@@ -65,6 +66,7 @@ def format_status(st: dict) -> str:
     lines = [f"{st['out']}: {c['complete']}/{st['shards']} shards complete, {c['running']} running, "
              f"{c['partial']} partial, {c['missing']} missing, {c['failed']} failed"
              + (f", {c['corrupt']} corrupt" if c["corrupt"] else "")
+             + (f", {c['stale']} stale" if c["stale"] else "")
              + f"; {st['samples']} samples, {st['scenes_done']}/{st['scenes_planned']} scenes"]
     if st["eta_seconds"]:
         lines.append(f"ETA {_hms(st['eta_seconds'])} at {st['eta_assumes_parallel']} shard(s) at "
@@ -75,7 +77,7 @@ def format_status(st: dict) -> str:
         lines.append(f"  ... and {len(st['failed']) - 30} more (scenegen status --json)")
     if st["finished"]:
         lines.append(f"all shards complete: next, scenegen finalize {st['out']}")
-    elif c["failed"] or c["partial"] or c["missing"] or c["corrupt"]:
+    elif c["failed"] or c["partial"] or c["missing"] or c["corrupt"] or c["stale"]:
         lines.append(f"to finish: re-run the same build command, or scenegen submit {st['out']} "
                      f"--backend slurm --retry-failed (or scenegen run-shard {st['out']} --index I)")
     return "\n".join(lines)
@@ -122,7 +124,8 @@ def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
             bad.append(f"shard {index}: {f.relative_to(out)} columns differ from schema "
                        f"{schema.SCHEMA_VERSION}")
         meta = info["metadata"]
-        if meta.get("config_hash") != plan["config_hash"] or meta.get("shard_index") != index:
+        written_for = rec.get("file_config_hash", rec.get("config_hash"))  # migrated records
+        if meta.get("config_hash") != written_for or meta.get("shard_index") != index:
             bad.append(f"shard {index}: {f.relative_to(out)} was written for config "
                        f"{meta.get('config_hash')} shard {meta.get('shard_index')}")
         if kind == paths.CROPS and info["rows"] != rec.get("rows"):
@@ -146,7 +149,7 @@ def finalize(out: str | Path, run_qa: bool = True, progress: bool = True) -> Fin
     rep = FinalizeReport(out=out, ok=False, shards=len(plan["shards"]))
     st = status(out)
     if not st["finished"]:
-        for state in ("missing", "partial", "failed", "corrupt", "running"):
+        for state in ("missing", "partial", "failed", "corrupt", "stale", "running"):
             for i in st["shards_by_state"][state]:
                 why = next((f["error"] for f in st["failed"] if f["index"] == i), "")
                 rep.problems.append(f"shard {i} (scenes {plan['shards'][i]['scenes'][0]}.."
