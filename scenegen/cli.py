@@ -192,6 +192,8 @@ def _other_commands(sub, parents: dict) -> None:
     eb.add_argument("dest", type=Path, help="the BOP dataset folder to write (resumable)")
     eb.add_argument("--rgb", choices=["png", "jpg"], default="png",
                     help="rgb/ images as PNG (lossless, default) or JPEG (quality 95)")
+    eb.add_argument("--force", action="store_true",
+                    help="replace a DEST that holds another dataset's export")
     q = _command(sub, "qa", "dataset QA report: OUT/qa/report.html and qa.json", _qa, "qa", logp)
     q.add_argument("out", type=Path, help="a dataset folder (scenegen build --out)")
     q.add_argument("--sample", type=int, default=300,
@@ -233,6 +235,11 @@ def main(argv: list[str] | None = None) -> int:
         stop.detail = stop.detail or "nothing was lost; re-run the same command to resume"
         print(stop, file=sys.stderr)
         return stop.exit_code
+    except BrokenPipeError:  # `scenegen status OUT | head`: the reader has gone, so be quiet
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except OSError as exc:
         if exc.errno not in DISK_ERRORS:
             raise
@@ -269,10 +276,17 @@ def _export_bop(args) -> int:
     from .export.bop import export_bop
     from .pipeline.plan import read_plan
 
+    existed = args.dest.exists()
     check_writable(args.dest, "give another DEST")
-    counts = export_bop(args.dataset, args.dest, rgb_format=args.rgb)
+    try:
+        counts = export_bop(args.dataset, args.dest, rgb_format=args.rgb, force=args.force)
+    except BaseException:
+        if not existed and args.dest.is_dir() and not any(args.dest.iterdir()):
+            args.dest.rmdir()  # a refused export leaves no empty folder behind
+        raise
+    removed = f", {counts['removed']} removed (no longer in the dataset)" if counts["removed"] else ""
     print(f"BOP dataset: {args.dest} ({counts['scenes']} scenes written, {counts['skipped']} "
-          f"already there; {counts['images']} images, {counts['gt']} object instances)")
+          f"already there{removed}; {counts['images']} images, {counts['gt']} object instances)")
     policy = read_plan(args.dataset)["config"]["catalog"]["scale_policy"]
     if policy != "none":
         print(f"note: catalog.scale_policy = {policy}: the models were scaled (fit: to a 20 cm "
@@ -312,6 +326,8 @@ def _qa(args) -> int:
 
     if not (args.out / paths.MANIFEST).exists():
         raise UsageError(f"{args.out}: no manifest.json; is this a scenegen build output?")
+    if args.sample < 1:
+        raise UsageError(f"--sample {args.sample}: the rows to check are at least 1")
     report_dir = args.report_dir or args.out / "qa"
     check_writable(report_dir, f"write the report elsewhere: scenegen qa {args.out} --out DIR")
     path, doc, ok = run_qa(args.out, sample_size=args.sample, seed=args.seed,
@@ -403,6 +419,10 @@ def _build(args) -> int:
               file=sys.stderr)
         for r in rep.models_rejected[:20]:
             print(f"  rejected: {r}", file=sys.stderr)
+    if rep.models_without_samples:
+        print(f"{len(rep.models_without_samples)} model(s) gave no samples:", file=sys.stderr)
+        for r in rep.models_without_samples[:20]:
+            print(f"  no samples: {r}", file=sys.stderr)
     if rep.shards_built and rep.samples == 0:
         print("error: the build produced no samples: every object view was below "
               "crops.min_visib_fract / crops.min_px_visib, or every scene failed",

@@ -69,10 +69,12 @@ def status(args) -> int:
 
 
 def finalize(args) -> int:
+    from .pipeline.plan import read_plan
     from .pipeline.status import finalize as verify
 
     if not args.no_qa:
         require("qa", "finalize")  # before the work, not after it
+    read_plan(args.out)  # a folder that is no planned build: one line, nothing created
     check_writable(args.out, "finalize records the verified manifest (and the QA report) in the "
                              "dataset: run it where the dataset is writable")
     rep = verify(args.out, run_qa=not args.no_qa)

@@ -386,6 +386,9 @@ class Config:
             raise ConfigError(f"{path}: is a folder, not a config file") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{path}: not a text file (a config is TOML; see "
+                              f"`scenegen build --print-config`)") from None
         return cls.from_dict(data, source=str(path))
 
     def set(self, dotted: str, value: Any, source: str = "override") -> None:

@@ -114,11 +114,32 @@ def die_with_parent(parent_pid: int) -> None:
         os._exit(1)
 
 
+def reclaim_temp_dirs(base: Path) -> list[Path]:
+    """Remove the run folders (scenegen-run-PID-*) of runs on this machine whose process is
+    gone (SIGKILL, the OOM killer: nothing of theirs could clean up); returns them."""
+    gone = []
+    for d in base.glob("scenegen-run-*-*"):
+        pid = d.name.split("-")[2]
+        if not pid.isdigit() or int(pid) == os.getpid() or not d.is_dir():
+            continue
+        try:
+            os.kill(int(pid), 0)
+            continue  # still running (or a pid of another user: not ours to judge)
+        except ProcessLookupError:
+            pass
+        except PermissionError:
+            continue
+        shutil.rmtree(d, ignore_errors=True)
+        gone.append(d)
+    return gone
+
+
 @contextlib.contextmanager
 def run_temp_dir():
     """A temporary folder for this run, its workers and Blender (TMPDIR points into it for
     the body, and spawned workers inherit it), removed when the run ends, stopped or not."""
     base = tempfile.gettempdir()
+    reclaim_temp_dirs(Path(base))
     d = tempfile.mkdtemp(prefix=f"scenegen-run-{os.getpid()}-", dir=base)
     old = os.environ.get("TMPDIR")
     os.environ["TMPDIR"] = d

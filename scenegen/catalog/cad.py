@@ -180,3 +180,24 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
         notes.append(f"{n_bodies} bodies merged into one rigid body")
     return Loaded(mesh=mesh, units=units, units_source=units_source,
                   n_bodies=n_bodies, notes=notes, file_to_mesh=file_to_mesh)
+
+
+# bounding-box diagonals of real hardware parts, metres: a washer of 2 mm to a 5 m beam
+PLAUSIBLE_DIAGONAL_M = (0.002, 5.0)
+
+
+def units_hint(diagonal_m: float, units: str, units_source: str) -> str:
+    """A warning when a part's size read in `units` is implausible for hardware and another
+    unit makes it plausible ("" otherwise): the likely unit, and the flag that sets it."""
+    lo, hi = PLAUSIBLE_DIAGONAL_M
+    if lo <= diagonal_m <= hi or diagonal_m <= 0:
+        return ""
+    raw = diagonal_m / UNIT_TO_M[units]
+    fits = [u for u, f in UNIT_TO_M.items() if u != units and 0.005 <= raw * f <= 1.0]
+    size = f"{diagonal_m * 1000:.3g} mm" if diagonal_m < 1 else f"{diagonal_m:.3g} m"
+    where = "as the file declares" if units_source == "declared" else f"read as {units}"
+    likely = (f"; it is {raw * UNIT_TO_M[fits[0]] * 1000:.3g} mm if the file is in {fits[0]}"
+              + (f" (--units {fits[0]})" if units_source == "default" else
+                 " (its declared unit may be wrong)")) if fits else ""
+    return f"bounding-box diagonal {size} {where}: wrong units?{likely}"
+

@@ -76,6 +76,7 @@ class ModelRecord:
     # BOP object id: given at the model's first ingest into this catalog, never changed or
     # reused (OBJ_IDS); 0 for a file that is not a usable model
     obj_id: int = 0
+    units_note: str = ""  # a size implausible in its units (cad.units_hint), with the likely unit
 
 
 @dataclass
@@ -84,6 +85,7 @@ class IngestResult:
     seconds: float
     cached: int = 0
     catalog_dir: Path = field(default_factory=Path)
+    labels_unmatched: list[str] = field(default_factory=list)  # labels naming no file here
 
     @property
     def ok(self) -> list[ModelRecord]:
@@ -112,12 +114,20 @@ class IngestResult:
         n_sym = sum(r.sym_orders != [1, 1, 1] for r in ok)
         lines.append(f"  symmetry: {n_sym} of {len(ok)} symmetric; {n_est} estimated, "
                      f"{n_lab} hand-labelled")
+        if self.labels_unmatched:
+            lines.append(f"  labels    {len(self.labels_unmatched)} label(s) match no file here "
+                         f"(not used):")
+            lines += [f"    {u}" for u in self.labels_unmatched[:20]]
+            if len(self.labels_unmatched) > 20:
+                lines.append(f"    ... and {len(self.labels_unmatched) - 20} more")
         for r in self.records:
             if r.repaired or r.status != "ok":
                 tag = "repaired" if r.status == "ok" else r.status
                 lines.append(f"  {tag:<9} {r.source_path}: {r.reason}")
             if r.sym_note:
                 lines.append(f"  symmetry  {r.source_path}: {r.sym_note}")
+            if r.units_note:
+                lines.append(f"  units     {r.source_path}: {r.units_note}")
         return "\n".join(lines)
 
 
@@ -127,12 +137,74 @@ def model_id_for(rel_path: str, sha256: str) -> str:
     return f"{stem}-{digest}"
 
 
+LABELS_FORMAT = ('{"models": {"part.stl": {"sym_orders": [2, 2, 6]}}} (manifests/README.md; '
+                 'manifests/demo_symmetry_labels.json)')
+
+
 def load_labels(path: Path | None) -> dict[str, dict]:
-    """Hand symmetry labels keyed by path relative to the models folder."""
-    if path is None or not Path(path).exists():
+    """Hand symmetry labels keyed by path relative to the models folder, every entry checked
+    (ModelLoadError naming the file, the entry and what is wrong): `sym_orders` three orders
+    (0 or "inf" infinite) of a closed rotation group, `source_to_symmetry` 16 numbers."""
+    if path is None:
         return {}
-    doc = json.loads(Path(path).read_text())
-    return doc.get("models", doc)
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ModelLoadError(path, "no such labels file (--labels)") from None
+    except IsADirectoryError:
+        raise ModelLoadError(path, "is a folder; --labels takes a JSON file") from None
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ModelLoadError(path, f"not valid JSON ({str(exc)[:80]}); the format is "
+                                   f"{LABELS_FORMAT}") from None
+    models = doc.get("models", doc) if isinstance(doc, dict) else None
+    if not isinstance(models, dict):
+        raise ModelLoadError(path, f"not a labels file (a JSON object of models); the format is "
+                                   f"{LABELS_FORMAT}")
+    out = {}
+    for key, entry in models.items():
+        if key == "about" and isinstance(entry, str):
+            continue  # the free-text note of a file without a "models" level
+        out[key] = _checked_label(path, key, entry)
+    return out
+
+
+def _checked_label(path: Path, key: str, entry) -> dict:
+    def bad(what: str) -> ModelLoadError:
+        return ModelLoadError(path, f"label {key!r}: {what}; the format is {LABELS_FORMAT}")
+
+    if not isinstance(entry, dict):
+        raise bad("not an object")
+    if "sym_orders" in entry:
+        orders = entry["sym_orders"]
+        if not (isinstance(orders, list) and len(orders) == 3):
+            raise bad(f"sym_orders {orders!r} is not three orders (X, Y, Z)")
+        try:
+            ints = symmetry.orders_to_ints(orders)
+            symmetry.group(ints)
+        except (TypeError, ValueError) as exc:
+            raise bad(f"sym_orders {orders!r}: {str(exc)[:160]}") from None
+        if any(o < 0 for o in ints):
+            raise bad(f"sym_orders {orders!r}: orders are >= 1, or 0 / \"inf\" for infinite")
+    if "source_to_symmetry" in entry:
+        m = entry["source_to_symmetry"]
+        if not (isinstance(m, list) and len(m) == 16
+                and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                        and math.isfinite(v) for v in m)):
+            raise bad("source_to_symmetry is not 16 finite numbers (4x4, row-major)")
+    return entry
+
+
+def unmatched_labels(hand: dict, rels: list[str]) -> list[str]:
+    """One line per label that matches no file, with the closest file names."""
+    import difflib
+
+    have = set(rels)
+    lines = []
+    for key in sorted(set(hand) - have):
+        close = difflib.get_close_matches(key, rels, n=3, cutoff=0.5)
+        lines.append(f"{key}" + (f" (closest: {', '.join(close)})" if close else ""))
+    return lines
 
 
 def discover(root: Path) -> list[tuple[str, Path | None, str | None]]:
@@ -201,6 +273,12 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
             and not (out / OBJ_IDS).exists():
         _link_or_copy(Path(cache_from) / OBJ_IDS, out / OBJ_IDS)
     hand = load_labels(labels)
+    found = discover(root)
+    unmatched = unmatched_labels(hand, [rel for rel, _, _ in found])
+    if hand and len(unmatched) == len(hand):
+        raise ModelLoadError(labels, f"none of its {len(hand)} labels matches a file under "
+                                     f"{root} (keys are paths relative to the models folder): "
+                                     + "; ".join(unmatched[:3]))
     bop = bop_folder(root)
     if bop is not None:  # a BOP model folder: mm, its symmetries as hand labels (yours win)
         cfg = dataclasses.replace(cfg, units="mm")
@@ -210,7 +288,7 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
     todo: list[tuple[int, tuple, Path]] = []
     cached = 0
     first_of: dict[str, str] = {}  # sha256 -> the first file with those bytes
-    for rel, path, reason in discover(root):
+    for rel, path, reason in found:
         if reason is not None:
             records.append(_rejected(rel, "", reason))
             continue
@@ -245,7 +323,7 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
                   metadata={"catalog_params": params})
     write_models_info(out, done)
     return IngestResult(records=done, seconds=time.perf_counter() - t0, cached=cached,
-                        catalog_dir=out)
+                        catalog_dir=out, labels_unmatched=unmatched)
 
 
 OBJ_IDS = "obj_ids.json"  # in the catalog folder: {"ids": {model_id: obj_id}}
@@ -257,7 +335,7 @@ def assign_obj_ids(out: Path, records: list[ModelRecord], wanted: dict[str, int]
     BOP file name carries (`wanted`, by source path) when no other model holds it. An id,
     once given, is never given to another model, even after its model is removed."""
     reg_path = out / OBJ_IDS
-    ids: dict[str, int] = json.loads(reg_path.read_text())["ids"] if reg_path.exists() else {}
+    ids = read_obj_ids(reg_path)
     taken = set(ids.values())  # every id ever given: the registry never forgets a model
     nxt = max(taken, default=0) + 1  # new ids count on from the highest ever given
     for r in sorted((r for r in records if r.status == "ok"), key=lambda r: r.model_id):
@@ -273,6 +351,33 @@ def assign_obj_ids(out: Path, records: list[ModelRecord], wanted: dict[str, int]
         r.obj_id = ids[r.model_id]
     atomic_write_text(reg_path, json.dumps({"ids": ids}, indent=1, sort_keys=True) + "\n")
     return records
+
+
+def read_obj_ids(reg_path: Path) -> dict[str, int]:
+    """The obj_id registry ({} before the first ingest), checked: an object {"ids": {model_id:
+    id}} of unique positive integers; ModelLoadError naming the file and the entry else."""
+    if not reg_path.exists():
+        return {}
+    fix = ("restore it from a backup or fix the entry; deleting it gives every model a new id, "
+           "so datasets and BOP exports made before no longer match")
+    try:
+        doc = json.loads(reg_path.read_text())
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ModelLoadError(reg_path, f"not valid JSON ({str(exc)[:60]}); {fix}") from None
+    ids = doc.get("ids") if isinstance(doc, dict) else None
+    if not isinstance(ids, dict):
+        raise ModelLoadError(reg_path, f'not an obj_id registry ({{"ids": {{model_id: obj_id}}}}); '
+                                       f"{fix}")
+    seen: dict[int, str] = {}
+    for mid, v in ids.items():
+        if not (isinstance(v, int) and not isinstance(v, bool) and v > 0):
+            raise ModelLoadError(reg_path, f"obj_id of {mid!r} is {v!r}, not a positive "
+                                           f"integer; {fix}")
+        if v in seen:
+            raise ModelLoadError(reg_path, f"obj_id {v} is given to both {seen[v]!r} and "
+                                           f"{mid!r} (ids are unique); {fix}")
+        seen[v] = mid
+    return ids
 
 
 def bop_folder(root: Path) -> dict | None:
@@ -417,6 +522,10 @@ def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig
                                       f"{', '.join(sorted(cad.FORMATS))})")
     try:
         loaded = cad.load(path, default_units=cfg.units)
+        units_note = cad.units_hint(float(np.linalg.norm(loaded.mesh.extents)), loaded.units,
+                                    loaded.units_source)
+        if units_note:
+            log.warning("%s: %s", rel, units_note)
         mesh, notes, n_source = normalise(loaded.mesh, cfg)
         est = None
         if cfg.estimate_symmetry:
@@ -471,7 +580,8 @@ def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig
         mesh_path=mesh_rel, collision_path=coll_rel,
         sym_orders_estimated=est.orders_int if est is not None else [1, 1, 1],
         sym_residuals=json.dumps(est.residuals, sort_keys=True) if est is not None else "",
-        sym_note=sym_note, source_to_model=[float(v) for v in to_model.ravel()])
+        sym_note=sym_note, source_to_model=[float(v) for v in to_model.ravel()],
+        units_note=units_note)
 
 
 def _label_frame(mesh, loaded, label: dict | None) -> np.ndarray | None:

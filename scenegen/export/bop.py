@@ -21,8 +21,11 @@ silhouette is the mesh rasterised at pixel centres on a canvas three times the i
 toolkit's renderer does), joined with the visible mask. Poses, boxes and counts otherwise
 follow its definitions (boxes [x, y, x_max - x_min, y_max - y_min], -1 when not visible).
 
-Resumable: a scene is done when its scene_gt_info.json exists (written last); a re-run
-skips done scenes.
+Resumable and exact: DEST/scenegen_export.json records which dataset DEST holds and the
+sha256 of the shard files each scene was written from; a re-run skips a scene whose
+scene_gt_info.json (written last) exists and whose sources are unchanged, writes again the
+scenes of a rebuilt shard, removes scenes the dataset no longer has, and refuses a DEST
+that holds another dataset's export (or files that are no export) unless --force.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UsageError
+from ..errors import DamagedFileError, UsageError
 from ..store import paths
 from ..store.manifest import atomic_write_text, read_manifest
 
@@ -46,73 +49,170 @@ def _json(path: Path, doc) -> None:
     atomic_write_text(path, json.dumps(doc, indent=1, sort_keys=True) + "\n")
 
 
-def frame_shards(dataset: Path) -> list[int]:
-    """Indices of the complete shards that kept whole frames; UsageError when none did."""
+RECORD = "scenegen_export.json"  # in DEST: which dataset it holds and what each scene came from
+
+
+def frame_shards(dataset: Path) -> tuple[dict, list[dict]]:
+    """(manifest, the complete shards that kept whole frames, each checked against the
+    manifest: a missing or changed frames or scenes file is one line naming it); UsageError
+    when no shard kept frames."""
+    from ..store.manifest import shard_files_problem
+
     man = read_manifest(dataset)
     if man is None:
         raise UsageError(f"{dataset}: no manifest.json; is this a scenegen build output?")
     done = [e for e in man["shards"] if e.get("status") == "complete"]
-    with_frames = [e["index"] for e in done if paths.FRAMES in e.get("files", {})]
+    with_frames = [e for e in done if paths.FRAMES in e.get("files", {})]
     if not with_frames:
         raise UsageError(f"{dataset}: built without whole frames (crops alone cannot make BOP "
                          f"images); build it with --set output.frames=true")
-    return with_frames
+    for e in with_frames:
+        problem = shard_files_problem(dataset, e)
+        if problem is not None:
+            raise DamagedFileError(f"{dataset}/{problem}: nothing exported from it; re-run the "
+                                   f"build command (it rebuilds the shard), then export again")
+    return man, with_frames
 
 
-def export_models(dataset: Path, dest: Path) -> dict:
+def dataset_identity(dataset: Path, man: dict) -> str:
+    """What makes two builds the same dataset: the config hash and the catalog's fingerprints
+    (a build with more scenes of the same recipe is the same dataset, grown)."""
+    import hashlib
+
+    from ..store import parquet
+    from ..store.built_from import CatalogState
+
+    cat = CatalogState(parquet.read(dataset / paths.MODELS))
+    blob = json.dumps({"config_hash": man.get("config_hash"), "models": cat.pool,
+                       "prints": cat.prints}, sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _read_record(dest: Path, identity: str, dataset: Path, force: bool) -> dict:
+    """DEST's export record; refuses (UsageError) a DEST that holds another dataset's export
+    or files that are not an export at all, unless `force` (then DEST's export is removed)."""
+    import shutil
+
+    from ..store.manifest import read_json
+
+    rec_path = dest / RECORD
+    rec = None
+    if rec_path.exists():
+        rec = read_json(rec_path, "the export record", "delete DEST or export with --force")
+    elif dest.exists() and any(dest.iterdir()):
+        if not force:
+            raise UsageError(f"{dest}: holds files that are not a scenegen export; give an empty "
+                             f"or new DEST, or --force to replace its BOP folders")
+    if rec is not None and rec.get("identity") != identity and not force:
+        raise UsageError(f"{dest}: holds the export of another dataset ({rec.get('dataset')}, "
+                         f"config {rec.get('config_hash')}); give another DEST, or --force to "
+                         f"replace it with {dataset}")
+    if force and (rec is None or rec.get("identity") != identity):
+        for sub in (SPLIT, "models"):
+            shutil.rmtree(dest / sub, ignore_errors=True)
+        for name in ("camera.json", RECORD):
+            (dest / name).unlink(missing_ok=True)
+        rec = None
+    return rec or {"scenes": {}}
+
+
+def export_models(dataset: Path, dest: Path, done: dict) -> dict:
     """models/obj_OOOOOO.ply in mm and models_info.json; returns the usable catalog records
-    by model_id (obj_id, mesh_path)."""
+    by model_id (obj_id, mesh_path). A model whose catalog entry changed since `done` (the
+    export record's fingerprints by obj_id) is written again, and meshes of obj ids the
+    catalog no longer holds are removed."""
+    import dataclasses
+
     import trimesh
 
     from ..catalog import read_catalog
+    from ..store.built_from import model_fingerprint
 
     (dest / "models").mkdir(parents=True, exist_ok=True)
     records = {r.model_id: r for r in read_catalog(dataset) if r.status == "ok"}
+    prints = {}
     for r in records.values():
+        fp = model_fingerprint(dataclasses.asdict(r))
+        prints[str(r.obj_id)] = fp
         target = dest / "models" / f"obj_{r.obj_id:06d}.ply"
-        if not target.exists():
+        if not target.exists() or done.get(str(r.obj_id)) != fp:
             mesh = trimesh.load(dataset / r.mesh_path, process=False)
             mesh.apply_scale(1000.0)  # metres -> millimetres
             tmp = target.with_name(f".{target.name}.tmp")
             mesh.export(tmp, file_type="ply")
             tmp.replace(target)
+    for old in (dest / "models").glob("obj_*.ply"):
+        if old.stem.removeprefix("obj_").lstrip("0") not in prints:
+            old.unlink()
     info = json.loads((dataset / "models_info.json").read_text())
     _json(dest / "models" / "models_info.json", info)
+    done.clear()
+    done.update(prints)
     return records
 
 
 def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "png",
-               progress: bool = True) -> dict:
-    """Write DEST as a BOP dataset (see the module doc); returns counts for the summary."""
+               progress: bool = True, force: bool = False) -> dict:
+    """Write DEST as a BOP dataset (see the module doc); returns counts for the summary.
+
+    DEST/scenegen_export.json records the dataset's identity and, per scene, the sha256 of
+    the shard files it was written from: a re-run skips a scene only when those are
+    unchanged (a rebuilt shard's scenes are written again), removes scenes the dataset no
+    longer has, and refuses a DEST holding another dataset's export unless `force`."""
+    import shutil
+
     from tqdm import tqdm
 
     from ..store import parquet
 
     dataset, dest = Path(dataset), Path(dest)
-    shards = frame_shards(dataset)
     if rgb_format not in ("png", "jpg"):
         raise UsageError(f"--rgb {rgb_format}: png or jpg")
-    scene = _SceneWriter(dataset, export_models(dataset, dest), rgb_format)
-    counts = {"scenes": 0, "skipped": 0, "images": 0, "gt": 0}
-    for index in tqdm(shards, desc="export bop", unit="shard", disable=not progress):
+    man, shards = frame_shards(dataset)
+    identity = dataset_identity(dataset, man)
+    rec = _read_record(dest, identity, dataset, force)
+    rec.update({"identity": identity, "dataset": str(dataset.resolve()),
+                "config_hash": man.get("config_hash")})
+    if rec.get("rgb", rgb_format) != rgb_format:  # the other format's images would stay
+        rec["scenes"] = {}
+    rec["rgb"] = rgb_format
+    models_done = rec.setdefault("models", {})
+    scene = _SceneWriter(dataset, export_models(dataset, dest, models_done), rgb_format)
+    counts = {"scenes": 0, "skipped": 0, "images": 0, "gt": 0, "removed": 0}
+    present: set[str] = set()
+    for e in tqdm(shards, desc="export bop", unit="shard", disable=not progress):
+        index, files = e["index"], e["files"]
+        source = {"shard": index, "frames": files[paths.FRAMES]["sha256"],
+                  "scenes": files[paths.SCENES]["sha256"], "rgb": rgb_format}
         specs = {r["scene_index"]: json.loads(r["spec"]) for r in parquet.read(
             paths.shard_path(dataset, paths.SCENES, index), columns=["scene_index", "spec"])}
         by_scene: dict[int, list[dict]] = {}
         for f in parquet.read(paths.shard_path(dataset, paths.FRAMES, index)):
             by_scene.setdefault(f["scene_index"], []).append(f)
         for s_index, frames in sorted(by_scene.items()):
-            folder = dest / SPLIT / f"{s_index:06d}"
-            if (folder / "scene_gt_info.json").exists():
+            key = f"{s_index:06d}"
+            present.add(key)
+            folder = dest / SPLIT / key
+            if (folder / "scene_gt_info.json").exists() and rec["scenes"].get(key) == source:
                 counts["skipped"] += 1
                 continue
+            shutil.rmtree(folder, ignore_errors=True)  # no file of an older export stays
+            rec["scenes"].pop(key, None)
             images, gts = scene.write(folder, specs[s_index], frames)
+            rec["scenes"][key] = source
             counts["scenes"] += 1
             counts["images"] += images
             counts["gt"] += gts
+        _json(dest / RECORD, rec)  # after each shard: a stopped export resumes
+    for key in sorted(set(rec["scenes"]) - present):  # scenes the dataset no longer has
+        shutil.rmtree(dest / SPLIT / key, ignore_errors=True)
+        del rec["scenes"][key]
+        counts["removed"] += 1
     if scene.camera is not None:
         _json(dest / "camera.json", scene.camera)
     elif not (dest / "camera.json").exists():
         raise UsageError(f"{dataset}: no frames in its shards' frame tables")
+    _json(dest / RECORD, rec)
     return counts
 
 

@@ -40,6 +40,7 @@ class BuildReport:
     seconds: float = 0.0
     failures: list[str] = field(default_factory=list)
     models_rejected: list[str] = field(default_factory=list)  # "path: reason" of each file
+    models_without_samples: list[str] = field(default_factory=list)  # "path: why" of each
     scenes_to_do: int = 0  # scenes of the shards this run found not complete
     shards_stale: int = 0  # complete but built from another config or catalog: rebuilt
 
@@ -86,8 +87,42 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
         again.shards_skipped -= report.shards_built  # complete now because this build made them
         report = again
     report.models_rejected = plan.get("models_rejected", [])
+    report.models_without_samples = models_without_samples(out, plan)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def models_without_samples(out: Path, plan: dict) -> list[str]:
+    """"source: drawn N times, never cropped" for each usable model the complete shards drew
+    but took no sample of (too small to see: wrong units?, or always hidden), and
+    "source: drawn in no scene" for models no scene drew, once every shard is complete."""
+    from ..store import parquet
+    from . import records
+
+    draws: dict[str, list[int]] = {}
+    complete = 0
+    for s in plan["shards"]:
+        rec = records.read_record(out, s["index"])
+        if not rec or rec.get("status") != "complete" or "model_samples" not in rec:
+            continue
+        complete += 1
+        for mid, (n, rows) in rec["model_samples"].items():
+            d = draws.setdefault(mid, [0, 0])
+            d[0] += n
+            d[1] += rows
+    if not complete:
+        return []
+    models = {r["model_id"]: r for r in parquet.read(out / paths.MODELS) if r["status"] == "ok"}
+    lines = []
+    for mid, r in sorted(models.items(), key=lambda kv: kv[1]["source_path"]):
+        n, rows = draws.get(mid, [0, 0])
+        note = f" ({r['units_note']})" if r.get("units_note") else ""
+        if n and not rows:
+            lines.append(f"{r['source_path']}: drawn {n} times, no view of it passed "
+                         f"crops.min_visib_fract / crops.min_px_visib{note}")
+        elif not n and complete == len(plan["shards"]):
+            lines.append(f"{r['source_path']}: drawn in no scene (more scenes draw it){note}")
+    return lines
 
 
 def check_device(device: str) -> None:

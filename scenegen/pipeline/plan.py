@@ -242,8 +242,19 @@ def read_plan(out: str | Path, required: bool = True) -> dict | None:
                          f"(or `scenegen build`, which plans and builds)")
     from ..store.manifest import read_json
 
-    return read_json(p, "the build plan", "re-run `scenegen plan` (or `scenegen build`) with "
-                     "the same options and --force to write it again, or delete it")
+    fix = ("re-run `scenegen plan` (or `scenegen build`) with the same options and --force to "
+           "write it again, or delete it")
+    doc = read_json(p, "the build plan", fix)
+    shards = doc.get("shards")
+    if not (isinstance(doc.get("config"), dict) and isinstance(doc.get("config_hash"), str)
+            and isinstance(doc.get("scenes_planned"), int) and isinstance(shards, list)
+            and all(isinstance(s, dict) and s.get("index") == k and isinstance(s.get("scenes"), list)
+                    and len(s["scenes"]) == 2 for k, s in enumerate(shards))):
+        from ..errors import DamagedFileError
+
+        raise DamagedFileError(f"{p}: the build plan is damaged (not a plan: config, "
+                               f"config_hash, scenes_planned and shards 0..N-1); {fix}")
+    return doc
 
 
 def plan_config(plan: dict) -> Config:

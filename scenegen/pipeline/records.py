@@ -64,12 +64,18 @@ def catalog_state(out: Path) -> built_from.CatalogState | None:
 
 
 def read_record(out: str | Path, index: int) -> dict | None:
+    damaged = {"index": index, "status": "partial", "error": "unreadable status record"}
     try:
-        return json.loads(paths.record_path(out, index).read_text())
+        rec = json.loads(paths.record_path(out, index).read_text())
     except FileNotFoundError:
         return None
     except (OSError, ValueError):  # a record is written atomically; unreadable means damaged
-        return {"index": index, "status": "partial", "error": "unreadable status record"}
+        return damaged
+    if not isinstance(rec, dict) or not isinstance(rec.get("status", ""), str) \
+            or not isinstance(rec.get("scenes", []), list) \
+            or not isinstance(rec.get("files", {}), dict):
+        return {**damaged, "error": "damaged status record (not a record's shape)"}
+    return rec
 
 
 def write_record(out: str | Path, index: int, record: dict) -> None:

@@ -41,8 +41,12 @@ def index_from_env(env: dict | None = None) -> int:
     env = os.environ if env is None else env
     for key in INDEX_ENV:
         if env.get(key, "").strip():
-            k = int(env[key])
-            listed = [int(x) for x in env.get(SHARD_LIST_ENV, "").split(",") if x.strip()]
+            k = _env_int(env, key)
+            try:
+                listed = [int(x) for x in env.get(SHARD_LIST_ENV, "").split(",") if x.strip()]
+            except ValueError:
+                raise UsageError(f"{SHARD_LIST_ENV}={env[SHARD_LIST_ENV]!r}: expected shard "
+                                 f"indices separated by commas (3,7,9)") from None
             if listed:
                 if not 0 <= k < len(listed):
                     raise UsageError(f"{key}={k} but {SHARD_LIST_ENV} lists {len(listed)} shards")
@@ -50,6 +54,14 @@ def index_from_env(env: dict | None = None) -> int:
             return k
     raise UsageError("no shard index: give --index I, or run inside a SLURM array task "
                      "(SLURM_ARRAY_TASK_ID) or a Kubernetes Indexed Job (JOB_COMPLETION_INDEX)")
+
+
+def _env_int(env, key: str) -> int:
+    value = env[key].strip()
+    if not value.isdigit():
+        raise UsageError(f"{key}={env[key]!r}: not a shard index (a whole number >= 0); is "
+                         f"this task an array task of a scenegen job?")
+    return int(value)
 
 
 def threads_from_env(env: dict | None = None) -> int | None:

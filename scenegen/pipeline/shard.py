@@ -53,7 +53,8 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     log.info("shard %d: %d rows, %d scenes failed, %.1f s", index, len(work.crop_rows),
              len(work.failures), seconds)
     return {"index": index, "scenes": list(scene_range), "status": "complete",
-            "config_hash": cfg.hash(), "catalog": stamp, "rows": len(work.crop_rows),
+            "config_hash": cfg.hash(), "catalog": stamp, "model_samples": work.model_samples(),
+            "rows": len(work.crop_rows),
             "scenes_failed": len(work.failures), "files": files,
             "seconds": seconds, "stage_seconds": {k: round(v, 3) for k, v in work.stages.items()},
             "render_calls": {k: round(v, 3) for k, v in work.renderer.calls.items()},
@@ -88,6 +89,7 @@ class _ShardWork:
         self.renderer = BlenderRenderer(self.preset, keep_frames=(out / paths.PASSES)
                                         if keep_frames else None)
         self.used: set[str] = set()  # the models its scenes drew (the catalog stamp)
+        self.draws: dict[str, int] = {}  # model_id -> objects of it drawn
         self.crop_rows: list[dict] = []
         self.scene_table: list[dict] = []
         self.frame_rows: list[dict] = []
@@ -101,6 +103,8 @@ class _ShardWork:
 
         spec = sample_scene(self.cfg, self.recs, self.cfg.dataset.seed, s)
         self.used.update(o["model_id"] for o in spec["objects"])
+        for o in spec["objects"]:
+            self.draws[o["model_id"]] = self.draws.get(o["model_id"], 0) + 1
         rows, skipped, render_s, crop_s, thumb = [], 0, 0.0, 0.0, b""
         try:
             log.info("scene %s: physics", spec["scene_id"])
@@ -185,6 +189,14 @@ class _ShardWork:
         self.renderer.close()
         for k in ("scene_build", "render", "readback"):
             self.stages[k] = self.renderer.stats[k]
+
+    def model_samples(self) -> dict[str, list[int]]:
+        """model_id -> [objects drawn, crop rows written] (the build reports models that
+        gave none)."""
+        rows: dict[str, int] = {}
+        for r in self.crop_rows:
+            rows[r["model_id"]] = rows.get(r["model_id"], 0) + 1
+        return {m: [n, rows.get(m, 0)] for m, n in sorted(self.draws.items())}
 
     def catalog_stamp(self) -> dict:
         """What this shard took from the catalog (store.built_from): the pool's size and the

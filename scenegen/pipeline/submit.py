@@ -71,6 +71,9 @@ def slurm_script(out: Path, indices: list[int], *, partition: str | None = None,
         raise UsageError("no shard to submit")
     if not re.fullmatch(r"(\d+-)?\d{1,2}(:\d{2}){0,2}|\d+", time_limit):
         raise UsageError(f"--time {time_limit}: use SLURM's forms, e.g. 04:00:00, 1-00:00:00 or 90")
+    if template is not None and not Path(template).is_file():
+        raise UsageError(f"--template {template}: no such file (the default is "
+                         f"render_jobs/slurm_array.sbatch; copy it to change it)")
     text = (Path(template).read_text() if template
             else resources.path(resources.RENDER_JOBS, "slurm_array.sbatch").read_text())
     lines = [f"#SBATCH --partition={partition}"] if partition else []

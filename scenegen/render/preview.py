@@ -7,7 +7,9 @@ sphere and a hex bolt, side by side.
 
 from __future__ import annotations
 
+import errno
 import math
+import os
 import tempfile
 from pathlib import Path
 
@@ -65,7 +67,35 @@ def _pad(img: np.ndarray, width: int) -> np.ndarray:
     return np.pad(img, ((0, 0), (0, width - img.shape[1]), (0, 0)), constant_values=255)
 
 
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp", ".tif", ".tiff", ".bmp")
+
+
+def check_preview_args(out: str | Path, size: int, spp: int) -> None:
+    """UsageError before any render: an image name OpenCV writes, a size and samples >= 1,
+    a folder that can be written."""
+    from ..errors import UsageError
+
+    out = Path(out)
+    if out.suffix.lower() not in IMAGE_SUFFIXES:
+        raise UsageError(f"--out {out}: the sheet is an image; end the name in "
+                         f"{', '.join(IMAGE_SUFFIXES)}")
+    if not 8 <= size <= 1024:
+        raise UsageError(f"--size {size}: a swatch is 8 to 1024 pixels")
+    if not 1 <= spp <= 4096:
+        raise UsageError(f"--spp {spp}: 1 to 4096 samples per pixel")
+    folder = out.parent if str(out.parent) else Path(".")
+    probe = folder / f".{out.name}.probe{os.getpid()}"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise UsageError(f"--out {out}: cannot write in {folder} ({exc.strerror or exc}); "
+                         f"give a writable --out") from None
+
+
 def preview_sheet(out: str | Path, size: int = 96, spp: int = 8) -> Path:
+    check_preview_args(out, size, spp)
     lib = library.library()
     tmp = Path(tempfile.mkdtemp(prefix="scenegen-preview-"))
     # table woods: tiles
@@ -110,5 +140,6 @@ def preview_sheet(out: str | Path, size: int = 96, spp: int = 8) -> Path:
                        _pad(objects, width)])
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(out), sheet)
+    if not cv2.imwrite(str(out), sheet):
+        raise OSError(errno.EACCES, "could not be written", str(out))
     return out

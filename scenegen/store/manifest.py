@@ -38,9 +38,14 @@ def read_manifest(out: str | Path) -> dict | None:
     p = Path(out) / paths.MANIFEST
     if not p.exists():
         return None
-    return read_json(p, "the dataset manifest",
-                     f"re-running the build command (or `scenegen finalize {out}` on a cluster "
-                     f"build) writes it again from the shards' records")
+    fix = (f"re-running the build command (or `scenegen finalize {out}` on a cluster build) "
+           f"writes it again from the shards' records")
+    doc = read_json(p, "the dataset manifest", fix)
+    shards = doc.get("shards")
+    if not (isinstance(shards, list) and all(isinstance(e, dict) and isinstance(e.get("index"), int)
+                                             for e in shards)):
+        raise DamagedFileError(f"{p}: the dataset manifest is damaged (no list of shards); {fix}")
+    return doc
 
 
 def write_manifest(out: str | Path, manifest: dict) -> None:

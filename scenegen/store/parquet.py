@@ -6,6 +6,7 @@ reader never sees a half-written file.
 
 from __future__ import annotations
 
+import errno
 import functools
 import json
 import os
@@ -83,10 +84,20 @@ def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None
         pq.write_table(table, tmp, compression="zstd", row_group_size=row_group_size,
                        write_page_checksum=True)
         os.replace(tmp, path)
+    except OSError as exc:  # Arrow's own errors carry no file name, often no errno
+        tmp.unlink(missing_ok=True)
+        code = exc.errno or next((e for e, words in _DISK_WORDS.items() if words in str(exc)), None)
+        if code is None:
+            raise
+        raise OSError(code, os.strerror(code), str(path)) from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
     return path.stat().st_size
+
+
+_DISK_WORDS = {errno.ENOSPC: "No space left", errno.EDQUOT: "quota exceeded",
+               errno.EROFS: "Read-only file system", errno.EACCES: "Permission denied"}
 
 
 def _check_rows(path: Path, rows: list[dict], names: list[str]) -> None:
