@@ -377,9 +377,6 @@ def _open_shard(path: Path, entry: dict, manifest: dict, catalog: CatalogState,
     if version == SCHEMA_VERSION and info["columns"] != _NAMES:
         raise DamagedFileError(f"{path}: its columns are not schema {SCHEMA_VERSION}'s (a "
                                f"damaged footer?); re-running the build rebuilds it")
-    if "rows" in entry and info["rows"] != entry["rows"]:
-        raise DamagedFileError(f"{path}: {info['rows']} rows, the manifest says "
-                               f"{entry['rows']}; re-running the build rebuilds it")
     built_with = {manifest.get("config_hash"), entry.get("file_config_hash")}
     if meta.get("config_hash") not in built_with:
         raise StaleShardError(f"{path}: built with config {meta.get('config_hash')}, the "
@@ -388,6 +385,9 @@ def _open_shard(path: Path, entry: dict, manifest: dict, catalog: CatalogState,
     why = catalog.stale_why(meta.get("catalog"))
     if why is not None:
         raise StaleShardError(f"{path}: {why}; re-run the build command, which rebuilds it")
+    if "rows" in entry and info["rows"] != entry["rows"]:
+        raise DamagedFileError(f"{path}: {info['rows']} rows, the manifest says "
+                               f"{entry['rows']}; re-running the build rebuilds it")
     mids = parquet.read_table(path, columns=["model_id"]).column(0).to_pylist()
     unknown = {m for m in mids if m not in models}
     if unknown:

@@ -1,5 +1,6 @@
 import json
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -97,3 +98,24 @@ def _gmsh_box(path: Path, size_mm: float = 10.0, n: int = 1, units_m: bool = Fal
 def gmsh_box():
     """Factory: gmsh_box(path, size_mm=10, n=1, units_m=False) writes a real STEP / IGES."""
     return _gmsh_box
+
+
+@pytest.fixture
+def read_only(tmp_path):
+    """mount(OUT_COPY) read-only: a real read-only file system (root ignores permission bits)."""
+    mounted = []
+
+    def make(src: Path) -> Path:
+        dst = tmp_path / "ro"
+        dst.mkdir()
+        for args in (["--bind", src, dst], ["-o", "remount,bind,ro", dst]):
+            res = subprocess.run(["mount", *map(str, args)], capture_output=True, text=True)
+            if res.returncode:
+                subprocess.run(["umount", str(dst)], capture_output=True)
+                pytest.skip(f"cannot make a read-only bind mount here: {res.stderr.strip()}")
+        mounted.append(dst)
+        return dst
+
+    yield make
+    for m in mounted:
+        subprocess.run(["umount", str(m)], check=True)

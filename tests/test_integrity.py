@@ -262,27 +262,6 @@ def test_damaged_plan_and_manifest_are_one_line_and_a_build_repairs_them(copy_of
     assert read_plan(out)["config_hash"] == cfg.hash()
 
 
-@pytest.fixture
-def read_only(tmp_path):
-    """mount(OUT_COPY) read-only: a real read-only file system (root ignores permission bits)."""
-    mounted = []
-
-    def make(src: Path) -> Path:
-        dst = tmp_path / "ro"
-        dst.mkdir()
-        for args in (["--bind", src, dst], ["-o", "remount,bind,ro", dst]):
-            res = subprocess.run(["mount", *map(str, args)], capture_output=True, text=True)
-            if res.returncode:
-                subprocess.run(["umount", str(dst)], capture_output=True)
-                pytest.skip(f"cannot make a read-only bind mount here: {res.stderr.strip()}")
-        mounted.append(dst)
-        return dst
-
-    yield make
-    for m in mounted:
-        subprocess.run(["umount", str(m)], check=True)
-
-
 @pytest.mark.slow
 def test_read_only_dataset_qa_writes_elsewhere_and_finalize_says_why(copy_of_tiny, read_only,
                                                                       tmp_path):

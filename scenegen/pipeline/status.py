@@ -124,8 +124,9 @@ def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
             bad.append(f"shard {index}: {f.relative_to(out)} columns differ from schema "
                        f"{schema.SCHEMA_VERSION}")
         meta = info["metadata"]
-        written_for = rec.get("file_config_hash", rec.get("config_hash"))  # migrated records
-        if meta.get("config_hash") != written_for or meta.get("shard_index") != index:
+        # a migrated record keeps the hash its files carry (file_config_hash)
+        written_for = {rec.get("config_hash"), rec.get("file_config_hash", rec.get("config_hash"))}
+        if meta.get("config_hash") not in written_for or meta.get("shard_index") != index:
             bad.append(f"shard {index}: {f.relative_to(out)} was written for config "
                        f"{meta.get('config_hash')} shard {meta.get('shard_index')}")
         if kind == paths.CROPS and info["rows"] != rec.get("rows"):

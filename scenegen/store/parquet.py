@@ -53,7 +53,7 @@ def _verified(read):
             return read(path, *args, **kwargs)
         except (FileNotFoundError, PermissionError, IsADirectoryError):
             raise
-        except (OSError, pa.ArrowException) as exc:
+        except (OSError, pa.ArrowException, UnicodeDecodeError) as exc:
             raise _damaged(Path(path), exc) from None
     return wrapper
 
