@@ -2,6 +2,7 @@
 reader written here from the BOP format description (JSON files, 16-bit depth PNG, 0/255
 masks, PLY models in mm), never by scenegen's own code; stable obj ids; BOP model folders in."""
 
+import hashlib
 import json
 import shutil
 from pathlib import Path
@@ -14,6 +15,7 @@ from scipy.spatial import cKDTree
 
 from scenegen import catalog, cli, dataset
 from scenegen.config import Config
+from scenegen.export.bop import SPLIT
 from scenegen.pipeline import build
 from scenegen.posemath import symmetry
 
@@ -183,3 +185,63 @@ def test_a_bop_model_folder_is_read_in_mm_with_its_ids_and_symmetries(tmp_path):
         assert r.sym_orders == symmetry.orders_to_ints(labels[name]["sym_orders"])
         source_mm = trimesh.load(catalog.DEMO_DIR / name).extents
         assert np.allclose(sorted(np.asarray(r.extents) * 1000.0), sorted(source_mm), atol=1e-3)
+
+
+def test_the_export_is_exact_or_refuses(exported, tmp_path, capsys):
+    """Another dataset's DEST is refused (replaced with --force, none of its files left), a
+    rebuilt frames shard is exported again, a missing one is one line."""
+    from scenegen.pipeline.plan import manifest_from, read_plan
+    from scenegen.store import parquet, paths
+    from scenegen.store.manifest import write_manifest
+
+    _, src, _, _ = exported
+    ds = tmp_path / "ds"
+    shutil.copytree(src, ds)
+    dest = tmp_path / "bop"
+    assert cli.main(["export", "bop", str(ds), str(dest)]) == 0
+    first = {p.relative_to(dest) for p in dest.rglob("*") if p.is_file()}
+    # another dataset: here the same files under another config hash
+    other = tmp_path / "other"
+    shutil.copytree(src, other)
+    man = json.loads((other / "manifest.json").read_text())
+    man["config_hash"] = "0123456789abcdef"
+    (other / "manifest.json").write_text(json.dumps(man))
+    capsys.readouterr()
+    assert cli.main(["export", "bop", str(other), str(dest)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "holds the export of another dataset" in err[0], err
+    stray = dest / SPLIT / "000099" / "rgb" / "000000.png"
+    stray.parent.mkdir(parents=True)
+    stray.write_bytes(b"x")
+    assert cli.main(["export", "bop", str(other), str(dest), "--force"]) == 0
+    assert not stray.exists()
+    assert {p.relative_to(dest) for p in dest.rglob("*") if p.is_file()} == first
+    # a DEST of unrelated files is refused too
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "notes.txt").write_text("mine")
+    assert cli.main(["export", "bop", str(ds), str(junk)]) == 2
+    assert "not a scenegen export" in capsys.readouterr().err
+    assert cli.main(["export", "bop", str(ds), str(dest), "--force"]) == 0
+    # the frames shard rewritten (another valid file, as a rebuild writes): exported again
+    frames = paths.shard_path(ds, paths.FRAMES, 0)
+    rows = parquet.read(frames)
+    info = parquet.file_info(frames)
+    parquet.write(frames, rows, schema=parquet._file(frames).schema_arrow.remove_metadata(),
+                  metadata={k: v for k, v in info["metadata"].items() if k != "schema_version"},
+                  row_group_size=1)
+    rec_path = paths.record_path(ds, 0)
+    rec = json.loads(rec_path.read_text())
+    rec["files"]["frames"] = {"bytes": frames.stat().st_size,
+                              "sha256": hashlib.sha256(frames.read_bytes()).hexdigest()}
+    rec_path.write_text(json.dumps(rec))
+    write_manifest(ds, manifest_from(ds, read_plan(ds)))
+    capsys.readouterr()
+    assert cli.main(["export", "bop", str(ds), str(dest)]) == 0
+    assert "1 scenes written, 0 already there" in capsys.readouterr().out
+    # a missing frames shard: one line naming it, nothing else written
+    frames.unlink()
+    assert cli.main(["export", "bop", str(ds), str(tmp_path / "new")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "frames/shard-00000.parquet is missing" in err[0], err
+    assert not (tmp_path / "new").exists()
