@@ -1,0 +1,66 @@
+"""What the reader's whole-file check costs on a 50-scene shard: the first use of a shard in a
+process (`Dataset._shard`: columns decoded and validated) with and without the sha256 of the
+file against the digest the dataset was opened with.
+
+    .venv/bin/python benchmarks/bench_reader_check.py DATASET [--rows 6800] [--json FILE]
+
+The shard is DATASET's own crop rows repeated to `--rows` (about 200 MB for 6,800 rows),
+written as the pipeline writes shards. The two variants alternate, best of 3 each, 3 rounds.
+"""
+
+import tempfile
+import time
+from pathlib import Path
+
+from _common import parser, report
+
+
+def best(fn, n=3) -> float:
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main(argv=None) -> dict:
+    ap = parser(__doc__)
+    ap.add_argument("dataset")
+    ap.add_argument("--rows", type=int, default=6800)
+    args = ap.parse_args(argv)
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from scenegen.dataset import validate_columns
+    from scenegen.store import parquet
+    from scenegen.store.hashing import sha256_file
+    from scenegen.store.manifest import file_problem
+
+    src = sorted(Path(args.dataset, "crops").glob("shard-*.parquet"))
+    table = pa.concat_tables([pq.read_table(p) for p in src])
+    table = pa.concat_tables([table] * -(-args.rows // table.num_rows)).slice(0, args.rows)
+    path = Path(tempfile.mkdtemp(prefix="scenegen-bench-reader-")) / "shard-00000.parquet"
+    pq.write_table(table, path, compression="zstd", row_group_size=64, write_page_checksum=True)
+    want = {"bytes": path.stat().st_size, "sha256": sha256_file(path)}
+
+    def first_use(check: bool) -> None:
+        if check:
+            problem, _ = file_problem(path, want)
+            assert problem is None, problem
+        validate_columns(path, parquet.columns(path))
+
+    fig = {"rows": args.rows, "bytes": want["bytes"], "checked_s": [], "unchecked_s": []}
+    for _ in range(3):
+        for v in ("checked", "unchecked"):
+            fig[f"{v}_s"].append(round(best(lambda v=v: first_use(v == "checked")), 3))
+    fig["checked_s"], fig["unchecked_s"] = min(fig["checked_s"]), min(fig["unchecked_s"])
+    fig["ratio"] = round(fig["checked_s"] / fig["unchecked_s"], 3)
+    print(f"{args.rows} rows, {want['bytes'] / 1e6:.1f} MB: first use of the shard "
+          f"{fig['checked_s']:.3f} s with the sha256 check, {fig['unchecked_s']:.3f} s without "
+          f"({fig['ratio']:.2f}x)")
+    return report(fig, args.json)
+
+
+if __name__ == "__main__":
+    main()
