@@ -24,6 +24,26 @@ def parser(doc: str) -> argparse.ArgumentParser:
     return ap
 
 
+def best(fn, n: int = 3) -> float:
+    """The fastest of n runs of fn(), seconds."""
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def repeated_crops(dataset: str | Path, rows: int):
+    """DATASET's crop rows repeated to `rows` (an Arrow table): a full-size shard's bytes."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    src = sorted(Path(dataset, "crops").glob("shard-*.parquet"))
+    table = pa.concat_tables([pq.read_table(p) for p in src])
+    return pa.concat_tables([table] * -(-rows // table.num_rows)).slice(0, rows)
+
+
 def report(results: dict, json_path: Path | None) -> dict:
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)

@@ -10,19 +10,9 @@ alternately in one run.
 """
 
 import tempfile
-import time
 from pathlib import Path
 
-from _common import parser, report
-
-
-def best(fn, n=3) -> float:
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+from _common import best, parser, repeated_crops, report
 
 
 def main(argv=None) -> dict:
@@ -30,15 +20,11 @@ def main(argv=None) -> dict:
     ap.add_argument("dataset")
     ap.add_argument("--rows", type=int, default=6800)
     args = ap.parse_args(argv)
-    import pyarrow as pa
     import pyarrow.parquet as pq
 
     from scenegen.store.hashing import sha256_file
 
-    src = sorted(Path(args.dataset, "crops").glob("shard-*.parquet"))
-    table = pa.concat_tables([pq.read_table(p) for p in src])
-    reps = -(-args.rows // table.num_rows)
-    table = pa.concat_tables([table] * reps).slice(0, args.rows)
+    table = repeated_crops(args.dataset, args.rows)
     tmp = Path(tempfile.mkdtemp(prefix="scenegen-bench-integrity-"))
     paths = {v: tmp / f"{v}.parquet" for v in ("crc", "plain")}
     write = {v: (lambda v=v: pq.write_table(table, paths[v], compression="zstd",

@@ -9,19 +9,9 @@ written as the pipeline writes shards. The two variants alternate, best of 3 eac
 """
 
 import tempfile
-import time
 from pathlib import Path
 
-from _common import parser, report
-
-
-def best(fn, n=3) -> float:
-    times = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+from _common import best, parser, repeated_crops, report
 
 
 def main(argv=None) -> dict:
@@ -29,7 +19,6 @@ def main(argv=None) -> dict:
     ap.add_argument("dataset")
     ap.add_argument("--rows", type=int, default=6800)
     args = ap.parse_args(argv)
-    import pyarrow as pa
     import pyarrow.parquet as pq
 
     from scenegen.dataset import validate_columns
@@ -37,9 +26,7 @@ def main(argv=None) -> dict:
     from scenegen.store.hashing import sha256_file
     from scenegen.store.manifest import file_problem
 
-    src = sorted(Path(args.dataset, "crops").glob("shard-*.parquet"))
-    table = pa.concat_tables([pq.read_table(p) for p in src])
-    table = pa.concat_tables([table] * -(-args.rows // table.num_rows)).slice(0, args.rows)
+    table = repeated_crops(args.dataset, args.rows)
     path = Path(tempfile.mkdtemp(prefix="scenegen-bench-reader-")) / "shard-00000.parquet"
     pq.write_table(table, path, compression="zstd", row_group_size=64, write_page_checksum=True)
     want = {"bytes": path.stat().st_size, "sha256": sha256_file(path)}
