@@ -15,6 +15,7 @@ from scenegen.posemath import rotations, views
 from scenegen.qa import checks as qa_checks
 from scenegen.store import paths
 from scenegen.store import schema as shards
+from scenegen.store.hashing import sha256_file
 from scenegen.store.manifest import read_manifest
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
@@ -210,6 +211,11 @@ def test_schema_1_png_shards_still_read_the_same(built, tmp_path):
 
         pq.write_table(pa.Table.from_pylist(rows, schema=t.schema), f, compression="zstd")
     assert pq.read_table(f, columns=["rgb"]).column(0)[0].as_py()[:4] == b"\x89PNG"
+    man = json.loads((old / "manifest.json").read_text())  # what a schema-1 build recorded
+    for e in man["shards"]:
+        f = old / "crops" / f"shard-{e['index']:05d}.parquet"
+        e["files"]["crops"] = {"bytes": f.stat().st_size, "sha256": sha256_file(f)}
+    (old / "manifest.json").write_text(json.dumps(man))
     new, v1 = dataset.open(out), dataset.open(old)
     idx = list(range(len(new)))[::-1]
     a, b = new.batch(idx), v1.batch(idx, threads=2)

@@ -15,6 +15,7 @@ import pytest
 from scenegen import cli
 from scenegen.qa.report import run_qa
 from scenegen.store import images, paths
+from scenegen.store.hashing import sha256_file
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
@@ -25,7 +26,8 @@ def dataset_dir(tiny_build):
 
 
 def corrupted(src, dst, edit):
-    """A copy of the dataset with shard 0's crops table edited (manifest sizes updated)."""
+    """A copy of the dataset with shard 0's crops table edited, its manifest entry updated as
+    a buggy writer would have recorded it (size, checksum, rows)."""
     shutil.copytree(src, dst)
     f = paths.shard_path(dst, paths.CROPS, 0)
     t = pq.read_table(f)
@@ -34,6 +36,7 @@ def corrupted(src, dst, edit):
     pq.write_table(t.replace_schema_metadata(meta), f, compression="zstd", row_group_size=64)
     man = json.loads((dst / paths.MANIFEST).read_text())
     man["shards"][0]["files"]["crops"]["bytes"] = f.stat().st_size
+    man["shards"][0]["files"]["crops"]["sha256"] = sha256_file(f)
     man["shards"][0]["rows"] = t.num_rows
     (dst / paths.MANIFEST).write_text(json.dumps(man))
     return dst
