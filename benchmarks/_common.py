@@ -34,6 +34,15 @@ def best(fn, n: int = 3) -> float:
     return min(times)
 
 
+def shard_parser(doc: str) -> argparse.ArgumentParser:
+    """`parser` with DATASET and --rows: a benchmark over a shard of DATASET's crops repeated
+    to --rows (6,800: a 50-scene `default` shard)."""
+    ap = parser(doc)
+    ap.add_argument("dataset")
+    ap.add_argument("--rows", type=int, default=6800)
+    return ap
+
+
 def repeated_crops(dataset: str | Path, rows: int):
     """DATASET's crop rows repeated to `rows` (an Arrow table): a full-size shard's bytes."""
     import pyarrow as pa

@@ -12,14 +12,11 @@ alternately in one run.
 import tempfile
 from pathlib import Path
 
-from _common import best, parser, repeated_crops, report
+from _common import best, repeated_crops, report, shard_parser
 
 
 def main(argv=None) -> dict:
-    ap = parser(__doc__)
-    ap.add_argument("dataset")
-    ap.add_argument("--rows", type=int, default=6800)
-    args = ap.parse_args(argv)
+    args = shard_parser(__doc__).parse_args(argv)
     import pyarrow.parquet as pq
 
     from scenegen.store.hashing import sha256_file

@@ -298,6 +298,7 @@ def _export_bop(args) -> int:
 def _preview(args) -> int:
     from .render.preview import preview_sheet
 
+    check_writable(args.out.parent, "give a writable --out")
     path = preview_sheet(args.out, size=args.size, spp=args.spp)
     print(f"material sheet: {path}")
     return EXIT_OK

@@ -124,16 +124,10 @@ class Dataset:
         whole-file sha256: page CRCs do not cover page headers or the footer)."""
         if k in self._checked:
             return
-        path = self._shards[k]
-        want = self._digests[k]
-        if want.get("sha256") is None:
-            raise DamagedFileError(f"{path}: the manifest records no checksum for it; re-run "
-                                   f"the build or `scenegen finalize` on the dataset")
-        problem, _ = file_problem(path, want)
-        if problem is not None:
-            raise DamagedFileError(f"{self.root}/{problem}, or replaced since this dataset "
-                                   f"was opened: nothing of it is served (open the dataset again; "
-                                   f"re-running the build rebuilds a damaged shard)")
+        _verify_file(self._shards[k], self._digests[k],
+                     fix="or it was replaced since this dataset was opened: nothing of it is "
+                         "served (open the dataset again; re-running the build rebuilds a "
+                         "damaged shard)")
         self._checked.add(k)
 
     def __setstate__(self, state: dict) -> None:
@@ -433,14 +427,15 @@ def validate_row(path: Path, row: dict) -> None:
                                    f"re-running the build rebuilds it")
 
 
-def _verify_file(path: Path, want: dict) -> None:
-    """Every byte of a crop shard against the manifest's record of it."""
+def _verify_file(path: Path, want: dict, fix: str = "re-running the build rebuilds it") -> None:
+    """Every byte of a crop shard against the manifest's record of it (`fix`: what the
+    error says to do)."""
     if want.get("sha256") is None:
         raise DamagedFileError(f"{path}: the manifest records no checksum for it; run "
                                f"`scenegen finalize` on the dataset first")
     problem, _ = file_problem(path, want)
     if problem is not None:
-        raise DamagedFileError(f"{path}: {problem}; re-running the build rebuilds it")
+        raise DamagedFileError(f"{path}: {problem}; {fix}")
 
 
 def _decode_images(row: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

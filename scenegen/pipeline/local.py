@@ -161,8 +161,8 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
 
     t0 = time.perf_counter()
     out = Path(out)
-    # every shard's state, once
-    manifest = manifest_from(out, plan, expected=records.Expected(out, plan, catalog_dir))
+    expected = records.Expected(out, plan, catalog_dir)
+    manifest = manifest_from(out, plan, expected=expected)  # every shard's state, once
     if not dry_run:
         write_manifest(out, manifest)
     states = [e["status"] for e in manifest["shards"]]
@@ -182,7 +182,7 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
         report.seconds = time.perf_counter() - t0
         return report
     try:
-        _run_pool(out, plan, todo, workers, keep_frames, progress, report, manifest)
+        _run_pool(out, plan, todo, workers, keep_frames, progress, report, manifest, expected)
     except Stopped as stop:
         for i in todo:  # a worker killed before it could say so: its record says why
             rec = records.read_record(out, i)
@@ -201,7 +201,8 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
 
 
 def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_frames: bool,
-              progress: bool, report: BuildReport, manifest: dict) -> None:
+              progress: bool, report: BuildReport, manifest: dict,
+              expected) -> None:
     """The shards `todo` in supervised workers; a progress bar fed by each scene's message."""
     from tqdm import tqdm
 
@@ -227,7 +228,6 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_
                         failed=counters["failed"], refresh=False)
         bar.update(1)
 
-    expected = records.Expected(out, plan)
     jobs = [ShardJob(str(out), i, keep_frames) for i in todo]
     results = run_isolated(pool_job, jobs, workers=workers, timeout_s=shard_timeout(cfg),
                            retries=1, describe=lambda k: _last_log_line(out, todo[k]),

@@ -96,7 +96,10 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
         _refuse_if_held(out, "--force")
         if dry_run_catalog is None:
             _clear_shards(out)
-    legacy = _catalog_before(out) if dry_run_catalog is None else None
+    from . import records
+
+    # OUT's catalog as the shards built so far saw it, read before this plan ingests again
+    legacy = records.catalog_state(out) if dry_run_catalog is None else None
     if dry_run_catalog is None:
         out.mkdir(parents=True, exist_ok=True)
     result = prepare(cfg, dry_run_catalog or out, Path(models_dir) if models_dir else None,
@@ -145,9 +148,8 @@ def _refuse_if_held(out: Path, what: str) -> None:
     from ..store import paths
     from . import records
 
-    held = sorted(int(p.stem.split("-")[1]) for p in (out / paths.STATUS).glob("shard-*.lock")
-                  if p.stem.split("-")[-1].isdigit()
-                  and records.is_locked(out, int(p.stem.split("-")[1])))
+    indices = (p.stem.removeprefix("shard-") for p in (out / paths.STATUS).glob("shard-*.lock"))
+    held = sorted(int(i) for i in indices if i.isdigit() and records.is_locked(out, int(i)))
     if held:
         shown = ", ".join(map(str, held[:10])) + (" ..." if len(held) > 10 else "")
         raise BuildError(f"{out}: {what} refused: {len(held)} shard(s) are being built by "
@@ -165,13 +167,6 @@ def _clear_shards(out: Path) -> None:
                  paths.LOGS):
         shutil.rmtree(out / kind, ignore_errors=True)
     (out / paths.MANIFEST).unlink(missing_ok=True)
-
-
-def _catalog_before(out: Path):
-    """OUT's catalog as the shards built so far saw it (before this plan ingests again)."""
-    from . import records
-
-    return records.catalog_state(out)
 
 
 def _migrate_records(out: Path, plan: dict, old_hash: str | None, catalog_before) -> None:

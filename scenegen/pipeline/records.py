@@ -180,7 +180,7 @@ def shard_state_why(out: str | Path, index: int, scene_range: tuple[int, int],
 
 def shards_to_do(out: str | Path, plan: dict) -> list[int]:
     """The shards a build, a resume or `submit --retry-failed` runs: every one that is not
-    complete and not running (missing, partial, failed, corrupt)."""
+    complete and not running (missing, partial, failed, corrupt, stale)."""
     expected = Expected(out, plan)
     return [s["index"] for s in plan["shards"]
             if shard_state(out, s["index"], tuple(s["scenes"]), expected) in TO_DO]

@@ -88,8 +88,7 @@ class _ShardWork:
                                      "crop", "write"), 0.0)
         self.renderer = BlenderRenderer(self.preset, keep_frames=(out / paths.PASSES)
                                         if keep_frames else None)
-        self.used: set[str] = set()  # the models its scenes drew (the catalog stamp)
-        self.draws: dict[str, int] = {}  # model_id -> objects of it drawn
+        self.draws: dict[str, int] = {}  # model_id -> objects of it drawn (the catalog stamp)
         self.crop_rows: list[dict] = []
         self.scene_table: list[dict] = []
         self.frame_rows: list[dict] = []
@@ -102,7 +101,6 @@ class _ShardWork:
         from ..scene.settle import settle_scene
 
         spec = sample_scene(self.cfg, self.recs, self.cfg.dataset.seed, s)
-        self.used.update(o["model_id"] for o in spec["objects"])
         for o in spec["objects"]:
             self.draws[o["model_id"]] = self.draws.get(o["model_id"], 0) + 1
         rows, skipped, render_s, crop_s, thumb = [], 0, 0.0, 0.0, b""
@@ -203,7 +201,7 @@ class _ShardWork:
         fingerprint of every model its scenes drew."""
         import dataclasses
 
-        return CatalogState(dataclasses.asdict(r) for r in self.recs).stamp(self.used)
+        return CatalogState(dataclasses.asdict(r) for r in self.recs).stamp(self.draws)
 
     def write(self, index: int, scene_range: tuple[int, int], stamp: dict) -> dict:
         """The shard's files, each written atomically; returns their sizes and checksums."""

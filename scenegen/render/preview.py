@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import errno
 import math
-import os
 import tempfile
 from pathlib import Path
 
@@ -71,8 +70,8 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".webp", ".tif", ".tiff", ".bmp")
 
 
 def check_preview_args(out: str | Path, size: int, spp: int) -> None:
-    """UsageError before any render: an image name OpenCV writes, a size and samples >= 1,
-    a folder that can be written."""
+    """UsageError before any render: an image name OpenCV writes, a size and samples in
+    range (the CLI checks that the folder can be written)."""
     from ..errors import UsageError
 
     out = Path(out)
@@ -83,15 +82,6 @@ def check_preview_args(out: str | Path, size: int, spp: int) -> None:
         raise UsageError(f"--size {size}: a swatch is 8 to 1024 pixels")
     if not 1 <= spp <= 4096:
         raise UsageError(f"--spp {spp}: 1 to 4096 samples per pixel")
-    folder = out.parent if str(out.parent) else Path(".")
-    probe = folder / f".{out.name}.probe{os.getpid()}"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise UsageError(f"--out {out}: cannot write in {folder} ({exc.strerror or exc}); "
-                         f"give a writable --out") from None
 
 
 def preview_sheet(out: str | Path, size: int = 96, spp: int = 8) -> Path:

@@ -142,9 +142,3 @@ def shard_files_problem(out: str | Path, entry: dict) -> str | None:
     if fresh != cache and problem is None:
         _write_hashed(out, index, fresh)
     return problem
-
-
-def shard_is_complete(out: str | Path, entry: dict, scene_range: tuple[int, int]) -> bool:
-    if entry.get("status") != "complete" or list(entry.get("scenes", [])) != list(scene_range):
-        return False
-    return shard_files_problem(out, entry) is None
