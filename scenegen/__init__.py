@@ -2,14 +2,38 @@
 
 The stages, one package each, data flowing one way as plain values:
 
-    catalog/   CAD files -> normalised models, collision shapes, symmetry   (trimesh, OpenCASCADE)
-    scene/     (seed, index) -> scene spec -> settled on the table            (pybullet in physics)
-    render/    settled spec -> RGB, depth and instance frames                 (bpy)
-    crops/     frames -> crop rows with poses and labels; depth views
-    store/     schema, file layout, codecs, manifest, Parquet                 (pyarrow in parquet)
-    pipeline/  plan, one shard, the local process pool
-    posemath/  rotations, view spheres, symmetry groups, labels              (numpy, scipy)
-    dataset.py the trainer's reader
+    catalog/    CAD files -> normalised models, collision shapes, symmetry  (trimesh, OpenCASCADE)
+    scene/      (seed, index) -> scene spec -> settled on the table
+    crops/      frames -> crop rows with poses and labels; depth views
+    render/     settled spec -> frames and crops: the renderer and one strategy per render.region (bpy)
+    store/      schema, file layout, codecs, manifest, Parquet               (pyarrow in parquet)
+    pipeline/   plan, one shard, the local process pool, schedulers
+    posemath/   rotations, view spheres, symmetry groups, labels             (numpy, scipy)
+    appearance/ the material library as data, below the sampler and the renderer
+    bullet.py   the PyBullet client, below catalog/ (V-HACD) and scene/ (settling)
+    dataset.py  the trainer's reader
+
+`LAYERS` is the import order, lowest floor first: a module imports only from its own package
+and from packages on lower floors (tests/test_layout.py checks every import, lazy ones too).
+crops/ sits below render/ because it takes frames as plain arrays, while a render strategy
+(render/strategy.py) drives the renderer and the cropper together.
 """
 
 __version__ = "0.1.0"
+
+LAYERS = (
+    ("errors",),
+    ("config", "extras", "logs", "stopping", "store", "posemath", "resources"),
+    ("workers", "bullet", "appearance"),
+    ("catalog",),
+    ("scene",),
+    ("crops",),
+    ("render",),
+    ("dataset",),
+    ("qa", "export"),
+    ("pipeline",),
+    ("cli_args",),
+    ("cli_jobs",),
+    ("cli",),
+    ("__main__",),
+)

@@ -17,7 +17,7 @@ PKG = ROOT / "scenegen"
 IMPORT_RULES = {
     "bpy": {"render/blender.py", "render/materials.py"},
     "mathutils": {"render/blender.py"},
-    "pybullet": {"scene/physics.py"},
+    "pybullet": {"bullet.py"},
     "pyarrow": {"store/parquet.py"},
     "matplotlib": {"qa/plots.py"},
 }
@@ -44,9 +44,70 @@ def test_heavy_dependencies_are_imported_only_in_their_module():
     assert not offenders, offenders
 
 
+def _package_imports(path: Path, root: Path = PKG) -> set[str]:
+    """The top-level units of scenegen (a package or a module) that `path` imports, lazy
+    imports inside functions included; its own unit left out."""
+    rel = path.relative_to(root).parts
+    own, pkg = (rel[0] if len(rel) > 1 else rel[0][:-3]), list(rel[:-1])
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = pkg[:len(pkg) - node.level + 1]
+            mod = base + (node.module.split(".") if node.module else [])
+            found |= {mod[0]} if mod else {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("scenegen."):
+            found.add(node.module.split(".")[1])
+        elif isinstance(node, ast.Import):
+            found |= {a.name.split(".")[1] for a in node.names if a.name.startswith("scenegen.")}
+    return found - {own, "__version__", "LAYERS"}
+
+
+def _back_imports(root: Path, layers) -> list[str]:
+    """Every import in the package at `root` that does not run down `layers`."""
+    floor = {u: i for i, units in enumerate(layers) for u in units}
+    back = []
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).parts
+        if rel == ("__init__.py",):
+            continue
+        own = rel[0] if len(rel) > 1 else rel[0][:-3]
+        for dep in sorted(_package_imports(path, root)):
+            if floor.get(own) is None or floor.get(dep, 1 << 30) >= floor[own]:
+                back.append(f"{path.relative_to(root).as_posix()} imports {dep} "
+                            f"(floor {floor.get(dep)}, its own {floor.get(own)})")
+    return back
+
+
+def test_imports_run_down_the_floors_only():
+    """scenegen.LAYERS: a unit imports only units on lower floors; every unit has a floor."""
+    import scenegen
+
+    floor = {u for units in scenegen.LAYERS for u in units}
+    units = {p.name if p.is_dir() else p.stem for p in PKG.iterdir()
+             if (p.is_dir() and (p / "__init__.py").exists())
+             or (p.suffix == ".py" and p.stem != "__init__")}
+    assert units <= floor, f"give these a floor in scenegen.LAYERS: {units - floor}"
+    back = _back_imports(PKG, scenegen.LAYERS)
+    assert not back, back
+
+
+def test_floor_check_sees_a_lazy_back_import(tmp_path):
+    """The check catches an import hidden inside a function, and passes the same import
+    going down."""
+    (tmp_path / "scene").mkdir()
+    (tmp_path / "pipeline").mkdir()
+    (tmp_path / "scene" / "probe.py").write_text(
+        "import numpy\n\ndef f():\n    from ..pipeline import plan\n    return plan\n")
+    (tmp_path / "pipeline" / "probe.py").write_text("from ..scene import probe\n")
+    layers = (("scene",), ("pipeline",))
+    assert _back_imports(tmp_path, layers) == ["scene/probe.py imports pipeline (floor 1, its own 0)"]
+    assert _back_imports(tmp_path, layers[::-1]) == [
+        "pipeline/probe.py imports scene (floor 1, its own 0)"]
+
+
 def test_package_imports_without_blender_pybullet_or_pyarrow():
     code = ("import sys, scenegen, scenegen.cli, scenegen.catalog, scenegen.scene, "
-            "scenegen.crops.rows, scenegen.posemath.labels, scenegen.render.library, "
+            "scenegen.crops.rows, scenegen.posemath.labels, scenegen.appearance.library, "
             "scenegen.render.convert, scenegen.pipeline; "
             "bad = [m for m in ('bpy', 'pybullet', 'pyarrow', 'matplotlib') if m in sys.modules];"
             "print(bad); sys.exit(1 if bad else 0)")

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import trimesh
 
+from scenegen.appearance import library as materials
 from scenegen.config import RenderPreset
 from scenegen.crops import crop, depth_views
 from scenegen.posemath import views
 from scenegen.render import convert
-from scenegen.render import library as materials
 from scenegen.scene import cameras
 
 pytestmark = pytest.mark.blender

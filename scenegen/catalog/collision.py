@@ -1,6 +1,6 @@
 """Collision shapes for PyBullet: the convex hull, or a V-HACD convex decomposition.
 
-V-HACD itself is pybullet's and runs in `scene/physics.py` (pybullet is imported only there).
+V-HACD itself is pybullet's (scenegen.bullet, the only module that imports pybullet).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ def build_collision(mesh: trimesh.Trimesh, out_path: Path, cfg: CatalogConfig) -
     if ratio >= cfg.convex_ratio:
         hull.export(out_path)
         return 1, ""
-    from ..scene.physics import convex_decomposition
+    from ..bullet import convex_decomposition
 
     return convex_decomposition(mesh, out_path, resolution=cfg.vhacd_resolution,
                                 depth=cfg.vhacd_depth, timeout_s=cfg.vhacd_timeout_s)

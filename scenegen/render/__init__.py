@@ -2,7 +2,6 @@
 
     blender.py    the renderer: scene building, cameras, passes (imports bpy)
     materials.py  procedural node graphs for the library (imports bpy)
-    library.py    the material library as data and its seeded jitter (no bpy)
     convert.py    OpenCV <-> Blender camera conventions (no bpy)
     exr.py        reading the pass EXR back (no bpy)
     preview.py    `scenegen materials preview`

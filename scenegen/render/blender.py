@@ -159,8 +159,8 @@ class BlenderRenderer:
 
     def build(self, spec: dict, mesh_paths: dict[str, str | Path]) -> None:
         """Create the table, objects, materials and light of a settled spec."""
+        from ..appearance.library import library
         from . import materials as node_materials
-        from .library import library
 
         bpy = self.bpy
         self.clear()

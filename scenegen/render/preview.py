@@ -17,9 +17,9 @@ import numpy as np
 import trimesh
 
 from .. import catalog
+from ..appearance import library
 from ..config import CatalogConfig, RenderPreset
 from ..scene import cameras
-from . import library
 
 TILE_M = 0.3  # a table-wood swatch
 CELL_M = 0.1  # table space per object material

@@ -4,7 +4,7 @@
     cameras.py  the camera rig and pinhole geometry (OpenCV convention)
     sample.py   (dataset seed, scene index) -> SceneSpec without poses
     settle.py   PyBullet settling and the restart rule
-    physics.py  the PyBullet backend (the only module that imports pybullet)
+    physics.py  stepping the bodies to rest (the client is scenegen.bullet)
 """
 
 from .sample import place, sample_scene

@@ -1,4 +1,4 @@
-"""PyBullet: settling objects on the table, and convex decomposition. Imports pybullet only here.
+"""PyBullet settling: objects dropped on the table until they rest (the client is scenegen.bullet).
 
 The table is a static 1 m x 1 m slab whose top face is z = 0. Each body's collision shape is
 the catalog's OBJ (one convex part per object in the file). The simulation runs in DIRECT mode
@@ -8,13 +8,11 @@ speeds for a continuous window, or until the time limit (the paper's rule).
 
 from __future__ import annotations
 
-import functools
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
+from .. import bullet
 from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
 from ..config import PhysicsConfig
@@ -41,69 +39,10 @@ class SimResult:
     initial_penetrating: list[tuple[int, int]] = field(default_factory=list)
 
 
-def _bullet():
-    with quiet_c_output(stderr=True):
-        import pybullet
-    return pybullet
-
-
-def convex_decomposition(mesh, out_path: Path, resolution: int = 20_000, depth: int = 10,
-                         timeout_s: float = 60.0) -> tuple[int, str]:
-    """V-HACD (pybullet's) of a trimesh mesh into `out_path` (OBJ, one object per part).
-
-    V-HACD's run time varies wildly with the shape (a thin washer took 2 minutes at default
-    settings here), so it runs in a child process with a time limit; past it, or on failure,
-    the convex hull is written instead. Returns (part count, note; "" when all went well).
-    """
-    import subprocess
-    import sys
-
-    out_path = Path(out_path)
-    with tempfile.TemporaryDirectory() as tmp:
-        src = Path(tmp) / "in.obj"
-        mesh.export(src)
-        cmd = [sys.executable, "-m", "scenegen.scene.physics", "vhacd", str(src), str(out_path),
-               str(int(resolution)), str(int(depth))]
-        note = ""
-        try:
-            subprocess.run(cmd, timeout=timeout_s, check=True, capture_output=True)
-        except subprocess.TimeoutExpired:
-            note = f"convex decomposition exceeded {timeout_s:.0f} s: convex hull used"
-        except subprocess.CalledProcessError as exc:
-            note = f"convex decomposition failed ({exc.returncode}): convex hull used"
-    text = out_path.read_text() if out_path.exists() and not note else ""
-    n = sum(1 for line in text.splitlines() if line.startswith("o "))
-    if n == 0:
-        mesh.convex_hull.export(out_path)
-        n, note = 1, note or "convex decomposition produced nothing: convex hull used"
-    return n, note
-
-
-def _vhacd_main(src: str, dst: str, resolution: str, depth: str) -> None:
-    p = _bullet()
-    with quiet_c_output(stderr=True):
-        p.vhacd(src, dst, dst + ".log", resolution=int(resolution), depth=int(depth), pca=1,
-                maxNumVerticesPerCH=32)
-    Path(dst + ".log").unlink(missing_ok=True)
-
-
-class _Client:
-    """PyBullet's functions bound to one physics client: its `physicsClientId` given once
-    (as Kubric's simulator binds it), constants passed through."""
-
-    def __init__(self, p, client: int):
-        self._p, self.id = p, client
-
-    def __getattr__(self, name: str):
-        f = getattr(self._p, name)
-        return functools.partial(f, physicsClientId=self.id) if callable(f) else f
-
-
 def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
              cfg: PhysicsConfig) -> SimResult:
     """Drop bodies from their initial poses and step until rest or the time limit."""
-    p = _bullet()
-    b = _Client(p, p.connect(p.DIRECT))
+    b = bullet.connect()
     try:
         ids = _build_world(b, bodies, positions, quats, cfg)
         initial = _penetrating_pairs(b, ids, cfg.penetration_tolerance_m)[1]
@@ -123,7 +62,7 @@ def simulate(bodies: list[Body], positions: np.ndarray, quats: np.ndarray,
         b.disconnect()
 
 
-def _build_world(b: _Client, bodies: list[Body], positions, quats, cfg: PhysicsConfig
+def _build_world(b: bullet.Client, bodies: list[Body], positions, quats, cfg: PhysicsConfig
                  ) -> list[int]:
     """Gravity, the table slab and every body at its initial pose; returns the body ids."""
     b.setGravity(0, 0, -9.81)
@@ -151,7 +90,7 @@ def _build_world(b: _Client, bodies: list[Body], positions, quats, cfg: PhysicsC
     return ids
 
 
-def _step_to_rest(b: _Client, ids: list[int], cfg: PhysicsConfig) -> tuple[int, bool]:
+def _step_to_rest(b: bullet.Client, ids: list[int], cfg: PhysicsConfig) -> tuple[int, bool]:
     """Step until every body stayed at rest for the window, or the time limit: (steps, hit)."""
     dt = cfg.time_step_s
     max_steps = int(round(cfg.time_limit_s / dt))
@@ -169,7 +108,7 @@ def _step_to_rest(b: _Client, ids: list[int], cfg: PhysicsConfig) -> tuple[int, 
     return steps, calm < window
 
 
-def _model_poses(b: _Client, ids: list[int], bodies: list[Body]) -> tuple[np.ndarray, np.ndarray]:
+def _model_poses(b: bullet.Client, ids: list[int], bodies: list[Body]) -> tuple[np.ndarray, np.ndarray]:
     """(positions (N, 3), quats (N, 4) w, x, y, z) of the model origins: pybullet reports the
     base frame at the inertial frame, so each is moved back by its centre of mass."""
     pos_out, q_out = [], []
@@ -186,7 +125,7 @@ def _model_poses(b: _Client, ids: list[int], bodies: list[Body]) -> tuple[np.nda
     return positions_arr, quats_arr
 
 
-def _penetrating_pairs(b: _Client, ids: list[int], tol: float
+def _penetrating_pairs(b: bullet.Client, ids: list[int], tol: float
                        ) -> tuple[float, list[tuple[int, int]]]:
     """(deepest overlap in metres, pairs overlapping by more than tol) between bodies."""
     deepest, pairs = 0.0, []
@@ -201,7 +140,7 @@ def _penetrating_pairs(b: _Client, ids: list[int], tol: float
     return deepest, pairs
 
 
-def _all_at_rest(b: _Client, ids: list[int], cfg: PhysicsConfig) -> bool:
+def _all_at_rest(b: bullet.Client, ids: list[int], cfg: PhysicsConfig) -> bool:
     for bid in ids:
         lin, ang = b.getBaseVelocity(bid)
         if (lin[0] ** 2 + lin[1] ** 2 + lin[2] ** 2 > cfg.rest_linear_speed_m_s ** 2
@@ -209,11 +148,3 @@ def _all_at_rest(b: _Client, ids: list[int], cfg: PhysicsConfig) -> bool:
             return False
     return True
 
-
-if __name__ == "__main__":
-    import sys
-
-    if len(sys.argv) == 6 and sys.argv[1] == "vhacd":
-        _vhacd_main(*sys.argv[2:])
-    else:
-        sys.exit("usage: python -m scenegen.scene.physics vhacd IN.obj OUT.obj RESOLUTION DEPTH")

@@ -1,6 +1,6 @@
 """The material library as data (no Blender here): `materials/*.json` plus seeded jitter.
 
-The node graphs that realise these entries live in `materials.py` beside this file. The JSON
+The node graphs that realise these entries live in `render/materials.py`. The JSON
 files are read through importlib.resources, so an installed wheel finds them.
 """
 
