@@ -23,6 +23,7 @@ from .cli_args import (
     config_from,
     dataset_config,
     print_estimate,
+    run_options,
 )
 from .config import PRESETS
 from .errors import EXIT_CANNOT_START, EXIT_OK, EXIT_PARTIAL, ScenegenError, UsageError
@@ -399,7 +400,7 @@ def _build(args) -> int:
         return EXIT_OK
     rep = build(cfg, args.out, models_dir=args.models, labels_path=args.labels,
                 workers=args.workers, force=args.force, dry_run=args.dry_run,
-                keep_frames=args.keep_frames, wait=args.wait)
+                run=run_options(args), wait=args.wait)
     what = "planned (dry run)" if args.dry_run else "built"
     stale = (f" ({rep.shards_stale} of them stale: built from another config or catalog)"
              if rep.shards_stale else "")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .config import Config
+from .config import Config, RunOptions
 from .errors import UsageError
 
 
@@ -20,6 +20,18 @@ def config_from(args) -> Config:
         if value is not None:
             cfg.set(key, value, source=f"--{flag.replace('_', '-')}")
     return cfg.validate()
+
+
+def run_options(args, threads: int | None = None) -> RunOptions:
+    """How this command runs its shards (none of it changes the data): `--keep-frames` keeps
+    the pass files in OUT/passes; bars are drawn when stderr is a terminal or a log."""
+    from .store import paths
+
+    if threads is not None and threads < 0:
+        raise UsageError(f"--threads {threads}: must be 0 (automatic) or more")
+    return RunOptions(threads=threads or None,
+                      passes_dir=(Path(args.out) / paths.PASSES
+                                  if getattr(args, "keep_frames", False) else None))
 
 
 def check_workers(args) -> None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import sys
 
-from .cli_args import check_writable, dataset_config, print_estimate
+from .cli_args import check_writable, dataset_config, print_estimate, run_options
 from .errors import EXIT_OK, EXIT_PARTIAL, UsageError
 from .extras import require
 
@@ -44,9 +44,7 @@ def run_shard(args) -> int:
 
     index = args.index if args.index is not None else index_from_env()
     threads = args.threads if args.threads is not None else threads_from_env()
-    if threads is not None and threads < 0:
-        raise UsageError(f"--threads {threads}: must be 0 (automatic) or more")
-    rec = run_planned_shard(args.out, index, threads=threads, keep_frames=args.keep_frames)
+    rec = run_planned_shard(args.out, index, run_options(args, threads))
     if rec["status"] == "complete":
         what = "already complete, skipped" if rec.get("skipped") else f"built in {rec['seconds']} s"
         print(f"shard {index}: {what}; {rec['rows']} samples, {rec.get('scenes_failed', 0)} "

@@ -11,6 +11,7 @@ import dataclasses
 import hashlib
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -433,6 +434,27 @@ class Config:
                                     for n in names)
                     raise ConfigError(f"[{sf.name}] needs {desc}; got {got}")
         return self
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How this run goes, not what it makes: none of it is in the config or its hash. Built
+    once where a run starts (the CLI, a pool worker) and carried whole down to the renderer.
+
+    `threads`: Cycles threads for this process (a scheduler's CPUs per task); None keeps the
+    preset's. `passes_dir`: keep every render's pass EXR there (`--keep-frames`, debugging).
+    `progress_bars`: draw progress bars on the terminal. `on_scene`: called after each scene
+    of a shard with {"samples": crop rows, "failed": 0 or 1} (what feeds the local pool's bar).
+    """
+
+    threads: int | None = None
+    passes_dir: Path | None = None
+    progress_bars: bool = True
+    on_scene: Callable[[dict], None] | None = None
+
+    def preset(self, preset: RenderPreset) -> RenderPreset:
+        """`preset` with this run's threads (a copy; the config's preset is left alone)."""
+        return dataclasses.replace(preset, threads=int(self.threads)) if self.threads else preset
 
 
 def _check(f: dataclasses.Field, value: Any, dotted: str, source: str) -> None:

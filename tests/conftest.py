@@ -6,7 +6,9 @@ from pathlib import Path
 import pytest
 
 from scenegen import catalog
-from scenegen.config import Config
+from scenegen.config import Config, RunOptions
+
+QUIET = RunOptions(progress_bars=False)
 
 
 @pytest.fixture(scope="session")
@@ -71,7 +73,7 @@ def tiny_build(tmp_path_factory):
     cfg = _small_config()
     cfg.dataset.scenes, cfg.dataset.shard_size = 2, 1
     out = root / "out"
-    rep = build(cfg, out, models_dir=models, labels_path=labels, workers=2, progress=False)
+    rep = build(cfg, out, models_dir=models, labels_path=labels, workers=2, run=QUIET)
     assert rep.ok, rep.failures
     return cfg, out, models, labels, rep
 

@@ -9,6 +9,7 @@ import pytest
 import trimesh
 
 from scenegen import dataset
+from scenegen.config import RunOptions
 from scenegen.errors import BuildError
 from scenegen.pipeline import build
 from scenegen.posemath import rotations, views
@@ -17,6 +18,8 @@ from scenegen.store import paths
 from scenegen.store import schema as shards
 from scenegen.store.hashing import sha256_file
 from scenegen.store.manifest import read_manifest
+
+QUIET = RunOptions(progress_bars=False)
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
@@ -113,7 +116,7 @@ def test_deleted_shard_is_rebuilt_alone_and_labels_are_identical(built):
     gone = out / "crops" / paths.shard_name(1)
     old_rows = pq.read_table(gone, columns=["sample_id", "cam_R_m2c", "view_80", "bbox_visib"]).to_pylist()
     gone.unlink()
-    rep = build(cfg, out, models_dir=models, labels_path=man, workers=1, progress=False)
+    rep = build(cfg, out, models_dir=models, labels_path=man, workers=1, run=QUIET)
     assert rep.shards_built == 1 and rep.shards_skipped == 1
     assert keep.stat().st_mtime_ns == keep_mtime
     new_rows = pq.read_table(gone, columns=["sample_id", "cam_R_m2c", "view_80", "bbox_visib"]).to_pylist()
@@ -128,7 +131,7 @@ def test_config_change_is_refused_without_force(built, small_config):
     other.dataset.scenes, other.dataset.shard_size = 2, 1
     other.crops.context_margin = 0.5
     with pytest.raises(BuildError, match="--force"):
-        build(other, out, models_dir=models, labels_path=man, progress=False, dry_run=True)
+        build(other, out, models_dir=models, labels_path=man, run=QUIET, dry_run=True)
     assert json.loads((out / "manifest.json").read_text())["config_hash"] == cfg.hash()
 
 
@@ -344,7 +347,7 @@ def test_a_crop_camera_build_passes_qa_and_its_crops_are_rendered_at_crop_size(
         cfg.dataset.scenes, cfg.dataset.shard_size = 1, 1
         outs[region] = tmp_path / region
         assert build(cfg, outs[region], models_dir=models, labels_path=labels, workers=1,
-                     progress=False).ok
+                     run=QUIET).ok
     a, b = dataset.open(outs["frame"]), dataset.open(outs["crop_cameras"])
     keys = ("sample_id", "crop_box", "crop_K", "bbox_obj", "bbox_visib", "px_count_all",
             "px_count_visib", "view_80")

@@ -47,6 +47,27 @@ def test_an_estimate_is_views_times_the_measured_rates(region):
     assert "not measured with: render.spp=64" in text and "85,000" in text
 
 
+def test_every_region_has_one_strategy_and_the_cost_model_asks_it():
+    """render.region's choices are the strategies' names; output.frames renders whole frames
+    (and is costed per view) whatever the region."""
+    from scenegen.config import RenderPreset
+    from scenegen.render.strategy import STRATEGIES, CropCameras, WholeFrames, strategy_for
+
+    choices = next(f for f in dataclasses.fields(RenderPreset) if f.name == "region")
+    assert set(STRATEGIES) == set(choices.metadata["rule"].choices)
+    cfg = Config()
+    for region, strategy in STRATEGIES.items():
+        cfg.render.region = region
+        assert type(strategy_for(cfg)) is strategy
+    cfg.output.frames = True
+    assert type(strategy_for(cfg)) is WholeFrames
+    table = _table(cfg)
+    assert cost.estimate(cfg, 10, table).core_hours == pytest.approx(10 * 17 * 20.0 / 3600)
+    cfg.output.frames = False
+    assert type(strategy_for(cfg)) is CropCameras and CropCameras.per == "crop"
+    assert cost.estimate(cfg, 10, table).core_hours == pytest.approx(10 * 17 * 8 * 2.5 / 3600)
+
+
 def test_a_preset_not_measured_has_no_estimate():
     cfg = Config()
     assert cost.estimate(cfg, 10, {"machine": "m", "presets": {}}) is None

@@ -14,10 +14,12 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from scenegen import catalog, cli, dataset
-from scenegen.config import Config
+from scenegen.config import Config, RunOptions
 from scenegen.export.bop import SPLIT
 from scenegen.pipeline import build
 from scenegen.posemath import symmetry
+
+QUIET = RunOptions(progress_bars=False)
 
 pytestmark = [pytest.mark.blender, pytest.mark.slow]
 
@@ -44,7 +46,7 @@ def exported(tmp_path_factory, small_config, three_demo_models):
     cfg.dataset.scenes, cfg.dataset.shard_size = 1, 1
     cfg.output.frames = True
     cfg.catalog.scale_policy = "none"  # metric size: the CAD's own millimetres
-    rep = build(cfg, root / "ds", models_dir=models, labels_path=labels, workers=1, progress=False)
+    rep = build(cfg, root / "ds", models_dir=models, labels_path=labels, workers=1, run=QUIET)
     assert rep.ok, rep.failures
     assert cli.main(["export", "bop", str(root / "ds"), str(root / "bop")]) == 0
     return cfg, root / "ds", root / "bop", models

@@ -441,3 +441,20 @@ def test_crop_camera_pixels_outside_the_frame_are_zero_as_a_cut_crop_is_padded()
     assert np.array_equal(c.mask, inside)
     assert (c.rgb[~inside] == 0).all() and (c.depth[~inside] == 0).all()
     assert (c.rgb[inside] == 9).all() and (c.depth[inside] == 0.5).all()
+
+
+def test_run_options_reach_the_renderer(tmp_path):
+    """The run's threads and passes folder (config.RunOptions, built by the CLI) are the
+    renderer's; the preset it was given is left alone."""
+    from scenegen.config import RunOptions
+
+    r = BlenderRenderer(TINY, RunOptions(threads=2, passes_dir=tmp_path / "passes"))
+    try:
+        assert r.scene.render.threads_mode == "FIXED" and r.scene.render.threads == 2
+        assert TINY.threads == 1
+        spec, paths = cube_spec(tmp_path, camera([0.4, -0.3, 0.4]))
+        frame = r.render_scene(spec, paths)[0]
+        kept = sorted(p.name for p in (tmp_path / "passes").iterdir())
+        assert kept == ["test-cam00.exr"] and (frame.instance == 1).any()
+    finally:
+        r.close()

@@ -4,7 +4,7 @@ The rates come from one real `scenegen build` per preset on the bundled demo par
 camera of every scene (`benchmarks/build_cost.py --table`, which writes
 render_jobs/measured_cost.json; docs/PERFORMANCE.md, "What a build costs"). An estimate is
 the planned views (scenes x cameras) times the measured core-seconds per view, or per crop
-for `render.region = "crop_cameras"` (one render call per crop), and the views times the
+when the render strategy renders each crop on its own (render/strategy.py, `per`), and the views times the
 measured crops per view, scaled by the config's mean objects per scene against the mean of
 the scenes measured. Settings that change the cost but that the measurement did not have (another
 resolution, spp, crop size, device) are named, never silently extrapolated.
@@ -16,6 +16,7 @@ import dataclasses
 from dataclasses import dataclass, field
 
 from ..config import Config
+from ..render.strategy import strategy_for
 from ..resources import RENDER_JOBS, read_json
 from .records import TO_DO
 
@@ -77,10 +78,9 @@ def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | 
     objects = _mean_objects(cfg.scene) / m["objects_mean"]
     crops = views * m["crops_per_view"] * objects
     resolved = dataclasses.asdict(cfg.render.resolved())
-    if resolved["region"] == "crop_cameras" and not cfg.output.frames:
-        core_s = crops * m["core_s_per_crop"]
-    else:
-        core_s = views * m["core_s_per_view"]
+    # what the build's render strategy renders once per: a view, or a crop (crop_cameras)
+    per = strategy_for(cfg).per
+    core_s = crops * m["core_s_per_crop"] if per == "crop" else views * m["core_s_per_view"]
     diffs = [f"render.{k}={v} (measured: {m['render'][k]})" for k, v in resolved.items()
              if k != "threads" and k in m["render"] and m["render"][k] != v]
     if cfg.output.frames and not m.get("frames"):

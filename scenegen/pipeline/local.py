@@ -10,13 +10,14 @@ worker logs to OUT/logs/shard-NNNNN.log.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..config import Config
+from ..config import Config, RunOptions
 from ..stopping import Stopped
 from ..store import paths
 from ..store.manifest import write_manifest
@@ -54,13 +55,15 @@ class BuildReport:
 
 def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
           labels_path: str | Path | None = None, workers: int | None = None,
-          force: bool = False, dry_run: bool = False, keep_frames: bool = False,
-          progress: bool = True, wait: bool = False, poll_s: float = 2.0) -> BuildReport:
+          force: bool = False, dry_run: bool = False, run: RunOptions | None = None,
+          wait: bool = False, poll_s: float = 2.0) -> BuildReport:
     """`scenegen build`: `make_plan`, then every shard not complete in a local pool. Shards
     another process is building are left to it (`shards_busy`); with `wait`, the build
-    waits for them and then builds whatever they did not finish."""
+    waits for them and then builds whatever they did not finish. `run`: how the shards run
+    (threads, passes kept, progress bars), carried whole to each worker's renderer."""
     t0 = time.perf_counter()
-    out = Path(out)
+    out, run = Path(out), run or RunOptions()
+    progress = run.progress_bars
     check_device(cfg.render.resolved().device)
     if dry_run:  # the catalog in a temporary folder: nothing in OUT is written or removed
         import tempfile
@@ -76,10 +79,10 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
     plan = make_plan(cfg, out, Path(models_dir) if models_dir else None,
                      Path(labels_path) if labels_path else None, force=force,
                      progress=progress, workers=workers)
-    report = run_local(out, plan, workers=workers, keep_frames=keep_frames, progress=progress)
+    report = run_local(out, plan, workers=workers, run=run)
     while wait and report.shards_busy:
         time.sleep(poll_s)
-        again = run_local(out, plan, workers=workers, keep_frames=keep_frames, progress=progress)
+        again = run_local(out, plan, workers=workers, run=run)
         again.shards_built += report.shards_built
         again.shards_failed += report.shards_failed
         again.scenes_failed += report.scenes_failed
@@ -149,9 +152,8 @@ def check_device(device: str) -> None:
 
 
 def run_local(out: str | Path, plan: dict, workers: int | None = None,
-              indices: list[int] | None = None, keep_frames: bool = False,
-              progress: bool = True, dry_run: bool = False,
-              catalog_dir: Path | None = None) -> BuildReport:
+              indices: list[int] | None = None, run: RunOptions | None = None,
+              dry_run: bool = False, catalog_dir: Path | None = None) -> BuildReport:
     """Run the given shards (default: every one to do) of OUT's plan in supervised local
     processes; manifest.json is rewritten after each shard. On SIGTERM / SIGINT (`Stopped`)
     the workers are stopped, the manifest is written as it stands and Stopped is raised
@@ -182,7 +184,7 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
         report.seconds = time.perf_counter() - t0
         return report
     try:
-        _run_pool(out, plan, todo, workers, keep_frames, progress, report, manifest, expected)
+        _run_pool(out, plan, todo, workers, run or RunOptions(), report, manifest, expected)
     except Stopped as stop:
         for i in todo:  # a worker killed before it could say so: its record says why
             rec = records.read_record(out, i)
@@ -200,9 +202,8 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
     return report
 
 
-def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_frames: bool,
-              progress: bool, report: BuildReport, manifest: dict,
-              expected) -> None:
+def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: RunOptions,
+              report: BuildReport, manifest: dict, expected) -> None:
     """The shards `todo` in supervised workers; a progress bar fed by each scene's message."""
     from tqdm import tqdm
 
@@ -216,7 +217,7 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_
     # 1 x 2 1,324, 2 x 1 1,224: the other process fills the cores during serial phases.
     log.info("%d shards to build on %d workers", len(todo), workers)
     bar = tqdm(total=sum(ranges[i][1] - ranges[i][0] for i in todo), desc="scenes",
-               unit="scene", disable=not progress, dynamic_ncols=True)
+               unit="scene", disable=not run.progress_bars, dynamic_ncols=True)
     started = time.perf_counter()
     counters = {"samples": 0, "failed": 0}
 
@@ -228,7 +229,7 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, keep_
                         failed=counters["failed"], refresh=False)
         bar.update(1)
 
-    jobs = [ShardJob(str(out), i, keep_frames) for i in todo]
+    jobs = [ShardJob(str(out), i, dataclasses.replace(run, on_scene=None)) for i in todo]
     results = run_isolated(pool_job, jobs, workers=workers, timeout_s=shard_timeout(cfg),
                            retries=1, describe=lambda k: _last_log_line(out, todo[k]),
                            max_tasks=1, on_progress=scene_done)

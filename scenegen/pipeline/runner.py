@@ -11,6 +11,7 @@ at once without touching anything.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 import time
@@ -18,6 +19,7 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..config import RunOptions
 from ..errors import UsageError, one_line
 from ..logs import log_to_file
 from ..stopping import Stopped
@@ -79,14 +81,13 @@ def _clear_attempt(out: Path, index: int) -> None:
         paths.shard_path(out, kind, index).unlink(missing_ok=True)
 
 
-def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
-                      keep_frames: bool = False, progress=None) -> dict:
+def run_planned_shard(out: str | Path, index: int, run: RunOptions | None = None) -> dict:
     """Build shard `index` of OUT's plan unless complete; returns its status record.
 
     The record's "status" is "complete" (built now, or "skipped": true when it already was),
     "busy" (another process holds it; nothing done), or "failed" (with "error" and
     "traceback"; the exception is not raised)."""
-    out = Path(out)
+    out, run = Path(out), run or RunOptions()
     plan = read_plan(out)
     n = len(plan["shards"])
     if not 0 <= index < n:
@@ -110,11 +111,10 @@ def run_planned_shard(out: str | Path, index: int, threads: int | None = None,
             t0 = time.perf_counter()
             with log_to_file(paths.log_path(out, index)):
                 log.info("shard %d attempt %d on %s (pid %d), scenes %d..%d, threads %s",
-                         index, attempt, base["host"], base["pid"], *rng, threads or "config")
+                         index, attempt, base["host"], base["pid"], *rng, run.threads or "config")
                 try:
                     _clear_attempt(out, index)
-                    entry = run_shard(out, index, rng, plan_config(plan), keep_frames=keep_frames,
-                                      progress=progress, threads=threads)
+                    entry = run_shard(out, index, rng, plan_config(plan), run)
                 except Stopped as stop:  # SIGTERM / SIGINT: say so, not "running", then stop
                     log.warning("shard %d stopped by %s", index, stop.name)
                     records.write_record(out, index, {
@@ -149,7 +149,7 @@ class ShardJob:
 
     out: str
     index: int
-    keep_frames: bool = False
+    run: RunOptions = RunOptions()  # without on_scene: the worker sets its own
 
 
 def pool_job(job: ShardJob) -> dict:
@@ -158,5 +158,5 @@ def pool_job(job: ShardJob) -> dict:
     from ..workers import report_progress
 
     clean_sys_path()
-    return run_planned_shard(Path(job.out), job.index, keep_frames=job.keep_frames,
-                             progress=report_progress)
+    return run_planned_shard(Path(job.out), job.index,
+                             dataclasses.replace(job.run, on_scene=report_progress))

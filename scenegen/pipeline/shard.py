@@ -7,7 +7,6 @@ complete. Nothing here knows about process pools or schedulers.
 
 from __future__ import annotations
 
-import itertools
 import json
 import logging
 import os
@@ -18,7 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import stopping
-from ..config import Config
+from ..config import Config, RunOptions
+from ..render.strategy import SceneRender
 from ..scene.spec import SceneSpec
 from ..store import paths, schema
 from ..store.built_from import CatalogState
@@ -28,23 +28,21 @@ log = logging.getLogger(__name__)
 
 
 def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
-              keep_frames: bool = False, progress=None, threads: int | None = None) -> dict:
-    """Build one shard; returns its manifest entry (status "complete").
-
-    `threads` sets Cycles' threads for this run only (a scheduler's CPUs per task); it does
-    not change the data, so it is not part of the config or its hash.
-    """
+              run: RunOptions | None = None) -> dict:
+    """Build one shard; returns its manifest entry (status "complete"). `run` (threads,
+    passes kept, the per-scene callback) changes how it runs, never the data."""
     t0 = time.perf_counter()
+    run = run or RunOptions()
     _clear_temporaries(out, index)
-    work = _ShardWork(out, cfg, threads, keep_frames)
+    work = _ShardWork(out, cfg, run)
     log.info("shard %d: scenes %d..%d", index, *scene_range)
     work.stages["setup"] = time.perf_counter() - t0
     try:
         for s in range(*scene_range):
             stopping.check()  # a SIGTERM noted while Blender ran
             n_rows, failed = work.scene(s)
-            if progress is not None:
-                progress({"samples": n_rows, "failed": int(failed)})
+            if run.on_scene is not None:
+                run.on_scene({"samples": n_rows, "failed": int(failed)})
     finally:
         work.close()
     stamp = work.catalog_stamp()
@@ -69,25 +67,22 @@ def _clear_temporaries(out: Path, index: int) -> None:
 
 
 class _ShardWork:
-    """One shard's state: the catalog, one renderer for all its scenes (flat memory), the
-    rows so far, and the seconds spent per stage."""
+    """One shard's state: the catalog, one renderer for all its scenes (flat memory) and the
+    render strategy of its config, the rows so far, and the seconds spent per stage."""
 
-    def __init__(self, out: Path, cfg: Config, threads: int | None, keep_frames: bool):
+    def __init__(self, out: Path, cfg: Config, run: RunOptions):
         from .. import catalog
         from ..render.blender import BlenderRenderer
+        from ..render.strategy import SceneInputs, strategy_for
 
         self.out, self.cfg = out, cfg
         self.recs = [r for r in catalog.read_catalog(out) if r.status == "ok"]
         self.models = {r.model_id: r for r in self.recs}
-        self.mesh_paths = {r.model_id: out / r.mesh_path for r in self.recs}
-        self.meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self.preset = cfg.render.resolved()
-        if threads:
-            self.preset.threads = int(threads)
+        self.inputs = SceneInputs(self.models, {r.model_id: out / r.mesh_path for r in self.recs})
+        self.strategy = strategy_for(cfg)
         self.stages = dict.fromkeys(("setup", "physics", "scene_build", "render", "readback",
                                      "crop", "write"), 0.0)
-        self.renderer = BlenderRenderer(self.preset, keep_frames=(out / paths.PASSES)
-                                        if keep_frames else None)
+        self.renderer = BlenderRenderer(cfg.render.resolved(), run)
         self.draws: dict[str, int] = {}  # model_id -> objects of it drawn (the catalog stamp)
         self.crop_rows: list[dict] = []
         self.scene_table: list[dict] = []
@@ -103,85 +98,29 @@ class _ShardWork:
         spec = sample_scene(self.cfg, self.recs, self.cfg.dataset.seed, s)
         for o in spec["objects"]:
             self.draws[o["model_id"]] = self.draws.get(o["model_id"], 0) + 1
-        rows, skipped, render_s, crop_s, thumb = [], 0, 0.0, 0.0, b""
+        done = SceneRender([], 0, b"", 0.0, 0.0)
         try:
             log.info("scene %s: physics", spec["scene_id"])
             tp = time.perf_counter()
             spec = settle_scene(spec, self.models, self.out, self.cfg)
             self.stages["physics"] += time.perf_counter() - tp
             if spec["status"] == "ok":
-                rows, skipped, render_s, crop_s, thumb = self._render_and_crop(spec)
+                log.info("scene %s: rendering %d cameras (render.region %s)", spec["scene_id"],
+                         len(spec["cameras"]), self.strategy.name)
+                done = self.strategy.render(self.renderer, spec, self.inputs)
+                self.stages["crop"] += done.crop_s
+                self.frame_rows += [frame_row(spec, f, self.cfg.crops.depth_scale_mm)
+                                    for f in done.frames]
         except Exception as exc:
             log.exception("scene %s failed", spec["scene_id"])
             spec["status"], spec["reason"] = "failed", f"{type(exc).__name__}: {exc}"
+        rows = done.rows if spec["status"] == "ok" else []
         if spec["status"] != "ok":
             self.failures.append(f"{spec['scene_id']}: {spec['reason']}")
-            rows = []
         self.crop_rows += rows
-        self.scene_table.append(scene_row(spec, len(rows), skipped, render_s, crop_s, thumb))
+        self.scene_table.append(scene_row(spec, len(rows), done.skipped, done.render_s,
+                                          done.crop_s, done.thumbnail))
         return len(rows), spec["status"] != "ok"
-
-    def _render_and_crop(self, spec: SceneSpec) -> tuple[list[dict], int, float, float, bytes]:
-        import trimesh
-
-        from ..crops.rows import render_regions, scene_rows
-
-        cfg = self.cfg
-        for o in spec["objects"]:
-            if o["model_id"] not in self.meshes:
-                m = trimesh.load(self.mesh_paths[o["model_id"]], process=False)
-                self.meshes[o["model_id"]] = (np.asarray(m.vertices), np.asarray(m.faces))
-        t1 = time.perf_counter()
-        log.info("scene %s: rendering %d cameras", spec["scene_id"], len(spec["cameras"]))
-        if self.preset.region == "crop_cameras" and not cfg.output.frames:
-            return self._render_crop_cameras(spec, t1)
-        whole = self.preset.region != "crops" or cfg.output.frames  # frames kept: every pixel
-        regions = None if whole else render_regions(spec, self.meshes, cfg,
-                                                    self.preset.region_margin_px,
-                                                    self.preset.region_merge_px)
-        frames = self.renderer.render_scene(spec, self.mesh_paths, regions)
-        if cfg.output.frames:
-            self.frame_rows += [frame_row(spec, f, cfg.crops.depth_scale_mm) for f in frames]
-        log.info("scene %s: cropping", spec["scene_id"])
-        t2 = time.perf_counter()
-        rows, skipped = scene_rows(spec, frames, self.models, self.meshes, cfg)
-        thumb = thumbnail(frames[0].rgb) if frames else b""
-        crop_s = time.perf_counter() - t2
-        self.stages["crop"] += crop_s
-        return rows, skipped, t2 - t1, crop_s, thumb
-
-    def _render_crop_cameras(self, spec: SceneSpec, t1: float
-                             ) -> tuple[list[dict], int, float, float, bytes]:
-        """render.region = "crop_cameras": every camera's ids and depth (1 sample) choose the
-        crops, each crop is rendered by its own S x S camera, and camera 0 at half size and
-        8 spp is the thumbnail. Crop seconds are what is left after the render calls."""
-        from ..crops.crop import crop_affine
-        from ..crops.rows import scene_rows
-
-        r, scene_id = self.renderer, spec["scene_id"]
-        before = r.stats["render"] + r.stats["readback"]
-        n = itertools.count()
-        with r.scene_built(spec, self.mesh_paths):
-            with r.ids_only():
-                frames = [r.render_camera(c, tag=f"{scene_id}-ids{c['index']:02d}")
-                          for c in spec["cameras"]]
-            thumb = b""
-            if spec["cameras"]:
-                cam = spec["cameras"][0]
-                W, H = cam["width"] // 2, cam["height"] // 2
-                K = crop_affine(0.0, 0.0, 2.0, 1) @ np.asarray(cam["cam_K"]).reshape(3, 3)
-                with r.samples(8):
-                    small = r.render_camera({**cam, "cam_K": K.ravel().tolist(), "width": W,
-                                             "height": H}, tag=f"{scene_id}-thumb")
-                thumb = thumbnail(small.rgb, half=False)
-            rows, skipped = scene_rows(
-                spec, frames, self.models, self.meshes, self.cfg,
-                render_crop=lambda c: r.render_camera(c, tag=f"{scene_id}-crop{next(n)}"))
-        total = time.perf_counter() - t1
-        render_s = r.stats["render"] + r.stats["readback"] - before
-        crop_s = max(total - render_s, 0.0)
-        self.stages["crop"] += crop_s
-        return rows, skipped, render_s, crop_s, thumb
 
     def close(self) -> None:
         self.renderer.close()
@@ -238,18 +177,6 @@ def frame_row(spec: SceneSpec, frame, depth_scale_mm: float) -> dict:
             "rgb": encode_array(frame.rgb), "depth": encode_depth(frame.depth, depth_scale_mm),
             "depth_scale_mm": depth_scale_mm,
             "instance": encode_array(frame.instance.astype(np.uint16), up=False)}
-
-
-def thumbnail(rgb: np.ndarray, half: bool = True) -> bytes:
-    """A frame at half size, PNG (what the QA report draws boxes on); `half=False`: `rgb`
-    was rendered at half size already."""
-    import cv2
-
-    from ..store.images import encode_png
-
-    small = cv2.resize(rgb, (rgb.shape[1] // 2, rgb.shape[0] // 2),
-                       interpolation=cv2.INTER_AREA) if half else rgb
-    return encode_png(cv2.cvtColor(small, cv2.COLOR_RGB2BGR), level=6)
 
 
 def scene_row(spec: SceneSpec, n_samples: int, skipped: int, render_s: float,

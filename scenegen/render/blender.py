@@ -25,7 +25,7 @@ import numpy as np
 
 from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
-from ..config import RenderPreset
+from ..config import RenderPreset, RunOptions
 from ..logs import quiet_c_output
 from ..stopping import blender_loading, deferred
 from . import convert
@@ -53,16 +53,18 @@ def _bpy():
 
 
 class BlenderRenderer:
-    def __init__(self, preset: RenderPreset, keep_frames: str | Path | None = None,
+    def __init__(self, preset: RenderPreset, run: RunOptions | None = None,
                  normals: bool = False):
-        """`normals`: also read back the world-space shading normal pass (tests, QA).
+        """`run`: this run's threads and where pass files are kept (config.RunOptions);
+        `normals`: also read back the world-space shading normal pass (tests, QA).
 
         Long on purpose: the scene's fixed settings, one bpy call after another in the order
         Blender applies them (engine, device, samples, denoiser, passes, output file)."""
         bpy = _bpy()
         self.bpy = bpy
-        self.preset = preset
-        self.keep_frames = Path(keep_frames) if keep_frames else None
+        run = run or RunOptions()
+        self.preset = preset = run.preset(preset)
+        self.passes_dir = Path(run.passes_dir) if run.passes_dir else None
         self._tmp = Path(tempfile.mkdtemp(prefix="scenegen-render-"))
         self._meshes: dict[str, object] = {}
         bpy.ops.wm.read_factory_settings(use_empty=True)
@@ -325,9 +327,9 @@ class BlenderRenderer:
         if box is not None and rgb.shape[:2] != (box[3] - box[1], box[2] - box[0]):
             raise RuntimeError(f"render window {box}: Cycles wrote {rgb.shape[1]}x{rgb.shape[0]} "
                                f"pixels, expected {box[2] - box[0]}x{box[3] - box[1]}")
-        if self.keep_frames is not None:
-            self.keep_frames.mkdir(parents=True, exist_ok=True)
-            shutil.copy(path, self.keep_frames / f"{tag}.exr")
+        if self.passes_dir is not None:
+            self.passes_dir.mkdir(parents=True, exist_ok=True)
+            shutil.copy(path, self.passes_dir / f"{tag}.exr")
         path.unlink(missing_ok=True)
         self.stats["render"] += t1 - t0
         self.stats["readback"] += time.perf_counter() - t1

@@ -1,0 +1,166 @@
+"""How a scene becomes frames and crops: one strategy per `render.region`.
+
+    frame         every camera rendered whole; crops resampled from the frames
+    crops         only the pixel windows the crops need (render_regions), camera 0 whole
+                  (its frame is the scene thumbnail); crops resampled from the windows
+    crop_cameras  every camera's ids and depth at 1 sample choose the crops; each crop is then
+                  rendered by its own S x S camera through crop_K; camera 0 at half size and
+                  8 spp is the thumbnail
+
+`output.frames` stores every pixel of every camera, so it renders with `frame` whatever the
+region. The pipeline asks `strategy_for(cfg)` and calls `render`; the cost model asks the
+same strategy what one measured rate is per (`per`: a "view" or a "crop"). A new region mode,
+or a renderer on another device, is a new class here and nowhere else.
+
+No Blender at import: the renderer is handed in (render/blender.py's BlenderRenderer).
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+import numpy as np
+
+from ..config import Config
+
+THUMB_SPP = 8  # the crop-camera thumbnail's samples
+
+
+@dataclass
+class SceneRender:
+    """What rendering one scene gave: its crop rows, the whole frames (only when they are
+    stored, output.frames), the thumbnail PNG and the seconds spent."""
+
+    rows: list[dict]
+    skipped: int  # objects in view but not cropped (too small, cut by the frame edge)
+    thumbnail: bytes
+    render_s: float
+    crop_s: float
+    frames: list = field(default_factory=list)
+
+
+@dataclass
+class SceneInputs:
+    """The catalog's side of a scene: model records, mesh files, and the meshes as arrays
+    (vertices, faces; loaded once per model per shard, for projection and visibility)."""
+
+    models: dict
+    mesh_paths: dict
+    meshes: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+    def load(self, spec: dict) -> None:
+        import trimesh
+
+        for o in spec["objects"]:
+            if o["model_id"] not in self.meshes:
+                m = trimesh.load(self.mesh_paths[o["model_id"]], process=False)
+                self.meshes[o["model_id"]] = (np.asarray(m.vertices), np.asarray(m.faces))
+
+
+class Strategy:
+    """One way of turning a settled scene and its cameras into crop rows."""
+
+    name: ClassVar[str]
+    per: ClassVar[str]  # "view" or "crop": what the cost model's measured rate is per
+
+    def __init__(self, cfg: Config):
+        self.cfg = cfg
+        self.preset = cfg.render.resolved()
+
+    def render(self, renderer, spec: dict, inputs: SceneInputs) -> SceneRender:
+        raise NotImplementedError
+
+
+class WholeFrames(Strategy):
+    """`render.region = "frame"` (and any region with output.frames): every pixel."""
+
+    name, per = "frame", "view"
+
+    def regions(self, spec: dict, inputs: SceneInputs) -> dict | None:
+        return None
+
+    def render(self, renderer, spec: dict, inputs: SceneInputs) -> SceneRender:
+        from ..crops.rows import scene_rows
+
+        inputs.load(spec)
+        t1 = time.perf_counter()
+        frames = renderer.render_scene(spec, inputs.mesh_paths, self.regions(spec, inputs))
+        t2 = time.perf_counter()
+        rows, skipped = scene_rows(spec, frames, inputs.models, inputs.meshes, self.cfg)
+        thumb = thumbnail(frames[0].rgb) if frames else b""
+        return SceneRender(rows, skipped, thumb, t2 - t1, time.perf_counter() - t2,
+                           frames if self.cfg.output.frames else [])
+
+
+class CropWindows(WholeFrames):
+    """`render.region = "crops"`: the windows the crops need, camera 0 whole."""
+
+    name, per = "crops", "view"
+
+    def regions(self, spec: dict, inputs: SceneInputs) -> dict | None:
+        from ..crops.rows import render_regions
+
+        return render_regions(spec, inputs.meshes, self.cfg, self.preset.region_margin_px,
+                              self.preset.region_merge_px)
+
+
+class CropCameras(Strategy):
+    """`render.region = "crop_cameras"`: ids first, then one S x S render per crop. Crop
+    seconds are what is left of the scene's time after the render calls."""
+
+    name, per = "crop_cameras", "crop"
+
+    def render(self, renderer, spec: dict, inputs: SceneInputs) -> SceneRender:
+        from ..crops.crop import crop_affine
+        from ..crops.rows import scene_rows
+
+        inputs.load(spec)
+        t1 = time.perf_counter()
+        r, scene_id = renderer, spec["scene_id"]
+        before = r.stats["render"] + r.stats["readback"]
+        n = itertools.count()
+        with r.scene_built(spec, inputs.mesh_paths):
+            with r.ids_only():
+                frames = [r.render_camera(c, tag=f"{scene_id}-ids{c['index']:02d}")
+                          for c in spec["cameras"]]
+            thumb = b""
+            if spec["cameras"]:
+                cam = spec["cameras"][0]
+                W, H = cam["width"] // 2, cam["height"] // 2
+                K = crop_affine(0.0, 0.0, 2.0, 1) @ np.asarray(cam["cam_K"]).reshape(3, 3)
+                with r.samples(THUMB_SPP):
+                    small = r.render_camera({**cam, "cam_K": K.ravel().tolist(), "width": W,
+                                             "height": H}, tag=f"{scene_id}-thumb")
+                thumb = thumbnail(small.rgb, half=False)
+            rows, skipped = scene_rows(
+                spec, frames, inputs.models, inputs.meshes, self.cfg,
+                render_crop=lambda c: r.render_camera(c, tag=f"{scene_id}-crop{next(n)}"))
+        total = time.perf_counter() - t1
+        render_s = r.stats["render"] + r.stats["readback"] - before
+        return SceneRender(rows, skipped, thumb, render_s, max(total - render_s, 0.0))
+
+
+STRATEGIES: dict[str, type[Strategy]] = {s.name: s for s in (WholeFrames, CropWindows,
+                                                              CropCameras)}
+
+
+def strategy_for(cfg: Config) -> Strategy:
+    """The strategy `cfg` renders with: render.region as its preset resolves it, `frame`
+    when output.frames stores whole frames."""
+    region = "frame" if cfg.output.frames else cfg.render.resolved().region
+    return STRATEGIES[region](cfg)
+
+
+def thumbnail(rgb: np.ndarray, half: bool = True) -> bytes:
+    """A frame at half size, PNG (what the QA report draws boxes on); `half=False`: `rgb`
+    was rendered at half size already."""
+    import cv2
+
+    from ..store.images import encode_png
+
+    small = cv2.resize(rgb, (rgb.shape[1] // 2, rgb.shape[0] // 2),
+                       interpolation=cv2.INTER_AREA) if half else rgb
+    return encode_png(cv2.cvtColor(small, cv2.COLOR_RGB2BGR), level=6)
