@@ -16,7 +16,7 @@ def main(argv=None) -> dict:
     n = len(ds)
     import pyarrow.parquet as pq
 
-    first = pq.read_table(ds._shards[0], columns=["rgb"]).column(0)[0].as_py()[:4]
+    first = pq.read_table(ds.shard_paths[0], columns=["rgb"]).column(0)[0].as_py()[:4]
     figures0 = {"codec": "SGA1 (schema >= 2)" if first == b"SGA1" else "PNG (schema 1)"}
     for i in range(min(n, 64)):
         ds[i]  # warm the shard cache

@@ -147,3 +147,25 @@ def test_bop_round_trip(orders):
     assert symmetry.from_bop(info) == symmetry.normalize_orders(orders)
     for flat in info.get("symmetries_discrete", []):
         assert len(flat) == 16 and flat[3] == flat[7] == flat[11] == 0.0
+
+
+@pytest.mark.parametrize("orders", symmetry.valid_triples() + [(2, 2, 6), (2, 1, 3), (1, 1, 5)])
+def test_qa_label_math_agrees_with_the_writer_on_random_poses(orders):
+    """QA's matrix-and-closure code (qa/label_math.py) and the writer's quaternion code
+    (posemath.labels, rotations.allocentric) are two implementations of one definition."""
+    from scenegen.qa import label_math
+
+    rng = np.random.default_rng(7)
+    R = rotations.random_rotations(rng, 40)
+    t = np.column_stack([rng.uniform(-0.3, 0.3, (40, 2)), rng.uniform(0.3, 1.0, 40)])
+    assert np.allclose(label_math.allocentric_matrix(R, t), rotations.allocentric(R, t), atol=1e-9)
+    q = rotations.matrix_to_quat(R)
+    assert np.allclose(label_math.quat_matrix(q), R, atol=1e-12)
+    mine = [0 if math.isinf(o) else int(o) for o in orders]
+    finite, axis = label_math.group(mine)
+    if axis is None:  # with an axis QA keeps the rotations about it too (redundant, harmless)
+        assert len(finite) == len(symmetry.group(orders).discrete)
+    V = label_math.quat_matrix(views.view_quats(80))
+    ours = label_math.view_distances_deg(R, V, mine)
+    theirs = labels.view_labels(q, symmetry.group(orders), 80)["dist_deg"]
+    assert np.abs(ours - theirs).max() < 1e-3

@@ -110,6 +110,25 @@ def test_wrong_view_label_fails_the_recomputed_labels_check(dataset_dir, tmp_pat
     assert not ok and "view labels are the nearest views (recomputed)" in failed(doc)
 
 
+def test_a_labeller_that_forgets_the_ray_correction_fails_qa(dataset_dir, tmp_path):
+    """quat_allo written as the egocentric rotation, view labels computed from it (so they
+    agree with the stored quat_allo): only recomputing quat_allo from the pose catches it."""
+    from scenegen.posemath import labels, symmetry
+
+    def egocentric(t):
+        ego = t.column("quat_m2c").to_pylist()
+        orders = t.column("sym_orders").to_pylist()
+        t = set_column(t, "quat_allo", lambda col: ego)
+        for n in (80, 168):
+            lab = [int(labels.view_labels(np.asarray([q]), symmetry.group(o), n)["nearest"][0])
+                   for q, o in zip(ego, orders)]
+            t = set_column(t, f"view_{n}", lambda col, lab=lab: lab)
+        return t
+    _, doc, ok = run_qa(corrupted(dataset_dir, tmp_path / "d", egocentric))
+    assert not ok
+    assert failed(doc) == {"quat_allo is the stored pose's allocentric rotation (recomputed)"}
+
+
 def test_duplicated_row_fails_the_duplicate_check(dataset_dir, tmp_path):
     def dup(t):
         return pa.concat_tables([t, t.slice(0, 1)])

@@ -1,9 +1,12 @@
 """Integrity checks of a built dataset: each a pass / fail with the offending sample ids.
 
 The geometry checks (the pose reprojected onto the visible mask, depth against the pose, the
-view labels recomputed) are the same functions the end-to-end test uses. They reproject with
-QA's own raster (`silhouette`, pixel-centre triangles on top of posemath's projection), not
-the cropper's, so a bug in the cropper's silhouette cannot pass its own check. Cheap checks
+allocentric rotation and the view labels recomputed) are the same functions the end-to-end
+test uses. They are QA's own code, not the writer's: the silhouette is QA's raster
+(pixel-centre triangles on top of posemath's projection), and quat_allo and the view labels
+are recomputed from the stored pose with qa/label_math.py (rotation matrices and its own
+group closure, where the writer uses quaternions), so a bug in the cropper or the labeller
+cannot pass its own check. Cheap checks
 run over every row from the label columns alone; the expensive ones (image decoding,
 reprojection) over a seeded sample whose size is recorded.
 """
@@ -16,9 +19,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..posemath import labels, symmetry, views
 from ..posemath.projection import project
 from ..posemath.rotations import quat_to_matrix
+from . import label_math
 
 MAX_IDS = 20  # offending sample ids listed per check
 
@@ -88,11 +91,25 @@ def reprojection(sample: dict, vertices: np.ndarray, faces: np.ndarray) -> dict:
                 sil.astype(np.uint8), kernel).astype(bool) & ~m).sum())}
 
 
-def recompute_view_labels(quat_allo: np.ndarray, orders) -> dict[int, np.ndarray]:
-    """Symmetry-aware d_rot (degrees) of allocentric quaternions (B, 4) to every view of the
-    80- and 168-view spheres: {n: (B, n)}; a stored label is right when it is a minimum."""
-    g = symmetry.group(orders)
-    return {n: labels.view_labels(np.asarray(quat_allo), g, n)["dist_deg"] for n in views.SUPPORTED}
+def recompute_view_labels(quat_allo: np.ndarray, orders, spheres: dict[int, np.ndarray]
+                          ) -> dict[int, np.ndarray]:
+    """Symmetry-aware distances (degrees) of allocentric quaternions (B, 4) to every view of
+    each sphere {n: (n, 4) view quaternions}, with QA's own group code (qa/label_math.py):
+    {n: (B, n)}; a stored label is right when it is a minimum."""
+    R = label_math.quat_matrix(quat_allo)
+    return {n: label_math.view_distances_deg(R, label_math.quat_matrix(q), orders)
+            for n, q in spheres.items()}
+
+
+def view_spheres(root: Path) -> dict[int, np.ndarray]:
+    """The dataset's view spheres (views.parquet, what the trainer reads): {n: (n, 4)}."""
+    from ..store import parquet, paths
+
+    out: dict[int, list] = {}
+    for r in sorted(parquet.read(Path(root) / paths.VIEWS),
+                    key=lambda r: (r["n_views"], r["view_index"])):
+        out.setdefault(int(r["n_views"]), []).append(r["quat_m2c"])
+    return {n: np.asarray(q, dtype=np.float64) for n, q in out.items()}
 
 
 # ---- the dataset -----------------------------------------------------------------------------
@@ -157,26 +174,44 @@ def _label_checks(ds, cols: dict) -> list[Check]:
         bad_rot = [ids[i] for i in np.nonzero(~(ortho & det & qm))[0]]
     checks.append(_check("rotations orthonormal, quaternions match", bad_rot, n,
                          "rotations valid"))
-    # view labels recomputed from quat_allo and the model's symmetry
-    bad_view = []
-    qa = np.asarray(cols["quat_allo"], dtype=np.float64).reshape(-1, 4)
-    by_group: dict[tuple, list[int]] = {}
-    for i, o in enumerate(np.asarray(cols["sym_orders"]).reshape(-1, 3).tolist()):
-        by_group.setdefault(tuple(o), []).append(i)
-    for o, idx in by_group.items():
-        dist = recompute_view_labels(qa[idx], o)
-        for nv in views.SUPPORTED:
-            stored = np.asarray(cols[f"view_{nv}"])[idx]
-            d = dist[nv]
-            wrong = d[np.arange(len(idx)), stored] > d.min(axis=1) + 1e-3  # must be a nearest
-            bad_view += [ids[idx[k]] for k in np.nonzero(wrong)[0]]
-    checks.append(_check("view labels are the nearest views (recomputed)", sorted(set(bad_view)),
-                         n, "labels recomputed equal"))
+    checks += _allocentric_and_view_checks(ds, cols)
     used = sorted(set(cols["model_id"]))
     missing = [m for m in used if not paths.depth_view_path(ds.root, m).exists()]
     checks.append(Check("every model used has depth views", not missing,
                         f"{len(used) - len(missing)} of {len(used)} models", len(used), missing))
     return checks
+
+
+def _allocentric_and_view_checks(ds, cols: dict, chunk: int = 4096) -> list[Check]:
+    """quat_allo recomputed from the stored pose (cam_R_m2c, cam_t_m2c), and view_80 /
+    view_168 recomputed from it: nearest views of the dataset's spheres under the model's
+    symmetry. Both with QA's own code (qa/label_math.py), not the writer's."""
+    ids = cols["sample_id"]
+    n = len(ids)
+    R = np.asarray(cols["cam_R_m2c"], dtype=np.float64).reshape(-1, 3, 3)
+    t = np.asarray(cols["cam_t_m2c"], dtype=np.float64).reshape(-1, 3)
+    q = np.asarray(cols["quat_allo"], dtype=np.float64).reshape(-1, 4)
+    bad_allo = []
+    if n:
+        err = np.abs(label_math.allocentric_matrix(R, t) - label_math.quat_matrix(q)).max(axis=(1, 2))
+        bad_allo = [ids[i] for i in np.nonzero(~(err < 1e-5))[0]]
+    spheres = view_spheres(ds.root)
+    by_group: dict[tuple, list[int]] = {}
+    for i, o in enumerate(np.asarray(cols["sym_orders"]).reshape(-1, 3).tolist()):
+        by_group.setdefault(tuple(int(x) for x in o), []).append(i)
+    bad_view = []
+    for o, rows in by_group.items():
+        for c in range(0, len(rows), chunk):
+            idx = rows[c:c + chunk]
+            dist = recompute_view_labels(q[idx], o, spheres)
+            for nv, d in dist.items():
+                stored = np.asarray(cols[f"view_{nv}"])[idx]
+                wrong = d[np.arange(len(idx)), stored] > d.min(axis=1) + 1e-3  # a nearest one
+                bad_view += [ids[idx[k]] for k in np.nonzero(wrong)[0]]
+    return [_check("quat_allo is the stored pose's allocentric rotation (recomputed)", bad_allo,
+                   n, "rotations recomputed equal"),
+            _check("view labels are the nearest views (recomputed)", sorted(set(bad_view)), n,
+                   "labels recomputed equal")]
 
 
 def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[Check], dict]:
@@ -229,11 +264,12 @@ def _label_columns(ds) -> dict:
     """The label columns of every complete shard, concatenated (no image decoded)."""
     from ..store import parquet
 
-    want = ["sample_id", "model_id", "cam_R_m2c", "quat_m2c", "quat_allo", "sym_orders",
+    want = ["sample_id", "model_id", "cam_R_m2c", "cam_t_m2c", "quat_m2c", "quat_allo",
+            "sym_orders",
             "view_80", "view_168", "visib_fract", "crop_box", "camera_kind", "px_count_visib",
             "material_id", "table_material_id"]
     out: dict[str, list] = {k: [] for k in want}
-    for path in ds._shards:
+    for path in ds.shard_paths:
         try:
             t = parquet.read_table(path, columns=want)
         except Exception:

@@ -1,0 +1,65 @@
+"""Decoding rows: the encoded image columns to arrays, one row or a shard's rows at once."""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+from ..store.images import decode_arrays, decode_depth, decode_mask, decode_rgb
+from ..store.schema import IMAGE_COLUMNS, LABEL_FIELDS
+
+ARRAYS = {"cam_K": (3, 3), "crop_K": (3, 3), "cam_R_m2c": (3, 3), "cam_R_w2c": (3, 3)}
+
+
+def decode(row: dict) -> dict:
+    """One raw row decoded: images as arrays, pose and intrinsics as matrices."""
+    out = {k: row[k] for k in LABEL_FIELDS if k in row}
+    out["rgb"] = decode_rgb(row["rgb"])
+    out["mask"] = decode_mask(row["mask_visib"])
+    out["depth"] = decode_depth(row["depth"], row["depth_scale_mm"])
+    for k, shape in ARRAYS.items():
+        out[k] = np.asarray(row[k], dtype=np.float64).reshape(shape)
+    return out
+
+
+def decode_columns(cols: dict, rows: np.ndarray, threads: int = 0, raw_depth: bool = False
+                   ) -> dict:
+    """Rows `rows` of one shard's cached columns, stacked and decoded (see Dataset.batch)."""
+    out: dict = {}
+    enc = {name: cols[name] for name in IMAGE_COLUMNS}
+    if all(isinstance(c, np.ndarray) for c in enc.values()):  # schema 2: fixed-size arrays
+        out["rgb"] = decode_arrays(enc["rgb"][rows], inplace=True)
+        out["mask"] = decode_arrays(enc["mask_visib"][rows], inplace=True)
+        depth = decode_arrays(enc["depth"][rows], inplace=True)
+        if raw_depth:
+            out["depth"] = np.ascontiguousarray(depth)
+        else:
+            scale = (np.asarray(cols["depth_scale_mm"][rows], np.float64) / 1000.0).astype(np.float32)
+            depth = depth.astype(np.float32)
+            depth *= scale[:, None, None]
+            out["depth"] = depth
+    else:
+        raw = [{n: enc[n][r] for n in IMAGE_COLUMNS} | {"depth_scale_mm": cols["depth_scale_mm"][r]}
+               for r in rows]
+        if threads > 0:
+            with ThreadPoolExecutor(threads) as pool:
+                images = list(pool.map(decode_images, raw))
+        else:
+            images = [decode_images(r) for r in raw]
+        for j, key in enumerate(("rgb", "mask", "depth")):
+            out[key] = np.stack([im[j] for im in images])
+        if raw_depth:  # back to the stored integers, as schema 2 gives them
+            mm = np.asarray(cols["depth_scale_mm"][rows], np.float64)[:, None, None]
+            out["depth"] = np.rint(out["depth"] * 1000.0 / mm).astype(np.uint16)
+    for key in LABEL_FIELDS:
+        col = cols[key]
+        out[key] = col[rows] if isinstance(col, np.ndarray) else [col[r] for r in rows]
+    for key, shape in ARRAYS.items():
+        out[key] = np.asarray(out[key], dtype=np.float64).reshape((-1,) + shape)
+    return out
+
+
+def decode_images(row: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return (decode_rgb(row["rgb"]), decode_mask(row["mask_visib"]),
+            decode_depth(row["depth"], row["depth_scale_mm"]))

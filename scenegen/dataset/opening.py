@@ -1,0 +1,144 @@
+"""Opening a dataset's shards: which complete shards of the manifest are served, each once
+its footer says it is what the manifest lists, and every byte checked against its digest
+before a row of it is served (once per process)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DamagedFileError, StaleShardError
+from ..store import parquet, paths
+from ..store.built_from import CatalogState
+from ..store.images import is_array
+from ..store.manifest import file_problem
+from ..store.schema import CROP_COLUMNS, IMAGE_COLUMNS, SCHEMA_VERSION
+
+
+@dataclass
+class OpenedShards:
+    """The crop shards a dataset serves, in index order, with the digest each was opened
+    with and its rows' model ids; the ones left out, stale or unreadable (on_error="skip")."""
+
+    paths: list[Path] = field(default_factory=list)
+    digests: list[dict] = field(default_factory=list)  # {"bytes", "sha256"} per shard
+    model_ids: list[list[str]] = field(default_factory=list)
+    unreadable: list[Path] = field(default_factory=list)
+    stale: list[Path] = field(default_factory=list)
+
+
+def open_shards(root: Path, manifest: dict, models: dict, on_error: str = "raise",
+                verify: bool = False) -> OpenedShards:
+    """Every complete shard of the manifest that `_open_shard` accepts (`verify`: and whose
+    bytes hash to the manifest's sha256 now)."""
+    catalog = CatalogState(models.values())
+    out = OpenedShards()
+    for e in sorted(manifest["shards"], key=lambda e: e["index"]):
+        if e.get("status") != "complete":
+            continue
+        path = paths.shard_path(root, paths.CROPS, e["index"])
+        want = e.get("files", {}).get(paths.CROPS, {})
+        if verify:
+            verify_file(path, want)
+        try:
+            mids = _open_shard(path, e, manifest, catalog, models)
+        except StaleShardError:
+            if on_error != "skip":
+                raise
+            out.stale.append(path)
+            continue
+        except Exception:
+            if on_error != "skip":
+                raise
+            out.unreadable.append(path)
+            continue
+        out.paths.append(path)
+        out.digests.append(want)
+        out.model_ids.append(mids)
+    return out
+
+
+_FIXED = {n: int(t[t.rindex("[") + 1:-1]) for n, t, _ in CROP_COLUMNS if t.endswith("]")}
+_NAMES = [n for n, _, _ in CROP_COLUMNS]
+
+
+def _open_shard(path: Path, entry: dict, manifest: dict, catalog: CatalogState,
+                models: dict) -> list[str]:
+    """A complete shard's model ids, once its footer says it is what the manifest lists:
+    the schema's columns, the recorded row count, built with the dataset's config and from
+    its catalog (StaleShardError otherwise), and ids the catalog holds."""
+    info = parquet.file_info(path)
+    meta = info["metadata"]
+    version = str(meta.get("schema_version", SCHEMA_VERSION))
+    if version == SCHEMA_VERSION and info["columns"] != _NAMES:
+        raise DamagedFileError(f"{path}: its columns are not schema {SCHEMA_VERSION}'s (a "
+                               f"damaged footer?); re-running the build rebuilds it")
+    built_with = {manifest.get("config_hash"), entry.get("file_config_hash")}
+    if meta.get("config_hash") not in built_with:
+        raise StaleShardError(f"{path}: built with config {meta.get('config_hash')}, the "
+                              f"dataset's is {manifest.get('config_hash')}; re-run the build "
+                              f"command, which rebuilds it")
+    why = catalog.stale_why(meta.get("catalog"))
+    if why is not None:
+        raise StaleShardError(f"{path}: {why}; re-run the build command, which rebuilds it")
+    if "rows" in entry and info["rows"] != entry["rows"]:
+        raise DamagedFileError(f"{path}: {info['rows']} rows, the manifest says "
+                               f"{entry['rows']}; re-running the build rebuilds it")
+    mids = parquet.read_table(path, columns=["model_id"]).column(0).to_pylist()
+    unknown = {m for m in mids if m not in models}
+    if unknown:
+        raise StaleShardError(f"{path}: its rows name {len(unknown)} model(s) the catalog "
+                              f"(models.parquet) does not hold ({sorted(unknown)[0]}); re-run "
+                              f"the build command, which rebuilds it")
+    return mids
+
+
+def validate_columns(path: Path, cols: dict) -> None:
+    """Decoded shard columns against the schema (the column set was checked when the shard
+    was opened; older schemas lack some columns): fixed-length lists of their length in
+    every row, every image of one column with the same array header (DamagedFileError
+    naming the column otherwise)."""
+    for name in IMAGE_COLUMNS:
+        if name not in cols:
+            raise DamagedFileError(f"{path}: column {name} is missing (a damaged footer?); "
+                                   f"re-running the build rebuilds it")
+    for name, n in _FIXED.items():
+        if name not in cols:
+            continue
+        col = cols[name]
+        if not (isinstance(col, np.ndarray) and col.ndim == 2 and col.shape[1] == n):
+            raise DamagedFileError(f"{path}: column {name} has rows of other lengths than {n}; "
+                                   f"re-running the build rebuilds it")
+    for name in IMAGE_COLUMNS:
+        col = cols[name]
+        if isinstance(col, np.ndarray) and len(col) and is_array(col[0]):
+            if not (col[:, :16] == col[0, :16]).all():
+                raise DamagedFileError(f"{path}: column {name} holds images of other "
+                                       f"headers; re-running the build rebuilds it")
+
+
+def validate_row(path: Path, row: dict) -> None:
+    """One row read on its own (`rows_sampled`) against the schema, as validate_columns."""
+    for name in IMAGE_COLUMNS:
+        if name not in row:
+            raise DamagedFileError(f"{path}: column {name} is missing; re-running the build "
+                                   f"rebuilds it")
+    for name, n in _FIXED.items():
+        if name in row and (row[name] is None or len(row[name]) != n):
+            raise DamagedFileError(f"{path}: a row's {name} does not have {n} values; "
+                                   f"re-running the build rebuilds it")
+
+
+def verify_file(path: Path, want: dict, fix: str = "re-running the build rebuilds it") -> None:
+    """Every byte of a crop shard against the manifest's record of it (`fix`: what the
+    error says to do)."""
+    if want.get("sha256") is None:
+        raise DamagedFileError(f"{path}: the manifest records no checksum for it; run "
+                               f"`scenegen finalize` on the dataset first")
+    problem, _ = file_problem(path, want)
+    if problem is not None:
+        raise DamagedFileError(f"{path}: {problem}; {fix}")
+
+

@@ -1,0 +1,236 @@
+"""The trainer's reader: a built dataset as indexable samples (no torch dependency).
+
+Four steps, one module each: opening.py (which shards are served, each checked), indexing.py
+(splits and the (shard, row) index), decoding.py (encoded columns to arrays), and this
+module's `Dataset`, which caches decoded shards and batches rows across them.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from ..store import parquet, paths
+from ..store.images import decode_unit_depth
+from ..store.manifest import read_manifest
+from ..store.schema import IMAGE_COLUMNS, LABEL_FIELDS
+from . import decoding, indexing
+from .opening import open_shards, validate_columns, validate_row, verify_file
+
+
+class Dataset:
+    def __init__(self, root: str | Path, split: str | None = None,
+                 split_file: str | Path | None = None, split_seed: int = 0,
+                 cache_shards: int = 4, on_error: str = "raise", verify: bool = False):
+        """`on_error="skip"` leaves out shard files that cannot be read (listed in
+        `unreadable`) or were built from another config or catalog (`stale`) instead of
+        raising: what the QA report uses on a damaged dataset. `verify`: hash every crop
+        shard and compare it with the sha256 the manifest records (DamagedFileError on a
+        mismatch); without it, every page read is still checked against its own CRC, and
+        each shard's whole file against its digest before its first row is served."""
+        self.root = Path(root)
+        manifest = read_manifest(self.root)
+        if manifest is None:
+            raise FileNotFoundError(f"{self.root}: no manifest.json; is this a scenegen build "
+                                    f"output? (scenegen build --out {self.root})")
+        self.manifest = manifest
+        self.models = {r["model_id"]: r for r in parquet.read(self.root / paths.MODELS)}
+        self.split_of = indexing.read_splits(split_file, self.models, split_seed)
+        opened = open_shards(self.root, manifest, self.models, on_error, verify)
+        self._shards, self._digests = opened.paths, opened.digests
+        self.unreadable, self.stale = opened.unreadable, opened.stale
+        self._index = indexing.build_index(opened.model_ids, self.split_of, split)
+        self._cache_size = cache_shards
+        self._fresh_caches()
+
+    @property
+    def shard_paths(self) -> list[Path]:
+        """The crop shard files this dataset serves, in index order (QA reads their label
+        columns)."""
+        return list(self._shards)
+
+    def _fresh_caches(self) -> None:
+        """Per-process state: decoded shard columns, depth views, the lock guarding them, and
+        the shards whose bytes this process has checked against the digests of `open`."""
+        self._cache: OrderedDict[int, dict] = OrderedDict()
+        self._depth_views: dict[tuple[str, int], dict] = {}
+        self._lock = threading.Lock()
+        self._checked: set[int] = set()
+
+    def __getstate__(self) -> dict:
+        """Paths, the index and the shards' digests only: a DataLoader with spawned workers
+        pickles the dataset (no open handles or locks travel; each process rebuilds its
+        caches lazily, and checks each shard's bytes against the digests the dataset was
+        opened with before it serves a row of it: a file replaced since is refused)."""
+        state = self.__dict__.copy()
+        for k in ("_cache", "_depth_views", "_lock", "_checked"):
+            state.pop(k, None)
+        return state
+
+    def _check_once(self, k: int) -> None:
+        """Shard k's bytes against the digest it was opened with, once per process (the
+        whole-file sha256: page CRCs do not cover page headers or the footer)."""
+        if k in self._checked:
+            return
+        verify_file(self._shards[k], self._digests[k],
+                     fix="or it was replaced since this dataset was opened: nothing of it is "
+                         "served (open the dataset again; re-running the build rebuilds a "
+                         "damaged shard)")
+        self._checked.add(k)
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._fresh_caches()
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def _shard(self, k: int) -> dict:
+        with self._lock:
+            if k in self._cache:
+                self._cache.move_to_end(k)
+                return self._cache[k]
+            self._check_once(k)
+            cols = parquet.columns(self._shards[k])
+            validate_columns(self._shards[k], cols)
+            self._cache[k] = cols
+            if len(self._cache) > self._cache_size:
+                self._cache.popitem(last=False)
+            return cols
+
+    def row(self, i: int) -> dict:
+        """The raw row (encoded images as bytes) of sample i."""
+        row = self._raw(i)
+        for name in IMAGE_COLUMNS:
+            if isinstance(row.get(name), np.ndarray):
+                row[name] = row[name].tobytes()
+        return row
+
+    def _raw(self, i: int) -> dict:
+        """The row as cached: fixed-size encoded images are uint8 rows of the shard's buffer."""
+        k, r = self._index[i]
+        cols = self._shard(int(k))
+        return {name: col[r] for name, col in cols.items()}
+
+    def __getitem__(self, i: int) -> dict:
+        if i < 0:
+            i += len(self)
+        if not 0 <= i < len(self):
+            raise IndexError(i)
+        return self.decode(self._raw(i))
+
+    decode = staticmethod(decoding.decode)
+
+    def rows_sampled(self, indices) -> list[dict]:
+        """Raw rows of samples `indices`, reading only the row groups that hold them (cheap
+        random access on a large dataset: no whole shard is loaded)."""
+        by_shard: dict[int, list[tuple[int, int]]] = {}
+        for pos, i in enumerate(indices):
+            k, r = self._index[int(i)]
+            by_shard.setdefault(int(k), []).append((pos, int(r)))
+        out: list[dict | None] = [None] * len(indices)
+        for k, items in by_shard.items():
+            with self._lock:
+                self._check_once(k)
+            rows = parquet.read_rows(self._shards[k], [r for _, r in items])
+            for row in rows:
+                validate_row(self._shards[k], row)
+            for (pos, _), row in zip(items, rows):
+                out[pos] = row
+        return out
+
+    def batch(self, indices, threads: int = 0, raw_depth: bool = False) -> dict[str, np.ndarray]:
+        """Samples `indices` stacked: rgb (B, S, S, 3) uint8, mask (B, S, S) bool, depth
+        (B, S, S) float32 metres, and every label column as an array (B, ...) or a list of
+        strings. Columns are taken from each shard's cache in one pass per shard: schema-2
+        images decode as whole arrays (one vectorised filter per column); schema-1 PNGs
+        decode per row, on `threads` threads if > 0 (PNG decoding releases the GIL).
+        `raw_depth`: depth stays uint16 (mm = value * depth_scale_mm, the label column), half
+        the bytes of float32, for a trainer that converts on the GPU."""
+        idx = np.asarray(indices, dtype=np.int64).ravel()
+        if len(idx) and (idx.min() < -len(self) or idx.max() >= len(self)):
+            raise IndexError(f"batch index out of range for {len(self)} samples")
+        idx = np.where(idx < 0, idx + len(self), idx)
+        if not len(idx):
+            return {"rgb": np.zeros((0,), np.uint8), "mask": np.zeros((0,), bool),
+                    "depth": np.zeros((0,), np.float32), **{k: [] for k in LABEL_FIELDS}}
+        loc = self._index[idx]
+        shards = np.unique(loc[:, 0])
+        if len(shards) == 1:  # no reordering needed
+            return decoding.decode_columns(self._shard(int(shards[0])), loc[:, 1], threads,
+                                            raw_depth)
+        out: dict = {}
+        for k in shards:
+            sel = np.nonzero(loc[:, 0] == k)[0]
+            part = decoding.decode_columns(self._shard(int(k)), loc[sel, 1], threads, raw_depth)
+            for key, v in part.items():
+                if key not in out:
+                    out[key] = ([None] * len(idx) if isinstance(v, list)
+                                else np.empty((len(idx),) + v.shape[1:], v.dtype))
+                if isinstance(v, list):
+                    for j, x in zip(sel, v):
+                        out[key][j] = x
+                else:
+                    out[key][sel] = v
+        return out
+
+    def __iter__(self) -> Iterator[dict]:
+        return self.iter()
+
+    def iter(self, shuffle: bool = False, seed: int = 0, buffer: int = 1024,
+             threads: int = 0, chunk: int = 64) -> Iterator[dict]:
+        """In shard order, or shuffled: shards in random order, rows through a shuffle buffer.
+
+        Samples are decoded `chunk` at a time through `batch` (vectorised for schema 2;
+        schema-1 PNGs on `threads` threads if > 0) and yielded one by one, in order, each as
+        `ds[i]` would give it.
+        """
+        pending: list[int] = []
+        for i in indexing.order(self._index, len(self._shards), shuffle, seed,
+                                 buffer):
+            pending.append(i)
+            if len(pending) == chunk:
+                yield from self._split(self.batch(pending, threads=threads), len(pending))
+                pending = []
+        if pending:
+            yield from self._split(self.batch(pending, threads=threads), len(pending))
+
+    @staticmethod
+    def _split(b: dict, n: int) -> Iterator[dict]:
+        for j in range(n):
+            yield {k: v[j] for k, v in b.items()}
+
+    def depth_views(self, model_id: str, n_views: int) -> np.ndarray:
+        """(N, S, S) float32 normalised depth views of a model (see crops/depth_views.py),
+        read and decoded once per process, then served from memory (read-only array)."""
+        return self.depth_view_table(model_id, n_views)["depth"]
+
+    def depth_view_table(self, model_id: str, n_views: int) -> dict:
+        key = (model_id, int(n_views))
+        with self._lock:
+            hit = self._depth_views.get(key)
+        if hit is None:
+            hit = self._read_depth_views(model_id, n_views)
+            for a in hit.values():
+                a.setflags(write=False)
+            with self._lock:
+                self._depth_views[key] = hit
+        return hit
+
+    def _read_depth_views(self, model_id: str, n_views: int) -> dict:
+        path = paths.depth_view_path(self.root, model_id)
+        if not path.exists():
+            raise KeyError(f"{model_id}: no depth views in {path.parent}")
+        rows = [r for r in parquet.read(path) if r["n_views"] == n_views]
+        rows.sort(key=lambda r: r["view_index"])
+        depth = np.stack([decode_unit_depth(r["depth"]) for r in rows])
+        return {"depth": depth, "depth_min_m": np.array([r["depth_min_m"] for r in rows]),
+                "depth_max_m": np.array([r["depth_max_m"] for r in rows])}
+
+
+def open(root: str | Path, **kwargs) -> Dataset:  # noqa: A001 - the documented entry point
+    return Dataset(root, **kwargs)
