@@ -1,253 +1,51 @@
-"""The model catalog: `scenegen models ingest DIR --out CATALOG_DIR`.
+"""The model catalog: `scenegen models ingest DIR --out CATALOG_DIR`, orchestrated here.
 
 Every file under DIR becomes one record in CATALOG_DIR/models.parquet, `ok` or `rejected`
-with a one-line reason. Usable models are normalised (model frame origin at the bbox centre,
-metres, scaled by the configured policy, cleaned, decimated above the face budget) and written
-to CATALOG_DIR/models/<model_id>.ply, with a PyBullet collision shape in
-CATALOG_DIR/collision/<model_id>.obj. Records are cached by file content and ingest
-parameters, so a second ingest of an unchanged folder only hashes files.
+with a one-line reason. Usable models are normalised (metres, scaled by the configured
+policy, cleaned, decimated above the face budget, expressed in the model frame of
+docs/SCHEMA.md) and written to CATALOG_DIR/models/<model_id>.ply, with a PyBullet collision
+shape in CATALOG_DIR/collision/<model_id>.obj. Each file is read in a supervised worker.
+
+    discover.py     which files are candidate models
+    labels.py       hand symmetry labels, checked
+    cache.py        records cached by file content and ingest parameters
+    obj_ids.py      the obj_id registry
+    bop_models.py   a BOP model folder's ids and symmetries
+    models_info.py  BOP's models_info.json
+    records.py      ModelRecord, IngestResult, read_catalog
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import logging
 import math
 import os
-import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .. import resources
 from ..config import CatalogConfig
 from ..errors import GeometryError, ModelLoadError
 from ..posemath import symmetry
 from ..store import paths
 from ..store.hashing import sha256_file
 from ..store.manifest import atomic_write_text
-from . import cad
+from . import cache, cad
 from . import symmetry as estimator
+from .bop_models import bop_folder
 from .collision import build_collision
+from .discover import discover
+from .labels import load_labels, unmatched_labels
+from .models_info import write_models_info
 from .normalise import diameter, normalise, realign
+from .obj_ids import OBJ_IDS, assign_obj_ids
+from .records import IngestResult, ModelRecord, model_id_for
 
 log = logging.getLogger(__name__)
-
-CATALOG_VERSION = "2"  # bump when normalisation changes, to invalidate caches
-DEMO_DIR = Path(str(resources.path(resources.DEMO_MODELS, "")))
-DEMO_LABELS = Path(str(resources.path(resources.MANIFESTS, "demo_symmetry_labels.json")))
-_SKIP_NAMES = {"make_demo_models.py", "__init__.py"}
-
-
-@dataclass
-class ModelRecord:
-    model_id: str
-    source_path: str
-    sha256: str
-    format: str
-    units: str
-    units_source: str
-    scale: float  # applied after the unit conversion
-    scale_policy: str
-    extents: list[float]
-    diameter: float
-    n_faces_source: int
-    n_faces_render: int
-    n_hulls: int
-    watertight: bool
-    volume_m3: float
-    sym_orders: list[int]
-    sym_source: str
-    status: str  # "ok" | "rejected" | "duplicate" (byte-identical to an earlier file: one model)
-    reason: str  # rejection reason, or what was repaired ("" when nothing)
-    repaired: bool = False
-    mesh_path: str = ""  # relative to the catalog dir
-    collision_path: str = ""
-    # the symmetry estimate (catalog/symmetry.py), whatever sym_source says
-    sym_orders_estimated: list[int] = field(default_factory=lambda: [1, 1, 1])
-    sym_residuals: str = ""  # JSON: what each decision was based on
-    sym_note: str = ""  # e.g. a hand label that disagrees with the estimate
-    # 4x4 row-major: model-frame metres = T @ [x, y, z, 1] of the source file's own coordinates
-    source_to_model: list[float] = field(default_factory=lambda: np.eye(4).ravel().tolist())
-    # BOP object id: given at the model's first ingest into this catalog, never changed or
-    # reused (OBJ_IDS); 0 for a file that is not a usable model
-    obj_id: int = 0
-    units_note: str = ""  # a size implausible in its units (cad.units_hint), with the likely unit
-
-
-@dataclass
-class IngestResult:
-    records: list[ModelRecord]
-    seconds: float
-    cached: int = 0
-    catalog_dir: Path = field(default_factory=Path)
-    labels_unmatched: list[str] = field(default_factory=list)  # labels naming no file here
-
-    @property
-    def ok(self) -> list[ModelRecord]:
-        return [r for r in self.records if r.status == "ok"]
-
-    @property
-    def rejected(self) -> list[ModelRecord]:
-        return [r for r in self.records if r.status == "rejected"]
-
-    @property
-    def duplicates(self) -> list[ModelRecord]:
-        return [r for r in self.records if r.status == "duplicate"]
-
-    def summary(self) -> str:
-        n_ok = sum(r.status == "ok" and not r.repaired for r in self.records)
-        n_rep = sum(r.status == "ok" and r.repaired for r in self.records)
-        lines = [f"catalog: {len(self.records)} files in {self.seconds:.2f} s "
-                 f"({self.cached} from cache) -> {self.catalog_dir}",
-                 f"  {'ok':<10}{n_ok:>5}", f"  {'repaired':<10}{n_rep:>5}",
-                 f"  {'rejected':<10}{len(self.rejected):>5}"]
-        if self.duplicates:
-            lines.append(f"  {'duplicate':<10}{len(self.duplicates):>5}")
-        ok = [r for r in self.records if r.status == "ok"]
-        n_lab = sum(r.sym_source == "label" for r in ok)
-        n_est = sum(r.sym_source == "estimated" for r in ok)
-        n_sym = sum(r.sym_orders != [1, 1, 1] for r in ok)
-        lines.append(f"  symmetry: {n_sym} of {len(ok)} symmetric; {n_est} estimated, "
-                     f"{n_lab} hand-labelled")
-        if self.labels_unmatched:
-            lines.append(f"  labels    {len(self.labels_unmatched)} label(s) match no file here "
-                         f"(not used):")
-            lines += [f"    {u}" for u in self.labels_unmatched[:20]]
-            if len(self.labels_unmatched) > 20:
-                lines.append(f"    ... and {len(self.labels_unmatched) - 20} more")
-        for r in self.records:
-            if r.repaired or r.status != "ok":
-                tag = "repaired" if r.status == "ok" else r.status
-                lines.append(f"  {tag:<9} {r.source_path}: {r.reason}")
-            if r.sym_note:
-                lines.append(f"  symmetry  {r.source_path}: {r.sym_note}")
-            if r.units_note:
-                lines.append(f"  units     {r.source_path}: {r.units_note}")
-        return "\n".join(lines)
-
-
-def model_id_for(rel_path: str, sha256: str) -> str:
-    stem = re.sub(r"[^A-Za-z0-9]+", "_", Path(rel_path).stem).strip("_")[:40] or "model"
-    digest = hashlib.sha1(f"{rel_path}\0{sha256}".encode()).hexdigest()[:10]
-    return f"{stem}-{digest}"
-
-
-LABELS_FORMAT = ('{"models": {"part.stl": {"sym_orders": [2, 2, 6]}}} (manifests/README.md; '
-                 'manifests/demo_symmetry_labels.json)')
-
-
-def load_labels(path: Path | None) -> dict[str, dict]:
-    """Hand symmetry labels keyed by path relative to the models folder, every entry checked
-    (ModelLoadError naming the file, the entry and what is wrong): `sym_orders` three orders
-    (0 or "inf" infinite) of a closed rotation group, `source_to_symmetry` 16 numbers."""
-    if path is None:
-        return {}
-    path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ModelLoadError(path, "no such labels file (--labels)") from None
-    except IsADirectoryError:
-        raise ModelLoadError(path, "is a folder; --labels takes a JSON file") from None
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise ModelLoadError(path, f"not valid JSON ({str(exc)[:80]}); the format is "
-                                   f"{LABELS_FORMAT}") from None
-    models = doc.get("models", doc) if isinstance(doc, dict) else None
-    if not isinstance(models, dict):
-        raise ModelLoadError(path, f"not a labels file (a JSON object of models); the format is "
-                                   f"{LABELS_FORMAT}")
-    out = {}
-    for key, entry in models.items():
-        if key == "about" and isinstance(entry, str):
-            continue  # the free-text note of a file without a "models" level
-        out[key] = _checked_label(path, key, entry)
-    return out
-
-
-def _checked_label(path: Path, key: str, entry) -> dict:
-    def bad(what: str) -> ModelLoadError:
-        return ModelLoadError(path, f"label {key!r}: {what}; the format is {LABELS_FORMAT}")
-
-    if not isinstance(entry, dict):
-        raise bad("not an object")
-    if "sym_orders" in entry:
-        orders = entry["sym_orders"]
-        if not (isinstance(orders, list) and len(orders) == 3):
-            raise bad(f"sym_orders {orders!r} is not three orders (X, Y, Z)")
-        try:
-            ints = symmetry.orders_to_ints(orders)
-            symmetry.group(ints)
-        except (TypeError, ValueError) as exc:
-            raise bad(f"sym_orders {orders!r}: {str(exc)[:160]}") from None
-        if any(o < 0 for o in ints):
-            raise bad(f"sym_orders {orders!r}: orders are >= 1, or 0 / \"inf\" for infinite")
-    if "source_to_symmetry" in entry:
-        m = entry["source_to_symmetry"]
-        if not (isinstance(m, list) and len(m) == 16
-                and all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                        and math.isfinite(v) for v in m)):
-            raise bad("source_to_symmetry is not 16 finite numbers (4x4, row-major)")
-    return entry
-
-
-def unmatched_labels(hand: dict, rels: list[str]) -> list[str]:
-    """One line per label that matches no file, with the closest file names."""
-    import difflib
-
-    have = set(rels)
-    lines = []
-    for key in sorted(set(hand) - have):
-        close = difflib.get_close_matches(key, rels, n=3, cutoff=0.5)
-        lines.append(f"{key}" + (f" (closest: {', '.join(close)})" if close else ""))
-    return lines
-
-
-def discover(root: Path) -> list[tuple[str, Path | None, str | None]]:
-    """(relative path, real path or None, rejection reason or None) for every file under root."""
-    root = root.resolve()
-    found = []
-    for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
-        # Python's byte-code caches and hidden folders are never models (an installed
-        # package's demo folder has a __pycache__)
-        dirnames[:] = sorted(d for d in dirnames if d != "__pycache__" and not d.startswith("."))
-        for d in list(dirnames):
-            full = Path(dirpath) / d
-            if full.is_symlink():
-                rel = full.relative_to(root).as_posix()
-                target = full.resolve()
-                if not _inside(target, root):
-                    found.append((rel, None, "symlinked folder leads outside the models folder"))
-                dirnames.remove(d)
-        for name in sorted(filenames):
-            full = Path(dirpath) / name
-            rel = full.relative_to(root).as_posix()
-            if (name.startswith(".") or name in _SKIP_NAMES
-                    or Path(name).suffix.lower() in cad.COMPANION_EXTENSIONS):
-                continue
-            if full.is_symlink():
-                target = full.resolve()
-                if not _inside(target, root):
-                    found.append((rel, None, "symlink leads outside the models folder; copy "
-                                             "the file in instead"))
-                    continue
-                if not target.exists():
-                    found.append((rel, None, "broken symlink"))
-                    continue
-            found.append((rel, full, None))
-    return found
-
-
-def _inside(path: Path, root: Path) -> bool:
-    try:
-        path.relative_to(root)
-        return True
-    except ValueError:
-        return False
 
 
 def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig | None = None,
@@ -271,7 +69,7 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
         (out / sub).mkdir(parents=True, exist_ok=True)
     if cache_from is not None and (Path(cache_from) / OBJ_IDS).exists() \
             and not (out / OBJ_IDS).exists():
-        _link_or_copy(Path(cache_from) / OBJ_IDS, out / OBJ_IDS)
+        cache.link_or_copy(Path(cache_from) / OBJ_IDS, out / OBJ_IDS)
     hand = load_labels(labels)
     found = discover(root)
     unmatched = unmatched_labels(hand, [rel for rel, _, _ in found])
@@ -283,7 +81,7 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
     if bop is not None:  # a BOP model folder: mm, its symmetries as hand labels (yours win)
         cfg = dataclasses.replace(cfg, units="mm")
         hand = {**bop["labels"], **hand}
-    params = json.dumps({"v": CATALOG_VERSION, **dataclasses.asdict(cfg)}, sort_keys=True)
+    params = cache.params(cfg)
     records: list[ModelRecord | None] = []
     todo: list[tuple[int, tuple, Path]] = []
     cached = 0
@@ -299,14 +97,13 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
             continue  # on both sides of the object-disjoint split)
         first_of[digest] = rel
         label = hand.get(rel)
-        key = hashlib.sha256(f"{params}\0{rel}\0{digest}\0{json.dumps(label)}".encode()).hexdigest()
-        cache_file = out / "cache" / f"{key}.json"
-        rec = _from_cache(cache_file, out)
+        cache_file = out / "cache" / f"{cache.key(params, rel, digest, label)}.json"
+        rec = cache.from_cache(cache_file, out)
         if rec is None and cache_from is not None:
-            rec = _from_cache(Path(cache_from) / "cache" / cache_file.name, Path(cache_from))
+            rec = cache.from_cache(Path(cache_from) / "cache" / cache_file.name, Path(cache_from))
             if rec is not None and rec.status == "ok":
                 for rel_file in (rec.mesh_path, rec.collision_path):
-                    _link_or_copy(Path(cache_from) / rel_file, out / rel_file)
+                    cache.link_or_copy(Path(cache_from) / rel_file, out / rel_file)
         if rec is not None:
             cached += 1
         else:
@@ -324,92 +121,6 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
     write_models_info(out, done)
     return IngestResult(records=done, seconds=time.perf_counter() - t0, cached=cached,
                         catalog_dir=out, labels_unmatched=unmatched)
-
-
-OBJ_IDS = "obj_ids.json"  # in the catalog folder: {"ids": {model_id: obj_id}}
-
-
-def assign_obj_ids(out: Path, records: list[ModelRecord], wanted: dict[str, int]) -> list[ModelRecord]:
-    """Give every usable model its obj_id: the one it got at its first ingest into this
-    catalog (OUT/obj_ids.json), else the next unused one (in model_id order), else the id its
-    BOP file name carries (`wanted`, by source path) when no other model holds it. An id,
-    once given, is never given to another model, even after its model is removed."""
-    reg_path = out / OBJ_IDS
-    ids = read_obj_ids(reg_path)
-    taken = set(ids.values())  # every id ever given: the registry never forgets a model
-    nxt = max(taken, default=0) + 1  # new ids count on from the highest ever given
-    for r in sorted((r for r in records if r.status == "ok"), key=lambda r: r.model_id):
-        if r.model_id not in ids:
-            want = wanted.get(r.source_path)
-            if want is not None and want not in taken:
-                ids[r.model_id] = want
-            else:
-                while nxt in taken:
-                    nxt += 1
-                ids[r.model_id] = nxt
-            taken.add(ids[r.model_id])
-        r.obj_id = ids[r.model_id]
-    atomic_write_text(reg_path, json.dumps({"ids": ids}, indent=1, sort_keys=True) + "\n")
-    return records
-
-
-def read_obj_ids(reg_path: Path) -> dict[str, int]:
-    """The obj_id registry ({} before the first ingest), checked: an object {"ids": {model_id:
-    id}} of unique positive integers; ModelLoadError naming the file and the entry else."""
-    if not reg_path.exists():
-        return {}
-    fix = ("restore it from a backup or fix the entry; deleting it gives every model a new id, "
-           "so datasets and BOP exports made before no longer match")
-    try:
-        doc = json.loads(reg_path.read_text())
-    except (UnicodeDecodeError, ValueError) as exc:
-        raise ModelLoadError(reg_path, f"not valid JSON ({str(exc)[:60]}); {fix}") from None
-    ids = doc.get("ids") if isinstance(doc, dict) else None
-    if not isinstance(ids, dict):
-        raise ModelLoadError(reg_path, f'not an obj_id registry ({{"ids": {{model_id: obj_id}}}}); '
-                                       f"{fix}")
-    seen: dict[int, str] = {}
-    for mid, v in ids.items():
-        if not (isinstance(v, int) and not isinstance(v, bool) and v > 0):
-            raise ModelLoadError(reg_path, f"obj_id of {mid!r} is {v!r}, not a positive "
-                                           f"integer; {fix}")
-        if v in seen:
-            raise ModelLoadError(reg_path, f"obj_id {v} is given to both {seen[v]!r} and "
-                                           f"{mid!r} (ids are unique); {fix}")
-        seen[v] = mid
-    return ids
-
-
-def bop_folder(root: Path) -> dict | None:
-    """A BOP model folder (`models_info.json` beside `obj_NNNNNN.ply`): obj ids by file name,
-    and the symmetries of models_info.json as hand labels about the file's own axes (BOP
-    models are expressed in their symmetry frame); None for any other folder."""
-    info_path = root / "models_info.json"
-    plys = sorted(root.glob("obj_*.ply"))
-    if not info_path.exists() or not plys:
-        return None
-    try:
-        info = json.loads(info_path.read_text())
-    except ValueError as exc:
-        raise ModelLoadError(info_path, f"not valid JSON ({exc}); a BOP models_info.json is "
-                                        f"{{obj_id: {{diameter, symmetries_*...}}}}") from None
-    out = {"obj_ids": {}, "labels": {}}
-    for p in plys:
-        m = re.fullmatch(r"obj_(\d+)\.ply", p.name)
-        if not m:
-            continue
-        obj_id = int(m.group(1))
-        out["obj_ids"][p.name] = obj_id
-        entry = info.get(str(obj_id))
-        if entry is None:
-            continue
-        try:
-            orders = symmetry.orders_to_ints(symmetry.from_bop(entry))
-        except ValueError as exc:  # a symmetry about an axis that is not a model axis
-            log.warning("%s: its BOP symmetries are not used (%s); estimated instead", p, exc)
-            continue
-        out["labels"][p.name] = {"sym_orders": orders, "source": "BOP models_info.json"}
-    return out
 
 
 @dataclass(frozen=True)
@@ -452,54 +163,6 @@ def _run_all(todo: list, cfg: CatalogConfig, workers: int | None, progress: bool
             bar.update(1)
     finally:
         bar.close()
-
-
-def write_models_info(out: Path, records: list[ModelRecord]) -> Path:
-    """BOP models_info.json for the usable models, keyed by their stable obj_id, sizes in mm,
-    symmetries about the model frame (whose origin lies on the symmetry axes)."""
-    info = {}
-    ok = sorted((r for r in records if r.status == "ok"), key=lambda r: r.obj_id)
-    for r in ok:
-        e = np.asarray(r.extents) * 1000.0
-        entry = symmetry.to_bop(r.sym_orders, r.diameter)
-        lo = _model_min_mm(out, r)
-        entry.update({"min_x": lo[0], "min_y": lo[1], "min_z": lo[2],
-                      "size_x": float(e[0]), "size_y": float(e[1]), "size_z": float(e[2]),
-                      "scenegen_model_id": r.model_id, "sym_source": r.sym_source})
-        info[str(r.obj_id)] = entry
-    path = out / "models_info.json"
-    atomic_write_text(path, json.dumps(info, indent=1, sort_keys=True) + "\n")
-    return path
-
-
-def _model_min_mm(out: Path, rec: ModelRecord) -> list[float]:
-    import trimesh
-
-    m = trimesh.load(out / rec.mesh_path, process=False)
-    return [float(v) * 1000.0 for v in m.bounds[0]]
-
-
-def _from_cache(cache_file: Path, out: Path) -> ModelRecord | None:
-    if not cache_file.exists():
-        return None
-    try:
-        rec = ModelRecord(**json.loads(cache_file.read_text()))
-    except (ValueError, TypeError):
-        return None
-    if rec.status == "ok" and not ((out / rec.mesh_path).exists()
-                                   and (out / rec.collision_path).exists()):
-        return None
-    return rec
-
-
-def _link_or_copy(src: Path, dst: Path) -> None:
-    import shutil
-
-    dst.unlink(missing_ok=True)
-    try:
-        os.link(src, dst)
-    except OSError:  # another file system
-        shutil.copyfile(src, dst)
 
 
 def _rejected(rel: str, digest: str, reason: str, status: str = "rejected") -> ModelRecord:
@@ -611,46 +274,3 @@ def _frame_disagreement(frame: np.ndarray, est) -> str:
         return ""
     return (f"its labelled symmetry frame's Z axis is {angle:.1f} degrees from the estimated "
             f"one: the label's frame is used; check the part or the label")
-
-
-def read_catalog(catalog_dir: str | Path) -> list[ModelRecord]:
-    from ..store import parquet
-
-    rows = parquet.read(Path(catalog_dir) / paths.MODELS)
-    names = {f.name for f in dataclasses.fields(ModelRecord)}
-    return [ModelRecord(**{k: v for k, v in r.items() if k in names}) for r in rows]
-
-
-def estimate_catalog(catalog_dir: str | Path, cfg: CatalogConfig | None = None,
-                     progress: bool = True) -> dict[str, tuple[ModelRecord, dict]]:
-    """Re-estimate the symmetry of every usable model of a catalog from its mesh.
-
-    Cached by mesh content and the symmetry settings under CATALOG_DIR/cache/symmetry/.
-    Returns source path -> (record, {"orders", "note", "residuals", "seconds"}).
-    """
-    import trimesh
-    from tqdm import tqdm
-
-    cfg = cfg or CatalogConfig()
-    out = Path(catalog_dir)
-    settings = {k: v for k, v in dataclasses.asdict(cfg).items() if k.startswith("symmetry")}
-    cache = out / "cache" / "symmetry"
-    cache.mkdir(parents=True, exist_ok=True)
-    result = {}
-    recs = [r for r in read_catalog(out) if r.status == "ok"]
-    for rec in tqdm(recs, desc="symmetry", unit="model", disable=not progress, leave=False):
-        mesh_file = out / rec.mesh_path
-        key = hashlib.sha256(f"{sha256_file(mesh_file)}\0{json.dumps(settings, sort_keys=True)}"
-                             .encode()).hexdigest()[:24]
-        path = cache / f"{key}.json"
-        if path.exists():
-            res = json.loads(path.read_text())
-        else:
-            m = trimesh.load(mesh_file, process=False)
-            t = time.perf_counter()
-            est = estimator.estimate(m.vertices, m.faces, cfg)
-            res = {"orders": est.orders_int, "note": est.note, "residuals": est.residuals,
-                   "seconds": round(time.perf_counter() - t, 3)}
-            atomic_write_text(path, json.dumps(res, sort_keys=True))
-        result[rec.source_path] = (rec, res)
-    return result

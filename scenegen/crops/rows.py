@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..catalog import ModelRecord
+from ..catalog.records import ModelRecord
 from ..config import Config
 from ..posemath import labels, symmetry
 from ..posemath.rotations import allocentric, matrix_to_quat

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..appearance import library
-from ..catalog import ModelRecord
+from ..catalog.records import ModelRecord
 from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import Config
 from ..posemath.rotations import matrix_to_quat, random_rotations

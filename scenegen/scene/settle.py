@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..catalog import ModelRecord
+from ..catalog.records import ModelRecord
 from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import Config
 from ..posemath.rotations import quat_to_matrix

@@ -1,0 +1,61 @@
+"""Which files of a models folder are candidate models: every file, hidden files,
+companions (.mtl) and Python caches left out, symlinks leading outside refused."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .. import resources
+from . import cad
+
+DEMO_DIR = Path(str(resources.path(resources.DEMO_MODELS, "")))
+
+
+DEMO_LABELS = Path(str(resources.path(resources.MANIFESTS, "demo_symmetry_labels.json")))
+
+
+_SKIP_NAMES = {"make_demo_models.py", "__init__.py"}
+
+
+def discover(root: Path) -> list[tuple[str, Path | None, str | None]]:
+    """(relative path, real path or None, rejection reason or None) for every file under root."""
+    root = root.resolve()
+    found = []
+    for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
+        # Python's byte-code caches and hidden folders are never models (an installed
+        # package's demo folder has a __pycache__)
+        dirnames[:] = sorted(d for d in dirnames if d != "__pycache__" and not d.startswith("."))
+        for d in list(dirnames):
+            full = Path(dirpath) / d
+            if full.is_symlink():
+                rel = full.relative_to(root).as_posix()
+                target = full.resolve()
+                if not _inside(target, root):
+                    found.append((rel, None, "symlinked folder leads outside the models folder"))
+                dirnames.remove(d)
+        for name in sorted(filenames):
+            full = Path(dirpath) / name
+            rel = full.relative_to(root).as_posix()
+            if (name.startswith(".") or name in _SKIP_NAMES
+                    or Path(name).suffix.lower() in cad.COMPANION_EXTENSIONS):
+                continue
+            if full.is_symlink():
+                target = full.resolve()
+                if not _inside(target, root):
+                    found.append((rel, None, "symlink leads outside the models folder; copy "
+                                             "the file in instead"))
+                    continue
+                if not target.exists():
+                    found.append((rel, None, "broken symlink"))
+                    continue
+            found.append((rel, full, None))
+    return found
+
+
+def _inside(path: Path, root: Path) -> bool:
+    try:
+        path.relative_to(root)
+        return True
+    except ValueError:
+        return False
