@@ -5,14 +5,19 @@ PY     := $(VENV)/bin/python
 SCENES ?= 4
 DEMO_OUT ?= demo_out
 
-# The trainer's side: `pip install scenegen` (no extras) in venvs of their own, one with the
-# newest Python, numpy and pyarrow found, one with the oldest versions pyproject.toml allows.
-# tests/test_reader_install.py reads a dataset built in .venv with each.
-find_python = $(shell for v in $(1); do p=$$(command -v python$$v) && $$p -c '' 2>/dev/null \
-  && echo $$p && exit; d=$$(ls -d $$HOME/.pyenv/versions/$$v.* 2>/dev/null | tail -1); \
-  [ -x "$$d/bin/python" ] && echo $$d/bin/python && exit; done; echo $(PYTHON))
-READER_PYTHON ?= $(call find_python,3.13 3.12)
+# The trainer's side: `pip install scenegen` (no extras) in venvs of their own, one with
+# Python 3.13 and the newest numpy and pyarrow, one with Python 3.10 and the oldest versions
+# pyproject.toml allows. tests/test_reader_install.py reads a dataset built in .venv with each
+# and checks those versions (the README names them); a missing interpreter stops the
+# install with what to do, never a silent fallback to another Python.
+find_python = $(shell p=$$(command -v python$(1)) && $$p -c '' 2>/dev/null && echo $$p && exit; \
+  d=$$(ls -d $$HOME/.pyenv/versions/$(1).* 2>/dev/null | tail -1); \
+  [ -x "$$d/bin/python" ] && echo $$d/bin/python)
+READER_PYTHON ?= $(call find_python,3.13)
 OLDEST_PYTHON ?= $(call find_python,3.10)
+need_python = @test -n "$(1)" || { echo "make: no Python $(2) found (python$(2) on PATH or \
+  ~/.pyenv/versions/$(2).*): install it (pyenv install $(2)) or give its path, make test \
+  $(3)=/path/to/python$(2)"; exit 1; }
 READER_VENV := .venv-reader
 OLDEST_VENV := .venv-reader-oldest
 OLDEST_PINS := "numpy==1.26.*" "pyarrow==15.*" "scipy==1.11.*" "tqdm==4.60.*"
@@ -30,12 +35,14 @@ $(VENV)/.installed-test: $(VENV)/.installed
 	touch $@
 
 $(READER_VENV)/.installed: pyproject.toml $(shell find scenegen -name '*.py')
+	$(call need_python,$(READER_PYTHON),3.13,READER_PYTHON)
 	rm -rf $(READER_VENV)
 	$(READER_PYTHON) -m venv $(READER_VENV)
 	$(READER_VENV)/bin/python -m pip install --quiet . "numpy>=2"
 	touch $@
 
 $(OLDEST_VENV)/.installed: pyproject.toml $(shell find scenegen -name '*.py')
+	$(call need_python,$(OLDEST_PYTHON),3.10,OLDEST_PYTHON)
 	rm -rf $(OLDEST_VENV)
 	$(OLDEST_PYTHON) -m venv $(OLDEST_VENV)
 	$(OLDEST_VENV)/bin/python -m pip install --quiet . $(OLDEST_PINS)

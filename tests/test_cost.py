@@ -2,13 +2,16 @@
 
 import dataclasses
 import json
+import math
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from scenegen.config import Config
+from scenegen.errors import UsageError
 from scenegen.pipeline import cost
 
 
@@ -115,13 +118,21 @@ def test_build_dry_run_and_plan_print_the_estimate_of_the_planned_scenes(tmp_pat
 
 
 def test_slurm_time_limits_parse_in_every_form_sbatch_takes():
+    """One parser (pipeline/submit.py) for submit's check and the cost model's warning."""
+    from scenegen.pipeline import submit
+
+    assert cost.slurm_seconds is submit.slurm_seconds
+    for bad in ("4h", "1-", "-02", "1:2:3:4", "", "04:00:00x"):
+        assert cost.slurm_seconds(bad) is None, bad
+        with pytest.raises(UsageError, match="--time"):
+            submit.slurm_script(Path("/tmp"), [0], time_limit=bad)
     assert cost.slurm_seconds("30") == 1800
     assert cost.slurm_seconds("30:15") == 1815
     assert cost.slurm_seconds("04:00:00") == 4 * 3600
     assert cost.slurm_seconds("1-02") == 86400 + 2 * 3600
     assert cost.slurm_seconds("1-02:30") == 86400 + 2 * 3600 + 1800
     assert cost.slurm_seconds("2-00:00:10") == 2 * 86400 + 10
-    assert cost.slurm_seconds("UNLIMITED") is None
+    assert cost.slurm_seconds("UNLIMITED") == cost.slurm_seconds("infinite") == math.inf
 
 
 def test_a_shard_estimated_over_the_time_limit_is_warned_about():

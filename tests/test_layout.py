@@ -132,6 +132,20 @@ def test_schema_document_is_the_printout_of_the_schema_module():
     assert body == schema.schema_markdown(), "regenerate docs/SCHEMA.md: python -m scenegen.store.schema"
 
 
+def test_the_docs_name_the_schema_version_the_code_writes():
+    """SCHEMA.md's title, the README's "builds write schema N" and the table rows (a bare `|`
+    inside a cell would split it) follow store/schema.py."""
+    import re
+
+    doc = (ROOT / "docs" / "SCHEMA.md").read_text()
+    assert doc.splitlines()[0] == f"# scenegen output schema (version {schema.SCHEMA_VERSION})"
+    readme = (ROOT / "README.md").read_text()
+    named = re.findall(r"builds write\s+schema\s+(\d+)", readme)
+    assert named and set(named) == {schema.SCHEMA_VERSION}, named
+    rows = [r for r in schema.schema_markdown().splitlines() if r.startswith("| `")]
+    assert rows and all(len(re.split(r"(?<!\\)\|", r)) == 5 for r in rows)
+
+
 def test_label_fields_are_the_crop_columns_without_images():
     names = [c[0] for c in schema.CROP_COLUMNS]
     assert set(schema.LABEL_FIELDS) | set(schema.IMAGE_COLUMNS) == set(names)

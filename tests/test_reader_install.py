@@ -17,6 +17,9 @@ pytestmark = [pytest.mark.blender, pytest.mark.slow]
 ROOT = Path(__file__).resolve().parents[1]
 CLIENT = ROOT / "tests" / "clients" / "light_reader.py"
 VENVS = {"newest": ROOT / ".venv-reader", "oldest": ROOT / ".venv-reader-oldest"}
+# what the README says each is tested with (the Makefile makes them so)
+CLAIMS = {"newest": {"python": "3.13.", "numpy": "2."},
+          "oldest": {"python": "3.10.", "numpy": "1.26.", "pyarrow": "15."}}
 
 
 def _python(name: str) -> Path:
@@ -33,8 +36,8 @@ def test_light_install_reads_the_dataset_exactly(name, tiny_build, tmp_path):
                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
     assert res.returncode == 0, res.stdout + res.stderr[-3000:]
     info = json.loads(res.stdout.strip().splitlines()[-1])
-    if name == "newest":
-        assert int(info["numpy"].split(".")[0]) >= 2, info
+    for what, prefix in CLAIMS[name].items():
+        assert info[what].startswith(prefix), (name, what, info)
     got = np.load(tmp_path / "got.npz")
     ds = dataset.open(out)
     b = ds.batch(np.arange(len(ds)))

@@ -19,6 +19,7 @@ from ..config import Config
 from ..render.strategy import strategy_for
 from ..resources import RENDER_JOBS, read_json
 from .records import TO_DO
+from .submit import slurm_seconds
 
 COST_FILE = "measured_cost.json"
 
@@ -99,27 +100,6 @@ def scenes_to_do(manifest: dict, indices: list[int] | None = None) -> int:
     if indices is None:
         indices = [i for i, e in enumerate(shards) if e["status"] in TO_DO]
     return sum(shards[i]["scenes"][1] - shards[i]["scenes"][0] for i in indices)
-
-
-def slurm_seconds(limit: str) -> float | None:
-    """SLURM's --time ("MM", "MM:SS", "HH:MM:SS", "D-HH", "D-HH:MM", "D-HH:MM:SS") in
-    seconds; None for what it is not (UNLIMITED, a typo)."""
-    days, _, rest = limit.strip().rpartition("-")
-    try:
-        parts = [int(x) for x in rest.split(":")]
-        d = int(days) if days else 0
-    except ValueError:
-        return None
-    if days:  # D-HH[:MM[:SS]]
-        parts = (parts + [0, 0])[:3]
-        return float(d * 86400 + parts[0] * 3600 + parts[1] * 60 + parts[2])
-    if len(parts) == 1:
-        return parts[0] * 60.0
-    if len(parts) == 2:
-        return parts[0] * 60.0 + parts[1]
-    if len(parts) == 3:
-        return parts[0] * 3600.0 + parts[1] * 60 + parts[2]
-    return None
 
 
 def shard_over_limit(cfg: Config, shard_scenes: int, cpus: int, limit: str) -> str | None:

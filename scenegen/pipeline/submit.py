@@ -15,6 +15,7 @@ and Cycles uses the task's CPUs (SCENEGEN_THREADS, set from SLURM_CPUS_PER_TASK)
 from __future__ import annotations
 
 import json
+import math
 import re
 import shlex
 import shutil
@@ -62,6 +63,31 @@ def array_spec(indices: list[int], max_parallel: int | None = None) -> str:
     return ",".join(parts) + (f"%{max_parallel}" if max_parallel else "")
 
 
+def slurm_seconds(limit: str) -> float | None:
+    """SLURM's --time ("MM", "MM:SS", "HH:MM:SS", "D-HH", "D-HH:MM", "D-HH:MM:SS") in
+    seconds; inf for UNLIMITED / INFINITE; None for what it is not (a typo). The one parser
+    of it: `submit` checks --time with it, the cost model compares an estimate with it."""
+    text = limit.strip()
+    if text.upper() in ("UNLIMITED", "INFINITE"):
+        return math.inf
+    m = re.fullmatch(r"(?:(\d+)-)?(\d+(?::\d+){0,2})", text)
+    if m is None:
+        return None
+    days = m.group(1)
+    parts = [int(x) for x in m.group(2).split(":")]
+    d = int(days) if days else 0
+    if days:  # D-HH[:MM[:SS]]
+        parts = (parts + [0, 0])[:3]
+        return float(d * 86400 + parts[0] * 3600 + parts[1] * 60 + parts[2])
+    if len(parts) == 1:
+        return parts[0] * 60.0
+    if len(parts) == 2:
+        return parts[0] * 60.0 + parts[1]
+    if len(parts) == 3:
+        return parts[0] * 3600.0 + parts[1] * 60 + parts[2]
+    return None
+
+
 def slurm_script(out: Path, indices: list[int], *, partition: str | None = None,
                  max_parallel: int | None = None, time_limit: str = "04:00:00",
                  cpus_per_task: int = 2, scenegen: str | None = None,
@@ -69,8 +95,9 @@ def slurm_script(out: Path, indices: list[int], *, partition: str | None = None,
                  template: Path | None = None) -> str:
     if not indices:
         raise UsageError("no shard to submit")
-    if not re.fullmatch(r"(\d+-)?\d{1,2}(:\d{2}){0,2}|\d+", time_limit):
-        raise UsageError(f"--time {time_limit}: use SLURM's forms, e.g. 04:00:00, 1-00:00:00 or 90")
+    if slurm_seconds(time_limit) is None:
+        raise UsageError(f"--time {time_limit}: use SLURM's forms, e.g. 04:00:00, 1-00:00:00, "
+                         f"90 (minutes) or UNLIMITED")
     if template is not None and not Path(template).is_file():
         raise UsageError(f"--template {template}: no such file (the default is "
                          f"render_jobs/slurm_array.sbatch; copy it to change it)")

@@ -181,7 +181,8 @@ def _unique_quats(q: np.ndarray) -> np.ndarray:
 def to_bop(orders, diameter_m: float | None = None) -> dict:
     """BOP `symmetries_discrete` (4x4 row-major, mm) and `symmetries_continuous` (axis, offset).
 
-    The origin is the bounding-box centre, so every offset and translation is 0.
+    The model frame's origin lies on every symmetry axis (docs/SCHEMA.md, "The model
+    frame"), so every offset and translation is 0.
     """
     g = group(orders)
     info: dict = {}

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import json
 from importlib import resources
-from importlib.abc import Traversable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # importlib.abc.Traversable is gone in Python 3.14; this one is 3.11+
+    from importlib.resources.abc import Traversable
 
 MATERIALS = "scenegen.resources.materials"
 MANIFESTS = "scenegen.resources.manifests"

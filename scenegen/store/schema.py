@@ -116,6 +116,11 @@ IMAGE_COLUMNS = ("rgb", "mask_visib", "depth")
 LABEL_FIELDS = tuple(n for n, _, _ in CROP_COLUMNS if n not in IMAGE_COLUMNS)
 
 
+def _cell(text: str) -> str:
+    """A table cell's text: a bare `|` would end the cell (GitHub's tables take `\\|`)."""
+    return text.replace("|", "\\|")
+
+
 def schema_markdown() -> str:
     out = []
     for title, cols in (("crops/shard-NNNNN.parquet", CROP_COLUMNS),
@@ -123,7 +128,7 @@ def schema_markdown() -> str:
                         ("frames/shard-NNNNN.parquet (output.frames = true)", FRAME_COLUMNS),
                         ("depth_views/<model_id>.parquet", DEPTH_VIEW_COLUMNS)):
         out += [f"### `{title}`", "", "| column | type | meaning |", "|---|---|---|"]
-        out += [f"| `{n}` | `{t}` | {d} |" for n, t, d in cols]
+        out += [f"| `{n}` | `{t}` | {_cell(d)} |" for n, t, d in cols]
         out.append("")
     return "\n".join(out)
 
