@@ -1,7 +1,11 @@
 """The PyBullet client: the only module that imports pybullet.
 
 Below catalog/ (which needs V-HACD for collision shapes) and scene/ (which settles objects),
-so neither reaches across the other for it.
+so neither reaches across the other for it. Every client is created in DIRECT mode with
+`deterministicOverlappingPairs` set: the broadphase then hands contact pairs to the solver
+sorted, not in the order its pair cache happens to hold them, so two settles of one scene
+give identical poses whatever ran before in the process (Kubric's simulator sets it for the
+same reason).
 """
 
 from __future__ import annotations
@@ -35,9 +39,11 @@ class Client:
 
 
 def connect() -> Client:
-    """A new DIRECT client (call `.disconnect()`)."""
+    """A new DIRECT client with deterministic overlapping pairs (call `.disconnect()`)."""
     p = pybullet()
-    return Client(p, p.connect(p.DIRECT))
+    b = Client(p, p.connect(p.DIRECT))
+    b.setPhysicsEngineParameter(deterministicOverlappingPairs=1)
+    return b
 
 
 def convex_decomposition(mesh, out_path: Path, resolution: int = 20_000, depth: int = 10,

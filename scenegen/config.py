@@ -307,8 +307,11 @@ class OutputConfig:
 _NOT_HASHED = {"dataset": ("scenes", "shard_timeout_s"),
                "catalog": ("reader_timeout_s", "reader_memory_mb"),
                "render": ("threads",)}
-# bumped when what the hash covers changes; hashes of another version are compared by config
-HASH_VERSION = 2
+# bumped when what the hash covers changes; hashes of another version are compared by config.
+# 3: PyBullet's deterministicOverlappingPairs set (scenegen/bullet.py): settled poses differ
+# from what versions 1 and 2 built, so their shards are other data (DATA_SINCE).
+HASH_VERSION = 3
+DATA_SINCE = 3  # the oldest hash version whose shards this code would build identically
 
 
 @dataclass

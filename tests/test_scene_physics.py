@@ -86,6 +86,38 @@ def test_same_seed_same_json_and_another_seed_another_scene(demo_catalog):
     assert scene.sample_scene(cfg, recs, 0, 1)["cameras"] != scene.sample_scene(cfg, recs, 0, 2)["cameras"]
 
 
+def test_two_settles_of_one_scene_give_identical_poses_in_any_process(demo_catalog):
+    """A scene settled here after other scenes, and in a fresh process, comes to rest in
+    bit-identical poses (bullet.connect sets PyBullet's deterministicOverlappingPairs)."""
+    import subprocess
+    import sys
+
+    cfg = Config()
+    recs = [r for r in catalog.read_catalog(demo_catalog) if r.status == "ok"]
+    models = {r.model_id: r for r in recs}
+
+    def poses(spec):
+        return [(o["pose"]["t"], o["pose"]["q"]) for o in spec["objects"]]
+
+    for i in (1, 2):  # other scenes first: nothing they leave behind may change the next
+        scene.settle_scene(scene.sample_scene(cfg, recs, 9, i), models, demo_catalog, cfg)
+    here = scene.settle_scene(scene.sample_scene(cfg, recs, 9, 0), models, demo_catalog, cfg)
+    code = ("import json, sys; from pathlib import Path; from scenegen import catalog, scene;"
+            "from scenegen.config import Config; d = Path(sys.argv[1]); cfg = Config();"
+            "recs = [r for r in catalog.read_catalog(d) if r.status == 'ok'];"
+            "s = scene.settle_scene(scene.sample_scene(cfg, recs, 9, 0),"
+            " {r.model_id: r for r in recs}, d, cfg);"
+            "print(json.dumps([(o['pose']['t'], o['pose']['q']) for o in s['objects']]))")
+    res = subprocess.run([sys.executable, "-c", code, str(demo_catalog)], capture_output=True,
+                         text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    import json
+
+    there = [tuple(p) for p in json.loads(res.stdout.strip().splitlines()[-1])]
+    assert here["status"] == "ok" and len(here["objects"]) > 1
+    assert [(list(t), list(q)) for t, q in poses(here)] == [(list(t), list(q)) for t, q in there]
+
+
 def test_camera_rig_statistics_match_the_paper():
     cfg = CameraConfig()
     rng = np.random.default_rng(0)

@@ -353,16 +353,16 @@ def test_a_catalog_change_rebuilds_the_shards_that_used_it_and_nothing_else(tiny
 
 
 @pytest.mark.blender
-def test_a_dataset_of_the_previous_hash_resumes_without_a_rebuild(tiny_copy):
+def test_a_dataset_of_another_hash_of_the_same_data_resumes_without_a_rebuild(tiny_copy):
     cfg, out, models, labels, args = tiny_copy
-    # what the previous main wrote: its hash (no normalisation), no catalog stamps
+    # a plan whose stored hash was computed another way from the same data (as a hash
+    # version's normalisation changes), records without catalog stamps (older records)
     d = cfg.to_dict()
     d["dataset"] = {k: v for k, v in d["dataset"].items() if k not in ("scenes", "shard_timeout_s")}
     old = hashlib.sha256(json.dumps(d, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
     assert old != cfg.hash()
     plan = json.loads((out / "plan.json").read_text())
     plan["config_hash"] = old
-    plan.pop("config_hash_version")
     (out / "plan.json").write_text(json.dumps(plan))
     for i in (0, 1):
         rec = records.read_record(out, i)
@@ -378,6 +378,16 @@ def test_a_dataset_of_the_previous_hash_resumes_without_a_rebuild(tiny_copy):
         assert rec["config_hash"] == cfg.hash() and rec["file_config_hash"] == old
         assert rec["ended"] == ended[i] and rec["catalog"]["models"] == 3
     assert status(out)["finished"]
+    # a plan of hash version 2 was built by code whose physics settle other poses: refused,
+    # saying why, and --force rebuilds every shard
+    plan = json.loads((out / "plan.json").read_text())
+    plan["config_hash_version"] = 2
+    (out / "plan.json").write_text(json.dumps(plan))
+    res = _cli(*args)
+    assert res.returncode != 0 and "physics settle scenes into other poses" in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    res = _cli(*args, "--force")
+    assert res.returncode == 0 and "2 shards built" in res.stdout, res.stdout + res.stderr
 
 
 # ---- the reader --------------------------------------------------------------------------
