@@ -108,9 +108,86 @@ def objects():
     return out
 
 
+def surfaces():
+    """What parts lie on besides wood: steel plate, mats, board, concrete, bin floors, felt
+    (sRGB colours, roughness, specular, bump, noise or grain scale per metre)."""
+    out = [  # metals: plain, galvanised (coarse blotches: the spangle)
+        {"id": "surface_steel_plate", "template": "metal", "base_color": lin((165, 168, 170)),
+         "roughness": 0.4, "brushed": False, "noise_scale": 60.0},
+        {"id": "surface_steel_galvanised", "template": "metal", "base_color": lin((175, 180, 182)),
+         "roughness": 0.6, "brushed": False, "noise_scale": 15.0}]
+    plastics = {  # painted steel and MDF, mats, concrete, bin floors
+        "surface_steel_painted_grey": ((110, 115, 118), 0.45, 0.5, 0.02, 300.0),
+        "surface_steel_painted_green": ((60, 95, 70), 0.45, 0.5, 0.02, 300.0),
+        "surface_rubber_mat_black": ((30, 30, 30), 0.9, 0.3, 0.15, 200.0),
+        "surface_esd_mat_blue": ((70, 110, 150), 0.75, 0.35, 0.03, 300.0),
+        "surface_esd_mat_grey": ((120, 125, 128), 0.75, 0.35, 0.03, 300.0),
+        "surface_mdf_painted_white": ((225, 222, 215), 0.6, 0.4, 0.01, 300.0),
+        "surface_mdf_painted_black": ((35, 35, 37), 0.55, 0.4, 0.01, 300.0),
+        "surface_mdf_raw": ((170, 130, 90), 0.8, 0.3, 0.04, 800.0),
+        "surface_concrete": ((150, 148, 142), 0.92, 0.3, 0.3, 150.0),
+        "surface_concrete_dark": ((95, 95, 92), 0.9, 0.3, 0.3, 150.0),
+        "surface_bin_floor_blue": ((40, 80, 160), 0.5, 0.5, 0.02, 300.0),
+        "surface_bin_floor_red": ((170, 40, 35), 0.5, 0.5, 0.02, 300.0),
+        "surface_bin_floor_yellow": ((220, 180, 40), 0.5, 0.5, 0.02, 300.0),
+        "surface_bin_floor_grey": ((90, 92, 95), 0.5, 0.5, 0.02, 300.0),
+    }
+    out += [{"id": n, "template": "plastic", "base_color": lin(c), "roughness": r,
+             "specular": sp, "bump_strength": b, "noise_scale": s}
+            for n, (c, r, sp, b, s) in plastics.items()]
+    fibrous = {  # cardboard and felt: Voronoi grain
+        "surface_cardboard": ((185, 145, 100), 0.85, 400.0, 0.1),
+        "surface_felt_grey": ((100, 100, 104), 0.95, 1500.0, 0.15),
+        "surface_felt_green": ((40, 90, 55), 0.95, 1500.0, 0.15),
+    }
+    out += [{"id": n, "template": "leather", "base_color": lin(c), "roughness": r,
+             "grain_scale": g, "bump_strength": b} for n, (c, r, g, b) in fibrous.items()]
+    return out
+
+
+def finishes():
+    """The finishes fasteners and machined parts ship in (sRGB colours, roughness)."""
+    metals = {
+        "zinc_clear": ((200, 205, 215), 0.25, False, 60.0),
+        "zinc_yellow_chromate": ((215, 190, 110), 0.3, False, 60.0),
+        "black_oxide_oiled": ((40, 40, 44), 0.3, False, 60.0),
+        "black_oxide_matte": ((50, 50, 52), 0.6, False, 60.0),
+        "stainless": ((190, 190, 193), 0.28, False, 60.0),
+        "stainless_turned": ((185, 185, 188), 0.35, True, 60.0),
+        "brass_bright": ((225, 190, 110), 0.2, False, 60.0),
+        "bronze": ((180, 120, 70), 0.35, False, 60.0),
+        "anodised_clear": ((200, 202, 206), 0.4, False, 60.0),
+        "anodised_black": ((30, 30, 33), 0.4, False, 60.0),
+        "anodised_red": ((160, 30, 35), 0.4, False, 60.0),
+        "anodised_blue": ((40, 70, 160), 0.4, False, 60.0),
+        "anodised_gold": ((200, 160, 70), 0.4, False, 60.0),
+        "anodised_green": ((40, 120, 60), 0.4, False, 60.0),
+        "galvanised_hot_dip": ((170, 175, 178), 0.6, False, 20.0),
+    }
+    out = [{"id": f"finish_{n}", "template": "metal", "base_color": lin(c), "roughness": r,
+            "brushed": b, "noise_scale": s} for n, (c, r, b, s) in metals.items()]
+    plastics = {  # powder coat and engineering plastics in their usual colours
+        "powder_coat_black": ((25, 25, 27), 0.5, 0.5),
+        "powder_coat_red": ((170, 30, 30), 0.5, 0.5),
+        "powder_coat_grey": ((130, 132, 135), 0.5, 0.5),
+        "nylon_natural": ((235, 230, 215), 0.45, 0.5),
+        "nylon_black": ((30, 30, 30), 0.5, 0.5),
+        "acetal_black": ((20, 20, 22), 0.3, 0.5),
+        "ptfe_white": ((245, 245, 240), 0.55, 0.4),
+        "peek_tan": ((190, 160, 120), 0.4, 0.5),
+        "hdpe_white": ((230, 230, 225), 0.5, 0.45),
+    }
+    out += [{"id": f"finish_{n}", "template": "plastic", "base_color": lin(c), "roughness": r,
+             "specular": sp, "bump_strength": 0.0, "noise_scale": 300.0}
+            for n, (c, r, sp) in plastics.items()]
+    return out
+
+
 if __name__ == "__main__":
-    w, o = woods(), objects()
+    w, o, s, f = woods(), objects(), surfaces(), finishes()
     assert len(w) == 45 and len(o) == 21, (len(w), len(o))
     (HERE / "table_woods.json").write_text(json.dumps({"materials": w}, indent=1) + "\n")
     (HERE / "object_materials.json").write_text(json.dumps({"materials": o}, indent=1) + "\n")
-    print(f"{len(w)} table woods, {len(o)} object materials")
+    (HERE / "table_surfaces.json").write_text(json.dumps({"materials": s}, indent=1) + "\n")
+    (HERE / "finishes.json").write_text(json.dumps({"materials": f}, indent=1) + "\n")
+    print(f"{len(w)} table woods, {len(o)} object materials, {len(s)} surfaces, {len(f)} finishes")

@@ -68,6 +68,9 @@ def rule(default, **kw):
     return field(default=default, metadata={"rule": Rule(**kw)})
 
 
+LOOKS = ("paper", "varied")
+LOOK_FACTORS = ("lighting", "surfaces", "finishes", "sensor")  # sections of the look
+_MODES = (None, "paper", "varied")  # a factor's mode; None: scene.look's
 UNITS = ("mm", "cm", "m", "inch")
 SCALE_POLICIES = ("fit", "shrink", "none")
 
@@ -119,6 +122,9 @@ class SceneConfig:
     spawn_z_min_m: float = rule(0.02, ge=0.0, le=10.0)  # above the object's bounding radius
     spawn_z_max_m: float = rule(0.30, ge=0.0, le=10.0)
     placement_tries: int = rule(50, ge=1, le=10_000)  # per object, before it is dropped from the scene
+    # the appearance recipe: "paper" (the recipe's one look) or "varied"; each factor's
+    # section ([lighting], [surfaces], [finishes], [sensor]) may set its own mode
+    look: str = rule("paper", choices=LOOKS)
 
     RELATIONS: ClassVar = [("objects_min <= objects_max", lambda c: c.objects_min <= c.objects_max),
                            ("spawn_z_min_m <= spawn_z_max_m",
@@ -178,6 +184,76 @@ class LightConfig:
 
     RELATIONS: ClassVar = [("z_min_m <= z_max_m", lambda c: c.z_min_m <= c.z_max_m),
                            ("power_min_w <= power_max_w", lambda c: c.power_min_w <= c.power_max_w)]
+
+
+
+
+@dataclass
+class LightingConfig:
+    """[lighting]: a rig of mixed lights and a gradient world instead of the paper's one point
+    light and plain world (scenegen/appearance/look.py says where the ranges come from)."""
+
+    mode: str | None = rule(None, choices=_MODES)
+    lights_min: int = rule(1, ge=1, le=16)
+    lights_max: int = rule(4, ge=1, le=16)
+    temperature_min_k: float = rule(2700.0, ge=1700.0, le=25000.0)
+    temperature_max_k: float = rule(6500.0, ge=1700.0, le=25000.0)
+    exposure_ev: float = rule(1.0, ge=0.0, le=10.0)  # total power x 2^U(-ev, ev)
+    softness_max_m: float = rule(0.15, gt=0.01, le=2.0)  # point and spot radius (shadow softness)
+    world_strength_min: float = rule(0.05, ge=0.0, le=100.0)
+    world_strength_max: float = rule(0.8, ge=0.0, le=100.0)
+
+    RELATIONS: ClassVar = [
+        ("lights_min <= lights_max", lambda c: c.lights_min <= c.lights_max),
+        ("temperature_min_k <= temperature_max_k",
+         lambda c: c.temperature_min_k <= c.temperature_max_k),
+        ("world_strength_min <= world_strength_max",
+         lambda c: c.world_strength_min <= c.world_strength_max)]
+
+
+@dataclass
+class SurfacesConfig:
+    """[surfaces]: steel, mats, board, concrete, bins, felt under the parts, besides wood."""
+
+    mode: str | None = rule(None, choices=_MODES)
+    wood_fraction: float = rule(0.3, ge=0.0, le=1.0)  # varied: scenes that keep the paper's wood
+
+    RELATIONS: ClassVar = []
+
+
+@dataclass
+class FinishesConfig:
+    """[finishes]: the finishes hardware ships in (materials/finishes.json) on the parts."""
+
+    mode: str | None = rule(None, choices=_MODES)
+    library_fraction: float = rule(0.3, ge=0.0, le=1.0)  # varied: objects keeping the paper's draw
+
+    RELATIONS: ClassVar = []
+
+
+@dataclass
+class SensorConfig:
+    """[sensor]: depth of field, exposure and white-balance error, noise and JPEG on the crops'
+    RGB (depth and masks are labels and stay exact)."""
+
+    mode: str | None = rule(None, choices=_MODES)
+    fstop_min: float = rule(2.8, ge=0.5, le=64.0)
+    fstop_max: float = rule(16.0, ge=0.5, le=64.0)
+    sensor_width_mm: float = rule(8.45, gt=0.0, le=100.0)  # 2/3": 2448 px x 3.45 um (IMX250)
+    exposure_error_ev: float = rule(0.5, ge=0.0, le=5.0)
+    white_balance_error: float = rule(0.05, ge=0.0, le=1.0)  # sigma of log R and B gains
+    full_well_min_e: float = rule(1000.0, ge=1.0, le=1e7)  # shot noise: variance x / full well
+    full_well_max_e: float = rule(10000.0, ge=1.0, le=1e7)
+    read_noise_max: float = rule(0.01, ge=0.0, le=0.5)  # of full scale
+    jpeg_fraction: float = rule(0.5, ge=0.0, le=1.0)
+    jpeg_quality_min: int = rule(60, ge=1, le=100)
+    jpeg_quality_max: int = rule(95, ge=1, le=100)
+
+    RELATIONS: ClassVar = [
+        ("fstop_min <= fstop_max", lambda c: c.fstop_min <= c.fstop_max),
+        ("full_well_min_e <= full_well_max_e", lambda c: c.full_well_min_e <= c.full_well_max_e),
+        ("jpeg_quality_min <= jpeg_quality_max",
+         lambda c: c.jpeg_quality_min <= c.jpeg_quality_max)]
 
 
 DEVICES = ("CPU", "CUDA", "OPTIX", "HIP", "METAL", "ONEAPI")
@@ -326,21 +402,42 @@ class Config:
     crops: CropConfig = field(default_factory=CropConfig)
     labels: LabelConfig = field(default_factory=LabelConfig)
     output: OutputConfig = field(default_factory=OutputConfig)
+    lighting: LightingConfig = field(default_factory=LightingConfig)
+    surfaces: SurfacesConfig = field(default_factory=SurfacesConfig)
+    finishes: FinishesConfig = field(default_factory=FinishesConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
 
     def __post_init__(self):
         self._sources: dict[str, str] = {}  # field -> where its value came from (not data)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """Every field, except the look's while they hold their defaults (`scene.look` =
+        "paper", a factor section untouched): a paper-look config is written as it was
+        before the look existed, so its files are byte-identical; `from_dict` fills them in."""
+        d = dataclasses.asdict(self)
+        if d["scene"]["look"] == "paper":
+            del d["scene"]["look"]
+        for factor in LOOK_FACTORS:
+            if d[factor] == dataclasses.asdict(type(getattr(self, factor))()):
+                del d[factor]
+        return d
 
     def data_dict(self) -> dict[str, Any]:
         """What makes the data, normalised: [render] as the values the preset resolves to
         (an explicit default equals the default; two presets with the same values are the
-        same data), without the fields of _NOT_HASHED."""
-        d = self.to_dict()
+        same data), without the fields of _NOT_HASHED. The look: `scene.look` is replaced
+        by each factor's resolved mode, and a factor in "paper" mode is left out whole (it
+        draws nothing: the paper look hashes as it did before the factors existed)."""
+        d = dataclasses.asdict(self)
         d["render"] = dataclasses.asdict(self.render.resolved())
         for section, names in _NOT_HASHED.items():
             d[section] = {k: v for k, v in d[section].items() if k not in names}
+        look = d["scene"].pop("look")
+        for factor in LOOK_FACTORS:
+            section = d.pop(factor)
+            mode = section["mode"] if section["mode"] is not None else look
+            if mode != "paper":
+                d[factor] = {**section, "mode": mode}
         return d
 
     def hash(self) -> str:

@@ -458,3 +458,41 @@ def test_run_options_reach_the_renderer(tmp_path):
         assert kept == ["test-cam00.exr"] and (frame.instance == 1).any()
     finally:
         r.close()
+
+
+def test_a_warmer_light_raises_red_over_blue_of_a_grey_card(tmp_path):
+    """The look's light rig (spec["look"]["lights"]) in Kelvin: a 2700 K light makes a neutral
+    grey surface redder than a 6500 K one of the same power; a sun and a panel light it too."""
+    from scenegen.appearance.look import blackbody_rgb
+
+    r = BlenderRenderer(TINY)
+    try:
+        R, t = cameras.overhead(np.array([0.0, 0.0, 0.6]), 0.0)
+        cam = cameras.camera_record(0, "overhead", cameras.intrinsics(96, 72, 60.0), R, t, 96, 72)
+        spec, paths = cube_spec(tmp_path, cam)
+        spec["table_material_id"] = "surface_steel_painted_grey"  # 110, 115, 118: a grey card
+        spec["light"]["ambient_strength"] = 0.0
+        ratio = {}
+        for kelvin in (2700.0, 6500.0):
+            spec["look"] = {"lights": [{"kind": "point", "temperature_k": kelvin,
+                                        "color": blackbody_rgb(kelvin), "power_w": 60.0,
+                                        "position": [0.2, 0.1, 1.0], "target": [0.0, 0.0, 0.0],
+                                        "radius_m": 0.05}]}
+            f = r.render_scene(spec, paths)[0]
+            table = f.rgb[f.instance == 0].astype(float)
+            assert 20 < table.mean() < 220, table.mean()  # neither black nor clipped
+            ratio[kelvin] = table[:, 0].mean() / table[:, 2].mean()
+        assert ratio[2700.0] > 1.5 * ratio[6500.0] and 0.85 < ratio[6500.0] < 1.15, ratio
+        for kind, extra in (("sun", {"angle_deg": 2.0}), ("area", {"size_m": 0.6}),
+                            ("spot", {"cone_deg": 60.0, "radius_m": 0.05})):
+            spec["look"] = {"lights": [{"kind": kind, "temperature_k": 5000.0,
+                                        "color": blackbody_rgb(5000.0), "power_w": 60.0,
+                                        "position": [0.0, 0.0, 1.2], "target": [0.0, 0.0, 0.0],
+                                        **extra}],
+                            "world": {"strength": 0.3, "azimuth_deg": 0.0, "elevation_deg": 60.0,
+                                      "temperature_k": 7000.0, "color": blackbody_rgb(7000.0),
+                                      "ground": 0.3}}
+            f = r.render_scene(spec, paths)[0]
+            assert 20 < f.rgb[f.instance == 0].mean() < 250, kind
+    finally:
+        r.close()

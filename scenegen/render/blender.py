@@ -31,7 +31,10 @@ from ..stopping import blender_loading, deferred
 from . import convert
 from .exr import CLIP_END, read_exr, read_exr_normals
 
-PLAIN = "scenegen-ids-only"  # the material of ids_only() renders, kept between scenes
+PLAIN = "scenegen-ids-only"
+# a sun's irradiance (W/m^2) per watt of a point light giving the same on a plane 1 m below
+# it, measured in Cycles 5.0 (a white diffuse plane, no bounces: 0.0740; 1 / (4 pi) = 0.0796)
+SUN_W_M2_PER_W = 0.074  # the material of ids_only() renders, kept between scenes
 
 
 @dataclass
@@ -114,6 +117,7 @@ class BlenderRenderer:
         world.use_nodes = True
         scene.world = world
         self._background = world.node_tree.nodes["Background"]
+        self._gradient = None  # the gradient world's nodes, made on first use
         cam_data = bpy.data.cameras.new("scenegen-camera")
         cam_data.clip_start = 0.01
         cam_data.clip_end = CLIP_END
@@ -160,7 +164,7 @@ class BlenderRenderer:
         return me
 
     def build(self, spec: dict, mesh_paths: dict[str, str | Path]) -> None:
-        """Create the table, objects, materials and light of a settled spec."""
+        """Create the table, objects, materials and lights of a settled spec."""
         from ..appearance.library import library
         from . import materials as node_materials
 
@@ -186,15 +190,84 @@ class BlenderRenderer:
             ob.material_slots[0].link = "OBJECT"
             ob.material_slots[0].material = mat
             self._link(ob)
-        light_data = bpy.data.lights.new("point", type="POINT")
-        light_data.energy = spec["light"]["power_w"]
-        light_data.shadow_soft_size = 0.05
-        light = bpy.data.objects.new("point", light_data)
-        light.location = spec["light"]["position"]
-        self._link(light)
+        self._lights(spec)
+
+    def _lights(self, spec: dict) -> None:
+        """The paper's point light, or the look's rig (appearance/look.py) and its world."""
+        bpy = self.bpy
+        look = spec.get("look", {})
+        if "lights" not in look:
+            light_data = bpy.data.lights.new("point", type="POINT")
+            light_data.energy = spec["light"]["power_w"]
+            light_data.shadow_soft_size = 0.05
+            light = bpy.data.objects.new("point", light_data)
+            light.location = spec["light"]["position"]
+            self._link(light)
+        else:
+            for k, lt in enumerate(look["lights"]):
+                self._link(self._rig_light(k, lt))
+        self._world(look.get("world"), spec["light"]["ambient_strength"])
+
+    def _rig_light(self, k: int, lt: dict):
+        """One light of a rig: kind, Kelvin colour, power, softness, aimed at its target."""
+        from mathutils import Vector
+
+        kind = lt["kind"].upper()
+        data = self.bpy.data.lights.new(f"rig{k}", type=kind)
+        data.color = lt["color"]
+        if kind == "SUN":  # the irradiance a point light of this power gives at its height
+            data.energy = lt["power_w"] * SUN_W_M2_PER_W / max(lt["position"][2], 0.1) ** 2
+            data.angle = math.radians(lt["angle_deg"])
+        else:
+            data.energy = lt["power_w"]
+        if kind in ("POINT", "SPOT"):
+            data.shadow_soft_size = lt["radius_m"]
+        if kind == "SPOT":
+            data.spot_size = math.radians(lt["cone_deg"])
+            data.spot_blend = 0.15
+        if kind == "AREA":
+            data.shape = "SQUARE"
+            data.size = lt["size_m"]
+        ob = self.bpy.data.objects.new(f"rig{k}", data)
+        ob.location = lt["position"]
+        aim = Vector(lt["target"]) - Vector(lt["position"])  # lights shine down their -Z
+        ob.rotation_mode = "QUATERNION"
+        ob.rotation_quaternion = aim.to_track_quat("-Z", "Y")
+        return ob
+
+    def _world(self, world: dict | None, ambient: float) -> None:
+        """The paper's plain white world of `ambient` strength, or a sky-to-ground gradient
+        (no texture: the dot of the view direction with the bright side's direction, mapped
+        from ground to sky colour)."""
+        nt = self.scene.world.node_tree
         bg = self._background
-        bg.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-        bg.inputs["Strength"].default_value = spec["light"]["ambient_strength"]
+        for link in list(bg.inputs["Color"].links):
+            nt.links.remove(link)
+        if world is None:
+            bg.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
+            bg.inputs["Strength"].default_value = ambient
+            return
+        if self._gradient is None:
+            coord = nt.nodes.new("ShaderNodeTexCoord")
+            dot = nt.nodes.new("ShaderNodeVectorMath")
+            dot.operation = "DOT_PRODUCT"
+            ramp = nt.nodes.new("ShaderNodeMapRange")
+            ramp.inputs["From Min"].default_value = -1.0
+            mix = nt.nodes.new("ShaderNodeMix")
+            mix.data_type = "RGBA"
+            nt.links.new(coord.outputs["Generated"], dot.inputs[0])
+            nt.links.new(dot.outputs["Value"], ramp.inputs["Value"])
+            nt.links.new(ramp.outputs["Result"], mix.inputs[0])  # Factor
+            self._gradient = (dot, mix)
+        dot, mix = self._gradient
+        az, el = math.radians(world["azimuth_deg"]), math.radians(world["elevation_deg"])
+        dot.inputs[1].default_value = (math.cos(el) * math.cos(az), math.cos(el) * math.sin(az),
+                                       math.sin(el))
+        g = world["ground"]
+        mix.inputs[6].default_value = (*(c * g for c in world["color"]), 1.0)  # A, colour
+        mix.inputs[7].default_value = (*world["color"], 1.0)  # B, colour
+        nt.links.new(mix.outputs[2], bg.inputs["Color"])  # Result, colour
+        bg.inputs["Strength"].default_value = world["strength"]
 
     def _link(self, ob) -> None:
         self.scene.collection.objects.link(ob)

@@ -21,7 +21,7 @@ RENDER_JOBS = "scenegen.resources.render_jobs"
 DEMO_MODELS = "scenegen.catalog.demo_models"
 # every data file the code loads, for the wheel test
 FILES = {
-    MATERIALS: ("table_woods.json", "object_materials.json"),
+    MATERIALS: ("table_woods.json", "object_materials.json", "table_surfaces.json", "finishes.json"),
     MANIFESTS: ("demo_symmetry_labels.json", "splits.example.json"),
     RENDER_JOBS: ("slurm_array.sbatch", "measured_cost.json"),
 }

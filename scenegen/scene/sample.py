@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..appearance import library
+from ..appearance import library, look
 from ..catalog.records import ModelRecord
 from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import Config
@@ -44,10 +44,14 @@ def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
              "power_w": float(rng.uniform(lc.power_min_w, lc.power_max_w)),
              "ambient_strength": float(lc.ambient_strength)}
     cams = cameras.sample_rig(rng, cfg.cameras, preset.width, preset.height)
-    return {"scene_id": scene_id(seed, index), "dataset_seed": int(seed),
+    spec = {"scene_id": scene_id(seed, index), "dataset_seed": int(seed),
             "scene_index": int(index), "config_hash": cfg.hash(), "objects": objects,
             "table_material_id": table["id"], "table_jitter": library.jitter(rng),
             "light": light, "cameras": cams, "status": "planned", "reason": "", "physics": {}}
+    drawn = look.draw(cfg, seed, index, spec)  # generators of their own: the above is unchanged
+    if drawn:
+        spec["look"] = drawn
+    return spec
 
 
 def place(spec: SceneSpec, models: dict[str, ModelRecord], cfg: Config, attempt: int

@@ -36,7 +36,10 @@ class Light(TypedDict):
     ambient_strength: float
 
 
-class SceneSpec(TypedDict):
+class SceneSpec(TypedDict, total=False):
+    """A scene; every key is present except `look`, which only a varied look draws (the
+    factors' draws, appearance/look.py: lights, world, surface, finishes, sensor)."""
+
     scene_id: str
     dataset_seed: int
     scene_index: int
@@ -49,6 +52,7 @@ class SceneSpec(TypedDict):
     status: str  # planned | ok | failed
     reason: str
     physics: dict
+    look: dict
 
 
 def scene_id(seed: int, index: int) -> str:

@@ -1,0 +1,155 @@
+"""The scene's look beyond the paper's: the seeded draws of each appearance factor.
+
+`scene.look` names a recipe, "paper" (the recipe's one look: a wooden table, one point
+light, a plain world, the library's 21 object materials, an ideal camera) or "varied"; each
+factor's section ([lighting], [surfaces], [finishes], [sensor]) may override it with its own
+`mode` and sets its ranges. A factor in "paper" mode draws nothing and leaves the scene as the
+paper makes it, so the paper look is byte-identical to the data built before these factors
+existed. A "varied" factor draws from its own generator, seeded [dataset seed, scene index,
+2, factor], so turning one factor on changes no other draw, and writes what it drew into the
+scene spec's "look" (recorded in scenes/shard-*.parquet with the rest of the spec).
+
+Where the ranges come from (each is a config value):
+- lights: 1 to 4 of point (bulbs), area (ceiling panels, 0.3 to 1.2 m: 600 x 600 mm LED
+  panels and 1.2 m troffers), spot (track lights, 30 to 70 degree cones) and sun (a window,
+  0.5 to 10 degrees: a clear sun to a hazy one); colour temperature 2700 K (warm white LED,
+  incandescent) to 6500 K (daylight, D65), EN 12464-1's workshop range being 4000 to 5000 K;
+  total power the paper's 60 to 300 W scaled by 2^U(-1, 1) (two stops of exposure: wider
+  clips white boards under several lights, as a camera's auto-exposure would not);
+- world: a sky-to-ground gradient (no download) of strength 0.05 to 0.8 and a random
+  direction of its bright side, tinted 5000 to 9000 K (overcast to blue sky);
+- surfaces: steel plate (plain, painted, galvanised), rubber and ESD mats, painted MDF,
+  cardboard, concrete, plastic bin floors, felt (materials/table_surfaces.json), and the
+  paper's woods for a share of scenes;
+- finishes: the finishes hardware ships in (materials/finishes.json): zinc clear and yellow
+  chromate, black oxide, stainless, brass, bronze, anodised aluminium in six colours,
+  hot-dip galvanised, powder coat, nylon and other plastics in their usual colours; roughness
+  and tint jittered within each as the library's materials are;
+- sensor: f/2.8 to f/16 focused at the target, on a 2/3-inch sensor 8.45 mm wide (a common
+  machine-vision sensor, Sony IMX250: 2448 px of 3.45 um; the frame's pixels are that width
+  over the frame's width), exposure error +-0.5 EV, auto white balance error 5 % (sigma, R and
+  B), shot noise of a 1,000 to 10,000 electron full well and read noise up to 1 % of full
+  scale, JPEG at quality 60 to 95 for half the scenes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..config import LOOK_FACTORS as FACTORS
+from . import library
+
+LIGHT_KINDS = ("point", "area", "spot", "sun")
+
+
+def factor_mode(cfg, factor: str) -> str:
+    """"paper" or "varied": the factor's own mode, else scene.look's."""
+    mode = getattr(cfg, factor).mode
+    return mode if mode is not None else cfg.scene.look
+
+
+def varied(cfg) -> list[str]:
+    return [f for f in FACTORS if factor_mode(cfg, f) == "varied"]
+
+
+def _rng(seed: int, index: int, factor: str) -> np.random.Generator:
+    return np.random.default_rng([seed, index, 2, FACTORS.index(factor)])
+
+
+def blackbody_rgb(kelvin: float) -> list[float]:
+    """Linear Rec.709 / sRGB colour of a black body at `kelvin` (1667 to 25000 K), luminance
+    1: the CIE 1931 chromaticity of Kang et al. (2002)'s fit to the Planckian locus, then
+    XYZ (Y = 1) to linear sRGB (IEC 61966-2-1), negatives clipped."""
+    t = float(np.clip(kelvin, 1667.0, 25000.0))
+    if t <= 4000.0:
+        x = -0.2661239e9 / t ** 3 - 0.2343589e6 / t ** 2 + 0.8776956e3 / t + 0.179910
+    else:
+        x = -3.0258469e9 / t ** 3 + 2.1070379e6 / t ** 2 + 0.2226347e3 / t + 0.240390
+    if t <= 2222.0:
+        y = -1.1063814 * x ** 3 - 1.34811020 * x ** 2 + 2.18555832 * x - 0.20219683
+    elif t <= 4000.0:
+        y = -0.9549476 * x ** 3 - 1.37418593 * x ** 2 + 2.09137015 * x - 0.16748867
+    else:
+        y = 3.0817580 * x ** 3 - 5.87338670 * x ** 2 + 3.75112997 * x - 0.37001483
+    X, Y, Z = x / y, 1.0, (1.0 - x - y) / y
+    rgb = [3.2406 * X - 1.5372 * Y - 0.4986 * Z, -0.9689 * X + 1.8758 * Y + 0.0415 * Z,
+           0.0557 * X - 0.2040 * Y + 1.0570 * Z]
+    return [round(max(c, 0.0), 5) for c in rgb]
+
+
+def draw(cfg, seed: int, index: int, spec: dict) -> dict:
+    """Every varied factor's draws for scene `index` ({} for the paper look); applies the
+    surface and finish draws to `spec` (its table and object materials)."""
+    look: dict = {}
+    if factor_mode(cfg, "lighting") == "varied":
+        look["lights"], look["world"] = _lights(cfg, _rng(seed, index, "lighting"))
+    lib = library.library()
+    if factor_mode(cfg, "surfaces") == "varied":
+        rng = _rng(seed, index, "surfaces")
+        if rng.uniform() >= cfg.surfaces.wood_fraction:
+            mat = lib.surfaces[int(rng.integers(len(lib.surfaces)))]
+            spec["table_material_id"], spec["table_jitter"] = mat["id"], library.jitter(rng)
+        look["surface"] = spec["table_material_id"]
+    if factor_mode(cfg, "finishes") == "varied":
+        rng = _rng(seed, index, "finishes")
+        for o in spec["objects"]:
+            if rng.uniform() >= cfg.finishes.library_fraction:
+                mat = lib.finishes[int(rng.integers(len(lib.finishes)))]
+                o["material_id"], o["material_jitter"] = mat["id"], library.jitter(rng)
+        look["finishes"] = [o["material_id"] for o in spec["objects"]]
+    if factor_mode(cfg, "sensor") == "varied":
+        look["sensor"] = _sensor(cfg.sensor, _rng(seed, index, "sensor"))
+    return look
+
+
+def _lights(cfg, rng: np.random.Generator) -> tuple[list[dict], dict]:
+    lc, base = cfg.lighting, cfg.light
+    n = int(rng.integers(lc.lights_min, lc.lights_max + 1))
+    total = float(rng.uniform(base.power_min_w, base.power_max_w)
+                  * 2.0 ** rng.uniform(-lc.exposure_ev, lc.exposure_ev))
+    share = rng.dirichlet(np.ones(n))
+    lights = []
+    for k in range(n):
+        kind = LIGHT_KINDS[int(rng.integers(len(LIGHT_KINDS)))]
+        kelvin = float(rng.uniform(lc.temperature_min_k, lc.temperature_max_k))
+        light = {"kind": kind, "temperature_k": round(kelvin, 1),
+                 "color": blackbody_rgb(kelvin), "power_w": round(total * float(share[k]), 3),
+                 "position": [round(float(rng.uniform(-base.xy_range_m, base.xy_range_m)), 4),
+                              round(float(rng.uniform(-base.xy_range_m, base.xy_range_m)), 4),
+                              round(float(rng.uniform(base.z_min_m, base.z_max_m)), 4)],
+                 "target": [round(float(v), 4) for v in rng.uniform(-0.2, 0.2, 2)] + [0.0]}
+        if kind == "point":
+            light["radius_m"] = round(float(rng.uniform(0.01, lc.softness_max_m)), 4)
+        elif kind == "area":
+            light["size_m"] = round(float(rng.uniform(0.3, 1.2)), 3)
+        elif kind == "spot":
+            light["cone_deg"] = round(float(rng.uniform(30.0, 70.0)), 2)
+            light["radius_m"] = round(float(rng.uniform(0.01, lc.softness_max_m)), 4)
+        else:  # sun: its direction from the position; strength in W/m^2 (SUN_W_M2 per W)
+            light["angle_deg"] = round(float(rng.uniform(0.5, 10.0)), 3)
+        lights.append(light)
+    kelvin = float(rng.uniform(5000.0, 9000.0))
+    world = {"strength": round(float(rng.uniform(lc.world_strength_min, lc.world_strength_max)), 4),
+             "azimuth_deg": round(float(rng.uniform(0.0, 360.0)), 2),
+             "elevation_deg": round(float(rng.uniform(10.0, 90.0)), 2),
+             "temperature_k": round(kelvin, 1), "color": blackbody_rgb(kelvin),
+             "ground": round(float(rng.uniform(0.1, 0.5)), 4)}
+    return lights, world
+
+
+def _sensor(sc, rng: np.random.Generator) -> dict:
+    full_well = math.exp(rng.uniform(math.log(sc.full_well_min_e), math.log(sc.full_well_max_e)))
+    out = {"fstop": round(float(math.exp(rng.uniform(math.log(sc.fstop_min),
+                                                     math.log(sc.fstop_max)))), 3),
+           "sensor_width_m": sc.sensor_width_mm * 1e-3,
+           "exposure_ev": round(float(rng.uniform(-sc.exposure_error_ev, sc.exposure_error_ev)), 4),
+           "wb_r": round(float(math.exp(rng.normal(0.0, sc.white_balance_error))), 4),
+           "wb_b": round(float(math.exp(rng.normal(0.0, sc.white_balance_error))), 4),
+           "noise_gain": round(1.0 / full_well, 7),
+           "noise_read": round(float(rng.uniform(0.0, sc.read_noise_max)), 5),
+           "jpeg_quality": 0, "seed": int(rng.integers(0, 2 ** 31 - 1))}
+    if rng.uniform() < sc.jpeg_fraction:
+        out["jpeg_quality"] = int(rng.integers(sc.jpeg_quality_min, sc.jpeg_quality_max + 1))
+    return out

@@ -1,0 +1,128 @@
+"""The scene's look (scene.look and [lighting], [surfaces], [finishes], [sensor]): the paper
+look draws nothing and keeps its hash; each factor draws from its own seeded generator into
+the spec; the sensor model against its own equations; ranges checked like every field."""
+
+import numpy as np
+import pytest
+
+from scenegen.appearance import look, sensor
+from scenegen.config import Config
+from scenegen.errors import ConfigError
+from scenegen.scene import sample_scene
+
+
+@pytest.fixture(scope="module")
+def recs(demo_catalog):
+    from scenegen import catalog
+
+    return [r for r in catalog.read_catalog(demo_catalog) if r.status == "ok"]
+
+
+def _varied(*factors):
+    cfg = Config()
+    for f in factors:
+        cfg.set(f"{f}.mode", "varied")
+    return cfg.validate()
+
+
+def test_the_paper_look_draws_nothing_and_keeps_the_config_hash(recs):
+    cfg = Config()
+    assert look.varied(cfg) == [] and "look" not in sample_scene(cfg, recs, 0, 3)
+    d = cfg.data_dict()
+    assert not set(look.FACTORS) & set(d) and "look" not in d["scene"]
+    # a range changed while its factor is off makes the same data
+    other = Config()
+    other.set("sensor.fstop_max", 8.0)
+    assert other.hash() == cfg.hash()
+    assert _varied("sensor").hash() != cfg.hash()
+    every = Config()
+    every.set("scene.look", "varied")
+    assert look.varied(every) == list(look.FACTORS)
+    every.set("lighting.mode", "paper")  # a factor's own mode wins over scene.look
+    assert "lighting" not in look.varied(every)
+
+
+def test_each_factor_draws_alone_from_the_seed_and_is_recorded_in_the_spec(recs):
+    paper = sample_scene(Config(), recs, 0, 3)
+    light = sample_scene(_varied("lighting"), recs, 0, 3)
+    both = sample_scene(_varied("lighting", "sensor"), recs, 0, 3)
+    assert set(light["look"]) == {"lights", "world"} and set(both["look"]) == {"lights", "world",
+                                                                             "sensor"}
+    assert both["look"]["lights"] == light["look"]["lights"]  # sensor draws shift nothing else
+    for key in ("objects", "cameras", "light", "table_material_id"):
+        assert light[key] == paper[key], key
+    assert sample_scene(_varied("lighting"), recs, 0, 3) == light  # same seed, same draws
+    assert sample_scene(_varied("lighting"), recs, 0, 4)["look"] != light["look"]
+    n = [len(sample_scene(_varied("lighting"), recs, 0, i)["look"]["lights"]) for i in range(40)]
+    assert min(n) == 1 and max(n) == 4
+    kinds = {lt["kind"] for i in range(40)
+             for lt in sample_scene(_varied("lighting"), recs, 0, i)["look"]["lights"]}
+    assert kinds == set(look.LIGHT_KINDS)
+    fin = sample_scene(_varied("finishes", "surfaces"), recs, 0, 3)
+    lib_ids = {m["id"] for m in look.library.library().finishes}
+    assert fin["look"]["finishes"] == [o["material_id"] for o in fin["objects"]]
+    assert any(m in lib_ids for i in range(10)
+               for m in sample_scene(_varied("finishes"), recs, 0, i)["look"]["finishes"])
+    surf = {sample_scene(_varied("surfaces"), recs, 0, i)["table_material_id"] for i in range(30)}
+    assert any(s.startswith("surface_") for s in surf) and any(s.startswith("wood_") for s in surf)
+
+
+def test_colour_temperature_runs_from_warm_to_daylight():
+    warm, d65, cold = look.blackbody_rgb(2700), look.blackbody_rgb(6504), look.blackbody_rgb(12000)
+    assert warm[0] / warm[2] > 2.5 and cold[2] > cold[0]
+    assert max(d65) / min(d65) < 1.07  # near white: D65 lies Duv 0.003 off the Planckian locus
+    rb = [look.blackbody_rgb(k)[0] / look.blackbody_rgb(k)[2] for k in range(2000, 10001, 500)]
+    assert all(a > b for a, b in zip(rb, rb[1:]))
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("lighting.lights_max", 0, "lighting.lights_max = 0"),
+    ("sensor.fstop_min", 0.1, "sensor.fstop_min = 0.1"),
+    ("sensor.jpeg_quality_max", 101, "sensor.jpeg_quality_max = 101"),
+    ("scene.look", "photo", "scene.look = 'photo'"),
+    ("finishes.mode", "shiny", "finishes.mode = 'shiny'")])
+def test_bad_ranges_are_refused_in_one_line(key, value, words):
+    with pytest.raises(ConfigError, match=words) as e:
+        Config().set(key, value)
+    assert "\n" not in str(e.value)
+    cfg = Config()
+    cfg.set("lighting.lights_min", 4)
+    cfg.set("lighting.lights_max", 2)
+    with pytest.raises(ConfigError, match="lights_min <= lights_max"):
+        cfg.validate()
+
+
+def test_sensor_noise_has_the_variance_of_its_model():
+    rng = np.random.default_rng(0)
+    for x, gain, read in ((0.25, 1e-3, 0.0), (0.6, 2e-4, 0.01), (0.02, 1e-4, 0.005)):
+        out = sensor.add_noise(np.full((400, 400), x), gain, read, rng)
+        assert out.mean() == pytest.approx(x, abs=1e-3)
+        assert out.var() == pytest.approx(gain * x + read * read, rel=0.03)
+
+
+def test_depth_of_field_blurs_the_background_and_not_the_focused_part():
+    rng = np.random.default_rng(1)
+    img = rng.uniform(0.2, 0.8, (96, 96, 3))
+    depth = np.full((96, 96), 1.5)
+    depth[32:64, 32:64] = 0.5  # the target, in focus
+    coc = sensor.coc_px(depth, 0.5, 1.4, focal_px=800.0, pitch_m=10e-6)  # an 8 mm lens
+    assert np.all(coc[32:64, 32:64] < 1e-9) and coc[0, 0] > 4.0
+    out = sensor.depth_of_field(img, depth, coc)
+    assert np.array_equal(out[32:64, 32:64], img[32:64, 32:64])
+    hf = lambda a: np.abs(np.diff(a, axis=1)).mean()  # noqa: E731
+    assert hf(out[:24, :24]) < 0.3 * hf(img[:24, :24])
+    # thin lens: the circle of confusion doubles when the aperture opens two stops (N / 2)
+    assert sensor.coc_px(depth, 0.5, 0.7, 800.0, 10e-6)[0, 0] == pytest.approx(2 * coc[0, 0])
+
+
+def test_the_sensor_leaves_a_crop_alone_with_every_effect_off_and_changes_it_with_them():
+    rng = np.random.default_rng(2)
+    rgb = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    depth = np.full((32, 32), 0.7)
+    off = {"fstop": 0, "exposure_ev": 0.0, "noise_gain": 0.0, "noise_read": 0.0, "wb_r": 1.0,
+           "wb_b": 1.0, "jpeg_quality": 0}
+    assert np.array_equal(sensor.apply(rgb, depth, off, 300.0, rng), rgb)
+    warm = sensor.apply(rgb, depth, {**off, "wb_r": 1.2, "wb_b": 0.8}, 300.0, rng)
+    assert warm[..., 0].mean() > rgb[..., 0].mean() and warm[..., 2].mean() < rgb[..., 2].mean()
+    jpeg = sensor.apply(rgb, depth, {**off, "jpeg_quality": 60}, 300.0, rng)
+    assert not np.array_equal(jpeg, rgb) and jpeg.shape == rgb.shape
