@@ -91,8 +91,11 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
     built = _built(out, ds.manifest)
     figures_json: dict = {}
     figs = {"Coverage": _coverage(cols, built, cfg, figures_json),
-            "Quality": _quality(cols, built),
-            "Looking at the data": _looking(out, ds, info, built, sheet, frames, seed)}
+            "Quality": _quality(cols, built)}
+    looks = _look(built, figures_json)
+    if looks:  # a varied look: what it drew
+        figs["The look"] = looks
+    figs["Looking at the data"] = _looking(out, ds, info, built, sheet, frames, seed)
     doc = {"ok": all(c.passed for c in checks), "summary": dict(_summary(ds.manifest, cols, built)),
            "missing": built["missing"], "failures": built["failures"],
            "rejected_models": built["rejected"], "checks": [c.to_dict() for c in checks],
@@ -224,11 +227,58 @@ def _quality(cols: dict, built: dict) -> list:
     figs.append(("object materials used", plots.bars(
         list(mats.values()), list(mats), "object materials", rotate=True, width=6)))
     tables = collections.Counter(s["table_material_id"] for s in built["ok_scenes"])
-    figs.append(("table woods used", plots.bars(
-        list(tables.values()), [t.removeprefix("wood_") for t in tables], "table woods",
-        "", "scenes", rotate=True)))
-    figs.append(("point light power", plots.histogram(
-        [s["light_power_w"] for s in scenes], "light power", "W", bins=15)))
+    woods_only = all(t.startswith("wood_") for t in tables)
+    figs.append(("table woods used" if woods_only else "table surfaces used", plots.bars(
+        list(tables.values()), [t.removeprefix("wood_") for t in tables],
+        "table woods" if woods_only else "table surfaces", "", "scenes", rotate=True)))
+    rigs = any("lights" in json.loads(s["spec"]).get("look", {}) for s in built["ok_scenes"])
+    if not rigs:  # the paper's one point light (a varied rig: "The look")
+        figs.append(("point light power", plots.histogram(
+            [s["light_power_w"] for s in scenes], "light power", "W", bins=15)))
+    return figs
+
+
+def _look(built: dict, figures_json: dict) -> list:
+    """What a varied look drew (spec["look"], appearance/look.py): lights, their kinds and
+    colour temperatures, the world, the surfaces, the camera. Nothing for the paper look."""
+    from . import plots
+
+    looks = [json.loads(s["spec"]).get("look") for s in built["ok_scenes"] if s.get("spec")]
+    looks = [lk for lk in looks if lk]
+    if not looks:
+        return []
+    figs, summary = [], {"scenes": len(looks)}
+    lights = [lt for lk in looks for lt in lk.get("lights", [])]
+    if lights:
+        count = collections.Counter(len(lk["lights"]) for lk in looks if "lights" in lk)
+        kinds = collections.Counter(lt["kind"] for lt in lights)
+        figs.append(("lights per scene", plots.bars(
+            [count[k] for k in sorted(count)], [str(k) for k in sorted(count)], "lights",
+            "lights in the scene", "scenes")))
+        figs.append(("light kinds", plots.bars(list(kinds.values()), list(kinds), "kinds", "",
+                                               "lights")))
+        figs.append(("colour temperature", plots.histogram(
+            [lt["temperature_k"] for lt in lights], "colour temperature", "K", bins=15)))
+        summary["lights"] = {"per_scene": dict(sorted(count.items())), "kinds": dict(kinds)}
+        worlds = [lk["world"]["strength"] for lk in looks if "world" in lk]
+        figs.append(("world (gradient) strength", plots.histogram(
+            worlds, "world strength", "", bins=15)))
+    surfaces = collections.Counter(lk["surface"] for lk in looks if "surface" in lk)
+    if surfaces:
+        figs.append(("surfaces under the parts", plots.bars(
+            list(surfaces.values()), [s.removeprefix("surface_") for s in surfaces], "surfaces",
+            "", "scenes", rotate=True)))
+        summary["surfaces"] = dict(surfaces)
+    cams = [lk["sensor"] for lk in looks if "sensor" in lk]
+    if cams:
+        figs.append(("camera: f-number", plots.histogram([c["fstop"] for c in cams],
+                                                         "f-number", "N", bins=15)))
+        jpeg = [c["jpeg_quality"] for c in cams if c["jpeg_quality"]]
+        figs.append((f"camera: JPEG in {len(jpeg)} of {len(cams)} scenes", plots.histogram(
+            jpeg or [0], "JPEG quality", "quality", bins=10)))
+        summary["sensor"] = {"jpeg_scenes": len(jpeg), "fstop_min": min(c["fstop"] for c in cams),
+                             "fstop_max": max(c["fstop"] for c in cams)}
+    figures_json["look"] = summary
     return figs
 
 
