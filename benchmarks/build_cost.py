@@ -164,6 +164,8 @@ def main(argv=None) -> dict:
         if TABLE.exists():  # presets not re-measured this run stay as they were
             old = json.loads(TABLE.read_text())
             table["presets"] = {**old.get("presets", {}), **table["presets"]}
+            if "look" in old:  # bench_look.py's ratios
+                table["look"] = old["look"]
         TABLE.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
         print(f"rates: {TABLE}")
     return report(results, args.json)

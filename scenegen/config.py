@@ -242,9 +242,9 @@ class SensorConfig:
     sensor_width_mm: float = rule(8.45, gt=0.0, le=100.0)  # 2/3": 2448 px x 3.45 um (IMX250)
     exposure_error_ev: float = rule(0.5, ge=0.0, le=5.0)
     white_balance_error: float = rule(0.05, ge=0.0, le=1.0)  # sigma of log R and B gains
-    full_well_min_e: float = rule(1000.0, ge=1.0, le=1e7)  # shot noise: variance x / full well
-    full_well_max_e: float = rule(10000.0, ge=1.0, le=1e7)
-    read_noise_max: float = rule(0.01, ge=0.0, le=0.5)  # of full scale
+    full_well_min_e: float = rule(2000.0, ge=1.0, le=1e7)  # shot noise: variance x / full well
+    full_well_max_e: float = rule(20000.0, ge=1.0, le=1e7)
+    read_noise_max: float = rule(0.005, ge=0.0, le=0.5)  # of full scale
     jpeg_fraction: float = rule(0.5, ge=0.0, le=1.0)
     jpeg_quality_min: int = rule(60, ge=1, le=100)
     jpeg_quality_max: int = rule(95, ge=1, le=100)

@@ -143,3 +143,24 @@ def test_a_shard_estimated_over_the_time_limit_is_warned_about():
     assert over is not None and "--shard-size" in over and f"~{hours:.1f} h on 2 CPUs" in over
     assert cost.shard_over_limit(cfg, 50, 2, f"{int(hours * 60) + 2}") is None
     assert cost.shard_over_limit(cfg, 50, 2, "UNLIMITED") is None
+
+
+def test_a_varied_look_scales_the_estimate_by_its_measured_ratio():
+    cfg = Config()
+    table = _table(cfg)
+    paper = cost.estimate(cfg, 100, table).core_hours
+    cfg.set("lighting.mode", "varied")
+    unmeasured = cost.estimate(cfg, 100, table)
+    assert unmeasured.core_hours == pytest.approx(paper)
+    assert any("its cost is not measured" in d for d in unmeasured.differences)
+    table["look"] = {"preset": "preview", "width": 320, "date": "2026-12-17",
+                     "render_ratio": {"lighting": 1.5, "sensor": 1.1, "varied": 1.4}}
+    assert cost.estimate(cfg, 100, table).core_hours == pytest.approx(1.5 * paper)
+    cfg.set("sensor.mode", "varied")
+    assert cost.estimate(cfg, 100, table).core_hours == pytest.approx(1.65 * paper)
+    every = Config()
+    every.set("scene.look", "varied")
+    est = cost.estimate(every, 100, table)
+    assert est.core_hours == pytest.approx(1.4 * paper)
+    assert any(d.startswith("look varied (lighting, surfaces, finishes, sensor): x1.40")
+               for d in est.differences)

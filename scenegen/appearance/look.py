@@ -28,8 +28,9 @@ Where the ranges come from (each is a config value):
 - sensor: f/2.8 to f/16 focused at the target, on a 2/3-inch sensor 8.45 mm wide (a common
   machine-vision sensor, Sony IMX250: 2448 px of 3.45 um; the frame's pixels are that width
   over the frame's width), exposure error +-0.5 EV, auto white balance error 5 % (sigma, R and
-  B), shot noise of a 1,000 to 10,000 electron full well and read noise up to 1 % of full
-  scale, JPEG at quality 60 to 95 for half the scenes.
+  B), shot noise of a 2,000 to 20,000 electron full well (small CMOS pixels to the IMX250's
+  about 10,000) and read noise up to 0.5 % of full scale (a camera at high gain), JPEG at
+  quality 60 to 95 for half the scenes.
 """
 
 from __future__ import annotations

@@ -88,9 +88,38 @@ def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | 
         diffs.append("output.frames=true (measured without whole frames)")
     if cfg.crops.size != m["crop_size"]:
         diffs.append(f"crops.size={cfg.crops.size} (measured: {m['crop_size']})")
+    ratio, note = look_ratio(cfg, table)
+    core_s *= ratio
+    if note:
+        diffs.append(note)
     return Estimate(cfg.render.preset, scenes, views, crops, core_s / 3600.0,
                     crops * 3600.0 / core_s if core_s else 0.0, m,
                     m.get("machine", table.get("machine", "")), diffs)
+
+
+def look_ratio(cfg: Config, table: dict) -> tuple[float, str]:
+    """(render cost of cfg's look over the paper look's, what to say of it): the ratio
+    benchmarks/bench_look.py measured for "varied" when every factor is varied, else the
+    product of the varied factors' ratios; the presets' rates are the paper look's."""
+    from ..appearance.look import FACTORS, varied
+
+    on = varied(cfg)
+    if not on:
+        return 1.0, ""
+    ratios = table.get("look", {}).get("render_ratio", {})
+    if len(on) == len(FACTORS) and "varied" in ratios:
+        r = ratios["varied"]
+    elif all(f in ratios for f in on):
+        r = 1.0
+        for f in on:
+            r *= ratios[f]
+    else:
+        return 1.0, (f"look varied ({', '.join(on)}): its cost is not measured "
+                     f"(benchmarks/bench_look.py --table)")
+    m = table["look"]
+    return r, (f"look varied ({', '.join(on)}): x{r:.2f} the paper look's render cost, as "
+               f"measured at {m['preset']} {m['width']} px ({m['date']}; "
+               f"benchmarks/bench_look.py)")
 
 
 def scenes_to_do(manifest: dict, indices: list[int] | None = None) -> int:
