@@ -1,8 +1,8 @@
 """`scenegen materials preview`: a sheet of every library material, labelled, to look at.
 
-Table woods are shown as flat 0.3 m tiles seen from above at about the scale the scene
+Table woods and surfaces are shown as flat 0.3 m tiles seen from above at about the scale the scene
 cameras see the table (so grain, rings and boards can be judged); object materials on a
-sphere and a hex bolt, side by side.
+sphere and a hex bolt, side by side; the finishes of the varied look likewise.
 """
 
 from __future__ import annotations
@@ -85,34 +85,53 @@ def check_preview_args(out: str | Path, size: int, spp: int) -> None:
 
 
 def preview_sheet(out: str | Path, size: int = 96, spp: int = 8) -> Path:
+    """Every material of the library: table woods and surfaces as tiles, object materials
+    and finishes on a sphere and a bolt each; one labelled block per list."""
     check_preview_args(out, size, spp)
     lib = library.library()
     tmp = Path(tempfile.mkdtemp(prefix="scenegen-preview-"))
-    # table woods: tiles
-    wood_px = max(size, 160)
-    cols = 9
-    rows = math.ceil(len(lib.woods) / cols)
     trimesh.creation.box((TILE_M * 0.98, TILE_M * 0.98, 0.01)).export(tmp / "tile.ply")
+    trimesh.creation.icosphere(subdivisions=3, radius=0.022).export(tmp / "sphere.ply")
+    bolt, _, _ = catalog.normalise(trimesh.load(catalog.DEMO_DIR / "hex_bolt.ply"),
+                                   CatalogConfig(target_diagonal_m=0.06))
+    bolt.export(tmp / "bolt.ply")
+    blocks = [_tiles(lib.woods, "wood_", tmp, max(size, 160), spp),
+              _tiles(lib.surfaces, "surface_", tmp, max(size, 160), spp),
+              _swatches(lib.objects, "", tmp, bolt, size, spp),
+              _swatches(lib.finishes, "finish_", tmp, bolt, size, spp)]
+    width = max(b.shape[1] for b in blocks)
+    gap = np.full((8, width, 3), 255, np.uint8)
+    sheet = np.vstack([x for b in blocks for x in (_pad(b, width), gap)][:-1])
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(out), sheet):
+        raise OSError(errno.EACCES, "could not be written", str(out))
+    return out
+
+
+def _tiles(entries, prefix: str, tmp: Path, px: int, spp: int) -> np.ndarray:
+    """Table materials as flat tiles seen from above, labelled."""
+    cols = 9
+    rows = math.ceil(len(entries) / cols)
     tiles = []
-    for i, e in enumerate(lib.woods):
+    for i, e in enumerate(entries):
         cx = (i % cols - (cols - 1) / 2) * TILE_M
         cy = ((rows - 1) / 2 - i // cols) * TILE_M
         tiles.append({"instance_index": i, "model_id": "tile", "material_id": e["id"],
                       "material_jitter": {"seed": 0}, "pose": {"t": [cx, cy, 0.005],
                                                                 "q": [1.0, 0, 0, 0]}})
-    cam, _, _ = _overhead(cols, rows, TILE_M, wood_px)
-    woods = _labelled(_render(tiles, {"tile": tmp / "tile.ply"}, cam, "plastic_pvc_grey", spp),
-                      cols, rows, wood_px, [e["id"].removeprefix("wood_") for e in lib.woods])
-    # object materials: a sphere and a bolt each
+    cam, _, _ = _overhead(cols, rows, TILE_M, px)
+    return _labelled(_render(tiles, {"tile": tmp / "tile.ply"}, cam, "plastic_pvc_grey", spp),
+                     cols, rows, px, [e["id"].removeprefix(prefix) for e in entries])
+
+
+def _swatches(entries, prefix: str, tmp: Path, bolt, size: int, spp: int) -> np.ndarray:
+    """Object materials on a sphere and a lying bolt each, labelled."""
     ocols = 11
-    orows = math.ceil(len(lib.objects) / ocols)
-    trimesh.creation.icosphere(subdivisions=3, radius=0.022).export(tmp / "sphere.ply")
-    bolt, _, _ = catalog.normalise(trimesh.load(catalog.DEMO_DIR / "hex_bolt.ply"),
-                                   CatalogConfig(target_diagonal_m=0.06))
-    bolt.export(tmp / "bolt.ply")
+    orows = math.ceil(len(entries) / ocols)
     lying = [math.cos(math.pi / 4), math.sin(math.pi / 4), 0.0, 0.0]  # bolt axis along -Y
     objs = []
-    for i, e in enumerate(lib.objects):
+    for i, e in enumerate(entries):
         cx = (i % ocols - (ocols - 1) / 2) * CELL_M
         cy = ((orows - 1) / 2 - i // ocols) * CELL_M
         objs.append({"instance_index": 2 * i, "model_id": "sphere", "material_id": e["id"],
@@ -122,14 +141,6 @@ def preview_sheet(out: str | Path, size: int = 96, spp: int = 8) -> Path:
                      "material_jitter": {},
                      "pose": {"t": [cx + 0.025, cy, float(bolt.extents[1] / 2)], "q": lying}})
     ocam, _, _ = _overhead(ocols, orows, CELL_M, size)
-    objects = _labelled(_render(objs, {"sphere": tmp / "sphere.ply", "bolt": tmp / "bolt.ply"},
-                                ocam, "plastic_pvc_grey", spp),
-                        ocols, orows, size, [e["id"] for e in lib.objects])
-    width = max(woods.shape[1], objects.shape[1])
-    sheet = np.vstack([_pad(woods, width), np.full((8, width, 3), 255, np.uint8),
-                       _pad(objects, width)])
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), sheet):
-        raise OSError(errno.EACCES, "could not be written", str(out))
-    return out
+    return _labelled(_render(objs, {"sphere": tmp / "sphere.ply", "bolt": tmp / "bolt.ply"},
+                             ocam, "plastic_pvc_grey", spp),
+                     ocols, orows, size, [e["id"].removeprefix(prefix) for e in entries])
