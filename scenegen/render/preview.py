@@ -1,8 +1,8 @@
 """`scenegen materials preview`: a sheet of every library material, labelled, to look at.
 
-Table woods and surfaces are shown as flat 0.3 m tiles seen from above at about the scale the scene
-cameras see the table (so grain, rings and boards can be judged); object materials on a
-sphere and a hex bolt, side by side; the finishes of the varied look likewise.
+Table woods and surfaces are shown as flat 0.3 m tiles seen from above at about the scale
+the scene cameras see the table (so grain, rings and boards can be judged); object materials
+and the varied look's finishes on a sphere and a hex bolt, side by side.
 """
 
 from __future__ import annotations
