@@ -21,7 +21,8 @@ from build_cost import TABLE
 
 LOOKS = {"paper": {}, "lighting": {"lighting.mode": "varied"},
          "surfaces": {"surfaces.mode": "varied"}, "finishes": {"finishes.mode": "varied"},
-         "sensor": {"sensor.mode": "varied"}, "varied": {"scene.look": "varied"}}
+         "sensor": {"sensor.mode": "varied"}, "clutter": {"clutter.mode": "varied"},
+         "varied": {"scene.look": "varied"}}
 
 
 def main() -> None:
@@ -30,16 +31,21 @@ def main() -> None:
     ap.add_argument("--preset", default="preview")
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--looks", nargs="+", default=list(LOOKS), choices=list(LOOKS),
+                    help="the looks to measure (paper is always measured: the ratios' base)")
     ap.add_argument("--table", action="store_true",
                     help=f"write the ratios to {TABLE.relative_to(TABLE.parents[1])}")
     args = ap.parse_args()
 
+    from scenegen.appearance.look import varied
     from scenegen.config import Config
     from scenegen.render.blender import BlenderRenderer
     from scenegen.render.strategy import SceneInputs, strategy_for
 
     cfgs = {}
     for name, sets in LOOKS.items():
+        if name != "paper" and name not in args.looks:
+            continue
         cfg = Config()
         cfg.set("render.preset", args.preset)
         cfg.set("render.width", args.width)
@@ -52,7 +58,7 @@ def main() -> None:
         cfgs[name] = cfg.validate()
     parts = demo_parts(cfgs["paper"])
     specs = {name: [parts.settled(cfg, i) for i in range(args.scenes)] for name, cfg in cfgs.items()}
-    inputs = SceneInputs(parts.models, parts.paths)
+    inputs = SceneInputs(parts.models, parts.paths, root=parts.out)
     renderer = BlenderRenderer(cfgs["paper"].render.resolved())
     seconds = {name: {"render_s": 0.0, "crop_s": 0.0, "crops": 0} for name in cfgs}
     for _ in range(args.repeats):
@@ -77,12 +83,16 @@ def main() -> None:
               f"{s['crop_ratio']:>9.2f}{s['crops']:>7}")
     report({"scenes": args.scenes, "repeats": args.repeats, "preset": args.preset,
             "width": args.width, "looks": seconds}, args.json)
-    if args.table:
+    if args.table:  # looks not measured this run keep their ratios (each to its run's paper)
         table = json.loads(TABLE.read_text())
+        old = table.get("look", {})
         table["look"] = {"preset": args.preset, "width": args.width, "scenes": args.scenes,
                          "date": datetime.date.today().isoformat(),
                          "command": "python benchmarks/bench_look.py " + " ".join(sys.argv[1:]),
-                         "render_ratio": {k: s["render_ratio"] for k, s in seconds.items()}}
+                         "render_ratio": {**old.get("render_ratio", {}),
+                                          **{k: s["render_ratio"] for k, s in seconds.items()}},
+                         "varied_factors": (varied(cfgs["varied"]) if "varied" in cfgs
+                                            else old.get("varied_factors", []))}
         TABLE.write_text(json.dumps(table, indent=1, sort_keys=True) + "\n")
         print(f"ratios: {TABLE}")
 

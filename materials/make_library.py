@@ -116,27 +116,29 @@ def surfaces():
          "roughness": 0.4, "brushed": False, "noise_scale": 60.0},
         {"id": "surface_steel_galvanised", "template": "metal", "base_color": lin((175, 180, 182)),
          "roughness": 0.6, "brushed": False, "noise_scale": 15.0}]
-    plastics = {  # painted steel and MDF, mats, concrete, bin floors
-        "surface_steel_painted_grey": ((110, 115, 118), 0.45, 0.5, 0.02, 300.0),
-        "surface_steel_painted_green": ((60, 95, 70), 0.45, 0.5, 0.02, 300.0),
-        "surface_rubber_mat_black": ((30, 30, 30), 0.9, 0.3, 0.15, 200.0),
-        "surface_esd_mat_blue": ((70, 110, 150), 0.75, 0.35, 0.03, 300.0),
-        "surface_esd_mat_grey": ((120, 125, 128), 0.75, 0.35, 0.03, 300.0),
-        "surface_mdf_painted_white": ((225, 222, 215), 0.6, 0.4, 0.01, 300.0),
-        "surface_mdf_painted_black": ((35, 35, 37), 0.55, 0.4, 0.01, 300.0),
-        "surface_mdf_raw": ((170, 130, 90), 0.8, 0.3, 0.04, 800.0),
-        "surface_concrete": ((150, 148, 142), 0.92, 0.3, 0.3, 150.0),
-        "surface_concrete_dark": ((95, 95, 92), 0.9, 0.3, 0.3, 150.0),
-        "surface_bin_floor_blue": ((40, 80, 160), 0.5, 0.5, 0.02, 300.0),
-        "surface_bin_floor_red": ((170, 40, 35), 0.5, 0.5, 0.02, 300.0),
-        "surface_bin_floor_yellow": ((220, 180, 40), 0.5, 0.5, 0.02, 300.0),
-        "surface_bin_floor_grey": ((90, 92, 95), 0.5, 0.5, 0.02, 300.0),
+    plastics = {  # painted steel and MDF, mats, concrete, bin floors, cardboard
+        # sRGB, roughness, specular, bump, noise scale per metre, colour variation
+        "surface_steel_painted_grey": ((110, 115, 118), 0.45, 0.5, 0.02, 300.0, 0.0),
+        "surface_steel_painted_green": ((60, 95, 70), 0.45, 0.5, 0.02, 300.0, 0.0),
+        "surface_rubber_mat_black": ((30, 30, 30), 0.9, 0.3, 0.15, 200.0, 0.15),
+        "surface_esd_mat_blue": ((70, 110, 150), 0.75, 0.35, 0.03, 300.0, 0.1),
+        "surface_esd_mat_grey": ((120, 125, 128), 0.75, 0.35, 0.03, 300.0, 0.1),
+        "surface_mdf_painted_white": ((225, 222, 215), 0.6, 0.4, 0.01, 300.0, 0.0),
+        "surface_mdf_painted_black": ((35, 35, 37), 0.55, 0.4, 0.01, 300.0, 0.0),
+        "surface_mdf_raw": ((170, 130, 90), 0.8, 0.3, 0.04, 800.0, 0.25),
+        "surface_concrete": ((150, 148, 142), 0.92, 0.3, 0.3, 150.0, 0.45),
+        "surface_concrete_dark": ((95, 95, 92), 0.9, 0.3, 0.3, 150.0, 0.45),
+        "surface_bin_floor_blue": ((40, 80, 160), 0.5, 0.5, 0.02, 300.0, 0.0),
+        "surface_bin_floor_red": ((170, 40, 35), 0.5, 0.5, 0.02, 300.0, 0.0),
+        "surface_bin_floor_yellow": ((220, 180, 40), 0.5, 0.5, 0.02, 300.0, 0.0),
+        "surface_bin_floor_grey": ((90, 92, 95), 0.5, 0.5, 0.02, 300.0, 0.0),
+        "surface_cardboard": ((185, 145, 100), 0.85, 0.3, 0.08, 600.0, 0.3),
     }
     out += [{"id": n, "template": "plastic", "base_color": lin(c), "roughness": r,
-             "specular": sp, "bump_strength": b, "noise_scale": s}
-            for n, (c, r, sp, b, s) in plastics.items()]
-    fibrous = {  # cardboard and felt: Voronoi grain
-        "surface_cardboard": ((185, 145, 100), 0.85, 400.0, 0.1),
+             "specular": sp, "bump_strength": b, "noise_scale": s,
+             **({"color_variation": v} if v else {})}
+            for n, (c, r, sp, b, s, v) in plastics.items()]
+    fibrous = {  # felt: Voronoi grain
         "surface_felt_grey": ((100, 100, 104), 0.95, 1500.0, 0.15),
         "surface_felt_green": ((40, 90, 55), 0.95, 1500.0, 0.15),
     }

@@ -69,7 +69,7 @@ def rule(default, **kw):
 
 
 LOOKS = ("paper", "varied")
-LOOK_FACTORS = ("lighting", "surfaces", "finishes", "sensor")  # sections of the look
+LOOK_FACTORS = ("lighting", "surfaces", "finishes", "sensor", "clutter")  # sections of the look
 _MODES = (None, "paper", "varied")  # a factor's mode; None: scene.look's
 UNITS = ("mm", "cm", "m", "inch")
 SCALE_POLICIES = ("fit", "shrink", "none")
@@ -229,6 +229,21 @@ class FinishesConfig:
     library_fraction: float = rule(0.3, ge=0.0, le=1.0)  # varied: objects keeping the paper's draw
 
     RELATIONS: ClassVar = []
+
+
+@dataclass
+class ClutterConfig:
+    """[clutter]: distractors, simple shapes that are no target (never cropped, not in
+    models_info.json), settled with the parts, occluding them and casting shadows."""
+
+    mode: str | None = rule(None, choices=_MODES)
+    count_min: int = rule(1, ge=0, le=32)
+    count_max: int = rule(4, ge=0, le=32)
+    size_min_m: float = rule(0.02, gt=0.0, le=0.3)
+    size_max_m: float = rule(0.08, gt=0.0, le=0.3)
+
+    RELATIONS: ClassVar = [("count_min <= count_max", lambda c: c.count_min <= c.count_max),
+                           ("size_min_m <= size_max_m", lambda c: c.size_min_m <= c.size_max_m)]
 
 
 @dataclass
@@ -406,6 +421,7 @@ class Config:
     surfaces: SurfacesConfig = field(default_factory=SurfacesConfig)
     finishes: FinishesConfig = field(default_factory=FinishesConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)
+    clutter: ClutterConfig = field(default_factory=ClutterConfig)
 
     def __post_init__(self):
         self._sources: dict[str, str] = {}  # field -> where its value came from (not data)

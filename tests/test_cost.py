@@ -154,7 +154,9 @@ def test_a_varied_look_scales_the_estimate_by_its_measured_ratio():
     assert unmeasured.core_hours == pytest.approx(paper)
     assert any("its cost is not measured" in d for d in unmeasured.differences)
     table["look"] = {"preset": "preview", "width": 320, "date": "2026-12-17",
-                     "render_ratio": {"lighting": 1.5, "sensor": 1.1, "varied": 1.4}}
+                     "render_ratio": {"lighting": 1.5, "sensor": 1.1, "surfaces": 0.9,
+                                      "finishes": 1.0, "clutter": 1.2, "varied": 1.4},
+                     "varied_factors": ["lighting", "surfaces", "finishes", "sensor", "clutter"]}
     assert cost.estimate(cfg, 100, table).core_hours == pytest.approx(1.5 * paper)
     cfg.set("sensor.mode", "varied")
     assert cost.estimate(cfg, 100, table).core_hours == pytest.approx(1.65 * paper)
@@ -162,5 +164,7 @@ def test_a_varied_look_scales_the_estimate_by_its_measured_ratio():
     every.set("scene.look", "varied")
     est = cost.estimate(every, 100, table)
     assert est.core_hours == pytest.approx(1.4 * paper)
-    assert any(d.startswith("look varied (lighting, surfaces, finishes, sensor): x1.40")
+    assert any(d.startswith("look varied (lighting, surfaces, finishes, sensor, clutter): x1.40")
                for d in est.differences)
+    every.set("clutter.mode", "paper")  # not the measured whole: the product of its factors
+    assert cost.estimate(every, 100, table).core_hours == pytest.approx(1.5 * 1.1 * 0.9 * paper)

@@ -126,3 +126,29 @@ def test_the_sensor_leaves_a_crop_alone_with_every_effect_off_and_changes_it_wit
     assert warm[..., 0].mean() > rgb[..., 0].mean() and warm[..., 2].mean() < rgb[..., 2].mean()
     jpeg = sensor.apply(rgb, depth, {**off, "jpeg_quality": 60}, 300.0, rng)
     assert not np.array_equal(jpeg, rgb) and jpeg.shape == rgb.shape
+
+
+def test_distractors_are_drawn_settled_on_the_table_and_numbered_after_the_objects(
+        recs, demo_catalog, tmp_path):
+    import shutil
+
+    from scenegen import scene
+
+    cfg = _varied("clutter")
+    spec = sample_scene(cfg, recs, 0, 5)
+    assert 1 <= len(spec["distractors"]) <= 4
+    assert spec["look"]["clutter"] == [d["kind"] for d in spec["distractors"]]
+    assert sample_scene(Config(), recs, 0, 5)["objects"] == spec["objects"]
+    root = tmp_path / "cat"
+    shutil.copytree(demo_catalog, root)
+    models = {r.model_id: r for r in recs}
+    settled = scene.settle_scene(spec, models, root, cfg)
+    assert settled["status"] == "ok", settled["reason"]
+    n = len(settled["objects"])
+    assert settled["distractors"], "every distractor left the table"
+    for j, d in enumerate(settled["distractors"]):
+        assert d["instance_index"] == n + j and abs(d["pose"]["t"][0]) <= 0.5
+        assert 0.0 < d["pose"]["t"][2] < 0.3  # resting on the table or a part
+        assert (root / "distractors" / f"{d['key']}.ply").exists()
+    plain = scene.settle_scene(sample_scene(Config(), recs, 0, 5), models, root, Config())
+    assert plain["status"] == "ok" and "distractors" not in plain

@@ -496,3 +496,54 @@ def test_a_warmer_light_raises_red_over_blue_of_a_grey_card(tmp_path):
             assert 20 < f.rgb[f.instance == 0].mean() < 250, kind
     finally:
         r.close()
+
+
+def test_a_distractor_in_front_of_a_part_lowers_its_visib_fract_and_stays_out_of_its_mask(
+        tmp_path):
+    """[clutter]: a box between the camera and the cube has its own instance id; the cube's
+    crop row sees fewer of its pixels (visib_fract) and none of the box's."""
+    from types import SimpleNamespace
+
+    from scenegen.config import Config
+    from scenegen.crops.rows import scene_rows
+    from scenegen.scene import distractors
+
+    r = BlenderRenderer(TINY)
+    try:
+        cam = camera([0.45, 0.0, 0.3])
+        spec, paths = cube_spec(tmp_path, cam)
+        spec.update({"scene_index": 0, "dataset_seed": 0})
+        box = {"distractor_index": 0, "kind": "box", "size_m": [0.03, 0.08, 0.2],
+               "material_id": "metal_steel", "material_jitter": {}, "instance_index": 1,
+               "pose": {"t": [0.2, 0.06, 0.1], "q": [1.0, 0.0, 0.0, 0.0]}}
+        box["key"] = distractors.key(box)
+        paths[box["key"]] = distractors.files(box, tmp_path)[0]
+        cube = trimesh.load(paths["cube"], process=False)
+        meshes = {"cube": (np.asarray(cube.vertices), np.asarray(cube.faces))}
+        rec = SimpleNamespace(obj_id=1, sym_orders=[4, 4, 4], sym_source="label")
+        cfg = Config()
+        cfg.crops.size = 64
+        rows = {}
+        for name, extra in (("alone", []), ("behind a box", [box])):
+            spec["distractors"] = extra
+            frame = r.render_scene(spec, paths)[0]
+            got, skipped = scene_rows(spec, [frame], {"cube": rec}, meshes, cfg)
+            assert got, (name, skipped, (frame.instance == 1).sum(), (frame.instance == 2).sum())
+            rows[name] = (got[0], frame)
+        alone, (hidden, frame) = rows["alone"][0], rows["behind a box"]
+        assert (frame.instance == 2).sum() > 100  # the box is in view, with its own id
+        assert hidden["visib_fract"] < alone["visib_fract"] - 0.1, (hidden["visib_fract"],
+                                                                    alone["visib_fract"])
+        assert hidden["px_count_all"] == alone["px_count_all"]  # the amodal silhouette
+        from scenegen.store.images import decode_mask
+
+        K = np.asarray(hidden["crop_K"]).reshape(3, 3) @ np.linalg.inv(
+            np.asarray(hidden["cam_K"]).reshape(3, 3))
+        import cv2
+
+        box_in_crop = cv2.warpAffine((frame.instance == 2).astype(np.uint8), K[:2], (64, 64),
+                                     flags=cv2.INTER_NEAREST).astype(bool)
+        mask = decode_mask(hidden["mask_visib"])
+        assert box_in_crop.sum() > 50 and not (mask & box_in_crop).any()
+    finally:
+        r.close()

@@ -2,9 +2,9 @@
 
 `scene.look` names a recipe, "paper" (the recipe's one look: a wooden table, one point
 light, a plain world, the library's 21 object materials, an ideal camera) or "varied"; each
-factor's section ([lighting], [surfaces], [finishes], [sensor]) may override it with its own
-`mode` and sets its ranges. A factor in "paper" mode draws nothing and leaves the scene as the
-paper makes it, so the paper look is byte-identical to the data built before these factors
+factor's section ([lighting], [surfaces], [finishes], [sensor], [clutter]) may override it
+with its own `mode` and sets its ranges. A factor in "paper" mode draws nothing and leaves
+the scene as the paper makes it, so the paper look is byte-identical to the data built before these factors
 existed. A "varied" factor draws from its own generator, seeded [dataset seed, scene index,
 2, factor], so turning one factor on changes no other draw, and writes what it drew into the
 scene spec's "look" (recorded in scenes/shard-*.parquet with the rest of the spec).
@@ -25,6 +25,8 @@ Where the ranges come from (each is a config value):
   chromate, black oxide, stainless, brass, bronze, anodised aluminium in six colours,
   hot-dip galvanised, powder coat, nylon and other plastics in their usual colours; roughness
   and tint jittered within each as the library's materials are;
+- clutter: 1 to 4 distractors, boxes, cylinders, spheres and capsules 2 to 8 cm (the size of
+  the parts around them), in the library's object materials and finishes;
 - sensor: f/2.8 to f/16 focused at the target, on a 2/3-inch sensor 8.45 mm wide (a common
   machine-vision sensor, Sony IMX250: 2448 px of 3.45 um; the frame's pixels are that width
   over the frame's width), exposure error +-0.5 EV, auto white balance error 5 % (sigma, R and
@@ -102,7 +104,26 @@ def draw(cfg, seed: int, index: int, spec: dict) -> dict:
         look["finishes"] = [o["material_id"] for o in spec["objects"]]
     if factor_mode(cfg, "sensor") == "varied":
         look["sensor"] = _sensor(cfg.sensor, _rng(seed, index, "sensor"))
+    if factor_mode(cfg, "clutter") == "varied":
+        spec["distractors"] = _distractors(cfg.clutter, lib, _rng(seed, index, "clutter"))
+        look["clutter"] = [d["kind"] for d in spec["distractors"]]
     return look
+
+
+DISTRACTOR_KINDS = ("box", "cylinder", "sphere", "capsule")
+
+
+def _distractors(cc, lib, rng: np.random.Generator) -> list[dict]:
+    """Simple shapes with a material of the library each (scene/distractors.py makes them)."""
+    mats = lib.objects + lib.finishes
+    out = []
+    for k in range(int(rng.integers(cc.count_min, cc.count_max + 1))):
+        kind = DISTRACTOR_KINDS[int(rng.integers(len(DISTRACTOR_KINDS)))]
+        size = [round(float(v), 4) for v in rng.uniform(cc.size_min_m, cc.size_max_m, 3)]
+        mat = mats[int(rng.integers(len(mats)))]
+        out.append({"distractor_index": k, "kind": kind, "size_m": size,
+                    "material_id": mat["id"], "material_jitter": library.jitter(rng)})
+    return out
 
 
 def _lights(cfg, rng: np.random.Generator) -> tuple[list[dict], dict]:

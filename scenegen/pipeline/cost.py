@@ -99,15 +99,16 @@ def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | 
 
 def look_ratio(cfg: Config, table: dict) -> tuple[float, str]:
     """(render cost of cfg's look over the paper look's, what to say of it): the ratio
-    benchmarks/bench_look.py measured for "varied" when every factor is varied, else the
-    product of the varied factors' ratios; the presets' rates are the paper look's."""
-    from ..appearance.look import FACTORS, varied
+    benchmarks/bench_look.py measured for "varied" when cfg varies the factors that
+    measurement varied, else the product of the varied factors' ratios; the presets' rates
+    are the paper look's."""
+    from ..appearance.look import varied
 
     on = varied(cfg)
     if not on:
         return 1.0, ""
     ratios = table.get("look", {}).get("render_ratio", {})
-    if len(on) == len(FACTORS) and "varied" in ratios:
+    if sorted(on) == sorted(table.get("look", {}).get("varied_factors", [])) and "varied" in ratios:
         r = ratios["varied"]
     elif all(f in ratios for f in on):
         r = 1.0

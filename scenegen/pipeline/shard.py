@@ -78,7 +78,8 @@ class _ShardWork:
         self.out, self.cfg = out, cfg
         self.recs = [r for r in catalog.read_catalog(out) if r.status == "ok"]
         self.models = {r.model_id: r for r in self.recs}
-        self.inputs = SceneInputs(self.models, {r.model_id: out / r.mesh_path for r in self.recs})
+        self.inputs = SceneInputs(self.models, {r.model_id: out / r.mesh_path for r in self.recs},
+                                  root=out)
         self.strategy = strategy_for(cfg)
         self.stages = dict.fromkeys(("setup", "physics", "scene_build", "render", "readback",
                                      "crop", "write"), 0.0)

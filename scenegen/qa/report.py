@@ -240,7 +240,8 @@ def _quality(cols: dict, built: dict) -> list:
 
 def _look(built: dict, figures_json: dict) -> list:
     """What a varied look drew (spec["look"], appearance/look.py): lights, their kinds and
-    colour temperatures, the world, the surfaces, the camera. Nothing for the paper look."""
+    colour temperatures, the world, the surfaces, the distractors, the camera. Nothing for
+    the paper look."""
     from . import plots
 
     looks = [json.loads(s["spec"]).get("look") for s in built["ok_scenes"] if s.get("spec")]
@@ -269,6 +270,13 @@ def _look(built: dict, figures_json: dict) -> list:
             list(surfaces.values()), [s.removeprefix("surface_") for s in surfaces], "surfaces",
             "", "scenes", rotate=True)))
         summary["surfaces"] = dict(surfaces)
+    clutter = [lk["clutter"] for lk in looks if "clutter" in lk]
+    if clutter:
+        kinds = collections.Counter(k for c in clutter for k in c)
+        figs.append((f"distractors drawn: {sum(map(len, clutter))} in {len(clutter)} scenes",
+                     plots.bars(list(kinds.values()), list(kinds), "distractor shapes", "",
+                                "distractors")))
+        summary["clutter"] = dict(kinds)
     cams = [lk["sensor"] for lk in looks if "sensor" in lk]
     if cams:
         figs.append(("camera: f-number", plots.histogram([c["fstop"] for c in cams],

@@ -190,6 +190,17 @@ class BlenderRenderer:
             ob.material_slots[0].link = "OBJECT"
             ob.material_slots[0].material = mat
             self._link(ob)
+        for d in spec.get("distractors", []):  # [clutter]: ids after the objects', not cropped
+            me = self._mesh(d["key"], mesh_paths[d["key"]])
+            ob = bpy.data.objects.new(f"distractor{d['distractor_index']}", me)
+            ob.pass_index = d["instance_index"] + 1
+            ob.rotation_mode = "QUATERNION"
+            ob.rotation_quaternion = d["pose"]["q"]
+            ob.location = d["pose"]["t"]
+            ob.material_slots[0].link = "OBJECT"
+            ob.material_slots[0].material = node_materials.build(
+                lib.get(d["material_id"]), d["material_jitter"], f"dmat{d['distractor_index']}")
+            self._link(ob)
         self._lights(spec)
 
     def _lights(self, spec: dict) -> None:

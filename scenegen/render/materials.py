@@ -212,10 +212,22 @@ def _metal(nt, bsdf, e: dict, j: dict) -> None:
 
 
 def _plastic(nt, bsdf, e: dict, j: dict) -> None:
-    """Moulded plastic or rubber: a flat colour, a faint moulding texture, dielectric gloss."""
+    """Moulded plastic or rubber: a flat colour, a faint moulding texture, dielectric gloss.
+    `color_variation` v (the varied look's concrete, board, mats; absent in the paper's
+    materials): the colour times (1 + v (noise - 1/2)) at two scales, blotches 20x the
+    texture's size and the texture's own speckle."""
     vec = _coords(nt, j, (e.get("noise_scale", 300.0),) * 3)
     n = _noise(nt, vec, 1.0, 4.0)
     bsdf.inputs["Base Color"].default_value = _color(e["base_color"], j)
+    v = float(e.get("color_variation", 0.0))
+    if v:
+        blotch = _math(nt, "MULTIPLY_ADD", _noise(nt, vec, 0.05, 6.0, 0.6), v, 1.0 - v / 2)
+        speck = _math(nt, "MULTIPLY_ADD", n, v, 1.0 - v / 2)
+        scaled = nt.nodes.new("ShaderNodeVectorMath")
+        scaled.operation = "SCALE"
+        scaled.inputs[0].default_value = _color(e["base_color"], j)[:3]
+        nt.links.new(_math(nt, "MULTIPLY", blotch, speck), scaled.inputs["Scale"])
+        nt.links.new(scaled.outputs["Vector"], bsdf.inputs["Base Color"])
     nt.links.new(_math(nt, "MULTIPLY_ADD", n, 0.1, _rough(e["roughness"], j) - 0.05),
                  bsdf.inputs["Roughness"])
     bsdf.inputs["Specular IOR Level"].default_value = e.get("specular", 0.5)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import itertools
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
@@ -45,15 +46,23 @@ class SceneRender:
 @dataclass
 class SceneInputs:
     """The catalog's side of a scene: model records, mesh files, and the meshes as arrays
-    (vertices, faces; loaded once per model per shard, for projection and visibility)."""
+    (vertices, faces; loaded once per model per shard, for projection and visibility);
+    `root`, the dataset folder, holds the distractors' meshes ([clutter])."""
 
     models: dict
     mesh_paths: dict
     meshes: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    root: Path | None = None
 
     def load(self, spec: dict) -> None:
         import trimesh
 
+        from ..scene import distractors
+
+        for d in spec.get("distractors", []):  # rendered (as occluders), never cropped
+            if self.root is None:
+                raise ValueError("SceneInputs(root=...) is needed for a scene with distractors")
+            self.mesh_paths.setdefault(d["key"], distractors.files(d, self.root)[0])
         for o in spec["objects"]:
             if o["model_id"] not in self.meshes:
                 m = trimesh.load(self.mesh_paths[o["model_id"]], process=False)

@@ -79,3 +79,30 @@ def place(spec: SceneSpec, models: dict[str, ModelRecord], cfg: Config, attempt:
                 break
     quats = matrix_to_quat(rots[kept]) if kept else np.zeros((0, 4))
     return kept, np.array(pos).reshape(-1, 3), quats
+
+
+def place_distractors(spec: SceneSpec, taken: list[tuple[np.ndarray, float]], cfg: Config,
+                      attempt: int) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """Initial poses of the spec's distractors, as `place` does for its objects and clear of
+    them (`taken`: their (centre, radius)), from a generator of their own ([seed, index, 3,
+    attempt]): a scene without distractors places exactly as before."""
+    from . import distractors
+
+    items = spec.get("distractors", [])
+    rng = np.random.default_rng([spec["dataset_seed"], spec["scene_index"], 3, attempt])
+    sc = cfg.scene
+    kept, pos, radii = [], [c for c, _ in taken], [r for _, r in taken]
+    rots = random_rotations(rng, len(items))
+    for k, d in enumerate(items):
+        r = distractors.radius(d)
+        h = max(sc.spawn_half_extent_m, 0.0)
+        for _ in range(sc.placement_tries):
+            xy = rng.uniform(-min(h, TABLE_HALF - r), min(h, TABLE_HALF - r), size=2)
+            c = np.array([xy[0], xy[1], r + rng.uniform(sc.spawn_z_min_m, sc.spawn_z_max_m)])
+            if all(np.linalg.norm(c - q) > r + rq for q, rq in zip(pos, radii)):
+                kept.append(k)
+                pos.append(c)
+                radii.append(r)
+                break
+    quats = matrix_to_quat(rots[kept]) if kept else np.zeros((0, 4))
+    return kept, np.array(pos[len(taken):]).reshape(-1, 3), quats

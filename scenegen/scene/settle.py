@@ -17,7 +17,7 @@ from ..catalog.records import ModelRecord
 from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import Config
 from ..posemath.rotations import quat_to_matrix
-from .sample import place
+from .sample import place, place_distractors
 from .spec import SceneSpec
 
 
@@ -43,6 +43,7 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
     stats = {"restarts": 0, "time_limit_hits": 0, "sim_time_s": 0.0, "steps": 0,
              "wall_s": 0.0, "dropped": 0, "restart_reasons": [], "max_penetration_m": 0.0}
     spec = json.loads(json.dumps(spec))
+    extra = _distractor_bodies(spec, catalog_dir, cfg)
     for attempt in range(cfg.physics.max_restarts + 1):
         if attempt == 0 and first_placement is not None:
             kept, pos, quats = first_placement
@@ -52,7 +53,14 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
             reason = "no object could be placed on the table"
             break
         objs = [spec["objects"][i] for i in kept]
-        res = simulate([bodies[o["model_id"]] for o in objs], pos, quats, cfg.physics)
+        dk, dpos, dquats = [], np.zeros((0, 3)), np.zeros((0, 4))
+        if extra:
+            taken = [(np.asarray(p_), 0.5 * float(np.linalg.norm(models[o["model_id"]].extents)))
+                     for o, p_ in zip(objs, pos)]
+            dk, dpos, dquats = place_distractors(spec, taken, cfg, attempt)
+            pos, quats = np.concatenate([pos, dpos]), np.concatenate([quats, dquats])
+        res = simulate([bodies[o["model_id"]] for o in objs] + [extra[k] for k in dk], pos, quats,
+                       cfg.physics)
         stats["sim_time_s"] = round(res.sim_time_s, 6)
         stats["steps"] = res.steps
         stats["time_limit_hits"] += int(res.hit_time_limit)
@@ -64,6 +72,8 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
                 o["pose"] = {"t": [round(float(v), 9) for v in p_],
                              "q": [round(float(v), 9) for v in q_]}
             spec["objects"] = [dict(o, instance_index=i) for i, o in enumerate(objs)]
+            if extra:
+                _settle_distractors(spec, dk, res, len(objs), cfg)
             spec["status"], spec["reason"] = "ok", ""
             break
         stats["restart_reasons"].append(reason)
@@ -78,6 +88,38 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
     stats["wall_s"] = round(time.perf_counter() - t0, 4)
     spec["physics"] = stats
     return spec
+
+
+def _distractor_bodies(spec: SceneSpec, root: Path, cfg: Config) -> list:
+    """A PyBullet body per distractor of the spec (their shapes written under root)."""
+    from . import distractors
+    from .physics import Body
+
+    out = []
+    for d in spec.get("distractors", []):
+        _, coll = distractors.files(d, root)
+        out.append(Body(collision_path=str(coll), com=[0.0, 0.0, 0.0],
+                        mass_kg=max(distractors.volume(d) * cfg.physics.density_kg_m3, 1e-4)))
+    return out
+
+
+def _settle_distractors(spec: SceneSpec, kept: list[int], res, n_objects: int,
+                        cfg: Config) -> None:
+    """The settled distractors, each with its pose and an instance index after the objects'
+    (its id in the frames); one that left the table or fell through it is left out."""
+    from . import distractors
+
+    out = []
+    for j, k in enumerate(kept):
+        p_, q_ = res.positions[n_objects + j], res.quats[n_objects + j]
+        d = spec["distractors"][k]
+        if abs(p_[0]) > TABLE_HALF or abs(p_[1]) > TABLE_HALF or \
+                p_[2] < -cfg.physics.penetration_tolerance_m:
+            continue
+        out.append({**d, "key": distractors.key(d), "instance_index": n_objects + len(out),
+                    "pose": {"t": [round(float(v), 9) for v in p_],
+                             "q": [round(float(v), 9) for v in q_]}})
+    spec["distractors"] = out
 
 
 def _invalid(res, objs, models, catalog_dir: Path, cfg: Config) -> str | None:

@@ -62,7 +62,8 @@ SCENE_COLUMNS: list[tuple[str, str, str]] = [
     ("scene_index", "int64", "index of the scene"),
     ("status", "string", "ok | failed"),
     ("reason", "string", "why it failed, empty when ok"),
-    ("spec", "string", "the full settled scene spec, JSON"),
+    ("spec", "string", "the full settled scene spec, JSON; with a varied look also `look` (every "
+                       "factor's draws) and `distractors` (shapes, poses, instance ids)"),
     ("physics", "string", "physics statistics, JSON: restarts, steps, sim_time_s, wall_s, ..."),
     ("n_objects", "int32", "objects on the table after settling"),
     ("model_ids", "list<string>", "model per instance"),
