@@ -179,29 +179,29 @@ class BlenderRenderer:
                                                          spec["table_jitter"], "table"))
         self._link(table)
         for obj in spec["objects"]:
-            me = self._mesh(obj["model_id"], mesh_paths[obj["model_id"]])
-            ob = bpy.data.objects.new(f"obj{obj['instance_index']}", me)
-            ob.pass_index = obj["instance_index"] + 1
-            ob.rotation_mode = "QUATERNION"
-            ob.rotation_quaternion = obj["pose"]["q"]
-            ob.location = obj["pose"]["t"]
-            mat = node_materials.build(lib.get(obj["material_id"]), obj["material_jitter"],
-                                       f"mat{obj['instance_index']}")
-            ob.material_slots[0].link = "OBJECT"
-            ob.material_slots[0].material = mat
-            self._link(ob)
+            self._add(f"obj{obj['instance_index']}", obj["model_id"],
+                      mesh_paths[obj["model_id"]], obj, f"mat{obj['instance_index']}")
         for d in spec.get("distractors", []):  # [clutter]: ids after the objects', not cropped
-            me = self._mesh(d["key"], mesh_paths[d["key"]])
-            ob = bpy.data.objects.new(f"distractor{d['distractor_index']}", me)
-            ob.pass_index = d["instance_index"] + 1
-            ob.rotation_mode = "QUATERNION"
-            ob.rotation_quaternion = d["pose"]["q"]
-            ob.location = d["pose"]["t"]
-            ob.material_slots[0].link = "OBJECT"
-            ob.material_slots[0].material = node_materials.build(
-                lib.get(d["material_id"]), d["material_jitter"], f"dmat{d['distractor_index']}")
-            self._link(ob)
+            self._add(f"distractor{d['distractor_index']}", d["key"], mesh_paths[d["key"]], d,
+                      f"dmat{d['distractor_index']}")
         self._lights(spec)
+
+    def _add(self, name: str, mesh_key: str, mesh_path, item: dict, material_name: str) -> None:
+        """One posed object of the spec (a part or a distractor): its cached mesh, instance id
+        `instance_index + 1`, pose and own material."""
+        from ..appearance.library import library
+        from . import materials as node_materials
+
+        ob = self.bpy.data.objects.new(name, self._mesh(mesh_key, mesh_path))
+        ob.pass_index = item["instance_index"] + 1
+        ob.rotation_mode = "QUATERNION"
+        ob.rotation_quaternion = item["pose"]["q"]
+        ob.location = item["pose"]["t"]
+        mat = node_materials.build(library().get(item["material_id"]), item["material_jitter"],
+                                   material_name)
+        ob.material_slots[0].link = "OBJECT"
+        ob.material_slots[0].material = mat
+        self._link(ob)
 
     def _lights(self, spec: dict) -> None:
         """The paper's point light, or the look's rig (appearance/look.py) and its world."""
