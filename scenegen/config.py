@@ -123,7 +123,7 @@ class SceneConfig:
     spawn_z_max_m: float = rule(0.30, ge=0.0, le=10.0)
     placement_tries: int = rule(50, ge=1, le=10_000)  # per object, before it is dropped from the scene
     # the appearance recipe: "paper" (the recipe's one look) or "varied"; each factor's
-    # section ([lighting], [surfaces], [finishes], [sensor]) may set its own mode
+    # section ([lighting], [surfaces], [finishes], [sensor], [clutter]) may set its own mode
     look: str = rule("paper", choices=LOOKS)
 
     RELATIONS: ClassVar = [("objects_min <= objects_max", lambda c: c.objects_min <= c.objects_max),

@@ -107,7 +107,7 @@ def test_depth_of_field_blurs_the_background_and_not_the_focused_part():
     depth[32:64, 32:64] = 0.5  # the target, in focus
     coc = sensor.coc_px(depth, 0.5, 1.4, focal_px=800.0, pitch_m=10e-6)  # an 8 mm lens
     assert np.all(coc[32:64, 32:64] < 1e-9) and coc[0, 0] > 4.0
-    out = sensor.depth_of_field(img, depth, coc)
+    out = sensor.depth_of_field(img, coc)
     assert np.array_equal(out[32:64, 32:64], img[32:64, 32:64])
     hf = lambda a: np.abs(np.diff(a, axis=1)).mean()  # noqa: E731
     assert hf(out[:24, :24]) < 0.3 * hf(img[:24, :24])

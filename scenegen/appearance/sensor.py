@@ -47,8 +47,7 @@ def coc_px(depth: np.ndarray, focus_m: float, fstop: float, focal_px: float,
     return c / pitch_m
 
 
-def depth_of_field(lin: np.ndarray, depth: np.ndarray, coc: np.ndarray, levels: int = 6
-                   ) -> np.ndarray:
+def depth_of_field(lin: np.ndarray, coc: np.ndarray, levels: int = 6) -> np.ndarray:
     """`lin` (H, W, 3) blurred per pixel by the Gaussian of its CoC (sigma = coc / 2.4),
     from `levels` blur levels spaced in sigma up to the largest CoC (pixels under half a
     pixel of sigma stay sharp)."""
@@ -84,7 +83,7 @@ def apply(rgb: np.ndarray, depth: np.ndarray, params: dict, focal_px: float,
     lin = srgb_to_linear(rgb / 255.0)
     if params.get("fstop") and pitch_m > 0:
         coc = coc_px(depth, params["focus_m"], params["fstop"], focal_px, pitch_m)
-        lin = depth_of_field(lin, depth, coc)
+        lin = depth_of_field(lin, coc)
     lin = lin * 2.0 ** params.get("exposure_ev", 0.0)
     if params.get("noise_gain", 0.0) or params.get("noise_read", 0.0):
         lin = add_noise(np.clip(lin, 0.0, 1.0), params["noise_gain"], params["noise_read"], rng)

@@ -91,25 +91,25 @@ def reprojection(sample: dict, vertices: np.ndarray, faces: np.ndarray) -> dict:
                 sil.astype(np.uint8), kernel).astype(bool) & ~m).sum())}
 
 
-def recompute_view_labels(quat_allo: np.ndarray, orders, spheres: dict[int, np.ndarray]
+def recompute_view_labels(R_allo: np.ndarray, orders, spheres: dict[int, np.ndarray]
                           ) -> dict[int, np.ndarray]:
-    """Symmetry-aware distances (degrees) of allocentric quaternions (B, 4) to every view of
-    each sphere {n: (n, 4) view quaternions}, with QA's own group code (qa/label_math.py):
+    """Symmetry-aware distances (degrees) of allocentric rotations (B, 3, 3) to every view of
+    each sphere {n: (n, 3, 3) view rotations}, with QA's own group code (qa/label_math.py):
     {n: (B, n)}; a stored label is right when it is a minimum."""
-    R = label_math.quat_matrix(quat_allo)
-    return {n: label_math.view_distances_deg(R, label_math.quat_matrix(q), orders)
-            for n, q in spheres.items()}
+    return {n: label_math.view_distances_deg(R_allo, views, orders)
+            for n, views in spheres.items()}
 
 
 def view_spheres(root: Path) -> dict[int, np.ndarray]:
-    """The dataset's view spheres (views.parquet, what the trainer reads): {n: (n, 4)}."""
+    """The dataset's view spheres (views.parquet, what the trainer reads) as rotations:
+    {n: (n, 3, 3)}."""
     from ..store import parquet, paths
 
     out: dict[int, list] = {}
     for r in sorted(parquet.read(Path(root) / paths.VIEWS),
                     key=lambda r: (r["n_views"], r["view_index"])):
         out.setdefault(int(r["n_views"]), []).append(r["quat_m2c"])
-    return {n: np.asarray(q, dtype=np.float64) for n, q in out.items()}
+    return {n: label_math.quat_matrix(np.asarray(q, dtype=np.float64)) for n, q in out.items()}
 
 
 # ---- the dataset -----------------------------------------------------------------------------
@@ -190,10 +190,11 @@ def _allocentric_and_view_checks(ds, cols: dict, chunk: int = 4096) -> list[Chec
     n = len(ids)
     R = np.asarray(cols["cam_R_m2c"], dtype=np.float64).reshape(-1, 3, 3)
     t = np.asarray(cols["cam_t_m2c"], dtype=np.float64).reshape(-1, 3)
-    q = np.asarray(cols["quat_allo"], dtype=np.float64).reshape(-1, 4)
+    stored = label_math.quat_matrix(
+        np.asarray(cols["quat_allo"], dtype=np.float64).reshape(-1, 4))  # (n, 3, 3)
     bad_allo = []
     if n:
-        err = np.abs(label_math.allocentric_matrix(R, t) - label_math.quat_matrix(q)).max(axis=(1, 2))
+        err = np.abs(label_math.allocentric_matrix(R, t) - stored).max(axis=(1, 2))
         bad_allo = [ids[i] for i in np.nonzero(~(err < 1e-5))[0]]
     spheres = view_spheres(ds.root)
     by_group: dict[tuple, list[int]] = {}
@@ -203,10 +204,10 @@ def _allocentric_and_view_checks(ds, cols: dict, chunk: int = 4096) -> list[Chec
     for o, rows in by_group.items():
         for c in range(0, len(rows), chunk):
             idx = rows[c:c + chunk]
-            dist = recompute_view_labels(q[idx], o, spheres)
+            dist = recompute_view_labels(stored[idx], o, spheres)
             for nv, d in dist.items():
-                stored = np.asarray(cols[f"view_{nv}"])[idx]
-                wrong = d[np.arange(len(idx)), stored] > d.min(axis=1) + 1e-3  # a nearest one
+                label = np.asarray(cols[f"view_{nv}"])[idx]
+                wrong = d[np.arange(len(idx)), label] > d.min(axis=1) + 1e-3  # a nearest one
                 bad_view += [ids[idx[k]] for k in np.nonzero(wrong)[0]]
     return [_check("quat_allo is the stored pose's allocentric rotation (recomputed)", bad_allo,
                    n, "rotations recomputed equal"),

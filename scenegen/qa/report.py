@@ -127,7 +127,11 @@ def _built(out: Path, man: dict) -> dict:
                f"({', '.join(str(e['index']) for e in missing_shards[:30])}); {n_missing} of "
                f"{man.get('scenes_planned')} scenes missing") if missing_shards else ""
     models = parquet.read(out / paths.MODELS)
-    return {"scenes": scenes, "ok_scenes": [s for s in scenes if s["status"] == "ok"],
+    ok_scenes = [s for s in scenes if s["status"] == "ok"]
+    return {"scenes": scenes, "ok_scenes": ok_scenes,
+            # what a varied look drew in each ok scene ({} for the paper look), parsed once
+            "looks": [json.loads(s["spec"]).get("look", {}) if s.get("spec") else {}
+                      for s in ok_scenes],
             "failures": failures, "missing": missing, "models": models,
             "rejected": [(m["source_path"], m["reason"]) for m in models if m["status"] != "ok"]}
 
@@ -231,8 +235,7 @@ def _quality(cols: dict, built: dict) -> list:
     figs.append(("table woods used" if woods_only else "table surfaces used", plots.bars(
         list(tables.values()), [t.removeprefix("wood_") for t in tables],
         "table woods" if woods_only else "table surfaces", "", "scenes", rotate=True)))
-    rigs = any("lights" in json.loads(s["spec"]).get("look", {}) for s in built["ok_scenes"])
-    if not rigs:  # the paper's one point light (a varied rig: "The look")
+    if not any("lights" in lk for lk in built["looks"]):  # the paper's light (a rig: "The look")
         figs.append(("point light power", plots.histogram(
             [s["light_power_w"] for s in scenes], "light power", "W", bins=15)))
     return figs
@@ -244,8 +247,7 @@ def _look(built: dict, figures_json: dict) -> list:
     the paper look."""
     from . import plots
 
-    looks = [json.loads(s["spec"]).get("look") for s in built["ok_scenes"] if s.get("spec")]
-    looks = [lk for lk in looks if lk]
+    looks = [lk for lk in built["looks"] if lk]
     if not looks:
         return []
     figs, summary = [], {"scenes": len(looks)}

@@ -31,10 +31,10 @@ from ..stopping import blender_loading, deferred
 from . import convert
 from .exr import CLIP_END, read_exr, read_exr_normals
 
-PLAIN = "scenegen-ids-only"
+PLAIN = "scenegen-ids-only"  # the material of ids_only() renders, kept between scenes
 # a sun's irradiance (W/m^2) per watt of a point light giving the same on a plane 1 m below
 # it, measured in Cycles 5.0 (a white diffuse plane, no bounces: 0.0740; 1 / (4 pi) = 0.0796)
-SUN_W_M2_PER_W = 0.074  # the material of ids_only() renders, kept between scenes
+SUN_W_M2_PER_W = 0.074
 
 
 @dataclass

@@ -8,6 +8,7 @@ named by the shape, so every shard of a dataset shares them.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -26,19 +27,25 @@ def key(d: dict) -> str:
 
 def mesh(d: dict):
     """The trimesh solid: box of size_m, cylinder and capsule of radius size_m[0] / 2 and
-    height size_m[2], sphere of radius size_m[0] / 2."""
+    height size_m[2], sphere of radius size_m[0] / 2 (made once per shape and process;
+    placement, mass and the files all ask for it)."""
+    return _solid(d["kind"], tuple(d["size_m"]))
+
+
+@functools.lru_cache(maxsize=256)
+def _solid(kind: str, size: tuple[float, float, float]):
     import trimesh
 
-    a, b, c = d["size_m"]
-    if d["kind"] == "box":
+    a, b, c = size
+    if kind == "box":
         return trimesh.creation.box((a, b, c))
-    if d["kind"] == "cylinder":
+    if kind == "cylinder":
         return trimesh.creation.cylinder(radius=a / 2, height=c, sections=32)
-    if d["kind"] == "sphere":
+    if kind == "sphere":
         return trimesh.creation.icosphere(subdivisions=3, radius=a / 2)
-    if d["kind"] == "capsule":
+    if kind == "capsule":
         return trimesh.creation.capsule(height=c, radius=a / 2, count=[16, 16])
-    raise ValueError(f"distractor kind {d['kind']!r}: not one of box, cylinder, sphere, capsule")
+    raise ValueError(f"distractor kind {kind!r}: not one of box, cylinder, sphere, capsule")
 
 
 def files(d: dict, root: Path) -> tuple[Path, Path]:

@@ -62,21 +62,11 @@ def place(spec: SceneSpec, models: dict[str, ModelRecord], cfg: Config, attempt:
     cannot be placed in `placement_tries` draws is left out.
     """
     rng = np.random.default_rng([spec["dataset_seed"], spec["scene_index"], 1, attempt])
-    sc = cfg.scene
     kept, pos, radii = [], [], []
     rots = random_rotations(rng, len(spec["objects"]))
     for obj in spec["objects"]:
-        r = 0.5 * float(np.linalg.norm(models[obj["model_id"]].extents))
-        h = max(sc.spawn_half_extent_m, 0.0)
-        for _ in range(sc.placement_tries):
-            xy = rng.uniform(-min(h, TABLE_HALF - r), min(h, TABLE_HALF - r), size=2)
-            z = r + rng.uniform(sc.spawn_z_min_m, sc.spawn_z_max_m)
-            c = np.array([xy[0], xy[1], z])
-            if all(np.linalg.norm(c - q) > r + rq for q, rq in zip(pos, radii)):
-                kept.append(obj["instance_index"])
-                pos.append(c)
-                radii.append(r)
-                break
+        if _spot(rng, bounding_radius(models[obj["model_id"]]), cfg.scene, pos, radii):
+            kept.append(obj["instance_index"])
     quats = matrix_to_quat(rots[kept]) if kept else np.zeros((0, 4))
     return kept, np.array(pos).reshape(-1, 3), quats
 
@@ -90,19 +80,30 @@ def place_distractors(spec: SceneSpec, taken: list[tuple[np.ndarray, float]], cf
 
     items = spec.get("distractors", [])
     rng = np.random.default_rng([spec["dataset_seed"], spec["scene_index"], 3, attempt])
-    sc = cfg.scene
     kept, pos, radii = [], [c for c, _ in taken], [r for _, r in taken]
     rots = random_rotations(rng, len(items))
     for k, d in enumerate(items):
-        r = distractors.radius(d)
-        h = max(sc.spawn_half_extent_m, 0.0)
-        for _ in range(sc.placement_tries):
-            xy = rng.uniform(-min(h, TABLE_HALF - r), min(h, TABLE_HALF - r), size=2)
-            c = np.array([xy[0], xy[1], r + rng.uniform(sc.spawn_z_min_m, sc.spawn_z_max_m)])
-            if all(np.linalg.norm(c - q) > r + rq for q, rq in zip(pos, radii)):
-                kept.append(k)
-                pos.append(c)
-                radii.append(r)
-                break
+        if _spot(rng, distractors.radius(d), cfg.scene, pos, radii):
+            kept.append(k)
     quats = matrix_to_quat(rots[kept]) if kept else np.zeros((0, 4))
     return kept, np.array(pos[len(taken):]).reshape(-1, 3), quats
+
+
+def bounding_radius(rec: ModelRecord) -> float:
+    """Half the bounding box's diagonal: the sphere placement keeps clear of the others."""
+    return 0.5 * float(np.linalg.norm(rec.extents))
+
+
+def _spot(rng: np.random.Generator, r: float, sc, pos: list, radii: list) -> bool:
+    """Draw the centre of a bounding sphere of radius r above the table, clear of every
+    sphere of (pos, radii), up to `placement_tries` times; on success append it to both."""
+    h = max(sc.spawn_half_extent_m, 0.0)
+    for _ in range(sc.placement_tries):
+        xy = rng.uniform(-min(h, TABLE_HALF - r), min(h, TABLE_HALF - r), size=2)
+        z = r + rng.uniform(sc.spawn_z_min_m, sc.spawn_z_max_m)
+        c = np.array([xy[0], xy[1], z])
+        if all(np.linalg.norm(c - q) > r + rq for q, rq in zip(pos, radii)):
+            pos.append(c)
+            radii.append(r)
+            return True
+    return False

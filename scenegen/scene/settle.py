@@ -17,7 +17,7 @@ from ..catalog.records import ModelRecord
 from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import Config
 from ..posemath.rotations import quat_to_matrix
-from .sample import place, place_distractors
+from .sample import bounding_radius, place, place_distractors
 from .spec import SceneSpec
 
 
@@ -55,7 +55,7 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
         objs = [spec["objects"][i] for i in kept]
         dk, dpos, dquats = [], np.zeros((0, 3)), np.zeros((0, 4))
         if extra:
-            taken = [(np.asarray(p_), 0.5 * float(np.linalg.norm(models[o["model_id"]].extents)))
+            taken = [(np.asarray(p_), bounding_radius(models[o["model_id"]]))
                      for o, p_ in zip(objs, pos)]
             dk, dpos, dquats = place_distractors(spec, taken, cfg, attempt)
             pos, quats = np.concatenate([pos, dpos]), np.concatenate([quats, dquats])
