@@ -217,6 +217,7 @@ class SurfacesConfig:
 
     mode: str | None = rule(None, choices=_MODES)
     wood_fraction: float = rule(0.3, ge=0.0, le=1.0)  # varied: scenes that keep the paper's wood
+    wear_max: float = rule(0.6, ge=0.0, le=1.0)  # dirt and scuffs, U(0, wear_max) per scene
 
     RELATIONS: ClassVar = []
 
@@ -227,6 +228,8 @@ class FinishesConfig:
 
     mode: str | None = rule(None, choices=_MODES)
     library_fraction: float = rule(0.3, ge=0.0, le=1.0)  # varied: objects keeping the paper's draw
+    grime_fraction: float = rule(0.3, ge=0.0, le=1.0)  # parts with grime and fingerprints
+    grime_max: float = rule(0.5, ge=0.0, le=1.0)  # their grime, U(0, grime_max)
 
     RELATIONS: ClassVar = []
 
@@ -398,11 +401,17 @@ class OutputConfig:
 _NOT_HASHED = {"dataset": ("scenes", "shard_timeout_s"),
                "catalog": ("reader_timeout_s", "reader_memory_mb"),
                "render": ("threads",)}
-# bumped when what the hash covers changes; hashes of another version are compared by config.
-# 3: PyBullet's deterministicOverlappingPairs set (scenegen/bullet.py): settled poses differ
-# from what versions 1 and 2 built, so their shards are other data (DATA_SINCE).
-HASH_VERSION = 3
-DATA_SINCE = 3  # the oldest hash version whose shards this code would build identically
+# bumped when what the hash covers changes, or when the code makes other data from some
+# configs; hashes of another version are compared by config (Config.data_since).
+HASH_VERSION = 4
+# version: (the look factors it changed the data of when varied, None: every config; why)
+DATA_CHANGES: dict[int, tuple[tuple[str, ...] | None, str]] = {
+    3: (None, "its physics settle scenes into other poses (PyBullet's "
+              "deterministicOverlappingPairs, scenegen/bullet.py)"),
+    4: (("sensor", "surfaces", "finishes"),
+        "its varied camera, surfaces and finishes render other pixels (the camera on whole "
+        "frames with auto-exposure, wear on surfaces, grime on parts)"),
+}
 
 
 @dataclass
@@ -455,6 +464,20 @@ class Config:
             if mode != "paper":
                 d[factor] = {**section, "mode": mode}
         return d
+
+    def factor_mode(self, factor: str) -> str:
+        """"paper" or "varied": a look factor's own mode, else scene.look's."""
+        mode = getattr(self, factor).mode
+        return mode if mode is not None else self.scene.look
+
+    def data_since(self) -> tuple[int, str]:
+        """(the oldest hash version whose shards this code builds identically from this
+        config, what changed at that version)."""
+        for version in sorted(DATA_CHANGES, reverse=True):
+            factors, why = DATA_CHANGES[version]
+            if factors is None or any(self.factor_mode(f) == "varied" for f in factors):
+                return version, why
+        return 1, ""
 
     def hash(self) -> str:
         """A short id of exactly what changes the data (`data_dict`): two configs with the

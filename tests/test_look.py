@@ -128,6 +128,50 @@ def test_the_sensor_leaves_a_crop_alone_with_every_effect_off_and_changes_it_wit
     assert not np.array_equal(jpeg, rgb) and jpeg.shape == rgb.shape
 
 
+def test_the_camera_focuses_where_its_axis_meets_the_table():
+    from scenegen.scene import cameras
+
+    for eye in ([0.6, 0.0, 0.4], [-0.3, 0.5, 0.7]):
+        R, t = cameras.look_at(np.asarray(eye), np.zeros(3))
+        cam = cameras.camera_record(0, "oblique", cameras.intrinsics(64, 48, 55.0), R, t, 64, 48)
+        assert sensor.autofocus_m(cam) == pytest.approx(np.linalg.norm(eye))  # the origin
+    R, t = cameras.look_at(np.array([0.0, 0.0, 0.3]), np.array([1.0, 0.0, 0.3]))  # level
+    cam = cameras.camera_record(0, "oblique", cameras.intrinsics(64, 48, 55.0), R, t, 64, 48)
+    assert sensor.autofocus_m(cam) == 1.0  # its axis never meets the table
+
+
+def test_crop_noise_has_the_grain_of_the_frame_pixels_under_it():
+    """A crop at the frame's scale gets independent unit-variance noise per pixel; a crop
+    magnifying the frame 3x gets grains 3 crop pixels wide (neighbours correlated), as a
+    crop cut from a noisy frame has."""
+    rng = np.random.default_rng(4)
+
+    def stats(scale):
+        from scenegen.crops.crop import crop_affine
+
+        g = sensor.frame_grain(crop_affine(10.0, 20.0, 200 / scale, 200), 200, rng)[..., 0]
+        return g.var(), np.corrcoef(g[:, :-1].ravel(), g[:, 1:].ravel())[0, 1]
+
+    var1, corr1 = stats(1.0)
+    var3, corr3 = stats(3.0)
+    assert var1 == pytest.approx(1.0, rel=0.05) and abs(corr1) < 0.03
+    assert corr3 > 0.6 and 0.3 < var3 < 1.0  # bilinear between frame pixels: less variance
+
+
+def test_the_blur_of_a_crop_window_ignores_the_pixels_never_rendered():
+    """render.region = "crops" renders windows; the rest of the frame is black. The blur
+    averages over the rendered pixels only: a grey window stays grey to its edge."""
+    lin = np.zeros((60, 80, 3))
+    valid = np.zeros((60, 80), dtype=bool)
+    valid[10:40, 20:60] = True
+    lin[valid] = 0.4
+    coc = np.full((60, 80), 12.0)  # sigma 5 px everywhere
+    edge = (slice(10, 12), slice(20, 60))
+    assert sensor.depth_of_field(lin, coc)[edge].mean() < 0.3  # black bleeds in
+    out = sensor.depth_of_field(lin, coc, valid=valid)
+    assert np.allclose(out[valid], 0.4) and np.all(out[~valid] == 0.0)
+
+
 def test_distractors_are_drawn_settled_on_the_table_and_numbered_after_the_objects(
         recs, demo_catalog, tmp_path):
     import shutil
@@ -152,3 +196,22 @@ def test_distractors_are_drawn_settled_on_the_table_and_numbered_after_the_objec
         assert (root / "distractors" / f"{d['key']}.ply").exists()
     plain = scene.settle_scene(sample_scene(Config(), recs, 0, 5), models, root, Config())
     assert plain["status"] == "ok" and "distractors" not in plain
+
+
+def test_shards_of_a_varied_camera_built_before_it_saw_whole_frames_are_other_data():
+    """Hash version 4 changed what a varied camera, surfaces and finishes render: a plan of
+    version 3 with one of them varied is other data; a paper-look plan of version 3 (or a
+    varied lighting one) is the same data and resumes."""
+    from scenegen.pipeline.plan import _makes_same_data
+
+    def plan_of(cfg, version):
+        return {"config_hash_version": version, "config_hash": "0" * 16,
+                "config": cfg.to_dict()}
+
+    for factors, since in (((), 3), (("lighting",), 3), (("sensor",), 4), (("surfaces",), 4),
+                           (("finishes", "clutter"), 4)):
+        cfg = _varied(*factors) if factors else Config()
+        assert cfg.data_since()[0] == since, factors
+        assert _makes_same_data(plan_of(cfg, 3), cfg) == (since == 3), factors
+        assert _makes_same_data(plan_of(cfg, 4), cfg), factors
+    assert "whole frames" in _varied("sensor").data_since()[1]

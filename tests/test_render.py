@@ -547,3 +547,92 @@ def test_a_distractor_in_front_of_a_part_lowers_its_visib_fract_and_stays_out_of
         assert box_in_crop.sum() > 50 and not (mask & box_in_crop).any()
     finally:
         r.close()
+
+
+def test_the_camera_look_is_on_the_whole_frame_and_crop_cameras_see_the_same_camera(tmp_path):
+    """[sensor] varied: the stored frame (output.frames, the BOP export's images) carries the
+    camera's exposure, white balance and noise, before crops are cut from it; crops rendered
+    by their own cameras (crop_cameras) get the same camera. The scene is auto-exposed: four
+    times the light gives the same frame. Depth stays exact."""
+    from types import SimpleNamespace
+
+    from scenegen.appearance.sensor import srgb_to_linear
+    from scenegen.config import Config
+    from scenegen.render.strategy import CropCameras, SceneInputs, WholeFrames
+    from scenegen.store.images import decode_rgb
+
+    cfg = Config()
+    cfg.crops.size, cfg.output.frames = 32, True
+    rec = SimpleNamespace(obj_id=1, sym_orders=[4, 4, 4], sym_source="label")
+    plain = {"fstop": 0, "sensor_width_m": 0.00845, "exposure_ev": 0.0, "wb_r": 1.0,
+             "wb_b": 1.0, "noise_gain": 0.0, "noise_read": 0.0, "jpeg_quality": 0, "seed": 5}
+    r = BlenderRenderer(TINY)
+    try:
+        spec, paths = cube_spec(tmp_path, camera([0.35, 0.0, 0.25]))
+        spec.update({"scene_index": 0, "dataset_seed": 0})
+        got = {}
+        for name, watts, camera_look in (
+                ("clean", 40.0, None), ("plain", 40.0, plain), ("bright", 160.0, plain),
+                ("bright, clean", 160.0, None), ("wb", 40.0, {**plain, "wb_r": 1.4, "wb_b": 0.7}),
+                ("noise", 40.0, {**plain, "noise_read": 0.03})):
+            spec["look"] = {} if camera_look is None else {"sensor": camera_look}
+            spec["light"].update(power_w=watts, ambient_strength=0.3 * watts / 40.0)
+            for strategy in (WholeFrames(cfg), CropCameras(cfg)):
+                out = strategy.render(r, spec, SceneInputs({"cube": rec}, dict(paths)))
+                assert out.rows, (name, strategy.name)
+                crop = srgb_to_linear(decode_rgb(out.rows[0]["rgb"]) / 255.0)
+                frame = srgb_to_linear(out.frames[0].rgb / 255.0) if out.frames else None
+                got[name, strategy.name] = (crop, frame, out.frames)
+        lin = {k: v[1] for k, v in got.items() if k[1] == "frame"}
+        mean = {k: v.reshape(-1, 3).mean(0) for k, v in lin.items()}
+        assert np.array_equal(got["wb", "frame"][2][0].depth, got["clean", "frame"][2][0].depth)
+        # auto-exposure: 4x every light, the same picture (2x: what clipped without it)
+        assert mean["bright, clean", "frame"][1] > 2.0 * mean["clean", "frame"][1]
+        assert mean["bright", "frame"] == pytest.approx(mean["plain", "frame"], rel=0.01)
+        # white balance on the frame, and on the crops both ways
+        unclipped = lin["plain", "frame"].max(axis=2) < 0.7
+        assert unclipped.mean() > 0.6
+        ratio = lin["wb", "frame"][unclipped].mean(0) / lin["plain", "frame"][unclipped].mean(0)
+        assert ratio == pytest.approx([1.4, 1.0, 0.7], rel=0.05), ratio
+        for mode in ("frame", "crop_cameras"):
+            c, w = got["plain", mode][0], got["wb", mode][0]
+            ok = c.max(axis=2) < 0.7
+            crop_ratio = w[ok].mean(0) / c[ok].mean(0)
+            assert crop_ratio == pytest.approx([1.4, 1.0, 0.7], rel=0.06), (mode, crop_ratio)
+        b_frame = got["bright", "crop_cameras"][0].mean() / got["plain", "crop_cameras"][0].mean()
+        assert b_frame == pytest.approx(1.0, rel=0.01)
+        lit = (lin["plain", "frame"] > 0.1) & (lin["plain", "frame"] < 0.8)
+        noise = lin["noise", "frame"] - lin["plain", "frame"]
+        assert noise[lit].std() == pytest.approx(0.03, rel=0.15)
+    finally:
+        r.close()
+
+
+def test_wear_darkens_a_white_board_in_patches_and_grime_marks_only_the_part(tmp_path):
+    """[surfaces] wear: dirt on white painted MDF lowers its mean and makes it uneven;
+    [finishes] grime on the part changes the part's pixels and not the table's."""
+    spec, paths = cube_spec(tmp_path, camera([0.0, 0.01, 0.6]))
+    spec["light"].update(power_w=40.0)
+    spec["table_material_id"] = "surface_mdf_painted_white"
+    spec["objects"][0]["material_id"] = "finish_stainless"
+
+    def render(table_jitter, part_jitter):
+        spec["table_jitter"], spec["objects"][0]["material_jitter"] = table_jitter, part_jitter
+        return renderer.render_scene(spec, paths)[0]
+
+    renderer = BlenderRenderer(TINY)  # its own (a renderer closed before ends the module's)
+    try:
+        clean = render({"seed": 1}, {"seed": 2})
+        worn = render({"seed": 1, "wear": 1.0, "wear_size_m": 0.03, "scuffs": True}, {"seed": 2})
+        grimy = render({"seed": 1}, {"seed": 2, "wear": 1.0, "wear_size_m": 0.01, "grime": True})
+    finally:
+        renderer.close()
+    table = clean.instance == 0
+    lum = lambda f: f.linear @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
+    ratio = lum(worn)[table] / lum(clean)[table]  # the light's falloff divided out
+    assert ratio.mean() < 0.9 and ratio.std() > 0.05, (ratio.mean(), ratio.std())
+    part = clean.instance == 1
+    assert np.abs(lum(grimy) - lum(clean))[part].mean() > 0.01
+    far = table & (np.abs(np.indices(table.shape) - np.array(table.shape)[:, None, None] // 2)
+                   .max(0) > 30)  # away from the part (and its reflections)
+    assert np.abs(lum(grimy) - lum(clean))[far].max() < 1e-3

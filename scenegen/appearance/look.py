@@ -20,11 +20,14 @@ Where the ranges come from (each is a config value):
   direction of its bright side, tinted 5000 to 9000 K (overcast to blue sky);
 - surfaces: steel plate (plain, painted, galvanised), rubber and ESD mats, painted MDF,
   cardboard, concrete, plastic bin floors, felt (materials/table_surfaces.json), and the
-  paper's woods for a share of scenes;
+  paper's woods for a share of scenes; wear from none to `wear_max` (0.6: a bench in daily
+  use, a third of it under dust, oil and swarf) in patches 3 to 15 cm, with sliding scuffs;
 - finishes: the finishes hardware ships in (materials/finishes.json): zinc clear and yellow
   chromate, black oxide, stainless, brass, bronze, anodised aluminium in six colours,
   hot-dip galvanised, powder coat, nylon and other plastics in their usual colours; roughness
-  and tint jittered within each as the library's materials are;
+  and tint jittered within each as the library's materials are; grime (oil, fingerprints) on
+  `grime_fraction` of the parts (0.3), smudges 4 to 15 mm (a fingertip's print), up to
+  `grime_max`;
 - clutter: 1 to 4 distractors, boxes, cylinders, spheres and capsules 2 to 8 cm (the size of
   the parts around them), in the library's object materials and finishes;
 - sensor: f/2.8 to f/16 focused at the target, on a 2/3-inch sensor 8.45 mm wide (a common
@@ -49,8 +52,7 @@ LIGHT_KINDS = ("point", "area", "spot", "sun")
 
 def factor_mode(cfg, factor: str) -> str:
     """"paper" or "varied": the factor's own mode, else scene.look's."""
-    mode = getattr(cfg, factor).mode
-    return mode if mode is not None else cfg.scene.look
+    return cfg.factor_mode(factor)
 
 
 def varied(cfg) -> list[str]:
@@ -94,14 +96,24 @@ def draw(cfg, seed: int, index: int, spec: dict) -> dict:
         if rng.uniform() >= cfg.surfaces.wood_fraction:
             mat = lib.surfaces[int(rng.integers(len(lib.surfaces)))]
             spec["table_material_id"], spec["table_jitter"] = mat["id"], library.jitter(rng)
-        look["surface"] = spec["table_material_id"]
+        wear = round(float(rng.uniform(0.0, cfg.surfaces.wear_max)), 4)
+        if wear > 0.0:
+            spec["table_jitter"] = {**spec["table_jitter"], "wear": wear, "scuffs": True,
+                                    "wear_size_m": round(float(rng.uniform(0.03, 0.15)), 4)}
+        look["surface"], look["surface_wear"] = spec["table_material_id"], wear
     if factor_mode(cfg, "finishes") == "varied":
         rng = _rng(seed, index, "finishes")
         for o in spec["objects"]:
             if rng.uniform() >= cfg.finishes.library_fraction:
                 mat = lib.finishes[int(rng.integers(len(lib.finishes)))]
                 o["material_id"], o["material_jitter"] = mat["id"], library.jitter(rng)
+            if rng.uniform() < cfg.finishes.grime_fraction:
+                o["material_jitter"] = {
+                    **o["material_jitter"], "grime": True,
+                    "wear": round(float(rng.uniform(0.0, cfg.finishes.grime_max)), 4),
+                    "wear_size_m": round(float(rng.uniform(0.004, 0.015)), 4)}
         look["finishes"] = [o["material_id"] for o in spec["objects"]]
+        look["grime"] = [o["material_jitter"].get("wear", 0.0) for o in spec["objects"]]
     if factor_mode(cfg, "sensor") == "varied":
         look["sensor"] = _sensor(cfg.sensor, _rng(seed, index, "sensor"))
     if factor_mode(cfg, "clutter") == "varied":

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..appearance import sensor
 from ..catalog.records import ModelRecord
 from ..config import Config
 from ..posemath import labels, symmetry
@@ -28,7 +27,6 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
     pending: list[tuple[dict, np.ndarray, str]] = []
     skipped = 0
     cams = {c["index"]: c for c in spec["cameras"]}
-    camera_look = spec.get("look", {}).get("sensor")  # [sensor] varied: the camera's effects
     for fr in frames:
         cam = cams[fr.camera_index]
         K, R_wc, t_wc = camera_arrays(cam)
@@ -52,14 +50,7 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 crop_box, crop_K, crop_cam = crop.crop_camera(cam, K, box, cc)
                 c = crop.rendered_crop(render_crop(crop_cam), crop_box, crop_K,
                                        obj["instance_index"] + 1, W, H)
-            rgb = c.rgb
-            if camera_look is not None:  # focused at the target; depth and mask stay exact
-                rng = np.random.default_rng([camera_look["seed"], cam["index"],
-                                             obj["instance_index"]])
-                side = c.crop_box[2] - c.crop_box[0]  # frame pixels the crop spans
-                pitch = camera_look["sensor_width_m"] / W * side / cc.size
-                rgb = sensor.apply(rgb, c.depth, {**camera_look, "focus_m": float(t[2])},
-                                   float(c.crop_K[0, 0]), rng, pitch_m=pitch)
+            rgb = c.rgb  # with the camera look, the frame or crop render carries its effects
             q = matrix_to_quat(R)
             q_allo = matrix_to_quat(allocentric(R, t))
             row = {

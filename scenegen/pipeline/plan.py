@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .. import __version__
-from ..config import DATA_SINCE, HASH_VERSION, Config
+from ..config import HASH_VERSION, Config
 from ..errors import BuildError
 from ..store import schema
 
@@ -90,12 +90,12 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
     same_data = old is not None and _makes_same_data(old, cfg)
     if old is not None and not same_data:
         if not force:
-            if old.get("config_hash_version", 1) < DATA_SINCE:
+            since, why = cfg.data_since()
+            if old.get("config_hash_version", 1) < since:
                 raise BuildError(
                     f"{out}: built by an earlier scenegen (config hash version "
-                    f"{old.get('config_hash_version', 1)}), whose physics settle scenes into "
-                    f"other poses than this version's; use another --out, or --force to "
-                    f"rebuild it")
+                    f"{old.get('config_hash_version', 1)}); since version {since} {why}; use "
+                    f"another --out, or --force to rebuild it")
             raise BuildError(
                 f"{out}: planned with config {old.get('config_hash')}, this run's config is "
                 f"{cfg.hash()}; use another --out, or --force to rebuild it with the new config")
@@ -141,8 +141,8 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
 def _makes_same_data(old: dict, cfg: Config) -> bool:
     """Whether the plan `old` was made with a config that makes the data `cfg` makes (its
     stored hash, or its stored config hashed as this version hashes). A plan of a hash
-    version before DATA_SINCE was built by code that makes other data from any config."""
-    if old.get("config_hash_version", 1) < DATA_SINCE:
+    version before `cfg.data_since()` was built by code that makes other data from it."""
+    if old.get("config_hash_version", 1) < cfg.data_since()[0]:
         return False
     if old.get("config_hash") == cfg.hash():
         return True

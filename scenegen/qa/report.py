@@ -272,6 +272,16 @@ def _look(built: dict, figures_json: dict) -> list:
             list(surfaces.values()), [s.removeprefix("surface_") for s in surfaces], "surfaces",
             "", "scenes", rotate=True)))
         summary["surfaces"] = dict(surfaces)
+        wear = [lk.get("surface_wear", 0.0) for lk in looks if "surface" in lk]
+        figs.append(("surface wear (dirt and scuffs)", plots.histogram(wear, "wear", "",
+                                                                       bins=10)))
+        summary["surface_wear_mean"] = round(float(np.mean(wear)), 4)
+    grime = [g for lk in looks for g in lk.get("grime", [])]
+    if grime:
+        dirty = [g for g in grime if g > 0]
+        figs.append((f"grime on {len(dirty)} of {len(grime)} parts", plots.histogram(
+            dirty or [0.0], "grime", "", bins=10)))
+        summary["grime_parts"] = len(dirty)
     clutter = [lk["clutter"] for lk in looks if "clutter" in lk]
     if clutter:
         kinds = collections.Counter(k for c in clutter for k in c)

@@ -45,6 +45,7 @@ class Frame:
     instance: np.ndarray  # (H, W) int32
     seconds: float
     normal: np.ndarray | None = None  # (H, W, 3) float32 world-space shading normals
+    linear: np.ndarray | None = None  # (H, W, 3) float32 scene-linear RGB, unclipped (rgb's source)
 
 
 def _bpy():
@@ -368,19 +369,20 @@ class BlenderRenderer:
         self.set_camera(cam)
         W, H = cam["width"], cam["height"]
         if not regions:
-            rgb, depth, inst, normal = self._render_window(tag, None, W, H)
+            rgb, depth, inst, normal, linear = self._render_window(tag, None, W, H)
         else:
             rgb = np.zeros((H, W, 3), np.uint8)
             depth = np.zeros((H, W), np.float32)
             inst = np.zeros((H, W), np.int32)
             normal = np.zeros((H, W, 3), np.float32) if self.normals else None
+            linear = np.zeros((H, W, 3), np.float32)
             for k, box in enumerate(regions):
                 x0, y0, x1, y1 = box
                 parts = self._render_window(f"{tag}-r{k}", box, W, H)
-                for full, part in zip((rgb, depth, inst, normal), parts):
+                for full, part in zip((rgb, depth, inst, normal, linear), parts):
                     if full is not None:
                         full[y0:y1, x0:x1] = part
-        return Frame(cam["index"], rgb, depth, inst, time.perf_counter() - t0, normal)
+        return Frame(cam["index"], rgb, depth, inst, time.perf_counter() - t0, normal, linear)
 
     def _render_window(self, tag: str, box, W: int, H: int):
         r = self.scene.render
@@ -398,7 +400,7 @@ class BlenderRenderer:
         with quiet_c_output(), deferred():  # Blender would swallow a Stopped raised inside
             self.bpy.ops.render.render(write_still=True)
         t1 = time.perf_counter()
-        rgb, depth, inst = read_exr(path)
+        rgb, depth, inst, linear = read_exr(path)
         normal = read_exr_normals(path) if self.normals else None
         pixels = rgb.shape[0] * rgb.shape[1]
         if self._ids_only:
@@ -417,7 +419,7 @@ class BlenderRenderer:
         path.unlink(missing_ok=True)
         self.stats["render"] += t1 - t0
         self.stats["readback"] += time.perf_counter() - t1
-        return rgb, depth, inst, normal
+        return rgb, depth, inst, normal, linear
 
     def render_scene(self, spec: dict, mesh_paths: dict[str, str | Path],
                      regions: dict[int, list[tuple[int, int, int, int]] | None] | None = None

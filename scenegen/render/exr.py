@@ -43,8 +43,9 @@ def read_exr_normals(path: str | Path) -> np.ndarray:
     return np.stack([_pick(chans, path, f"Normal.{c}") for c in "XYZ"], axis=-1).astype(np.float32)
 
 
-def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(rgb uint8, depth float32 metres with 0 = no hit, instance ids int32) from a pass EXR."""
+def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(rgb uint8 sRGB, depth float32 metres with 0 = no hit, instance ids int32, linear
+    float32 RGB as Cycles rendered it, unclipped) from a pass EXR."""
     chans = _channels(path)
 
     def pick(*suffixes):
@@ -54,4 +55,5 @@ def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     depth = np.asarray(pick("Depth.Z", "Depth.V"), dtype=np.float32)
     idx = np.asarray(pick("IndexOB.X", "Object Index.X", "IndexOB.V"), dtype=np.float32)
     depth = np.where(np.isfinite(depth) & (depth < CLIP_END * 0.999), depth, 0.0)
-    return _srgb(rgb), depth.astype(np.float32), np.rint(idx).astype(np.int32)
+    return (_srgb(rgb), depth.astype(np.float32), np.rint(idx).astype(np.int32),
+            rgb.astype(np.float32))

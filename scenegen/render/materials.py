@@ -58,7 +58,71 @@ def build(entry: dict, jitter: dict, name: str) -> bpy.types.Material:
         _plastic(nt, bsdf, entry, jitter)
     else:
         raise ValueError(f"material {entry['id']}: unknown template {template!r}")
+    if jitter.get("wear", 0.0) > 0.0:
+        _wear(nt, bsdf, jitter)
     return mat
+
+
+DIRT_RGB = (0.085, 0.07, 0.055, 1.0)  # dust, oil and swarf: a dark grey-brown
+DIRT_ROUGHNESS = 0.85
+GRIME_ROUGHNESS = 0.6  # an oil film: hazed, not matte
+
+
+def _wear(nt, bsdf, j: dict) -> None:
+    """Wear and dirt over any template (the varied look's [surfaces] wear, [finishes] grime):
+    blotches of `wear_size_m` where a low-frequency noise passes a threshold that falls as
+    `wear` (0 to 1) rises, so more of the surface is covered and more strongly: there the
+    colour goes towards dirt, the roughness towards a dull film's and the metal towards a
+    dielectric (dust). `grime` (a part's oil and fingerprints): a thin film instead, the
+    metal kept, the colour darkened less, the gloss hazed. `scuffs`: fine streaks along one
+    direction (a bench's sliding marks) that roughen the finish without darkening it.
+    Object coordinates, offset by the seed."""
+    a = float(j["wear"])
+    size = float(j.get("wear_size_m", 0.05))
+    seed = int(j.get("seed", 0)) + 7919
+    tc = nt.nodes.new("ShaderNodeTexCoord")
+    mp = nt.nodes.new("ShaderNodeMapping")
+    mp.inputs["Scale"].default_value = (1.0 / size,) * 3
+    mp.inputs["Location"].default_value = ((seed % 997) * 0.41, (seed % 991) * 0.57,
+                                           (seed % 983) * 0.23)
+    nt.links.new(tc.outputs["Object"], mp.inputs["Vector"])
+    n = _noise(nt, mp.outputs["Vector"], 1.0, 5.0, 0.6, distortion=0.3)
+    low = 0.58 - 0.16 * a
+    ramp = nt.nodes.new("ShaderNodeMapRange")  # soft-edged patches, never opaque
+    ramp.inputs["From Min"].default_value, ramp.inputs["From Max"].default_value = low, low + 0.3
+    ramp.inputs["To Max"].default_value = 0.15 + 0.5 * a
+    nt.links.new(n, ramp.inputs["Value"])
+    fine = _noise(nt, mp.outputs["Vector"], 12.0, 3.0, 0.6)  # dust is uneven inside a patch
+    mask = _math(nt, "MULTIPLY", ramp.outputs["Result"], _math(nt, "MULTIPLY_ADD", fine, 0.8, 0.6))
+    film = bool(j.get("grime"))
+    if film:
+        mask = _math(nt, "MULTIPLY", mask, 0.5)
+
+    def mixed(name: str, data_type: str, b, a_i: int, b_i: int, out_i: int):
+        sock = bsdf.inputs[name]
+        mix = nt.nodes.new("ShaderNodeMix")
+        mix.data_type = data_type
+        nt.links.new(mask, mix.inputs[0])
+        if sock.is_linked:
+            nt.links.new(sock.links[0].from_socket, mix.inputs[a_i])
+        else:
+            mix.inputs[a_i].default_value = sock.default_value
+        mix.inputs[b_i].default_value = b
+        return mix.outputs[out_i]
+
+    nt.links.new(mixed("Base Color", "RGBA", DIRT_RGB, 6, 7, 2), bsdf.inputs["Base Color"])
+    rough = mixed("Roughness", "FLOAT", GRIME_ROUGHNESS if film else DIRT_ROUGHNESS, 2, 3, 0)
+    if j.get("scuffs"):
+        streak = _stretched(nt, mp.outputs["Vector"], 8.0, 0.25, 8.0)
+        lines = nt.nodes.new("ShaderNodeMapRange")
+        lines.inputs["From Min"].default_value, lines.inputs["From Max"].default_value = 0.6, 0.7
+        lines.inputs["To Max"].default_value = 0.3 * a
+        nt.links.new(_noise(nt, streak, 1.0, 3.0, 0.5), lines.inputs["Value"])
+        rough = _math(nt, "MINIMUM", _math(nt, "ADD", rough, lines.outputs["Result"]), 1.0)
+    nt.links.new(rough, bsdf.inputs["Roughness"])
+    if not film:
+        nt.links.new(mixed("Metallic", "FLOAT", 0.3 * bsdf.inputs["Metallic"].default_value, 2,
+                           3, 0), bsdf.inputs["Metallic"])
 
 
 def _math(nt, op: str, a, b=None, c=None):

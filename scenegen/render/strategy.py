@@ -19,12 +19,13 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
 
+from ..appearance import sensor
 from ..config import Config
 
 THUMB_SPP = 8  # the crop-camera thumbnail's samples
@@ -96,8 +97,10 @@ class WholeFrames(Strategy):
 
         inputs.load(spec)
         t1 = time.perf_counter()
-        frames = renderer.render_scene(spec, inputs.mesh_paths, self.regions(spec, inputs))
+        regions = self.regions(spec, inputs)
+        frames = renderer.render_scene(spec, inputs.mesh_paths, regions)
         t2 = time.perf_counter()
+        frames = camera_frames(spec, frames, regions)
         rows, skipped = scene_rows(spec, frames, inputs.models, inputs.meshes, self.cfg)
         thumb = thumbnail(frames[0].rgb) if frames else b""
         return SceneRender(rows, skipped, thumb, t2 - t1, time.perf_counter() - t2,
@@ -131,6 +134,19 @@ class CropCameras(Strategy):
         r, scene_id = renderer, spec["scene_id"]
         before = r.stats["render"] + r.stats["readback"]
         n = itertools.count()
+        cams = {c["index"]: c for c in spec["cameras"]}
+        camera = metered = spec.get("look", {}).get("sensor")
+
+        def render_crop(crop_cam: dict):
+            k = next(n)
+            fr = r.render_camera(crop_cam, tag=f"{scene_id}-crop{k}")
+            if camera is None:
+                return fr
+            cam = cams[crop_cam["index"]]
+            rng = np.random.default_rng([camera["seed"], cam["index"], 1000 + k])
+            crop_K = np.asarray(crop_cam["cam_K"], dtype=np.float64).reshape(3, 3)
+            return replace(fr, rgb=sensor.apply_crop(fr, cam, crop_K, metered, rng))
+
         with r.scene_built(spec, inputs.mesh_paths):
             with r.ids_only():
                 frames = [r.render_camera(c, tag=f"{scene_id}-ids{c['index']:02d}")
@@ -144,9 +160,10 @@ class CropCameras(Strategy):
                     small = r.render_camera({**cam, "cam_K": K.ravel().tolist(), "width": W,
                                              "height": H}, tag=f"{scene_id}-thumb")
                 thumb = thumbnail(small.rgb, half=False)
-            rows, skipped = scene_rows(
-                spec, frames, inputs.models, inputs.meshes, self.cfg,
-                render_crop=lambda c: r.render_camera(c, tag=f"{scene_id}-crop{next(n)}"))
+                if camera is not None:  # exposed once per scene, from camera 0 (sensor.py)
+                    metered = {**camera, "auto_ev": sensor.meter_ev(small.linear, small.rgb)}
+            rows, skipped = scene_rows(spec, frames, inputs.models, inputs.meshes, self.cfg,
+                                       render_crop=render_crop)
         total = time.perf_counter() - t1
         render_s = r.stats["render"] + r.stats["readback"] - before
         return SceneRender(rows, skipped, thumb, render_s, max(total - render_s, 0.0))
@@ -161,6 +178,32 @@ def strategy_for(cfg: Config) -> Strategy:
     when output.frames stores whole frames."""
     region = "frame" if cfg.output.frames else cfg.render.resolved().region
     return STRATEGIES[region](cfg)
+
+
+def camera_frames(spec: dict, frames: list, regions: dict | None = None) -> list:
+    """The frames as the scene's camera ([sensor] varied, spec["look"]["sensor"]) records
+    them, whole, before anything is cropped (appearance/sensor.py); `regions`, the windows
+    each camera rendered (None or a camera's None: all of it). Unchanged without a camera
+    look. One generator per camera, seeded from the look's seed and the camera index; one
+    exposure for the scene, metered on the first frame."""
+    camera = spec.get("look", {}).get("sensor")
+    if camera is None or not frames:
+        return frames
+    cams = {c["index"]: c for c in spec["cameras"]}
+    out = []
+    for k, fr in enumerate(frames):
+        cam = cams[fr.camera_index]
+        valid = None
+        boxes = (regions or {}).get(fr.camera_index)
+        if boxes:
+            valid = np.zeros(fr.depth.shape, dtype=bool)
+            for x0, y0, x1, y1 in boxes:
+                valid[y0:y1, x0:x1] = True
+        if k == 0:  # exposed once per scene, from its first camera (whole in every mode)
+            camera = {**camera, "auto_ev": sensor.meter_ev(fr.linear, fr.rgb, valid)}
+        rng = np.random.default_rng([camera["seed"], cam["index"]])
+        out.append(replace(fr, rgb=sensor.apply_frame(fr, cam, camera, rng, valid)))
+    return out
 
 
 def thumbnail(rgb: np.ndarray, half: bool = True) -> bytes:
