@@ -217,7 +217,7 @@ class SurfacesConfig:
 
     mode: str | None = rule(None, choices=_MODES)
     wood_fraction: float = rule(0.3, ge=0.0, le=1.0)  # varied: scenes that keep the paper's wood
-    wear_max: float = rule(0.6, ge=0.0, le=1.0)  # dirt and scuffs, U(0, wear_max) per scene
+    wear_max: float = rule(0.5, ge=0.0, le=1.0)  # dirt and scuffs, U(0, wear_max) per scene
 
     RELATIONS: ClassVar = []
 

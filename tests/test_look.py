@@ -215,3 +215,14 @@ def test_shards_of_a_varied_camera_built_before_it_saw_whole_frames_are_other_da
         assert _makes_same_data(plan_of(cfg, 3), cfg) == (since == 3), factors
         assert _makes_same_data(plan_of(cfg, 4), cfg), factors
     assert "whole frames" in _varied("sensor").data_since()[1]
+
+
+def test_the_meter_puts_the_log_average_at_middle_grey_and_keeps_a_black_bench_dark():
+    grey = np.full((20, 20, 3), 0.045)  # two stops under middle grey...
+    grey[:10] = 0.72  # ... half of it four stops brighter: log-average 0.18
+    assert sensor.meter_ev(grey) == pytest.approx(0.0, abs=0.01)
+    assert sensor.meter_ev(grey * 8) == pytest.approx(-3.0, abs=0.01)  # a white board, lit
+    assert sensor.meter_ev(np.full((8, 8, 3), 0.02)) == 1.0  # black: lifted one stop only
+    valid = np.zeros((20, 20), dtype=bool)
+    valid[10:] = True
+    assert sensor.meter_ev(grey, valid=valid) == pytest.approx(1.0)  # only the dark half

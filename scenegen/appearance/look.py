@@ -20,8 +20,8 @@ Where the ranges come from (each is a config value):
   direction of its bright side, tinted 5000 to 9000 K (overcast to blue sky);
 - surfaces: steel plate (plain, painted, galvanised), rubber and ESD mats, painted MDF,
   cardboard, concrete, plastic bin floors, felt (materials/table_surfaces.json), and the
-  paper's woods for a share of scenes; wear from none to `wear_max` (0.6: a bench in daily
-  use, a third of it under dust, oil and swarf) in patches 3 to 15 cm, with sliding scuffs;
+  paper's woods for a share of scenes; wear from none to `wear_max` (0.5: a bench in daily
+  use, a quarter of it under dust, oil and swarf) in patches 3 to 15 cm, with sliding scuffs;
 - finishes: the finishes hardware ships in (materials/finishes.json): zinc clear and yellow
   chromate, black oxide, stainless, brass, bronze, anodised aluminium in six colours,
   hot-dip galvanised, powder coat, nylon and other plastics in their usual colours; roughness

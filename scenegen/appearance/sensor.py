@@ -10,8 +10,8 @@ The camera works on the render's scene-linear light (unclipped, as a sensor sees
 the renderer gives it) and exposes the whole scene once, from its first camera's frame, as a
 camera with auto-exposure locked for a sweep around the table would (`meter_ev`: the
 log-average luminance to 0.18, Reinhard et al. 2002's middle-grey key); the look's
-`exposure_ev` is the meter's error on top. A white board under four lights is then grey,
-not clipped, as in an auto-exposed photograph.
+`exposure_ev` is the meter's error on top. A white board under four lights is then
+exposed down, not clipped, as in an auto-exposed photograph.
 
 The camera focuses where its optical axis meets the table (the rig aims every camera at the
 table: the oblique ones at its centre), as a centre-point autofocus would; parts nearer or
@@ -139,13 +139,15 @@ def meter_ev(linear: np.ndarray | None, rgb: np.ndarray | None = None,
              valid: np.ndarray | None = None) -> float:
     """The exposure (EV) that puts the log-average luminance (Rec. 709) of a frame's
     scene-linear RGB at MIDDLE_GREY (from its uint8 sRGB when there is no linear), over the
-    `valid` pixels; within +-8 EV."""
+    `valid` pixels; from -6 EV (darker: the bright scenes that would clip) to +1 EV
+    (brighter: a black bench stays dark, as a camera's matrix metering keeps it, instead of
+    being lifted to grey)."""
     lin = linear if linear is not None else srgb_to_linear(rgb / 255.0)
     lum = np.asarray(lin, dtype=np.float64) @ np.array([0.2126, 0.7152, 0.0722])
     if valid is not None:
         lum = lum[valid]
     key = float(np.exp(np.mean(np.log(lum + 1e-4)))) if lum.size else MIDDLE_GREY
-    return float(np.clip(np.log2(MIDDLE_GREY / key), -8.0, 8.0))
+    return float(np.clip(np.log2(MIDDLE_GREY / key), -6.0, 1.0))
 
 
 def apply_frame(frame, cam: dict, params: dict, rng: np.random.Generator,

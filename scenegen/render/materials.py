@@ -63,7 +63,7 @@ def build(entry: dict, jitter: dict, name: str) -> bpy.types.Material:
     return mat
 
 
-DIRT_RGB = (0.085, 0.07, 0.055, 1.0)  # dust, oil and swarf: a dark grey-brown
+DIRT_RGB = (0.08, 0.074, 0.066, 1.0)  # dust, oil and swarf: a dark, nearly neutral grey
 DIRT_ROUGHNESS = 0.85
 GRIME_ROUGHNESS = 0.6  # an oil film: hazed, not matte
 
