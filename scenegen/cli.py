@@ -154,7 +154,7 @@ def _cluster_commands(sub, parents: dict) -> None:
 
 
 def _model_commands(sub, parents: dict) -> None:
-    """models ingest / generate / symmetry."""
+    """models ingest / generate / preview / symmetry."""
     m = sub.add_parser("models", help="model catalog")
     msub = m.add_subparsers(dest="models_cmd", required=True)
     ing = _command(msub, "ingest", "ingest a folder of CAD files into a catalog", _ingest,
@@ -174,6 +174,12 @@ def _model_commands(sub, parents: dict) -> None:
     gen.add_argument("--random-orientation", action="store_true",
                      help="write each part turned by a random rotation")
     gen.add_argument("--families", help="comma-separated families (default: all)")
+    pv = _command(msub, "preview", "render a sheet of one generated part per family",
+                  _models_preview, "build", (parents["log"],))
+    pv.add_argument("--out", type=Path, default=Path("families_sheet.png"))
+    pv.add_argument("--size", type=int, default=176, help="tile size in pixels")
+    pv.add_argument("--spp", type=int, default=8, help="Cycles samples per pixel")
+    pv.add_argument("--seed", type=int, default=0, help="models generate --seed of the parts")
     sym = _command(msub, "symmetry", "estimate (and evaluate) the symmetry of a catalog",
                    _symmetry, "build", (parents["config"],))
     sym.add_argument("catalog_dir", type=Path)
@@ -302,6 +308,15 @@ def _preview(args) -> int:
     check_writable(args.out.parent, "give a writable --out")
     path = preview_sheet(args.out, size=args.size, spp=args.spp)
     print(f"material sheet: {path}")
+    return EXIT_OK
+
+
+def _models_preview(args) -> int:
+    from .render.preview import families_sheet
+
+    check_writable(args.out.parent, "give a writable --out")
+    path = families_sheet(args.out, size=args.size, spp=args.spp, seed=args.seed)
+    print(f"families sheet: {path}")
     return EXIT_OK
 
 

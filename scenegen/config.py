@@ -108,6 +108,9 @@ class CatalogConfig:
     symmetry_outlier_max_move: float = rule(0.015, gt=0.0, lt=0.5)
     symmetry_max_order: int = rule(60, ge=2, le=360)
     symmetry_samples: int = rule(2000, ge=100, le=1_000_000)  # surface points moved by each rotation
+    # ... and points on the sharp edges (hole rims, sockets, keyways), by length: a feature a
+    # crop resolves but too small a share of the area for the surface points to find it
+    symmetry_edge_samples: int = rule(2000, ge=0, le=1_000_000)
     symmetry_dense_samples: int = rule(40_000, ge=1000, le=10_000_000)  # points distances are measured to
 
     RELATIONS: ClassVar = [("target_diagonal_m <= max_diagonal_m",

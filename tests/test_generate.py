@@ -24,8 +24,8 @@ def test_same_seed_same_parts_and_labels(tmp_path):
     assert json.loads(c.read_text())["models"] != la
 
 
-def test_at_least_15_families_every_label_a_closed_group_every_part_watertight(tmp_path):
-    assert len(generate.FAMILIES) >= 15
+def test_at_least_50_families_every_label_a_closed_group_every_part_watertight(tmp_path):
+    assert len(generate.FAMILIES) >= 50
     labels = json.loads(generate.generate(2 * len(generate.FAMILIES), 0, tmp_path,
                                           threads=True, progress=False).read_text())["models"]
     assert {v["family"] for v in labels.values()} == set(generate.FAMILIES)
@@ -33,6 +33,41 @@ def test_at_least_15_families_every_label_a_closed_group_every_part_watertight(t
         assert is_valid(normalize_orders(v["sym_orders"])), name
         assert v["watertight"], name
         assert (tmp_path / name).stat().st_size > 0
+
+
+def test_a_catalog_of_300_is_300_distinct_shapes_about_half_with_at_most_a_half_turn(
+        tmp_path):
+    """Families of a few standard sizes run out of them: a part repeating an earlier one's
+    shape is drawn again (then from the next family), so no two files are alike; as in a
+    hardware catalog, about half the parts have no symmetry or a single 2-fold axis."""
+    import hashlib
+
+    labels = json.loads(generate.generate(300, 11, tmp_path, progress=False).read_text())
+    digests = {hashlib.sha256((tmp_path / n).read_bytes()).hexdigest() for n in labels["models"]}
+    assert len(digests) == 300
+    low = [v for v in labels["models"].values()
+           if sorted(v["sym_orders"]) in ([1, 1, 1], [1, 1, 2])]
+    assert 0.4 <= len(low) / 300 <= 0.6, len(low)
+    with pytest.raises(ValueError, match="fewer distinct shapes"):
+        generate.generate(40, 0, tmp_path / "few", families=["square_nut"], progress=False)
+
+
+def test_a_small_feature_is_tested_the_socket_of_a_long_cap_screw():
+    """An M10 x 100 socket cap screw: its 8 mm hex socket is a few tenths of a percent of the
+    surface but 8 % of the screw's length across, which a crop resolves. The estimator's
+    points on sharp edges find it (6-fold); with surface points alone
+    (symmetry_edge_samples = 0) the screw passes as round."""
+    d, _, *_ = generate.ISO["M10"]
+    dk, kh, ss = generate.ISO["M10"][8:11]
+    length = 100.0
+    screw = (generate.cyl(dk / 2, kh, length) - generate.hex_af(ss, kh, length + kh * 0.45)
+             + generate.cyl(d / 2, length, 0))
+    m = screw.to_mesh()
+    mesh, _, _ = normalise(trimesh.Trimesh(np.asarray(m.vert_properties)[:, :3],
+                                           np.asarray(m.tri_verts)), CatalogConfig())
+    assert est.estimate(mesh.vertices, mesh.faces, CatalogConfig()).orders_int == [1, 1, 6]
+    blind = est.estimate(mesh.vertices, mesh.faces, CatalogConfig(symmetry_edge_samples=0))
+    assert blind.orders_int == [1, 1, 0]
 
 
 def test_what_breaks_symmetry_is_in_the_label():

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
 from itertools import permutations
 from pathlib import Path
 
@@ -36,101 +35,28 @@ from ..posemath.symmetry import (
     order_rank,
     orders_to_ints,
 )
-
-# ISO metric sizes: d, pitch, nut s (across flats), nut m, bolt head k, washer d1 d2 h,
-# socket cap dk k s (socket across flats)
-ISO = {
-    "M2": (2, 0.4, 4.0, 1.6, 1.4, 2.2, 5.0, 0.3, 3.8, 2.0, 1.5),
-    "M3": (3, 0.5, 5.5, 2.4, 2.0, 3.2, 7.0, 0.5, 5.5, 3.0, 2.5),
-    "M4": (4, 0.7, 7.0, 3.2, 2.8, 4.3, 9.0, 0.8, 7.0, 4.0, 3.0),
-    "M5": (5, 0.8, 8.0, 4.7, 3.5, 5.3, 10.0, 1.0, 8.5, 5.0, 4.0),
-    "M6": (6, 1.0, 10.0, 5.2, 4.0, 6.4, 12.0, 1.6, 10.0, 6.0, 5.0),
-    "M8": (8, 1.25, 13.0, 6.8, 5.3, 8.4, 16.0, 1.6, 13.0, 8.0, 6.0),
-    "M10": (10, 1.5, 16.0, 8.4, 6.4, 10.5, 20.0, 2.0, 16.0, 10.0, 8.0),
-    "M12": (12, 1.75, 18.0, 10.8, 7.5, 13.0, 24.0, 2.5, 18.0, 12.0, 10.0),
-    "M16": (16, 2.0, 24.0, 14.8, 10.0, 17.0, 30.0, 3.0, 24.0, 16.0, 14.0),
-    "M20": (20, 2.5, 30.0, 18.0, 12.5, 21.0, 37.0, 3.0, 30.0, 20.0, 17.0),
-    "M24": (24, 3.0, 36.0, 21.5, 15.0, 25.0, 44.0, 4.0, 36.0, 24.0, 19.0),
-}
-SEG = 64  # segments of a round surface (a 64-gon is round at crop resolution)
-Z, X, Y = np.eye(3)[2], np.eye(3)[0], np.eye(3)[1]
-
-
-def _m3():
-    import manifold3d
-
-    return manifold3d
-
-
-@dataclass
-class Part:
-    solid: object  # manifold3d.Manifold, mm
-    generators: list  # (axis (3,), order) rotations the construction is symmetric under
-    family: str
-    variant: str
-    params: dict
-
-
-# ---- primitives --------------------------------------------------------------------------
-
-def prism(n: int, circumradius: float, height: float, z0: float = 0.0, phase: float = 0.0):
-    m3 = _m3()
-    pts = [(circumradius * math.cos(phase + 2 * math.pi * k / n),
-            circumradius * math.sin(phase + 2 * math.pi * k / n)) for k in range(n)]
-    return m3.Manifold.extrude(m3.CrossSection([pts]), height).translate((0, 0, z0))
-
-
-def cyl(r: float, h: float, z0: float = 0.0, r_top: float | None = None, seg: int = SEG):
-    return _m3().Manifold.cylinder(h, r, r if r_top is None else r_top, seg).translate((0, 0, z0))
-
-
-def box(x: float, y: float, z: float, at=(0.0, 0.0, 0.0)):
-    return _m3().Manifold.cube((x, y, z), True).translate(at)
-
-
-def hex_af(across_flats: float, height: float, z0: float = 0.0):
-    """Hexagon prism by its across-flats width, a vertex on +X."""
-    return prism(6, across_flats / math.sqrt(3), height, z0)
-
-
-def thread(r: float, depth: float, pitch: float, length: float, z0: float = 0.0):
-    """A single-start round helical thread: a circle offset by `depth` / 2 from the axis,
-    extruded with one turn per pitch."""
-    m3 = _m3()
-    e = depth / 2.0
-    pts = [(e + (r - e) * math.cos(2 * math.pi * k / SEG), (r - e) * math.sin(2 * math.pi * k / SEG))
-           for k in range(SEG)]
-    turns = length / pitch
-    n_div = max(8, int(turns * 24))
-    return m3.Manifold.extrude(m3.CrossSection([pts]), length, n_div, 360.0 * turns).translate(
-        (0, 0, z0))
-
-
-def chamfer_cone(r: float, height: float, z_face: float, up: bool):
-    """A 30-degree cone that, intersected with a hexagon prism of circumradius r, chamfers
-    the face at z_face down to the flats' circle (0.87 r), as nuts are chamfered."""
-    r_face = r * 0.85
-    h = (r * 3.0 - r_face) * math.tan(math.radians(30))
-    if up:  # keeps material below the face, narrowing towards it
-        return cyl(r * 3.0, h, z_face - h, r_top=r_face)
-    return cyl(r_face, h, z_face, r_top=r * 3.0)
-
-
-def bolt_circle(solid, n: int, radius: float, hole_r: float, phase: float = 0.0):
-    for k in range(n):
-        a = phase + 2 * math.pi * k / n
-        solid = solid - cyl(hole_r, 1000, -500, seg=32).translate(
-            (radius * math.cos(a), radius * math.sin(a), 0))
-    return solid
-
+from . import families
+from .solids import (  # noqa: F401 (re-exported: the families' primitives)
+    ISO,
+    SEG,
+    Part,
+    X,
+    Y,
+    Z,
+    _m3,
+    _shank,
+    _size,
+    bolt_circle,
+    box,
+    chamfer_cone,
+    cyl,
+    hex_af,
+    prism,
+    thread,
+)
 
 # ---- families ----------------------------------------------------------------------------
 # Each: (rng, size, threads) -> Part. Generators: (axis, order); INF for a round axis.
-
-def _size(rng, lo="M3", hi="M24"):
-    keys = list(ISO)
-    return keys[int(rng.integers(keys.index(lo), keys.index(hi) + 1))]
-
 
 def hex_nut(rng, threads):
     size = _size(rng)
@@ -164,10 +90,18 @@ def hex_nut(rng, threads):
 
 
 def square_nut(rng, threads):
-    size = _size(rng, "M3", "M16")
-    d, _, s, m, *_ = ISO[size]
-    nut = prism(4, s / math.sqrt(2), m * 0.8, -m * 0.4, phase=math.pi / 4) - cyl(d / 2, 1000, -500)
-    return Part(nut, [(Z, 4), (X, 2)], "square_nut", "plain", {"size": size})
+    """DIN 557 (m = 0.8 d) or DIN 562 (thin, m = 0.5 d), plain or chamfered on one face."""
+    size = _size(rng, "M3", "M24")
+    d, _, s, _, *_ = ISO[size]
+    variant = str(rng.choice(["din557", "din562", "din557_chamfered"]))
+    m = d * (0.5 if variant == "din562" else 0.8)
+    nut = prism(4, s / math.sqrt(2), m, -m / 2, phase=math.pi / 4)
+    gens = [(Z, 4), (X, 2)]
+    if variant == "din557_chamfered":
+        nut = nut ^ chamfer_cone(s / math.sqrt(2), m, m / 2, up=True)
+        gens = [(Z, 4)]
+    nut = nut - cyl(d / 2, 1000, -500)
+    return Part(nut, gens, "square_nut", variant, {"size": size})
 
 
 def washer(rng, threads):
@@ -185,16 +119,21 @@ def washer(rng, threads):
     return Part(ring, gens, "washer", variant, {"size": size, "od": round(d2, 3)})
 
 
-def _shank(d, pitch, length, z0, threads):
-    if threads:
-        return thread(d / 2, max(pitch * 0.6, d * 0.08), max(pitch, d * 0.3), length, z0)
-    return cyl(d / 2, length, z0)
+# ISO 888's preferred nominal lengths of bolts and screws, mm
+LENGTHS = (4, 5, 6, 8, 10, 12, 14, 16, 20, 25, 30, 35, 40, 45, 50, 55, 60, 65, 70, 80, 90, 100,
+           110, 120, 130, 140, 150, 160, 180, 200, 220, 240)
+
+
+def _length(rng, d: float, lo: float, hi: float) -> float:
+    """A preferred length from lo x d to hi x d."""
+    ok = [v for v in LENGTHS if lo * d <= v <= hi * d] or [round(lo * d)]
+    return float(ok[int(rng.integers(len(ok)))])
 
 
 def hex_bolt(rng, threads):
     size = _size(rng, "M4", "M24")
     d, pitch, s, _, k, *_ = ISO[size]
-    length = d * float(rng.choice([2.5, 3, 4, 5, 6]))
+    length = _length(rng, d, 2.5, 10)
     bolt = hex_af(s, k, length) + _shank(d, pitch, length, 0.0, threads)
     return Part(bolt, [] if threads else [(Z, 6)], "hex_bolt", "threaded" if threads else "plain",
                 {"size": size, "length": length})
@@ -204,7 +143,7 @@ def socket_cap_screw(rng, threads):
     size = _size(rng, "M3", "M20")
     d, pitch, *_ = ISO[size]
     dk, kh, ss = ISO[size][8:11]
-    length = d * float(rng.choice([2, 3, 4, 5]))
+    length = _length(rng, d, 2, 8)
     head = cyl(dk / 2, kh, length) - hex_af(ss, kh, length + kh * 0.45)
     screw = head + _shank(d, pitch, length, 0.0, threads)
     return Part(screw, [] if threads else [(Z, 6)], "socket_cap_screw",
@@ -429,10 +368,11 @@ def wing_nut(rng, threads):
     d = ISO[size][0]
     hub = cyl(d * 1.2, d * 1.4, 0, r_top=d * 1.0)
     m3 = _m3()
+    span, rise = d * float(rng.uniform(2.2, 3.0)), d * float(rng.uniform(1.5, 2.5))  # DIN 315's
     wing = m3.Manifold.hull(box(d * 0.4, d * 0.35, d * 0.6, at=(d * 1.1, 0, d * 0.3))
-                            + box(d * 0.4, d * 0.35, d * 0.3, at=(d * 2.6, 0, d * 2.0)))
+                            + box(d * 0.4, d * 0.35, d * 0.3, at=(span, 0, rise)))
     nut = hub + wing + wing.rotate((0, 0, 180)) - cyl(d / 2, 1000, -500)
-    return Part(nut, [(Z, 2)], "wing_nut", "plain", {"size": size})
+    return Part(nut, [(Z, 2)], "wing_nut", "plain", {"size": size, "span": round(span, 3)})
 
 
 def eye_bolt(rng, threads):
@@ -461,7 +401,8 @@ def knob(rng, threads):
 FAMILIES = {f.__name__: f for f in (hex_nut, square_nut, washer, hex_bolt, socket_cap_screw,
                                       set_screw, dowel_pin, clevis_pin, spacer, l_bracket,
                                       u_bracket, t_bracket, plate, spur_gear, sprocket,
-                                      pipe_flange, pipe_fitting, wing_nut, eye_bolt, knob)}
+                                      pipe_flange, pipe_fitting, wing_nut, eye_bolt, knob)
+            + families.WIDER}
 
 
 # ---- labels from the construction ----------------------------------------------------------
@@ -528,17 +469,44 @@ def symmetry_frame(generators: list) -> tuple[list[int], np.ndarray]:
 FORMATS = ("stl", "ply", "obj", "off", "glb")
 
 
+DRAWS_PER_FAMILY = 8  # redraws of a family before its turn passes to the next
+
+
+def _distinct(i: int, seed: int, names: list[str], threads: bool, seen: set[str]):
+    """(part, mesh, its generator) for part i: family i mod F drawn from [seed, i], redrawn
+    from [seed, i, attempt] while its mesh is one an earlier part has (a family of a few
+    standard sizes runs out of them: after DRAWS_PER_FAMILY tries the next family takes the
+    turn). Adds the mesh's digest to `seen`."""
+    import hashlib
+
+    import trimesh
+
+    for attempt in range(DRAWS_PER_FAMILY * len(names)):
+        rng = np.random.default_rng([seed, i] if attempt == 0 else [seed, i, attempt])
+        part = FAMILIES[names[(i + attempt // DRAWS_PER_FAMILY) % len(names)]](rng, threads)
+        mesh = part.solid.to_mesh()
+        verts = np.asarray(mesh.vert_properties)[:, :3]
+        faces = np.asarray(mesh.tri_verts)
+        digest = hashlib.sha256(np.ascontiguousarray(verts, dtype=np.float32).tobytes()
+                                + np.ascontiguousarray(faces, dtype=np.int64).tobytes()).hexdigest()
+        if digest not in seen:
+            seen.add(digest)
+            return part, trimesh.Trimesh(verts, faces, process=False), rng
+    raise ValueError(f"part {i}: every family drawn gave a shape made before; the families "
+                     f"{', '.join(names)} have fewer distinct shapes than --count asks")
+
+
 def generate(count: int, seed: int, out: str | Path, threads: bool = False,
              formats: tuple[str, ...] = ("stl",), random_orientation: bool = False,
              families: list[str] | None = None, progress: bool = True) -> Path:
     """Write `count` parts (mm) and OUT/symmetry_labels.json; deterministic from the seed.
 
     Part i is family i mod F, its variant and dimensions drawn from a generator seeded with
-    [seed, i]; its file format is formats[i mod len(formats)]. `random_orientation` turns each
+    [seed, i] (redrawn while it repeats an earlier part's shape: `_distinct`); its file
+    format is formats[i mod len(formats)]. `random_orientation` turns each
     part by a random rotation before writing (the labels are about the symmetry frame, which
     ingest recovers). Returns the labels file.
     """
-    import trimesh
     from tqdm import tqdm
 
     from ..errors import ConfigError
@@ -557,12 +525,9 @@ def generate(count: int, seed: int, out: str | Path, threads: bool = False,
         raise ConfigError(f"--count {count}: must be at least 1")
     out.mkdir(parents=True, exist_ok=True)
     labels = {}
+    seen: set[str] = set()
     for i in tqdm(range(count), desc="generate", unit="part", disable=not progress, leave=False):
-        rng = np.random.default_rng([seed, i])
-        part = FAMILIES[names[i % len(names)]](rng, threads)
-        mesh = part.solid.to_mesh()
-        tm = trimesh.Trimesh(np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts),
-                             process=False)
+        part, tm, rng = _distinct(i, seed, names, threads, seen)
         # every symmetry fixes the surface's centroid: the frame's origin, on its axes
         centre = (tm.triangles_center * tm.area_faces[:, None]).sum(axis=0) / tm.area
         T = np.eye(4)

@@ -74,7 +74,7 @@ class _Surface:
     """Seeded samples of a mesh surface and approximate point-to-surface distances."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray, n_dense: int, n_query: int,
-                 seed: int = 0):
+                 seed: int = 0, n_edge: int = 0):
         v = np.asarray(vertices, dtype=np.float64)
         tri = v[np.asarray(faces)]
         cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
@@ -89,6 +89,10 @@ class _Surface:
         self.dense, dense_faces = self._sample(rng, n_dense)
         self.dense_normals = self.normals[dense_faces]
         self.query, _ = self._sample(rng, n_query)
+        self.n_area = len(self.query)
+        if n_edge:
+            edges = self._edge_samples(v, np.asarray(faces), rng, n_edge)
+            self.query = np.vstack([self.query, edges])
         self.tree = cKDTree(self.dense)
         self.patch = math.sqrt(self.area / n_dense)  # spacing of the dense samples
 
@@ -99,6 +103,29 @@ class _Surface:
         a, b, c = self.tri[f, 0], self.tri[f, 1], self.tri[f, 2]
         pts = (1 - s)[:, None] * a + (s * (1 - r2))[:, None] * b + (s * r2)[:, None] * c
         return pts, f
+
+    @staticmethod
+    def _edge_samples(v: np.ndarray, faces: np.ndarray, rng: np.random.Generator, n: int,
+                      crease_deg: float = 30.0) -> np.ndarray:
+        """Up to `n` points on the sharp edges (faces meeting at more than `crease_deg`, and
+        open boundaries), spread by length: the rims of holes, sockets, keyways and teeth,
+        which area samples can miss where a feature is a small part of the surface."""
+        import trimesh
+
+        m = trimesh.Trimesh(v, faces, process=False)
+        sharp = m.face_adjacency_edges[m.face_adjacency_angles > np.radians(crease_deg)]
+        edges = np.sort(m.edges, axis=1)
+        boundary = edges[trimesh.grouping.group_rows(edges, require_count=1)]
+        segs = np.concatenate([sharp.reshape(-1, 2), boundary.reshape(-1, 2)]).astype(np.int64)
+        if not len(segs):
+            return np.empty((0, 3))
+        a, b = v[segs[:, 0]], v[segs[:, 1]]
+        length = np.linalg.norm(b - a, axis=1)
+        if length.sum() <= 0:
+            return np.empty((0, 3))
+        pick = rng.choice(len(segs), size=n, p=length / length.sum())
+        t = rng.random(n)[:, None]
+        return a[pick] + t * (b[pick] - a[pick])
 
     def distances(self, pts: np.ndarray, k: int = 4) -> np.ndarray:
         d, i = self.tree.query(pts, k=k)
@@ -135,13 +162,14 @@ class _Surface:
 class _Estimator:
     def __init__(self, vertices, faces, cfg: CatalogConfig):
         self.cfg = cfg
-        self.surf = _Surface(vertices, faces, cfg.symmetry_dense_samples, cfg.symmetry_samples)
+        self.surf = _Surface(vertices, faces, cfg.symmetry_dense_samples, cfg.symmetry_samples,
+                             n_edge=cfg.symmetry_edge_samples)
         v = np.asarray(vertices, dtype=np.float64)
         self.diameter = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
         self.tol = cfg.symmetry_tolerance * self.diameter
         self.c = self.surf.centroid()
         self.q = self.surf.query
-        self.q_coarse = self.q[: max(200, len(self.q) // 8)]
+        self.q_coarse = self.q[: max(200, self.surf.n_area // 8)]
         self.tests = 0
         self.floor: float | None = None  # identity's outliers at half the tolerance
 

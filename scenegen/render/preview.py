@@ -144,3 +144,61 @@ def _swatches(entries, prefix: str, tmp: Path, bolt, size: int, spp: int) -> np.
     return _labelled(_render(objs, {"sphere": tmp / "sphere.ply", "bolt": tmp / "bolt.ply"},
                              ocam, "plastic_pvc_grey", spp),
                      ocols, orows, size, [e["id"].removeprefix(prefix) for e in entries])
+
+
+def families_sheet(out: str | Path, size: int = 176, spp: int = 8, seed: int = 0,
+                   cols: int = 10) -> Path:
+    """`scenegen models preview`: one generated part of every family (`models generate`,
+    part i of --seed is family i), lying on a grey table seen from 45 degrees, labelled
+    with its family, variant and symmetry orders (X, Y, Z; 0 = round)."""
+    import json
+
+    from ..catalog import generate
+    from .blender import BlenderRenderer
+
+    check_preview_args(out, size, spp)
+    tmp = Path(tempfile.mkdtemp(prefix="scenegen-families-"))
+    names = list(generate.FAMILIES)
+    labels = json.loads(generate.generate(len(names), seed, tmp / "parts", formats=("ply",),
+                                          progress=False).read_text())["models"]
+    W = H = size
+    eye = np.array([0.09, -0.09, 0.11])
+    R, t = cameras.look_at(eye, np.array([0.0, 0.0, 0.012]))
+    cam = cameras.camera_record(0, "oblique", cameras.intrinsics(W, H, 40.0), R, t, W, H)
+    preset = RenderPreset(width=W, height=H, spp=spp, adaptive_threshold=0.0, denoise=False,
+                          max_bounces=4)
+    tiles, captions = [], []
+    r = BlenderRenderer(preset)
+    try:
+        for name, lab in sorted(labels.items()):
+            mesh, _, _ = catalog.normalise(trimesh.load(tmp / "parts" / name, process=False),
+                                           CatalogConfig(target_diagonal_m=0.07))
+            ext = mesh.extents
+            if ext[2] > max(ext[0], ext[1]):  # lay a tall part down on its side
+                mesh.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2,
+                                                                             [1, 0, 0]))
+            mesh.apply_translation([0.0, 0.0, -mesh.bounds[0][2]])
+            path = tmp / f"{name}.ply"
+            mesh.export(path)
+            spec = {"scene_id": "families-preview", "table_material_id": "plastic_pvc_grey",
+                    "table_jitter": {}, "cameras": [cam],
+                    "light": {"position": [0.3, -0.5, 1.2], "power_w": 150.0,
+                              "ambient_strength": 0.3},
+                    "objects": [{"instance_index": 0, "model_id": name,
+                                 "material_id": "metal_steel", "material_jitter": {},
+                                 "pose": {"t": [0.0, 0.0, 0.0], "q": [1.0, 0, 0, 0]}}]}
+            tiles.append(r.render_scene(spec, {name: path})[0].rgb)
+            orders = ",".join(str(o) for o in lab["sym_orders"])
+            captions.append(f"{lab['family']} {orders}")
+    finally:
+        r.close()
+    rows = math.ceil(len(tiles) / cols)
+    grid = np.full((rows * H, cols * W, 3), 255, np.uint8)
+    for i, tile in enumerate(tiles):
+        grid[(i // cols) * H:(i // cols + 1) * H, (i % cols) * W:(i % cols + 1) * W] = tile
+    sheet = _labelled(grid, cols, rows, W, captions)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(out), sheet):
+        raise OSError(errno.EACCES, "could not be written", str(out))
+    return out
