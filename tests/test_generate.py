@@ -125,24 +125,24 @@ def test_generate_command_writes_parts_and_says_how_to_build(tmp_path, capsys):
 
 def test_every_label_holds_about_the_frame_it_states(tmp_path):
     """About its own `source_to_symmetry` (not the file's axes), every labelled rotation maps
-    the part onto itself: an outside tool can check a label without searching for its axes."""
+    the part onto itself, checked on one part of every family with exact point-to-mesh
+    distances (not the estimator's): an outside tool can check a label without searching
+    for its axes."""
     import math
-
-    from scipy.spatial import cKDTree
 
     from scenegen.posemath.rotations import axis_angle_matrix
 
-    path = generate.generate(40, 1, tmp_path, random_orientation=True, formats=("stl",),
-                             progress=False)
+    path = generate.generate(len(generate.FAMILIES), 1, tmp_path, random_orientation=True,
+                             formats=("stl",), progress=False)
     labels = json.loads(path.read_text())["models"]
+    assert {v["family"] for v in labels.values()} == set(generate.FAMILIES)
     checked = 0
     for name, lab in labels.items():
         mesh = trimesh.load(tmp_path / name)
         T = np.asarray(lab["source_to_symmetry"]).reshape(4, 4)
         assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
         assert np.linalg.det(T[:3, :3]) > 0
-        pts = trimesh.sample.sample_surface(mesh, 4000, seed=0)[0]
-        tree = cKDTree(trimesh.sample.sample_surface(mesh, 60000, seed=1)[0])
+        pts = trimesh.sample.sample_surface(mesh, 600, seed=0)[0]
         diam = float(np.linalg.norm(mesh.extents))
         local = pts @ T[:3, :3].T + T[:3, 3]
         for axis, n in zip(np.eye(3), lab["sym_orders"]):
@@ -150,10 +150,11 @@ def test_every_label_holds_about_the_frame_it_states(tmp_path):
             if n == 1:
                 continue
             moved = (local @ axis_angle_matrix(axis, angle).T - T[:3, 3]) @ T[:3, :3]
-            d, _ = tree.query(moved)
-            assert np.quantile(d, 0.99) < 0.01 * diam, (name, lab["sym_orders"], axis)
+            d = trimesh.proximity.closest_point(mesh, moved)[1]
+            assert np.quantile(d, 0.99) < 0.005 * diam and d.max() < 0.015 * diam, (
+                name, lab["sym_orders"], axis, float(d.max() / diam))
             checked += 1
-    assert checked > 30
+    assert checked > 50
 
 
 @pytest.mark.slow

@@ -537,12 +537,17 @@ def generate(count: int, seed: int, out: str | Path, threads: bool = False,
             tm.apply_transform(T)
         fmt = formats[i % len(formats)]
         name = f"{i:05d}_{part.family}_{part.variant}.{fmt}"
-        tm.export(out / name)
         orders, F = symmetry_frame(part.generators)
         to_sym = np.eye(4)
         to_sym[:3, :3], to_sym[:3, 3] = F, -F @ centre
         to_sym = to_sym @ np.linalg.inv(T)  # file coordinates -> construction -> symmetry frame
-        labels[name] = {"sym_orders": orders, "units": "mm",
+        units = "mm"
+        if fmt == "glb":  # glTF is in metres by its specification: write metres
+            tm.apply_scale(0.001)
+            to_sym[:3, 3] *= 0.001
+            units = "m"
+        tm.export(out / name)
+        labels[name] = {"sym_orders": orders, "units": units,
                         "source_to_symmetry": [round(float(v), 12) + 0.0 for v in to_sym.ravel()],
                         "family": part.family, "variant": part.variant, "params": part.params,
                         "watertight": bool(tm.is_watertight)}
@@ -551,9 +556,10 @@ def generate(count: int, seed: int, out: str | Path, threads: bool = False,
                     f"{' --threads' if threads else ''}: symmetry orders by construction "
                     "(X, Y, Z about the symmetry frame: Z the highest order, X a 2-fold axis "
                     "where there is one; 0 = infinite). Every triple is a closed group. "
-                    "source_to_symmetry: 4x4 row-major, the symmetry frame's coordinates (mm) "
-                    "of a point given in the file's own coordinates: its rows are the frame's "
-                    "X, Y, Z axes, its origin on them.",
+                    "source_to_symmetry: 4x4 row-major, the symmetry frame's coordinates (in "
+                    "the file's units: mm, metres for GLB as glTF requires) of a point given "
+                    "in the file's own coordinates: its rows are the frame's X, Y, Z axes, its "
+                    "origin on them.",
            "models": labels}
     path.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
     return path
