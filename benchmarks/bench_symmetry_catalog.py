@@ -32,6 +32,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--threads", action="store_true")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--edge-samples", type=int, default=None,
+                    help="catalog.symmetry_edge_samples (0: surface points only, the old rule)")
     ap.add_argument("--max-move", type=float, default=None,
                     help="catalog.symmetry_outlier_max_move (0.49: no bound, the old rule)")
     args = ap.parse_args(argv)
@@ -55,6 +57,8 @@ def main(argv=None) -> dict:
     cfg = dataclasses.asdict(CatalogConfig())
     if args.max_move is not None:
         cfg["symmetry_outlier_max_move"] = args.max_move
+    if args.edge_samples is not None:
+        cfg["symmetry_edge_samples"] = args.edge_samples
     jobs = [(str(out / name), cfg) for name in labels]
     with timer() as te, ProcessPoolExecutor(args.workers, mp_context=mp.get_context("spawn")) as pool:
         results = list(pool.map(_one, jobs, chunksize=4))
