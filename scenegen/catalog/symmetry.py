@@ -238,40 +238,73 @@ class _Estimator:
         return 1, rec
 
     def perpendicular_two_fold(self, axis: np.ndarray, order) -> np.ndarray | None:
-        """A 2-fold axis orthogonal to `axis`, searched by angle, or None."""
+        """A 2-fold axis orthogonal to `axis`, searched by angle, or None. The angles are
+        ranked by the share of coarse samples a half turn moves off the surface; where that
+        ties (a near-round part, a long shaft with a keyway: almost every perpendicular
+        half turn keeps almost everything in place), by the mean distance they move."""
         u = _closest_perpendicular(axis)
         w = np.cross(axis, u)
         period = math.pi if math.isinf(order) or order < 2 else math.pi / order
         if math.isinf(order):
-            cand = [0.0]
-        else:
-            steps = max(12, int(math.degrees(period) / 1.0))
-            grid = np.linspace(0.0, period, steps, endpoint=False)
-            scores = np.array([self.outliers(axis_angle_matrix(_dir(u, w, p), math.pi),
-                                             coarse=True) for p in grid])
-            step = period / steps
-            cand = []
-            for i in np.argsort(scores, kind="stable"):  # the 3 best separate minima, refined
-                if len(cand) == 3:
-                    break
-                if any(abs((grid[i] - g + period / 2) % period - period / 2) < 2.5 * step
-                       for g in cand):
-                    continue
-                cand.append(float(grid[i]))
-            refined = []
-            for best in cand:
-                fine = best + np.linspace(-step, step, 21)
-                d = [self._mean_dist(axis_angle_matrix(_dir(u, w, p), math.pi)) for p in fine]
-                refined.append(float(fine[int(np.argmin(d))]))
-            cand = refined
-        for p in cand:
+            return self._first_two_fold(u, w, [0.0])
+        steps = max(12, int(math.degrees(period) / 1.0))
+        grid = np.linspace(0.0, period, steps, endpoint=False)
+        turns = [axis_angle_matrix(_dir(u, w, p), math.pi) for p in grid]
+        found = self._first_two_fold(u, w, self._minima(
+            u, w, grid, np.array([self.outliers(R, coarse=True) for R in turns]), period, steps))
+        if found is None:  # the tie-break: the mean distance moved, located on every sample
+            found = self._first_two_fold(u, w, self._minima(
+                u, w, grid, np.array([self._mean_dist(R) for R in turns]), period, steps,
+                full=True))
+        return found
+
+    def _minima(self, u: np.ndarray, w: np.ndarray, grid: np.ndarray, scores: np.ndarray,
+                period: float, steps: int, full: bool = False) -> list[float]:
+        """The 3 best separate minima of `scores` over the angles `grid`, each refined to
+        the angle within a step that moves the coarse samples (`full`: then every sample,
+        to a tenth of that) least."""
+        step = period / steps
+        cand: list[float] = []
+        for i in np.argsort(scores, kind="stable"):
+            if len(cand) == 3:
+                break
+            if any(abs((grid[i] - g + period / 2) % period - period / 2) < 2.5 * step
+                   for g in cand):
+                continue
+            cand.append(float(grid[i]))
+        refined = []
+        for best in cand:
+            fine = best + np.linspace(-step, step, 21)
+            d = [self._mean_dist(axis_angle_matrix(_dir(u, w, p), math.pi)) for p in fine]
+            best = float(fine[int(np.argmin(d))])
+            if full:
+                fine = best + np.linspace(-step / 10, step / 10, 21)
+                d = [self._mean_dist(axis_angle_matrix(_dir(u, w, p), math.pi), full=True)
+                     for p in fine]
+                best = float(fine[int(np.argmin(d))])
+            refined.append(best)
+        return refined
+
+    def _first_two_fold(self, u: np.ndarray, w: np.ndarray, angles: list[float]
+                        ) -> np.ndarray | None:
+        for p in angles:
             d = _dir(u, w, p)
             if self.is_symmetry(axis_angle_matrix(d, math.pi)):
                 return d
         return None
 
-    def _mean_dist(self, R: np.ndarray) -> float:
-        moved = (self.q_coarse - self.c) @ R.T + self.c
+    def _located(self, axis: np.ndarray, x: np.ndarray, span_deg: float = 3.0) -> np.ndarray:
+        """The 2-fold axis orthogonal to `axis` within `span_deg` of `x` whose half turn moves
+        every sample least (0.05 degree steps): on a long part a coarse axis a degree off
+        moves its ends past the tolerance."""
+        w = np.cross(axis, x)
+        angles = np.radians(np.arange(-span_deg, span_deg + 1e-9, 0.05))
+        d = [self._mean_dist(axis_angle_matrix(_dir(x, w, p), math.pi), full=True)
+             for p in angles]
+        return _dir(x, w, float(angles[int(np.argmin(d))]))
+
+    def _mean_dist(self, R: np.ndarray, full: bool = False) -> float:
+        moved = ((self.q if full else self.q_coarse) - self.c) @ R.T + self.c
         return float(self.surf.distances(moved).mean())
 
     # ---- the whole model ---------------------------------------------------------------
@@ -296,7 +329,12 @@ class _Estimator:
         if main is not None:
             known[2] = self.axis_order(main)
             x = self.perpendicular_two_fold(main, known[2][0])
-            if x is None:
+            if x is not None:
+                known[0] = self.axis_order(x)
+                if known[0][0] == 1:  # the coarse search's axis is off by a degree or two:
+                    x = self._located(main, x)  # locate it on every sample, measure again
+                    known[0] = self.axis_order(x)
+            else:
                 x = _closest_perpendicular(main)
             frame = [x, np.cross(main, x), main]
         else:  # three distinct moments: the symmetry axes (if any) are the eigenvectors
