@@ -186,3 +186,18 @@ def test_a_labelled_frame_is_the_model_frame_and_a_wrong_one_is_reported(tmp_pat
     res = catalog.ingest(src, tmp_path / "cat", CatalogConfig(), labels=wrong, progress=False)
     r = next(r for r in res.ok if r.source_path == name)
     assert "labelled symmetry frame's Z axis is 30.0 degrees" in r.reason, r.reason
+
+
+def test_a_label_may_take_any_of_several_equal_axes_as_its_z():
+    """A D2 part's three half turns are alike: a labelled Z along the estimate's X is no
+    disagreement; with one 2-fold axis it is."""
+    from types import SimpleNamespace
+
+    from scenegen.catalog.ingest import _frame_disagreement
+
+    frame = np.eye(4)
+    frame[:3, :3] = [[0, 1, 0], [0, 0, 1], [1, 0, 0]]  # the label's Z is the estimate's X
+    d2 = SimpleNamespace(orders_int=[2, 2, 2], transform=lambda: np.eye(4))
+    assert _frame_disagreement(frame, d2) == ""
+    c2 = SimpleNamespace(orders_int=[1, 1, 2], transform=lambda: np.eye(4))
+    assert "90.0 degrees" in _frame_disagreement(frame, c2)

@@ -264,12 +264,15 @@ def _label_frame(mesh, loaded, label: dict | None) -> np.ndarray | None:
 
 def _frame_disagreement(frame: np.ndarray, est) -> str:
     """A note when the labelled frame's axis of highest order is more than 2 degrees from the
-    estimated one (either sign), for a model whose estimate has an axis."""
+    estimated one (either sign), for a model whose estimate has an axis. Where the estimate
+    has several axes of that order (D2's three half turns, a square key's), the label's Z
+    may be any of them."""
     if est.orders_int == [1, 1, 1]:
         return ""
     z_label = frame[:3, :3][2]
-    z_est = est.transform()[:3, :3][2]
-    angle = math.degrees(math.acos(min(1.0, abs(float(z_label @ z_est)))))
+    top = est.orders_int[2]
+    axes = [a for a, o in zip(est.transform()[:3, :3], est.orders_int) if o == top]
+    angle = min(math.degrees(math.acos(min(1.0, abs(float(z_label @ a))))) for a in axes)
     if angle <= 2.0:
         return ""
     return (f"its labelled symmetry frame's Z axis is {angle:.1f} degrees from the estimated "
