@@ -460,10 +460,10 @@ class Config:
         d["render"] = dataclasses.asdict(self.render.resolved())
         for section, names in _NOT_HASHED.items():
             d[section] = {k: v for k, v in d[section].items() if k not in names}
-        look = d["scene"].pop("look")
+        d["scene"].pop("look")
         for factor in LOOK_FACTORS:
             section = d.pop(factor)
-            mode = section["mode"] if section["mode"] is not None else look
+            mode = self.factor_mode(factor)
             if mode != "paper":
                 d[factor] = {**section, "mode": mode}
         return d

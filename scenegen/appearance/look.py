@@ -50,13 +50,8 @@ from . import library
 LIGHT_KINDS = ("point", "area", "spot", "sun")
 
 
-def factor_mode(cfg, factor: str) -> str:
-    """"paper" or "varied": the factor's own mode, else scene.look's."""
-    return cfg.factor_mode(factor)
-
-
 def varied(cfg) -> list[str]:
-    return [f for f in FACTORS if factor_mode(cfg, f) == "varied"]
+    return [f for f in FACTORS if cfg.factor_mode(f) == "varied"]
 
 
 def _rng(seed: int, index: int, factor: str) -> np.random.Generator:
@@ -88,10 +83,10 @@ def draw(cfg, seed: int, index: int, spec: dict) -> dict:
     """Every varied factor's draws for scene `index` ({} for the paper look); applies the
     surface and finish draws to `spec` (its table and object materials)."""
     look: dict = {}
-    if factor_mode(cfg, "lighting") == "varied":
+    if cfg.factor_mode("lighting") == "varied":
         look["lights"], look["world"] = _lights(cfg, _rng(seed, index, "lighting"))
     lib = library.library()
-    if factor_mode(cfg, "surfaces") == "varied":
+    if cfg.factor_mode("surfaces") == "varied":
         rng = _rng(seed, index, "surfaces")
         if rng.uniform() >= cfg.surfaces.wood_fraction:
             mat = lib.surfaces[int(rng.integers(len(lib.surfaces)))]
@@ -101,7 +96,7 @@ def draw(cfg, seed: int, index: int, spec: dict) -> dict:
             spec["table_jitter"] = {**spec["table_jitter"], "wear": wear, "scuffs": True,
                                     "wear_size_m": round(float(rng.uniform(0.03, 0.15)), 4)}
         look["surface"], look["surface_wear"] = spec["table_material_id"], wear
-    if factor_mode(cfg, "finishes") == "varied":
+    if cfg.factor_mode("finishes") == "varied":
         rng = _rng(seed, index, "finishes")
         for o in spec["objects"]:
             if rng.uniform() >= cfg.finishes.library_fraction:
@@ -114,9 +109,9 @@ def draw(cfg, seed: int, index: int, spec: dict) -> dict:
                     "wear_size_m": round(float(rng.uniform(0.004, 0.015)), 4)}
         look["finishes"] = [o["material_id"] for o in spec["objects"]]
         look["grime"] = [o["material_jitter"].get("wear", 0.0) for o in spec["objects"]]
-    if factor_mode(cfg, "sensor") == "varied":
+    if cfg.factor_mode("sensor") == "varied":
         look["sensor"] = _sensor(cfg.sensor, _rng(seed, index, "sensor"))
-    if factor_mode(cfg, "clutter") == "varied":
+    if cfg.factor_mode("clutter") == "varied":
         spec["distractors"] = _distractors(cfg.clutter, lib, _rng(seed, index, "clutter"))
         look["clutter"] = [d["kind"] for d in spec["distractors"]]
     return look

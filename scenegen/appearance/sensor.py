@@ -154,11 +154,12 @@ def apply_frame(frame, cam: dict, params: dict, rng: np.random.Generator,
                 valid: np.ndarray | None = None) -> np.ndarray:
     """A whole frame's uint8 RGB (H, W, 3) as the camera of `params` records it: focused at
     `autofocus_m(cam)`, one pixel being the sensor's width over the frame's width; `frame`
-    has rgb, depth and (when rendered) linear; `valid`, the pixels rendered (None: all)."""
+    has rgb, depth and linear (None: decoded from rgb); `valid`, the pixels rendered (None:
+    all)."""
     K = np.asarray(cam["cam_K"], dtype=np.float64).reshape(3, 3)
     return apply(frame.rgb, frame.depth, {**params, "focus_m": autofocus_m(cam)},
                  float(K[0, 0]), rng, pitch_m=params["sensor_width_m"] / cam["width"],
-                 valid=valid, linear=getattr(frame, "linear", None))
+                 valid=valid, linear=frame.linear)
 
 
 def apply_crop(frame, cam: dict, crop_K: np.ndarray, params: dict,
@@ -172,7 +173,7 @@ def apply_crop(frame, cam: dict, crop_K: np.ndarray, params: dict,
     return apply(frame.rgb, frame.depth, {**params, "focus_m": autofocus_m(cam)},
                  float(crop_K[0, 0]), rng,
                  pitch_m=params["sensor_width_m"] / cam["width"] / A[0, 0],
-                 normal=frame_grain(A, size, rng), linear=getattr(frame, "linear", None))
+                 normal=frame_grain(A, size, rng), linear=frame.linear)
 
 
 def apply(rgb: np.ndarray, depth: np.ndarray, params: dict, focal_px: float,

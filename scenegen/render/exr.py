@@ -56,4 +56,4 @@ def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     idx = np.asarray(pick("IndexOB.X", "Object Index.X", "IndexOB.V"), dtype=np.float32)
     depth = np.where(np.isfinite(depth) & (depth < CLIP_END * 0.999), depth, 0.0)
     return (_srgb(rgb), depth.astype(np.float32), np.rint(idx).astype(np.int32),
-            rgb.astype(np.float32))
+            np.asarray(rgb, dtype=np.float32))

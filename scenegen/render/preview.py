@@ -62,6 +62,14 @@ def _labelled(img: np.ndarray, cols: int, rows: int, px: int, names: list[str]) 
     return out
 
 
+def _write(out: str | Path, sheet: np.ndarray) -> Path:
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(out), sheet):
+        raise OSError(errno.EACCES, "could not be written", str(out))
+    return out
+
+
 def _pad(img: np.ndarray, width: int) -> np.ndarray:
     return np.pad(img, ((0, 0), (0, width - img.shape[1]), (0, 0)), constant_values=255)
 
@@ -102,11 +110,7 @@ def preview_sheet(out: str | Path, size: int = 96, spp: int = 8) -> Path:
     width = max(b.shape[1] for b in blocks)
     gap = np.full((8, width, 3), 255, np.uint8)
     sheet = np.vstack([x for b in blocks for x in (_pad(b, width), gap)][:-1])
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), sheet):
-        raise OSError(errno.EACCES, "could not be written", str(out))
-    return out
+    return _write(out, sheet)
 
 
 def _tiles(entries, prefix: str, tmp: Path, px: int, spp: int) -> np.ndarray:
@@ -197,8 +201,4 @@ def families_sheet(out: str | Path, size: int = 176, spp: int = 8, seed: int = 0
     for i, tile in enumerate(tiles):
         grid[(i // cols) * H:(i // cols + 1) * H, (i % cols) * W:(i % cols + 1) * W] = tile
     sheet = _labelled(grid, cols, rows, W, captions)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), sheet):
-        raise OSError(errno.EACCES, "could not be written", str(out))
-    return out
+    return _write(out, sheet)
