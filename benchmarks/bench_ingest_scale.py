@@ -123,6 +123,12 @@ def main(argv=None) -> dict:
                           workers=args.workers)
     warm = time.perf_counter() - t
     size_mb = _du_mb(cat)
+    agree = sum(list(r.sym_orders) == list(r.sym_orders_estimated) for r in res.ok)
+    frame_off = [r.source_path for r in res.ok if "from the estimated" in r.reason]
+    missed = [(r.source_path, r.sym_orders, r.sym_orders_estimated) for r in res.ok
+              if list(r.sym_orders) != list(r.sym_orders_estimated)]
+    print(f"the estimate agrees with the generator's label on {agree} of {len(res.ok)} "
+          f"(frames noted off: {len(frame_off)}); misses: {missed[:10]}")
     from scenegen.crops.depth_views import write_depth_views
 
     t = time.perf_counter()
@@ -160,6 +166,8 @@ def main(argv=None) -> dict:
            "stage_wall_s": round(stage_wall, 1), "worker_peak_rss_mb": round(rss),
            "ingest_cold_s": round(cold, 1), "ingest_warm_s": round(warm, 2),
            "ok": len(res.ok), "rejected": len(res.rejected),
+           "labels_agreed": agree, "label_misses": [list(map(str, m)) for m in missed],
+           "frames_noted_off": frame_off,
            "depth_views_s": round(dv_s, 1), "catalog_mb": round(size_mb, 1),
            "dry_run_s": round(dry, 1), "build_2_scenes_s": round(build_s, 1),
            "build_stage_seconds": rec.get("stage_seconds"),

@@ -28,7 +28,10 @@ How:
 
 Distances are point-to-surface, approximated from a dense seeded sample with normals: for
 the k nearest samples, the distance to the sample's tangent plane combined with how far
-outside the sample's patch the point is. Everything is seeded: same mesh, same answer.
+outside the sample's patch the point is. A point farther than `_FAR` (5%) of the diameter
+from every sample reads as that far: the search stops there (a far query visits most of the
+tree, 3 to 4x the time of a near one), and every limit the rule compares with is below it.
+Everything is seeded: same mesh, same answer.
 """
 
 from __future__ import annotations
@@ -48,6 +51,8 @@ from ..posemath.symmetry import INF, frame_key, is_valid, order_rank, orders_to_
 _INF_ANGLES = (7.3, 23.9, 47.1, 91.7, 137.5, 173.3)
 _SNAP_DEG = 1.0
 _DEGENERATE = 1e-3  # relative eigenvalue gap below which two moments count as equal
+_TIE = 0.25  # best coarse half-turn score above which no perpendicular 2-fold is searched for
+_FAR = 0.05  # distances beyond this fraction of the diameter are capped to it (module doc)
 
 
 @dataclass
@@ -127,13 +132,17 @@ class _Surface:
         t = rng.random(n)[:, None]
         return a[pick] + t * (b[pick] - a[pick])
 
-    def distances(self, pts: np.ndarray, k: int = 4) -> np.ndarray:
-        d, i = self.tree.query(pts, k=k)
+    def distances(self, pts: np.ndarray, k: int = 4, far: float = np.inf) -> np.ndarray:
+        """Distance of each point to the surface; `far` and beyond read as `far`."""
+        d, i = self.tree.query(pts, k=k, distance_upper_bound=far)
+        missing = ~np.isfinite(d)
+        i = np.minimum(i, len(self.dense) - 1)  # a missing neighbour's index is len(dense)
         diff = pts[:, None, :] - self.dense[i]
         plane = np.abs(np.einsum("nkj,nkj->nk", diff, self.dense_normals[i]))
         lateral = np.sqrt(np.maximum(d * d - plane * plane, 0.0))
         out = np.sqrt(plane * plane + np.maximum(lateral - self.patch, 0.0) ** 2)
-        return out.min(axis=1)
+        out[missing] = far
+        return np.minimum(out.min(axis=1), far)
 
     def centroid(self) -> np.ndarray:
         return (self.areas[:, None] * self.tri.mean(axis=1)).sum(axis=0) / self.area
@@ -167,6 +176,9 @@ class _Estimator:
         v = np.asarray(vertices, dtype=np.float64)
         self.diameter = float(np.linalg.norm(v.max(axis=0) - v.min(axis=0)))
         self.tol = cfg.symmetry_tolerance * self.diameter
+        # the cap on distances: above every limit the rule compares with
+        self.far = max(_FAR, 2 * cfg.symmetry_outlier_max_move,
+                       2 * cfg.symmetry_tolerance) * self.diameter
         self.c = self.surf.centroid()
         self.q = self.surf.query
         self.q_coarse = self.q[: max(200, self.surf.n_area // 8)]
@@ -182,11 +194,11 @@ class _Estimator:
               ) -> tuple[float, float]:
         """(fraction of surface samples that rotation R about the centre moves farther than
         the tolerance from the surface, the farthest any sample moves from it as a fraction
-        of the diameter)."""
+        of the diameter, capped at `_FAR`)."""
         q = self.q_coarse if coarse else self.q
         self.tests += 1
         moved = (q - self.c) @ R.T + self.c
-        d = self.surf.distances(moved)
+        d = self.surf.distances(moved, far=self.far)
         return float((d > (tol or self.tol)).mean()), float(d.max()) / self.diameter
 
     def passes(self, R: np.ndarray, lim: float, tol: float | None = None) -> bool:
@@ -213,11 +225,15 @@ class _Estimator:
     def axis_order(self, axis: np.ndarray) -> tuple:
         """(order, residual record) of a candidate axis through the centre."""
         rec: dict = {}
-        inf_moves = [self.moves(axis_angle_matrix(axis, math.radians(a))) for a in _INF_ANGLES]
+        lim, far = self.cfg.symmetry_outlier_fraction, self.cfg.symmetry_outlier_max_move
+        inf_moves = []
+        for a in _INF_ANGLES:  # up to the first angle that is not a symmetry
+            inf_moves.append(self.moves(axis_angle_matrix(axis, math.radians(a))))
+            if round(inf_moves[-1][0], 4) > lim or round(inf_moves[-1][1], 4) > far:
+                break  # (rounded as the record is: the same verdict as testing them all)
         rec["inf_outliers_max"] = round(max(m[0] for m in inf_moves), 4)
         rec["inf_move_max"] = round(max(m[1] for m in inf_moves), 4)
-        if (rec["inf_outliers_max"] <= self.cfg.symmetry_outlier_fraction
-                and rec["inf_move_max"] <= self.cfg.symmetry_outlier_max_move):
+        if rec["inf_outliers_max"] <= lim and rec["inf_move_max"] <= far:
             return INF, rec
         passing = [n for n in range(2, self.cfg.symmetry_max_order + 1)
                    if self.is_symmetry(axis_angle_matrix(axis, 2 * math.pi / n))]
@@ -250,9 +266,12 @@ class _Estimator:
         steps = max(12, int(math.degrees(period) / 1.0))
         grid = np.linspace(0.0, period, steps, endpoint=False)
         turns = [axis_angle_matrix(_dir(u, w, p), math.pi) for p in grid]
-        found = self._first_two_fold(u, w, self._minima(
-            u, w, grid, np.array([self.outliers(R, coarse=True) for R in turns]), period, steps))
-        if found is None:  # the tie-break: the mean distance moved, located on every sample
+        scores = np.array([self.outliers(R, coarse=True) for R in turns])
+        found = self._first_two_fold(u, w, self._minima(u, w, grid, scores, period, steps))
+        if found is None and scores.min() <= _TIE:
+            # the tie-break: the mean distance moved, located on every sample. Not where
+            # every half turn moves over a quarter of the part: no 2-fold hides there (a
+            # true one a degree off the grid scores below 0.1 on 467 generated parts)
             found = self._first_two_fold(u, w, self._minima(
                 u, w, grid, np.array([self._mean_dist(R) for R in turns]), period, steps,
                 full=True))
@@ -305,7 +324,7 @@ class _Estimator:
 
     def _mean_dist(self, R: np.ndarray, full: bool = False) -> float:
         moved = ((self.q if full else self.q_coarse) - self.c) @ R.T + self.c
-        return float(self.surf.distances(moved).mean())
+        return float(self.surf.distances(moved, far=self.far).mean())
 
     # ---- the whole model ---------------------------------------------------------------
     def run(self) -> SymmetryEstimate:
