@@ -226,3 +226,44 @@ def test_the_meter_puts_the_log_average_at_middle_grey_and_keeps_a_black_bench_d
     valid = np.zeros((20, 20), dtype=bool)
     valid[10:] = True
     assert sensor.meter_ev(grey, valid=valid) == pytest.approx(1.0)  # only the dark half
+
+
+def test_a_varied_build_shows_each_factor_in_the_qa_report(tmp_path, small_config,
+                                                          three_demo_models):
+    """A real 3-scene varied build: QA passes, its look section summarises the draws and
+    shows one example strip per factor, the lighting strip ordered warm to cool with one
+    thumbnail a scene, the surfaces strip one a kind drawn, the finishes one a finish."""
+    import cv2
+
+    from scenegen import dataset
+    from scenegen.config import RunOptions
+    from scenegen.pipeline import build
+    from scenegen.qa import checks as qa_checks
+    from scenegen.qa import report
+
+    models, labels = three_demo_models(tmp_path / "models")
+    cfg = small_config()
+    cfg.set("scene.look", "varied")
+    cfg.dataset.scenes, cfg.dataset.shard_size = 3, 3
+    out = tmp_path / "ds"
+    assert build(cfg, out, models_dir=models, labels_path=labels, workers=1,
+                 run=RunOptions(progress_bars=False)).ok
+    path, doc, ok = report.run_qa(out)
+    assert ok, [c for c in doc["checks"] if not c["passed"]]
+    assert doc["figures"]["look"]["scenes"] == 3
+    html = path.read_text()
+    ds = dataset.open(out)
+    built = report._built(out, ds.manifest)
+    _, info = qa_checks.run_checks(ds)
+    figs = dict(report._look_examples(built, info["decoded"]))
+    for caption in figs:
+        assert caption in html
+    width = {k: cv2.imdecode(np.frombuffer(v, np.uint8), 1).shape[1] for k, v in figs.items()}
+    tile = 2 * (cfg.render.width // 2)  # a half-size thumbnail shown at 2x
+    assert width["lighting: scenes from the warmest to the coolest mean light"] == 3 * tile
+    kinds = {lk["surface"] for lk in built["looks"]}
+    assert width["surfaces: one scene of each kind drawn (up to 8)"] == len(kinds) * tile
+    finishes = {s["material_id"] for s in info["decoded"].values()}
+    assert width["finishes: a sampled crop of each finish (up to 10)"] == min(10, len(finishes)) * 192
+    assert {"camera: from the widest to the narrowest aperture",
+            "clutter: from the fewest to the most distractors"} <= set(figs)

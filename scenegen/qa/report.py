@@ -93,8 +93,8 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
     figs = {"Coverage": _coverage(cols, built, cfg, figures_json),
             "Quality": _quality(cols, built)}
     looks = _look(built, figures_json)
-    if looks:  # a varied look: what it drew
-        figs["The look"] = looks
+    if looks:  # a varied look: what it drew, and what it looks like
+        figs["The look"] = looks + _look_examples(built, info.get("decoded", {}))
     figs["Looking at the data"] = _looking(out, ds, info, built, sheet, frames, seed)
     doc = {"ok": all(c.passed for c in checks), "summary": dict(_summary(ds.manifest, cols, built)),
            "missing": built["missing"], "failures": built["failures"],
@@ -300,6 +300,91 @@ def _look(built: dict, figures_json: dict) -> list:
                              "fstop_max": max(c["fstop"] for c in cams)}
     figures_json["look"] = summary
     return figs
+
+
+def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
+    """Examples of each drawn factor, labelled with what was drawn: the scenes' thumbnails
+    (camera 0, the camera model applied) at values spread over the factor's range, one per
+    surface kind, and sampled crops, one per finish."""
+    from ..store.images import decode_png
+
+    scenes = [(s, lk) for s, lk in zip(built["ok_scenes"], built["looks"])
+              if lk and s.get("thumbnail")]
+
+    def spread(items: list, key) -> list:  # `per` items from the lowest to the highest key
+        items = sorted(items, key=key)
+        return [items[int(i)] for i in np.unique(np.linspace(0, len(items) - 1,
+                                                             min(per, len(items))).round())]
+
+    def strip(tiles: list, caption: str) -> tuple[str, bytes]:
+        h = max(t.shape[0] for t in tiles)
+        tiles = [cv2.resize(t, (round(t.shape[1] * h / t.shape[0]), h),
+                            interpolation=cv2.INTER_NEAREST) for t in tiles]
+        return caption, plots_png(np.hstack(tiles))
+
+    def thumb(s: dict, label: str) -> np.ndarray:
+        img = decode_png(s["thumbnail"])
+        if img.shape[1] < 400:  # a preview frame's half-size thumbnail: show it at 2x
+            img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2),
+                             interpolation=cv2.INTER_NEAREST)
+        return labelled(img, label)
+
+    figs = []
+    lit = [(s, lk) for s, lk in scenes if lk.get("lights")]
+    if lit:
+        def kelvin(item):
+            return float(np.mean([lt["temperature_k"] for lt in item[1]["lights"]]))
+        figs.append(strip([thumb(s, f"{_count(len(lk['lights']), 'light')}, {kelvin((s, lk)):.0f} K")
+                           for s, lk in spread(lit, kelvin)],
+                          "lighting: scenes from the warmest to the coolest mean light"))
+    kinds: dict = {}
+    for s, lk in scenes:
+        if "surface" in lk:
+            kinds.setdefault(lk["surface"], (s, lk))
+    if kinds:
+        figs.append(strip([thumb(s, f"{k.removeprefix('surface_')} wear "
+                                    f"{lk.get('surface_wear', 0):.2f}")
+                           for k, (s, lk) in sorted(kinds.items())[:8]],
+                          "surfaces: one scene of each kind drawn (up to 8)"))
+    finishes: dict = {}
+    if any("finishes" in lk for _, lk in scenes):
+        for s in decoded.values():
+            finishes.setdefault(s.get("material_id"), s)
+    finishes.pop(None, None)
+    if finishes:
+        tiles = [labelled(cv2.resize(cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR), (192, 192),
+                                      interpolation=cv2.INTER_AREA), m.split("_", 1)[-1][:22])
+                 for m, s in sorted(finishes.items())[:10]]
+        figs.append(strip(tiles, "finishes: a sampled crop of each finish (up to 10)"))
+    cams = [(s, lk) for s, lk in scenes if "sensor" in lk]
+    if cams:
+        def label(lk):
+            c = lk["sensor"]
+            jpeg = f", JPEG {c['jpeg_quality']}" if c["jpeg_quality"] else ""
+            return f"f/{c['fstop']:.1f}, {c['exposure_ev']:+.1f} EV{jpeg}"
+        figs.append(strip([thumb(s, label(lk)) for s, lk in
+                           spread(cams, lambda it: it[1]["sensor"]["fstop"])],
+                          "camera: from the widest to the narrowest aperture"))
+    clut = [(s, lk) for s, lk in scenes if "clutter" in lk]
+    if clut:
+        figs.append(strip([thumb(s, _count(len(lk["clutter"]), "distractor")) for s, lk in
+                           spread(clut, lambda it: len(it[1]["clutter"]))],
+                          "clutter: from the fewest to the most distractors"))
+    return figs
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
+def labelled(img: np.ndarray, label: str) -> np.ndarray:
+    """A BGR picture with a label in its top-left corner, dark-outlined to read on any
+    background."""
+    img = img.copy()
+    for colour, width in (((0, 0, 0), 3), ((255, 255, 255), 1)):
+        cv2.putText(img, label, (4, 14), cv2.FONT_HERSHEY_PLAIN, 0.9, colour, width,
+                    cv2.LINE_AA)
+    return img
 
 
 def _outlined(s: dict, label: str | None = None) -> np.ndarray:
