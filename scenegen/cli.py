@@ -197,8 +197,9 @@ def _other_commands(sub, parents: dict) -> None:
                   _export_bop, "build", logp)
     eb.add_argument("dataset", type=Path, help="a dataset folder built with whole frames")
     eb.add_argument("dest", type=Path, help="the BOP dataset folder to write (resumable)")
-    eb.add_argument("--rgb", choices=["png", "jpg"], default="png",
-                    help="rgb/ images as PNG (lossless, default) or JPEG (quality 95)")
+    eb.add_argument("--rgb", choices=["png", "jpg"], default="jpg",
+                    help="rgb/ images as JPEG (quality 95, default: what BOP's train_pbr "
+                         "holds and the toolkit reads) or PNG (lossless)")
     eb.add_argument("--force", action="store_true",
                     help="replace a DEST that holds another dataset's export")
     q = _command(sub, "qa", "dataset QA report: OUT/qa/report.html and qa.json", _qa, "qa", logp)
@@ -280,7 +281,7 @@ def _decided_by(res: dict) -> str:
 
 
 def _export_bop(args) -> int:
-    from .export.bop import export_bop
+    from .export.bop import export_bop, registration_lines
     from .pipeline.plan import read_plan
 
     existed = args.dest.exists()
@@ -293,7 +294,13 @@ def _export_bop(args) -> int:
         raise
     removed = f", {counts['removed']} removed (no longer in the dataset)" if counts["removed"] else ""
     print(f"BOP dataset: {args.dest} ({counts['scenes']} scenes written, {counts['skipped']} "
-          f"already there{removed}; {counts['images']} images, {counts['gt']} object instances)")
+          f"already there{removed}; {counts['images']} images, {counts['gt']} object instances; "
+          f"{counts['targets']} test targets)")
+    print(f"to register it with the BOP toolkit, add these two lines at the end of "
+          f"bop_toolkit_lib/dataset_params.py (dataset name {args.dest.resolve().name!r}, "
+          f"split train, split type pbr; {counts['params'].name} says more):")
+    for line in registration_lines(args.dest):
+        print("    " + line)
     policy = read_plan(args.dataset)["config"]["catalog"]["scale_policy"]
     if policy != "none":
         print(f"note: catalog.scale_policy = {policy}: the models were scaled (fit: to a 20 cm "

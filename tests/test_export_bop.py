@@ -2,6 +2,7 @@
 reader written here from the BOP format description (JSON files, 16-bit depth PNG, 0/255
 masks, PLY models in mm), never by scenegen's own code; stable obj ids; BOP model folders in."""
 
+import collections
 import hashlib
 import json
 import shutil
@@ -43,7 +44,7 @@ def exported(tmp_path_factory, small_config, three_demo_models):
     root = tmp_path_factory.mktemp("bop")
     models, labels = three_demo_models(root / "models")
     cfg = small_config(width=160, height=120)
-    cfg.dataset.scenes, cfg.dataset.shard_size = 1, 1
+    cfg.dataset.scenes, cfg.dataset.shard_size = 2, 1
     cfg.output.frames = True
     cfg.catalog.scale_policy = "none"  # metric size: the CAD's own millimetres
     rep = build(cfg, root / "ds", models_dir=models, labels_path=labels, workers=1, run=QUIET)
@@ -71,7 +72,7 @@ def test_every_gt_pose_projects_the_model_onto_its_masks_and_depth(exported):
         depth = cv2.imread(str(scene / "depth" / f"{im_id:06d}.png"), cv2.IMREAD_UNCHANGED)
         assert depth.dtype == np.uint16 and depth.shape == (H, W)
         depth_mm = depth * sc[im_id]["depth_scale"]
-        assert cv2.imread(str(scene / "rgb" / f"{im_id:06d}.png")).shape == (H, W, 3)
+        assert cv2.imread(str(scene / "rgb" / f"{im_id:06d}.jpg")).shape == (H, W, 3)
         for gt_id, gt in enumerate(gts):
             R, t = np.array(gt["cam_R_m2c"]).reshape(3, 3), np.array(gt["cam_t_m2c"])
             assert 100.0 < np.linalg.norm(t) < 3000.0  # millimetres
@@ -120,11 +121,61 @@ def test_every_gt_pose_projects_the_model_onto_its_masks_and_depth(exported):
     assert checked >= 3
 
 
+def test_folders_group_scenes_as_bop_does_with_every_file_the_toolkit_reads(exported, tmp_path,
+                                                                            monkeypatch):
+    """Two scenes of 3 cameras in one folder at im_ids 0-5 (3 scenes a folder: two folders);
+    test targets as the toolkit's enumerate_test_targets.py defines them; models_eval the
+    same surface with vertices at most 1/60 of the diameter apart; the dataset_params entry
+    answers for this dataset and passes other names on."""
+    import runpy
+
+    from scenegen.export import bop as bop_export
+
+    _, ds_dir, bop, _ = exported
+    (folder,) = sorted((bop / SPLIT).iterdir())
+    sg, si = _read_json(folder / "scene_gt.json"), _read_json(folder / "scene_gt_info.json")
+    assert sorted(sg) == sorted(_read_json(folder / "scene_camera.json")) == list(range(6))
+    assert sorted(p.name for p in (folder / "rgb").iterdir()) == [f"{i:06d}.jpg" for i in range(6)]
+    want = [{"scene_id": 0, "im_id": im, "obj_id": oid, "inst_count": n}
+            for im in sorted(sg) for oid, n in collections.Counter(
+                g["obj_id"] for g, i in zip(sg[im], si[im]) if i["visib_fract"] >= 0.1).items()]
+    assert json.loads((bop / "test_targets_bop19.json").read_text()) == want and want
+    info = _read_json(bop / "models_eval" / "models_info.json")
+    for oid in info:
+        a = trimesh.load(bop / "models" / f"obj_{oid:06d}.ply", process=False)
+        b = trimesh.load(bop / "models_eval" / f"obj_{oid:06d}.ply", process=False)
+        assert np.allclose(a.bounds, b.bounds) and abs(a.area - b.area) < 1e-6 * a.area
+        edges = np.linalg.norm(b.vertices[b.edges[:, 0]] - b.vertices[b.edges[:, 1]], axis=1)
+        assert edges.max() <= info[oid]["diameter"] / 60 * 1.001 and len(b.vertices) > len(a.vertices)
+    entry = runpy.run_path(str(bop / "bop_dataset_params.py"))
+    ns = {"get_model_params": lambda *a, **k: "theirs", "get_split_params": lambda *a, **k: "theirs"}
+    entry["register"](ns)
+    name = bop.name
+    model = ns["get_model_params"](str(bop.parent), name, "eval")
+    assert model["obj_ids"] == sorted(info) and model["models_info_path"] == str(
+        bop / "models_eval" / "models_info.json")
+    assert model["symmetric_obj_ids"] == sorted(
+        o for o, v in info.items() if v.get("symmetries_discrete") or v.get("symmetries_continuous"))
+    split = ns["get_split_params"](str(bop.parent), name, "train", "pbr")
+    assert split["scene_ids"] == [0] and split["im_size"] == (160, 120)
+    assert Path(split["rgb_tpath"].format(scene_id=0, im_id=5)).exists()
+    assert Path(split["mask_visib_tpath"].format(scene_id=0, im_id=5, gt_id=0)).exists()
+    lo, hi = split["depth_range"]
+    assert 0 < lo < hi < 3000
+    assert ns["get_split_params"](str(bop.parent), "lm", "test") == "theirs"
+    with pytest.raises(ValueError, match="one split"):
+        ns["get_split_params"](str(bop.parent), name, "test")
+    monkeypatch.setattr(bop_export, "IMAGES_PER_FOLDER", 3)
+    assert cli.main(["export", "bop", str(ds_dir), str(tmp_path / "three")]) == 0
+    for k in (0, 1):
+        assert sorted(_read_json(tmp_path / "three" / SPLIT / f"{k:06d}" / "scene_gt.json")) == [0, 1, 2]
+
+
 def test_the_export_is_resumable_and_refuses_a_build_without_frames(exported, tiny_build,
                                                                      tmp_path, capsys):
     _, ds_dir, bop, _ = exported
     assert cli.main(["export", "bop", str(ds_dir), str(bop)]) == 0
-    assert "0 scenes written, 1 already there" in capsys.readouterr().out
+    assert "0 scenes written, 2 already there" in capsys.readouterr().out
     _, plain, *_ = tiny_build
     assert cli.main(["export", "bop", str(plain), str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -240,7 +291,10 @@ def test_the_export_is_exact_or_refuses(exported, tmp_path, capsys):
     write_manifest(ds, manifest_from(ds, read_plan(ds)))
     capsys.readouterr()
     assert cli.main(["export", "bop", str(ds), str(dest)]) == 0
-    assert "1 scenes written, 0 already there" in capsys.readouterr().out
+    assert "1 scenes written, 1 already there" in capsys.readouterr().out
+    # the scenes share a folder: the other scene's images and entries stay
+    assert sorted(_read_json(dest / SPLIT / "000000" / "scene_gt.json")) == list(range(6))
+    assert {p.relative_to(dest) for p in dest.rglob("*") if p.is_file()} == first
     # a missing frames shard: one line naming it, nothing else written
     frames.unlink()
     assert cli.main(["export", "bop", str(ds), str(tmp_path / "new")]) == 2
