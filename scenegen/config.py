@@ -394,6 +394,9 @@ class OutputConfig:
     # keep every camera's whole frame (RGB, depth, instance ids) in OUT/frames/, for
     # `scenegen export bop`; renders whole frames (render windows off)
     frames: bool = rule(False, choices=(True, False))
+    # how crop images are stored: "sga1" (raw arrays, fastest to read; store/images.py) or
+    # "png" (PNG in the Hugging Face `datasets` Image layout: any Parquet tool shows them)
+    images: str = rule("sga1", choices=("sga1", "png"))
 
     RELATIONS: ClassVar = []
 
@@ -445,6 +448,8 @@ class Config:
         d = dataclasses.asdict(self)
         if d["scene"]["look"] == "paper":
             del d["scene"]["look"]
+        if d["output"]["images"] == "sga1":  # (as written before the option existed)
+            del d["output"]["images"]
         for factor in LOOK_FACTORS:
             if d[factor] == dataclasses.asdict(type(getattr(self, factor))()):
                 del d[factor]
@@ -461,6 +466,8 @@ class Config:
         for section, names in _NOT_HASHED.items():
             d[section] = {k: v for k, v in d[section].items() if k not in names}
         d["scene"].pop("look")
+        if d["output"]["images"] == "sga1":  # the default hashes as before the option
+            del d["output"]["images"]
         for factor in LOOK_FACTORS:
             section = d.pop(factor)
             mode = self.factor_mode(factor)

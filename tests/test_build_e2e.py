@@ -312,6 +312,50 @@ def test_duckdb_and_hugging_face_read_the_shards(built):
         pytest.skip("neither duckdb nor datasets is installed")
 
 
+def test_png_images_hold_the_same_pixels_in_the_hugging_face_image_layout(built, tmp_path):
+    """output.images = png: the same scenes' crops, decoded equal to the SGA1 build's pixel
+    for pixel, stored as Image cells (struct<bytes, path>, PNG; depth 16-bit) with the
+    `huggingface` features every tool reads; another config hash, the default's unchanged."""
+    import copy
+
+    import cv2
+
+    cfg, out, models, labels, _ = built
+    png_cfg = copy.deepcopy(cfg)
+    png_cfg.output.images = "png"
+    assert png_cfg.hash() != cfg.hash() and "images" not in cfg.to_dict()["output"]
+    dest = tmp_path / "png"
+    assert build(png_cfg, dest, models_dir=models, labels_path=labels, workers=1, run=QUIET).ok
+    a, b = dataset.open(out), dataset.open(dest)
+    assert len(a) == len(b) > 0
+    for i in range(len(a)):
+        x, y = a[i], b[i]
+        assert x["sample_id"] == y["sample_id"]
+        for k in ("rgb", "mask", "depth"):
+            assert x[k].dtype == y[k].dtype and np.array_equal(x[k], y[k]), (i, k)
+    batch = b.batch(list(range(len(b))))
+    assert np.array_equal(batch["rgb"], a.batch(list(range(len(a))))["rgb"])
+    path = dest / "crops" / "shard-00000.parquet"
+    sch = pq.read_schema(path)
+    features = json.loads(sch.metadata[b"huggingface"])["info"]["features"]
+    assert list(features) == sch.names == [c[0] for c in shards.CROP_COLUMNS]
+    for name in shards.IMAGE_COLUMNS:
+        assert str(sch.field(name).type) == "struct<bytes: binary, path: string>"
+        assert features[name] == {"_type": "Image"}
+    assert features["cam_K"] == {"_type": "Sequence", "length": 9,
+                                 "feature": {"_type": "Value", "dtype": "float64"}}
+    row = pq.read_table(path).slice(0, 1).to_pylist()[0]
+    assert row["rgb"]["bytes"][:8] == b"\x89PNG\r\n\x1a\n" and row["rgb"]["path"] is None
+    depth = cv2.imdecode(np.frombuffer(row["depth"]["bytes"], np.uint8), cv2.IMREAD_UNCHANGED)
+    assert depth.dtype == np.uint16
+    try:
+        import datasets as hf
+    except ImportError:
+        return
+    d = hf.load_dataset("parquet", data_files=f"{dest}/crops/*.parquet", split="train")
+    assert np.array_equal(np.asarray(d[0]["rgb"]), a[0]["rgb"])
+
+
 def test_no_column_of_a_real_build_holds_a_null(built):
     _, out, *_ = built
     for kind in (paths.CROPS, paths.SCENES):

@@ -10,7 +10,7 @@ from ..posemath import labels, symmetry
 from ..posemath.rotations import allocentric, matrix_to_quat
 from ..scene.cameras import camera_arrays
 from ..scene.spec import SceneSpec, model_to_camera
-from ..store.images import encode_depth, encode_mask, encode_rgb
+from ..store import images as codec
 from . import crop
 
 
@@ -24,6 +24,15 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
     with it (the crop-camera mode, where frames hold only ids and depth) each crop is
     `render_crop(camera record)`, a render at S x S through crop_K."""
     cc = cfg.crops
+    if cfg.output.images == "png":  # Hugging Face Image cells of PNGs
+        def images(rgb, mask, depth):
+            return {"rgb": codec.image_cell(codec.png_rgb(rgb)),
+                    "mask_visib": codec.image_cell(codec.png_mask(mask)),
+                    "depth": codec.image_cell(codec.png_depth(depth, cc.depth_scale_mm))}
+    else:
+        def images(rgb, mask, depth):
+            return {"rgb": codec.encode_rgb(rgb), "mask_visib": codec.encode_mask(mask),
+                    "depth": codec.encode_depth(depth, cc.depth_scale_mm)}
     pending: list[tuple[dict, np.ndarray, str]] = []
     skipped = 0
     cams = {c["index"]: c for c in spec["cameras"]}
@@ -61,9 +70,7 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 "model_id": obj["model_id"], "obj_id": rec.obj_id, "image_size": [W, H],
                 "cam_K": K.ravel().tolist(), "crop_box": c.crop_box,
                 "crop_K": c.crop_K.ravel().tolist(), "crop_size": cc.size,
-                "rgb": encode_rgb(rgb),
-                "mask_visib": encode_mask(c.mask),
-                "depth": encode_depth(c.depth, cc.depth_scale_mm),
+                **images(rgb, c.mask, c.depth),
                 "depth_scale_mm": cc.depth_scale_mm,
                 "cam_R_m2c": R.ravel().tolist(), "cam_t_m2c": t.tolist(),
                 "quat_m2c": q.tolist(), "quat_allo": q_allo.tolist(),

@@ -150,15 +150,18 @@ class _ShardWork:
         tw = time.perf_counter()
         meta = {"config_hash": self.cfg.hash(), "shard_index": index,
                 "scenes": list(scene_range), "config": self.cfg.to_dict(), "catalog": stamp}
-        tables = [(paths.CROPS, self.crop_rows, schema.CROP_COLUMNS, 64),
+        crop_columns = schema.crop_columns(self.cfg.output.images)
+        tables = [(paths.CROPS, self.crop_rows, crop_columns, 64),
                   (paths.SCENES, self.scene_table, schema.SCENE_COLUMNS, None)]
         if self.cfg.output.frames:
             tables.append((paths.FRAMES, self.frame_rows, schema.FRAME_COLUMNS, 8))
         files = {}
         for kind, rows, columns, group in tables:
             p = paths.shard_path(self.out, kind, index)
+            hf = ({"huggingface": json.dumps(schema.hf_features(columns))}
+                  if columns is crop_columns and columns is not schema.CROP_COLUMNS else None)
             parquet.write(p, rows, schema=parquet.schema(columns), metadata=meta,
-                          row_group_size=group)
+                          row_group_size=group, other_metadata=hf)
             files[kind] = {"bytes": p.stat().st_size, "sha256": sha256_file(p)}
         self.stages["write"] = time.perf_counter() - tw
         return files

@@ -116,10 +116,43 @@ def encode_png(img: np.ndarray, level: int = 1) -> bytes:
 def decode_png(data, flags: int = -1) -> np.ndarray:
     """PNG bytes -> the image as stored (flags: cv2.IMREAD_*, default -1 = UNCHANGED)."""
     cv2 = _cv2()
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
+    img = cv2.imdecode(np.frombuffer(_payload(data), np.uint8), flags)
     if img is None:
         raise ValueError("corrupt PNG in dataset row")
     return img
+
+
+def _payload(data):
+    """The encoded bytes of a cell: a Hugging Face Image cell ({"bytes", "path"},
+    output.images = "png") holds them under "bytes"."""
+    return data["bytes"] if isinstance(data, dict) else data
+
+
+def image_cell(png: bytes) -> dict:
+    """PNG bytes as a cell of the Hugging Face `datasets` Image feature (output.images = png)."""
+    return {"bytes": png, "path": None}
+
+
+def png_rgb(rgb: np.ndarray) -> bytes:
+    """(S, S, 3) uint8 RGB -> an 8-bit RGB PNG (output.images = png)."""
+    return _png(np.ascontiguousarray(rgb[:, :, ::-1]))
+
+
+def png_mask(mask: np.ndarray) -> bytes:
+    """(S, S) bool -> an 8-bit PNG, 0 / 255 (output.images = png)."""
+    return _png(mask.astype(np.uint8) * 255)
+
+
+def png_depth(depth_m: np.ndarray, scale_mm: float) -> bytes:
+    """Metric z-depth -> a 16-bit PNG, mm = value * scale_mm (BOP's depth images)."""
+    return _png(depth_to_uint16(depth_m, scale_mm))
+
+
+def _png(img: np.ndarray) -> bytes:
+    ok, buf = _cv2().imencode(".png", img)
+    if not ok:
+        raise ValueError("could not encode a PNG")
+    return buf.tobytes()
 
 
 def encode_rgb(rgb: np.ndarray) -> bytes:
@@ -128,6 +161,7 @@ def encode_rgb(rgb: np.ndarray) -> bytes:
 
 
 def decode_rgb(data) -> np.ndarray:
+    data = _payload(data)
     if is_array(data):
         return decode_array(data)
     return decode_png(data, 1)[:, :, ::-1].copy()  # schema 1: cv2.IMREAD_COLOR gives BGR
@@ -139,6 +173,7 @@ def encode_mask(mask: np.ndarray) -> bytes:
 
 
 def decode_mask(data) -> np.ndarray:
+    data = _payload(data)
     if is_array(data):
         return decode_array(data)
     return decode_png(data, 0) > 127  # schema 1: PNG 0 / 255 (0 = cv2.IMREAD_GRAYSCALE)
@@ -154,6 +189,7 @@ def depth_to_uint16(depth_m: np.ndarray, scale_mm: float) -> np.ndarray:
 
 
 def decode_depth(data, scale_mm: float) -> np.ndarray:
+    data = _payload(data)
     raw = decode_array(data) if is_array(data) else decode_png(data)
     return raw.astype(np.float32) * np.float32(scale_mm / 1000.0)
 

@@ -67,8 +67,10 @@ def _table(path: str | Path, columns: list[str] | None = None) -> pa.Table:
 
 
 def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None = None,
-          metadata: dict[str, Any] | None = None, row_group_size: int | None = None) -> int:
-    """Write rows (a list of dicts) atomically; returns the file size in bytes."""
+          metadata: dict[str, Any] | None = None, row_group_size: int | None = None,
+          other_metadata: dict[str, str] | None = None) -> int:
+    """Write rows (a list of dicts) atomically; returns the file size in bytes. `metadata`
+    is written under scenegen.* keys, `other_metadata` under its own keys (other tools')."""
     path = Path(path)
     if schema is not None:
         _check_rows(path, rows, schema.names)
@@ -78,6 +80,7 @@ def write(path: str | Path, rows: list[dict[str, Any]], schema: pa.Schema | None
     for key, value in (metadata or {}).items():
         meta[f"scenegen.{key}".encode()] = (value if isinstance(value, str)
                                              else json.dumps(value, sort_keys=True)).encode()
+    meta.update({k.encode(): v.encode() for k, v in (other_metadata or {}).items()})
     table = table.replace_schema_metadata({**(table.schema.metadata or {}), **meta})
     tmp = paths.temp_beside(path, os.getpid())
     try:  # page checksums: a damaged page is an error when read, never wrong values
@@ -162,6 +165,8 @@ def _arrow_type(t: str) -> pa.DataType:
     if t.startswith("list<"):
         inner = t[5:t.rindex(">")]
         return pa.list_(_arrow_type(inner))
+    if t == "image":  # the Hugging Face `datasets` Image feature's storage
+        return pa.struct([("bytes", pa.binary()), ("path", pa.string())])
     return {"string": pa.string(), "binary": pa.binary(), "int32": pa.int32(),
             "int64": pa.int64(), "float32": pa.float32(), "float64": pa.float64(),
             "bool": pa.bool_()}[t]
@@ -184,6 +189,8 @@ def columns(path: str | Path) -> dict[str, Any]:
     n = table.num_rows
     for name in table.column_names:
         col = table.column(name).combine_chunks()
+        if pa.types.is_struct(col.type) and col.type.get_field_index("bytes") >= 0:
+            col = col.field("bytes")  # an Image cell (output.images = png): its bytes
         t = col.type
         if pa.types.is_binary(t) and n and col.null_count == 0:
             offsets = np.frombuffer(col.buffers()[1], np.int32)[col.offset:col.offset + n + 1]

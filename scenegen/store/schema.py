@@ -116,6 +116,41 @@ DEPTH_VIEW_COLUMNS: list[tuple[str, str, str]] = [
 IMAGE_COLUMNS = ("rgb", "mask_visib", "depth")
 LABEL_FIELDS = tuple(n for n, _, _ in CROP_COLUMNS if n not in IMAGE_COLUMNS)
 
+# output.images = "png": the image columns as the Hugging Face `datasets` Image feature
+# stores them (struct<bytes: binary, path: string>, path null), each a PNG
+PNG_IMAGES = {
+    "rgb": "Image: PNG, 8-bit RGB, S x S",
+    "mask_visib": "Image: PNG, 8-bit, 0 / 255: visible pixels of this instance",
+    "depth": "Image: PNG, 16-bit: z-depth, mm = value * depth_scale_mm; 0 = no hit",
+}
+
+
+def crop_columns(images: str = "sga1") -> list[tuple[str, str, str]]:
+    """The crop table's columns for `output.images` ("sga1" or "png")."""
+    if images == "sga1":
+        return CROP_COLUMNS
+    return [(n, "image", PNG_IMAGES[n]) if n in PNG_IMAGES else (n, t, d)
+            for n, t, d in CROP_COLUMNS]
+
+
+def hf_features(columns: list[tuple[str, str, str]]) -> dict:
+    """The Hugging Face `datasets` features of a table (the "huggingface" schema metadata
+    `datasets` reads): Image for the image columns, Value and Sequence for the rest."""
+
+    def feature(t: str) -> dict:
+        if t == "image":
+            return {"_type": "Image"}
+        if t.startswith("list<"):
+            inner = t[5:t.rindex(">")]
+            length = int(t[t.rindex("[") + 1:-1]) if t.endswith("]") else -1
+            return {"_type": "Sequence", "feature": feature(inner), "length": length}
+        return {"_type": "Value", "dtype": {"float32": "float32", "float64": "float64",
+                                            "int32": "int32", "int64": "int64",
+                                            "string": "string", "binary": "binary",
+                                            "bool": "bool"}[t]}
+
+    return {"info": {"features": {n: feature(t) for n, t, _ in columns}}}
+
 
 def _cell(text: str) -> str:
     """A table cell's text: a bare `|` would end the cell (GitHub's tables take `\\|`)."""
@@ -131,6 +166,13 @@ def schema_markdown() -> str:
         out += [f"### `{title}`", "", "| column | type | meaning |", "|---|---|---|"]
         out += [f"| `{n}` | `{t}` | {_cell(d)} |" for n, t, d in cols]
         out.append("")
+    out += ["### `crops/shard-NNNNN.parquet` with output.images = png", "",
+            "The image columns as the Hugging Face `datasets` Image feature stores them, "
+            "`struct<bytes: binary, path: string>` (`path` null), and the file's "
+            "`huggingface` schema metadata naming every column's feature; every other "
+            "column as above.", "", "| column | type | meaning |", "|---|---|---|"]
+    out += [f"| `{n}` | `image` | {_cell(d)} |" for n, d in PNG_IMAGES.items()]
+    out.append("")
     return "\n".join(out)
 
 
