@@ -285,6 +285,31 @@ def test_training_example_runs_or_says_torch_is_needed(built):
         assert "trained" in res.stdout and "loss" in res.stdout
 
 
+def test_the_pose_training_example_runs_or_says_torch_is_needed(built, tmp_path):
+    """examples/train_pose.py: the paper's network with both margins for 2 steps on an
+    object-disjoint split, R@20 / R@40 printed (where torch is installed; it is not in CI)."""
+    import importlib.util
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    _, out, *_ = built
+    mids = sorted({dataset.open(out).row(i)["model_id"] for i in range(len(dataset.open(out)))})
+    split = tmp_path / "split.json"
+    split.write_text(json.dumps({"train": mids[:-1], "test": mids[-1:]}))
+    script = Path(__file__).resolve().parents[1] / "examples" / "train_pose.py"
+    res = subprocess.run([sys.executable, str(script), str(out), "--steps", "2", "--batch", "4",
+                          "--workers", "1", "--split-file", str(split)], capture_output=True,
+                         text=True, timeout=600)
+    if importlib.util.find_spec("torch") is None:
+        assert res.returncode == 2 and "needs PyTorch" in res.stderr
+    else:
+        assert res.returncode == 0, res.stderr[-2000:]
+        lines = res.stdout.splitlines()
+        assert any(line.split()[:1] == ["symmetry-aware"] and line.count("%") == 2 for line in lines)
+        assert any(line.split()[:1] == ["naive"] and line.count("%") == 2 for line in lines)
+
+
 def test_duckdb_and_hugging_face_read_the_shards(built):
     """What the README shows for DuckDB and `datasets`, run where they are installed."""
     _, out, *_ = built

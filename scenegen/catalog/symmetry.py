@@ -37,6 +37,7 @@ Everything is seeded: same mesh, same answer.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from itertools import permutations, product
 
@@ -253,45 +254,51 @@ class _Estimator:
         rec["outliers_half_turn"] = round(self.outliers(axis_angle_matrix(axis, math.pi)), 4)
         return 1, rec
 
-    def perpendicular_two_fold(self, axis: np.ndarray, order) -> np.ndarray | None:
-        """A 2-fold axis orthogonal to `axis`, searched by angle, or None. The angles are
-        ranked by the share of coarse samples a half turn moves off the surface; where that
-        ties (a near-round part, a long shaft with a keyway: almost every perpendicular
-        half turn keeps almost everything in place), by the mean distance they move."""
+    def perpendicular_two_folds(self, axis: np.ndarray, order) -> Iterator[np.ndarray]:
+        """Candidate 2-fold axes orthogonal to `axis`, best first, each passing the rule at
+        its angle (the caller measures their orders; the first may be a near miss, such as
+        a flip of a gear through a lightening hole that is half a tooth off). The angles are
+        ranked by the share of coarse samples a half turn moves off the surface; where none
+        passes and that ties (a near-round part, a long shaft with a keyway: almost every
+        perpendicular half turn keeps almost everything in place), by the mean distance
+        they move."""
         u = _closest_perpendicular(axis)
         w = np.cross(axis, u)
         period = math.pi if math.isinf(order) or order < 2 else math.pi / order
         if math.isinf(order):
-            return self._first_two_fold(u, w, [0.0])
+            yield from self._two_folds(u, w, [0.0])
+            return
         steps = max(12, int(math.degrees(period) / 1.0))
         grid = np.linspace(0.0, period, steps, endpoint=False)
         turns = [axis_angle_matrix(_dir(u, w, p), math.pi) for p in grid]
         scores = np.array([self.outliers(R, coarse=True) for R in turns])
-        found = self._first_two_fold(u, w, self._minima(u, w, grid, scores, period, steps))
-        if found is None and scores.min() <= _TIE:
+        found = False
+        for d in self._two_folds(u, w, self._minima(u, w, grid, scores, period, steps, n=6)):
+            found = True
+            yield d
+        if not found and scores.min() <= _TIE:
             # the tie-break: the mean distance moved, located on every sample. Not where
             # every half turn moves over a quarter of the part: no 2-fold hides there (a
             # true one a degree off the grid scores below 0.1 on 467 generated parts)
-            found = self._first_two_fold(u, w, self._minima(
+            yield from self._two_folds(u, w, self._minima(
                 u, w, grid, np.array([self._mean_dist(R) for R in turns]), period, steps,
                 full=True))
-        return found
 
     def _minima(self, u: np.ndarray, w: np.ndarray, grid: np.ndarray, scores: np.ndarray,
-                period: float, steps: int, full: bool = False) -> list[float]:
-        """The 3 best separate minima of `scores` over the angles `grid`, each refined to
-        the angle within a step that moves the coarse samples (`full`: then every sample,
-        to a tenth of that) least."""
+                period: float, steps: int, full: bool = False, n: int = 3
+                ) -> Iterator[float]:
+        """The `n` best separate minima of `scores` over the angles `grid`, best first, each
+        refined (when it is asked for) to the angle within a step that moves the coarse
+        samples (`full`: then every sample, to a tenth of that) least."""
         step = period / steps
         cand: list[float] = []
         for i in np.argsort(scores, kind="stable"):
-            if len(cand) == 3:
+            if len(cand) == n:
                 break
             if any(abs((grid[i] - g + period / 2) % period - period / 2) < 2.5 * step
                    for g in cand):
                 continue
             cand.append(float(grid[i]))
-        refined = []
         for best in cand:
             fine = best + np.linspace(-step, step, 21)
             d = [self._mean_dist(axis_angle_matrix(_dir(u, w, p), math.pi)) for p in fine]
@@ -301,16 +308,13 @@ class _Estimator:
                 d = [self._mean_dist(axis_angle_matrix(_dir(u, w, p), math.pi), full=True)
                      for p in fine]
                 best = float(fine[int(np.argmin(d))])
-            refined.append(best)
-        return refined
+            yield best
 
-    def _first_two_fold(self, u: np.ndarray, w: np.ndarray, angles: list[float]
-                        ) -> np.ndarray | None:
+    def _two_folds(self, u: np.ndarray, w: np.ndarray, angles) -> Iterator[np.ndarray]:
         for p in angles:
             d = _dir(u, w, p)
             if self.is_symmetry(axis_angle_matrix(d, math.pi)):
-                return d
-        return None
+                yield d
 
     def _located(self, axis: np.ndarray, x: np.ndarray, span_deg: float = 3.0) -> np.ndarray:
         """The 2-fold axis orthogonal to `axis` within `span_deg` of `x` whose half turn moves
@@ -347,13 +351,19 @@ class _Estimator:
         known = {}  # frame index -> (order, record) already measured
         if main is not None:
             known[2] = self.axis_order(main)
-            x = self.perpendicular_two_fold(main, known[2][0])
-            if x is not None:
-                known[0] = self.axis_order(x)
-                if known[0][0] == 1:  # the coarse search's axis is off by a degree or two:
-                    x = self._located(main, x)  # locate it on every sample, measure again
-                    known[0] = self.axis_order(x)
-            else:
+            x, first = None, None
+            for cand in self.perpendicular_two_folds(main, known[2][0]):
+                o = self.axis_order(cand)
+                if o[0] == 1:  # the coarse search's axis is off by a degree or two:
+                    cand = self._located(main, cand)  # locate it on every sample, again
+                    o = self.axis_order(cand)
+                first = first or (cand, o)
+                if o[0] != 1:
+                    x, known[0] = cand, o
+                    break
+            if x is None and first is not None:  # only near misses: the best of them
+                x, known[0] = first
+            elif x is None:
                 x = _closest_perpendicular(main)
             frame = [x, np.cross(main, x), main]
         else:  # three distinct moments: the symmetry axes (if any) are the eigenvectors
