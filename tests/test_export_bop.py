@@ -253,6 +253,16 @@ def test_the_export_is_exact_or_refuses(exported, tmp_path, capsys):
     dest = tmp_path / "bop"
     assert cli.main(["export", "bop", str(ds), str(dest)]) == 0
     first = {p.relative_to(dest) for p in dest.rglob("*") if p.is_file()}
+    # an export of the first layout (a folder per scene, PNG): rewritten whole
+    rec = json.loads((dest / "scenegen_export.json").read_text())
+    del rec["layout"]
+    (dest / "scenegen_export.json").write_text(json.dumps(rec))
+    old = dest / SPLIT / "000001" / "rgb" / "000000.png"
+    old.parent.mkdir(parents=True)
+    old.write_bytes(b"x")
+    assert cli.main(["export", "bop", str(ds), str(dest)]) == 0
+    assert not old.exists()
+    assert {p.relative_to(dest) for p in dest.rglob("*") if p.is_file()} == first
     # another dataset: here the same files under another config hash
     other = tmp_path / "other"
     shutil.copytree(src, other)
