@@ -150,8 +150,7 @@ class _ShardWork:
         tw = time.perf_counter()
         meta = {"config_hash": self.cfg.hash(), "shard_index": index,
                 "scenes": list(scene_range), "config": self.cfg.to_dict(), "catalog": stamp}
-        crop_columns = schema.crop_columns(self.cfg.output.images)
-        tables = [(paths.CROPS, self.crop_rows, crop_columns, 64),
+        tables = [(paths.CROPS, self.crop_rows, schema.crop_columns(self.cfg.output.images), 64),
                   (paths.SCENES, self.scene_table, schema.SCENE_COLUMNS, None)]
         if self.cfg.output.frames:
             tables.append((paths.FRAMES, self.frame_rows, schema.FRAME_COLUMNS, 8))
@@ -159,7 +158,7 @@ class _ShardWork:
         for kind, rows, columns, group in tables:
             p = paths.shard_path(self.out, kind, index)
             hf = ({"huggingface": json.dumps(schema.hf_features(columns))}
-                  if columns is crop_columns and columns is not schema.CROP_COLUMNS else None)
+                  if kind == paths.CROPS and self.cfg.output.images == "png" else None)
             parquet.write(p, rows, schema=parquet.schema(columns), metadata=meta,
                           row_group_size=group, other_metadata=hf)
             files[kind] = {"bytes": p.stat().st_size, "sha256": sha256_file(p)}

@@ -116,7 +116,7 @@ def encode_png(img: np.ndarray, level: int = 1) -> bytes:
 def decode_png(data, flags: int = -1) -> np.ndarray:
     """PNG bytes -> the image as stored (flags: cv2.IMREAD_*, default -1 = UNCHANGED)."""
     cv2 = _cv2()
-    img = cv2.imdecode(np.frombuffer(_payload(data), np.uint8), flags)
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), flags)
     if img is None:
         raise ValueError("corrupt PNG in dataset row")
     return img
@@ -135,24 +135,17 @@ def image_cell(png: bytes) -> dict:
 
 def png_rgb(rgb: np.ndarray) -> bytes:
     """(S, S, 3) uint8 RGB -> an 8-bit RGB PNG (output.images = png)."""
-    return _png(np.ascontiguousarray(rgb[:, :, ::-1]))
+    return encode_png(np.ascontiguousarray(rgb[:, :, ::-1]))
 
 
 def png_mask(mask: np.ndarray) -> bytes:
     """(S, S) bool -> an 8-bit PNG, 0 / 255 (output.images = png)."""
-    return _png(mask.astype(np.uint8) * 255)
+    return encode_png(mask.astype(np.uint8) * 255)
 
 
 def png_depth(depth_m: np.ndarray, scale_mm: float) -> bytes:
     """Metric z-depth -> a 16-bit PNG, mm = value * scale_mm (BOP's depth images)."""
-    return _png(depth_to_uint16(depth_m, scale_mm))
-
-
-def _png(img: np.ndarray) -> bytes:
-    ok, buf = _cv2().imencode(".png", img)
-    if not ok:
-        raise ValueError("could not encode a PNG")
-    return buf.tobytes()
+    return encode_png(depth_to_uint16(depth_m, scale_mm))
 
 
 def encode_rgb(rgb: np.ndarray) -> bytes:
