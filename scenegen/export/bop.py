@@ -223,7 +223,7 @@ def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "jpg",
     models_done = rec.setdefault("models", {})
     records = export_models(dataset, dest, models_done)
     writer = _SceneWriter(dataset, records, rgb_format, per_scene)
-    folders = _Folders(dest / SPLIT)
+    folders = _Folders(dest / SPLIT, per_scene)
     counts = {"scenes": 0, "skipped": 0, "images": 0, "gt": 0, "removed": 0}
     present: set[str] = set()
     for e in tqdm(shards, desc="export bop", unit="shard", disable=not progress):
@@ -238,7 +238,7 @@ def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "jpg",
         for s_index, frames in sorted(by_scene.items()):
             key = f"{s_index:06d}"
             present.add(key)
-            folder = folders.of(s_index, per_scene)
+            folder = folders.of(s_index)
             if rec["scenes"].get(key) == source and folder.complete():
                 counts["skipped"] += 1
                 continue
@@ -252,7 +252,7 @@ def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "jpg",
         folders.flush()  # the folders' JSON files, then the record: a stopped export resumes
         _json(dest / RECORD, rec)
     for key in sorted(set(rec["scenes"]) - present):  # scenes the dataset no longer has
-        folder = folders.of(int(key), per_scene)
+        folder = folders.of(int(key))
         folder.drop(folder.ids_of(int(key)))
         del rec["scenes"][key]
         counts["removed"] += 1
@@ -261,8 +261,8 @@ def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "jpg",
         _json(dest / "camera.json", writer.camera)
     elif not (dest / "camera.json").exists():
         raise UsageError(f"{dataset}: no frames in its shards' frame tables")
-    counts["targets"] = write_test_targets(dest)
-    counts["params"] = write_dataset_params(dest, records, writer.camera or json.loads(
+    counts["targets"] = write_test_targets(dest, folders)
+    counts["params"] = write_dataset_params(dest, folders, records, writer.camera or json.loads(
         (dest / "camera.json").read_text()), rgb_format)
     _json(dest / RECORD, rec)
     return counts
@@ -281,9 +281,8 @@ class _Folder:
 
     NAMES = ("scene_camera", "scene_gt", "scene_gt_info")
 
-    def __init__(self, path: Path, per_scene: int):
-        self.path, self.per_scene = path, per_scene
-        self.per_folder = max(1, IMAGES_PER_FOLDER // per_scene)
+    def __init__(self, path: Path, per_scene: int, per_folder: int):
+        self.path, self.per_scene, self.per_folder = path, per_scene, per_folder
         self.docs = {n: _read_ids(path / f"{n}.json") for n in self.NAMES}
         self.dirty = False
 
@@ -326,18 +325,28 @@ class _Folder:
 
 
 class _Folders:
-    def __init__(self, split: Path):
-        self.split, self.open = split, {}
+    """The train_pbr folders an export touches, each read once and kept: every folder of
+    DEST's scenes is opened (a skipped scene's too), so the test targets and the dataset
+    entry are made from them without reading the files again."""
 
-    def of(self, scene_index: int, per_scene: int) -> _Folder:
-        bop_scene = scene_index // max(1, IMAGES_PER_FOLDER // per_scene)
+    def __init__(self, split: Path, per_scene: int):
+        self.split, self.per_scene, self.open = split, per_scene, {}
+        self.per_folder = max(1, IMAGES_PER_FOLDER // per_scene)
+
+    def of(self, scene_index: int) -> _Folder:
+        bop_scene = scene_index // self.per_folder
         if bop_scene not in self.open:
-            self.open[bop_scene] = _Folder(self.split / f"{bop_scene:06d}", per_scene)
+            self.open[bop_scene] = _Folder(self.split / f"{bop_scene:06d}", self.per_scene,
+                                           self.per_folder)
         return self.open[bop_scene]
 
     def flush(self) -> None:
         for f in self.open.values():
             f.flush()
+
+    def written(self) -> list[tuple[int, _Folder]]:
+        """(BOP scene id, folder) of every folder that holds images, by id."""
+        return [(k, f) for k, f in sorted(self.open.items()) if f.docs["scene_gt"]]
 
 
 def _read_ids(path: Path) -> dict:
@@ -346,19 +355,19 @@ def _read_ids(path: Path) -> dict:
     return {int(k): v for k, v in json.loads(path.read_text()).items()}
 
 
-def write_test_targets(dest: Path, min_visib_fract: float = 0.1) -> int:
+def write_test_targets(dest: Path, folders: _Folders, min_visib_fract: float = 0.1) -> int:
     """DEST/test_targets_bop19.json as the toolkit's enumerate_test_targets.py defines it:
     per image, each object id with an instance at least 10 % visible and how many; returns
     the number of targets."""
     targets = []
-    for folder in sorted(p for p in (dest / SPLIT).iterdir() if p.is_dir()):
-        gt, info = _read_ids(folder / "scene_gt.json"), _read_ids(folder / "scene_gt_info.json")
+    for scene_id, folder in folders.written():
+        gt, info = folder.docs["scene_gt"], folder.docs["scene_gt_info"]
         for im_id in sorted(gt):
             count: dict[int, int] = {}
             for g, i in zip(gt[im_id], info[im_id]):
                 if i["visib_fract"] >= min_visib_fract:
                     count[g["obj_id"]] = count.get(g["obj_id"], 0) + 1
-            targets += [{"scene_id": int(folder.name), "im_id": im_id, "obj_id": oid,
+            targets += [{"scene_id": scene_id, "im_id": im_id, "obj_id": oid,
                          "inst_count": n} for oid, n in count.items()]
     _json(dest / "test_targets_bop19.json", targets)
     return len(targets)
@@ -373,7 +382,8 @@ def registration_lines(dest: Path) -> list[str]:
             f"runpy.run_path({str(dest.resolve() / PARAMS)!r})['register'](globals())"]
 
 
-def write_dataset_params(dest: Path, records: dict, camera: dict, rgb_format: str) -> Path:
+def write_dataset_params(dest: Path, folders: _Folders, records: dict, camera: dict,
+                         rgb_format: str) -> Path:
     """DEST/bop_dataset_params.py: every field the toolkit's get_model_params and
     get_split_params give a classic-format dataset, for this export (its name is DEST's
     folder name, BOP's convention), and `register(namespace)`, which puts them in front of
@@ -381,13 +391,13 @@ def write_dataset_params(dest: Path, records: dict, camera: dict, rgb_format: st
     truth; elevation range: the cameras' over the table."""
     dists, elevs = [], []
     scene_ids = []
-    for folder in sorted(p for p in (dest / SPLIT).iterdir() if p.is_dir()):
-        scene_ids.append(int(folder.name))
-        for cam in _read_ids(folder / "scene_camera.json").values():
+    for scene_id, folder in folders.written():
+        scene_ids.append(scene_id)
+        for cam in folder.docs["scene_camera"].values():
             R, t = np.reshape(cam["cam_R_w2c"], (3, 3)), np.asarray(cam["cam_t_w2c"])
             c = -R.T @ t
             elevs.append(float(np.arcsin(c[2] / np.linalg.norm(c))))
-        for gts in _read_ids(folder / "scene_gt.json").values():
+        for gts in folder.docs["scene_gt"].values():
             dists += [float(np.linalg.norm(g["cam_t_m2c"])) for g in gts]
     info = json.loads((dest / "models" / "models_info.json").read_text())
     symmetric = sorted(int(k) for k, v in info.items()
