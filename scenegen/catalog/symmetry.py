@@ -226,15 +226,15 @@ class _Estimator:
     def axis_order(self, axis: np.ndarray) -> tuple:
         """(order, residual record) of a candidate axis through the centre."""
         rec: dict = {}
-        lim, far = self.cfg.symmetry_outlier_fraction, self.cfg.symmetry_outlier_max_move
+        lim, max_move = self.cfg.symmetry_outlier_fraction, self.cfg.symmetry_outlier_max_move
         inf_moves = []
         for a in _INF_ANGLES:  # up to the first angle that is not a symmetry
             inf_moves.append(self.moves(axis_angle_matrix(axis, math.radians(a))))
-            if round(inf_moves[-1][0], 4) > lim or round(inf_moves[-1][1], 4) > far:
+            if round(inf_moves[-1][0], 4) > lim or round(inf_moves[-1][1], 4) > max_move:
                 break  # (rounded as the record is: the same verdict as testing them all)
         rec["inf_outliers_max"] = round(max(m[0] for m in inf_moves), 4)
         rec["inf_move_max"] = round(max(m[1] for m in inf_moves), 4)
-        if rec["inf_outliers_max"] <= lim and rec["inf_move_max"] <= far:
+        if rec["inf_outliers_max"] <= lim and rec["inf_move_max"] <= max_move:
             return INF, rec
         passing = [n for n in range(2, self.cfg.symmetry_max_order + 1)
                    if self.is_symmetry(axis_angle_matrix(axis, 2 * math.pi / n))]

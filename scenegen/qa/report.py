@@ -306,8 +306,6 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
     """Examples of each drawn factor, labelled with what was drawn: the scenes' thumbnails
     (camera 0, the camera model applied) at values spread over the factor's range, one per
     surface kind, and sampled crops, one per finish."""
-    from ..store.images import decode_png
-
     scenes = [(s, lk) for s, lk in zip(built["ok_scenes"], built["looks"])
               if lk and s.get("thumbnail")]
 
@@ -323,11 +321,7 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
         return caption, plots_png(np.hstack(tiles))
 
     def thumb(s: dict, label: str) -> np.ndarray:
-        img = decode_png(s["thumbnail"])
-        if img.shape[1] < 400:  # a preview frame's half-size thumbnail: show it at 2x
-            img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2),
-                             interpolation=cv2.INTER_NEAREST)
-        return labelled(img, label)
+        return labelled(_shown_thumbnail(s["thumbnail"]), label)
 
     figs = []
     lit = [(s, lk) for s, lk in scenes if lk.get("lights")]
@@ -428,19 +422,27 @@ def _looking(out: Path, ds, info: dict, built: dict, sheet: int, frames: int, se
     return figs
 
 
+def _shown_thumbnail(png: bytes) -> np.ndarray:
+    """A scene's thumbnail (BGR) as the report shows it: a preview frame's half-size
+    thumbnail at 2x."""
+    from ..store.images import decode_png
+
+    img = decode_png(png)
+    if img.shape[1] < 400:
+        img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2),
+                         interpolation=cv2.INTER_NEAREST)
+    return img
+
+
 def _frames_with_boxes(out: Path, ok_scenes: list[dict], frames: int) -> list:
     """Whole frames (the thumbnails the build keeps) with every visible box and instance id."""
     from ..store import parquet, paths
-    from ..store.images import decode_png
 
     figs = []
     for s in ok_scenes:
         if len(figs) >= frames or not s.get("thumbnail"):
             continue
-        img = decode_png(s["thumbnail"])
-        if img.shape[1] < 400:  # a preview frame's half-size thumbnail: show it at 2x
-            img = cv2.resize(img, (img.shape[1] * 2, img.shape[0] * 2),
-                             interpolation=cv2.INTER_NEAREST)
+        img = _shown_thumbnail(s["thumbnail"])
         k = img.shape[1] / (s["cam_K"][0][2] * 2 + 1)  # principal point is the image centre
         try:
             boxes = parquet.rows_where(paths.shard_path(out, paths.CROPS, int(s["_shard"])),
