@@ -1,16 +1,19 @@
 """Render throughput: presets side by side on one fixed workload, with crop PSNR against a reference.
 
     .venv/bin/python benchmarks/throughput.py --scenes 2 --json tp.json
-    .venv/bin/python benchmarks/throughput.py --scenes 2 --cameras 4 --variants \
-        "baseline" "default" "default_frame:default,render.region=frame" --ref-spp 512
+    .venv/bin/python benchmarks/throughput.py --scenes 1 --cameras 4 --ref-spp 256 --variants \
+        baseline default "cc:default,render.region=crop_cameras" --reuse frame=DIR
 
 The workload is the bundled demo parts, seed 0, scenes 0..N-1 with their cameras (all 17 by
 default; `--cameras K` keeps the first K obliques and drops the overheads). Every variant is
 a preset plus `--set` overrides, planned into its own folder and built by the real command a
 cluster task runs (`scenegen run-shard`, one shard holding every scene) in a fresh process, so
 the figures are what users get. Variants run one after another (never side by side: they
-would share the two cores); `--procs P --threads T` runs P shards at once instead (threads
-against processes).
+would share the two cores), in rounds (`--repeats R`, default 3: A B C A B C A B C), so a
+machine that slows down during the run slows every variant alike; every figure is reported as
+the median and range of the rounds, and each ratio against `baseline` (and `default`) is
+taken round by round. `--procs P --threads T` runs P shards at once instead (threads against
+processes).
 
 Reported per variant: wall seconds, crops per core-hour (samples / (wall x cores of this
 machine) x 3600: the cores a cluster bills), the shard's seconds per stage (from its status
@@ -45,20 +48,31 @@ CORES = os.cpu_count() or 1
 SCENEGEN = [sys.executable, "-m", "scenegen"]
 _REFERENCE = ["render.preset=default", "render.adaptive_threshold=0", "render.denoise=true",
               "render.max_bounces=8"]
-# per sampling: the reference build's name and --set list
-REFERENCES = {"frame": ("reference", [*_REFERENCE, "render.region=crops",
-                                      "render.region_margin_px=32"]),
-              "crop_cameras": ("reference_crop_cameras", [*_REFERENCE,
-                                                          "render.region=crop_cameras"])}
 
 
 def sampling(sets: list[str]) -> str:
-    """"crop_cameras" when a variant's crops are rendered at crop size, else "frame"."""
+    """How a variant's crops are sampled, which picks its reference: "frame" (resampled from
+    frames or windows), "crop_cameras", or "crop_cameras_ss<f>" (crop cameras supersampled
+    by f, render.crop_supersample)."""
     from scenegen.config import PRESETS
 
     values = dict(s.split("=", 1) for s in sets)
-    region = values.get("render.region", PRESETS[values.get("render.preset", "default")].region)
-    return "crop_cameras" if region == "crop_cameras" else "frame"
+    preset = PRESETS[values.get("render.preset", "default")]
+    region = values.get("render.region", preset.region)
+    if region != "crop_cameras":
+        return "frame"
+    factor = float(values.get("render.crop_supersample", preset.crop_supersample))
+    return "crop_cameras" if factor == 1.0 else f"crop_cameras_ss{factor:g}"
+
+
+def reference(kind: str) -> tuple[str, list[str]]:
+    """The reference build of a sampling kind: its name and --set list."""
+    if kind == "frame":
+        return "reference", [*_REFERENCE, "render.region=crops", "render.region_margin_px=32"]
+    sets = [*_REFERENCE, "render.region=crop_cameras"]
+    if kind != "crop_cameras":
+        sets.append(f"render.crop_supersample={kind.removeprefix('crop_cameras_ss')}")
+    return f"reference_{kind}", sets
 
 
 def variant(spec: str) -> tuple[str, list[str]]:
@@ -124,6 +138,7 @@ def psnr(crops: dict, ref: dict) -> float | None:
 
 
 def measure(name: str, sets: list[str], args, root: Path) -> dict:
+    """One build of a variant in fresh processes (folders ROOT/NAME-K, K < --procs)."""
     outs = [root / f"{name}-{k}" for k in range(args.procs)]
     plan_s = [plan(o, args.scenes, args.cameras, sets) for o in outs][0]
     run = run_shards(outs, args.threads)
@@ -184,19 +199,45 @@ def call_cost(root: Path, spp: int) -> dict:
     return json.loads(out.read_text())
 
 
+def spread(values: list[float]) -> dict:
+    """Median and range of a figure over the repeats."""
+    import statistics
+
+    return {"median": round(statistics.median(values), 3), "min": round(min(values), 3),
+            "max": round(max(values), 3), "runs": [round(v, 3) for v in values]}
+
+
+def ratios(variants: dict, against: str) -> dict:
+    """Each variant's crops per core-hour over `against`'s, repeat by repeat (repeat k of
+    both ran in the same round): median and range."""
+    base = variants[against]["repeats"]
+    return {name: spread([r["samples_per_core_hour"] / b["samples_per_core_hour"]
+                          for r, b in zip(v["repeats"], base)])
+            for name, v in variants.items()}
+
+
+def same_pixels(outs: list[str]) -> bool:
+    """Whether the builds of one variant made byte-identical crop shards."""
+    import pyarrow.parquet as pq
+
+    tables = [pq.read_table(Path(o) / "crops" / "shard-00000.parquet",
+                            columns=["sample_id", "rgb"]) for o in outs]
+    return all(t.equals(tables[0]) for t in tables[1:])
+
+
 def main(argv=None) -> dict:
     ap = parser(__doc__)
     ap.add_argument("--scenes", type=int, default=2)
     ap.add_argument("--cameras", type=int, help="oblique cameras per scene (default: all 17 views)")
     ap.add_argument("--variants", nargs="+", default=["baseline", "default"],
                     help='presets, or "name:preset,key=value,..." (render.* overrides)')
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="rounds: every variant once a round, in turn (A B A B A B)")
     ap.add_argument("--ref-spp", type=int, default=1024, help="reference samples per pixel")
     ap.add_argument("--no-reference", action="store_true")
-    ap.add_argument("--reference", type=Path,
-                    help="reuse the frame-sampled reference build of an earlier run (same "
-                         "--scenes/--cameras)")
-    ap.add_argument("--crop-reference", type=Path,
-                    help="reuse the crop-camera reference build of an earlier run")
+    ap.add_argument("--reuse", nargs="*", default=[], metavar="KIND=DIR",
+                    help="reuse a reference build of an earlier run with the same --scenes/"
+                         "--cameras (KIND: frame, crop_cameras, crop_cameras_ss1.5, ...)")
     ap.add_argument("--no-call-cost", action="store_true", help="skip the render-call timing")
     ap.add_argument("--procs", type=int, default=1, help="shards built at once per variant")
     ap.add_argument("--threads", type=int, help="Cycles threads per process (default: the preset's)")
@@ -206,40 +247,60 @@ def main(argv=None) -> dict:
     root = args.keep or Path(tempfile.mkdtemp(prefix="scenegen-throughput-"))
     root.mkdir(parents=True, exist_ok=True)
     results: dict = {"machine_cores": CORES, "scenes": args.scenes, "cameras": args.cameras,
-                     "procs": args.procs, "threads": args.threads, "variants": {}}
-    for spec in args.variants:
-        name, sets = variant(spec)
-        r = measure(name, sets, args, root)
-        results["variants"][name] = r
-        print(f"{name:<20} {r['samples']:>5} crops  {r['wall_s']:>8.1f} s  "
-              f"{r['samples_per_core_hour']:>9.0f} crops/core-h  overhead {r['overhead_fraction']:.3f}  "
-              f"RSS {r['peak_rss_mib']:.0f} MiB  stages {r['stage_seconds']}", flush=True)
+                     "procs": args.procs, "threads": args.threads, "repeats": args.repeats,
+                     "order": "rounds: every variant once a round, in the order given",
+                     "variants": {}}
+    specs = [variant(v) for v in args.variants]
+    runs: dict[str, list[dict]] = {name: [] for name, _ in specs}
+    for k in range(args.repeats):
+        for name, sets in specs:
+            r = measure(f"{name}-r{k}", sets, args, root)
+            runs[name].append(r)
+            print(f"round {k + 1}/{args.repeats}  {name:<20} {r['samples']:>5} crops  "
+                  f"{r['wall_s']:>8.1f} s  {r['samples_per_core_hour']:>9.0f} crops/core-h  "
+                  f"overhead {r['overhead_fraction']:.3f}  RSS {r['peak_rss_mib']:.0f} MiB  "
+                  f"stages {r['stage_seconds']}", flush=True)
+    v = results["variants"]
+    for name, sets in specs:
+        reps = runs[name]
+        v[name] = {"sets": sets, "sampling": reps[0]["sampling"], "samples": reps[0]["samples"],
+                   "repeats": reps, "out": reps[0]["out"],
+                   "same_pixels_every_repeat": same_pixels([r["out"][0] for r in reps]),
+                   **{key: spread([r[key] for r in reps])
+                      for key in ("wall_s", "samples_per_core_hour", "overhead_fraction")}}
     if not args.no_reference:
-        reuse = {"frame": args.reference, "crop_cameras": args.crop_reference}
+        reuse = dict(x.split("=", 1) for x in args.reuse)
         refs = {}
-        for kind in sorted({r["sampling"] for r in results["variants"].values()}):
-            name, sets = REFERENCES[kind]
-            if reuse[kind] is not None:
-                results[name] = {"out": [str(reuse[kind])], "reused": True}
+        for kind in sorted({r["sampling"] for r in v.values()}):
+            name, sets = reference(kind)
+            if kind in reuse:
+                results[name] = {"out": [reuse[kind]], "reused": True}
             else:
                 sets = [*sets, f"render.spp={args.ref_spp}"]
                 results[name] = measure(name, sets, argparse_copy(args, procs=1), root)
                 print(f"{name:<20} {results[name]['wall_s']:.1f} s", flush=True)
             refs[kind] = crops_of(Path(results[name]["out"][0]))
-        for name, r in results["variants"].items():
+        for name, r in v.items():
             r["psnr_db"] = round(psnr(crops_of(Path(r["out"][0])), refs[r["sampling"]]), 2)
             print(f"{name:<20} PSNR {r['psnr_db']:.2f} dB against the {r['sampling']} "
                   "reference", flush=True)
-    v = results["variants"]
     results["samples_per_core_hour"] = {k: r["samples_per_core_hour"] for k, r in v.items()}
     results["psnr_db"] = {k: r.get("psnr_db") for k, r in v.items()}
-    results["stage_seconds"] = {k: r["stage_seconds"] for k, r in v.items()}
-    results["overhead_fraction"] = {k: r["overhead_fraction"] for k, r in v.items()}
-    if "baseline" in v and "default" in v:
-        results["ratio_default_vs_baseline"] = round(
-            v["default"]["samples_per_core_hour"] / v["baseline"]["samples_per_core_hour"], 2)
-        print(f"default / baseline crops per core-hour: {results['ratio_default_vs_baseline']}")
-    results["render_calls"] = {k: r["render_calls"] for k, r in v.items()}
+    results["stage_seconds"] = {k: r["repeats"][0]["stage_seconds"] for k, r in v.items()}
+    results["render_calls"] = {k: r["repeats"][0]["render_calls"] for k, r in v.items()}
+    for against in ("baseline", "default"):
+        if against in v:
+            results[f"ratio_vs_{against}"] = ratios(v, against)
+    if "baseline" in v:
+        print(f"crops per core-hour against baseline (median [range] of {args.repeats} rounds); "
+              "PSNR against baseline's:")
+        base_db = v["baseline"].get("psnr_db")
+        for name, q in results["ratio_vs_baseline"].items():
+            db = v[name].get("psnr_db")
+            delta = f"{db - base_db:+.2f} dB" if db is not None and base_db is not None else ""
+            print(f"  {name:<20} {q['median']:.2f}x [{q['min']:.2f}-{q['max']:.2f}]  {delta}")
+        if "default" in v:
+            results["ratio_default_vs_baseline"] = results["ratio_vs_baseline"]["default"]
     if not args.no_call_cost:
         results["call_cost"] = call_cost(root, 32)
         print(f"one render call: {results['call_cost']['fixed_per_call_s']:.3f} s fixed, "

@@ -314,6 +314,9 @@ class RenderPreset:
     denoise_quality: str = rule("HIGH", choices=("HIGH", "BALANCED", "FAST"))
     device: str = rule("CPU", choices=DEVICES)  # a device Cycles does not find is an error
     light_tree: bool = rule(True, choices=(True, False))  # helps many lights; a scene has one
+    # crop_cameras only: each crop's RGB rendered at round(f x S) and reduced by area to S x S
+    # (its mask and depth from a 1-sample ids render at S: exact as at f = 1); 1: off
+    crop_supersample: float = rule(1.0, ge=1.0, le=4.0)
 
 
 PRESETS: dict[str, RenderPreset] = {
@@ -352,7 +355,11 @@ RenderConfig = dataclasses.make_dataclass(
     [("preset", "str", rule("default", choices=tuple(PRESETS)))]
     + [(f.name, f"{f.type} | None", field(default=None, metadata=f.metadata))
        for f in dataclasses.fields(RenderPreset)],
-    namespace={"RELATIONS": [], "resolved": _resolved,
+    namespace={"RELATIONS": [
+        ("crop_supersample = 1 unless region = crop_cameras (only crop cameras are supersampled)",
+         lambda c: c.preset not in PRESETS or c.resolved().crop_supersample == 1.0
+         or c.resolved().region == "crop_cameras")],
+        "resolved": _resolved,
                "__doc__": "[render]: a preset and per-field overrides of it."})
 
 
@@ -450,6 +457,8 @@ class Config:
             del d["scene"]["look"]
         if d["output"]["images"] == "sga1":  # (as written before the option existed)
             del d["output"]["images"]
+        if d["render"]["crop_supersample"] is None:  # (likewise)
+            del d["render"]["crop_supersample"]
         for factor in LOOK_FACTORS:
             if d[factor] == dataclasses.asdict(type(getattr(self, factor))()):
                 del d[factor]
@@ -468,6 +477,8 @@ class Config:
         d["scene"].pop("look")
         if d["output"]["images"] == "sga1":  # the default hashes as before the option
             del d["output"]["images"]
+        if d["render"]["crop_supersample"] == 1.0:  # likewise
+            del d["render"]["crop_supersample"]
         for factor in LOOK_FACTORS:
             section = d.pop(factor)
             mode = self.factor_mode(factor)

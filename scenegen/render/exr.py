@@ -13,7 +13,8 @@ import numpy as np
 CLIP_END = 20.0  # camera clip distance, metres: depth at or beyond it is "no hit"
 
 
-def _srgb(linear: np.ndarray) -> np.ndarray:
+def srgb(linear: np.ndarray) -> np.ndarray:
+    """8-bit sRGB of scene-linear RGB (what a frame's rgb is)."""
     c = np.clip(linear, 0.0, 1.0)
     s = np.where(c <= 0.0031308, 12.92 * c, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
     return (s * 255.0 + 0.5).astype(np.uint8)
@@ -55,5 +56,5 @@ def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     depth = np.asarray(pick("Depth.Z", "Depth.V"), dtype=np.float32)
     idx = np.asarray(pick("IndexOB.X", "Object Index.X", "IndexOB.V"), dtype=np.float32)
     depth = np.where(np.isfinite(depth) & (depth < CLIP_END * 0.999), depth, 0.0)
-    return (_srgb(rgb), depth.astype(np.float32), np.rint(idx).astype(np.int32),
+    return (srgb(rgb), depth.astype(np.float32), np.rint(idx).astype(np.int32),
             np.asarray(rgb, dtype=np.float32))

@@ -139,7 +139,7 @@ class CropCameras(Strategy):
 
         def render_crop(crop_cam: dict):
             k = next(n)
-            fr = r.render_camera(crop_cam, tag=f"{scene_id}-crop{k}")
+            fr = supersampled(r, crop_cam, self.preset.crop_supersample, f"{scene_id}-crop{k}")
             if camera is None:
                 return fr
             cam = cams[crop_cam["index"]]
@@ -178,6 +178,29 @@ def strategy_for(cfg: Config) -> Strategy:
     when output.frames stores whole frames."""
     region = "frame" if cfg.output.frames else cfg.render.resolved().region
     return STRATEGIES[region](cfg)
+
+
+def supersampled(r, crop_cam: dict, factor: float, tag: str):
+    """A crop camera's frame at S x S; `factor` f > 1: its RGB rendered at n = round(f S)
+    through the same view and reduced by area to S x S (each crop pixel averages about f^2
+    rendered pixels, as a resampled window's does), its depth and ids from a 1-sample ids
+    render at S x S (exact, as at f = 1)."""
+    if factor == 1.0:
+        return r.render_camera(crop_cam, tag=tag)
+    import cv2
+
+    from ..crops.crop import crop_affine
+    from . import exr
+
+    S = crop_cam["width"]
+    m = max(int(round(factor * S)), S + 1)
+    K = crop_affine(0.0, 0.0, float(S), m) @ np.asarray(crop_cam["cam_K"]).reshape(3, 3)
+    big = r.render_camera({**crop_cam, "cam_K": K.ravel().tolist(), "width": m, "height": m},
+                          tag=tag)
+    with r.ids_only():
+        ids = r.render_camera(crop_cam, tag=f"{tag}-ids")
+    linear = cv2.resize(big.linear, (S, S), interpolation=cv2.INTER_AREA)  # light adds up
+    return replace(ids, rgb=exr.srgb(linear), linear=linear, seconds=ids.seconds + big.seconds)
 
 
 def camera_frames(spec: dict, frames: list, regions: dict | None = None) -> list:
