@@ -98,7 +98,10 @@ def _dataset_commands(sub, parents: dict) -> None:
 
     b = _command(sub, "build", "build a dataset: catalog, scenes, renders, crops, shards",
                  _build, "build", (parents["dataset"],))
-    b.add_argument("--workers", type=int, help="worker processes (default: one per core)")
+    b.add_argument("--workers", type=int, help="worker processes (default: one per core; with "
+                                               "a GPU render.device, one per GPU)")
+    b.add_argument("--gpus", metavar="I,J,...",
+                   help="GPUs to render on, by Cycles' index (default: all); one worker each")
     b.add_argument("--dry-run", action="store_true", help="catalog and plan only, no rendering")
     b.add_argument("--keep-frames", action="store_true",
                    help="keep each frame's pass EXR under OUT/passes (debugging)")
@@ -121,6 +124,9 @@ def _cluster_commands(sub, parents: dict) -> None:
                                               "JOB_COMPLETION_INDEX)")
     rs.add_argument("--threads", type=int, help="Cycles threads (default: SCENEGEN_THREADS, "
                                                 "SLURM_CPUS_PER_TASK, else the config's)")
+    rs.add_argument("--gpus", metavar="I,J,...",
+                    help="GPUs to render on, by Cycles' index (default: SCENEGEN_GPUS, else "
+                         "every GPU this task sees)")
     rs.add_argument("--keep-frames", action="store_true", help=argparse.SUPPRESS)
     st = _command(sub, "status", "shards done, running, partial, missing, failed; ETA",
                   cli_jobs.status, None, logp)
@@ -140,6 +146,9 @@ def _cluster_commands(sub, parents: dict) -> None:
                                                      "parallelism, local workers)")
     sm.add_argument("--cpus-per-task", type=int, default=2,
                     help="CPUs per task; Cycles uses as many threads (default 2)")
+    sm.add_argument("--gpus-per-task", type=int, default=0, metavar="N",
+                    help="GPUs per task (slurm: --gpus-per-task, k8s: the device's GPU "
+                         "limit), for a plan with a GPU render.device (default 0)")
     sm.add_argument("--partition", help="SLURM partition")
     sm.add_argument("--time", default="04:00:00", help="SLURM time limit per task (default 04:00:00)")
     sm.add_argument("--sbatch-arg", action="append", metavar="ARG",

@@ -24,12 +24,16 @@ def config_from(args) -> Config:
 
 def run_options(args, threads: int | None = None) -> RunOptions:
     """How this command runs its shards (none of it changes the data): `--keep-frames` keeps
-    the pass files in OUT/passes; bars are drawn when stderr is a terminal or a log."""
+    the pass files in OUT/passes; `--gpus` (else SCENEGEN_GPUS) the GPUs it renders on;
+    bars are drawn when stderr is a terminal or a log."""
+    from .render.devices import gpus_from_env, parse_gpus
     from .store import paths
 
     if threads is not None and threads < 0:
         raise UsageError(f"--threads {threads}: must be 0 (automatic) or more")
-    return RunOptions(threads=threads or None,
+    gpus = getattr(args, "gpus", None)
+    gpus = parse_gpus(gpus) if gpus is not None else gpus_from_env()
+    return RunOptions(threads=threads or None, gpus=gpus,
                       passes_dir=(Path(args.out) / paths.PASSES
                                   if getattr(args, "keep_frames", False) else None))
 
@@ -96,12 +100,12 @@ def print_estimate(cfg, scenes: int, workers: int | None) -> None:
     """The planned build's expected crops and core-hours (pipeline.cost), or why there is none."""
     import os
 
-    from .pipeline.cost import estimate
+    from .pipeline.cost import estimate, no_estimate
 
     est = estimate(cfg, scenes)
     if est is None:
-        print(f"no cost estimate: render.preset={cfg.render.preset} was not measured "
-              "(benchmarks/build_cost.py)")
+        print(f"no cost estimate: {no_estimate(cfg)}")
         return
-    for line in est.lines(workers or os.cpu_count() or 1):
+    gpu = est.unit == "GPU"
+    for line in est.lines(workers or (1 if gpu else os.cpu_count() or 1)):
         print(line)

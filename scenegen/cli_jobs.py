@@ -113,6 +113,9 @@ def submit(args) -> int:
         raise UsageError(f"--max-parallel {args.max_parallel}: must be at least 1")
     if args.cpus_per_task < 1:
         raise UsageError(f"--cpus-per-task {args.cpus_per_task}: must be at least 1")
+    warning = backends.check_gpus(plan, args.gpus_per_task, args.backend)
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
     if args.backend == "local":
         rep = run_local(out, plan, workers=args.max_parallel, indices=indices)
         print(f"local: {rep.shards_built} shards built, {rep.shards_failed} failed; "
@@ -124,22 +127,31 @@ def submit(args) -> int:
                              "installed at the same version as this one)")
         job = backends.k8s_job(out, indices, image=args.image, pvc=args.pvc,
                              max_parallel=args.max_parallel, cpus_per_task=args.cpus_per_task,
-                             memory=args.memory, scenegen=args.scenegen or "scenegen")
+                             memory=args.memory, scenegen=args.scenegen or "scenegen",
+                             gpus_per_task=args.gpus_per_task)
         path = backends.write_k8s(out, job)
         print(f"k8s: Indexed Job for {len(indices)} shards: {path}\n"
               f"next: kubectl apply -f {path}; then scenegen status {out}")
         return EXIT_OK
-    from .pipeline.cost import shard_over_limit
+    from .pipeline.cost import no_estimate, shard_over_limit
     from .pipeline.plan import plan_config
 
     longest = max(s["scenes"][1] - s["scenes"][0] for s in plan["shards"])
-    warning = shard_over_limit(plan_config(plan), longest, args.cpus_per_task, args.time)
+    cfg = plan_config(plan)
+    if args.gpus_per_task:
+        warning = shard_over_limit(cfg, longest, args.gpus_per_task, args.time)
+    else:
+        warning = shard_over_limit(cfg, longest, args.cpus_per_task, args.time)
     if warning:
         print(f"warning: {warning}", file=sys.stderr)
+    if cfg.render.resolved().device != "CPU" and no_estimate(cfg):
+        print(f"note: --time {args.time} is not checked against an estimate: "
+              f"{no_estimate(cfg)}", file=sys.stderr)
     script = backends.slurm_script(out, indices, partition=args.partition,
                                  max_parallel=args.max_parallel, time_limit=args.time,
                                  cpus_per_task=args.cpus_per_task, scenegen=args.scenegen,
-                                 extra=args.sbatch_arg, template=args.template)
+                                 extra=args.sbatch_arg, template=args.template,
+                                 gpus_per_task=args.gpus_per_task)
     if args.dry_run:
         print(script, end="")
         return EXIT_OK

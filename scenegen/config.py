@@ -605,12 +605,15 @@ class RunOptions:
     preset's. `passes_dir`: keep every render's pass EXR there (`--keep-frames`, debugging).
     `progress_bars`: draw progress bars on the terminal. `on_scene`: called after each scene
     of a shard with {"samples": crop rows, "failed": 0 or 1} (what feeds the local pool's bar).
+    `gpus`: the devices of render.device's GPU backend this process renders on, by Cycles'
+    index (render/devices.py); None: every one it lists.
     """
 
     threads: int | None = None
     passes_dir: Path | None = None
     progress_bars: bool = True
     on_scene: Callable[[dict], None] | None = None
+    gpus: tuple[int, ...] | None = None
 
     def preset(self, preset: RenderPreset) -> RenderPreset:
         """`preset` with this run's threads (a copy; the config's preset is left alone)."""

@@ -42,9 +42,10 @@ class Failure:
     crashed: bool = False  # the worker died or was killed (not a Python exception)
 
 
-def _worker(conn, memory_mb: int | None, parent_pid: int) -> None:
+def _worker(conn, memory_mb: int | None, parent_pid: int, env: dict[str, str]) -> None:
     from .stopping import Stopped, worker_signals
 
+    os.environ.update(env)  # its lane's (one GPU of a GPU node: SCENEGEN_GPUS)
     worker_signals(parent_pid)
     try:
         _serve(conn, memory_mb)
@@ -106,9 +107,11 @@ def _death_reason(exitcode: int | None) -> str:
 
 
 class _Slot:
-    def __init__(self, ctx, memory_mb):
+    def __init__(self, ctx, memory_mb, lane: int = 0, env: dict[str, str] | None = None):
         self.conn, child = ctx.Pipe()
-        self.proc = ctx.Process(target=_worker, args=(child, memory_mb, os.getpid()), daemon=True)
+        self.lane = lane
+        self.proc = ctx.Process(target=_worker, args=(child, memory_mb, os.getpid(), env or {}),
+                                daemon=True)
         self.proc.start()
         child.close()
         self.job: int | None = None
@@ -135,7 +138,8 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
                  timeout_s: float | None = None, memory_mb: int | None = None,
                  retries: int = 0,
                  describe: Callable[[int], str] | None = None, max_tasks: int | None = None,
-                 on_progress: Callable[[int, Any], None] | None = None
+                 on_progress: Callable[[int, Any], None] | None = None,
+                 worker_env: list[dict[str, str]] | None = None
                  ) -> Iterator[tuple[int, Any]]:
     """Yield (job index, fn(job) or Failure) as jobs finish, in completion order.
 
@@ -144,8 +148,10 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
     (a Python exception is not retried: it would raise again). `describe(i)` adds context to
     a crash reason (e.g. the last stage a shard logged); `max_tasks` replaces a worker after
     that many jobs (a renderer's memory stays flat); `on_progress(i, message)` receives what
-    job i sends with `report_progress` while it runs."""
-    pool = _Pool(fn, jobs, workers, memory_mb)
+    job i sends with `report_progress` while it runs. `worker_env`: one environment per
+    worker (a lane, e.g. its GPU), which replaces `workers`: a worker replaced after a crash
+    or `max_tasks` gets the lane it replaces."""
+    pool = _Pool(fn, jobs, workers, memory_mb, worker_env)
     try:
         while pool.pending or pool.busy():
             pool.fill()
@@ -180,13 +186,15 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
 class _Pool:
     """run_isolated's bookkeeping: the jobs still to send, the attempts, the worker slots."""
 
-    def __init__(self, fn, jobs: list, workers: int, memory_mb: int | None):
+    def __init__(self, fn, jobs: list, workers: int, memory_mb: int | None,
+                 worker_env: list[dict[str, str]] | None = None):
         self.ctx = mp.get_context("spawn")
         self.fn, self.jobs, self.memory_mb = fn, jobs, memory_mb
         self.pending = deque(range(len(jobs)))
         self.attempts = [0] * len(jobs)
         self.slots: list[_Slot] = []
-        self.n = max(1, min(workers, len(jobs)))
+        self.envs = worker_env or [{}] * max(1, workers)
+        self.n = max(1, min(len(self.envs), len(jobs)))
 
     def busy(self) -> list[_Slot]:
         return [s for s in self.slots if s.job is not None]
@@ -195,8 +203,10 @@ class _Pool:
         """Send pending jobs to idle workers (starting workers as needed) up to n at once."""
         while len(self.busy()) < self.n and self.pending:
             slot = next((s for s in self.slots if s.job is None), None)
-            if slot is None:
-                slot = _Slot(self.ctx, self.memory_mb)
+            if slot is None:  # a new worker on a lane no live worker holds
+                held = {s.lane for s in self.slots}
+                lane = next(k for k in range(len(self.envs)) if k not in held)
+                slot = _Slot(self.ctx, self.memory_mb, lane, self.envs[lane])
                 self.slots.append(slot)
             i = self.pending.popleft()
             self.attempts[i] += 1

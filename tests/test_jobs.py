@@ -172,6 +172,33 @@ def test_k8s_indexed_job_manifest(planned):
     assert yaml.safe_load(submit.to_yaml(job)) == job
 
 
+@pytest.mark.slow  # a real plan (catalog ingest) and CLI subprocesses
+def test_gpu_tasks_ask_the_scheduler_for_their_own_gpus(tmp_path, planned):
+    """A plan that renders on OPTIX: the SLURM script asks for N GPUs per task and the
+    Kubernetes container for N nvidia.com/gpu (read back); without --gpus-per-task it warns,
+    and a CPU plan refuses it. (The single-node SLURM here defines no GPUs: no GPU job can run
+    here, so what is checked is what would be submitted.)"""
+    yaml = pytest.importorskip("yaml")
+    gpu = _plan(tmp_path, scenes=3, extra=["render.device=OPTIX"])
+    res = _cli("submit", gpu, "--backend", "slurm", "--dry-run", "--gpus-per-task", 2, check=0)
+    lines = res.stdout.splitlines()
+    assert "#SBATCH --ntasks=1" in lines and "#SBATCH --gpus-per-task=2" in lines
+    assert lines.index("#SBATCH --gpus-per-task=2") < lines.index("set -euo pipefail")
+    assert "no rate was measured on a GPU (render.device=OPTIX)" in res.stderr
+    res = _cli("submit", gpu, "--backend", "k8s", "--image", "x", "--gpus-per-task", 1, check=0)
+    path = Path(res.stdout.split("Indexed Job for 3 shards: ")[1].split()[0])
+    pod = yaml.safe_load(path.read_text())["spec"]["template"]["spec"]
+    assert pod["containers"][0]["resources"]["limits"]["nvidia.com/gpu"] == "1"
+    assert {"key": "nvidia.com/gpu", "operator": "Exists",
+            "effect": "NoSchedule"} in pod["tolerations"]
+    res = _cli("submit", gpu, "--backend", "slurm", "--dry-run", check=0)
+    assert "no --gpus-per-task was given" in res.stderr and "gpus-per-task" not in res.stdout
+    res = _cli("submit", planned, "--backend", "slurm", "--dry-run", "--gpus-per-task", 1)
+    assert res.returncode == 2 and "the plan renders on the CPU" in res.stderr
+    res = _cli("submit", planned, "--backend", "k8s", "--image", "x")
+    assert "nvidia.com/gpu" not in Path(res.stdout.split("shards: ")[1].split()[0]).read_text()
+
+
 # --- real SLURM ----------------------------------------------------------------------------
 
 @pytest.fixture

@@ -7,7 +7,10 @@ the planned views (scenes x cameras) times the measured core-seconds per view, o
 when the render strategy renders each crop on its own (render/strategy.py, `per`), and the views times the
 measured crops per view, scaled by the config's mean objects per scene against the mean of
 the scenes measured. Settings that change the cost but that the measurement did not have (another
-resolution, spp, crop size, device) are named, never silently extrapolated.
+resolution, spp, crop size) are named, never silently extrapolated. A GPU device is never
+estimated from a CPU rate: its rate is its own entry ("default@OPTIX", in GPU-seconds),
+measured by build_cost.py on a GPU node, and without one there is no estimate (`no_estimate`
+says why and what to run).
 """
 
 from __future__ import annotations
@@ -35,20 +38,27 @@ class Estimate:
     measured: dict  # the measured preset's entry of measured_cost.json
     machine: str
     differences: list[str] = field(default_factory=list)  # "render.spp=64 (measured: 32)"
+    unit: str = "core"  # what the hours are of: "core" (CPU cores) or "GPU"
 
     def lines(self, workers: int) -> list[str]:
         """What `build --dry-run` and `plan` print."""
-        m = self.measured
+        m, u = self.measured, self.unit
         out = [f"estimate for {self.scenes:,} scenes (render.preset={self.preset}), at the rate "
                f"measured for it on the demo parts:",
                f"  views        {self.views:,} ({self.views // max(self.scenes, 1)} cameras a scene)",
                f"  crops        ~{self.crops:,.0f} ({self.crops / max(self.views, 1):.1f} a view)",
-               f"  core-hours   ~{self.core_hours:,.1f} at {self.crops_per_core_hour:,.0f} crops "
-               f"per core-hour",
-               f"  wall         ~{self.core_hours / max(workers, 1):,.1f} h on {workers} such cores",
+               f"  {u}-hours{' ' * (4 - len(u))} ~{self.core_hours:,.1f} at "
+               f"{self.crops_per_core_hour:,.0f} crops per {u}-hour",
+               f"  wall         ~{self.core_hours / max(workers, 1):,.1f} h on {workers} such "
+               f"{'GPUs' if u == 'GPU' else 'cores'}",
                f"  measured     {m['scenes']} scenes ({m['objects_mean']:.1f} objects a scene), "
                f"{m['crops']} crops in {m['wall_s']:.0f} s ({m['crops_per_core_hour']:,.0f} per "
-               f"core-hour) on {self.machine} ({m['date']}; benchmarks/build_cost.py)"]
+               f"{u}-hour) on {self.machine} ({m['date']}; benchmarks/build_cost.py)"]
+        if "reference_s" in m:
+            out.append(f"  machine      that machine ran the fixed reference workload in "
+                       f"{m['reference_s']:.1f} s (median of {m.get('runs', 1)} rounds); run "
+                       f"benchmarks/reference_workload.py on yours and scale by its seconds "
+                       f"over these")
         if self.differences:
             out.append("  not measured with: " + ", ".join(self.differences)
                        + "; the cost scales with them (benchmarks/build_cost.py measures yours)")
@@ -68,10 +78,33 @@ def _mean_objects(scene) -> float:
     return (scene.objects_min + scene.objects_max) / 2.0
 
 
-def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | None:
-    """The cost of building `scenes` scenes with `cfg`; None when its preset was not measured."""
+def table_key(preset: str, device: str) -> str:
+    """measured_cost.json's entry for a preset on a device: "default", "default@OPTIX"."""
+    return preset if device == "CPU" else f"{preset}@{device}"
+
+
+def no_estimate(cfg: Config, table: dict | None = None) -> str | None:
+    """Why `estimate` has none for `cfg` (what was not measured, and the command that
+    measures it); None when it has one."""
     table = table or measured_table()
-    m = table["presets"].get(cfg.render.preset)
+    device = cfg.render.resolved().device
+    if table_key(cfg.render.preset, device) in table["presets"]:
+        return None
+    if device == "CPU":
+        return (f"render.preset={cfg.render.preset} was not measured "
+                f"(benchmarks/build_cost.py --presets {cfg.render.preset}:2 --table)")
+    return (f"no rate was measured on a GPU (render.device={device}): every rate in "
+            f"render_jobs/measured_cost.json is of CPU cores. On a GPU node, run "
+            f"`python benchmarks/build_cost.py --presets {cfg.render.preset}:4 --set "
+            f"render.device={device} --table` to measure one")
+
+
+def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | None:
+    """The cost of building `scenes` scenes with `cfg`; None when its preset was not measured
+    on its device (`no_estimate` says why)."""
+    table = table or measured_table()
+    device = cfg.render.resolved().device
+    m = table["presets"].get(table_key(cfg.render.preset, device))
     if m is None:
         return None
     per_scene = cfg.cameras.n_oblique + cfg.cameras.n_overhead
@@ -94,7 +127,8 @@ def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | 
         diffs.append(note)
     return Estimate(cfg.render.preset, scenes, views, crops, core_s / 3600.0,
                     crops * 3600.0 / core_s if core_s else 0.0, m,
-                    m.get("machine", table.get("machine", "")), diffs)
+                    m.get("machine", table.get("machine", "")), diffs,
+                    "core" if device == "CPU" else "GPU")
 
 
 def look_ratio(cfg: Config, table: dict) -> tuple[float, str]:
@@ -133,15 +167,18 @@ def scenes_to_do(manifest: dict, indices: list[int] | None = None) -> int:
 
 
 def shard_over_limit(cfg: Config, shard_scenes: int, cpus: int, limit: str) -> str | None:
-    """A warning when one shard's estimate on `cpus` CPUs exceeds the task time limit."""
+    """A warning when one shard's estimate on `cpus` CPUs (or GPUs, for a GPU device)
+    exceeds the task time limit."""
     est, seconds = estimate(cfg, shard_scenes), slurm_seconds(limit)
     if est is None or seconds is None:
         return None
     need = est.core_hours * 3600 / cpus
     if need <= seconds:
         return None
+    what, more = (("GPUs", "--gpus-per-task") if est.unit == "GPU" else
+                  ("CPUs", "--cpus-per-task"))
     return (f"one shard of {shard_scenes} scenes is estimated at ~{need / 3600:.1f} h on {cpus} "
-            f"CPUs at the rate measured for render.preset={cfg.render.preset} "
+            f"{what} at the rate measured for render.preset={cfg.render.preset} "
             f"(render_jobs/measured_cost.json), over --time {limit}: give --time more, more "
-            f"--cpus-per-task, or plan a smaller --shard-size (your CPUs may be faster than "
-            f"the measured ones)")
+            f"{more}, or plan a smaller --shard-size (yours may be faster than the measured "
+            f"ones)")

@@ -64,7 +64,11 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
     t0 = time.perf_counter()
     out, run = Path(out), run or RunOptions()
     progress = run.progress_bars
-    check_device(cfg.render.resolved().device)
+    device = cfg.render.resolved().device
+    # a device or GPU index Cycles does not find is refused before any work; a dry run
+    # renders nothing, so a login node without the GPUs may plan a GPU build
+    if not dry_run or device == "CPU":
+        gpu_lanes(device, run.gpus, workers)
     if dry_run:  # the catalog in a temporary folder: nothing in OUT is written or removed
         import tempfile
 
@@ -128,11 +132,11 @@ def models_without_samples(out: Path, plan: dict) -> list[str]:
     return lines
 
 
-def check_device(device: str) -> None:
-    """Refuse a GPU device this machine's Cycles does not find, before any work (the check
-    runs in a fresh process: this one stays free of bpy)."""
+def check_device(device: str) -> dict[str, list[str]]:
+    """Refuse a GPU device this machine's Cycles does not find, before any work; Cycles'
+    devices by backend (the check runs in a fresh process: this one stays free of bpy)."""
     if device == "CPU":
-        return
+        return {"CPU": ["CPU"]}
     import json
     import subprocess
     import sys
@@ -149,6 +153,24 @@ def check_device(device: str) -> None:
                           f"{res.stderr.strip()[-300:]}") from None
     if device not in found:
         raise device_missing(device, found)
+    return found
+
+
+def gpu_lanes(device: str, gpus: tuple[int, ...] | None, workers: int | None
+              ) -> list[dict[str, str]] | None:
+    """One environment per local worker on a GPU node, each naming exactly one GPU
+    (render/devices.py: `gpus` dealt over `workers`, default one worker per GPU); None on
+    the CPU (where `gpus` is refused)."""
+    from ..render.devices import GPUS_ENV, worker_devices
+
+    if device == "CPU":
+        worker_devices(device, [], gpus, workers)
+        return None
+    found = check_device(device)
+    lanes = worker_devices(device, found[device], gpus, workers)
+    log.info("%d workers on %s: %s", len(lanes), device,
+             ", ".join(f"GPU {g[0]} ({found[device][g[0]]})" for g in lanes))
+    return [{GPUS_ENV: ",".join(map(str, lane))} for lane in lanes]
 
 
 def run_local(out: str | Path, plan: dict, workers: int | None = None,
@@ -211,6 +233,9 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: 
 
     cfg = plan_config(plan)
     ranges = [tuple(s["scenes"]) for s in plan["shards"]]
+    lanes = gpu_lanes(cfg.render.resolved().device, run.gpus, workers)
+    if lanes is not None:  # a GPU node: one worker per GPU (or --workers, dealt over them)
+        workers = len(lanes)
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
     # Each worker's Cycles keeps the preset's threads (default: every core). Measured at
     # `default` on 2 cores (docs/PERFORMANCE.md): 2 workers x 2 threads 1,450 crops/core-h,
@@ -229,10 +254,12 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: 
                         failed=counters["failed"], refresh=False)
         bar.update(1)
 
-    jobs = [ShardJob(str(out), i, dataclasses.replace(run, on_scene=None)) for i in todo]
+    jobs = [ShardJob(str(out), i, dataclasses.replace(run, on_scene=None, gpus=None))
+            for i in todo]
     results = run_isolated(pool_job, jobs, workers=workers, timeout_s=shard_timeout(cfg),
                            retries=1, describe=lambda k: _last_log_line(out, todo[k]),
-                           max_tasks=1, on_progress=scene_done)
+                           max_tasks=1, on_progress=scene_done,
+                           worker_env=lanes[:workers] if lanes else None)
     try:
         for k, res in results:
             i = todo[k]

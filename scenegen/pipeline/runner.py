@@ -110,8 +110,10 @@ def run_planned_shard(out: str | Path, index: int, run: RunOptions | None = None
             records.write_record(out, index, {**base, "status": "running"})
             t0 = time.perf_counter()
             with log_to_file(paths.log_path(out, index)):
-                log.info("shard %d attempt %d on %s (pid %d), scenes %d..%d, threads %s",
-                         index, attempt, base["host"], base["pid"], *rng, run.threads or "config")
+                log.info("shard %d attempt %d on %s (pid %d), scenes %d..%d, threads %s, "
+                         "GPUs %s", index, attempt, base["host"], base["pid"], *rng,
+                         run.threads or "config",
+                         "all" if run.gpus is None else ",".join(map(str, run.gpus)))
                 try:
                     _clear_attempt(out, index)
                     entry = run_shard(out, index, rng, plan_config(plan), run)
@@ -155,8 +157,12 @@ class ShardJob:
 def pool_job(job: ShardJob) -> dict:
     """A local pool worker's job (pipeline.local): one planned shard, a progress message per
     scene sent to the pool (workers.report_progress)."""
+    from ..render.devices import gpus_from_env
     from ..workers import report_progress
 
     clean_sys_path()
-    return run_planned_shard(Path(job.out), job.index,
-                             dataclasses.replace(job.run, on_scene=report_progress))
+    run = dataclasses.replace(job.run, on_scene=report_progress)
+    gpus = gpus_from_env()  # this worker's GPU (pipeline.local.gpu_lanes)
+    if gpus is not None:
+        run = dataclasses.replace(run, gpus=gpus)
+    return run_planned_shard(Path(job.out), job.index, run)

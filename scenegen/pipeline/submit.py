@@ -10,6 +10,12 @@ task index to a shard. `--retry-failed` sends only the shards not complete (miss
 failed) and never one that is running now. Assumptions, documented in the README: OUT is on
 storage every node sees at the same path (a shared filesystem with flock), one shard per task,
 and Cycles uses the task's CPUs (SCENEGEN_THREADS, set from SLURM_CPUS_PER_TASK).
+
+GPUs (`--gpus-per-task N`, for a plan with a GPU render.device): the SLURM script asks for N
+GPUs per task (`--ntasks=1 --gpus-per-task=N`) and the Kubernetes container for N of the
+device's resource (`nvidia.com/gpu`, `amd.com/gpu`, `gpu.intel.com/i915`) with the matching
+taint tolerated; the scheduler hands each task its own GPUs (CUDA_VISIBLE_DEVICES,
+ROCR_VISIBLE_DEVICES) and the task's Cycles renders on every GPU it sees.
 """
 
 from __future__ import annotations
@@ -92,7 +98,7 @@ def slurm_script(out: Path, indices: list[int], *, partition: str | None = None,
                  max_parallel: int | None = None, time_limit: str = "04:00:00",
                  cpus_per_task: int = 2, scenegen: str | None = None,
                  job_name: str = "scenegen", extra: list[str] | None = None,
-                 template: Path | None = None) -> str:
+                 template: Path | None = None, gpus_per_task: int = 0) -> str:
     if not indices:
         raise UsageError("no shard to submit")
     if slurm_seconds(time_limit) is None:
@@ -104,6 +110,8 @@ def slurm_script(out: Path, indices: list[int], *, partition: str | None = None,
     text = (Path(template).read_text() if template
             else resources.path(resources.RENDER_JOBS, "slurm_array.sbatch").read_text())
     lines = [f"#SBATCH --partition={partition}"] if partition else []
+    if gpus_per_task:  # one task per array element, with its own GPUs (CUDA_VISIBLE_DEVICES)
+        lines += ["#SBATCH --ntasks=1", f"#SBATCH --gpus-per-task={int(gpus_per_task)}"]
     lines += [f"#SBATCH {e}" for e in extra or []]
     fields = {"JOB_NAME": job_name, "ARRAY": array_spec(indices, max_parallel),
               "CPUS": str(int(cpus_per_task)), "TIME": time_limit,
@@ -143,7 +151,7 @@ def submit_slurm(out: Path, script: str, sbatch: str = "sbatch") -> tuple[str, P
 def k8s_job(out: Path, indices: list[int], *, image: str, pvc: str | None = None,
             max_parallel: int | None = None, cpus_per_task: int = 2, memory: str = "8Gi",
             name: str | None = None, scenegen: str = "scenegen",
-            backoff_limit_per_index: int = 1) -> dict:
+            backoff_limit_per_index: int = 1, gpus_per_task: int = 0) -> dict:
     """An Indexed Job: one completion per shard, OUT mounted at the same path in every pod.
 
     With a chosen list of shards (a retry), SCENEGEN_SHARD_LIST maps completion index k to
@@ -166,6 +174,10 @@ def k8s_job(out: Path, indices: list[int], *, image: str, pvc: str | None = None
                       "limits": {"cpu": str(cpus_per_task), "memory": memory}},
     }
     pod = {"restartPolicy": "Never", "containers": [container]}
+    if gpus_per_task:
+        resource = gpu_resource(plan_device(plan))
+        container["resources"]["limits"][resource] = str(int(gpus_per_task))
+        pod["tolerations"] = [{"key": resource, "operator": "Exists", "effect": "NoSchedule"}]
     if pvc:
         container["volumeMounts"] = [{"name": "dataset", "mountPath": outp}]
         pod["volumes"] = [{"name": "dataset", "persistentVolumeClaim": {"claimName": pvc}}]
@@ -179,6 +191,44 @@ def k8s_job(out: Path, indices: list[int], *, image: str, pvc: str | None = None
                  "maxFailedIndexes": len(indices),
                  "template": {"metadata": {"labels": {"app": "scenegen"}}, "spec": pod}},
     }
+
+
+K8S_GPU = {"CUDA": "nvidia.com/gpu", "OPTIX": "nvidia.com/gpu", "HIP": "amd.com/gpu",
+           "ONEAPI": "gpu.intel.com/i915"}  # the device plugins' resource names
+
+
+def gpu_resource(device: str) -> str:
+    if device not in K8S_GPU:
+        raise UsageError(f"--gpus-per-task with render.device={device}: Kubernetes has no GPU "
+                         f"resource for it (CUDA, OPTIX, HIP and ONEAPI do)")
+    return K8S_GPU[device]
+
+
+def plan_device(plan: dict) -> str:
+    """The render.device a plan's shards render on."""
+    from .plan import plan_config
+
+    return plan_config(plan).render.resolved().device
+
+
+def check_gpus(plan: dict, gpus_per_task: int, backend: str) -> str | None:
+    """Refuse --gpus-per-task that cannot work with the plan's device; a warning (or None)
+    for a GPU plan submitted without GPUs."""
+    device = plan_device(plan)
+    if gpus_per_task < 0:
+        raise UsageError(f"--gpus-per-task {gpus_per_task}: must be 0 (no GPU) or more")
+    if gpus_per_task and backend == "local":
+        raise UsageError("--gpus-per-task is for slurm and k8s; a local run gives each worker "
+                         "one GPU (scenegen build --gpus 0,1,...)")
+    if gpus_per_task and device == "CPU":
+        raise UsageError(f"--gpus-per-task {gpus_per_task}: the plan renders on the CPU "
+                         f"(render.device=CPU); plan it again with --set render.device=OPTIX "
+                         f"(or CUDA, HIP, ONEAPI) to render on GPUs")
+    if not gpus_per_task and device != "CPU" and backend != "local":
+        return (f"the plan renders on render.device={device} but no --gpus-per-task was "
+                f"given: the scheduler gives its tasks no GPU, and a task that finds none "
+                f"fails (add --gpus-per-task 1)")
+    return None
 
 
 def write_k8s(out: Path, job: dict) -> Path:

@@ -13,6 +13,7 @@ mode (`render.region = "crop_cameras"`) finds its crops before rendering each at
 
 from __future__ import annotations
 
+import logging
 import math
 import shutil
 import tempfile
@@ -30,6 +31,8 @@ from ..logs import quiet_c_output
 from ..stopping import blender_loading, deferred
 from . import convert
 from .exr import CLIP_END, read_exr, read_exr_normals
+
+log = logging.getLogger(__name__)
 
 PLAIN = "scenegen-ids-only"  # the material of ids_only() renders, kept between scenes
 # a sun's irradiance (W/m^2) per watt of a point light giving the same on a plane 1 m below
@@ -75,7 +78,7 @@ class BlenderRenderer:
         scene = bpy.context.scene
         scene.render.engine = "CYCLES"
         cy = scene.cycles
-        cy.device = _setup_device(bpy, preset.device)
+        cy.device = _setup_device(bpy, preset.device, run.gpus)
         cy.samples = preset.spp
         cy.use_adaptive_sampling = preset.adaptive_threshold > 0
         if preset.adaptive_threshold > 0:
@@ -86,6 +89,8 @@ class BlenderRenderer:
             cy.denoising_prefilter = preset.denoise_prefilter
             cy.denoising_input_passes = preset.denoise_passes
             cy.denoising_quality = preset.denoise_quality
+            # on the GPU when rendering on one (OIDN 2 runs on CUDA, HIP, oneAPI and Metal)
+            cy.denoising_use_gpu = preset.device != "CPU"
         cy.max_bounces = preset.max_bounces
         cy.diffuse_bounces = min(preset.max_bounces, 2)
         cy.glossy_bounces = min(preset.max_bounces, 4)
@@ -456,12 +461,14 @@ def available_devices(bpy=None) -> dict[str, list[str]]:
     return found
 
 
-def _setup_device(bpy, device: str) -> str:
-    """"CPU", or the named GPU backend with every device of it enabled; a backend that is
-    absent is an error that says what is present (never a silent fallback to the CPU)."""
+def _setup_device(bpy, device: str, gpus: tuple[int, ...] | None = None) -> str:
+    """"CPU", or "GPU" with exactly the devices `gpus` of the named backend enabled (None:
+    every one Cycles lists; render/devices.py). A backend that is absent, or an index it does
+    not list, is an error that says what is present (never a silent fallback to the CPU)."""
     if device == "CPU":
         return "CPU"
     from ..errors import device_missing
+    from .devices import enable
 
     found = available_devices(bpy)
     if device not in found:
@@ -469,8 +476,8 @@ def _setup_device(bpy, device: str) -> str:
     prefs = bpy.context.preferences.addons["cycles"].preferences
     prefs.compute_device_type = device
     prefs.get_devices()
-    for d in prefs.devices:
-        d.use = d.type == device
+    names = enable(prefs, device, gpus)
+    log.info("rendering on %s: %s", device, ", ".join(names))
     return "GPU"
 
 
