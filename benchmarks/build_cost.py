@@ -205,8 +205,15 @@ def main(argv=None) -> dict:
         results["reference"]["runs"].append(round(ref, 3))
         print(f"round {k + 1}/{args.runs}: reference workload {ref:.2f} s", flush=True)
         for preset, n, sets in specs:
-            r = measure(preset, n, root, sets, args.gpus, tag=f"-r{k}")
+            try:
+                r = measure(preset, n, root, sets, args.gpus, tag=f"-r{k}")
+            except RuntimeError as exc:  # one failed build (a full disk...) costs only itself
+                results.setdefault("failed", []).append(f"{preset} round {k + 1}: {exc}"[:2000])
+                print(f"  {preset:<9} failed: {str(exc).splitlines()[0]}", flush=True)
+                continue
             runs[preset].append(r)
+            if args.json is not None:  # what is measured so far, kept whatever happens next
+                report({**results, "builds_so_far": runs}, args.json)
             u = r["unit"]
             print(f"  {preset:<9} {r['scenes']} scenes, {r['views']} views, {r['crops']} crops in "
                   f"{r['wall_s']:.0f} s: {r['crops_per_core_hour']:,.0f} crops/{u}-h; "
@@ -216,6 +223,8 @@ def main(argv=None) -> dict:
     results["reference"].update(seconds=round(statistics.median(refs), 3), min_s=min(refs),
                                 max_s=max(refs))
     for preset, _, _ in specs:
+        if not runs[preset]:
+            continue
         r = combine(runs[preset], refs)
         r["date"], r["machine"] = today, results["machine"]
         r["command"] = results["command"]

@@ -16,7 +16,8 @@ taken round by round. `--procs P --threads T` runs P shards at once instead (thr
 processes).
 
 Reported per variant: wall seconds, crops per core-hour (samples / (wall x cores of this
-machine) x 3600: the cores a cluster bills), the shard's seconds per stage (from its status
+machine) x 3600: the cores a cluster bills; with a GPU render.device, per GPU-hour over the
+GPUs Cycles lists, `unit`), the shard's seconds per stage (from its status
 record: setup, physics, scene build, Cycles render calls, pass read-back, crop and label, shard
 write), `overhead_fraction` (everything but Cycles' render calls, over the shard's wall),
 peak RSS, render calls and the pixels they traced (`render_calls`), and `psnr_db`: the PSNR
@@ -137,9 +138,21 @@ def psnr(crops: dict, ref: dict) -> float | None:
     return float(10 * np.log10(255.0 ** 2 / max(mse, 1e-12)))
 
 
+def gpus(sets: list[str]) -> int | None:
+    """How many GPUs a variant's run-shard renders on (every one Cycles lists for its
+    render.device); None on the CPU."""
+    device = dict(x.split("=", 1) for x in sets).get("render.device", "CPU")
+    if device == "CPU":
+        return None
+    from scenegen.pipeline.local import check_device
+
+    return len(check_device(device)[device])
+
+
 def measure(name: str, sets: list[str], args, root: Path) -> dict:
     """One build of a variant in fresh processes (folders ROOT/NAME-K, K < --procs)."""
     outs = [root / f"{name}-{k}" for k in range(args.procs)]
+    units = gpus(sets)
     plan_s = [plan(o, args.scenes, args.cameras, sets) for o in outs][0]
     run = run_shards(outs, args.threads)
     recs = [json.loads((o / "status" / "shard-00000.json").read_text()) for o in outs]
@@ -154,7 +167,9 @@ def measure(name: str, sets: list[str], args, root: Path) -> dict:
         "cpu_s": round(run["cpu_s"], 2), "shard_s": round(shard_s, 2), "plan_s": round(plan_s, 2),
         "process_start_s": round(run["wall_s"] - max(r["seconds"] for r in recs), 2),
         "peak_rss_mib": round(run["peak_rss_mib"], 1),
-        "samples_per_core_hour": round(samples * 3600 / (run["wall_s"] * CORES), 1),
+        # per billed unit: the machine's cores, or on a GPU device the GPUs the shard used
+        "unit": "core" if units is None else "GPU",
+        "samples_per_core_hour": round(samples * 3600 / (run["wall_s"] * (units or CORES)), 1),
         "stage_seconds": {k: round(v, 2) for k, v in stages.items()},
         "render_calls": {k: sum(r.get("render_calls", {}).get(k, 0) for r in recs) / len(recs)
                          for k in ("calls", "pixels", "id_calls", "id_pixels", "id_s")},
@@ -257,7 +272,7 @@ def main(argv=None) -> dict:
             r = measure(f"{name}-r{k}", sets, args, root)
             runs[name].append(r)
             print(f"round {k + 1}/{args.repeats}  {name:<20} {r['samples']:>5} crops  "
-                  f"{r['wall_s']:>8.1f} s  {r['samples_per_core_hour']:>9.0f} crops/core-h  "
+                  f"{r['wall_s']:>8.1f} s  {r['samples_per_core_hour']:>9.0f} crops/{r['unit']}-h  "
                   f"overhead {r['overhead_fraction']:.3f}  RSS {r['peak_rss_mib']:.0f} MiB  "
                   f"stages {r['stage_seconds']}", flush=True)
     v = results["variants"]

@@ -44,7 +44,15 @@ def run_shard(args) -> int:
 
     index = args.index if args.index is not None else index_from_env()
     threads = args.threads if args.threads is not None else threads_from_env()
-    rec = run_planned_shard(args.out, index, run_options(args, threads))
+    run = run_options(args, threads)
+    if args.gpus is not None:  # refused on a CPU plan, as build refuses it
+        from .pipeline.plan import read_plan
+        from .pipeline.submit import plan_device
+        from .render.devices import worker_devices
+
+        if plan_device(read_plan(args.out)) == "CPU":
+            worker_devices("CPU", [], run.gpus, None)
+    rec = run_planned_shard(args.out, index, run)
     if rec["status"] == "complete":
         what = "already complete, skipped" if rec.get("skipped") else f"built in {rec['seconds']} s"
         print(f"shard {index}: {what}; {rec['rows']} samples, {rec.get('scenes_failed', 0)} "

@@ -6,7 +6,9 @@ segfault in OpenCASCADE or Cycles, the OOM killer), runs past its time limit, or
 memory limit costs only the job it was running, which comes back as a `Failure` with a one-line
 reason ("crashed (signal 11, SIGSEGV)", "timed out after 60 s", "ran out of memory (limit
 8192 MB)"); the worker is replaced and the other jobs go on. Used by catalog ingest (one job
-per file) and by the build's local pool (one job per shard).
+per file) and by the build's local pool (one job per shard). Workers may be given lanes, one
+environment each (a GPU node's build: one GPU per worker, SCENEGEN_GPUS): a worker that is
+replaced is replaced on its lane.
 """
 
 from __future__ import annotations

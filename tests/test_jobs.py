@@ -195,6 +195,8 @@ def test_gpu_tasks_ask_the_scheduler_for_their_own_gpus(tmp_path, planned):
     assert "no --gpus-per-task was given" in res.stderr and "gpus-per-task" not in res.stdout
     res = _cli("submit", planned, "--backend", "slurm", "--dry-run", "--gpus-per-task", 1)
     assert res.returncode == 2 and "the plan renders on the CPU" in res.stderr
+    res = _cli("run-shard", planned, "--index", 0, "--gpus", "0")
+    assert res.returncode == 2 and "render.device is CPU" in res.stderr
     res = _cli("submit", planned, "--backend", "k8s", "--image", "x")
     assert "nvidia.com/gpu" not in Path(res.stdout.split("shards: ")[1].split()[0]).read_text()
 

@@ -636,3 +636,26 @@ def test_wear_darkens_a_white_board_in_patches_and_grime_marks_only_the_part(tmp
     far = table & (np.abs(np.indices(table.shape) - np.array(table.shape)[:, None, None] // 2)
                    .max(0) > 30)  # away from the part (and its reflections)
     assert np.abs(lum(grimy) - lum(clean))[far].max() < 1e-3
+
+
+def test_a_pass_file_cut_short_by_a_full_disk_is_a_disk_error_not_a_scene_failure(tmp_path,
+                                                                                    monkeypatch):
+    """Blender reports nothing when a full disk cuts its pass EXR short: the file reads
+    with no channels. On a disk with under 256 MB free that is ENOSPC, which stops the build
+    (workers.DISK_ERRNOS) instead of failing every scene after it with a KeyError. (Filling
+    the real disk is not done here; its free space is what is replaced.)"""
+    import errno
+    import shutil
+    from collections import namedtuple
+
+    from scenegen.render import exr
+
+    path = tmp_path / "s0-000000-cam00.exr"
+    with pytest.raises(KeyError, match="no channel ending in"):  # a roomy disk: a bad file
+        exr._pick({}, path, "Combined.R")
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**12, 10**12 - 3 * 2**20, 3 * 2**20))
+    with pytest.raises(OSError) as err:
+        exr._pick({}, path, "Combined.R")
+    assert err.value.errno == errno.ENOSPC and "3 MB free" in str(err.value)
+    assert str(tmp_path) in str(err.value) and "TMPDIR" in str(err.value)

@@ -23,6 +23,7 @@ from ..scene.spec import SceneSpec
 from ..store import paths, schema
 from ..store.built_from import CatalogState
 from ..store.hashing import sha256_file
+from ..workers import DISK_ERRNOS
 
 log = logging.getLogger(__name__)
 
@@ -113,6 +114,8 @@ class _ShardWork:
                 self.frame_rows += [frame_row(spec, f, self.cfg.crops.depth_scale_mm)
                                     for f in done.frames]
         except Exception as exc:
+            if isinstance(exc, OSError) and exc.errno in DISK_ERRNOS:
+                raise  # not this scene's fault: every later one would fail alike
             log.exception("scene %s failed", spec["scene_id"])
             spec["status"], spec["reason"] = "failed", f"{type(exc).__name__}: {exc}"
         rows = done.rows if spec["status"] == "ok" else []

@@ -31,10 +31,29 @@ def _channels(path: str | Path) -> dict[str, np.ndarray]:
     return chans
 
 
+LOW_DISK_BYTES = 256 * 1024 * 1024  # a pass file short of channels on a disk this full: ENOSPC
+
+
 def _pick(chans: dict, path, *suffixes) -> np.ndarray:
     for k, v in chans.items():
         if any(k.endswith(s) for s in suffixes):
             return v
+    # Blender reports no error when it cannot finish writing a pass file (a full disk): the
+    # file is then short of channels, which is said as what it is, a disk error (the build
+    # stops on it, workers.DISK_ERRNOS), not as a scene's KeyError
+    import errno
+    import shutil
+
+    folder = Path(path).parent
+    try:
+        free = shutil.disk_usage(folder).free
+    except OSError:
+        free = None
+    if free is not None and free < LOW_DISK_BYTES:
+        raise OSError(errno.ENOSPC, f"No space left on device: Cycles could not finish the pass "
+                                    f"file {path} ({free // 2**20} MB free in {folder}); free "
+                                    f"space there, or point TMPDIR at a larger disk, and re-run",
+                      str(path))
     raise KeyError(f"{path}: no channel ending in {suffixes}; have {sorted(chans)}")
 
 
