@@ -8,7 +8,8 @@
 #SBATCH --output=@LOGS@/slurm-%A_%a.out
 @EXTRA_SBATCH@
 set -euo pipefail
-# Cycles renders with the task's CPUs, no more (several tasks share a node)
+# Cycles' threads are the task's CPUs, no more (several tasks share a node); with
+# submit --gpus-per-task it renders on the task's own GPUs (CUDA_VISIBLE_DEVICES)
 export SCENEGEN_THREADS="${SLURM_CPUS_PER_TASK:-@CPUS@}"
 export OMP_NUM_THREADS="$SCENEGEN_THREADS"
 # the task's shard comes from SLURM_ARRAY_TASK_ID; a shard already complete is skipped

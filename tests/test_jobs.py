@@ -192,7 +192,7 @@ def test_gpu_tasks_ask_the_scheduler_for_their_own_gpus(tmp_path, planned):
     assert {"key": "nvidia.com/gpu", "operator": "Exists",
             "effect": "NoSchedule"} in pod["tolerations"]
     res = _cli("submit", gpu, "--backend", "slurm", "--dry-run", check=0)
-    assert "no --gpus-per-task was given" in res.stderr and "gpus-per-task" not in res.stdout
+    assert "no --gpus-per-task was given" in res.stderr and "#SBATCH --gpus" not in res.stdout
     res = _cli("submit", planned, "--backend", "slurm", "--dry-run", "--gpus-per-task", 1)
     assert res.returncode == 2 and "the plan renders on the CPU" in res.stderr
     res = _cli("run-shard", planned, "--index", 0, "--gpus", "0")
