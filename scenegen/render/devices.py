@@ -49,13 +49,17 @@ def listing(device: str, names: list[str]) -> str:
     return ", ".join(f"{i}: {n}" for i, n in enumerate(names)) or f"no {device} device"
 
 
-def check_indices(device: str, names: list[str], gpus: tuple[int, ...]) -> None:
-    """Refuse an index Cycles does not list for this backend, naming what it lists."""
+def chosen(device: str, names: list[str], gpus: tuple[int, ...] | None) -> tuple[int, ...]:
+    """`gpus`, or every device Cycles lists for this backend when None; an index it does not
+    list is refused, naming what it lists."""
+    if gpus is None:
+        return tuple(range(len(names)))
     bad = [g for g in gpus if g >= len(names)]
     if bad:
         raise ConfigError(f"GPU {', '.join(map(str, bad))} of render.device={device}: Cycles "
                           f"lists {len(names)} {device} device(s) here ({listing(device, names)}); "
                           f"give --gpus with indices from that list")
+    return gpus
 
 
 def worker_devices(device: str, names: list[str], gpus: tuple[int, ...] | None,
@@ -68,8 +72,7 @@ def worker_devices(device: str, names: list[str], gpus: tuple[int, ...] | None,
                              f"render.device to the GPU backend (--set render.device=OPTIX, "
                              f"CUDA, HIP, METAL or ONEAPI)")
         return []
-    gpus = tuple(range(len(names))) if gpus is None else gpus
-    check_indices(device, names, gpus)
+    gpus = chosen(device, names, gpus)
     if not gpus:
         raise ConfigError(f"render.device={device}: Cycles lists no {device} device here")
     n = workers if workers is not None else len(gpus)
@@ -81,10 +84,9 @@ def enable(prefs, device: str, gpus: tuple[int, ...] | None) -> list[str]:
     (`prefs`: the cycles add-on's preferences, after get_devices) and nothing else, the CPU
     included (no hybrid rendering); the names enabled."""
     listed = [d for d in prefs.devices if d.type == device]
-    chosen = tuple(range(len(listed))) if gpus is None else gpus
-    check_indices(device, [d.name for d in listed], chosen)
+    gpus = chosen(device, [d.name for d in listed], gpus)
     for d in prefs.devices:
         d.use = False
-    for g in chosen:
+    for g in gpus:
         listed[g].use = True
-    return [listed[g].name for g in chosen]
+    return [listed[g].name for g in gpus]
