@@ -146,15 +146,14 @@ def submit(args) -> int:
 
     longest = max(s["scenes"][1] - s["scenes"][0] for s in plan["shards"])
     cfg = plan_config(plan)
-    if args.gpus_per_task:
-        warning = shard_over_limit(cfg, longest, args.gpus_per_task, args.time)
-    else:
-        warning = shard_over_limit(cfg, longest, args.cpus_per_task, args.time)
+    # a shard's time on what each task gets: its GPUs if it asks for them, else its CPUs
+    warning = shard_over_limit(cfg, longest, args.gpus_per_task or args.cpus_per_task, args.time)
     if warning:
         print(f"warning: {warning}", file=sys.stderr)
-    if cfg.render.resolved().device != "CPU" and no_estimate(cfg):
-        print(f"note: --time {args.time} is not checked against an estimate: "
-              f"{no_estimate(cfg)}", file=sys.stderr)
+    why = no_estimate(cfg) if cfg.render.resolved().device != "CPU" else None
+    if why:
+        print(f"note: --time {args.time} is not checked against an estimate: {why}",
+              file=sys.stderr)
     script = backends.slurm_script(out, indices, partition=args.partition,
                                  max_parallel=args.max_parallel, time_limit=args.time,
                                  cpus_per_task=args.cpus_per_task, scenegen=args.scenegen,

@@ -11,6 +11,7 @@ worker logs to OUT/logs/shard-NNNNN.log.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import os
 import time
@@ -132,6 +133,7 @@ def models_without_samples(out: Path, plan: dict) -> list[str]:
     return lines
 
 
+@functools.cache  # asked once a process: the build's check and its pool's lanes share it
 def check_device(device: str) -> dict[str, list[str]]:
     """Refuse a GPU device this machine's Cycles does not find, before any work; Cycles'
     devices by backend (the check runs in a fresh process: this one stays free of bpy)."""
@@ -259,7 +261,7 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: 
     results = run_isolated(pool_job, jobs, workers=workers, timeout_s=shard_timeout(cfg),
                            retries=1, describe=lambda k: _last_log_line(out, todo[k]),
                            max_tasks=1, on_progress=scene_done,
-                           worker_env=lanes[:workers] if lanes else None)
+                           worker_env=lanes)
     try:
         for k, res in results:
             i = todo[k]
