@@ -640,22 +640,35 @@ def test_wear_darkens_a_white_board_in_patches_and_grime_marks_only_the_part(tmp
 
 def test_a_pass_file_cut_short_by_a_full_disk_is_a_disk_error_not_a_scene_failure(tmp_path,
                                                                                     monkeypatch):
-    """Blender reports nothing when a full disk cuts its pass EXR short: the file reads
-    with no channels. On a disk with under 256 MB free that is ENOSPC, which stops the build
-    (workers.DISK_ERRNOS) instead of failing every scene after it with a KeyError. (Filling
-    the real disk is not done here; its free space is what is replaced.)"""
+    """Blender reports nothing when a full disk cuts its pass EXR short: the file then reads
+    with no channels, or OpenEXR cannot open it at all. On a disk with under 256 MB free
+    either is ENOSPC, which stops the build (workers.DISK_ERRNOS) instead of failing every
+    scene after it. (Filling the real disk is not done here; its free space is what is
+    replaced.) The files are a real EXR cut after its header, and one never written."""
     import errno
     import shutil
     from collections import namedtuple
+
+    import OpenEXR
 
     from scenegen.render import exr
 
     path = tmp_path / "s0-000000-cam00.exr"
     with pytest.raises(KeyError, match="no channel ending in"):  # a roomy disk: a bad file
         exr._pick({}, path, "Combined.R")
+    px = np.linspace(0, 1, 64 * 64, dtype=np.float32).reshape(64, 64)
+    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
+                 {"R": px, "G": px, "B": px}).write(str(path))
+    whole = path.read_bytes()
+    half, empty = tmp_path / "half.exr", tmp_path / "empty.exr"
+    half.write_bytes(whole[:len(whole) // 2])
+    empty.write_bytes(b"")
+    with pytest.raises(KeyError, match="no channel ending in"):  # a roomy disk: as it was
+        exr.read_exr(half)
     usage = namedtuple("usage", "total used free")
     monkeypatch.setattr(shutil, "disk_usage", lambda p: usage(10**12, 10**12 - 3 * 2**20, 3 * 2**20))
-    with pytest.raises(OSError) as err:
-        exr._pick({}, path, "Combined.R")
-    assert err.value.errno == errno.ENOSPC and "3 MB free" in str(err.value)
-    assert str(tmp_path) in str(err.value) and "TMPDIR" in str(err.value)
+    for cut in (half, empty):
+        with pytest.raises(OSError) as err:
+            exr.read_exr(cut)
+        assert err.value.errno == errno.ENOSPC and "3 MB free" in str(err.value)
+        assert str(tmp_path) in str(err.value) and "TMPDIR" in str(err.value)

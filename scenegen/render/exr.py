@@ -6,6 +6,7 @@ Blender writes one part per pass (`ViewLayer.Combined`, `ViewLayer.Depth`,
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -31,49 +32,61 @@ def _channels(path: str | Path) -> dict[str, np.ndarray]:
     return chans
 
 
-LOW_DISK_BYTES = 256 * 1024 * 1024  # a pass file short of channels on a disk this full: ENOSPC
+LOW_DISK_BYTES = 256 * 1024 * 1024  # a pass file Cycles could not finish on a disk this full
 
 
 def _pick(chans: dict, path, *suffixes) -> np.ndarray:
     for k, v in chans.items():
         if any(k.endswith(s) for s in suffixes):
             return v
-    # Blender reports no error when it cannot finish writing a pass file (a full disk): the
-    # file is then short of channels, which is said as what it is, a disk error (the build
-    # stops on it, workers.DISK_ERRNOS), not as a scene's KeyError
-    import errno
-    import shutil
+    raise KeyError(f"{path}: no channel ending in {suffixes}; have {sorted(chans)}")
 
-    folder = Path(path).parent
+
+@contextmanager
+def _written_whole(path):
+    """Reading a pass file inside: one that fails to read (OpenEXR cannot open it, or it is
+    short of channels) on a disk with under LOW_DISK_BYTES free is raised as what it is, a
+    full disk (ENOSPC: the build stops on it, workers.DISK_ERRNOS), not as a scene's error.
+    Blender reports nothing when it cannot finish writing the file."""
     try:
-        free = shutil.disk_usage(folder).free
-    except OSError:
-        free = None
-    if free is not None and free < LOW_DISK_BYTES:
+        yield
+    except (KeyError, RuntimeError) as exc:
+        import errno
+        import shutil
+
+        folder = Path(path).parent
+        try:
+            free = shutil.disk_usage(folder).free
+        except OSError:
+            raise exc from None
+        if free >= LOW_DISK_BYTES:
+            raise
         raise OSError(errno.ENOSPC, f"No space left on device: Cycles could not finish the pass "
                                     f"file {path} ({free // 2**20} MB free in {folder}); free "
                                     f"space there, or point TMPDIR at a larger disk, and re-run",
-                      str(path))
-    raise KeyError(f"{path}: no channel ending in {suffixes}; have {sorted(chans)}")
+                      str(path)) from exc
 
 
 def read_exr_normals(path: str | Path) -> np.ndarray:
     """(H, W, 3) world-space shading normals from the Normal pass."""
-    chans = _channels(path)
-    return np.stack([_pick(chans, path, f"Normal.{c}") for c in "XYZ"], axis=-1).astype(np.float32)
+    with _written_whole(path):
+        chans = _channels(path)
+        normal = np.stack([_pick(chans, path, f"Normal.{c}") for c in "XYZ"], axis=-1)
+    return normal.astype(np.float32)
 
 
 def read_exr(path: str | Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(rgb uint8 sRGB, depth float32 metres with 0 = no hit, instance ids int32, linear
     float32 RGB as Cycles rendered it, unclipped) from a pass EXR."""
-    chans = _channels(path)
+    with _written_whole(path):
+        chans = _channels(path)
 
-    def pick(*suffixes):
-        return _pick(chans, path, *suffixes)
+        def pick(*suffixes):
+            return _pick(chans, path, *suffixes)
 
-    rgb = np.stack([pick("Combined.R"), pick("Combined.G"), pick("Combined.B")], axis=-1)
-    depth = np.asarray(pick("Depth.Z", "Depth.V"), dtype=np.float32)
-    idx = np.asarray(pick("IndexOB.X", "Object Index.X", "IndexOB.V"), dtype=np.float32)
+        rgb = np.stack([pick("Combined.R"), pick("Combined.G"), pick("Combined.B")], axis=-1)
+        depth = np.asarray(pick("Depth.Z", "Depth.V"), dtype=np.float32)
+        idx = np.asarray(pick("IndexOB.X", "Object Index.X", "IndexOB.V"), dtype=np.float32)
     depth = np.where(np.isfinite(depth) & (depth < CLIP_END * 0.999), depth, 0.0)
     return (srgb(rgb), depth.astype(np.float32), np.rint(idx).astype(np.int32),
             np.asarray(rgb, dtype=np.float32))
