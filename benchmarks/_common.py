@@ -53,6 +53,24 @@ def repeated_crops(dataset: str | Path, rows: int):
     return pa.concat_tables([table] * -(-rows // table.num_rows)).slice(0, rows)
 
 
+def spread(values: list[float]) -> dict:
+    """Median and range of a figure over a benchmark's rounds."""
+    import statistics
+
+    return {"median": round(statistics.median(values), 3), "min": round(min(values), 3),
+            "max": round(max(values), 3), "runs": [round(v, 3) for v in values]}
+
+
+def gpus_of(device: str, chosen: str | None = None) -> list[str]:
+    """The names of the GPUs a build on `device` renders on: every one Cycles lists for it,
+    or `chosen` of them ("0,2", what `build --gpus` takes)."""
+    from scenegen.pipeline.local import check_device
+    from scenegen.render.devices import parse_gpus
+
+    names = check_device(device)[device]
+    return [names[g] for g in parse_gpus(chosen)] if chosen else names
+
+
 def report(results: dict, json_path: Path | None) -> dict:
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)

@@ -42,7 +42,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import parser, report
+from _common import gpus_of, parser, report, spread
 
 CORES = os.cpu_count() or 1
 SCENEGEN = [sys.executable, "-m", "scenegen"]
@@ -75,15 +75,6 @@ def run(argv: list[str]) -> dict:
     if os.waitstatus_to_exitcode(status) != 0:
         raise RuntimeError(f"{' '.join(argv[2:])} failed:\n{err[-3000:]}")
     return {"wall_s": wall, "cpu_s": ru.ru_utime + ru.ru_stime, "stdout": out}
-
-
-def gpus_of(device: str, chosen: str | None) -> list[str]:
-    """The names of the GPUs a build on `device` renders on (all Cycles lists, or --gpus)."""
-    from scenegen.pipeline.local import check_device
-    from scenegen.render.devices import parse_gpus
-
-    names = check_device(device)[device]
-    return [names[g] for g in parse_gpus(chosen)] if chosen else names
 
 
 def measure(preset: str, scenes: int, root: Path, sets: list[str], gpus: str | None = None,
@@ -161,8 +152,8 @@ def combine(runs: list[dict], references: list[float]) -> dict:
     for k in SPREAD:
         values = [r[k] for r in runs if r.get(k) is not None]
         if values:
-            entry[k] = round(statistics.median(values), 3)
-            entry["spread"][k] = {"min": min(values), "max": max(values), "runs": values}
+            entry["spread"][k] = spread(values)
+            entry[k] = entry["spread"][k]["median"]
     entry["runs"] = len(runs)
     entry["reference_s"] = round(statistics.median(references), 3)
     entry["out"] = [r["out"] for r in runs]

@@ -43,7 +43,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import parser, report
+from _common import gpus_of, parser, report, spread
 
 CORES = os.cpu_count() or 1
 SCENEGEN = [sys.executable, "-m", "scenegen"]
@@ -142,11 +142,7 @@ def gpus(sets: list[str]) -> int | None:
     """How many GPUs a variant's run-shard renders on (every one Cycles lists for its
     render.device); None on the CPU."""
     device = dict(x.split("=", 1) for x in sets).get("render.device", "CPU")
-    if device == "CPU":
-        return None
-    from scenegen.pipeline.local import check_device
-
-    return len(check_device(device)[device])
+    return None if device == "CPU" else len(gpus_of(device))
 
 
 def measure(name: str, sets: list[str], args, root: Path) -> dict:
@@ -212,14 +208,6 @@ def call_cost(root: Path, spp: int) -> dict:
                     "--spp", str(spp), "--catalog", str(root / "call-catalog"), "--json",
                     str(out)], capture_output=True, text=True, check=True)
     return json.loads(out.read_text())
-
-
-def spread(values: list[float]) -> dict:
-    """Median and range of a figure over the repeats."""
-    import statistics
-
-    return {"median": round(statistics.median(values), 3), "min": round(min(values), 3),
-            "max": round(max(values), 3), "runs": [round(v, 3) for v in values]}
 
 
 def ratios(variants: dict, against: str) -> dict:
