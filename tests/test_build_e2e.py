@@ -294,7 +294,8 @@ def test_the_pose_training_example_runs_or_says_torch_is_needed(built, tmp_path)
     from pathlib import Path
 
     _, out, *_ = built
-    mids = sorted({dataset.open(out).row(i)["model_id"] for i in range(len(dataset.open(out)))})
+    ds = dataset.open(out)
+    mids = sorted({ds.row(i)["model_id"] for i in range(len(ds))})
     split = tmp_path / "split.json"
     split.write_text(json.dumps({"train": mids[:-1], "test": mids[-1:]}))
     script = Path(__file__).resolve().parents[1] / "examples" / "train_pose.py"
