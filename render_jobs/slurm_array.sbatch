@@ -12,5 +12,7 @@ set -euo pipefail
 # submit --gpus-per-task it renders on the task's own GPUs (CUDA_VISIBLE_DEVICES)
 export SCENEGEN_THREADS="${SLURM_CPUS_PER_TASK:-@CPUS@}"
 export OMP_NUM_THREADS="$SCENEGEN_THREADS"
+# the plan this job was submitted for: a task finding OUT re-planned since builds nothing
+export SCENEGEN_PLAN_CONFIG=@CONFIG_HASH@
 # the task's shard comes from SLURM_ARRAY_TASK_ID; a shard already complete is skipped
 exec @SCENEGEN@ run-shard @OUT@

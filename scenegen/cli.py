@@ -75,6 +75,12 @@ def _dataset_flags(b: argparse.ArgumentParser) -> None:
                    help="rebuild an output folder made with another config")
 
 
+def _wait_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--wait", action="store_true",
+                   help="wait for another command writing the folder (default: refused at once, "
+                        "naming it)")
+
+
 def parser() -> argparse.ArgumentParser:
     """Every command; each sets `func` (its handler) and `needs` (the extra it needs)."""
     ap = argparse.ArgumentParser(prog="scenegen", description=__doc__.splitlines()[0])
@@ -106,10 +112,12 @@ def _dataset_commands(sub, parents: dict) -> None:
     b.add_argument("--keep-frames", action="store_true",
                    help="keep each frame's pass EXR under OUT/passes (debugging)")
     b.add_argument("--wait", action="store_true",
-                   help="wait for shards another process is building, then build what is left")
+                   help="wait for another command writing OUT, and for shards another process "
+                        "is building, then build what is left")
     pl = _command(sub, "plan", "ingest the catalog and write OUT/plan.json for a cluster run",
                   cli_jobs.plan, "build", (parents["dataset"],))
     pl.add_argument("--workers", type=int, help="ingest processes (default: one per core)")
+    _wait_flag(pl)
 
 
 def _cluster_commands(sub, parents: dict) -> None:
@@ -136,6 +144,7 @@ def _cluster_commands(sub, parents: dict) -> None:
                   cli_jobs.finalize, None, logp)
     fz.add_argument("out", type=Path)
     fz.add_argument("--no-qa", action="store_true", help="skip the QA report")
+    _wait_flag(fz)
     sm = _command(sub, "submit", "send a planned build's shards to SLURM, Kubernetes or a "
                                  "local pool", cli_jobs.submit, None, logp)
     sm.add_argument("out", type=Path)
@@ -160,6 +169,7 @@ def _cluster_commands(sub, parents: dict) -> None:
     sm.add_argument("--pvc", help="k8s: PersistentVolumeClaim holding OUT (mounted at OUT's path)")
     sm.add_argument("--memory", default="8Gi", help="k8s: memory per pod (default 8Gi)")
     sm.add_argument("--dry-run", action="store_true", help="write the script or manifest, submit nothing")
+    _wait_flag(sm)
 
 
 def _model_commands(sub, parents: dict) -> None:
@@ -171,6 +181,7 @@ def _model_commands(sub, parents: dict) -> None:
     ing.add_argument("dir", type=Path)
     ing.add_argument("--out", type=Path, required=True, help="catalog folder")
     ing.add_argument("--workers", type=int, help="processes (default: one per core)")
+    _wait_flag(ing)
     gen = _command(msub, "generate", "write a procedural hardware catalog with labels",
                    _generate, "build", (parents["log"],))
     gen.add_argument("--count", type=int, default=100, help="number of parts (default 100)")
@@ -211,6 +222,10 @@ def _other_commands(sub, parents: dict) -> None:
                          "holds and the toolkit reads) or PNG (lossless)")
     eb.add_argument("--force", action="store_true",
                     help="replace a DEST that holds another dataset's export")
+    eb.add_argument("--complete-only", action="store_true",
+                    help="export the shards that are complete and leave out the stale, "
+                         "corrupt and unfinished ones (the export record lists them)")
+    _wait_flag(eb)
     q = _command(sub, "qa", "dataset QA report: OUT/qa/report.html and qa.json", _qa, "qa", logp)
     q.add_argument("out", type=Path, help="a dataset folder (scenegen build --out)")
     q.add_argument("--sample", type=int, default=300,
@@ -233,16 +248,18 @@ def main(argv: list[str] | None = None) -> int:
     read-only (2), SIGTERM / SIGINT (143 / 130, after a clean stop)."""
     from .extras import require
     from .logs import configure
-    from .stopping import Stopped, run_temp_dir, stop_on_signals
+    from .stopping import Stopped, deferred, run_temp_dir, stop_on_signals
 
-    args = parser().parse_args(argv)
-    configure(args.log_level)
     try:
-        with stop_on_signals():
+        with stop_on_signals():  # from the first step: a SIGINT at any moment is 130
+            args = parser().parse_args(argv)
+            configure(args.log_level)
             if args.needs:
                 require(args.needs, args.command)
             if args.needs != "build":
                 return args.func(args)
+            with deferred():  # trimesh's optional imports catch (and would swallow) anything
+                import trimesh  # noqa: F401  (raised on leaving `deferred`)
             with run_temp_dir():  # Blender's and the workers' temporaries, removed at the end
                 return args.func(args)
     except ScenegenError as exc:
@@ -292,16 +309,23 @@ def _decided_by(res: dict) -> str:
 def _export_bop(args) -> int:
     from .export.bop import export_bop, registration_lines
     from .pipeline.plan import read_plan
+    from .store import locks
 
     existed = args.dest.exists()
     check_writable(args.dest, "give another DEST")
     try:
-        counts = export_bop(args.dataset, args.dest, rgb_format=args.rgb, force=args.force)
+        counts = export_bop(args.dataset, args.dest, rgb_format=args.rgb, force=args.force,
+                            complete_only=args.complete_only, wait=args.wait)
     except BaseException:
-        if not existed and args.dest.is_dir() and not any(args.dest.iterdir()):
-            args.dest.rmdir()  # a refused export leaves no empty folder behind
+        left = list(args.dest.iterdir()) if args.dest.is_dir() else None
+        if not existed and left is not None and all(p.name in locks.LOCK_FILES for p in left):
+            for p in left:  # a refused export leaves no folder behind
+                p.unlink()
+            args.dest.rmdir()
         raise
     removed = f", {counts['removed']} removed (no longer in the dataset)" if counts["removed"] else ""
+    for line in counts.get("left_out", [])[:20]:
+        print(f"  left out (--complete-only): {line}", file=sys.stderr)
     print(f"BOP dataset: {args.dest} ({counts['scenes']} scenes written, {counts['skipped']} "
           f"already there{removed}; {counts['images']} images, {counts['gt']} object instances; "
           f"{counts['targets']} test targets)")
@@ -344,7 +368,7 @@ def _ingest(args) -> int:
     check_models(args.dir, "models folder")
     check_out(args.out)
     res = catalog.ingest(args.dir, args.out, cfg.catalog, labels=args.labels,
-                         workers=args.workers)
+                         workers=args.workers, wait=args.wait)
     print(res.summary())
     print(f"records: {args.out / 'models.parquet'}")
     if res.rejected:

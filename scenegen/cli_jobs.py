@@ -26,7 +26,7 @@ def plan(args) -> int:
     if cfg is None:
         return EXIT_OK
     plan = make_plan(cfg, args.out, args.models, args.labels, force=args.force,
-                     workers=args.workers)
+                     workers=args.workers, wait=args.wait)
     n = len(plan["shards"])
     print(f"planned: {plan['scenes_planned']} scenes in {n} shards of {plan['shard_size']}, "
           f"config {plan['config_hash']}, {plan['models']} models: {args.out / 'plan.json'}")
@@ -52,7 +52,15 @@ def run_shard(args) -> int:
 
         if plan_device(read_plan(args.out)) == "CPU":
             worker_devices("CPU", [], run.gpus, None)
-    rec = run_planned_shard(args.out, index, run)
+    import os
+
+    from .pipeline.records import PLAN_CONFIG_ENV
+
+    rec = run_planned_shard(args.out, index, run,
+                            expect_config=os.environ.get(PLAN_CONFIG_ENV, "").strip() or None)
+    if rec["status"] == "plan_changed":
+        print(f"shard {index}: {rec['error']}", file=sys.stderr)
+        return EXIT_PARTIAL
     if rec["status"] == "complete":
         what = "already complete, skipped" if rec.get("skipped") else f"built in {rec['seconds']} s"
         print(f"shard {index}: {what}; {rec['rows']} samples, {rec.get('scenes_failed', 0)} "
@@ -83,7 +91,10 @@ def finalize(args) -> int:
     read_plan(args.out)  # a folder that is no planned build: one line, nothing created
     check_writable(args.out, "finalize records the verified manifest (and the QA report) in the "
                              "dataset: run it where the dataset is writable")
-    rep = verify(args.out, run_qa=not args.no_qa)
+    from .store import locks
+
+    with locks.hold(args.out, "scenegen finalize", wait=args.wait):
+        rep = verify(args.out, run_qa=not args.no_qa)
     if not rep.ok and rep.qa is None:
         print(f"{args.out}: not finalized, {len(rep.problems)} problem(s):", file=sys.stderr)
         for p in rep.problems[:50]:
@@ -104,12 +115,23 @@ def finalize(args) -> int:
 
 
 def submit(args) -> int:
+    """`scenegen submit`: the writer lock of OUT held while it writes job files (and, with
+    --backend local, for the whole pool)."""
+    from .store import locks
+
+    if args.backend == "local":
+        require("build", "submit --backend local")
+    if args.dry_run:  # writes nothing: no lock
+        return _submit(args)
+    with locks.hold(args.out, "scenegen submit", wait=args.wait):
+        return _submit(args)
+
+
+def _submit(args) -> int:
     from .pipeline import submit as backends
     from .pipeline.local import run_local
     from .pipeline.plan import read_plan
 
-    if args.backend == "local":
-        require("build", "submit --backend local")
     out = args.out
     plan = read_plan(out)
     indices = backends.select_shards(out, plan, args.retry_failed)
@@ -125,6 +147,10 @@ def submit(args) -> int:
     if warning:
         print(f"warning: {warning}", file=sys.stderr)
     if args.backend == "local":
+        if args.dry_run:
+            print(f"local: would build {len(indices)} shard(s) ({backends.array_spec(indices, None)})"
+                  f" on {args.max_parallel or 'one worker per core'}; nothing was run (--dry-run)")
+            return EXIT_OK
         rep = run_local(out, plan, workers=args.max_parallel, indices=indices)
         print(f"local: {rep.shards_built} shards built, {rep.shards_failed} failed; "
               f"{rep.samples} samples; {rep.seconds:.1f} s; next: scenegen finalize {out}")

@@ -53,6 +53,13 @@ class BuildError(ScenegenError, RuntimeError):
     """A build that cannot start; the message says why and what to do."""
 
 
+class PlanChangedError(ScenegenError):
+    """A run whose folder was re-planned under it (another config's plan.json): it stops
+    and says so (exit 1), never reporting another config's shards as its own."""
+
+    exit_code = EXIT_PARTIAL
+
+
 def one_line(message: str, limit: int = 300) -> str:
     """The first line of an error message, at most `limit` characters (records, summaries)."""
     lines = str(message).strip().splitlines()

@@ -50,13 +50,25 @@ log = logging.getLogger(__name__)
 
 def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig | None = None,
            labels: Path | None = None, progress: bool = True,
-           workers: int | None = 1, cache_from: Path | None = None) -> IngestResult:
+           workers: int | None = 1, cache_from: Path | None = None,
+           wait: bool = False) -> IngestResult:
     """Ingest every file under models_dir into catalog_dir; never stops on a bad file.
 
     `workers` > 1 (None: one per core) ingests files in that many processes; records keep
     the folder's order either way. `cache_from`: another catalog folder whose cache and
     obj_ids.json are read (its meshes linked or copied in), never written: a dry run's.
+    The catalog folder's writer lock is held throughout (store/locks.py): a second writer
+    is refused naming this one, or waits for it with `wait`.
     """
+    from ..store import locks
+
+    if not Path(models_dir).is_dir():
+        raise ModelLoadError(Path(models_dir), "models folder does not exist")
+    with locks.hold(catalog_dir, "scenegen models ingest", wait=wait):
+        return _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from)
+
+
+def _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from) -> IngestResult:
     from ..store import parquet
 
     cfg = cfg or CatalogConfig()

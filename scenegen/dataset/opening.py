@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import DamagedFileError, StaleShardError
 from ..store import parquet, paths
-from ..store.built_from import CatalogState
+from ..store.built_from import CatalogState, stale_why
 from ..store.images import is_array
 from ..store.manifest import file_problem
 from ..store.schema import CROP_COLUMNS, IMAGE_COLUMNS, SCHEMA_VERSION
@@ -75,12 +75,8 @@ def _open_shard(path: Path, entry: dict, manifest: dict, catalog: CatalogState,
     if version == SCHEMA_VERSION and info["columns"] != _NAMES:
         raise DamagedFileError(f"{path}: its columns are not schema {SCHEMA_VERSION}'s (a "
                                f"damaged footer?); re-running the build rebuilds it")
-    built_with = {manifest.get("config_hash"), entry.get("file_config_hash")}
-    if meta.get("config_hash") not in built_with:
-        raise StaleShardError(f"{path}: built with config {meta.get('config_hash')}, the "
-                              f"dataset's is {manifest.get('config_hash')}; re-run the build "
-                              f"command, which rebuilds it")
-    why = catalog.stale_why(meta.get("catalog"))
+    why = stale_why(meta, manifest.get("config_hash"), catalog,
+                    also_hashes=[entry.get("file_config_hash")])
     if why is not None:
         raise StaleShardError(f"{path}: {why}; re-run the build command, which rebuilds it")
     if "rows" in entry and info["rows"] != entry["rows"]:

@@ -56,7 +56,7 @@ import numpy as np
 
 from ..errors import DamagedFileError, UsageError
 from ..store import paths
-from ..store.manifest import atomic_write_text, read_manifest
+from ..store.manifest import atomic_write_bytes, atomic_write_text, read_manifest
 
 log = logging.getLogger(__name__)
 
@@ -72,26 +72,39 @@ def _json(path: Path, doc) -> None:
 RECORD = "scenegen_export.json"  # in DEST: which dataset it holds and what each scene came from
 
 
-def frame_shards(dataset: Path) -> tuple[dict, list[dict]]:
-    """(manifest, the complete shards that kept whole frames, each checked against the
-    manifest: a missing or changed frames or scenes file is one line naming it); UsageError
+def frame_shards(dataset: Path, complete_only: bool = False) -> tuple[dict, list[dict], list[str]]:
+    """(manifest, the status records of the complete shards that kept whole frames, one line
+    for each shard left out). Every planned shard is judged by the one completeness rule
+    (store/complete.py `judge`: config, catalog stamp, bytes), as `status` and the reader
+    judge it: a stale, corrupt or unfinished shard refuses the export in one line naming
+    it and the fix, unless `complete_only` (then it is left out, and listed). UsageError
     when no shard kept frames."""
-    from ..store.manifest import shard_files_problem
+    from ..store import complete
+    from ..store.complete import read_plan
 
     man = read_manifest(dataset)
     if man is None:
         raise UsageError(f"{dataset}: no manifest.json; is this a scenegen build output?")
-    done = [e for e in man["shards"] if e.get("status") == "complete"]
+    verdicts = complete.judge(dataset, read_plan(dataset, required=False) or man)
+    left_out = [v.line() for v in verdicts if v.state != "complete"]
+    if left_out and not complete_only:
+        wrong = [v for v in verdicts if v.state in ("stale", "corrupt")]
+        first = (wrong or [v for v in verdicts if v.state != "complete"])[0]
+        cls = DamagedFileError if wrong else UsageError
+        raise cls(f"{dataset}: {len(left_out)} of {len(verdicts)} shards are not complete "
+                  f"({first.line()}{'; ...' if len(left_out) > 1 else ''}); nothing exported: "
+                  f"re-run the build command (it rebuilds them), then export again; or export "
+                  f"what is complete with --complete-only (the export record lists what it "
+                  f"leaves out)")
+    done = [v.record for v in verdicts if v.state == "complete"]
     with_frames = [e for e in done if paths.FRAMES in e.get("files", {})]
     if not with_frames:
+        if not done and left_out:
+            raise UsageError(f"{dataset}: no shard is complete ({left_out[0]}); nothing to "
+                             f"export: re-run the build command, then export again")
         raise UsageError(f"{dataset}: built without whole frames (crops alone cannot make BOP "
                          f"images); build it with --set output.frames=true")
-    for e in with_frames:
-        problem = shard_files_problem(dataset, e)
-        if problem is not None:
-            raise DamagedFileError(f"{dataset}/{problem}: nothing exported from it; re-run the "
-                                   f"build command (it rebuilds the shard), then export again")
-    return man, with_frames
+    return man, with_frames, left_out
 
 
 def dataset_identity(dataset: Path, man: dict) -> str:
@@ -113,13 +126,14 @@ def _read_record(dest: Path, identity: str, dataset: Path, force: bool) -> dict:
     or files that are not an export at all, unless `force` (then DEST's export is removed)."""
     import shutil
 
+    from ..store import locks
     from ..store.manifest import read_json
 
     rec_path = dest / RECORD
     rec = None
     if rec_path.exists():
         rec = read_json(rec_path, "the export record", "delete DEST or export with --force")
-    elif dest.exists() and any(dest.iterdir()):
+    elif dest.exists() and any(p.name not in locks.LOCK_FILES for p in dest.iterdir()):
         if not force:
             raise UsageError(f"{dest}: holds files that are not a scenegen export; give an empty "
                              f"or new DEST, or --force to replace its BOP folders")
@@ -160,9 +174,7 @@ def export_models(dataset: Path, dest: Path, done: dict) -> dict:
         if not target.exists() or done.get(str(r.obj_id)) != fp:
             mesh = trimesh.load(dataset / r.mesh_path, process=False)
             mesh.apply_scale(1000.0)  # metres -> millimetres
-            tmp = target.with_name(f".{target.name}.tmp")
-            mesh.export(tmp, file_type="ply")
-            tmp.replace(target)
+            atomic_write_bytes(target, mesh.export(file_type="ply"))
         evaluated = dest / "models_eval" / target.name
         if not evaluated.exists() or done.get(str(r.obj_id)) != fp:
             _write_eval_model(target, evaluated, info[str(r.obj_id)]["diameter"])
@@ -187,31 +199,55 @@ def _write_eval_model(model: Path, target: Path, diameter_mm: float, edges: int 
     mesh = trimesh.load(model, process=False)
     v, f = trimesh.remesh.subdivide_to_size(np.asarray(mesh.vertices), np.asarray(mesh.faces),
                                             max_edge=diameter_mm / edges, max_iter=12)
-    tmp = target.with_name(f".{target.name}.tmp")
-    trimesh.Trimesh(v, f, process=False).export(tmp, file_type="ply")
-    tmp.replace(target)
+    atomic_write_bytes(target, trimesh.Trimesh(v, f, process=False).export(file_type="ply"))
 
 
 def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "jpg",
-               progress: bool = True, force: bool = False) -> dict:
+               progress: bool = True, force: bool = False, complete_only: bool = False,
+               wait: bool = False) -> dict:
     """Write DEST as a BOP dataset (see the module doc); returns counts for the summary.
 
     DEST/scenegen_export.json records the dataset's identity and, per scene, the sha256 of
     the shard files it was written from: a re-run skips a scene only when those are
     unchanged (a rebuilt shard's scenes are written again), removes scenes the dataset no
-    longer has, and refuses a DEST holding another dataset's export unless `force`."""
+    longer has, and refuses a DEST holding another dataset's export unless `force`.
+
+    Only complete shards are exported (`frame_shards`); `complete_only` leaves out the
+    others instead of refusing, and the record lists them ("left_out"). DEST's writer lock
+    is held throughout (a second export into it is refused naming this one, or waits with
+    `wait`); the record is written before anything else, and every file under a temporary
+    name of this process renamed into place, so a stopped export (any signal, a full disk)
+    resumes when run again."""
+    from ..store import locks
+
+    dataset, dest = Path(dataset), Path(dest)
+    if rgb_format not in ("png", "jpg"):
+        raise UsageError(f"--rgb {rgb_format}: png or jpg")
+    man, shards, left_out = frame_shards(dataset, complete_only)
+    identity = dataset_identity(dataset, man)
+    with locks.hold(dest, "scenegen export bop", wait=wait):
+        _sweep_temporaries(dest)
+        rec = _read_record(dest, identity, dataset, force)
+        return _export(dataset, dest, man, shards, left_out, identity, rec, rgb_format,
+                       progress)
+
+
+def _sweep_temporaries(dest: Path) -> None:
+    """Temporary files an export stopped by SIGKILL (or a power cut) left: under DEST's
+    writer lock no other export writes, so every one is garbage."""
+    for tmp in dest.rglob(".*.tmp*"):
+        if tmp.is_file():
+            tmp.unlink(missing_ok=True)
+
+
+def _export(dataset: Path, dest: Path, man: dict, shards: list[dict], left_out: list[str],
+            identity: str, rec: dict, rgb_format: str, progress: bool) -> dict:
     import shutil
 
     from tqdm import tqdm
 
     from ..store import parquet
 
-    dataset, dest = Path(dataset), Path(dest)
-    if rgb_format not in ("png", "jpg"):
-        raise UsageError(f"--rgb {rgb_format}: png or jpg")
-    man, shards = frame_shards(dataset)
-    identity = dataset_identity(dataset, man)
-    rec = _read_record(dest, identity, dataset, force)
     per_scene = _images_per_scene(man)
     layout = {"version": LAYOUT_VERSION, "images_per_scene": per_scene, "rgb": rgb_format}
     if rec.get("layout") != layout:  # another grouping or image format: none of it stays
@@ -220,11 +256,14 @@ def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "jpg",
     rec.update({"identity": identity, "dataset": str(dataset.resolve()),
                 "config_hash": man.get("config_hash"), "layout": layout})
     rec.pop("rgb", None)  # (layout 1 kept it here)
+    rec["left_out"] = left_out  # shards not complete, left out (--complete-only)
     models_done = rec.setdefault("models", {})
+    _json(dest / RECORD, rec)  # first: a stopped export is this dataset's, and resumes
     records = export_models(dataset, dest, models_done)
     writer = _SceneWriter(dataset, records, rgb_format, per_scene)
     folders = _Folders(dest / SPLIT, per_scene)
-    counts = {"scenes": 0, "skipped": 0, "images": 0, "gt": 0, "removed": 0}
+    counts = {"scenes": 0, "skipped": 0, "images": 0, "gt": 0, "removed": 0,
+              "left_out": left_out}
     present: set[str] = set()
     for e in tqdm(shards, desc="export bop", unit="shard", disable=not progress):
         index, files = e["index"], e["files"]
@@ -582,8 +621,11 @@ class _SceneWriter:
 
 
 def _png(path: Path, img: np.ndarray, params=()) -> None:
-    """An image file (PNG or JPEG by the name), or an error that names it."""
+    """An image file (PNG or JPEG by the name), written atomically (a full disk names it
+    and leaves nothing behind), or an error that names it."""
     import cv2
 
-    if not cv2.imwrite(str(path), img, list(params)):
-        raise OSError(f"{path}: could not be written")
+    ok, buf = cv2.imencode(path.suffix, img, list(params))
+    if not ok:
+        raise UsageError(f"{path}: OpenCV could not encode the image")
+    atomic_write_bytes(path, buf.tobytes())

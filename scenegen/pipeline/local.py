@@ -81,9 +81,19 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
         report.models_rejected = plan.get("models_rejected", [])
         report.seconds = time.perf_counter() - t0
         return report
+    from ..store import locks
+
+    # the writer lock from before the first write to the end: no other build, plan or
+    # --force lands between this plan and its workers' shard locks
+    with locks.hold(out, "scenegen build", wait=wait):
+        return _build(cfg, out, models_dir, labels_path, workers, force, run, wait, poll_s, t0)
+
+
+def _build(cfg: Config, out: Path, models_dir, labels_path, workers, force: bool,
+           run: RunOptions, wait: bool, poll_s: float, t0: float) -> BuildReport:
     plan = make_plan(cfg, out, Path(models_dir) if models_dir else None,
                      Path(labels_path) if labels_path else None, force=force,
-                     progress=progress, workers=workers)
+                     progress=run.progress_bars, workers=workers, command="scenegen build")
     report = run_local(out, plan, workers=workers, run=run)
     while wait and report.shards_busy:
         time.sleep(poll_s)
@@ -94,10 +104,25 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
         again.failures = report.failures + again.failures
         again.shards_skipped -= report.shards_built  # complete now because this build made them
         report = again
+    check_plan_unchanged(out, plan)
     report.models_rejected = plan.get("models_rejected", [])
     report.models_without_samples = models_without_samples(out, plan)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def check_plan_unchanged(out: Path, plan: dict) -> None:
+    """PlanChangedError (exit 1) when OUT's plan.json is no longer the plan this run made:
+    its shards are another config's, never reported as this run's."""
+    from ..errors import PlanChangedError
+    from .plan import read_plan
+
+    now = read_plan(out, required=False)
+    if now is None or now.get("config_hash") != plan["config_hash"]:
+        raise PlanChangedError(
+            f"{out}: its plan changed under this run (plan.json is now config "
+            f"{(now or {}).get('config_hash', '(none)')}, this run planned {plan['config_hash']}):"
+            f" nothing this run did is reported as built; see scenegen status {out}")
 
 
 def models_without_samples(out: Path, plan: dict) -> list[str]:
@@ -256,8 +281,8 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: 
                         failed=counters["failed"], refresh=False)
         bar.update(1)
 
-    jobs = [ShardJob(str(out), i, dataclasses.replace(run, on_scene=None, gpus=None))
-            for i in todo]
+    jobs = [ShardJob(str(out), i, dataclasses.replace(run, on_scene=None, gpus=None),
+                     config_hash=plan["config_hash"]) for i in todo]
     results = run_isolated(pool_job, jobs, workers=workers, timeout_s=shard_timeout(cfg),
                            retries=1, describe=lambda k: _last_log_line(out, todo[k]),
                            max_tasks=1, on_progress=scene_done,
@@ -289,6 +314,9 @@ def _count(report: BuildReport, i: int, res: dict) -> None:
     elif res["status"] == "busy":
         report.shards_busy += 1
         log.warning("%s", res["error"])
+    elif res["status"] == "plan_changed":  # check_plan_unchanged stops the run after the pool
+        report.shards_failed += 1
+        report.failures.append(f"shard {i}: {res['error']}")
     else:
         report.shards_failed += 1
         report.failures.append(f"shard {i}: {res.get('error')}")

@@ -18,6 +18,7 @@ from .. import __version__
 from ..config import HASH_VERSION, Config
 from ..errors import BuildError
 from ..store import schema
+from ..store.complete import read_plan  # noqa: F401  (its home is the store)
 
 if TYPE_CHECKING:
     from ..catalog import IngestResult
@@ -70,7 +71,8 @@ def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path |
 
 def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
               labels_path: Path | None = None, force: bool = False, progress: bool = True,
-              workers: int | None = None, dry_run_catalog: Path | None = None) -> dict:
+              workers: int | None = None, dry_run_catalog: Path | None = None,
+              command: str = "scenegen plan", wait: bool = False) -> dict:
     """`scenegen plan`: refuse a folder planned with another config (unless `force`), ingest
     the catalog once into OUT, and write OUT/plan.json and the initial OUT/manifest.json.
 
@@ -83,11 +85,31 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
 
     `dry_run_catalog`: a dry run. The catalog is ingested into that (temporary) folder, OUT's
     ingest cache read but nothing in OUT written or removed; the plan is returned, not
-    written."""
+    written.
+
+    OUT's writer lock (store/locks.py) is held throughout, and while the plan is replaced
+    the shards lock too: a second writer, or --force while shard tasks run, is refused in one
+    line naming the holder (`wait`: waits for the writer instead)."""
     out = Path(out)
     cfg.validate()
+    if dry_run_catalog is not None:  # writes nothing in OUT: no lock
+        return _make_plan(cfg, out, models_dir, labels_path, force, progress, workers,
+                          dry_run_catalog)
+    from ..store import locks
+
+    with locks.hold(out, command, wait=wait):
+        return _make_plan(cfg, out, models_dir, labels_path, force, progress, workers, None)
+
+
+def _make_plan(cfg: Config, out: Path, models_dir, labels_path, force: bool, progress: bool,
+               workers, dry_run_catalog) -> dict:
+    import contextlib
+
+    from ..store import locks
+
     old = _previous_plan(out, cfg, force)
     same_data = old is not None and _makes_same_data(old, cfg)
+    replacing = contextlib.nullcontext()
     if old is not None and not same_data:
         if not force:
             since, why = cfg.data_since()
@@ -99,9 +121,22 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
             raise BuildError(
                 f"{out}: planned with config {old.get('config_hash')}, this run's config is "
                 f"{cfg.hash()}; use another --out, or --force to rebuild it with the new config")
-        _refuse_if_held(out, "--force")
         if dry_run_catalog is None:
+            # no shard task may start or go on while the plan is replaced under it
+            replacing = locks.hold(out, "scenegen --force", name=locks.SHARDS,
+                                   busy=lambda _: _held_shards(out, "--force"))
+        else:
+            _refuse_if_held(out, "--force")
+    with replacing:
+        if old is not None and not same_data and dry_run_catalog is None:
+            _refuse_if_held(out, "--force")  # a shard lock of a process without the shards lock
             _clear_shards(out)
+        return _write_plan(cfg, out, models_dir, labels_path, progress, workers,
+                           dry_run_catalog, old, same_data)
+
+
+def _write_plan(cfg: Config, out: Path, models_dir, labels_path, progress: bool, workers,
+                dry_run_catalog, old: dict | None, same_data: bool) -> dict:
     from . import records
 
     # OUT's catalog as the shards built so far saw it, read before this plan ingests again
@@ -152,18 +187,32 @@ def _makes_same_data(old: dict, cfg: Config) -> bool:
         return False
 
 
-def _refuse_if_held(out: Path, what: str) -> None:
-    """BuildError naming the shards some process is building in OUT (their locks held)."""
+def _held_shards(out: Path, what: str) -> str:
+    """One line naming the shards other processes are building in OUT (their locks held),
+    or that shard tasks are starting (the shards lock held, no shard lock yet)."""
     from ..store import paths
     from . import records
 
     indices = (p.stem.removeprefix("shard-") for p in (out / paths.STATUS).glob("shard-*.lock"))
     held = sorted(int(i) for i in indices if i.isdigit() and records.is_locked(out, int(i)))
-    if held:
-        shown = ", ".join(map(str, held[:10])) + (" ..." if len(held) > 10 else "")
-        raise BuildError(f"{out}: {what} refused: {len(held)} shard(s) are being built by "
-                         f"another process now (shards {shown}); stop that build first, or "
-                         f"use another --out")
+    if not held:
+        return (f"{out}: {what} refused: shard tasks of its plan are running (starting, no "
+                f"shard locked yet); stop them first, or use another --out")
+    shown = ", ".join(map(str, held[:10])) + (" ..." if len(held) > 10 else "")
+    return (f"{out}: {what} refused: {len(held)} shard(s) are being built by another process "
+            f"now (shards {shown}); stop that build first, or use another --out")
+
+
+def _refuse_if_held(out: Path, what: str) -> None:
+    """BuildError naming the shards some process is building in OUT (the shards lock or a
+    shard's lock held by another process)."""
+    from ..store import locks, paths
+    from . import records
+
+    indices = (p.stem.removeprefix("shard-") for p in (out / paths.STATUS).glob("shard-*.lock"))
+    if (locks.is_held(out, locks.SHARDS)
+            or any(i.isdigit() and records.is_locked(out, int(i)) for i in indices)):
+        raise BuildError(_held_shards(out, what))
 
 
 def _clear_shards(out: Path) -> None:
@@ -234,33 +283,6 @@ def _previous_plan(out: Path, cfg: Config, force: bool) -> dict | None:
     return found[0] if found else None
 
 
-def read_plan(out: str | Path, required: bool = True) -> dict | None:
-    from ..errors import UsageError
-    from ..store import paths
-
-    p = Path(out) / paths.PLAN
-    if not p.exists():
-        if not required:
-            return None
-        raise UsageError(f"{out}: no plan.json; run `scenegen plan --out {out} ...` first "
-                         f"(or `scenegen build`, which plans and builds)")
-    from ..store.manifest import read_json
-
-    fix = ("re-run `scenegen plan` (or `scenegen build`) with the same options and --force to "
-           "write it again, or delete it")
-    doc = read_json(p, "the build plan", fix)
-    shards = doc.get("shards")
-    if not (isinstance(doc.get("config"), dict) and isinstance(doc.get("config_hash"), str)
-            and isinstance(doc.get("scenes_planned"), int) and isinstance(shards, list)
-            and all(isinstance(s, dict) and s.get("index") == k and isinstance(s.get("scenes"), list)
-                    and len(s["scenes"]) == 2 for k, s in enumerate(shards))):
-        from ..errors import DamagedFileError
-
-        raise DamagedFileError(f"{p}: the build plan is damaged (not a plan: config, "
-                               f"config_hash, scenes_planned and shards 0..N-1); {fix}")
-    return doc
-
-
 def plan_config(plan: dict) -> Config:
     return Config.from_dict(plan["config"], source="plan.json")
 
@@ -272,24 +294,25 @@ def manifest_from(out: str | Path, plan: dict, extra: dict | None = None,
     catalog)."""
     from . import records
 
-    expected = expected or records.Expected(out, plan)
     man = {k: v for k, v in plan.items() if k != "shards"}
-    man["shards"] = [manifest_entry(out, s, expected) for s in plan["shards"]]
+    man["shards"] = [_entry(v) for v in records.judge(out, plan, expected)]
     man.update(extra or {})
     return man
 
 
 def manifest_entry(out: str | Path, shard: dict, expected) -> dict:
-    """One shard's manifest entry (`shard`: its plan entry) from its record, lock and files."""
+    """One shard's manifest entry (`shard`: its plan entry) as `records.judge` finds it."""
     from . import records
 
-    i, rng = shard["index"], tuple(shard["scenes"])
-    rec = records.read_record(out, i)
-    state, why = records.shard_state_why(out, i, rng, expected, rec)
-    e = {"index": i, "scenes": list(rng), "status": state, "rows": 0}
-    if state == "complete":
-        e.update({k: rec[k] for k in ("rows", "files", "seconds", "scenes_failed",
-                                      "config_hash", "file_config_hash") if k in rec})
-    elif why:
-        e["reason"] = why
+    plan = {"shards": {shard["index"]: shard}}
+    return _entry(records.judge(out, plan, expected, indices=[shard["index"]])[0])
+
+
+def _entry(v) -> dict:
+    e = {"index": v.index, "scenes": list(v.scenes), "status": v.state, "rows": 0}
+    if v.state == "complete":
+        e.update({k: v.record[k] for k in ("rows", "files", "seconds", "scenes_failed",
+                                           "config_hash", "file_config_hash") if k in v.record})
+    elif v.why:
+        e["reason"] = v.why
     return e

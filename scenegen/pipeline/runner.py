@@ -81,14 +81,31 @@ def _clear_attempt(out: Path, index: int) -> None:
         paths.shard_path(out, kind, index).unlink(missing_ok=True)
 
 
-def run_planned_shard(out: str | Path, index: int, run: RunOptions | None = None) -> dict:
+def run_planned_shard(out: str | Path, index: int, run: RunOptions | None = None,
+                      expect_config: str | None = None) -> dict:
     """Build shard `index` of OUT's plan unless complete; returns its status record.
 
     The record's "status" is "complete" (built now, or "skipped": true when it already was),
-    "busy" (another process holds it; nothing done), or "failed" (with "error" and
-    "traceback"; the exception is not raised)."""
-    out, run = Path(out), run or RunOptions()
+    "busy" (another process holds it; nothing done), "plan_changed" (OUT's plan is not of
+    `expect_config`, the config hash the caller was started for; nothing done), or "failed"
+    (with "error" and "traceback"; the exception is not raised).
+
+    OUT's shards lock is held shared throughout (store/locks.py): a planner replacing the
+    plan (--force) is refused while this runs, and this waits while one does."""
+    from ..store import locks
+
+    out = Path(out)
+    with locks.hold(out, "scenegen run-shard", name=locks.SHARDS, shared=True, wait=True):
+        return _run_planned_shard(out, index, run or RunOptions(), expect_config)
+
+
+def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: str | None) -> dict:
     plan = read_plan(out)
+    if expect_config is not None and plan["config_hash"] != expect_config:
+        return {"index": index, "status": "plan_changed",
+                "error": f"{out}: its plan changed under this run (config {plan['config_hash']}, "
+                         f"this run was started for {expect_config}); nothing of shard {index} "
+                         f"was built"}
     n = len(plan["shards"])
     if not 0 <= index < n:
         raise UsageError(f"--index {index}: the plan of {out} has shards 0..{n - 1}")
@@ -152,6 +169,7 @@ class ShardJob:
     out: str
     index: int
     run: RunOptions = RunOptions()  # without on_scene: the worker sets its own
+    config_hash: str | None = None  # the plan's, as the build planned it (a changed plan: nothing built)
 
 
 def pool_job(job: ShardJob) -> dict:
@@ -165,4 +183,4 @@ def pool_job(job: ShardJob) -> dict:
     gpus = gpus_from_env()  # this worker's GPU (pipeline.local.gpu_lanes)
     if gpus is not None:
         run = dataclasses.replace(run, gpus=gpus)
-    return run_planned_shard(Path(job.out), job.index, run)
+    return run_planned_shard(Path(job.out), job.index, run, expect_config=job.config_hash)

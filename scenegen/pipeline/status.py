@@ -22,11 +22,8 @@ def status(out: str | Path) -> dict:
     plan = read_plan(out)
     by_state: dict[str, list[int]] = {s: [] for s in records.STATES}
     failed, samples, seconds, busy = [], 0, [], []
-    expected = records.Expected(out, plan)
-    for s in plan["shards"]:
-        i, rng = s["index"], tuple(s["scenes"])
-        rec = records.read_record(out, i)
-        state, why = records.shard_state_why(out, i, rng, expected, rec)
+    for v in records.judge(out, plan):
+        i, rec, state, why = v.index, v.record, v.state, v.why
         by_state[state].append(i)
         if state == "complete":
             samples += rec.get("rows", 0)

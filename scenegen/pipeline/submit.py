@@ -35,6 +35,7 @@ from ..errors import BuildError, UsageError
 from ..store import paths
 from . import records
 from .plan import read_plan
+from .records import PLAN_CONFIG_ENV
 
 
 def scenegen_command() -> str:
@@ -117,7 +118,8 @@ def slurm_script(out: Path, indices: list[int], *, partition: str | None = None,
               "CPUS": str(int(cpus_per_task)), "TIME": time_limit,
               "LOGS": shlex.quote(str((out / paths.LOGS).resolve())),
               "EXTRA_SBATCH": "\n".join(lines), "SCENEGEN": scenegen or scenegen_command(),
-              "OUT": shlex.quote(str(out.resolve()))}
+              "OUT": shlex.quote(str(out.resolve())),
+              "CONFIG_HASH": read_plan(out)["config_hash"]}
     for k, v in fields.items():
         text = text.replace(f"@{k}@", v)
     left = re.findall(r"@[A-Z_]+@", text)
@@ -163,7 +165,8 @@ def k8s_job(out: Path, indices: list[int], *, image: str, pvc: str | None = None
     name = name or f"scenegen-{plan['config_hash'][:8]}-{time.strftime('%Y%m%d%H%M%S')}"
     every = sorted(indices) == list(range(len(plan["shards"])))
     env = [{"name": "SCENEGEN_THREADS", "value": str(cpus_per_task)},
-           {"name": "OMP_NUM_THREADS", "value": str(cpus_per_task)}]
+           {"name": "OMP_NUM_THREADS", "value": str(cpus_per_task)},
+           {"name": PLAN_CONFIG_ENV, "value": plan["config_hash"]}]
     if not every:
         env.append({"name": "SCENEGEN_SHARD_LIST", "value": ",".join(map(str, sorted(indices)))})
     container = {

@@ -83,12 +83,14 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
         log.warning("%s; the camera figures compare against the default recipe", exc)
         cfg = Config()
     checks, info = qa_checks.run_checks(ds, sample_size=sample_size, seed=seed)
+    verdicts = _verdicts(out, ds.manifest)
+    checks.insert(0, _current_check(verdicts, ds))
     if ds.unreadable:
         checks.insert(0, qa_checks.Check("every shard file reads", False,
                                          f"{len(ds.unreadable)} unreadable", len(ds.unreadable),
                                          [str(p) for p in ds.unreadable]))
     cols = info["columns"]  # read once, by the checks
-    built = _built(out, ds.manifest)
+    built = _built(out, ds.manifest, verdicts)
     figures_json: dict = {}
     figs = {"Coverage": _coverage(cols, built, cfg, figures_json),
             "Quality": _quality(cols, built)}
@@ -105,7 +107,37 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
     return path, doc, doc["ok"]
 
 
-def _built(out: Path, man: dict) -> dict:
+def _verdicts(out: Path, man: dict) -> list:
+    """Every planned shard judged by the one completeness rule (store/complete.py), as
+    `status` and `finalize` judge it; a folder without plan.json (a copy of the dataset
+    alone) is judged against its manifest, with its shards' records where they are."""
+    from ..store import complete
+    from ..store.complete import read_plan
+
+    plan = read_plan(out, required=False) or man
+    return complete.judge(out, plan)
+
+
+def _current_check(verdicts: list, ds) -> qa_checks.Check:
+    """Fails on every shard built from another config or catalog than the dataset's now
+    (stale), or whose bytes differ from its record (corrupt), naming each: such a shard is
+    served by nothing and the checks below did not see it."""
+    bad = [v for v in verdicts if v.state in ("stale", "corrupt")]
+    served = {str(p) for p in ds.stale}
+    names = [v.line() for v in bad] + [f"{p}: stale (the reader refuses it)" for p in sorted(served)
+                                       if not any(f"shard-{v.index:05d}" in p for v in bad)]
+    n = len(verdicts)
+    if not names:
+        return qa_checks.Check("every built shard is current and intact", True,
+                               f"{n - len(bad)} of {n} shards: none stale or corrupt", n)
+    fix = "re-run the build command (it rebuilds them), or scenegen status for the list"
+    return qa_checks.Check("every built shard is current and intact", False,
+                           f"{len(names)} of {n} shards stale or corrupt, left out of every "
+                           f"figure: {'; '.join(names[:5])}{' ...' if len(names) > 5 else ''}; "
+                           f"{fix}", n, names[:qa_checks.MAX_IDS])
+
+
+def _built(out: Path, man: dict, verdicts: list | None = None) -> dict:
     """What was planned, built and failed: the scenes tables, failures, missing shards,
     the catalog's records and its rejected files."""
     from ..store import parquet, paths
@@ -121,11 +153,13 @@ def _built(out: Path, man: dict) -> dict:
     failures = [f"{s['scene_id']}: {s['reason']}" for s in scenes if s["status"] != "ok"]
     failures += [f"shard {e['index']}: {e.get('reason', e.get('status'))}" for e in man["shards"]
                  if e.get("status") == "failed"]
-    missing_shards = [e for e in man["shards"] if e.get("status") != "complete"]
-    n_missing = sum(e["scenes"][1] - e["scenes"][0] for e in missing_shards)
-    missing = (f"{len(missing_shards)} of {len(man['shards'])} shards not complete "
-               f"({', '.join(str(e['index']) for e in missing_shards[:30])}); {n_missing} of "
-               f"{man.get('scenes_planned')} scenes missing") if missing_shards else ""
+    verdicts = _verdicts(out, man) if verdicts is None else verdicts
+    missing_shards = [v for v in verdicts if v.state != "complete"]
+    n_missing = sum(v.scenes[1] - v.scenes[0] for v in missing_shards)
+    missing = (f"{len(missing_shards)} of {len(verdicts)} shards not complete "
+               f"({', '.join(f'{v.index} {v.state}' for v in missing_shards[:30])}); "
+               f"{n_missing} of {man.get('scenes_planned')} scenes missing"
+               ) if missing_shards else ""
     models = parquet.read(out / paths.MODELS)
     ok_scenes = [s for s in scenes if s["status"] == "ok"]
     return {"scenes": scenes, "ok_scenes": ok_scenes,

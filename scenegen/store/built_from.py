@@ -90,10 +90,17 @@ class CatalogState:
                 f"models its scenes use changed ({names}{more})")
 
 
-def stale_why(rec: dict, config_hash: str, catalog: CatalogState | None) -> str | None:
-    """Why a complete shard record is not what the plan makes now, or None: another config
-    hash, or a catalog entry its scenes use that changed."""
-    if rec.get("config_hash") != config_hash:
+def stale_why(rec: dict, config_hash: str, catalog: CatalogState | None,
+              also_hashes: Iterable[str | None] = ()) -> str | None:
+    """Why a complete shard is not what the plan makes now, or None: another config hash,
+    or a catalog entry its scenes use that changed. `rec`: what the shard says it was built
+    from (its status record, or its file's footer: both hold "config_hash" and "catalog");
+    `also_hashes`: other hashes of the same config (a migrated record's file_config_hash).
+
+    The one rule, with `manifest.file_problem` for the bytes: the status records
+    (store/complete.py `judge`: status, finalize, qa, export, resume, --retry-failed)
+    and the reader's footers (dataset/opening.py) are both judged by it."""
+    if rec.get("config_hash") not in {config_hash, *also_hashes} - {None}:
         return (f"built with config {rec.get('config_hash')}, the plan's is {config_hash} "
                 f"(the folder was re-planned with --force)")
     if catalog is None:
