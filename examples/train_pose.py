@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -104,6 +105,21 @@ def main(argv=None) -> int:
                                          "of model ids or source paths (instead of the seed)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
+    import math
+
+    for bad, why in ((args.steps < 1, f"--steps {args.steps}: at least 1"),
+                     (args.batch < 1, f"--batch {args.batch}: at least 1"),
+                     (args.workers < 0, f"--workers {args.workers}: 0 or more"),
+                     (not (math.isfinite(args.lr) and args.lr > 0),
+                      f"--lr {args.lr}: a finite rate above 0"),
+                     (not (Path(args.dataset) / "manifest.json").exists(),
+                      f"{args.dataset}: no manifest.json; is it a scenegen dataset? "
+                      f"(scenegen build --out {args.dataset})"),
+                     (args.split_file is not None and not Path(args.split_file).is_file(),
+                      f"--split-file {args.split_file}: no such file")):
+        if bad:
+            print(f"error: {why}", file=sys.stderr)
+            return 2
     if torch is None:
         print("examples/train_pose.py needs PyTorch, which scenegen does not install: "
               "pip install torch (a CPU build is enough to try it)", file=sys.stderr)
@@ -111,7 +127,13 @@ def main(argv=None) -> int:
     def crops(split):
         return Crops(args.dataset, split, args.views, args.split_seed, args.split_file)
 
-    train = crops("train")
+    from scenegen.errors import ScenegenError
+
+    try:
+        train = crops("train")
+    except ScenegenError as exc:  # a damaged dataset, a split file that names no model
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     test_split = next((s for s in ("test", "val") if len(crops(s))), None)
     if len(train) == 0 or test_split is None:
         print(f"{args.dataset}: needs samples of training and of held-out objects (train "

@@ -11,7 +11,8 @@ The stages, one package each, data flowing one way as plain values:
     posemath/   rotations, view spheres, symmetry groups, labels             (numpy, scipy)
     appearance/ the material library as data, below the sampler and the renderer
     bullet.py   the PyBullet client, below catalog/ (V-HACD) and scene/ (settling)
-    dataset.py  the trainer's reader
+    dataset/    the trainer's reader
+    learn/      the paper's pose network trained and scored on a dataset (PyTorch, optional)
 
 `LAYERS` is the import order, lowest floor first: a module imports only from its own package
 and from packages on lower floors (tests/test_layout.py checks every import, lazy ones too).
@@ -30,7 +31,7 @@ LAYERS = (
     ("crops",),
     ("render",),
     ("dataset",),
-    ("qa", "export"),
+    ("qa", "export", "learn"),
     ("pipeline",),
     ("cli_args",),
     ("cli_jobs",),

@@ -354,6 +354,8 @@ def _preview(args) -> int:
 def _models_preview(args) -> int:
     from .render.preview import families_sheet
 
+    if args.seed < 0:
+        raise UsageError(f"--seed {args.seed}: a seed is a whole number >= 0")
     check_writable(args.out.parent, "give a writable --out")
     path = families_sheet(args.out, size=args.size, spp=args.spp, seed=args.seed)
     print(f"families sheet: {path}")
@@ -367,8 +369,19 @@ def _ingest(args) -> int:
     check_workers(args)
     check_models(args.dir, "models folder")
     check_out(args.out)
-    res = catalog.ingest(args.dir, args.out, cfg.catalog, labels=args.labels,
-                         workers=args.workers, wait=args.wait)
+    from .store import locks, paths
+
+    with locks.hold(args.out, "scenegen models ingest", wait=args.wait):
+        res = catalog.ingest(args.dir, args.out, cfg.catalog, labels=args.labels,
+                             workers=args.workers)
+        if (args.out / paths.PLAN).exists():  # a dataset's catalog: its manifest says so
+            from .pipeline.plan import manifest_from, read_plan
+            from .store.manifest import write_manifest
+
+            write_manifest(args.out, manifest_from(args.out, read_plan(args.out)))
+            print(f"{args.out} is a dataset: the shards that drew a changed model are stale "
+                  f"now (scenegen status {args.out}); re-run its build command to rebuild them",
+                  file=sys.stderr)
     print(res.summary())
     print(f"records: {args.out / 'models.parquet'}")
     if res.rejected:
@@ -484,8 +497,9 @@ def _build(args) -> int:
         print("error: the build produced no samples: every object view was below "
               "crops.min_visib_fract / crops.min_px_visib, or every scene failed",
               file=sys.stderr)
-    print(f"dataset: {rep.out.resolve()}  (manifest.json, crops/, scenes/, models.parquet, "
-          f"views.parquet, depth_views/, logs/)")
+    if not args.dry_run:  # a dry run made no folder
+        print(f"dataset: {rep.out.resolve()}  (manifest.json, crops/, scenes/, models.parquet, "
+              f"views.parquet, depth_views/, logs/)")
     return EXIT_OK if rep.ok else EXIT_PARTIAL
 
 

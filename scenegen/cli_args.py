@@ -31,9 +31,12 @@ def run_options(args, threads: int | None = None) -> RunOptions:
 
     if threads is not None and threads < 0:
         raise UsageError(f"--threads {threads}: must be 0 (automatic) or more")
-    gpus = getattr(args, "gpus", None)
-    gpus = parse_gpus(gpus) if gpus is not None else gpus_from_env()
+    from .render.devices import GPUS_ENV
+
+    given = getattr(args, "gpus", None)
+    gpus = parse_gpus(given) if given is not None else gpus_from_env()
     return RunOptions(threads=threads or None, gpus=gpus,
+                      gpus_from="--gpus" if given is not None else f"{GPUS_ENV} (environment)",
                       passes_dir=(Path(args.out) / paths.PASSES
                                   if getattr(args, "keep_frames", False) else None))
 

@@ -45,13 +45,13 @@ def run_shard(args) -> int:
     index = args.index if args.index is not None else index_from_env()
     threads = args.threads if args.threads is not None else threads_from_env()
     run = run_options(args, threads)
-    if args.gpus is not None:  # refused on a CPU plan, as build refuses it
+    if run.gpus is not None:  # --gpus or SCENEGEN_GPUS: refused on a CPU plan, as by build
         from .pipeline.plan import read_plan
         from .pipeline.submit import plan_device
         from .render.devices import worker_devices
 
         if plan_device(read_plan(args.out)) == "CPU":
-            worker_devices("CPU", [], run.gpus, None)
+            worker_devices("CPU", [], run.gpus, None, run.gpus_from)
     import os
 
     from .pipeline.records import PLAN_CONFIG_ENV

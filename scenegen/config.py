@@ -606,7 +606,8 @@ class RunOptions:
     `progress_bars`: draw progress bars on the terminal. `on_scene`: called after each scene
     of a shard with {"samples": crop rows, "failed": 0 or 1} (what feeds the local pool's bar).
     `gpus`: the devices of render.device's GPU backend this process renders on, by Cycles'
-    index (render/devices.py); None: every one it lists.
+    index (render/devices.py); None: every one it lists. `gpus_from`: where they were given
+    (the flag or the environment variable an error names).
     """
 
     threads: int | None = None
@@ -614,6 +615,7 @@ class RunOptions:
     progress_bars: bool = True
     on_scene: Callable[[dict], None] | None = None
     gpus: tuple[int, ...] | None = None
+    gpus_from: str = "--gpus"
 
     def preset(self, preset: RenderPreset) -> RenderPreset:
         """`preset` with this run's threads (a copy; the config's preset is left alone)."""

@@ -153,3 +153,28 @@ def run_temp_dir():
             os.environ["TMPDIR"] = old
         tempfile.tempdir = None
         shutil.rmtree(d, ignore_errors=True)
+
+
+PAUSE_ENV = "SCENEGEN_PAUSE_AT"  # "NAME=SECONDS[,NAME=SECONDS]": tests of concurrent commands
+PAUSE_DIR_ENV = "SCENEGEN_PAUSE_DIR"  # where a paused process says so: a file NAME.PID
+
+
+def pause_point(name: str) -> None:
+    """A named moment of a command where a test of concurrent commands may hold it
+    (SCENEGEN_PAUSE_AT=planned=5 pauses 5 s at "planned"; SCENEGEN_PAUSE_DIR gets a file
+    planned.PID when it gets there). Nothing happens without the variable; a signal during
+    the pause stops the command as anywhere else."""
+    spec = os.environ.get(PAUSE_ENV)
+    if not spec:
+        return
+    import time
+
+    for item in spec.split(","):
+        key, _, seconds = item.partition("=")
+        if key.strip() != name:
+            continue
+        where = os.environ.get(PAUSE_DIR_ENV)
+        if where:
+            Path(where, f"{name}.{os.getpid()}").touch()
+        time.sleep(float(seconds or 0))
+        check()

@@ -1,5 +1,9 @@
 """The typed config: paper defaults, TOML round trip, overrides, hash."""
 
+import json
+import shutil
+from pathlib import Path
+
 import pytest
 
 from scenegen import cli
@@ -138,3 +142,84 @@ def test_out_that_is_a_file_and_models_without_cad_files_are_refused(tmp_path, c
     assert cli.main(["build", "--models", str(empty), "--out", str(tmp_path / "o")]) == 2
     assert "no CAD or mesh file" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["models", "generate", "--formats", ",", "--out", "{out}"], "--formats: no format given"),
+    (["models", "generate", "--seed", "-5", "--out", "{out}"], "--seed -5: a seed is a whole"),
+    (["models", "generate", "--count", "100000000", "--out", "{out}"], "at most 1,000,000 parts"),
+    (["models", "generate", "--count", "900000", "--out", "{out}"], "GB free"),
+    (["models", "preview", "--seed", "-1", "--out", "{out}/sheet.png"], "--seed -1: a seed"),
+])
+def test_bad_generator_arguments_are_one_line_and_nothing_written(argv, says, tmp_path, capsys,
+                                                                  monkeypatch):
+    import shutil
+
+    out = tmp_path / "never"
+    usage = shutil.disk_usage(tmp_path)
+    # a disk with 1 GB free: 900,000 parts (about 90 GB) do not fit
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: usage._replace(free=10**9))
+    assert cli.main([a.replace("{out}", str(out)) for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert not out.exists()
+
+
+def test_gpus_given_by_the_environment_are_refused_naming_it(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("SCENEGEN_GPUS", "0")
+    assert cli.main(["build", "--dry-run", "--scenes", "1", "--out", str(tmp_path / "o")]) == 2
+    line, = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith("error: SCENEGEN_GPUS (environment) 0: render.device is CPU"), line
+
+
+def test_a_symlink_loop_in_the_models_folder_is_a_rejected_file_not_a_traceback(tmp_path):
+    from scenegen import catalog
+
+    models = tmp_path / "m"
+    models.mkdir()
+    shutil.copy(catalog.DEMO_DIR / "hex_nut.ply", models / "nut.ply")
+    (models / "a.stl").symlink_to("b.stl")
+    (models / "b.stl").symlink_to("a.stl")
+    found = {rel: why for rel, _, why in catalog.discover(models)}
+    assert found["nut.ply"] is None
+    assert "symlink loop" in found["a.stl"] and "symlink loop" in found["b.stl"]
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["{ds}", "--batch", "0"], "--batch 0: at least 1"),
+    (["{ds}", "--steps", "0"], "--steps 0: at least 1"),
+    (["{ds}", "--steps", "-1"], "--steps -1: at least 1"),
+    (["{ds}", "--lr", "nan"], "--lr nan: a finite rate above 0"),
+    (["{tmp}/nothing"], "no manifest.json"),
+    (["{ds}", "--split-file", "{tmp}/none.json"], "--split-file"),
+])
+def test_the_pose_example_refuses_bad_arguments_in_one_line(argv, says, tmp_path):
+    import subprocess
+    import sys
+
+    ds = tmp_path / "ds"
+    ds.mkdir()
+    (ds / "manifest.json").write_text("{}")
+    script = Path(__file__).resolve().parents[1] / "examples" / "train_pose.py"
+    res = subprocess.run([sys.executable, str(script), *[a.format(ds=ds, tmp=tmp_path)
+                                                         for a in argv]],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    line, = res.stderr.strip().splitlines()
+    assert says in line, line
+
+
+def test_a_split_file_naming_no_model_of_the_dataset_says_so(tmp_path):
+    from scenegen.dataset.indexing import read_splits
+    from scenegen.errors import UsageError
+
+    models = {"nut-1": {"source_path": "nut.ply"}, "washer-2": {"source_path": "washer.ply"}}
+    f = tmp_path / "split.json"
+    f.write_text(json.dumps({"train": ["bolt.stl"], "test": ["gear.stl"]}))
+    with pytest.raises(UsageError, match="none of its 2 entries is a model id or source path"):
+        read_splits(f, models, 0)
+    f.write_text("[1, 2]")
+    with pytest.raises(UsageError, match="expected"):
+        read_splits(f, models, 0)
+    f.write_text(json.dumps({"train": ["nut.ply"], "test": ["washer-2", "gear.stl"]}))
+    assert read_splits(f, models, 0) == {"nut-1": "train", "washer-2": "test", "gear.stl": "test"}

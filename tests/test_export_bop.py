@@ -311,3 +311,122 @@ def test_the_export_is_exact_or_refuses(exported, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "frames/shard-00000.parquet is missing" in err[0], err
     assert not (tmp_path / "new").exists()
+
+
+# ---- who writes DEST, and what is complete: real processes, paused at named points --------
+
+def _scenegen(*args, env=None, **kw):
+    import subprocess
+    import sys
+
+    return subprocess.Popen([sys.executable, "-m", "scenegen", *map(str, args)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**__import__("os").environ, **(env or {})}, **kw)
+
+
+def _paused(tmp_path, point: str, seconds: float = 60) -> dict:
+    flags = tmp_path / "flags"
+    flags.mkdir(exist_ok=True)
+    return {"SCENEGEN_PAUSE_AT": f"{point}={seconds}", "SCENEGEN_PAUSE_DIR": str(flags)}
+
+
+def _wait_for_pause(proc, tmp_path, point: str, limit: float = 120) -> None:
+    import time
+
+    t0 = time.perf_counter()
+    while not list((tmp_path / "flags").glob(f"{point}.{proc.pid}")):
+        if proc.poll() is not None:
+            pytest.fail(f"it ended before {point}: {proc.communicate()}")
+        if time.perf_counter() - t0 > limit:
+            pytest.fail(f"never reached {point}")
+        time.sleep(0.05)
+
+
+def _files(dest: Path) -> dict[str, str]:
+    """Every file of an export with its sha256 (the lock files aside: their holder's pid;
+    the dataset entry names DEST's absolute path, so that path is taken out of it)."""
+    return {str(p.relative_to(dest)): hashlib.sha256(
+                p.read_bytes().replace(str(dest.resolve()).encode(), b"DEST")).hexdigest()
+            for p in sorted(dest.rglob("*")) if p.is_file() and not p.name.endswith(".lock")}
+
+
+def test_a_second_export_into_one_dest_is_refused_naming_the_first_or_waits(exported, tmp_path):
+    _, ds, reference, _ = exported
+    dest = tmp_path / "bop"
+    first = _scenegen("export", "bop", ds, dest, env=_paused(tmp_path, "export-record", 8))
+    _wait_for_pause(first, tmp_path, "export-record")
+    second = _scenegen("export", "bop", ds, dest)
+    out, err = second.communicate(timeout=120)
+    assert second.returncode == 2, out + err
+    line, = err.strip().splitlines()
+    assert f"pid {first.pid}" in line and "scenegen export bop" in line and "--wait" in line, line
+    waiting = _scenegen("export", "bop", ds, dest, "--wait")
+    out, err = waiting.communicate(timeout=300)  # goes on once the first has finished
+    assert waiting.returncode == 0 and "waiting for it" in err, out + err
+    assert first.wait(timeout=60) == 0, first.communicate()
+    assert _files(dest) == _files(reference)
+
+
+@pytest.mark.parametrize("point, sig", [("export-record", "SIGKILL"), ("export-scene", "SIGINT"),
+                                        ("export-scene", "SIGTERM")])
+def test_an_export_stopped_at_any_moment_resumes_to_the_same_files(exported, tmp_path, point, sig):
+    import signal
+
+    _, ds, reference, _ = exported
+    dest = tmp_path / "bop"
+    proc = _scenegen("export", "bop", ds, dest, env=_paused(tmp_path, point))
+    _wait_for_pause(proc, tmp_path, point)
+    proc.send_signal(getattr(signal, sig))
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == {"SIGKILL": -9, "SIGINT": 130, "SIGTERM": 143}[sig], out + err
+    if sig != "SIGKILL":
+        assert "re-run the same command to resume" in err and "Traceback" not in err, err
+    again = _scenegen("export", "bop", ds, dest)
+    out, err = again.communicate(timeout=300)
+    assert again.returncode == 0, out + err
+    assert _files(dest) == _files(reference)
+    assert not [p for p in dest.rglob(".*.tmp*")]
+
+
+def test_export_qa_and_reader_refuse_a_dataset_whose_catalog_changed(exported, tmp_path, capsys):
+    """`models ingest` into a built dataset with another scale policy: every shard is stale;
+    export refuses in one line naming the fix, qa fails naming them, the reader refuses."""
+    from scenegen.errors import StaleShardError
+
+    _, src, _, models = exported
+    ds = tmp_path / "ds"
+    shutil.copytree(src, ds)
+    assert cli.main(["models", "ingest", str(models), "--out", str(ds), "--set",
+                     "catalog.scale_policy=fit", "--workers", "1"]) == 0
+    capsys.readouterr()
+    assert cli.main(["export", "bop", str(ds), str(tmp_path / "bop")]) == 2
+    line, = capsys.readouterr().err.strip().splitlines()
+    assert "2 of 2 shards are not complete" in line and "stale" in line, line
+    assert "re-run the build command" in line and "--complete-only" in line, line
+    assert not (tmp_path / "bop").exists()
+    assert cli.main(["export", "bop", str(ds), str(tmp_path / "bop"), "--complete-only"]) == 2
+    assert "no shard is complete" in capsys.readouterr().err
+    assert cli.main(["qa", str(ds), "--sample", "5"]) == 1
+    out = capsys.readouterr().out
+    fail = next(ln for ln in out.splitlines() if "every built shard is current" in ln)
+    assert fail.strip().startswith("FAIL") and "2 of 2 shards stale" in fail, out
+    assert "shard 0 (scenes 0..0): stale" in fail and "re-run the build command" in fail, fail
+    with pytest.raises(StaleShardError, match="built from a catalog|another catalog"):
+        dataset.open(ds)
+
+
+def test_export_complete_only_leaves_out_what_is_not_complete_and_records_it(exported, tmp_path,
+                                                                            capsys):
+    from scenegen.store import paths
+
+    _, src, _, _ = exported
+    ds = tmp_path / "ds"
+    shutil.copytree(src, ds)
+    paths.shard_path(ds, paths.CROPS, 1).write_bytes(b"damaged")  # shard 1 corrupt
+    assert cli.main(["export", "bop", str(ds), str(tmp_path / "bop")]) == 2
+    line, = capsys.readouterr().err.strip().splitlines()
+    assert "shard 1 (scenes 1..1): corrupt: crops/shard-00001.parquet" in line, line
+    assert cli.main(["export", "bop", str(ds), str(tmp_path / "bop"), "--complete-only"]) == 0
+    assert "left out (--complete-only): shard 1" in capsys.readouterr().err
+    rec = json.loads((tmp_path / "bop" / "scenegen_export.json").read_text())
+    assert [s[:8] for s in rec["left_out"]] == ["shard 1 "] and list(rec["scenes"]) == ["000000"]

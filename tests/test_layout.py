@@ -20,6 +20,7 @@ IMPORT_RULES = {
     "pybullet": {"bullet.py"},
     "pyarrow": {"store/parquet.py"},
     "matplotlib": {"qa/plots.py"},
+    "torch": {"learn/network.py"},
 }
 
 

@@ -26,8 +26,8 @@ def dataset_dir(tiny_build):
 
 
 def corrupted(src, dst, edit):
-    """A copy of the dataset with shard 0's crops table edited, its manifest entry updated as
-    a buggy writer would have recorded it (size, checksum, rows)."""
+    """A copy of the dataset with shard 0's crops table edited, its manifest entry and status
+    record updated as a buggy writer would have recorded it (size, checksum, rows)."""
     shutil.copytree(src, dst)
     f = paths.shard_path(dst, paths.CROPS, 0)
     t = pq.read_table(f)
@@ -39,6 +39,11 @@ def corrupted(src, dst, edit):
     man["shards"][0]["files"]["crops"]["sha256"] = sha256_file(f)
     man["shards"][0]["rows"] = t.num_rows
     (dst / paths.MANIFEST).write_text(json.dumps(man))
+    rec = json.loads(paths.record_path(dst, 0).read_text())
+    rec["files"]["crops"] = man["shards"][0]["files"]["crops"]
+    rec["rows"] = t.num_rows
+    paths.record_path(dst, 0).write_text(json.dumps(rec))
+    paths.hashed_path(dst, 0).unlink(missing_ok=True)
     return dst
 
 
@@ -153,5 +158,7 @@ def test_partial_dataset_says_what_is_missing(dataset_dir, tmp_path):
     man = json.loads((d / paths.MANIFEST).read_text())
     man["shards"][1]["status"] = "partial"
     (d / paths.MANIFEST).write_text(json.dumps(man))
+    rec = json.loads(paths.record_path(d, 1).read_text())  # its worker died while it ran
+    paths.record_path(d, 1).write_text(json.dumps({**rec, "status": "running"}))
     _, doc, ok = run_qa(d)
     assert ok and "1 of 2 shards not complete" in doc["missing"]

@@ -8,8 +8,10 @@ import json
 import multiprocessing
 import os
 import shutil
+import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -448,3 +450,123 @@ def test_a_pickled_dataset_refuses_a_shard_replaced_after_it_was_opened(tiny_cop
     kind, what = q.get(timeout=120)
     p.join(60)
     assert kind == "refused" and "replaced since this dataset was opened" in what, what
+
+
+# ---- one writer at a time: real processes, paused at named points ------------------------
+
+def _popen(*args, env=None):
+    return subprocess.Popen([*SCENEGEN, *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env={**os.environ, **(env or {})})
+
+
+def _pause(tmp_path: Path, point: str, seconds: float) -> dict:
+    (tmp_path / "flags").mkdir(exist_ok=True)
+    return {"SCENEGEN_PAUSE_AT": f"{point}={seconds}", "SCENEGEN_PAUSE_DIR": str(tmp_path / "flags")}
+
+
+def _reached(proc, tmp_path: Path, point: str, limit: float = 180) -> None:
+    t0 = time.perf_counter()
+    while not list((tmp_path / "flags").glob(f"{point}.{proc.pid}")):
+        if proc.poll() is not None:
+            pytest.fail(f"ended before {point}: {proc.communicate()}")
+        assert time.perf_counter() - t0 < limit, f"never reached {point}"
+        time.sleep(0.05)
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_force_in_the_window_before_the_first_shard_lock_is_refused_naming_the_build(tiny_copy,
+                                                                                     tmp_path):
+    """Build A has planned and holds no shard lock yet; B (--seed 7 --force) and an ingest
+    into the folder are refused in one line naming A, and A builds its own data."""
+    cfg, out, models, labels, args = tiny_copy
+    for kind in paths.SHARD_KINDS:
+        paths.shard_path(out, kind, 1).unlink()  # A has a shard to build
+    a = _popen(*args, env=_pause(tmp_path, "planned", 6))
+    _reached(a, tmp_path, "planned")
+    for other in ([*args, "--seed", 7, "--force"],
+                  ["models", "ingest", models, "--out", out, "--labels", labels]):
+        res = _cli(*other)
+        assert res.returncode == 2, res.stdout + res.stderr
+        line, = res.stderr.strip().splitlines()
+        assert f"scenegen build (host {socket.gethostname()}, pid {a.pid}" in line, line
+        assert "is writing this folder now" in line and "--wait" in line, line
+    stdout, stderr = a.communicate(timeout=600)
+    assert a.returncode == 0, stdout + stderr
+    assert "1 shards built, 1 already complete" in stdout, stdout
+    assert read_plan(out)["config_hash"] == cfg.hash() and status(out)["finished"]
+    assert len(dataset.open(out)) > 0
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_a_build_whose_plan_changed_under_it_stops_with_exit_1_and_says_so(tiny_copy, tmp_path):
+    """Something that ignores the lock (an older scenegen, a hand edit) writes another
+    config's plan.json while build A's workers start: A builds nothing of it, exits 1."""
+    cfg, out, models, labels, args = tiny_copy
+    for kind in paths.SHARD_KINDS:
+        paths.shard_path(out, kind, 1).unlink()
+    a = _popen(*args, env=_pause(tmp_path, "planned", 3))
+    _reached(a, tmp_path, "planned")
+    plan = json.loads((out / paths.PLAN).read_text())
+    plan["config_hash"] = "feedfacefeedface"
+    (out / paths.PLAN).write_text(json.dumps(plan))
+    stdout, stderr = a.communicate(timeout=600)
+    assert a.returncode == 1, stdout + stderr
+    assert "its plan changed under this run" in stderr and "Traceback" not in stderr, stderr
+    assert "feedfacefeedface" in stderr and "1 shards built" not in stdout, stdout + stderr
+    assert not paths.shard_path(out, paths.CROPS, 1).exists()  # nothing of it was built
+
+
+@pytest.mark.blender
+def test_the_files_shards_share_are_verified_too_and_damage_names_them(tiny_copy):
+    """Bit flips in models.parquet, views.parquet and a depth-view file: DamagedFileError
+    naming the file (against the manifest's digests), never a KeyError or a column gone;
+    without digests (an older manifest) a lost column still names the file."""
+    _, out, *_ = tiny_copy
+    ds = dataset.open(out)
+    mid = next(iter(ds.models))
+    ref_views, ref_depth = ds.views(80), ds.depth_views(mid, 80)
+    man = json.loads((out / paths.MANIFEST).read_text())
+    assert {paths.MODELS, paths.VIEWS, f"{paths.DEPTH_VIEWS}/{mid}.parquet"} <= set(man["assets"])
+    files = {paths.MODELS: lambda: dataset.open(out),
+             paths.VIEWS: lambda: dataset.open(out).views(80),
+             f"{paths.DEPTH_VIEWS}/{mid}.parquet": lambda: dataset.open(out).depth_views(mid, 80)}
+    for rel, read in files.items():
+        f = out / rel
+        good = f.read_bytes()
+        n = len(good) * 8
+        for b in [*range(n - 2048 * 8, n, 97), *range(0, 2048 * 8, 97)]:
+            data = bytearray(good)
+            data[b // 8] ^= 1 << (b % 8)
+            f.write_bytes(bytes(data))
+            with pytest.raises(DamagedFileError, match=str(f)):
+                read()
+        f.write_bytes(good)
+    assert np.array_equal(dataset.open(out).views(80)["quat_m2c"], ref_views["quat_m2c"])
+    assert np.array_equal(dataset.open(out).depth_views(mid, 80), ref_depth)
+    # a manifest of an older scenegen records no digests: the columns are still checked
+    del man["assets"]
+    (out / paths.MANIFEST).write_text(json.dumps(man))
+    import pyarrow.parquet as pq
+
+    t = pq.read_table(out / paths.MODELS)
+    pq.write_table(t.drop(["n_hulls", "sym_note"]), out / paths.MODELS)
+    with pytest.raises(DamagedFileError, match="models.parquet: has no column n_hulls, sym_note"):
+        dataset.open(out)
+
+
+@pytest.mark.blender
+def test_a_plan_that_shrank_moves_the_shards_it_no_longer_has_out_of_crops(tiny_copy):
+    import pyarrow.dataset as pads
+
+    cfg, out, models, labels, args = tiny_copy
+    res = _cli(*args, "--scenes", 1)  # 2 scenes in shards of 1 -> 1 scene: shard 1 retired
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "moved to" in res.stderr and "retired" in res.stderr, res.stderr
+    assert not paths.shard_path(out, paths.CROPS, 1).exists()
+    assert (out / paths.RETIRED / paths.CROPS / "shard-00001.parquet").exists()
+    rows = pads.dataset(out / paths.CROPS, format="parquet").count_rows()
+    assert rows == len(dataset.open(out)) > 0
+    res = _cli(*args)  # grown again: shard 1 is built again, nothing is read from retired/
+    assert res.returncode == 0 and "1 shards built" in res.stdout, res.stdout + res.stderr

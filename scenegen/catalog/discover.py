@@ -30,8 +30,10 @@ def discover(root: Path) -> list[tuple[str, Path | None, str | None]]:
             full = Path(dirpath) / d
             if full.is_symlink():
                 rel = full.relative_to(root).as_posix()
-                target = full.resolve()
-                if not _inside(target, root):
+                target = _resolve(full)
+                if target is None:
+                    found.append((rel, None, "symlinked folder is a symlink loop"))
+                elif not _inside(target, root):
                     found.append((rel, None, "symlinked folder leads outside the models folder"))
                 dirnames.remove(d)
         for name in sorted(filenames):
@@ -41,7 +43,11 @@ def discover(root: Path) -> list[tuple[str, Path | None, str | None]]:
                     or Path(name).suffix.lower() in cad.COMPANION_EXTENSIONS):
                 continue
             if full.is_symlink():
-                target = full.resolve()
+                target = _resolve(full)
+                if target is None:
+                    found.append((rel, None, "symlink loop (it points at itself through other "
+                                             "links); remove it or point it at a file"))
+                    continue
                 if not _inside(target, root):
                     found.append((rel, None, "symlink leads outside the models folder; copy "
                                              "the file in instead"))
@@ -51,6 +57,14 @@ def discover(root: Path) -> list[tuple[str, Path | None, str | None]]:
                     continue
             found.append((rel, full, None))
     return found
+
+
+def _resolve(path: Path) -> Path | None:
+    """The real path of a symlink, or None for a loop (Path.resolve raises RuntimeError)."""
+    try:
+        return path.resolve()
+    except (RuntimeError, OSError):
+        return None
 
 
 def _inside(path: Path, root: Path) -> bool:

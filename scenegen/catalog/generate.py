@@ -496,6 +496,27 @@ def _distinct(i: int, seed: int, names: list[str], threads: bool, seen: set[str]
                      f"{', '.join(names)} have fewer distinct shapes than --count asks")
 
 
+MAX_COUNT = 1_000_000
+PART_BYTES = 100_000  # measured: 61 parts of every family as STL, 5.9 MB (96 kB a part)
+
+
+def _check_room(out: Path, count: int) -> None:
+    """ConfigError when the disk OUT is on has less free space than `count` parts need."""
+    import shutil
+
+    from ..errors import ConfigError
+
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    free = shutil.disk_usage(parent).free
+    need = count * PART_BYTES
+    if need > free:
+        raise ConfigError(f"--count {count}: needs about {need / 1e9:.1f} GB in {out} (about "
+                          f"{PART_BYTES // 1000} kB a part), and its disk has "
+                          f"{free / 1e9:.1f} GB free; free space, or ask for fewer parts")
+
+
 def generate(count: int, seed: int, out: str | Path, threads: bool = False,
              formats: tuple[str, ...] = ("stl",), random_orientation: bool = False,
              families: list[str] | None = None, progress: bool = True) -> Path:
@@ -521,8 +542,18 @@ def generate(count: int, seed: int, out: str | Path, threads: bool = False,
     bad = [f for f in formats if f not in FORMATS]
     if bad:
         raise ConfigError(f"--formats: unknown {', '.join(bad)}; choose from {', '.join(FORMATS)}")
+    if not formats:
+        raise ConfigError(f"--formats: no format given; choose from {', '.join(FORMATS)} "
+                          f"(comma-separated)")
+    if seed < 0:
+        raise ConfigError(f"--seed {seed}: a seed is a whole number >= 0")
     if count < 1:
         raise ConfigError(f"--count {count}: must be at least 1")
+    if count > MAX_COUNT:
+        raise ConfigError(f"--count {count}: at most {MAX_COUNT:,} parts a folder (about "
+                          f"{MAX_COUNT * PART_BYTES / 1e9:.0f} GB); generate several folders "
+                          f"with other --seed values")
+    _check_room(out, count)
     out.mkdir(parents=True, exist_ok=True)
     labels = {}
     seen: set[str] = set()

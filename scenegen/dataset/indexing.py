@@ -33,7 +33,19 @@ def build_index(model_ids: list[list[str]], split_of: dict[str, str], split: str
 def read_splits(split_file, models: dict, seed: int) -> dict[str, str]:
     """model id -> split: from a split file (model ids or source paths per split), or seeded."""
     if split_file is not None:
-        doc = json.loads(Path(split_file).read_text())
+        from ..errors import UsageError
+
+        try:
+            doc = json.loads(Path(split_file).read_text())
+        except OSError as exc:
+            raise UsageError(f"split file {split_file}: cannot be read ({exc.strerror})") from None
+        except ValueError as exc:
+            raise UsageError(f"split file {split_file}: not JSON ({exc})") from None
+        if not (isinstance(doc, dict) and doc.keys() & {"train", "val", "test"}
+                and all(isinstance(v, list) for v in doc.values())):
+            raise UsageError(f"split file {split_file}: expected "
+                             f'{{"train": [...], "val": [...], "test": [...]}} of model ids or '
+                             f"source paths")
         by_source = {r["source_path"]: mid for mid, r in models.items()}
         out = {}
         for name, ids in doc.items():
@@ -41,6 +53,12 @@ def read_splits(split_file, models: dict, seed: int) -> dict[str, str]:
                 continue
             for x in ids:
                 out[by_source.get(x, x)] = name
+        if not set(out) & set(models):
+            listed = [x for v in doc.values() for x in v]
+            raise UsageError(f"split file {split_file}: none of its {len(listed)} entries is a "
+                             f"model id or source path of this dataset (first: "
+                             f"{listed[0] if listed else 'none'}; the dataset's: "
+                             f"{sorted(by_source)[:3]})")
         return out
     return seeded_split(list(models), seed)
 

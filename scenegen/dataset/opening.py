@@ -36,9 +36,17 @@ def open_shards(root: Path, manifest: dict, models: dict, on_error: str = "raise
     catalog = CatalogState(models.values())
     out = OpenedShards()
     for e in sorted(manifest["shards"], key=lambda e: e["index"]):
+        path = paths.shard_path(root, paths.CROPS, e["index"])
+        if e.get("status") in ("stale", "corrupt"):  # judged so when the manifest was written
+            err = (StaleShardError if e["status"] == "stale" else DamagedFileError)(
+                f"{path}: {e['status']}: {e.get('reason', '')}; re-run the build command, which "
+                f"rebuilds it")
+            if on_error != "skip":
+                raise err
+            (out.stale if e["status"] == "stale" else out.unreadable).append(path)
+            continue
         if e.get("status") != "complete":
             continue
-        path = paths.shard_path(root, paths.CROPS, e["index"])
         want = e.get("files", {}).get(paths.CROPS, {})
         if verify:
             verify_file(path, want)

@@ -21,6 +21,37 @@ from ..store.schema import IMAGE_COLUMNS, LABEL_FIELDS
 from . import decoding, indexing
 from .opening import open_shards, validate_columns, validate_row, verify_file
 
+# the columns of the shared files the reader uses: a file without one of them is damaged
+MODEL_COLUMNS = ("model_id", "source_path", "status", "sym_orders", "sym_source", "obj_id",
+                 "mesh_path", "scale", "extents", "diameter", "n_hulls", "sym_note",
+                 "source_to_model", "sha256")
+VIEW_COLUMNS = ("n_views", "view_index", "quat_m2c", "direction")
+DEPTH_VIEW_NEEDS = ("n_views", "view_index", "depth", "depth_min_m", "depth_max_m")
+
+
+def read_checked(root: Path, rel: str, manifest: dict, needs: tuple[str, ...]) -> list[dict]:
+    """The rows of a file the shards share (models.parquet, views.parquet, a model's depth
+    views), once its bytes are those the manifest records and it has the columns `needs`:
+    DamagedFileError naming it otherwise, never a KeyError or a column silently gone."""
+    from ..errors import DamagedFileError
+    from ..store.manifest import verify_asset
+
+    verify_asset(root, rel, manifest)
+    path = root / rel
+    try:
+        table = parquet.read_table(path)
+    except FileNotFoundError:
+        raise DamagedFileError(f"{path}: missing; re-run the build command, which writes it "
+                               f"again") from None
+    except Exception as exc:  # a damaged footer or page: pyarrow's own error types
+        raise DamagedFileError(f"{path}: unreadable ({type(exc).__name__}: {str(exc)[:80]}); "
+                               f"re-run the build command, which writes it again") from None
+    lost = [c for c in needs if c not in table.column_names]
+    if lost:
+        raise DamagedFileError(f"{path}: has no column {', '.join(lost)} (a damaged footer?); "
+                               f"re-run the build command, which writes it again")
+    return table.to_pylist()
+
 
 class Dataset:
     def __init__(self, root: str | Path, split: str | None = None,
@@ -38,14 +69,21 @@ class Dataset:
             raise FileNotFoundError(f"{self.root}: no manifest.json; is this a scenegen build "
                                     f"output? (scenegen build --out {self.root})")
         self.manifest = manifest
-        self.models = {r["model_id"]: r for r in parquet.read(self.root / paths.MODELS)}
+        self.models = {r["model_id"]: r for r in read_checked(
+            self.root, paths.MODELS, manifest, MODEL_COLUMNS)}
         self.split_of = indexing.read_splits(split_file, self.models, split_seed)
         opened = open_shards(self.root, manifest, self.models, on_error, verify)
         self._shards, self._digests = opened.paths, opened.digests
         self.unreadable, self.stale = opened.unreadable, opened.stale
         self._index = indexing.build_index(opened.model_ids, self.split_of, split)
+        self._model_ids = opened.model_ids
         self._cache_size = cache_shards
         self._fresh_caches()
+
+    def model_ids(self) -> list[str]:
+        """The model id of every sample, in order (read when the dataset was opened: no
+        image is decoded)."""
+        return [self._model_ids[k][r] for k, r in self._index]
 
     @property
     def shard_paths(self) -> list[Path]:
@@ -221,11 +259,25 @@ class Dataset:
                 self._depth_views[key] = hit
         return hit
 
+    def views(self, n_views: int) -> dict:
+        """The view sphere of `n_views` (80 or 168) as views.parquet holds it, checked
+        against the manifest's digest: {"quat_m2c": (N, 4) (w, x, y, z), "direction": (N, 3)}
+        in view_index order."""
+        rows = [r for r in read_checked(self.root, paths.VIEWS, self.manifest, VIEW_COLUMNS)
+                if r["n_views"] == n_views]
+        if not rows:
+            raise KeyError(f"{self.root / paths.VIEWS}: no sphere of {n_views} views (80 or 168)")
+        rows.sort(key=lambda r: r["view_index"])
+        return {"quat_m2c": np.array([r["quat_m2c"] for r in rows]),
+                "direction": np.array([r["direction"] for r in rows])}
+
     def _read_depth_views(self, model_id: str, n_views: int) -> dict:
         path = paths.depth_view_path(self.root, model_id)
         if not path.exists():
             raise KeyError(f"{model_id}: no depth views in {path.parent}")
-        rows = [r for r in parquet.read(path) if r["n_views"] == n_views]
+        rel = f"{paths.DEPTH_VIEWS}/{path.name}"
+        rows = [r for r in read_checked(self.root, rel, self.manifest, DEPTH_VIEW_NEEDS)
+                if r["n_views"] == n_views]
         rows.sort(key=lambda r: r["view_index"])
         depth = np.stack([decode_unit_depth(r["depth"]) for r in rows])
         return {"depth": depth, "depth_min_m": np.array([r["depth_min_m"] for r in rows]),

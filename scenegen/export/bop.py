@@ -55,6 +55,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DamagedFileError, UsageError
+from ..stopping import pause_point
 from ..store import paths
 from ..store.manifest import atomic_write_bytes, atomic_write_text, read_manifest
 
@@ -259,6 +260,7 @@ def _export(dataset: Path, dest: Path, man: dict, shards: list[dict], left_out: 
     rec["left_out"] = left_out  # shards not complete, left out (--complete-only)
     models_done = rec.setdefault("models", {})
     _json(dest / RECORD, rec)  # first: a stopped export is this dataset's, and resumes
+    pause_point("export-record")  # tests: stopped or raced here
     records = export_models(dataset, dest, models_done)
     writer = _SceneWriter(dataset, records, rgb_format, per_scene)
     folders = _Folders(dest / SPLIT, per_scene)
@@ -284,6 +286,7 @@ def _export(dataset: Path, dest: Path, man: dict, shards: list[dict], left_out: 
             folder.drop(folder.ids_of(s_index))  # no file of an older export stays
             rec["scenes"].pop(key, None)
             images, gts = writer.write(folder, s_index, specs[s_index], frames)
+            pause_point("export-scene")  # tests: stopped between a scene's files and the JSON
             rec["scenes"][key] = source
             counts["scenes"] += 1
             counts["images"] += images

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..config import Config, RunOptions
-from ..stopping import Stopped
+from ..stopping import Stopped, pause_point
 from ..store import paths
 from ..store.manifest import write_manifest
 from ..workers import Failure, run_isolated
@@ -69,7 +69,7 @@ def build(cfg: Config, out: str | Path, models_dir: str | Path | None = None,
     # a device or GPU index Cycles does not find is refused before any work; a dry run
     # renders nothing, so a login node without the GPUs may plan a GPU build
     if not dry_run or device == "CPU":
-        gpu_lanes(device, run.gpus, workers)
+        gpu_lanes(device, run.gpus, workers, run.gpus_from)
     if dry_run:  # the catalog in a temporary folder: nothing in OUT is written or removed
         import tempfile
 
@@ -94,6 +94,7 @@ def _build(cfg: Config, out: Path, models_dir, labels_path, workers, force: bool
     plan = make_plan(cfg, out, Path(models_dir) if models_dir else None,
                      Path(labels_path) if labels_path else None, force=force,
                      progress=run.progress_bars, workers=workers, command="scenegen build")
+    pause_point("planned")  # tests: the window between this plan and its shards' locks
     report = run_local(out, plan, workers=workers, run=run)
     while wait and report.shards_busy:
         time.sleep(poll_s)
@@ -183,15 +184,15 @@ def check_device(device: str) -> dict[str, list[str]]:
     return found
 
 
-def gpu_lanes(device: str, gpus: tuple[int, ...] | None, workers: int | None
-              ) -> list[dict[str, str]] | None:
+def gpu_lanes(device: str, gpus: tuple[int, ...] | None, workers: int | None,
+              given_by: str = "--gpus") -> list[dict[str, str]] | None:
     """One environment per local worker on a GPU node, each naming exactly one GPU
     (render/devices.py: `gpus` dealt over `workers`, default one worker per GPU); None on
     the CPU (where `gpus` is refused)."""
     from ..render.devices import GPUS_ENV, worker_devices
 
     if device == "CPU":
-        worker_devices(device, [], gpus, workers)
+        worker_devices(device, [], gpus, workers, given_by)
         return None
     found = check_device(device)
     lanes = worker_devices(device, found[device], gpus, workers)
@@ -213,7 +214,8 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
     t0 = time.perf_counter()
     out = Path(out)
     expected = records.Expected(out, plan, catalog_dir)
-    manifest = manifest_from(out, plan, expected=expected)  # every shard's state, once
+    # every shard's state, once (a dry run's catalog is elsewhere: no digests of OUT's files)
+    manifest = manifest_from(out, plan, expected=expected, assets=not dry_run)
     if not dry_run:
         write_manifest(out, manifest)
     states = [e["status"] for e in manifest["shards"]]

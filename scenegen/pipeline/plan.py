@@ -168,6 +168,11 @@ def _write_plan(cfg: Config, out: Path, models_dir, labels_path, progress: bool,
 
     if old is not None and same_data:
         _migrate_records(out, plan, old.get("config_hash"), legacy)
+    retired = retire_unplanned(out, len(plan["shards"]))
+    if retired:
+        log.warning("%s: %d file(s) of shards this plan no longer has (--scenes shrank) moved "
+                    "to %s/ (nothing outside the plan stays where tools read shards)", out,
+                    retired, out / paths.RETIRED)
     atomic_write_text(out / paths.PLAN, json.dumps(plan, indent=1, sort_keys=True))
     write_manifest(out, manifest_from(out, plan))
     return plan
@@ -215,6 +220,28 @@ def _refuse_if_held(out: Path, what: str) -> None:
         raise BuildError(_held_shards(out, what))
 
 
+def retire_unplanned(out: Path, n_shards: int) -> int:
+    """Move every shard file, record and log of an index >= `n_shards` (a plan that shrank)
+    to OUT/retired/<kind>/, where neither the reader nor pyarrow.dataset, DuckDB or
+    `datasets` globbing crops/*.parquet see it; returns how many files moved. A later plan
+    that grows again rebuilds those shards (their records moved too)."""
+    import re
+
+    from ..store import paths
+
+    moved = 0
+    for kind in (*paths.SHARD_KINDS, *paths.OPTIONAL_KINDS, paths.STATUS, paths.LOGS):
+        for f in sorted((out / kind).glob("shard-*")):
+            m = re.match(r"shard-(\d+)\.", f.name)
+            if m is None or int(m.group(1)) < n_shards or f.suffix == ".lock":
+                continue  # (a lock file stays: a process may hold it)
+            dst = out / paths.RETIRED / kind / f.name
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            f.replace(dst)
+            moved += 1
+    return moved
+
+
 def _clear_shards(out: Path) -> None:
     """Every shard file of every kind, the records, locks and logs: what --force rebuilds."""
     import shutil
@@ -222,7 +249,7 @@ def _clear_shards(out: Path) -> None:
     from ..store import paths
 
     for kind in (*paths.SHARD_KINDS, *paths.OPTIONAL_KINDS, paths.PASSES, paths.STATUS,
-                 paths.LOGS):
+                 paths.LOGS, paths.RETIRED):
         shutil.rmtree(out / kind, ignore_errors=True)
     (out / paths.MANIFEST).unlink(missing_ok=True)
 
@@ -288,14 +315,17 @@ def plan_config(plan: dict) -> Config:
 
 
 def manifest_from(out: str | Path, plan: dict, extra: dict | None = None,
-                  expected=None) -> dict:
+                  expected=None, assets: bool = True) -> dict:
     """OUT/manifest.json as the plan and the shards' status records say it is now
     (`expected`: what complete shards must be built from; default the plan and OUT's
     catalog)."""
+    from ..store.manifest import asset_digests
     from . import records
 
     man = {k: v for k, v in plan.items() if k != "shards"}
     man["shards"] = [_entry(v) for v in records.judge(out, plan, expected)]
+    if assets:  # what the reader checks the shared files against
+        man["assets"] = asset_digests(out)
     man.update(extra or {})
     return man
 

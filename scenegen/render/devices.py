@@ -63,12 +63,13 @@ def chosen(device: str, names: list[str], gpus: tuple[int, ...] | None) -> tuple
 
 
 def worker_devices(device: str, names: list[str], gpus: tuple[int, ...] | None,
-                   workers: int | None) -> list[tuple[int, ...]]:
+                   workers: int | None, given_by: str = "--gpus") -> list[tuple[int, ...]]:
     """The devices of each local worker: one GPU each, `gpus` (default: every device Cycles
-    lists) dealt round-robin over `workers` (default: one per GPU)."""
+    lists) dealt round-robin over `workers` (default: one per GPU). `given_by`: where `gpus`
+    came from, as a refusal names it (--gpus, or SCENEGEN_GPUS)."""
     if device == "CPU":
         if gpus is not None:
-            raise UsageError(f"--gpus {','.join(map(str, gpus))}: render.device is CPU; set "
+            raise UsageError(f"{given_by} {','.join(map(str, gpus))}: render.device is CPU; set "
                              f"render.device to the GPU backend (--set render.device=OPTIX, "
                              f"CUDA, HIP, METAL or ONEAPI)")
         return []

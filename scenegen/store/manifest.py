@@ -142,3 +142,58 @@ def shard_files_problem(out: str | Path, entry: dict) -> str | None:
     if fresh != cache and problem is None:
         _write_hashed(out, index, fresh)
     return problem
+
+
+def asset_files(out: str | Path) -> list[str]:
+    """The files every shard of a folder shares, relative to it: the catalog
+    (models.parquet), the view spheres (views.parquet) and each model's depth views."""
+    out = Path(out)
+    names = [n for n in (paths.MODELS, paths.VIEWS) if (out / n).exists()]
+    return names + sorted(f"{paths.DEPTH_VIEWS}/{p.name}"
+                          for p in (out / paths.DEPTH_VIEWS).glob("*.parquet"))
+
+
+def asset_digests(out: str | Path) -> dict[str, dict]:
+    """{relative path: {"bytes", "sha256"}} of `asset_files`, for the manifest: what the
+    reader checks those files against. Hashed once per change of a file (a stat cache in
+    OUT/status/assets.hashed, as for the shards)."""
+    out = Path(out)
+    cache_path = out / paths.STATUS / "assets.hashed"
+    try:
+        cache = json.loads(cache_path.read_text())
+        cache = cache if isinstance(cache, dict) else {}
+    except (OSError, ValueError):
+        cache = {}
+    digests, fresh = {}, {}
+    for rel in asset_files(out):
+        p = out / rel
+        try:
+            st = p.stat()
+        except OSError:
+            continue
+        hit = cache.get(rel)
+        key = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino, st.st_dev]
+        sha = hit[5] if isinstance(hit, list) and len(hit) == 6 and hit[:5] == key else sha256_file(p)
+        digests[rel] = {"bytes": st.st_size, "sha256": sha}
+        fresh[rel] = [*key, sha]
+    if fresh != cache:
+        try:
+            cache_path.parent.mkdir(parents=True, exist_ok=True)
+            atomic_write_text(cache_path, json.dumps(fresh, sort_keys=True))
+        except OSError:  # a read-only dataset: hashed again next time
+            pass
+    return digests
+
+
+def verify_asset(out: str | Path, rel: str, manifest: dict) -> None:
+    """DamagedFileError naming OUT/rel when its bytes are not those the manifest records
+    (a manifest of an older scenegen records none: nothing to compare)."""
+    want = (manifest.get("assets") or {}).get(rel)
+    if want is None:
+        return
+    problem, _ = file_problem(Path(out) / rel, want)
+    if problem is not None:
+        raise DamagedFileError(
+            f"{Path(out) / rel}: {problem.split(' ', 1)[1]}; the manifest records its bytes "
+            f"(damaged, or changed by a command that did not record it): re-run the build "
+            f"command, which ingests the catalog again and records it")

@@ -12,6 +12,9 @@
     OUT/status/shard-NNNNN.json|.lock  per-shard status record and lock (pipeline.records)
     OUT/status/shard-NNNNN.hashed      when the shard's files were last hashed (manifest.py)
     OUT/jobs/                          scheduler scripts and manifests written by `submit`
+    OUT/retired/<kind>/                shard files, records and logs a re-plan with fewer
+                                       scenes no longer has (out of the way of plain tools)
+    OUT/.scenegen-*.lock               who writes the folder (store/locks.py)
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ PASSES = "passes"  # the pass EXRs `--keep-frames` keeps (debugging)
 PLAN = "plan.json"
 STATUS = "status"
 JOBS = "jobs"
+RETIRED = "retired"
 SHARD_KINDS = (CROPS, SCENES)  # every shard writes these
 OPTIONAL_KINDS = (FRAMES,)  # and these when the config asks; its record lists what it wrote
 
