@@ -570,3 +570,30 @@ def test_a_plan_that_shrank_moves_the_shards_it_no_longer_has_out_of_crops(tiny_
     assert rows == len(dataset.open(out)) > 0
     res = _cli(*args)  # grown again: shard 1 is built again, nothing is read from retired/
     assert res.returncode == 0 and "1 shards built" in res.stdout, res.stdout + res.stderr
+
+
+@pytest.mark.parametrize("after_s", [0.4, 0.9, 1.4])
+def test_a_sigint_at_any_moment_ends_the_command_with_130(tmp_path, after_s):
+    """Ctrl-C while trimesh imports (its optional imports catch everything), or later."""
+    import signal
+
+    proc = _popen("models", "ingest", catalog.DEMO_DIR, "--out", tmp_path / "cat", "--workers", 1)
+    time.sleep(after_s)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (stdout, stderr)
+    assert "stopped by SIGINT" in stderr and "Traceback" not in stderr, stderr
+
+
+def test_submit_local_dry_run_builds_nothing(tmp_path):
+    from scenegen.pipeline.plan import make_plan
+
+    cfg = Config()
+    cfg.dataset.scenes, cfg.dataset.shard_size = 2, 1
+    cfg.catalog.estimate_symmetry = False
+    out = tmp_path / "ds"
+    make_plan(cfg, out, progress=False, workers=1)
+    before = _tree(out)
+    res = _cli("submit", out, "--backend", "local", "--dry-run")
+    assert res.returncode == 0 and "would build 2 shard(s)" in res.stdout, res.stdout + res.stderr
+    assert _tree(out) == before and not (out / paths.CROPS).exists()
