@@ -300,7 +300,7 @@ def test_the_pose_training_example_runs_or_says_torch_is_needed(built, tmp_path)
     split.write_text(json.dumps({"train": mids[:-1], "test": mids[-1:]}))
     script = Path(__file__).resolve().parents[1] / "examples" / "train_pose.py"
     res = subprocess.run([sys.executable, str(script), str(out), "--steps", "2", "--batch", "4",
-                          "--workers", "1", "--split-file", str(split)], capture_output=True,
+                          "--split-file", str(split)], capture_output=True,
                          text=True, timeout=600)
     if importlib.util.find_spec("torch") is None:
         assert res.returncode == 2 and "needs PyTorch" in res.stderr
@@ -309,6 +309,7 @@ def test_the_pose_training_example_runs_or_says_torch_is_needed(built, tmp_path)
         lines = res.stdout.splitlines()
         assert any(line.split()[:1] == ["symmetry-aware"] and line.count("%") == 2 for line in lines)
         assert any(line.split()[:1] == ["naive"] and line.count("%") == 2 for line in lines)
+        assert any(line.split()[:1] == ["chance"] and line.count("%") == 2 for line in lines)
 
 
 def test_duckdb_and_hugging_face_read_the_shards(built):
