@@ -30,8 +30,12 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet -e '.[build]'
 	touch $@
 
+# torch for tests/test_learn.py and the recipe benchmark (never a scenegen dependency):
+# exactly 2.13.0, the CPU build that lies on these machines' disk (a newer or unpinned torch
+# pulls a CUDA build of several GB)
 $(VENV)/.installed-test: $(VENV)/.installed
 	$(PY) -m pip install --quiet -e '.[build,test]'
+	$(PY) -m pip install --quiet torch==2.13.0
 	touch $@
 
 $(READER_VENV)/.installed: pyproject.toml $(shell find scenegen -name '*.py')
