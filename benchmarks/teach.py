@@ -32,6 +32,52 @@ def _size(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file() and not p.is_symlink())
 
 
+def plot(doc: dict, path: Path) -> None:
+    """R@20 on the unseen families against the training parts, per look and margin, the
+    seeds' range as error bars (docs/teach.png)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    tests = [t for t in doc["tests"] if t.startswith("unseen-families")]
+    for ax, test in zip(axes, tests[:1] + [t for t in doc["tests"] if t.startswith("held-out")][:1]):
+        for look, colour in (("paper", "tab:blue"), ("varied", "tab:orange")):
+            for margin, style in (("symmetry-aware", "-o"), ("naive", "--s")):
+                pts = []
+                for row in doc["table"]:
+                    name = row["recipe"]
+                    if (row["test"] != test or row["margin"] != margin
+                            or not name.startswith(look + "-") or not name.split("-")[1].isdigit()
+                            or len(name.split("-")) != 2):
+                        continue
+                    s = row["all:R@20"]
+                    pts.append((doc["recipes"][name]["recipe"]["catalog"]["parts"], s))
+                if not pts:
+                    continue
+                pts.sort(key=lambda p: p[0])
+                x = [p[0] for p in pts]
+                y = [100 * p[1]["mean"] for p in pts]
+                err = [[100 * (p[1]["mean"] - p[1]["min"]) for p in pts],
+                       [100 * (p[1]["max"] - p[1]["mean"]) for p in pts]]
+                ax.errorbar(x, y, yerr=err, fmt=style, color=colour, capsize=3,
+                            label=f"{look}, {margin}")
+        ch = 100 * doc["tests"][test]["chance"]["all"]["R@20"]
+        ax.axhline(ch, color="grey", lw=1, ls=":", label=f"chance {ch:.1f}")
+        ax.set_xscale("log")
+        ax.set_xlabel("training parts (same crop budget)")
+        ax.set_title(f"test: {test}")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("R@20 (%), mean and range over seeds")
+    axes[0].legend(fontsize=8)
+    fig.suptitle(f"What the data teaches ({doc['date']}, {doc['machine']['cores']} cores, "
+                 f"{doc['machine']['device']})")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--root", type=Path, default=Path("/tmp/scenegen-teach"))
@@ -48,6 +94,7 @@ def main(argv=None) -> int:
     ap.add_argument("--crops", type=int, help="crop budget of every train recipe")
     ap.add_argument("--workers", type=int, help="build workers (default: one per core)")
     ap.add_argument("--json", type=Path, help="write the figures here too")
+    ap.add_argument("--plot", type=Path, help="write the R@20-against-parts figure here (PNG)")
     ap.add_argument("--clean", action="store_true", help="remove --root and stop")
     args = ap.parse_args(argv)
     if args.clean:
@@ -97,6 +144,8 @@ def main(argv=None) -> int:
     for line in bench.findings(doc):
         print(line)
     print(f"\nstages (s): {doc['stages_s']}; wall {doc['wall_s']} s")
+    if args.plot:
+        plot(doc, args.plot)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(doc, indent=1, default=float))

@@ -40,7 +40,7 @@ def plan(args) -> int:
 
 
 def run_shard(args) -> int:
-    from .pipeline.runner import index_from_env, run_planned_shard, threads_from_env
+    from .pipeline.runner import index_from_env, run_supervised, threads_from_env
 
     index = args.index if args.index is not None else index_from_env()
     threads = args.threads if args.threads is not None else threads_from_env()
@@ -56,8 +56,8 @@ def run_shard(args) -> int:
 
     from .pipeline.records import PLAN_CONFIG_ENV
 
-    rec = run_planned_shard(args.out, index, run,
-                            expect_config=os.environ.get(PLAN_CONFIG_ENV, "").strip() or None)
+    rec = run_supervised(args.out, index, run,
+                         expect_config=os.environ.get(PLAN_CONFIG_ENV, "").strip() or None)
     if rec["status"] == "plan_changed":
         print(f"shard {index}: {rec['error']}", file=sys.stderr)
         return EXIT_PARTIAL

@@ -170,6 +170,33 @@ def test_k8s_indexed_job_manifest(planned):
     env = {e["name"]: e["value"] for e in job["spec"]["template"]["spec"]["containers"][0]["env"]}
     assert job["spec"]["completions"] == 2 and env["SCENEGEN_SHARD_LIST"] == "1,4"
     assert yaml.safe_load(submit.to_yaml(job)) == job
+    # every pod has a deadline past the shard time limit run-shard enforces itself, and the
+    # plan's config hash, which a task checks the plan against
+    from scenegen.pipeline.plan import plan_config, read_plan, shard_timeout
+
+    plan = read_plan(planned)
+    assert job["spec"]["template"]["spec"]["activeDeadlineSeconds"] == \
+        int(shard_timeout(plan_config(plan))) + submit.K8S_GRACE_S
+    assert env["SCENEGEN_PLAN_CONFIG"] == plan["config_hash"]
+    script = submit.slurm_script(planned, [0, 1])
+    assert f"export SCENEGEN_PLAN_CONFIG={plan['config_hash']}" in script.splitlines()
+
+
+@pytest.mark.slow
+@pytest.mark.blender
+def test_run_shard_enforces_the_shard_time_limit_itself(tmp_path):
+    """A render that runs past dataset.shard_timeout_s (here 1 s: Blender alone takes longer
+    to load) fails its shard with a record that says so, and the task exits 1."""
+    out = _plan(tmp_path, scenes=1, extra=["dataset.shard_timeout_s=1"])
+    res = _cli("run-shard", out, "--index", 0, check=1)
+    rec = records.read_record(out, 0)
+    assert rec["status"] == "failed" and "timed out after 1 s" in rec["error"], rec
+    assert "dataset.shard_timeout_s" in rec["error"] and "timed out" in res.stderr
+    # a task whose plan was replaced since its job was submitted builds nothing
+    env = {**os.environ, "SCENEGEN_PLAN_CONFIG": "0123456789abcdef"}
+    res = subprocess.run([*SCENEGEN, "run-shard", str(out), "--index", "0"], capture_output=True,
+                         text=True, env=env, timeout=300)
+    assert res.returncode == 1 and "its plan changed under this run" in res.stderr, res.stderr
 
 
 @pytest.mark.slow  # a real plan (catalog ingest) and CLI subprocesses

@@ -24,7 +24,7 @@ from ..store import paths
 from ..store.manifest import write_manifest
 from ..workers import Failure, run_isolated
 from .cost import scenes_to_do
-from .plan import make_plan, manifest_entry, manifest_from, plan_config
+from .plan import make_plan, manifest_entry, manifest_from, plan_config, shard_timeout
 from .runner import ShardJob, pool_job
 
 log = logging.getLogger(__name__)
@@ -322,14 +322,6 @@ def _count(report: BuildReport, i: int, res: dict) -> None:
     else:
         report.shards_failed += 1
         report.failures.append(f"shard {i}: {res.get('error')}")
-
-
-def shard_timeout(cfg: Config) -> float:
-    """The per-shard wall-clock limit: the configured one, or 10 min + 30 s per frame."""
-    if cfg.dataset.shard_timeout_s > 0:
-        return cfg.dataset.shard_timeout_s
-    frames = cfg.dataset.shard_size * (cfg.cameras.n_oblique + cfg.cameras.n_overhead)
-    return 600.0 + 30.0 * frames
 
 
 def _last_log_line(out: Path, index: int) -> str:

@@ -310,6 +310,14 @@ def _previous_plan(out: Path, cfg: Config, force: bool) -> dict | None:
     return found[0] if found else None
 
 
+def shard_timeout(cfg: Config) -> float:
+    """The per-shard wall-clock limit: the configured one, or 10 min + 30 s per frame."""
+    if cfg.dataset.shard_timeout_s > 0:
+        return cfg.dataset.shard_timeout_s
+    frames = cfg.dataset.shard_size * (cfg.cameras.n_oblique + cfg.cameras.n_overhead)
+    return 600.0 + 30.0 * frames
+
+
 def plan_config(plan: dict) -> Config:
     return Config.from_dict(plan["config"], source="plan.json")
 

@@ -184,3 +184,50 @@ def pool_job(job: ShardJob) -> dict:
     if gpus is not None:
         run = dataclasses.replace(run, gpus=gpus)
     return run_planned_shard(Path(job.out), job.index, run, expect_config=job.config_hash)
+
+
+def run_supervised(out: str | Path, index: int, run: RunOptions | None = None,
+                   expect_config: str | None = None) -> dict:
+    """`scenegen run-shard`: the shard built in a supervised worker process with the plan's
+    shard time limit (`dataset.shard_timeout_s`, else 10 min + 30 s per frame), as a local
+    build's pool runs it. A render that hangs or a worker that crashes fails the shard with
+    a record that says so (a scheduler's task then exits 1 and its retry redoes it), never a
+    task that runs until someone deletes it."""
+    from ..workers import Failure, run_isolated
+    from .plan import shard_timeout
+
+    out, run = Path(out), run or RunOptions()
+    plan = read_plan(out)
+    n = len(plan["shards"])
+    if not 0 <= index < n:
+        raise UsageError(f"--index {index}: the plan of {out} has shards 0..{n - 1}")
+    if expect_config is not None and plan["config_hash"] != expect_config:
+        return _run_planned_shard(out, index, run, expect_config)  # says so, builds nothing
+    limit = shard_timeout(plan_config(plan))
+    job = ShardJob(str(out), index, dataclasses.replace(run, on_scene=None), expect_config)
+    results = run_isolated(pool_job, [job], workers=1, timeout_s=limit, retries=0, max_tasks=1)
+    try:
+        for _, res in results:
+            if not isinstance(res, Failure):
+                return res
+            rec = records.read_record(out, index) or {}
+            why = res.reason
+            if "time" in why and "limit" not in why:
+                why = f"{why} (the shard time limit, dataset.shard_timeout_s: {limit:.0f} s)"
+            rec = {**rec, "index": index, "scenes": list(plan["shards"][index]["scenes"]),
+                   "status": "failed", "ended": records.now(),
+                   "error": why,
+                   "log": str(paths.log_path(out, index).relative_to(out))}
+            records.write_record(out, index, rec)
+            return rec
+    except Stopped as stop:  # the worker is stopped with us: its record must not say running
+        rec = records.read_record(out, index)
+        if rec is not None and rec.get("status") == "running" and not records.is_locked(out, index):
+            records.write_record(out, index, {**rec, "status": "failed", "ended": records.now(),
+                                              "error": f"{stop.name}: stopped during the build; "
+                                                       f"re-running redoes it"})
+        stop.detail = f"shard {index} recorded as failed ({stop.name}); re-run to redo it"
+        raise
+    finally:
+        results.close()
+    raise RuntimeError("the supervised shard returned nothing")  # run_isolated yields once

@@ -176,7 +176,12 @@ def k8s_job(out: Path, indices: list[int], *, image: str, pvc: str | None = None
         "resources": {"requests": {"cpu": str(cpus_per_task), "memory": memory},
                       "limits": {"cpu": str(cpus_per_task), "memory": memory}},
     }
-    pod = {"restartPolicy": "Never", "containers": [container]}
+    from .plan import plan_config, shard_timeout
+
+    # a pod whose run-shard hangs past its own limit is ended by Kubernetes a little later
+    # (run-shard fails a shard at dataset.shard_timeout_s and records why)
+    pod = {"restartPolicy": "Never", "containers": [container],
+           "activeDeadlineSeconds": int(shard_timeout(plan_config(plan))) + K8S_GRACE_S}
     if gpus_per_task:
         resource = gpu_resource(plan_device(plan))
         container["resources"]["limits"][resource] = str(int(gpus_per_task))
@@ -195,6 +200,8 @@ def k8s_job(out: Path, indices: list[int], *, image: str, pvc: str | None = None
                  "template": {"metadata": {"labels": {"app": "scenegen"}}, "spec": pod}},
     }
 
+
+K8S_GRACE_S = 300  # past the shard limit, for the pod to start and run-shard to record a timeout
 
 K8S_GPU = {"CUDA": "nvidia.com/gpu", "OPTIX": "nvidia.com/gpu", "HIP": "amd.com/gpu",
            "ONEAPI": "gpu.intel.com/i915"}  # the device plugins' resource names
