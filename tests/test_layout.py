@@ -167,6 +167,9 @@ def test_wheel_carries_every_data_file_the_code_loads(tmp_path):
     modules = {p.relative_to(ROOT).as_posix() for p in PKG.rglob("*.py")
                if "__pycache__" not in p.parts}
     assert not modules - names, f"modules missing from the wheel: {sorted(modules - names)}"
+    for f in (ROOT / "render_jobs").iterdir():  # every scheduler template, whatever its extension
+        if f.is_file() and f.suffix != ".pyc":
+            assert f"scenegen/resources/render_jobs/{f.name}" in names, f.name
     demo = {n for n in names if n.startswith("scenegen/catalog/demo_models/") and n.endswith(".ply")}
     assert len(demo) == len(list((PKG / "catalog" / "demo_models").glob("*.ply"))) >= 10
     for package, files in resources.FILES.items():  # and the code finds them where they are
