@@ -491,9 +491,10 @@ def model_params(datasets_path, model_type=None):
 
 def split_params(datasets_path, split, split_type=None):
     """get_split_params for this dataset's one split, train_pbr (classic BOP format)."""
-    if (split, split_type) != ("train", "pbr"):
-        raise ValueError(f"{NAME} has one split, train with split type pbr, "
-                         f"not {split!r} / {split_type!r}")
+    if split != "train" or split_type not in ("pbr", None):
+        raise ValueError(f"{NAME} has one split, train with split type pbr (or none: the "
+                         f"toolkit's results files name it so), not {split!r} / {split_type!r}")
+    split_type = "pbr"
     base = join(datasets_path, NAME)
     sp = join(base, "train_pbr", "{scene_id:06d}")
     p = {"name": NAME, "split": split, "split_type": split_type, "base_path": base,
