@@ -156,6 +156,12 @@ def catalog_folder(root: Path, cat: Catalog) -> tuple[Path, Path | None]:
     return d, (labels if cat.labels == "exact" else None)
 
 
+# what a build's ingest leaves that another build of the same catalog (and [catalog], [labels]
+# settings) finds in its cache instead of ingesting again: records by content and settings,
+# meshes, collision shapes, depth views by mesh content, the obj_id registry
+INGESTED = ("cache", "models", "collision", "obj_ids.json")
+
+
 @dataclass
 class Built:
     recipe: Recipe
@@ -181,7 +187,19 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
     out = root / "builds" / key
     meta_path = out.parent / f"{key}.json"
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {"wall_s": 0.0}
-    scenes = meta.get("scenes") or max(2, -(-r.crops // 60))
+    shared = root / "ingest" / _digest({"catalog": r.catalog.key(), "sets": [
+        x for x in r.config_sets() if x.startswith(("catalog.", "labels."))]})
+    if not out.exists() and shared.exists():  # the same catalog ingested for another recipe
+        for name in INGESTED:
+            src = shared / name
+            if src.is_dir():
+                shutil.copytree(src, out / name)
+            elif src.exists():
+                out.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(src, out / name)
+    # measured at preview: about 110 crops a scene of generated parts (17 cameras, 3 to 8
+    # parts); a build short of its budget grows by what it lacks
+    scenes = meta.get("scenes") or max(2, -(-r.crops // 100))
     while True:
         n = _crops_in(out)
         if n >= r.crops:
@@ -203,6 +221,17 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
         meta.update({"scenes": scenes, "recipe": r.name, "cores": os.cpu_count()})
         meta_path.write_text(json.dumps(meta, indent=1))
     meta.setdefault("cores", os.cpu_count())
+    if not shared.exists():  # ingest cache files (by content and settings) for the next recipe
+        tmp = shared.with_name(shared.name + ".tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        for name in INGESTED:
+            src = out / name
+            if src.is_dir():
+                shutil.copytree(src, tmp / name)
+            elif src.exists():
+                tmp.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(src, tmp / name)
+        tmp.rename(shared)
     return Built(r, out, n, meta["wall_s"] * meta["cores"] / 3600.0, meta["wall_s"])
 
 
