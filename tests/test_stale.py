@@ -25,7 +25,7 @@ from scenegen.pipeline.plan import read_plan
 from scenegen.pipeline.runner import run_planned_shard
 from scenegen.pipeline.status import finalize, status
 from scenegen.stopping import reclaim_temp_dirs
-from scenegen.store import parquet, paths
+from scenegen.store import parquet, paths, schema
 from scenegen.store.built_from import CatalogState, model_fingerprint
 
 SCENEGEN = [sys.executable, "-m", "scenegen"]
@@ -597,3 +597,17 @@ def test_submit_local_dry_run_builds_nothing(tmp_path):
     res = _cli("submit", out, "--backend", "local", "--dry-run")
     assert res.returncode == 0 and "would build 2 shard(s)" in res.stdout, res.stdout + res.stderr
     assert _tree(out) == before and not (out / paths.CROPS).exists()
+
+
+@pytest.mark.blender
+def test_a_shard_of_another_schema_is_stale_and_a_resumed_build_rewrites_it(tiny_copy):
+    cfg, out, models, labels, args = tiny_copy
+    rec = records.read_record(out, 1)
+    assert rec["schema_version"] == schema.SCHEMA_VERSION
+    records.write_record(out, 1, {**rec, "schema_version": "2"})  # written by an older scenegen
+    st = status(out)
+    assert st["shards_by_state"]["stale"] == [1], st
+    assert "written in schema 2, this scenegen writes schema" in st["failed"][0]["error"]
+    res = _cli(*args)
+    assert res.returncode == 0 and "1 shards built (1 of them stale" in res.stdout, res.stdout
+    assert records.read_record(out, 1)["schema_version"] == schema.SCHEMA_VERSION

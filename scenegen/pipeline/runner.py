@@ -25,6 +25,7 @@ from ..logs import log_to_file
 from ..stopping import Stopped
 from ..store import paths
 from ..store.manifest import remember_hashes
+from ..store.schema import SCHEMA_VERSION
 from . import records
 from .plan import plan_config, read_plan
 from .shard import clean_sys_path, run_shard
@@ -122,7 +123,8 @@ def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: st
                 log.warning("shard %d was complete but %s: rebuilding it", index, why)
             attempt = int((rec or {}).get("attempt", 0)) + 1
             base = {"index": index, "scenes": list(rng), "attempt": attempt,
-                    "config_hash": plan["config_hash"], **records.who(),
+                    "config_hash": plan["config_hash"], "schema_version": SCHEMA_VERSION,
+                    **records.who(),
                     "started": records.now(), "log": str(paths.log_path(out, index).relative_to(out))}
             records.write_record(out, index, {**base, "status": "running"})
             t0 = time.perf_counter()

@@ -3,6 +3,8 @@ dataset asks `judge` (status, finalize, qa, export bop, a build's resume, run-sh
 `submit --retry-failed`), and the reader applies its two parts to the shards' footers.
 
 A shard is complete only
+- in the schema this scenegen writes (its record's schema_version, where it has one), so a
+  resumed build never mixes schema versions;
 - for the plan's config (its record's config hash) and the catalog as it is now (its
   record's catalog stamp: built_from.py), `built_from.stale_why`;
 - while the bytes of each of its files hash to the sha256 its record holds,
@@ -39,6 +41,12 @@ class Expected:
         self.catalog = catalog_state(Path(catalog_dir or out))
 
     def stale_why(self, rec: dict) -> str | None:
+        from .schema import SCHEMA_VERSION
+
+        written = rec.get("schema_version")  # records before the field: their schema is the plan's
+        if written is not None and str(written) != SCHEMA_VERSION:
+            return (f"written in schema {written}, this scenegen writes schema {SCHEMA_VERSION} "
+                    f"(a dataset never mixes them: re-running the build rewrites it)")
         return built_from.stale_why(rec, self.config_hash, self.catalog)
 
 
