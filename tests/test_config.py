@@ -223,3 +223,12 @@ def test_a_split_file_naming_no_model_of_the_dataset_says_so(tmp_path):
         read_splits(f, models, 0)
     f.write_text(json.dumps({"train": ["nut.ply"], "test": ["washer-2", "gear.stl"]}))
     assert read_splits(f, models, 0) == {"nut-1": "train", "washer-2": "test", "gear.stl": "test"}
+
+
+@pytest.mark.slow  # ingests the demo parts (into a temporary folder: a dry run writes nothing)
+def test_a_dry_run_names_no_dataset_folder_it_did_not_make(tmp_path, capsys):
+    out = tmp_path / "never"
+    assert cli.main(["build", "--dry-run", "--scenes", "1", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "planned (dry run)" in printed and "dataset:" not in printed, printed
+    assert not out.exists()
