@@ -90,7 +90,7 @@ def main(argv=None) -> int:
     ap.add_argument("--test", action="append", default=[], metavar="DATASET[:SPLIT_FILE]",
                     help="a scenegen dataset to score on too (its split file's test models)")
     ap.add_argument("--seeds", type=int, help="training seeds (default 3; --quick 2)")
-    ap.add_argument("--steps", type=int, default=400, help="training steps (default 400)")
+    ap.add_argument("--steps", type=int, help="training steps (default 400; --quick 300)")
     ap.add_argument("--crops", type=int, help="crop budget of every train recipe")
     ap.add_argument("--workers", type=int, help="build workers (default: one per core)")
     ap.add_argument("--json", type=Path, help="write the figures here too")
@@ -132,7 +132,8 @@ def main(argv=None) -> int:
         tests.append(bench.Recipe(f"user-{Path(ds).resolve().name}", dataset=ds,
                                   split_file=split or None, split="test" if split else None))
     seeds = args.seeds or (2 if args.quick else 3)
-    settings = bench.Settings(seeds=tuple(range(seeds)), steps=args.steps)
+    steps = args.steps or (300 if args.quick else 400)
+    settings = bench.Settings(seeds=tuple(range(seeds)), steps=steps)
     t0 = time.perf_counter()
     doc = bench.run(args.root, recipes, tests, settings, workers=args.workers,
                     progress=lambda m: print(m, flush=True))

@@ -96,7 +96,9 @@ def headline() -> tuple[list[Recipe], list[Recipe]]:
 
 
 def quick() -> tuple[list[Recipe], list[Recipe]]:
-    trained = [Recipe(f"{look}-100", Catalog(parts=100, seed=1), look=look, crops=800)
+    """The --quick subset (about 30 minutes on 2 cores): the two looks at 100 parts and 500
+    crops, tested on the paper look."""
+    trained = [Recipe(f"{look}-100", Catalog(parts=100, seed=1), look=look, crops=500)
                for look in ("paper", "varied")]
     return trained, _tests(("paper",), parts=24, crops=300)
 
