@@ -164,6 +164,10 @@ def catalog_folder(root: Path, cat: Catalog) -> tuple[Path, Path | None]:
 INGESTED = ("cache", "models", "collision", "obj_ids.json")
 
 
+# scenes a shard (the --quick run of 2026-12-19 was measured with it)
+SHARD_SIZE = 5
+
+
 @dataclass
 class Built:
     recipe: Recipe
@@ -185,7 +189,7 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
         return Built(r, Path(r.dataset), n, float("nan"), 0.0, r.split_file, r.split)
     models, labels = catalog_folder(root, r.catalog)
     key = _digest({"catalog": r.catalog.key(), "sets": r.config_sets(), "preset": r.preset,
-                   "seed": r.seed})
+                   "seed": r.seed, "shard_size": SHARD_SIZE})
     out = root / "builds" / key
     meta_path = out.parent / f"{key}.json"
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {"wall_s": 0.0}
@@ -210,7 +214,7 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
             scenes = int(scenes * max(1.25, 1.1 * r.crops / n)) + 1
         progress(f"  build {r.name}: {scenes} scenes ({n} crops so far, {r.crops} wanted)")
         argv = ["build", "--models", models, "--out", out, "--scenes", scenes, "--preset",
-                r.preset, "--seed", r.seed, "--shard-size", 5]
+                r.preset, "--seed", r.seed, "--shard-size", SHARD_SIZE]
         if labels is not None:
             argv += ["--labels", labels]
         if workers:
