@@ -205,13 +205,17 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
                 shutil.copy2(src, out / name)
     # measured at preview: about 110 crops a scene of generated parts (17 cameras, 3 to 8
     # parts); a build short of its budget grows by what it lacks
-    scenes = meta.get("scenes") or max(2, -(-r.crops // 100))
+    # in whole shards: growing then adds shards, and never rebuilds one for a longer range
+    def whole(x: float) -> int:
+        return max(1, -(-int(x) // SHARD_SIZE)) * SHARD_SIZE
+
+    scenes = meta.get("scenes") or whole(-(-r.crops // 100))
     while True:
         n = _crops_in(out)
         if n >= r.crops:
             break
         if meta.get("scenes") == scenes and n:  # built at this size and still short: grow
-            scenes = int(scenes * max(1.25, 1.1 * r.crops / n)) + 1
+            scenes = whole(scenes * max(1.25, 1.1 * r.crops / n) + 1)
         progress(f"  build {r.name}: {scenes} scenes ({n} crops so far, {r.crops} wanted)")
         argv = ["build", "--models", models, "--out", out, "--scenes", scenes, "--preset",
                 r.preset, "--seed", r.seed, "--shard-size", SHARD_SIZE]
