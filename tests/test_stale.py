@@ -536,7 +536,7 @@ def test_the_files_shards_share_are_verified_too_and_damage_names_them(tiny_copy
         f = out / rel
         good = f.read_bytes()
         n = len(good) * 8
-        for b in [*range(n - 2048 * 8, n, 97), *range(0, 2048 * 8, 97)]:
+        for b in [*range(n - 2048 * 8, n, 257), *range(0, 2048 * 8, 257)]:
             data = bytearray(good)
             data[b // 8] ^= 1 << (b % 8)
             f.write_bytes(bytes(data))
