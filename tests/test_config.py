@@ -227,8 +227,14 @@ def test_a_split_file_naming_no_model_of_the_dataset_says_so(tmp_path):
 
 @pytest.mark.slow  # ingests the demo parts (into a temporary folder: a dry run writes nothing)
 def test_a_dry_run_names_no_dataset_folder_it_did_not_make(tmp_path, capsys):
+    from scenegen import catalog
+
+    models = tmp_path / "models"
+    models.mkdir()
+    shutil.copy(catalog.DEMO_DIR / "hex_nut.ply", models)
     out = tmp_path / "never"
-    assert cli.main(["build", "--dry-run", "--scenes", "1", "--out", str(out)]) == 0
+    assert cli.main(["build", "--dry-run", "--scenes", "1", "--models", str(models),
+                     "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "planned (dry run)" in printed and "dataset:" not in printed, printed
     assert not out.exists()

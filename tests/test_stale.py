@@ -591,8 +591,11 @@ def test_submit_local_dry_run_builds_nothing(tmp_path):
     cfg = Config()
     cfg.dataset.scenes, cfg.dataset.shard_size = 2, 1
     cfg.catalog.estimate_symmetry = False
+    models = tmp_path / "models"
+    models.mkdir()
+    shutil.copy(catalog.DEMO_DIR / "hex_nut.ply", models)
     out = tmp_path / "ds"
-    make_plan(cfg, out, progress=False, workers=1)
+    make_plan(cfg, out, models, progress=False, workers=1)
     before = _tree(out)
     res = _cli("submit", out, "--backend", "local", "--dry-run")
     assert res.returncode == 0 and "would build 2 shard(s)" in res.stdout, res.stdout + res.stderr
