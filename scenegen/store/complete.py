@@ -18,14 +18,13 @@ the build extra.
 
 from __future__ import annotations
 
-import fcntl
 import json
-import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 from . import built_from, paths
+from .locks import flocked
 from .manifest import read_json, shard_files_problem
 
 STATES = ("complete", "running", "partial", "failed", "corrupt", "stale", "missing")
@@ -87,18 +86,8 @@ def read_record(out: str | Path, index: int) -> dict | None:
 
 def is_locked(out: str | Path, index: int) -> bool:
     """Whether some process holds the shard's lock now (never call it while holding it)."""
-    p = paths.lock_path(out, index)
-    try:
-        fd = os.open(p, os.O_RDONLY)
-    except FileNotFoundError:
-        return False
-    try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return True
-    finally:
-        os.close(fd)
-    return False
+    return flocked(paths.lock_path(out, index))
+
 
 def shard_state(out: str | Path, index: int, scene_range: tuple[int, int],
                 expected: Expected, record: dict | None = None) -> str:

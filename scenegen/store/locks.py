@@ -73,8 +73,18 @@ def is_held(folder: str | Path, name: str = WRITER) -> bool:
     if _key(folder, name) in _HELD:
         return False
     try:
-        fd = os.open(folder / name, os.O_RDONLY)
+        return flocked(folder / name)
     except OSError:
+        return False
+
+
+def flocked(path: Path) -> bool:
+    """Whether some process holds an flock on the file at `path` now, tried without waiting
+    (False when there is no such file). A lock this process holds counts too: ask only
+    about other processes' locks."""
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except FileNotFoundError:
         return False
     try:
         fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
