@@ -196,16 +196,11 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
     shared = root / "ingest" / _digest({"catalog": r.catalog.key(), "sets": [
         x for x in r.config_sets() if x.startswith(("catalog.", "labels."))]})
     if not out.exists() and shared.exists():  # the same catalog ingested for another recipe
-        for name in INGESTED:
-            src = shared / name
-            if src.is_dir():
-                shutil.copytree(src, out / name)
-            elif src.exists():
-                out.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(src, out / name)
+        _copy_ingested(shared, out)
+
     # measured at preview: about 110 crops a scene of generated parts (17 cameras, 3 to 8
-    # parts); a build short of its budget grows by what it lacks
-    # in whole shards: growing then adds shards, and never rebuilds one for a longer range
+    # parts); a build short of its budget grows by what it lacks, in whole shards (growing
+    # then adds shards, and never rebuilds one for a longer range)
     def whole(x: float) -> int:
         return max(1, -(-int(x) // SHARD_SIZE)) * SHARD_SIZE
 
@@ -234,15 +229,19 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
     if not shared.exists():  # ingest cache files (by content and settings) for the next recipe
         tmp = shared.with_name(shared.name + ".tmp")
         shutil.rmtree(tmp, ignore_errors=True)
-        for name in INGESTED:
-            src = out / name
-            if src.is_dir():
-                shutil.copytree(src, tmp / name)
-            elif src.exists():
-                tmp.mkdir(parents=True, exist_ok=True)
-                shutil.copy2(src, tmp / name)
+        _copy_ingested(out, tmp)
         tmp.rename(shared)
     return Built(r, out, n, meta["wall_s"] * meta["cores"] / 3600.0, meta["wall_s"])
+
+
+def _copy_ingested(src: Path, dst: Path) -> None:
+    """The INGESTED files and folders of `src` copied into `dst` (created)."""
+    dst.mkdir(parents=True, exist_ok=True)
+    for name in INGESTED:
+        if (src / name).is_dir():
+            shutil.copytree(src / name, dst / name)
+        elif (src / name).exists():
+            shutil.copy2(src / name, dst / name)
 
 
 def _crops_in(out: Path) -> int:
