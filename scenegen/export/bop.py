@@ -81,12 +81,11 @@ def frame_shards(dataset: Path, complete_only: bool = False) -> tuple[dict, list
     it and the fix, unless `complete_only` (then it is left out, and listed). UsageError
     when no shard kept frames."""
     from ..store import complete
-    from ..store.complete import read_plan
 
     man = read_manifest(dataset)
     if man is None:
         raise UsageError(f"{dataset}: no manifest.json; is this a scenegen build output?")
-    verdicts = complete.judge(dataset, read_plan(dataset, required=False) or man)
+    verdicts = complete.judge(dataset)
     left_out = [v.line() for v in verdicts if v.state != "complete"]
     if left_out and not complete_only:
         wrong = [v for v in verdicts if v.state in ("stale", "corrupt")]

@@ -21,6 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..store import complete
 from . import checks as qa_checks
 
 log = logging.getLogger(__name__)
@@ -83,7 +84,7 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
         log.warning("%s; the camera figures compare against the default recipe", exc)
         cfg = Config()
     checks, info = qa_checks.run_checks(ds, sample_size=sample_size, seed=seed)
-    verdicts = _verdicts(out, ds.manifest)
+    verdicts = complete.judge(out)  # the one rule; a copy without plan.json: its manifest
     checks.insert(0, _current_check(verdicts, ds))
     if ds.unreadable:
         checks.insert(0, qa_checks.Check("every shard file reads", False,
@@ -105,17 +106,6 @@ def run_qa(out: str | Path, sample_size: int = 300, seed: int = 0, sheet: int = 
            "figures": figures_json, "seconds": round(time.perf_counter() - t0, 1)}
     path = _write(out, report_dir, doc, checks, figs, info)
     return path, doc, doc["ok"]
-
-
-def _verdicts(out: Path, man: dict) -> list:
-    """Every planned shard judged by the one completeness rule (store/complete.py), as
-    `status` and `finalize` judge it; a folder without plan.json (a copy of the dataset
-    alone) is judged against its manifest, with its shards' records where they are."""
-    from ..store import complete
-    from ..store.complete import read_plan
-
-    plan = read_plan(out, required=False) or man
-    return complete.judge(out, plan)
 
 
 def _current_check(verdicts: list, ds) -> qa_checks.Check:
@@ -153,7 +143,7 @@ def _built(out: Path, man: dict, verdicts: list | None = None) -> dict:
     failures = [f"{s['scene_id']}: {s['reason']}" for s in scenes if s["status"] != "ok"]
     failures += [f"shard {e['index']}: {e.get('reason', e.get('status'))}" for e in man["shards"]
                  if e.get("status") == "failed"]
-    verdicts = _verdicts(out, man) if verdicts is None else verdicts
+    verdicts = complete.judge(out) if verdicts is None else verdicts
     missing_shards = [v for v in verdicts if v.state != "complete"]
     n_missing = sum(v.scenes[1] - v.scenes[0] for v in missing_shards)
     missing = (f"{len(missing_shards)} of {len(verdicts)} shards not complete "

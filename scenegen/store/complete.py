@@ -155,7 +155,10 @@ def judge(out: str | Path, plan: dict | None = None, expected: Expected | None =
     `qa`, `export bop`, a build's resume and `submit --retry-failed`; the reader applies the
     same two functions (built_from.stale_why, manifest.file_problem) to the footers."""
     out = Path(out)
-    plan = read_plan(out) if plan is None else plan
+    if plan is None:  # plan.json, or for a copy of the dataset alone its manifest
+        from .manifest import read_manifest
+
+        plan = read_plan(out, required=False) or read_manifest(out) or read_plan(out)
     expected = expected or Expected(out, plan)
     shards = plan["shards"] if indices is None else [plan["shards"][i] for i in indices]
     verdicts = []
