@@ -109,8 +109,9 @@ def _make_plan(cfg: Config, out: Path, models_dir, labels_path, force: bool, pro
 
     old = _previous_plan(out, cfg, force)
     same_data = old is not None and _makes_same_data(old, cfg)
+    replace = old is not None and not same_data  # another config's plan, replaced (--force)
     replacing = contextlib.nullcontext()
-    if old is not None and not same_data:
+    if replace:
         if not force:
             since, why = cfg.data_since()
             if old.get("config_hash_version", 1) < since:
@@ -128,7 +129,7 @@ def _make_plan(cfg: Config, out: Path, models_dir, labels_path, force: bool, pro
         else:
             _refuse_if_held(out, "--force")
     with replacing:
-        if old is not None and not same_data and dry_run_catalog is None:
+        if replace and dry_run_catalog is None:
             _refuse_if_held(out, "--force")  # a shard lock of a process without the shards lock
             _clear_shards(out)
         return _write_plan(cfg, out, models_dir, labels_path, progress, workers,
@@ -195,11 +196,7 @@ def _makes_same_data(old: dict, cfg: Config) -> bool:
 def _held_shards(out: Path, what: str) -> str:
     """One line naming the shards other processes are building in OUT (their locks held),
     or that shard tasks are starting (the shards lock held, no shard lock yet)."""
-    from ..store import paths
-    from . import records
-
-    indices = (p.stem.removeprefix("shard-") for p in (out / paths.STATUS).glob("shard-*.lock"))
-    held = sorted(int(i) for i in indices if i.isdigit() and records.is_locked(out, int(i)))
+    held = _held_indices(out)
     if not held:
         return (f"{out}: {what} refused: shard tasks of its plan are running (starting, no "
                 f"shard locked yet); stop them first, or use another --out")
@@ -211,13 +208,19 @@ def _held_shards(out: Path, what: str) -> str:
 def _refuse_if_held(out: Path, what: str) -> None:
     """BuildError naming the shards some process is building in OUT (the shards lock or a
     shard's lock held by another process)."""
-    from ..store import locks, paths
+    from ..store import locks
+
+    if locks.is_held(out, locks.SHARDS) or _held_indices(out):
+        raise BuildError(_held_shards(out, what))
+
+
+def _held_indices(out: Path) -> list[int]:
+    """The shards whose lock another process holds now, by index."""
+    from ..store import paths
     from . import records
 
     indices = (p.stem.removeprefix("shard-") for p in (out / paths.STATUS).glob("shard-*.lock"))
-    if (locks.is_held(out, locks.SHARDS)
-            or any(i.isdigit() and records.is_locked(out, int(i)) for i in indices)):
-        raise BuildError(_held_shards(out, what))
+    return sorted(int(i) for i in indices if i.isdigit() and records.is_locked(out, int(i)))
 
 
 def retire_unplanned(out: Path, n_shards: int) -> int:
