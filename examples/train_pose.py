@@ -2,7 +2,7 @@
 naive margins, scored by R@20, R@40 and d_rot,avg on objects it never saw.
 
     python examples/train_pose.py DATASET [--steps 400] [--batch 32] [--size 32]
-        [--views 80] [--lr 1e-3] [--split-seed 0 | --split-file FILE]
+        [--views 80] [--lr 3e-4] [--split-seed 0 | --split-file FILE]
 
 The network, its loss and its scoring are scenegen.learn's (the one home the recipe
 benchmark, benchmarks/teach.py, shares): g_rgb embeds an RGB crop and g_depth a depth view of
@@ -10,7 +10,9 @@ the CAD model, each C(8, 32, 2) - ReLU - P(2, 1) - C(4, 64, 1) - ReLU - P(2, 1) 
 ReLU - P(2, 1) - FC(124) - ReLU - FC(64) - L2 norm, scored f(x, v_j) = g_rgb(x) . g_depth(v_j),
 trained with the paper's structured hinge whose margin is d_rot with the model's symmetries
 (`view_dist_N`, what scenegen labels) or without them (naive). Both are trained for --steps
-steps from the same seed and scored on the test split (objects disjoint from training:
+steps from the same seed (stopped earlier by the paper's rule where the split has
+validation objects: when their R@20, by the margin's own distances, stopped improving; the
+best network is kept) and scored on the test split (objects disjoint from training:
 scenegen splits by model) as the paper scores them: a crop counts at R@t when one of its
 top-k views (k = 5 % of the views: 4 of 80) lies within t degrees of its pose,
 symmetry-aware; the test split's chance level is printed beside them.
@@ -47,7 +49,8 @@ def main(argv=None) -> int:
                                                          "downsampled to (at least 22)")
     ap.add_argument("--threads", type=int, help="torch threads (default: torch's, the cores)")
     ap.add_argument("--views", type=int, default=80, choices=[80, 168])
-    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--lr", type=float, default=3e-4, help="Adam's rate (scenegen.learn."
+                                                           "network.LR)")
     ap.add_argument("--split-seed", type=int, default=0, help="the seeded split by model")
     ap.add_argument("--split-file", help='JSON {"train": [...], "val": [...], "test": [...]} '
                                          "of model ids or source paths (instead of the seed)")
@@ -90,8 +93,9 @@ def main(argv=None) -> int:
         train = crops("train")
         test_split = "test"
         test = crops("test")
+        val = crops("val")
         if not len(test):
-            test_split, test = "val", crops("val")
+            test_split, test, val = "val", val, None
     except ScenegenError as exc:  # a damaged dataset, a split file that names no model
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -107,11 +111,14 @@ def main(argv=None) -> int:
     results = {}
     for margin in network.MARGINS:
         net, info = network.train(train, margin, seed=args.seed, steps=args.steps,
-                                  batch=args.batch, lr=args.lr,
+                                  batch=args.batch, lr=args.lr, val=val,
                                   log=lambda step, loss, m=margin: print(
                                       f"[{m}] step {step}: loss {loss:.3f}", flush=True))
         results[margin] = network.evaluate(net, test)["all"]
-        print(f"[{margin}] trained {info['steps']} steps of {args.batch} in {info['seconds']:.0f} s")
+        best = (f"; kept step {info['best_step']}, validation R@20 {100 * info['val_R@20']:.1f}%"
+                if "best_step" in info else "")
+        print(f"[{margin}] trained {info['steps']} steps of {args.batch} in "
+              f"{info['seconds']:.0f} s{best}")
     k = scoring.top_k(args.views)
     ch = scoring.chance(np.degrees(test.sym_dist), k)
     print(f"\nR@t on {len(test)} {test_split} crops (top {k} of {args.views} views, "

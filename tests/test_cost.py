@@ -4,6 +4,7 @@ import dataclasses
 import json
 import math
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -97,9 +98,15 @@ def test_the_shipped_rates_cover_every_preset_and_agree_with_themselves():
 
 @pytest.mark.slow  # a real catalog ingest and plan of 5,000 scenes, nothing rendered
 def test_build_dry_run_and_plan_print_the_estimate_of_the_planned_scenes(tmp_path):
+    from scenegen import catalog
+
     table = cost.measured_table()["presets"]["default"]
+    # the estimate is of the measured rate, not of the catalog: one part keeps the ingest short
+    models = tmp_path / "models"
+    models.mkdir()
+    shutil.copy(catalog.DEMO_DIR / "hex_nut.ply", models)
     res = subprocess.run([sys.executable, "-m", "scenegen", "build", "--scenes", "5000",
-                          "--dry-run", "--out", str(tmp_path / "o")],
+                          "--models", str(models), "--dry-run", "--out", str(tmp_path / "o")],
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     crops = float(re.search(r"crops\s+~([\d,]+)", res.stdout).group(1).replace(",", ""))
@@ -110,7 +117,8 @@ def test_build_dry_run_and_plan_print_the_estimate_of_the_planned_scenes(tmp_pat
     assert not (tmp_path / "o" / "crops").exists() or not any((tmp_path / "o" / "crops").iterdir())
     # plan (the cluster path) prints it too, for the scenes still to build
     res = subprocess.run([sys.executable, "-m", "scenegen", "plan", "--scenes", "100",
-                          "--out", str(tmp_path / "p"), "--set", "render.spp=64"],
+                          "--models", str(models), "--out", str(tmp_path / "p"),
+                          "--set", "render.spp=64"],
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr
     assert "estimate for 100 scenes" in res.stdout and "render.spp=64" in res.stdout

@@ -124,11 +124,11 @@ def _wait_for(pred, timeout=120.0, step=0.1):
 
 @pytest.fixture(scope="module")
 def slow_reference(tiny_build, tmp_path_factory):
-    """tiny_build's config at 256 spp (a shard renders for seconds, long enough to be stopped
+    """tiny_build's config at 64 spp (a shard renders for seconds, long enough to be stopped
     in the middle), built once without interruption: (argv for an OUT, the reference OUT)."""
     cfg, _, models, labels, _ = tiny_build
     cfg = Config.from_dict(cfg.to_dict())
-    cfg.render.spp = 256
+    cfg.render.spp = 64
     root = tmp_path_factory.mktemp("slow_reference")
 
     def argv(out: Path) -> list[str]:

@@ -293,7 +293,7 @@ def test_a_real_slurm_array_builds_a_complete_verified_dataset(tmp_path, slurm):
 @pytest.mark.slow
 @pytest.mark.blender
 def test_sigkill_mid_shard_is_partial_and_a_retry_completes_it(tmp_path):
-    out = _plan(tmp_path, scenes=2, spp=256)
+    out = _plan(tmp_path, scenes=2, spp=64)  # a frame renders for seconds: killed mid-render
     log0 = paths.log_path(out, 0)
     p = subprocess.Popen([*SCENEGEN, "run-shard", str(out), "--index", "0"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE)
@@ -342,7 +342,7 @@ def test_a_raising_task_is_recorded_failed_and_the_others_finish(tmp_path):
 @pytest.mark.slow
 @pytest.mark.blender
 def test_two_workers_on_one_shard_give_one_complete_shard(tmp_path):
-    out = _plan(tmp_path, scenes=1, spp=256)
+    out = _plan(tmp_path, scenes=1, spp=64)  # rendering outlasts the second one's start
     procs = [subprocess.Popen([*SCENEGEN, "run-shard", str(out), "--index", "0"],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for _ in range(2)]

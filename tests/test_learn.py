@@ -26,6 +26,16 @@ def test_best_match_is_the_nearest_of_the_top_k_views():
     assert m["d_rot_avg"] == pytest.approx(80 / 3) and m["n"] == 3
 
 
+def test_the_ceiling_is_what_a_scorer_ranking_the_nearest_view_first_reaches():
+    rng = np.random.default_rng(5)
+    dist = rng.uniform(0, 90, size=(50, 12))
+    top = scoring.metrics(scoring.best_match(-dist, dist, 2))  # the nearest view ranked first
+    assert scoring.ceiling(dist) == top
+    for _ in range(5):  # and no other scorer does better
+        other = scoring.metrics(scoring.best_match(rng.normal(size=dist.shape), dist, 2))
+        assert other["R@20"] <= top["R@20"] and other["d_rot_avg"] >= top["d_rot_avg"]
+
+
 def test_chance_is_the_mean_over_every_k_subset_of_the_views():
     rng = np.random.default_rng(3)
     dist = rng.uniform(0, 90, size=(5, 9))
@@ -98,11 +108,31 @@ def test_shuffled_view_labels_score_at_chance_and_the_true_ones_above_it(tiny):
     shuffled = dataclasses.replace(crops, sym_dist=crops.sym_dist[perm])
     got = {}
     for name, labels in (("true", crops), ("shuffled", shuffled)):
-        net, info = network.train(labels, "symmetry-aware", seed=0, steps=150,
-                                  models_per_step=3)
+        net, info = network.train(labels, "symmetry-aware", seed=0, steps=100, lr=1e-3,
+                                  batch=16, models_per_step=2)
         assert info["loss_last"] < info["loss_first"]  # it fits what it is given
         got[name] = network.evaluate(net, crops)["all"]["d_rot_avg"]  # on the true labels
     # the true labels teach the training objects' poses: well under chance's mean best match
     assert got["true"] < 0.6 * chance, (got, chance)
     # shuffled labels teach nothing about them: about chance (the crops are few: +-30 %)
     assert abs(got["shuffled"] - chance) < 0.3 * chance, (got, chance)
+
+
+@pytest.mark.slow
+def test_the_stopping_rule_keeps_the_network_of_its_best_validation_score(tiny):
+    pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
+    from scenegen.learn import data, network
+
+    out, _ = tiny
+    crops = data.load(out, size=32)
+    fit, val = crops.hold_out(0.34, seed=0)
+    assert set(fit.models).isdisjoint(val.models) and len(fit) + len(val) == len(crops)
+    for margin in network.MARGINS:
+        net, info = network.train(fit, margin, seed=0, steps=40, val=val, eval_every=8,
+                                  patience=2, batch=8, models_per_step=1)
+        scores = [s for _, s in info["val_curve"]]
+        assert info["val_R@20"] == max(scores) and info["steps"] <= 40
+        assert [s for s, _ in info["val_curve"]][scores.index(max(scores))] == info["best_step"]
+        # the network returned is the best one, not the last: its score is the best again
+        again = network.evaluate(net, val, margin)["all"]["R@20"]
+        assert again == pytest.approx(info["val_R@20"], abs=1e-9)

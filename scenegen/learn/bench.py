@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scoring import chance, top_k
+from .scoring import ceiling, chance, top_k
 
 
 # The generator's families: the 20 the catalog had before the wider ones (issue 34), and a
@@ -83,23 +83,38 @@ class Recipe:
 
     def config_sets(self) -> list[str]:
         return [f"scene.look={self.look}", "labels.depth_view_size=32", "crops.size=64",
-                *self.sets]
+                *CAMERAS, *self.sets]
+
+
+# 4 cameras a scene (3 oblique, 1 overhead) instead of the recipe's 17, in every recipe and
+# test set of the benchmark: a crop budget then shows about 4x the parts (measured on 100
+# generated parts at preview: 430 crops of 20 scenes showed 65 parts, 548 crops of 5 scenes
+# with 17 cameras 27), and a crop costs less (124 crops a minute on 2 cores against 96-104).
+# What a network learns to generalise from is parts, not views of the same parts.
+CAMERAS = ("cameras.n_oblique=3", "cameras.n_overhead=1")
 
 
 # what the headline table trains on and tests with (README "What the data teaches")
+# the headline's crop budget a train recipe, sized for about 3 hours on 2 cores from the
+# rates measured here (2026-12-20): builds about 2 crops a second at preview and 1.1 s a
+# part to ingest; a training step 0.27 s, most networks stopping by 600 steps
+HEADLINE_CROPS = 600
+
+
 def headline() -> tuple[list[Recipe], list[Recipe]]:
-    trained = [Recipe(f"{look}-{n}", Catalog(parts=n, seed=1), look=look)
+    trained = [Recipe(f"{look}-{n}", Catalog(parts=n, seed=1), look=look, crops=HEADLINE_CROPS)
                for look in ("paper", "varied") for n in (50, 200, 800)]
-    trained += [Recipe("paper-200-core20", Catalog(parts=200, families="core20", seed=1)),
-                Recipe("paper-200-estimated", Catalog(parts=200, seed=1, labels="estimated"))]
-    return trained, _tests(("paper", "varied"))
+    trained += [Recipe("paper-200-core20", Catalog(parts=200, families="core20", seed=1),
+                       crops=HEADLINE_CROPS),
+                Recipe("paper-200-estimated", Catalog(parts=200, seed=1, labels="estimated"),
+                       crops=HEADLINE_CROPS)]
+    return trained, _tests(("paper", "varied"), crops=300)
 
 
 def quick() -> tuple[list[Recipe], list[Recipe]]:
-    """The --quick subset (about 30 minutes on 2 cores): the two looks at 100 parts and 500
-    crops, tested on the paper look."""
-    trained = [Recipe(f"{look}-100", Catalog(parts=100, seed=1), look=look, crops=500)
-               for look in ("paper", "varied")]
+    """The --quick subset (at most 30 minutes on 2 cores): the paper look at 100 parts and 400
+    crops, tested on the paper look (with the varied look too it took 36 min: 2026-12-20)."""
+    trained = [Recipe("paper-100", Catalog(parts=100, seed=1), crops=400)]
     return trained, _tests(("paper",), parts=24, crops=300)
 
 
@@ -198,13 +213,13 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
     if not out.exists() and shared.exists():  # the same catalog ingested for another recipe
         _copy_ingested(shared, out)
 
-    # measured at preview: about 110 crops a scene of generated parts (17 cameras, 3 to 8
+    # measured at preview: about 22 crops a scene of generated parts (CAMERAS, 3 to 8
     # parts); a build short of its budget grows by what it lacks, in whole shards (growing
     # then adds shards, and never rebuilds one for a longer range)
     def whole(x: float) -> int:
         return max(1, -(-int(x) // SHARD_SIZE)) * SHARD_SIZE
 
-    scenes = meta.get("scenes") or whole(-(-r.crops // 100))
+    scenes = meta.get("scenes") or whole(-(-r.crops // 20))
     while True:
         n = _crops_in(out)
         if n >= r.crops:
@@ -259,13 +274,25 @@ def _crops_in(out: Path) -> int:
 
 @dataclass
 class Settings:
+    """How each network is trained: `steps` steps; with `val_fraction` > 0, at most that,
+    stopped by the paper's rule on that fraction of the training set's parts held out of its
+    fitting (scored every `eval_every` steps by the margin's own distances; `patience`
+    scores without a new best stop it, and the best network is scored).
+
+    The rule is off by default: on the quick run of 2026-12-20 (100 parts, 400 crops: about
+    10 validation parts, 60 crops) the validation score was noise that peaked at step
+    100-500, and the networks it kept scored below chance on held-out parts (R@20 36.0
+    against 40.1; benchmarks/results/teach-quick-2026-12-20.json)."""
     seeds: tuple[int, ...] = (0, 1, 2)
-    steps: int = 400
+    steps: int = 600
     batch: int = 32
     models_per_step: int = 4
-    lr: float = 1e-3
+    lr: float = 3e-4
     size: int = 32
     n_views: int = 80
+    val_fraction: float = 0.0
+    eval_every: int = 100
+    patience: int = 4
 
 
 def load_set(b: Built, s: Settings, budget: int | None, seed: int = 0):
@@ -307,10 +334,11 @@ def run(root: str | Path, recipes: list[Recipe], tests: list[Recipe], settings: 
         k = top_k(settings.n_views)
         deg = np.degrees(ts.sym_dist)
         sym = ts.symmetric_rows()
+        parts = {"all": np.ones(len(ts), bool), "symmetric": sym, "asymmetric": ~sym}
         test_info[r.name] = {"crops": len(ts), "models": len(ts.models),
                              "symmetric_crops": int(sym.sum()),
-                             "chance": {"all": chance(deg, k), "symmetric": chance(deg[sym], k),
-                                        "asymmetric": chance(deg[~sym], k)}}
+                             "chance": {p: chance(deg[m], k) for p, m in parts.items()},
+                             "ceiling": {p: ceiling(deg[m]) for p, m in parts.items()}}
     stages["load_s"] = round(time.perf_counter() - t0, 1)
     rows = []
     for r in recipes:
@@ -350,23 +378,44 @@ def _trained(root: Path, r: Recipe, b: Built, train_set, test_sets: dict, margin
         perm = np.random.default_rng(seed).permutation(len(data))
         data = dataclasses.replace(data, sym_dist=data.sym_dist[perm],
                                    naive_dist=data.naive_dist[perm])
-    net, info = network.train(data, margin, seed=seed, steps=s.steps, batch=s.batch,
-                              models_per_step=s.models_per_step, lr=s.lr)
+    fit, val = data.hold_out(s.val_fraction, seed) if s.val_fraction > 0 else (data, None)
+    net, info = network.train(fit, margin, seed=seed, steps=s.steps, batch=s.batch,
+                              models_per_step=s.models_per_step, lr=s.lr, val=val,
+                              eval_every=s.eval_every, patience=s.patience)
     stages["train_s"] = round(stages["train_s"] + info["seconds"], 1)
     t0 = time.perf_counter()
-    scores = {"train": network.evaluate(net, train_set)}
+    scores = {"train": network.evaluate(net, fit)}
+    if val is not None and len(val):
+        scores["val"] = network.evaluate(net, val)
     for k, ts in test_sets.items():
         scores[k] = network.evaluate(net, ts)
     stages["score_s"] = round(stages["score_s"] + time.perf_counter() - t0, 1)
     res = {"inputs": inputs, "recipe": r.name, "margin": margin, "seed": seed,
            "train": info, "scores": scores}
     path.parent.mkdir(parents=True, exist_ok=True)
+    import torch
+
+    torch.save(net.state_dict(), path.with_suffix(".pt"))  # for `teach.py --examples`
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(res, indent=1, default=float))
     tmp.replace(path)
     progress(f"  {name}: train {info['seconds']:.0f} s, "
              + ", ".join(f"{k} R@20 {100 * v['all']['R@20']:.1f}" for k, v in scores.items()))
     return res
+
+
+def trained_net(root: str | Path, recipe: str, margin: str, seed: int, size: int):
+    """The network `run` trained for (recipe, margin, seed), read back from ROOT/results."""
+    import torch
+
+    from . import network
+
+    path = Path(root) / "results" / f"{recipe}-{margin}-{seed}.pt"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: no trained network (run the table first)")
+    net = network.PoseNet(size)
+    net.load_state_dict(torch.load(path, map_location="cpu"))
+    return net.to(network.device())
 
 
 def _spread(values: list[float]) -> dict:
@@ -402,7 +451,7 @@ def format_table(doc: dict) -> str:
         return f"{f * s['mean']:.1f} [{f * s['min']:.1f}-{f * s['max']:.1f}]"
 
     head = ("| train recipe | test set | margin | R@20 | R@40 | d_rot,avg | R@20 symmetric | "
-            "R@20 asymmetric | chance R@20 (sym / asym) | train core-h |")
+            "R@20 asymmetric | chance R@20 (sym / asym) | ceiling R@20 | train core-h |")
     lines = [head, "|---" * (head.count("|") - 1) + "|"]
     for row in doc["table"]:
         if row["test"] == "train":
@@ -413,7 +462,9 @@ def format_table(doc: dict) -> str:
             f"{cell(row['all:R@40'])} | {cell(row['all:d_rot_avg'], False)} | "
             f"{cell(row['symmetric:R@20'])} | {cell(row['asymmetric:R@20'])} | "
             f"{100 * ch['all']['R@20']:.1f} ({100 * ch['symmetric']['R@20']:.1f} / "
-            f"{100 * ch['asymmetric']['R@20']:.1f}) | {row['core_hours']:.3f} |")
+            f"{100 * ch['asymmetric']['R@20']:.1f}) | "
+            f"{100 * doc['tests'][row['test']].get('ceiling', ch)['all']['R@20']:.1f} | "
+            f"{row['core_hours']:.3f} |")
     return "\n".join(lines)
 
 
@@ -431,6 +482,15 @@ def findings(doc: dict) -> list[str]:
                 else "ranges overlap")
 
     for recipe in doc["recipes"]:
+        fits = [x for x in doc["runs"] if x["recipe"] == recipe
+                and x["margin"] == "symmetry-aware"]
+        if fits:
+            tr = _spread([x["scores"]["train"]["all"]["R@20"] for x in fits])
+            steps = [x["train"].get("best_step", x["train"]["steps"]) for x in fits]
+            out.append(f"{recipe}: its own training crops R@20 {100 * tr['mean']:.1f} "
+                       f"[{100 * tr['min']:.1f}-{100 * tr['max']:.1f}] (symmetry-aware; best "
+                       f"validation step {min(steps)}-{max(steps)}): what it fits, against "
+                       f"what it generalises below")
         for test, info in doc["tests"].items():
             sa, nv = r20(recipe, test, "symmetry-aware", "symmetric"), r20(recipe, test, "naive",
                                                                            "symmetric")

@@ -48,6 +48,17 @@ class CropSet:
                        [self.sources[i] for i in used] if self.sources else [],
                        [self.sha256[i] for i in used] if self.sha256 else [])
 
+    def hold_out(self, fraction: float, seed: int = 0) -> tuple[CropSet, CropSet]:
+        """(rest, held): the crops of round(`fraction` x the models) models drawn with `seed`
+        (at least one where there are two or more models) apart from the others'."""
+        present = np.unique(self.model)
+        n = min(len(present) - 1, max(1, round(fraction * len(present))))
+        if n < 1:
+            return self, self.subset(np.zeros(0, dtype=np.int64))
+        held = np.random.default_rng(seed).choice(present, n, replace=False)
+        mask = np.isin(self.model, held)
+        return self.subset(np.nonzero(~mask)[0]), self.subset(np.nonzero(mask)[0])
+
     def symmetric_rows(self) -> np.ndarray:
         """(N,) bool: crops of a symmetric model."""
         return self.symmetric[self.model]

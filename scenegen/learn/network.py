@@ -83,13 +83,26 @@ def hinge(scores: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
     return (margin + scores - scores.gather(1, best)).clamp(min=0).sum(dim=1).mean()
 
 
+# Adam's rate: the paper trains its CNNs at 1e-4 until validation stops improving; 1e-3
+# underfits here (the quick run's networks reached R@20 42 % on their own training crops,
+# chance 29 %) and 3e-4 fits them (87 % after 1,200 steps on 548 crops of 27 parts)
+LR = 3e-4
+
+
 def train(crops: CropSet, margin: str, seed: int = 0, steps: int = 400, batch: int = 32,
-          models_per_step: int = 4, lr: float = 1e-3, on: torch.device | None = None,
-          log=None) -> tuple[PoseNet, dict]:
-    """A PoseNet trained on `crops` for `steps` steps of `batch` crops drawn with `seed`
-    (the same seed gives the same network on the same device); returns it and
+          models_per_step: int = 4, lr: float = LR, on: torch.device | None = None,
+          log=None, val: CropSet | None = None, eval_every: int = 100,
+          patience: int = 4) -> tuple[PoseNet, dict]:
+    """A PoseNet trained on `crops` for at most `steps` steps of `batch` crops drawn with
+    `seed` (the same seed gives the same network on the same device); returns it and
     {"seconds", "steps", "loss_first", "loss_last", "device"}. `log(step, loss)` is called
     every 50 steps.
+
+    With `val` (crops of other models than `crops`'), the paper's stopping rule: every
+    `eval_every` steps the network is scored on `val` by the margin's own distances (the
+    naive margin never sees a symmetry label), training stops when `patience` scores in a
+    row did not improve on the best, and the best-scoring network is returned ("best_step",
+    "val_R@20", "val_curve" in the dict). Without, the network of the last step.
 
     A step's crops are `batch // models_per_step` crops of each of `models_per_step` models
     (drawn in proportion to their crops): the cost of a step is its models' depth views
@@ -114,7 +127,10 @@ def train(crops: CropSet, margin: str, seed: int = 0, steps: int = 400, batch: i
     present = np.nonzero(weight)[0]
     per = max(1, batch // max(1, min(models_per_step, len(present))))
     losses = []
+    best = {"score": -1.0, "step": 0, "state": None}
+    curve = []
     net.train()
+    step = 0
     for step in range(1, steps + 1):
         ms = rng.choice(present, size=min(models_per_step, len(present)), replace=False,
                         p=weight[present] / weight[present].sum())
@@ -129,9 +145,22 @@ def train(crops: CropSet, margin: str, seed: int = 0, steps: int = 400, batch: i
         losses.append(float(loss.detach()))
         if log is not None and (step % 50 == 0 or step == steps):
             log(step, float(np.mean(losses[-50:])))
-    return net, {"seconds": round(time.perf_counter() - t0, 2), "steps": steps,
-                 "loss_first": float(np.mean(losses[:20])),
-                 "loss_last": float(np.mean(losses[-20:])), "device": str(on)}
+        if val is not None and len(val) and (step % eval_every == 0 or step == steps):
+            score = evaluate(net, val, margin)["all"]["R@20"]
+            net.train()
+            curve.append([step, score])
+            if score > best["score"]:
+                best = {"score": score, "step": step,
+                        "state": {k: v.detach().clone() for k, v in net.state_dict().items()}}
+            elif step - best["step"] >= patience * eval_every:
+                break
+    info = {"seconds": round(time.perf_counter() - t0, 2), "steps": step,
+            "loss_first": float(np.mean(losses[:20])),
+            "loss_last": float(np.mean(losses[-20:])), "device": str(on)}
+    if best["state"] is not None:
+        net.load_state_dict(best["state"])
+        info.update({"best_step": best["step"], "val_R@20": best["score"], "val_curve": curve})
+    return net, info
 
 
 @torch.no_grad()
@@ -139,6 +168,8 @@ def predict(net: PoseNet, crops: CropSet, chunk: int = 256) -> np.ndarray:
     """(N, V) scores of every crop against its model's views (each model's views embedded once)."""
     on = next(net.parameters()).device
     net.eval()
+    if not len(crops):
+        return np.zeros((0, crops.sym_dist.shape[1]), np.float32)
     e_views = torch.cat([net.embed_views(torch.from_numpy(crops.views[a:a + 16]).to(on))
                          for a in range(0, len(crops.views), 16)])
     model = torch.from_numpy(crops.model).to(on)
@@ -149,11 +180,13 @@ def predict(net: PoseNet, crops: CropSet, chunk: int = 256) -> np.ndarray:
     return np.concatenate(out) if out else np.zeros((0, crops.sym_dist.shape[1]), np.float32)
 
 
-def evaluate(net: PoseNet, crops: CropSet) -> dict:
-    """The paper's scores on `crops`, symmetry-aware: {"all", "symmetric", "asymmetric"}, each
+def evaluate(net: PoseNet, crops: CropSet, by: str = "symmetry-aware") -> dict:
+    """The paper's scores on `crops`, symmetry-aware (`by="naive"`: by the pose alone, what
+    a pipeline without symmetry labels can measure): {"all", "symmetric", "asymmetric"}, each
     `scoring.metrics` (R@20, R@40, d_rot_avg, n)."""
-    k = top_k(crops.sym_dist.shape[1])
-    best = best_match(predict(net, crops), np.degrees(crops.sym_dist), k)
+    dist = crops.sym_dist if by == "symmetry-aware" else crops.naive_dist
+    k = top_k(dist.shape[1])
+    best = best_match(predict(net, crops), np.degrees(dist), k)
     sym = crops.symmetric_rows()
     return {"all": metrics(best), "symmetric": metrics(best[sym]),
             "asymmetric": metrics(best[~sym])}

@@ -39,6 +39,13 @@ def metrics(best_deg: np.ndarray) -> dict[str, float]:
     return out
 
 
+def ceiling(dist_deg: np.ndarray) -> dict[str, float]:
+    """The best `metrics` any scorer can reach: each crop's nearest view (the views are a
+    grid: a pose between them is matched no closer)."""
+    d = np.asarray(dist_deg, dtype=np.float64)
+    return metrics(d.min(axis=1) if d.size else np.zeros(0))
+
+
 def _comb(n: np.ndarray, k: int) -> np.ndarray:
     """C(n, k) for an array of n (0 where n < k), as float64 (exact for the sizes here)."""
     from scipy.special import comb
