@@ -95,9 +95,10 @@ CAMERAS = ("cameras.n_oblique=3", "cameras.n_overhead=1")
 
 
 # what the headline table trains on and tests with (README "What the data teaches")
-# the headline's crop budget a train recipe, sized for about 3 hours on 2 cores from the
-# rates measured here (2026-12-20): builds about 2 crops a second at preview and 1.1 s a
-# part to ingest; a training step 0.27 s, most networks stopping by 600 steps
+# the headline's crop budget a train recipe. From the rates measured here (2026-12-20:
+# 0.62 s a crop at preview, 1.4 s a part to ingest, 0.27 s a training step) the table is
+# about 4 hours on 2 cores (65 min rendering, 36 ingesting, 130 training), over its 3-hour
+# target: training dominates
 HEADLINE_CROPS = 600
 
 
