@@ -374,13 +374,16 @@ def _trained(root: Path, r: Recipe, b: Built, train_set, test_sets: dict, margin
         done = json.loads(path.read_text())
         if done.get("inputs") == json.loads(json.dumps(inputs)):
             return done
-    data = train_set
+    # the parts held out for validation, then (the harness's own check) the fitted crops'
+    # view labels shuffled; every score is of the true labels
+    fit, val = (train_set.hold_out(s.val_fraction, seed) if s.val_fraction > 0
+                else (train_set, None))
+    data = fit
     if shuffled:
         perm = np.random.default_rng(seed).permutation(len(data))
         data = dataclasses.replace(data, sym_dist=data.sym_dist[perm],
                                    naive_dist=data.naive_dist[perm])
-    fit, val = data.hold_out(s.val_fraction, seed) if s.val_fraction > 0 else (data, None)
-    net, info = network.train(fit, margin, seed=seed, steps=s.steps, batch=s.batch,
+    net, info = network.train(data, margin, seed=seed, steps=s.steps, batch=s.batch,
                               models_per_step=s.models_per_step, lr=s.lr, val=val,
                               eval_every=s.eval_every, patience=s.patience)
     stages["train_s"] = round(stages["train_s"] + info["seconds"], 1)
