@@ -397,9 +397,7 @@ def _trained(root: Path, r: Recipe, b: Built, train_set, test_sets: dict, margin
     res = {"inputs": inputs, "recipe": r.name, "margin": margin, "seed": seed,
            "train": info, "scores": scores}
     path.parent.mkdir(parents=True, exist_ok=True)
-    import torch
-
-    torch.save(net.state_dict(), path.with_suffix(".pt"))  # for `teach.py --examples`
+    network.save(net, path.with_suffix(".pt"))  # for `teach.py --examples`
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(res, indent=1, default=float))
     tmp.replace(path)
@@ -410,16 +408,12 @@ def _trained(root: Path, r: Recipe, b: Built, train_set, test_sets: dict, margin
 
 def trained_net(root: str | Path, recipe: str, margin: str, seed: int, size: int):
     """The network `run` trained for (recipe, margin, seed), read back from ROOT/results."""
-    import torch
-
     from . import network
 
     path = Path(root) / "results" / f"{recipe}-{margin}-{seed}.pt"
     if not path.exists():
         raise FileNotFoundError(f"{path}: no trained network (run the table first)")
-    net = network.PoseNet(size)
-    net.load_state_dict(torch.load(path, map_location="cpu"))
-    return net.to(network.device())
+    return network.load(path, size)
 
 
 def _spread(values: list[float]) -> dict:

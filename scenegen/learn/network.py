@@ -163,6 +163,18 @@ def train(crops: CropSet, margin: str, seed: int = 0, steps: int = 400, batch: i
     return net, info
 
 
+def save(net: PoseNet, path) -> None:
+    """The network's weights to `path` (torch's format)."""
+    torch.save(net.state_dict(), path)
+
+
+def load(path, size: int) -> PoseNet:
+    """A PoseNet for `size` px inputs with the weights `save` wrote, on `device()`."""
+    net = PoseNet(size)
+    net.load_state_dict(torch.load(path, map_location="cpu"))
+    return net.to(device())
+
+
 @torch.no_grad()
 def predict(net: PoseNet, crops: CropSet, chunk: int = 256) -> np.ndarray:
     """(N, V) scores of every crop against its model's views (each model's views embedded once)."""
