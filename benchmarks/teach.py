@@ -92,9 +92,9 @@ def examples(root: Path, settings, recipe, test, path: Path, n: int = 12) -> Non
 
     test_set = bench.load_set(bench.build(root, test, progress=lambda m: None), settings,
                               test.crops)
-    name = f"{recipe.name}-symmetry-aware-{settings.seeds[0]}"
-    if not (root / "results" / f"{name}.pt").exists():  # scored by an older run: train it again
-        (root / "results" / f"{name}.json").unlink(missing_ok=True)
+    result = bench.result_path(root, recipe.name, "symmetry-aware", settings.seeds[0])
+    if not result.with_suffix(".pt").exists():  # scored by an older run: train it again
+        result.unlink(missing_ok=True)
         import dataclasses
 
         bench.run(root, [recipe], [test], dataclasses.replace(settings, seeds=settings.seeds[:1]),

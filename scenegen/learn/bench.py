@@ -94,7 +94,6 @@ class Recipe:
 CAMERAS = ("cameras.n_oblique=3", "cameras.n_overhead=1")
 
 
-# what the headline table trains on and tests with (README "What the data teaches")
 # the headline's crop budget a train recipe. From the rates measured here (2026-12-20:
 # 0.62 s a crop at preview, 1.4 s a part to ingest, 0.27 s a training step) the table is
 # about 4 hours on 2 cores (65 min rendering, 36 ingesting, 130 training), over its 3-hour
@@ -102,6 +101,7 @@ CAMERAS = ("cameras.n_oblique=3", "cameras.n_overhead=1")
 HEADLINE_CROPS = 600
 
 
+# what the headline table trains on and tests with (README "What the data teaches")
 def headline() -> tuple[list[Recipe], list[Recipe]]:
     trained = [Recipe(f"{look}-{n}", Catalog(parts=n, seed=1), look=look, crops=HEADLINE_CROPS)
                for look in ("paper", "varied") for n in (50, 200, 800)]
@@ -368,8 +368,8 @@ def _trained(root: Path, r: Recipe, b: Built, train_set, test_sets: dict, margin
     inputs = {"recipe": dataclasses.asdict(r), "build": str(b.path), "crops": len(train_set),
               "margin": margin, "seed": seed, "settings": dataclasses.asdict(s),
               "shuffled": shuffled, "tests": {k: len(v) for k, v in test_sets.items()}}
-    name = f"{r.name}-{margin}-{seed}" + ("-shuffled" if shuffled else "")
-    path = root / "results" / f"{name}.json"
+    path = result_path(root, r.name, margin, seed, shuffled)
+    name = path.stem
     if path.exists():
         done = json.loads(path.read_text())
         if done.get("inputs") == json.loads(json.dumps(inputs)):
@@ -406,11 +406,19 @@ def _trained(root: Path, r: Recipe, b: Built, train_set, test_sets: dict, margin
     return res
 
 
+def result_path(root: str | Path, recipe: str, margin: str, seed: int,
+                shuffled: bool = False) -> Path:
+    """ROOT/results/RECIPE-MARGIN-SEED[-shuffled].json: one trained network's scores (its
+    weights beside it, .pt)."""
+    name = f"{recipe}-{margin}-{seed}" + ("-shuffled" if shuffled else "")
+    return Path(root) / "results" / f"{name}.json"
+
+
 def trained_net(root: str | Path, recipe: str, margin: str, seed: int, size: int):
     """The network `run` trained for (recipe, margin, seed), read back from ROOT/results."""
     from . import network
 
-    path = Path(root) / "results" / f"{recipe}-{margin}-{seed}.pt"
+    path = result_path(root, recipe, margin, seed).with_suffix(".pt")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no trained network (run the table first)")
     return network.load(path, size)
