@@ -43,6 +43,12 @@ def test_schema_and_every_row_read_back_with_plain_pyarrow(built):
         assert meta[b"scenegen.config_hash"].decode() == cfg.hash()
         scenes = pq.read_table(out / "scenes" / paths.shard_name(s["index"]))
         assert scenes.column("status").to_pylist() == ["ok"]
+        assert scenes.column_names == [c[0] for c in shards.SCENE_COLUMNS]
+        row = scenes.to_pylist()[0]  # the paper's rig: its one point light in both forms
+        (light,) = json.loads(row["rig"])["lights"]
+        assert light == {"kind": "point", "position": row["light_position"],
+                         "power_w": row["light_power_w"], "color": [1.0, 1.0, 1.0],
+                         "radius_m": 0.05}
     assert pq.read_table(out / "views.parquet").num_rows == 80 + 168
     models = pq.read_table(out / "models.parquet").to_pylist()
     assert sum(m["status"] == "ok" for m in models) == 3

@@ -67,6 +67,25 @@ def test_each_factor_draws_alone_from_the_seed_and_is_recorded_in_the_spec(recs)
     assert any(s.startswith("surface_") for s in surf) and any(s.startswith("wood_") for s in surf)
 
 
+def test_every_look_is_a_rig_of_typed_lights_read_from_its_spec(recs):
+    """The paper look is the rig of one white point light and a plain world of the ambient
+    strength; a varied rig reads back exactly as drawn (its spec JSON unchanged)."""
+    from scenegen.appearance import rig
+
+    paper = sample_scene(Config(), recs, 0, 3)
+    r = rig.rig_of(paper)
+    assert r.is_paper and r.lights == (rig.Light("point", tuple(paper["light"]["position"]),
+                                                 paper["light"]["power_w"], radius_m=0.05),)
+    assert r.world == rig.World("plain", Config().light.ambient_strength)
+    varied = sample_scene(_varied("lighting"), recs, 0, 3)
+    v = rig.rig_of(varied)
+    assert not v.is_paper and [lt.to_spec() for lt in v.lights] == varied["look"]["lights"]
+    assert v.world.kind == "gradient" and v.world.to_spec() == varied["look"]["world"]
+    assert all(lt.temperature_k and lt.target for lt in v.lights)
+    with pytest.raises(ValueError, match="light kind 'ies'"):
+        rig.Light("ies", (0.0, 0.0, 1.0), 10.0)
+
+
 def test_colour_temperature_runs_from_warm_to_daylight():
     warm, d65, cold = look.blackbody_rgb(2700), look.blackbody_rgb(6504), look.blackbody_rgb(12000)
     assert warm[0] / warm[2] > 2.5 and cold[2] > cold[0]
@@ -267,3 +286,16 @@ def test_a_varied_build_shows_each_factor_in_the_qa_report(tmp_path, small_confi
     assert width["finishes: a sampled crop of each finish (up to 10)"] == min(10, len(finishes)) * 192
     assert {"camera: from the widest to the narrowest aperture",
             "clutter: from the fewest to the most distractors"} <= set(figs)
+    # the scenes table records the rig rendered, every light of it; the paper light's columns
+    # are null (they describe a light this look does not render)
+    import json
+
+    from scenegen.store import parquet
+
+    rows = parquet.read(out / "scenes" / "shard-00000.parquet")
+    for row in rows:
+        drawn = json.loads(row["spec"])["look"]
+        table = json.loads(row["rig"])
+        assert table["lights"] == drawn["lights"] and len(table["lights"]) >= 1
+        assert table["world"] == {"kind": "gradient", **drawn["world"]}
+        assert row["light_position"] is None and row["light_power_w"] is None

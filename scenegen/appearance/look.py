@@ -46,8 +46,7 @@ import numpy as np
 
 from ..config import LOOK_FACTORS as FACTORS
 from . import library
-
-LIGHT_KINDS = ("point", "area", "spot", "sun")
+from .rig import LIGHT_KINDS, Light, World
 
 
 def varied(cfg) -> list[str]:
@@ -79,12 +78,25 @@ def blackbody_rgb(kelvin: float) -> list[float]:
     return [round(max(c, 0.0), 5) for c in rgb]
 
 
+def paper_light(cfg, rng: np.random.Generator) -> dict:
+    """The paper's one point light, drawn from the scene's own generator (scene/sample.py,
+    between the table and the cameras), and its plain world's strength: the spec's `light`
+    (rig.paper_rig makes the rig of it)."""
+    lc = cfg.light
+    return {"position": [float(rng.uniform(-lc.xy_range_m, lc.xy_range_m)),
+                         float(rng.uniform(-lc.xy_range_m, lc.xy_range_m)),
+                         float(rng.uniform(lc.z_min_m, lc.z_max_m))],
+            "power_w": float(rng.uniform(lc.power_min_w, lc.power_max_w)),
+            "ambient_strength": float(lc.ambient_strength)}
+
+
 def draw(cfg, seed: int, index: int, spec: dict) -> dict:
     """Every varied factor's draws for scene `index` ({} for the paper look); applies the
     surface and finish draws to `spec` (its table and object materials)."""
     look: dict = {}
     if cfg.factor_mode("lighting") == "varied":
-        look["lights"], look["world"] = _lights(cfg, _rng(seed, index, "lighting"))
+        lights, world = _lights(cfg, _rng(seed, index, "lighting"))
+        look["lights"], look["world"] = [lt.to_spec() for lt in lights], world.to_spec()
     lib = library.library()
     if cfg.factor_mode("surfaces") == "varied":
         rng = _rng(seed, index, "surfaces")
@@ -133,38 +145,39 @@ def _distractors(cc, lib, rng: np.random.Generator) -> list[dict]:
     return out
 
 
-def _lights(cfg, rng: np.random.Generator) -> tuple[list[dict], dict]:
+def _lights(cfg, rng: np.random.Generator) -> tuple[list[Light], World]:
     lc, base = cfg.lighting, cfg.light
     n = int(rng.integers(lc.lights_min, lc.lights_max + 1))
     total = float(rng.uniform(base.power_min_w, base.power_max_w)
                   * 2.0 ** rng.uniform(-lc.exposure_ev, lc.exposure_ev))
     share = rng.dirichlet(np.ones(n))
     lights = []
-    for k in range(n):
+    for k in range(n):  # the draws' order is the data's: never reorder them
         kind = LIGHT_KINDS[int(rng.integers(len(LIGHT_KINDS)))]
         kelvin = float(rng.uniform(lc.temperature_min_k, lc.temperature_max_k))
-        light = {"kind": kind, "temperature_k": round(kelvin, 1),
-                 "color": blackbody_rgb(kelvin), "power_w": round(total * float(share[k]), 3),
-                 "position": [round(float(rng.uniform(-base.xy_range_m, base.xy_range_m)), 4),
-                              round(float(rng.uniform(-base.xy_range_m, base.xy_range_m)), 4),
-                              round(float(rng.uniform(base.z_min_m, base.z_max_m)), 4)],
-                 "target": [round(float(v), 4) for v in rng.uniform(-0.2, 0.2, 2)] + [0.0]}
+        power = round(total * float(share[k]), 3)
+        position = (round(float(rng.uniform(-base.xy_range_m, base.xy_range_m)), 4),
+                    round(float(rng.uniform(-base.xy_range_m, base.xy_range_m)), 4),
+                    round(float(rng.uniform(base.z_min_m, base.z_max_m)), 4))
+        target = (*(round(float(v), 4) for v in rng.uniform(-0.2, 0.2, 2)), 0.0)
+        own: dict = {}
         if kind == "point":
-            light["radius_m"] = round(float(rng.uniform(0.01, lc.softness_max_m)), 4)
+            own["radius_m"] = round(float(rng.uniform(0.01, lc.softness_max_m)), 4)
         elif kind == "area":
-            light["size_m"] = round(float(rng.uniform(0.3, 1.2)), 3)
+            own["size_m"] = round(float(rng.uniform(0.3, 1.2)), 3)
         elif kind == "spot":
-            light["cone_deg"] = round(float(rng.uniform(30.0, 70.0)), 2)
-            light["radius_m"] = round(float(rng.uniform(0.01, lc.softness_max_m)), 4)
+            own["cone_deg"] = round(float(rng.uniform(30.0, 70.0)), 2)
+            own["radius_m"] = round(float(rng.uniform(0.01, lc.softness_max_m)), 4)
         else:  # sun: its direction from the position; strength in W/m^2 (SUN_W_M2 per W)
-            light["angle_deg"] = round(float(rng.uniform(0.5, 10.0)), 3)
-        lights.append(light)
+            own["angle_deg"] = round(float(rng.uniform(0.5, 10.0)), 3)
+        lights.append(Light(kind, position, power, tuple(blackbody_rgb(kelvin)), round(kelvin, 1),
+                            target, **own))
     kelvin = float(rng.uniform(5000.0, 9000.0))
-    world = {"strength": round(float(rng.uniform(lc.world_strength_min, lc.world_strength_max)), 4),
-             "azimuth_deg": round(float(rng.uniform(0.0, 360.0)), 2),
-             "elevation_deg": round(float(rng.uniform(10.0, 90.0)), 2),
-             "temperature_k": round(kelvin, 1), "color": blackbody_rgb(kelvin),
-             "ground": round(float(rng.uniform(0.1, 0.5)), 4)}
+    strength = round(float(rng.uniform(lc.world_strength_min, lc.world_strength_max)), 4)
+    azimuth = round(float(rng.uniform(0.0, 360.0)), 2)
+    elevation = round(float(rng.uniform(10.0, 90.0)), 2)
+    world = World("gradient", strength, tuple(blackbody_rgb(kelvin)), round(kelvin, 1),
+                  azimuth, elevation, round(float(rng.uniform(0.1, 0.5)), 4))
     return lights, world
 
 

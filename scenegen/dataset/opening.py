@@ -14,7 +14,7 @@ from ..store import parquet, paths
 from ..store.built_from import CatalogState, stale_why
 from ..store.images import is_array
 from ..store.manifest import file_problem
-from ..store.schema import CROP_COLUMNS, IMAGE_COLUMNS, SCHEMA_VERSION
+from ..store.schema import ABSENT, CROP_COLUMNS, IMAGE_COLUMNS, SCHEMA_VERSION
 
 
 @dataclass
@@ -121,6 +121,22 @@ def validate_columns(path: Path, cols: dict) -> None:
             if not (col[:, :16] == col[0, :16]).all():
                 raise DamagedFileError(f"{path}: column {name} holds images of other "
                                        f"headers; re-running the build rebuilds it")
+
+
+def fill_absent(cols: dict, n: int) -> dict:
+    """An older schema's shard columns with every column it lacks at its documented value
+    (schema.ABSENT), so that `batch()` and `ds[i]` give every label field on any schema."""
+    for name, (_, value) in ABSENT.items():
+        if name not in cols:
+            cols[name] = (np.tile(np.asarray(value), (n, 1)) if isinstance(value, list)
+                          else np.full(n, value))
+    return cols
+
+
+def fill_absent_row(row: dict) -> dict:
+    for name, (_, value) in ABSENT.items():
+        row.setdefault(name, list(value) if isinstance(value, list) else value)
+    return row
 
 
 def validate_row(path: Path, row: dict) -> None:

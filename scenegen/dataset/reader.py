@@ -19,7 +19,7 @@ from ..store.images import decode_unit_depth
 from ..store.manifest import read_manifest
 from ..store.schema import IMAGE_COLUMNS, LABEL_FIELDS
 from . import decoding, indexing
-from .opening import open_shards, validate_columns, validate_row, verify_file
+from .opening import fill_absent, fill_absent_row, open_shards, validate_columns, validate_row, verify_file
 
 # the columns of the shared files the reader uses: a file without one of them is damaged
 MODEL_COLUMNS = ("model_id", "source_path", "status", "sym_orders", "sym_source", "obj_id",
@@ -135,6 +135,7 @@ class Dataset:
             self._check_once(k)
             cols = parquet.columns(self._shards[k])
             validate_columns(self._shards[k], cols)
+            fill_absent(cols, len(cols["sample_id"]))
             self._cache[k] = cols
             if len(self._cache) > self._cache_size:
                 self._cache.popitem(last=False)
@@ -177,6 +178,7 @@ class Dataset:
             rows = parquet.read_rows(self._shards[k], [r for _, r in items])
             for row in rows:
                 validate_row(self._shards[k], row)
+                fill_absent_row(row)
             for (pos, _), row in zip(items, rows):
                 out[pos] = row
         return out

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import stopping
+from ..appearance import rig
 from ..config import Config, RunOptions
 from ..render.strategy import SceneRender
 from ..scene.spec import SceneSpec
@@ -189,6 +190,8 @@ def scene_row(spec: SceneSpec, n_samples: int, skipped: int, render_s: float,
               crop_s: float, thumb: bytes = b"") -> dict:
     """The scenes-table row of a scene (schema.SCENE_COLUMNS)."""
     cams = spec["cameras"]
+    lit = rig.rig_of(spec)
+    paper = lit.lights[0] if lit.is_paper else None
     return {"scene_id": spec["scene_id"], "scene_index": spec["scene_index"],
             "status": spec["status"], "reason": spec["reason"],
             "spec": json.dumps(spec, sort_keys=True), "physics": json.dumps(spec["physics"]),
@@ -196,7 +199,8 @@ def scene_row(spec: SceneSpec, n_samples: int, skipped: int, render_s: float,
             "model_ids": [o["model_id"] for o in spec["objects"]],
             "material_ids": [o["material_id"] for o in spec["objects"]],
             "table_material_id": spec["table_material_id"],
-            "light_position": spec["light"]["position"], "light_power_w": spec["light"]["power_w"],
+            "light_position": list(paper.position) if paper else None,
+            "light_power_w": paper.power_w if paper else None, "rig": lit.to_json(),
             "camera_kind": [c["kind"] for c in cams], "cam_K": [c["cam_K"] for c in cams],
             "cam_R_w2c": [c["cam_R_w2c"] for c in cams], "cam_t_w2c": [c["cam_t_w2c"] for c in cams],
             "samples": n_samples, "skipped": skipped, "render_s": round(render_s, 3),

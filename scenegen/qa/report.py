@@ -21,6 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..appearance import rig
 from ..store import complete
 from . import checks as qa_checks
 
@@ -152,10 +153,12 @@ def _built(out: Path, man: dict, verdicts: list | None = None) -> dict:
                ) if missing_shards else ""
     models = parquet.read(out / paths.MODELS)
     ok_scenes = [s for s in scenes if s["status"] == "ok"]
+    specs = [json.loads(s["spec"]) if s.get("spec") else {} for s in ok_scenes]
     return {"scenes": scenes, "ok_scenes": ok_scenes,
             # what a varied look drew in each ok scene ({} for the paper look), parsed once
-            "looks": [json.loads(s["spec"]).get("look", {}) if s.get("spec") else {}
-                      for s in ok_scenes],
+            "looks": [spec.get("look", {}) for spec in specs],
+            # the lights and world each ok scene was rendered with (appearance/rig.py)
+            "rigs": [rig.rig_of(spec) if spec else None for spec in specs],
             "failures": failures, "missing": missing, "models": models,
             "rejected": [(m["source_path"], m["reason"]) for m in models if m["status"] != "ok"]}
 
@@ -259,9 +262,10 @@ def _quality(cols: dict, built: dict) -> list:
     figs.append(("table woods used" if woods_only else "table surfaces used", plots.bars(
         list(tables.values()), [t.removeprefix("wood_") for t in tables],
         "table woods" if woods_only else "table surfaces", "", "scenes", rotate=True)))
-    if not any("lights" in lk for lk in built["looks"]):  # the paper's light (a rig: "The look")
+    rigs = [r for r in built["rigs"] if r is not None]
+    if rigs and all(r.is_paper for r in rigs):  # the paper's light (another rig: "The look")
         figs.append(("point light power", plots.histogram(
-            [s["light_power_w"] for s in scenes], "light power", "W", bins=15)))
+            [r.lights[0].power_w for r in rigs], "light power", "W", bins=15)))
     return figs
 
 
@@ -275,19 +279,21 @@ def _look(built: dict, figures_json: dict) -> list:
     if not looks:
         return []
     figs, summary = [], {"scenes": len(looks)}
-    lights = [lt for lk in looks for lt in lk.get("lights", [])]
+    rigs = [r for r in built["rigs"] if r is not None and not r.is_paper]
+    lights = [lt for r in rigs for lt in r.lights]
     if lights:
-        count = collections.Counter(len(lk["lights"]) for lk in looks if "lights" in lk)
-        kinds = collections.Counter(lt["kind"] for lt in lights)
+        count = collections.Counter(len(r.lights) for r in rigs)
+        kinds = collections.Counter(lt.kind for lt in lights)
         figs.append(("lights per scene", plots.bars(
             [count[k] for k in sorted(count)], [str(k) for k in sorted(count)], "lights",
             "lights in the scene", "scenes")))
         figs.append(("light kinds", plots.bars(list(kinds.values()), list(kinds), "kinds", "",
                                                "lights")))
         figs.append(("colour temperature", plots.histogram(
-            [lt["temperature_k"] for lt in lights], "colour temperature", "K", bins=15)))
+            [lt.temperature_k for lt in lights if lt.temperature_k], "colour temperature", "K",
+            bins=15)))
         summary["lights"] = {"per_scene": dict(sorted(count.items())), "kinds": dict(kinds)}
-        worlds = [lk["world"]["strength"] for lk in looks if "world" in lk]
+        worlds = [r.world.strength for r in rigs]
         figs.append(("world (gradient) strength", plots.histogram(
             worlds, "world strength", "", bins=15)))
     surfaces = collections.Counter(lk["surface"] for lk in looks if "surface" in lk)
@@ -332,6 +338,7 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
     surface kind, and sampled crops, one per finish."""
     scenes = [(s, lk) for s, lk in zip(built["ok_scenes"], built["looks"])
               if lk and s.get("thumbnail")]
+    rigs = {s["scene_id"]: r for s, r in zip(built["ok_scenes"], built["rigs"])}
 
     def spread(items: list, key) -> list:  # `per` items from the lowest to the highest key
         items = sorted(items, key=key)
@@ -348,12 +355,13 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
         return labelled(_shown_thumbnail(s["thumbnail"]), label)
 
     figs = []
-    lit = [(s, lk) for s, lk in scenes if lk.get("lights")]
+    lit = [(s, rigs[s["scene_id"]]) for s, _ in scenes
+           if rigs.get(s["scene_id"]) is not None and not rigs[s["scene_id"]].is_paper]
     if lit:
         def kelvin(item):
-            return float(np.mean([lt["temperature_k"] for lt in item[1]["lights"]]))
-        figs.append(strip([thumb(s, f"{_count(len(lk['lights']), 'light')}, {kelvin((s, lk)):.0f} K")
-                           for s, lk in spread(lit, kelvin)],
+            return float(np.mean([lt.temperature_k or 6500.0 for lt in item[1].lights]))
+        figs.append(strip([thumb(s, f"{_count(len(r.lights), 'light')}, {kelvin((s, r)):.0f} K")
+                           for s, r in spread(lit, kelvin)],
                           "lighting: scenes from the warmest to the coolest mean light"))
     kinds: dict = {}
     for s, lk in scenes:

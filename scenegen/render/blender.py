@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..appearance import rig
 from ..config import TABLE_HALF_M as TABLE_HALF
 from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
 from ..config import RenderPreset, RunOptions
@@ -210,59 +211,51 @@ class BlenderRenderer:
         self._link(ob)
 
     def _lights(self, spec: dict) -> None:
-        """The paper's point light, or the look's rig (appearance/look.py) and its world."""
-        bpy = self.bpy
-        look = spec.get("look", {})
-        if "lights" not in look:
-            light_data = bpy.data.lights.new("point", type="POINT")
-            light_data.energy = spec["light"]["power_w"]
-            light_data.shadow_soft_size = 0.05
-            light = bpy.data.objects.new("point", light_data)
-            light.location = spec["light"]["position"]
-            self._link(light)
-        else:
-            for k, lt in enumerate(look["lights"]):
-                self._link(self._rig_light(k, lt))
-        self._world(look.get("world"), spec["light"]["ambient_strength"])
+        """The scene's rig (appearance/rig.py): every light, then the world."""
+        r = rig.rig_of(spec)
+        for k, lt in enumerate(r.lights):
+            self._link(self._light(k, lt))
+        self._world(r.world)
 
-    def _rig_light(self, k: int, lt: dict):
-        """One light of a rig: kind, Kelvin colour, power, softness, aimed at its target."""
+    def _light(self, k: int, lt: rig.Light):
+        """One light: its kind, colour, power and softness, aimed at its target if it has one."""
         from mathutils import Vector
 
-        kind = lt["kind"].upper()
-        data = self.bpy.data.lights.new(f"rig{k}", type=kind)
-        data.color = lt["color"]
+        kind = lt.kind.upper()
+        data = self.bpy.data.lights.new(f"light{k}", type=kind)
+        data.color = lt.color
         if kind == "SUN":  # the irradiance a point light of this power gives at its height
-            data.energy = lt["power_w"] * SUN_W_M2_PER_W / max(lt["position"][2], 0.1) ** 2
-            data.angle = math.radians(lt["angle_deg"])
+            data.energy = lt.power_w * SUN_W_M2_PER_W / max(lt.position[2], 0.1) ** 2
+            data.angle = math.radians(lt.angle_deg)
         else:
-            data.energy = lt["power_w"]
+            data.energy = lt.power_w
         if kind in ("POINT", "SPOT"):
-            data.shadow_soft_size = lt["radius_m"]
+            data.shadow_soft_size = lt.radius_m
         if kind == "SPOT":
-            data.spot_size = math.radians(lt["cone_deg"])
+            data.spot_size = math.radians(lt.cone_deg)
             data.spot_blend = 0.15
         if kind == "AREA":
             data.shape = "SQUARE"
-            data.size = lt["size_m"]
-        ob = self.bpy.data.objects.new(f"rig{k}", data)
-        ob.location = lt["position"]
-        aim = Vector(lt["target"]) - Vector(lt["position"])  # lights shine down their -Z
-        ob.rotation_mode = "QUATERNION"
-        ob.rotation_quaternion = aim.to_track_quat("-Z", "Y")
+            data.size = lt.size_m
+        ob = self.bpy.data.objects.new(f"light{k}", data)
+        ob.location = lt.position
+        if lt.target is not None:  # lights shine down their -Z
+            aim = Vector(lt.target) - Vector(lt.position)
+            ob.rotation_mode = "QUATERNION"
+            ob.rotation_quaternion = aim.to_track_quat("-Z", "Y")
         return ob
 
-    def _world(self, world: dict | None, ambient: float) -> None:
-        """The paper's plain white world of `ambient` strength, or a sky-to-ground gradient
-        (no texture: the dot of the view direction with the bright side's direction, mapped
-        from ground to sky colour)."""
+    def _world(self, world: rig.World) -> None:
+        """A plain world of one colour, or a sky-to-ground gradient (no texture: the dot of
+        the view direction with the bright side's direction, mapped from ground to sky
+        colour)."""
         nt = self.scene.world.node_tree
         bg = self._background
         for link in list(bg.inputs["Color"].links):
             nt.links.remove(link)
-        if world is None:
-            bg.inputs["Color"].default_value = (1.0, 1.0, 1.0, 1.0)
-            bg.inputs["Strength"].default_value = ambient
+        if world.kind == "plain":
+            bg.inputs["Color"].default_value = (*world.color, 1.0)
+            bg.inputs["Strength"].default_value = world.strength
             return
         if self._gradient is None:
             coord = nt.nodes.new("ShaderNodeTexCoord")
@@ -277,14 +270,14 @@ class BlenderRenderer:
             nt.links.new(ramp.outputs["Result"], mix.inputs[0])  # Factor
             self._gradient = (dot, mix)
         dot, mix = self._gradient
-        az, el = math.radians(world["azimuth_deg"]), math.radians(world["elevation_deg"])
+        az, el = math.radians(world.azimuth_deg), math.radians(world.elevation_deg)
         dot.inputs[1].default_value = (math.cos(el) * math.cos(az), math.cos(el) * math.sin(az),
                                        math.sin(el))
-        g = world["ground"]
-        mix.inputs[6].default_value = (*(c * g for c in world["color"]), 1.0)  # A, colour
-        mix.inputs[7].default_value = (*world["color"], 1.0)  # B, colour
+        g = world.ground
+        mix.inputs[6].default_value = (*(c * g for c in world.color), 1.0)  # A, colour
+        mix.inputs[7].default_value = (*world.color, 1.0)  # B, colour
         nt.links.new(mix.outputs[2], bg.inputs["Color"])  # Result, colour
-        bg.inputs["Strength"].default_value = world["strength"]
+        bg.inputs["Strength"].default_value = world.strength
 
     def _link(self, ob) -> None:
         self.scene.collection.objects.link(ob)

@@ -37,12 +37,7 @@ def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
         objects.append({"instance_index": i, "model_id": ok[k].model_id,
                         "material_id": mat["id"], "material_jitter": library.jitter(rng)})
     table = lib.woods[int(rng.integers(len(lib.woods)))]
-    lc = cfg.light
-    light = {"position": [float(rng.uniform(-lc.xy_range_m, lc.xy_range_m)),
-                          float(rng.uniform(-lc.xy_range_m, lc.xy_range_m)),
-                          float(rng.uniform(lc.z_min_m, lc.z_max_m))],
-             "power_w": float(rng.uniform(lc.power_min_w, lc.power_max_w)),
-             "ambient_strength": float(lc.ambient_strength)}
+    light = look.paper_light(cfg, rng)  # drawn by every look: it keeps the later draws in place
     cams = cameras.sample_rig(rng, cfg.cameras, preset.width, preset.height)
     spec = {"scene_id": scene_id(seed, index), "dataset_seed": int(seed),
             "scene_index": int(index), "config_hash": cfg.hash(), "objects": objects,

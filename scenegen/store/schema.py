@@ -7,10 +7,12 @@ types. Never rename a column: add new ones.
 
 from __future__ import annotations
 
-# 3: depth views as SGA1 too (the reader needs no PNG decoder), obj_id, BOP boxes and
-# px_count_all (the whole silhouette), optional whole frames; 2: crops as SGA1 arrays
-# (store/images.py); 1: PNG. Every older version is still read.
-SCHEMA_VERSION = "3"
+# 4: the scenes table's `rig` (every light rendered, and the world); `light_position` and
+# `light_power_w` null where the rig is not the paper's one point light. 3: depth views as
+# SGA1 too (the reader needs no PNG decoder), obj_id, BOP boxes and px_count_all (the whole
+# silhouette), optional whole frames; 2: crops as SGA1 arrays (store/images.py); 1: PNG.
+# Every older version is still read (tests/data/schema3: a shard written by schema 3's main).
+SCHEMA_VERSION = "4"
 
 CROP_COLUMNS: list[tuple[str, str, str]] = [
     ("sample_id", "string", "unique id: <scene_id>-c<camera>-i<instance>"),
@@ -69,8 +71,13 @@ SCENE_COLUMNS: list[tuple[str, str, str]] = [
     ("model_ids", "list<string>", "model per instance"),
     ("material_ids", "list<string>", "material per instance"),
     ("table_material_id", "string", "table material"),
-    ("light_position", "list<float64>[3]", "point light, world, metres"),
-    ("light_power_w", "float64", "point light power, watts"),
+    ("light_position", "list<float64>[3]", "the paper's point light, world, metres; null "
+                                           "under another rig (see `rig`)"),
+    ("light_power_w", "float64", "the paper's point light, watts; null under another rig"),
+    ("rig", "string", "every light rendered and the world, JSON (appearance/rig.py): lights "
+                      "[{kind, position, power_w, color, temperature_k, target, radius_m | "
+                      "size_m | cone_deg | angle_deg}], world {kind: plain | gradient, "
+                      "strength, color, ...}; schema 4"),
     ("camera_kind", "list<string>", "per camera"),
     ("cam_K", "list<list<float64>>", "per camera, 9 values row-major"),
     ("cam_R_w2c", "list<list<float64>>", "per camera, 9 values row-major"),
@@ -111,6 +118,16 @@ DEPTH_VIEW_COLUMNS: list[tuple[str, str, str]] = [
     ("focal_px", "float64", "focal length of the depth view camera, pixels"),
 ]
 
+
+# Crop columns an older schema's shard lacks, and the value the reader gives them there
+# (`ds[i]`, `ds.batch`, `ds.iter`): a new crop column is its line in CROP_COLUMNS, its value
+# in crops/rows.py, and its entry here.
+ABSENT: dict[str, tuple[str, object]] = {  # column -> (the schema that added it, its value)
+    "obj_id": ("3", -1),
+    "bbox_obj": ("3", [-1, -1, -1, -1]),
+    "bbox_visib": ("3", [-1, -1, -1, -1]),
+    "px_count_all": ("3", -1),
+}
 
 # Columns that hold encoded images; every other crop column is a label the reader passes on.
 IMAGE_COLUMNS = ("rgb", "mask_visib", "depth")
