@@ -148,7 +148,10 @@ def _cluster_commands(sub, parents: dict) -> None:
     sm = _command(sub, "submit", "send a planned build's shards to SLURM, Kubernetes or a "
                                  "local pool", cli_jobs.submit, None, logp)
     sm.add_argument("out", type=Path)
-    sm.add_argument("--backend", choices=["slurm", "k8s", "local"], required=True)
+    from .pipeline.backends import BACKENDS
+
+    sm.add_argument("--backend", choices=list(BACKENDS), required=True,
+                    help="; ".join(f"{b.name}: {b.about}" for b in BACKENDS.values()))
     sm.add_argument("--retry-failed", action="store_true",
                     help="only the shards missing, partial, failed or corrupt (never a running one)")
     sm.add_argument("--max-parallel", type=int, help="tasks at a time (SLURM %%M, k8s "
@@ -158,16 +161,12 @@ def _cluster_commands(sub, parents: dict) -> None:
     sm.add_argument("--gpus-per-task", type=int, default=0, metavar="N",
                     help="GPUs per task (slurm: --gpus-per-task, k8s: the device's GPU "
                          "limit), for a plan with a GPU render.device (default 0)")
-    sm.add_argument("--partition", help="SLURM partition")
-    sm.add_argument("--time", default="04:00:00", help="SLURM time limit per task (default 04:00:00)")
-    sm.add_argument("--sbatch-arg", action="append", metavar="ARG",
-                    help="an extra #SBATCH line, e.g. --sbatch-arg=--account=abc; repeatable")
-    sm.add_argument("--template", type=Path, help="an edited copy of render_jobs/slurm_array.sbatch")
+    sm.add_argument("--time", help="time limit per task (slurm: --time, default 04:00:00; k8s: "
+                                   "each pod's deadline, default the shard time limit + 5 min)")
     sm.add_argument("--scenegen", help="the command tasks run (default: this scenegen, absolute "
                                        "path; set it where nodes see another path)")
-    sm.add_argument("--image", help="k8s: container image with scenegen installed")
-    sm.add_argument("--pvc", help="k8s: PersistentVolumeClaim holding OUT (mounted at OUT's path)")
-    sm.add_argument("--memory", default="8Gi", help="k8s: memory per pod (default 8Gi)")
+    for backend in BACKENDS.values():
+        backend.add_arguments(sm)
     sm.add_argument("--dry-run", action="store_true", help="write the script or manifest, submit nothing")
     _wait_flag(sm)
 

@@ -115,26 +115,28 @@ def finalize(args) -> int:
 
 
 def submit(args) -> int:
-    """`scenegen submit`: the writer lock of OUT held while it writes job files (and, with
-    --backend local, for the whole pool)."""
+    """`scenegen submit`: the writer lock of OUT held while the backend writes its job files
+    (and, for --backend local, for the whole pool); a dry run writes nothing and takes none."""
+    from .pipeline.backends import BACKENDS
     from .store import locks
 
-    if args.backend == "local":
-        require("build", "submit --backend local")
-    if args.dry_run:  # writes nothing: no lock
-        return _submit(args)
+    backend = BACKENDS[args.backend]
+    if backend.extra:
+        require(backend.extra, f"submit --backend {backend.name}")
+    if args.dry_run or not backend.writes:
+        return _submit(args, backend)
     with locks.hold(args.out, "scenegen submit", wait=args.wait):
-        return _submit(args)
+        return _submit(args, backend)
 
 
-def _submit(args) -> int:
-    from .pipeline import submit as backends
-    from .pipeline.local import run_local
+def _submit(args, backend) -> int:
+    from .pipeline import submit as common
+    from .pipeline.backends import Job
     from .pipeline.plan import read_plan
 
     out = args.out
     plan = read_plan(out)
-    indices = backends.select_shards(out, plan, args.retry_failed)
+    indices = common.select_shards(out, plan, args.retry_failed)
     if not indices:
         print(f"{out}: nothing to submit (every shard is complete or running); "
               f"see scenegen status {out}")
@@ -143,53 +145,10 @@ def _submit(args) -> int:
         raise UsageError(f"--max-parallel {args.max_parallel}: must be at least 1")
     if args.cpus_per_task < 1:
         raise UsageError(f"--cpus-per-task {args.cpus_per_task}: must be at least 1")
-    warning = backends.check_gpus(plan, args.gpus_per_task, args.backend)
+    warning = common.check_gpus(plan, args.gpus_per_task, backend)
     if warning:
         print(f"warning: {warning}", file=sys.stderr)
-    if args.backend == "local":
-        if args.dry_run:
-            print(f"local: would build {len(indices)} shard(s) ({backends.array_spec(indices, None)})"
-                  f" on {args.max_parallel or 'one worker per core'}; nothing was run (--dry-run)")
-            return EXIT_OK
-        rep = run_local(out, plan, workers=args.max_parallel, indices=indices)
-        print(f"local: {rep.shards_built} shards built, {rep.shards_failed} failed; "
-              f"{rep.samples} samples; {rep.seconds:.1f} s; next: scenegen finalize {out}")
-        return EXIT_OK if rep.shards_failed == 0 else EXIT_PARTIAL
-    if args.backend == "k8s":
-        if not args.image:
-            raise UsageError("--backend k8s needs --image (a container image with scenegen "
-                             "installed at the same version as this one)")
-        job = backends.k8s_job(out, indices, image=args.image, pvc=args.pvc,
-                             max_parallel=args.max_parallel, cpus_per_task=args.cpus_per_task,
-                             memory=args.memory, scenegen=args.scenegen or "scenegen",
-                             gpus_per_task=args.gpus_per_task)
-        path = backends.write_k8s(out, job)
-        print(f"k8s: Indexed Job for {len(indices)} shards: {path}\n"
-              f"next: kubectl apply -f {path}; then scenegen status {out}")
-        return EXIT_OK
-    from .pipeline.cost import no_estimate, shard_over_limit
-    from .pipeline.plan import plan_config
-
-    longest = max(s["scenes"][1] - s["scenes"][0] for s in plan["shards"])
-    cfg = plan_config(plan)
-    # a shard's time on what each task gets: its GPUs if it asks for them, else its CPUs
-    warning = shard_over_limit(cfg, longest, args.gpus_per_task or args.cpus_per_task, args.time)
-    if warning:
-        print(f"warning: {warning}", file=sys.stderr)
-    why = no_estimate(cfg) if cfg.render.resolved().device != "CPU" else None
-    if why:
-        print(f"note: --time {args.time} is not checked against an estimate: {why}",
-              file=sys.stderr)
-    script = backends.slurm_script(out, indices, partition=args.partition,
-                                 max_parallel=args.max_parallel, time_limit=args.time,
-                                 cpus_per_task=args.cpus_per_task, scenegen=args.scenegen,
-                                 extra=args.sbatch_arg, template=args.template,
-                                 gpus_per_task=args.gpus_per_task)
-    if args.dry_run:
-        print(script, end="")
-        return EXIT_OK
-    job_id, path = backends.submit_slurm(out, script)
-    print(f"slurm: submitted job {job_id} ({len(indices)} shards, array "
-          f"{backends.array_spec(indices, args.max_parallel)}): {path}")
-    print(f"next: scenegen status {out}; when it finishes, scenegen finalize {out}")
-    return EXIT_OK
+    job = Job(out=out, plan=plan, indices=indices, max_parallel=args.max_parallel,
+              cpus_per_task=args.cpus_per_task, gpus_per_task=args.gpus_per_task,
+              time_limit=args.time, scenegen=args.scenegen, args=args)
+    return backend.submit(job, dry_run=args.dry_run)

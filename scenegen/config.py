@@ -63,9 +63,21 @@ def _num(v: float) -> str:
     return f"{int(v):,}" if float(v).is_integer() and abs(v) >= 10_000 else f"{v:g}"
 
 
-def rule(default, **kw):
-    """A dataclass field with its rule next to it: `x: float = rule(1.0, gt=0)`."""
-    return field(default=default, metadata={"rule": Rule(**kw)})
+def rule(default, added: bool = False, **kw):
+    """A dataclass field with its rule next to it: `x: float = rule(1.0, gt=0)`.
+
+    `added=True` marks a field added after data was built without it: while it holds its
+    default it is left out of the written config (`to_dict`) and of the hash (`data_dict`),
+    so every config that predates it keeps its files and its hash. A new option is this one
+    line; nothing else in the config has to know it."""
+    return field(default=default, metadata={"rule": Rule(**kw), "added": added})
+
+
+def _drop_added_defaults(d: dict, section) -> None:
+    """Take out of `d` (the dict of dataclass `section`) each `added` field at its default."""
+    for f in dataclasses.fields(section):
+        if f.metadata.get("added") and f.name in d and d[f.name] == f.default:
+            del d[f.name]
 
 
 LOOKS = ("paper", "varied")
@@ -205,9 +217,35 @@ class LightingConfig:
     softness_max_m: float = rule(0.15, gt=0.01, le=2.0)  # point and spot radius (shadow softness)
     world_strength_min: float = rule(0.05, ge=0.0, le=100.0)
     world_strength_max: float = rule(0.8, ge=0.0, le=100.0)
+    # each light aims at a point of the table within +-target_range_m of its centre
+    target_range_m: float = rule(0.2, ge=0.0, le=0.5, added=True)
+    softness_min_m: float = rule(0.01, gt=0.0, le=2.0, added=True)  # point and spot radius
+    area_size_min_m: float = rule(0.3, gt=0.0, le=10.0, added=True)  # 600 mm LED panel ...
+    area_size_max_m: float = rule(1.2, gt=0.0, le=10.0, added=True)  # ... to 1.2 m troffer
+    spot_cone_min_deg: float = rule(30.0, gt=0.0, le=180.0, added=True)  # track lights
+    spot_cone_max_deg: float = rule(70.0, gt=0.0, le=180.0, added=True)
+    sun_angle_min_deg: float = rule(0.5, gt=0.0, le=90.0, added=True)  # a clear sun ...
+    sun_angle_max_deg: float = rule(10.0, gt=0.0, le=90.0, added=True)  # ... to a hazy one
+    world_temperature_min_k: float = rule(5000.0, ge=1700.0, le=25000.0, added=True)  # overcast
+    world_temperature_max_k: float = rule(9000.0, ge=1700.0, le=25000.0, added=True)  # blue sky
+    world_elevation_min_deg: float = rule(10.0, ge=-90.0, le=90.0, added=True)  # bright side
+    world_elevation_max_deg: float = rule(90.0, ge=-90.0, le=90.0, added=True)
+    world_ground_min: float = rule(0.1, ge=0.0, le=1.0, added=True)  # ground / sky colour
+    world_ground_max: float = rule(0.5, ge=0.0, le=1.0, added=True)
 
     RELATIONS: ClassVar = [
         ("lights_min <= lights_max", lambda c: c.lights_min <= c.lights_max),
+        ("softness_min_m <= softness_max_m", lambda c: c.softness_min_m <= c.softness_max_m),
+        ("area_size_min_m <= area_size_max_m", lambda c: c.area_size_min_m <= c.area_size_max_m),
+        ("spot_cone_min_deg <= spot_cone_max_deg",
+         lambda c: c.spot_cone_min_deg <= c.spot_cone_max_deg),
+        ("sun_angle_min_deg <= sun_angle_max_deg",
+         lambda c: c.sun_angle_min_deg <= c.sun_angle_max_deg),
+        ("world_temperature_min_k <= world_temperature_max_k",
+         lambda c: c.world_temperature_min_k <= c.world_temperature_max_k),
+        ("world_elevation_min_deg <= world_elevation_max_deg",
+         lambda c: c.world_elevation_min_deg <= c.world_elevation_max_deg),
+        ("world_ground_min <= world_ground_max", lambda c: c.world_ground_min <= c.world_ground_max),
         ("temperature_min_k <= temperature_max_k",
          lambda c: c.temperature_min_k <= c.temperature_max_k),
         ("world_strength_min <= world_strength_max",
@@ -221,8 +259,11 @@ class SurfacesConfig:
     mode: str | None = rule(None, choices=_MODES)
     wood_fraction: float = rule(0.3, ge=0.0, le=1.0)  # varied: scenes that keep the paper's wood
     wear_max: float = rule(0.5, ge=0.0, le=1.0)  # dirt and scuffs, U(0, wear_max) per scene
+    wear_size_min_m: float = rule(0.03, gt=0.0, le=1.0, added=True)  # its patches
+    wear_size_max_m: float = rule(0.15, gt=0.0, le=1.0, added=True)
 
-    RELATIONS: ClassVar = []
+    RELATIONS: ClassVar = [("wear_size_min_m <= wear_size_max_m",
+                            lambda c: c.wear_size_min_m <= c.wear_size_max_m)]
 
 
 @dataclass
@@ -233,8 +274,11 @@ class FinishesConfig:
     library_fraction: float = rule(0.3, ge=0.0, le=1.0)  # varied: objects keeping the paper's draw
     grime_fraction: float = rule(0.3, ge=0.0, le=1.0)  # parts with grime and fingerprints
     grime_max: float = rule(0.5, ge=0.0, le=1.0)  # their grime, U(0, grime_max)
+    grime_size_min_m: float = rule(0.004, gt=0.0, le=0.1, added=True)  # smudges: a fingertip
+    grime_size_max_m: float = rule(0.015, gt=0.0, le=0.1, added=True)
 
-    RELATIONS: ClassVar = []
+    RELATIONS: ClassVar = [("grime_size_min_m <= grime_size_max_m",
+                            lambda c: c.grime_size_min_m <= c.grime_size_max_m)]
 
 
 @dataclass
@@ -302,7 +346,7 @@ class RenderPreset:
     # rendered by its own camera at crops.size x crops.size through crop_K (ids and depth of
     # each frame first, 1 sample, to choose the crops; the thumbnail at half size, 8 spp).
     # With output.frames every mode renders whole frames and cuts crops from them.
-    region: str = rule("frame", choices=("frame", "crops", "crop_cameras"))
+    region: str = rule("crops", choices=("frame", "crops", "crop_cameras"))
     region_margin_px: int = rule(16, ge=0, le=1024)
     # windows are joined when that saves more than this many pixels
     region_merge_px: int = rule(4096, ge=0, le=16384 * 16384)
@@ -313,25 +357,27 @@ class RenderPreset:
                                                              "RGB_ALBEDO_NORMAL"))
     denoise_quality: str = rule("HIGH", choices=("HIGH", "BALANCED", "FAST"))
     device: str = rule("CPU", choices=DEVICES)  # a device Cycles does not find is an error
-    light_tree: bool = rule(True, choices=(True, False))  # helps many lights; a scene has one
+    light_tree: bool = rule(False, choices=(True, False))  # helps many lights; the paper has one
     # crop_cameras only: each crop's RGB rendered at round(f x S) and reduced by area to S x S
     # (its mask and depth from a 1-sample ids render at S: exact as at f = 1); 1: off
-    crop_supersample: float = rule(1.0, ge=1.0, le=4.0)
+    crop_supersample: float = rule(1.0, ge=1.0, le=4.0, added=True)
 
 
 PRESETS: dict[str, RenderPreset] = {
     "preview": RenderPreset(width=320, height=240, spp=8, adaptive_threshold=0.0,
-                            denoise=False, max_bounces=2, threads=1),
-    # tuned against baseline with benchmarks/throughput.py (docs/PERFORMANCE.md): render only
-    # the crop windows, no light tree (one light), 3 bounces; 32 spp, adaptive sampling
-    # kept (at 32 spp it stops no pixel early here: measured byte-identical at 0.01 and 0.05)
-    "default": RenderPreset(width=640, height=480, spp=32, adaptive_threshold=0.05,
-                            denoise=True, max_bounces=3, region="crops", light_tree=False),
+                            denoise=False, max_bounces=2, threads=1, region="frame",
+                            light_tree=True),
+    # RenderPreset's own defaults, tuned against baseline with benchmarks/throughput.py
+    # (docs/PERFORMANCE.md): render only the crop windows, no light tree (one light), 3
+    # bounces; 32 spp, adaptive sampling kept (at 32 spp it stops no pixel early here:
+    # measured byte-identical at 0.01 and 0.05)
+    "default": RenderPreset(),
     "final": RenderPreset(width=640, height=480, spp=128, adaptive_threshold=0.01,
-                          denoise=True, max_bounces=8),
+                          denoise=True, max_bounces=8, region="frame", light_tree=True),
     # the recipe other tools use (BlenderProc-style): what `default` is measured against
     "baseline": RenderPreset(width=640, height=480, spp=50, adaptive_threshold=0.01,
-                             denoise=True, max_bounces=3, persistent_data=False),
+                             denoise=True, max_bounces=3, persistent_data=False,
+                             region="frame", light_tree=True),
 }
 
 
@@ -403,7 +449,7 @@ class OutputConfig:
     frames: bool = rule(False, choices=(True, False))
     # how crop images are stored: "sga1" (raw arrays, fastest to read; store/images.py) or
     # "png" (PNG in the Hugging Face `datasets` Image layout: any Parquet tool shows them)
-    images: str = rule("sga1", choices=("sga1", "png"))
+    images: str = rule("sga1", choices=("sga1", "png"), added=True)
 
     RELATIONS: ClassVar = []
 
@@ -455,13 +501,12 @@ class Config:
         d = dataclasses.asdict(self)
         if d["scene"]["look"] == "paper":
             del d["scene"]["look"]
-        if d["output"]["images"] == "sga1":  # (as written before the option existed)
-            del d["output"]["images"]
-        if d["render"]["crop_supersample"] is None:  # (likewise)
-            del d["render"]["crop_supersample"]
         for factor in LOOK_FACTORS:
             if d[factor] == dataclasses.asdict(type(getattr(self, factor))()):
                 del d[factor]
+        for sf in dataclasses.fields(self):
+            if sf.name in d:
+                _drop_added_defaults(d[sf.name], getattr(self, sf.name))
         return d
 
     def data_dict(self) -> dict[str, Any]:
@@ -475,10 +520,9 @@ class Config:
         for section, names in _NOT_HASHED.items():
             d[section] = {k: v for k, v in d[section].items() if k not in names}
         d["scene"].pop("look")
-        if d["output"]["images"] == "sga1":  # the default hashes as before the option
-            del d["output"]["images"]
-        if d["render"]["crop_supersample"] == 1.0:  # likewise
-            del d["render"]["crop_supersample"]
+        for sf in dataclasses.fields(self):  # added fields at their defaults hash as before
+            _drop_added_defaults(d[sf.name], self.render.resolved() if sf.name == "render"
+                                 else getattr(self, sf.name))
         for factor in LOOK_FACTORS:
             section = d.pop(factor)
             mode = self.factor_mode(factor)

@@ -238,3 +238,26 @@ def test_a_dry_run_names_no_dataset_folder_it_did_not_make(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "planned (dry run)" in printed and "dataset:" not in printed, printed
     assert not out.exists()
+
+
+def test_the_default_preset_is_the_render_settings_own_defaults_and_added_fields_hash_as_before():
+    """RenderPreset() is PRESETS["default"]; a field marked `added` at its default is in
+    neither the written config nor the hash (so the configs before it keep theirs), and off
+    its default it is in both."""
+    import dataclasses
+
+    from scenegen.config import PRESETS, RenderPreset
+
+    assert RenderPreset() == PRESETS["default"]
+    cfg = Config()
+    added = [(sf.name, f.name) for sf in dataclasses.fields(cfg)
+             for f in dataclasses.fields(getattr(cfg, sf.name)) if f.metadata.get("added")]
+    assert ("output", "images") in added and ("lighting", "spot_cone_max_deg") in added
+    cfg.set("scene.look", "varied")
+    d, h = cfg.data_dict(), cfg.hash()
+    for section, name in added:
+        assert name not in d.get(section, {}) and name not in cfg.to_dict().get(section, {})
+    cfg.set("lighting.spot_cone_max_deg", 80.0)
+    assert cfg.data_dict()["lighting"]["spot_cone_max_deg"] == 80.0 and cfg.hash() != h
+    assert cfg.to_dict()["lighting"]["spot_cone_max_deg"] == 80.0
+    assert Config.from_dict(cfg.to_dict()).hash() == cfg.hash()

@@ -19,6 +19,8 @@ import pytest
 
 from scenegen import catalog
 from scenegen.pipeline import records, submit
+from scenegen.pipeline.backends import k8s
+from scenegen.pipeline.backends import slurm as slurm_backend
 from scenegen.pipeline.runner import index_from_env, threads_from_env
 from scenegen.store import paths
 
@@ -166,20 +168,55 @@ def test_k8s_indexed_job_manifest(planned):
     assert pod["volumes"][0]["persistentVolumeClaim"]["claimName"] == "datasets"
     assert _cli("submit", planned, "--backend", "k8s").returncode == 2  # no --image
     # a retry of chosen shards maps completion index -> shard through SCENEGEN_SHARD_LIST
-    job = submit.k8s_job(planned, [1, 4], image="x")
+    job = k8s.indexed_job(planned, [1, 4], image="x")
     env = {e["name"]: e["value"] for e in job["spec"]["template"]["spec"]["containers"][0]["env"]}
     assert job["spec"]["completions"] == 2 and env["SCENEGEN_SHARD_LIST"] == "1,4"
-    assert yaml.safe_load(submit.to_yaml(job)) == job
+    assert yaml.safe_load(k8s.to_yaml(job)) == job
     # every pod has a deadline past the shard time limit run-shard enforces itself, and the
     # plan's config hash, which a task checks the plan against
     from scenegen.pipeline.plan import plan_config, read_plan, shard_timeout
 
     plan = read_plan(planned)
     assert job["spec"]["template"]["spec"]["activeDeadlineSeconds"] == \
-        int(shard_timeout(plan_config(plan))) + submit.K8S_GRACE_S
+        int(shard_timeout(plan_config(plan))) + k8s.GRACE_S
     assert env["SCENEGEN_PLAN_CONFIG"] == plan["config_hash"]
-    script = submit.slurm_script(planned, [0, 1])
+    script = slurm_backend.script(planned, [0, 1])
     assert f"export SCENEGEN_PLAN_CONFIG={plan['config_hash']}" in script.splitlines()
+
+
+@pytest.mark.slow  # a real plan (catalog ingest) and CLI subprocesses
+def test_every_backend_dry_runs_what_it_would_submit_and_writes_nothing(planned):
+    """--dry-run for each backend: slurm prints its script, k8s its manifest (a pod deadline
+    from --time), local the shards it would build; OUT is left byte for byte as it was. Each
+    backend's task-index variable is one run-shard reads."""
+    import hashlib
+
+    from scenegen.pipeline.backends import BACKENDS
+    from scenegen.pipeline.runner import INDEX_ENV
+
+    yaml = pytest.importorskip("yaml")
+
+    def tree():
+        return {str(p.relative_to(planned)): hashlib.sha256(p.read_bytes()).hexdigest()
+                for p in sorted(planned.rglob("*")) if p.is_file() and p.suffix != ".lock"}
+
+    before = tree()
+    printed = {}
+    for name, extra in (("slurm", []), ("k8s", ["--image", "x", "--time", "2:00:00"]),
+                        ("local", [])):
+        res = _cli("submit", planned, "--backend", name, "--dry-run", *extra, check=0)
+        printed[name] = res.stdout
+        assert tree() == before, name
+    assert set(printed) == set(BACKENDS)
+    assert printed["slurm"].startswith("#!/bin/bash") and "#SBATCH --array=0-4" in printed["slurm"]
+    job = yaml.safe_load(printed["k8s"])
+    assert job["kind"] == "Job" and job["spec"]["completions"] == 5
+    assert job["spec"]["template"]["spec"]["activeDeadlineSeconds"] == 7200
+    assert "would build 5 shard(s) (0-4)" in printed["local"]
+    for backend in BACKENDS.values():
+        assert set(backend.index_env) <= set(INDEX_ENV)
+        for v in backend.index_env:
+            assert index_from_env({v: "3"}) == 3
 
 
 @pytest.mark.slow

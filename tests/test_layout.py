@@ -170,6 +170,11 @@ def test_wheel_carries_every_data_file_the_code_loads(tmp_path):
     for f in (ROOT / "render_jobs").iterdir():  # every scheduler template, whatever its extension
         if f.is_file() and f.suffix != ".pyc":
             assert f"scenegen/resources/render_jobs/{f.name}" in names, f.name
+    from scenegen.pipeline.backends import BACKENDS
+
+    for backend in BACKENDS.values():  # and every template a backend names
+        for f in backend.templates:
+            assert f"scenegen/resources/render_jobs/{f}" in names, (backend.name, f)
     demo = {n for n in names if n.startswith("scenegen/catalog/demo_models/") and n.endswith(".ply")}
     assert len(demo) == len(list((PKG / "catalog" / "demo_models").glob("*.ply"))) >= 10
     for package, files in resources.FILES.items():  # and the code finds them where they are

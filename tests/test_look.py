@@ -99,7 +99,9 @@ def test_colour_temperature_runs_from_warm_to_daylight():
     ("sensor.fstop_min", 0.1, "sensor.fstop_min = 0.1"),
     ("sensor.jpeg_quality_max", 101, "sensor.jpeg_quality_max = 101"),
     ("scene.look", "photo", "scene.look = 'photo'"),
-    ("finishes.mode", "shiny", "finishes.mode = 'shiny'")])
+    ("finishes.mode", "shiny", "finishes.mode = 'shiny'"),
+    ("lighting.spot_cone_max_deg", 200.0, "lighting.spot_cone_max_deg = 200"),
+    ("lighting.world_ground_max", 1.5, "lighting.world_ground_max = 1.5")])
 def test_bad_ranges_are_refused_in_one_line(key, value, words):
     with pytest.raises(ConfigError, match=words) as e:
         Config().set(key, value)
@@ -109,6 +111,39 @@ def test_bad_ranges_are_refused_in_one_line(key, value, words):
     cfg.set("lighting.lights_max", 2)
     with pytest.raises(ConfigError, match="lights_min <= lights_max"):
         cfg.validate()
+
+
+def test_every_range_the_look_draws_from_is_a_config_value(recs):
+    """The ranges of look.py are config fields: a narrowed one bounds its draws, a crossed
+    pair is refused, and a new field at its default leaves the config's hash and written
+    form as they were (the hash of the varied look below is the one it had before)."""
+    cfg = _varied("lighting", "surfaces", "finishes")
+    assert _varied("lighting").hash() == "e64b91d19717dd71"  # as at 7c47500
+    assert "spot_cone_min_deg" not in _varied("lighting").to_dict()["lighting"]
+    narrow = _varied("lighting", "surfaces", "finishes")
+    for key, value in (("lighting.spot_cone_min_deg", 40.0), ("lighting.spot_cone_max_deg", 41.0),
+                       ("lighting.area_size_min_m", 0.5), ("lighting.area_size_max_m", 0.5),
+                       ("lighting.world_ground_min", 0.2), ("lighting.world_ground_max", 0.25),
+                       ("lighting.world_temperature_min_k", 6000.0),
+                       ("lighting.world_temperature_max_k", 6100.0),
+                       ("surfaces.wear_size_min_m", 0.05), ("surfaces.wear_size_max_m", 0.06)):
+        narrow.set(key, value)
+    narrow.validate()
+    assert narrow.hash() != cfg.hash()
+    assert narrow.to_dict()["lighting"]["spot_cone_min_deg"] == 40.0
+    specs = [sample_scene(narrow, recs, 0, i) for i in range(30)]
+    lights = [lt for sp in specs for lt in sp["look"]["lights"]]
+    assert {lt["kind"] for lt in lights} >= {"spot", "area"}
+    assert all(40.0 <= lt["cone_deg"] <= 41.0 for lt in lights if lt["kind"] == "spot")
+    assert all(lt["size_m"] == 0.5 for lt in lights if lt["kind"] == "area")
+    assert all(0.2 <= sp["look"]["world"]["ground"] <= 0.25 for sp in specs)
+    assert all(6000.0 <= sp["look"]["world"]["temperature_k"] <= 6100.0 for sp in specs)
+    assert all(0.05 <= sp["table_jitter"]["wear_size_m"] <= 0.06 for sp in specs
+               if "wear_size_m" in sp["table_jitter"])
+    crossed = _varied("lighting")
+    crossed.set("lighting.sun_angle_min_deg", 20.0)
+    with pytest.raises(ConfigError, match="sun_angle_min_deg <= sun_angle_max_deg"):
+        crossed.validate()
 
 
 def test_sensor_noise_has_the_variance_of_its_model():

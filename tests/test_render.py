@@ -20,7 +20,7 @@ import bpy  # noqa: E402  (a broken Blender install fails these tests, it does n
 from scenegen.render.blender import BlenderRenderer  # noqa: E402
 
 TINY = RenderPreset(width=96, height=72, spp=2, adaptive_threshold=0.0, denoise=False,
-                    max_bounces=1, threads=1)
+                    max_bounces=1, threads=1, light_tree=True)
 
 
 def cube_spec(tmp_path, cam, size=0.1, yaw=0.3):
@@ -194,7 +194,8 @@ def test_roll_images_equal_direct_ray_casts():
 @pytest.fixture(scope="module")
 def normal_renderer():
     r = BlenderRenderer(RenderPreset(width=160, height=120, spp=2, adaptive_threshold=0.0,
-                                     denoise=False, max_bounces=1, threads=2), normals=True)
+                                     denoise=False, max_bounces=1, threads=2, light_tree=True),
+                         normals=True)
     yield r
     r.close()
 

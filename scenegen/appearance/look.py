@@ -9,7 +9,8 @@ existed. A "varied" factor draws from its own generator, seeded [dataset seed, s
 2, factor], so turning one factor on changes no other draw, and writes what it drew into the
 scene spec's "look" (recorded in scenes/shard-*.parquet with the rest of the spec).
 
-Where the ranges come from (each is a config value):
+Where the ranges come from (each is a config value, with its rule, in config.py; only the
+azimuth of the world's bright side, 0 to 360 degrees, is not):
 - lights: 1 to 4 of point (bulbs), area (ceiling panels, 0.3 to 1.2 m: 600 x 600 mm LED
   panels and 1.2 m troffers), spot (track lights, 30 to 70 degree cones) and sun (a window,
   0.5 to 10 degrees: a clear sun to a hazy one); colour temperature 2700 K (warm white LED,
@@ -106,7 +107,9 @@ def draw(cfg, seed: int, index: int, spec: dict) -> dict:
         wear = round(float(rng.uniform(0.0, cfg.surfaces.wear_max)), 4)
         if wear > 0.0:
             spec["table_jitter"] = {**spec["table_jitter"], "wear": wear, "scuffs": True,
-                                    "wear_size_m": round(float(rng.uniform(0.03, 0.15)), 4)}
+                                    "wear_size_m": round(float(rng.uniform(
+                                        cfg.surfaces.wear_size_min_m,
+                                        cfg.surfaces.wear_size_max_m)), 4)}
         look["surface"], look["surface_wear"] = spec["table_material_id"], wear
     if cfg.factor_mode("finishes") == "varied":
         rng = _rng(seed, index, "finishes")
@@ -118,7 +121,8 @@ def draw(cfg, seed: int, index: int, spec: dict) -> dict:
                 o["material_jitter"] = {
                     **o["material_jitter"], "grime": True,
                     "wear": round(float(rng.uniform(0.0, cfg.finishes.grime_max)), 4),
-                    "wear_size_m": round(float(rng.uniform(0.004, 0.015)), 4)}
+                    "wear_size_m": round(float(rng.uniform(cfg.finishes.grime_size_min_m,
+                                                           cfg.finishes.grime_size_max_m)), 4)}
         look["finishes"] = [o["material_id"] for o in spec["objects"]]
         look["grime"] = [o["material_jitter"].get("wear", 0.0) for o in spec["objects"]]
     if cfg.factor_mode("sensor") == "varied":
@@ -159,25 +163,29 @@ def _lights(cfg, rng: np.random.Generator) -> tuple[list[Light], World]:
         position = (round(float(rng.uniform(-base.xy_range_m, base.xy_range_m)), 4),
                     round(float(rng.uniform(-base.xy_range_m, base.xy_range_m)), 4),
                     round(float(rng.uniform(base.z_min_m, base.z_max_m)), 4))
-        target = (*(round(float(v), 4) for v in rng.uniform(-0.2, 0.2, 2)), 0.0)
+        target = (*(round(float(v), 4)
+                    for v in rng.uniform(-lc.target_range_m, lc.target_range_m, 2)), 0.0)
         own: dict = {}
         if kind == "point":
-            own["radius_m"] = round(float(rng.uniform(0.01, lc.softness_max_m)), 4)
+            own["radius_m"] = round(float(rng.uniform(lc.softness_min_m, lc.softness_max_m)), 4)
         elif kind == "area":
-            own["size_m"] = round(float(rng.uniform(0.3, 1.2)), 3)
+            own["size_m"] = round(float(rng.uniform(lc.area_size_min_m, lc.area_size_max_m)), 3)
         elif kind == "spot":
-            own["cone_deg"] = round(float(rng.uniform(30.0, 70.0)), 2)
-            own["radius_m"] = round(float(rng.uniform(0.01, lc.softness_max_m)), 4)
+            own["cone_deg"] = round(float(rng.uniform(lc.spot_cone_min_deg,
+                                                      lc.spot_cone_max_deg)), 2)
+            own["radius_m"] = round(float(rng.uniform(lc.softness_min_m, lc.softness_max_m)), 4)
         else:  # sun: its direction from the position; strength in W/m^2 (SUN_W_M2 per W)
-            own["angle_deg"] = round(float(rng.uniform(0.5, 10.0)), 3)
+            own["angle_deg"] = round(float(rng.uniform(lc.sun_angle_min_deg,
+                                                       lc.sun_angle_max_deg)), 3)
         lights.append(Light(kind, position, power, tuple(blackbody_rgb(kelvin)), round(kelvin, 1),
                             target, **own))
-    kelvin = float(rng.uniform(5000.0, 9000.0))
+    kelvin = float(rng.uniform(lc.world_temperature_min_k, lc.world_temperature_max_k))
     strength = round(float(rng.uniform(lc.world_strength_min, lc.world_strength_max)), 4)
     azimuth = round(float(rng.uniform(0.0, 360.0)), 2)
-    elevation = round(float(rng.uniform(10.0, 90.0)), 2)
+    elevation = round(float(rng.uniform(lc.world_elevation_min_deg, lc.world_elevation_max_deg)), 2)
     world = World("gradient", strength, tuple(blackbody_rgb(kelvin)), round(kelvin, 1),
-                  azimuth, elevation, round(float(rng.uniform(0.1, 0.5)), 4))
+                  azimuth, elevation,
+                  round(float(rng.uniform(lc.world_ground_min, lc.world_ground_max)), 4))
     return lights, world
 
 

@@ -6,7 +6,8 @@
     runner.py   `scenegen run-shard`: one planned shard, locked, idempotent, recorded
     status.py   `scenegen status` and `scenegen finalize` (verification, final manifest, QA)
     local.py    `scenegen build`: plan, then every pending shard in a local process pool
-    submit.py   `scenegen submit`: SLURM sbatch arrays, Kubernetes Indexed Jobs, local
+    submit.py   `scenegen submit`: what the backends share (shard selection, GPU checks, time)
+    backends/   one Backend per scheduler: SLURM sbatch arrays, Kubernetes Indexed Jobs, local
 
 The names below are imported on first use, so that `scenegen status` (a light install,
 without the build extra) imports only what it needs.

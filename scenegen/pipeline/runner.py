@@ -26,16 +26,16 @@ from ..stopping import Stopped
 from ..store import paths
 from ..store.manifest import remember_hashes
 from ..store.schema import SCHEMA_VERSION
-from . import records
+from . import backends, records
 from .plan import plan_config, read_plan
 from .shard import clean_sys_path, run_shard
 
 log = logging.getLogger(__name__)
 
-# environment variables a scheduler sets, in the order they are tried
-INDEX_ENV = ("SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX")
+# the environment variables schedulers set (each backend names its own), in the order tried
+INDEX_ENV = backends.index_env()
 SHARD_LIST_ENV = "SCENEGEN_SHARD_LIST"  # "3,7,9": task k runs shard 3/7/9 (retries of a few)
-THREADS_ENV = ("SCENEGEN_THREADS", "SLURM_CPUS_PER_TASK")
+THREADS_ENV = ("SCENEGEN_THREADS", *backends.threads_env())
 
 
 def index_from_env(env: dict | None = None) -> int:
@@ -55,8 +55,9 @@ def index_from_env(env: dict | None = None) -> int:
                     raise UsageError(f"{key}={k} but {SHARD_LIST_ENV} lists {len(listed)} shards")
                 return listed[k]
             return k
-    raise UsageError("no shard index: give --index I, or run inside a SLURM array task "
-                     "(SLURM_ARRAY_TASK_ID) or a Kubernetes Indexed Job (JOB_COMPLETION_INDEX)")
+    named = ", ".join(f"{b.name}: {v}" for b in backends.BACKENDS.values() for v in b.index_env)
+    raise UsageError(f"no shard index: give --index I, or run inside a scheduler's array task "
+                     f"({named})")
 
 
 def _env_int(env, key: str) -> int:

@@ -42,7 +42,7 @@ def _render(objs: list, meshes: dict, cam: dict, table: str, spp: int) -> np.nda
                                           "ambient_strength": 0.15},
             "cameras": [cam]}
     preset = RenderPreset(width=cam["width"], height=cam["height"], spp=spp,
-                          adaptive_threshold=0.0, denoise=False, max_bounces=4)
+                          adaptive_threshold=0.0, denoise=False, max_bounces=4, light_tree=True)
     r = BlenderRenderer(preset)
     try:
         return r.render_scene(spec, meshes)[0].rgb
@@ -170,7 +170,7 @@ def families_sheet(out: str | Path, size: int = 176, spp: int = 8, seed: int = 0
     R, t = cameras.look_at(eye, np.array([0.0, 0.0, 0.012]))
     cam = cameras.camera_record(0, "oblique", cameras.intrinsics(W, H, 40.0), R, t, W, H)
     preset = RenderPreset(width=W, height=H, spp=spp, adaptive_threshold=0.0, denoise=False,
-                          max_bounces=4)
+                          max_bounces=4, light_tree=True)
     tiles, captions = [], []
     r = BlenderRenderer(preset)
     try:
