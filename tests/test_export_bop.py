@@ -129,7 +129,7 @@ def test_folders_group_scenes_as_bop_does_with_every_file_the_toolkit_reads(expo
     answers for this dataset and passes other names on."""
     import runpy
 
-    from scenegen.export import bop as bop_export
+    from scenegen.export import bop_params, bop_scenes
 
     _, ds_dir, bop, _ = exported
     (folder,) = sorted((bop / SPLIT).iterdir())
@@ -165,7 +165,12 @@ def test_folders_group_scenes_as_bop_does_with_every_file_the_toolkit_reads(expo
     assert ns["get_split_params"](str(bop.parent), "lm", "test") == "theirs"
     with pytest.raises(ValueError, match="one split"):
         ns["get_split_params"](str(bop.parent), name, "test")
-    monkeypatch.setattr(bop_export, "IMAGES_PER_FOLDER", 3)
+    # the entry is data: the loader is the same file in every export, the values are JSON
+    assert (bop / "bop_dataset_params.py").read_bytes() == bop_params.LOADER.read_bytes()
+    values = json.loads((bop / "bop_dataset_params.json").read_text())
+    assert values["name"] == name and values["obj_ids"] == sorted(info)
+    assert values["registration"] == bop_params.registration_lines(bop)
+    monkeypatch.setattr(bop_scenes, "IMAGES_PER_FOLDER", 3)
     assert cli.main(["export", "bop", str(ds_dir), str(tmp_path / "three")]) == 0
     for k in (0, 1):
         assert sorted(_read_json(tmp_path / "three" / SPLIT / f"{k:06d}" / "scene_gt.json")) == [0, 1, 2]

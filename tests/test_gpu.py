@@ -16,7 +16,8 @@ import pytest
 from scenegen.errors import ConfigError, UsageError
 from scenegen.pipeline import cost
 from scenegen.render import devices
-from scenegen.render.blender import _setup_device, available_devices
+from scenegen.render.cycles_setup import available_devices
+from scenegen.render.cycles_setup import setup_device as _setup_device
 from scenegen.workers import Failure, run_isolated
 
 GPUS = ["NVIDIA H100 80GB HBM3", "NVIDIA H100 80GB HBM3", "NVIDIA L40S"]

@@ -57,7 +57,8 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
             "rows": len(work.crop_rows),
             "scenes_failed": len(work.failures), "files": files,
             "seconds": seconds, "stage_seconds": {k: round(v, 3) for k, v in work.stages.items()},
-            "render_calls": {k: round(v, 3) for k, v in work.renderer.calls.items()},
+            "render_calls": {k: round(v, 3)
+                             for k, v in work.renderer.stats.render_calls().items()},
             "scene_failures": work.failures}
 
 
@@ -129,8 +130,7 @@ class _ShardWork:
 
     def close(self) -> None:
         self.renderer.close()
-        for k in ("scene_build", "render", "readback"):
-            self.stages[k] = self.renderer.stats[k]
+        self.stages.update(self.renderer.stats.stages())
 
     def model_samples(self) -> dict[str, list[int]]:
         """model_id -> [objects drawn, crop rows written] (the build reports models that

@@ -30,15 +30,13 @@ from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
 from ..config import RenderPreset, RunOptions
 from ..logs import quiet_c_output
 from ..stopping import blender_loading, deferred
-from . import convert
+from . import convert, cycles_setup, lights
+from .cycles_setup import available_devices, setup_device  # noqa: F401 (their old home)
 from .exr import CLIP_END, read_exr, read_exr_normals
 
 log = logging.getLogger(__name__)
 
 PLAIN = "scenegen-ids-only"  # the material of ids_only() renders, kept between scenes
-# a sun's irradiance (W/m^2) per watt of a point light giving the same on a plane 1 m below
-# it, measured in Cycles 5.0 (a white diffuse plane, no bounces: 0.0740; 1 / (4 pi) = 0.0796)
-SUN_W_M2_PER_W = 0.074
 
 
 @dataclass
@@ -50,6 +48,30 @@ class Frame:
     seconds: float
     normal: np.ndarray | None = None  # (H, W, 3) float32 world-space shading normals
     linear: np.ndarray | None = None  # (H, W, 3) float32 scene-linear RGB, unclipped (rgb's source)
+
+
+@dataclass
+class RenderStats:
+    """What a renderer did since it was made (public: the strategies and the shard read it):
+    seconds per step, the shard's stage times; render calls and the pixels they traced, at
+    the preset's settings and ids-only."""
+
+    scene_build_s: float = 0.0
+    render_s: float = 0.0
+    readback_s: float = 0.0
+    calls: int = 0
+    pixels: int = 0
+    id_calls: int = 0
+    id_pixels: int = 0
+    id_s: float = 0.0
+
+    def stages(self) -> dict[str, float]:
+        return {"scene_build": self.scene_build_s, "render": self.render_s,
+                "readback": self.readback_s}
+
+    def render_calls(self) -> dict[str, float]:
+        return {"calls": self.calls, "pixels": self.pixels, "id_calls": self.id_calls,
+                "id_pixels": self.id_pixels, "id_s": self.id_s}
 
 
 def _bpy():
@@ -75,56 +97,9 @@ class BlenderRenderer:
         self.passes_dir = Path(run.passes_dir) if run.passes_dir else None
         self._tmp = Path(tempfile.mkdtemp(prefix="scenegen-render-"))
         self._meshes: dict[str, object] = {}
-        bpy.ops.wm.read_factory_settings(use_empty=True)
-        scene = bpy.context.scene
-        scene.render.engine = "CYCLES"
-        cy = scene.cycles
-        cy.device = _setup_device(bpy, preset.device, run.gpus)
-        cy.samples = preset.spp
-        cy.use_adaptive_sampling = preset.adaptive_threshold > 0
-        if preset.adaptive_threshold > 0:
-            cy.adaptive_threshold = preset.adaptive_threshold
-        cy.use_denoising = preset.denoise
-        if preset.denoise:
-            cy.denoiser = "OPENIMAGEDENOISE"
-            cy.denoising_prefilter = preset.denoise_prefilter
-            cy.denoising_input_passes = preset.denoise_passes
-            cy.denoising_quality = preset.denoise_quality
-            # on the GPU when rendering on one (OIDN 2 runs on CUDA, HIP, oneAPI and Metal)
-            cy.denoising_use_gpu = preset.device != "CPU"
-        cy.max_bounces = preset.max_bounces
-        cy.diffuse_bounces = min(preset.max_bounces, 2)
-        cy.glossy_bounces = min(preset.max_bounces, 4)
-        cy.transmission_bounces = min(preset.max_bounces, 4)
-        cy.use_light_tree = preset.light_tree
-        cy.caustics_reflective = False
-        cy.caustics_refractive = False
-        scene.render.use_persistent_data = preset.persistent_data
-        if preset.threads > 0:
-            scene.render.threads_mode = "FIXED"
-            scene.render.threads = preset.threads
-        scene.render.resolution_x = preset.width
-        scene.render.resolution_y = preset.height
-        scene.render.resolution_percentage = 100
-        scene.render.pixel_aspect_x = scene.render.pixel_aspect_y = 1.0
-        scene.render.film_transparent = False
-        scene.view_settings.view_transform = "Standard"
-        layer = scene.view_layers[0]
-        layer.use_pass_combined = True
-        layer.use_pass_z = True
-        layer.use_pass_object_index = True
-        layer.use_pass_normal = normals
+        scene = cycles_setup.configure(bpy, preset, run.gpus, normals)
         self.normals = normals
-        img = scene.render.image_settings
-        img.media_type = "MULTI_LAYER_IMAGE"
-        img.file_format = "OPEN_EXR_MULTILAYER"
-        img.color_depth = "32"
-        img.exr_codec = "ZIP"
-        world = bpy.data.worlds.new("scenegen-world")
-        world.use_nodes = True
-        scene.world = world
-        self._background = world.node_tree.nodes["Background"]
-        self._gradient = None  # the gradient world's nodes, made on first use
+        self._world = lights.WorldNodes(bpy, scene)
         cam_data = bpy.data.cameras.new("scenegen-camera")
         cam_data.clip_start = 0.01
         cam_data.clip_end = CLIP_END
@@ -133,10 +108,7 @@ class BlenderRenderer:
         scene.camera = self.camera
         self.scene = scene
         self._scene_objects: list = []
-        # seconds spent per step since the renderer was made (the shard's stage times)
-        self.stats = {"scene_build": 0.0, "render": 0.0, "readback": 0.0}
-        # render calls and the pixels they traced, at the preset's settings and ids-only
-        self.calls = {"calls": 0, "pixels": 0, "id_calls": 0, "id_pixels": 0, "id_s": 0.0}
+        self.stats = RenderStats()
         self._ids_only = False
         self._plain = None  # the ids-only pass's material override, made on first use
 
@@ -214,70 +186,8 @@ class BlenderRenderer:
         """The scene's rig (appearance/rig.py): every light, then the world."""
         r = rig.rig_of(spec)
         for k, lt in enumerate(r.lights):
-            self._link(self._light(k, lt))
-        self._world(r.world)
-
-    def _light(self, k: int, lt: rig.Light):
-        """One light: its kind, colour, power and softness, aimed at its target if it has one."""
-        from mathutils import Vector
-
-        kind = lt.kind.upper()
-        data = self.bpy.data.lights.new(f"light{k}", type=kind)
-        data.color = lt.color
-        if kind == "SUN":  # the irradiance a point light of this power gives at its height
-            data.energy = lt.power_w * SUN_W_M2_PER_W / max(lt.position[2], 0.1) ** 2
-            data.angle = math.radians(lt.angle_deg)
-        else:
-            data.energy = lt.power_w
-        if kind in ("POINT", "SPOT"):
-            data.shadow_soft_size = lt.radius_m
-        if kind == "SPOT":
-            data.spot_size = math.radians(lt.cone_deg)
-            data.spot_blend = 0.15
-        if kind == "AREA":
-            data.shape = "SQUARE"
-            data.size = lt.size_m
-        ob = self.bpy.data.objects.new(f"light{k}", data)
-        ob.location = lt.position
-        if lt.target is not None:  # lights shine down their -Z
-            aim = Vector(lt.target) - Vector(lt.position)
-            ob.rotation_mode = "QUATERNION"
-            ob.rotation_quaternion = aim.to_track_quat("-Z", "Y")
-        return ob
-
-    def _world(self, world: rig.World) -> None:
-        """A plain world of one colour, or a sky-to-ground gradient (no texture: the dot of
-        the view direction with the bright side's direction, mapped from ground to sky
-        colour)."""
-        nt = self.scene.world.node_tree
-        bg = self._background
-        for link in list(bg.inputs["Color"].links):
-            nt.links.remove(link)
-        if world.kind == "plain":
-            bg.inputs["Color"].default_value = (*world.color, 1.0)
-            bg.inputs["Strength"].default_value = world.strength
-            return
-        if self._gradient is None:
-            coord = nt.nodes.new("ShaderNodeTexCoord")
-            dot = nt.nodes.new("ShaderNodeVectorMath")
-            dot.operation = "DOT_PRODUCT"
-            ramp = nt.nodes.new("ShaderNodeMapRange")
-            ramp.inputs["From Min"].default_value = -1.0
-            mix = nt.nodes.new("ShaderNodeMix")
-            mix.data_type = "RGBA"
-            nt.links.new(coord.outputs["Generated"], dot.inputs[0])
-            nt.links.new(dot.outputs["Value"], ramp.inputs["Value"])
-            nt.links.new(ramp.outputs["Result"], mix.inputs[0])  # Factor
-            self._gradient = (dot, mix)
-        dot, mix = self._gradient
-        az, el = math.radians(world.azimuth_deg), math.radians(world.elevation_deg)
-        dot.inputs[1].default_value = (math.cos(el) * math.cos(az), math.cos(el) * math.sin(az),
-                                       math.sin(el))
-        g = world.ground
-        mix.inputs[6].default_value = (*(c * g for c in world.color), 1.0)  # A, colour
-        mix.inputs[7].default_value = (*world.color, 1.0)  # B, colour
-        nt.links.new(mix.outputs[2], bg.inputs["Color"])  # Result, colour
-        bg.inputs["Strength"].default_value = world.strength
+            self._link(lights.light_object(self.bpy, k, lt))
+        self._world.set(r.world)
 
     def _link(self, ob) -> None:
         self.scene.collection.objects.link(ob)
@@ -303,7 +213,7 @@ class BlenderRenderer:
         """with renderer.scene_built(spec, paths): render its cameras; removed afterwards."""
         t0 = time.perf_counter()
         self.build(spec, mesh_paths)
-        self.stats["scene_build"] += time.perf_counter() - t0
+        self.stats.scene_build_s += time.perf_counter() - t0
         try:
             yield self
         finally:
@@ -402,12 +312,12 @@ class BlenderRenderer:
         normal = read_exr_normals(path) if self.normals else None
         pixels = rgb.shape[0] * rgb.shape[1]
         if self._ids_only:
-            self.calls["id_calls"] += 1
-            self.calls["id_pixels"] += pixels
-            self.calls["id_s"] += t1 - t0
+            self.stats.id_calls += 1
+            self.stats.id_pixels += pixels
+            self.stats.id_s += t1 - t0
         else:
-            self.calls["calls"] += 1
-            self.calls["pixels"] += pixels
+            self.stats.calls += 1
+            self.stats.pixels += pixels
         if box is not None and rgb.shape[:2] != (box[3] - box[1], box[2] - box[0]):
             raise RuntimeError(f"render window {box}: Cycles wrote {rgb.shape[1]}x{rgb.shape[0]} "
                                f"pixels, expected {box[2] - box[0]}x{box[3] - box[1]}")
@@ -415,8 +325,8 @@ class BlenderRenderer:
             self.passes_dir.mkdir(parents=True, exist_ok=True)
             shutil.copy(path, self.passes_dir / f"{tag}.exr")
         path.unlink(missing_ok=True)
-        self.stats["render"] += t1 - t0
-        self.stats["readback"] += time.perf_counter() - t1
+        self.stats.render_s += t1 - t0
+        self.stats.readback_s += time.perf_counter() - t1
         return rgb, depth, inst, normal, linear
 
     def render_scene(self, spec: dict, mesh_paths: dict[str, str | Path],
@@ -435,43 +345,6 @@ class BlenderRenderer:
             self.bpy.data.materials.remove(self._plain)
             self._plain = None
         shutil.rmtree(self._tmp, ignore_errors=True)
-
-
-def available_devices(bpy=None) -> dict[str, list[str]]:
-    """Cycles' compute devices here: {"CUDA": ["NVIDIA H100 ..."], ...} (CPU always)."""
-    bpy = bpy or _bpy()
-    prefs = bpy.context.preferences.addons["cycles"].preferences
-    found: dict[str, list[str]] = {"CPU": ["CPU"]}
-    for kind in ("CUDA", "OPTIX", "HIP", "METAL", "ONEAPI"):
-        try:
-            prefs.compute_device_type = kind
-        except TypeError:  # not built into this Blender
-            continue
-        prefs.get_devices()
-        names = [d.name for d in prefs.devices if d.type == kind]
-        if names:
-            found[kind] = names
-    return found
-
-
-def _setup_device(bpy, device: str, gpus: tuple[int, ...] | None = None) -> str:
-    """"CPU", or "GPU" with exactly the devices `gpus` of the named backend enabled (None:
-    every one Cycles lists; render/devices.py). A backend that is absent, or an index it does
-    not list, is an error that says what is present (never a silent fallback to the CPU)."""
-    if device == "CPU":
-        return "CPU"
-    from ..errors import device_missing
-    from .devices import enable
-
-    found = available_devices(bpy)
-    if device not in found:
-        raise device_missing(device, found)
-    prefs = bpy.context.preferences.addons["cycles"].preferences
-    prefs.compute_device_type = device
-    prefs.get_devices()
-    names = enable(prefs, device, gpus)
-    log.info("rendering on %s: %s", device, ", ".join(names))
-    return "GPU"
 
 
 def _box(half: float, thickness: float) -> tuple[np.ndarray, np.ndarray]:

@@ -132,7 +132,7 @@ class CropCameras(Strategy):
         inputs.load(spec)
         t1 = time.perf_counter()
         r, scene_id = renderer, spec["scene_id"]
-        before = r.stats["render"] + r.stats["readback"]
+        before = r.stats.render_s + r.stats.readback_s
         n = itertools.count()
         cams = {c["index"]: c for c in spec["cameras"]}
         camera = metered = spec.get("look", {}).get("sensor")
@@ -165,7 +165,7 @@ class CropCameras(Strategy):
             rows, skipped = scene_rows(spec, frames, inputs.models, inputs.meshes, self.cfg,
                                        render_crop=render_crop)
         total = time.perf_counter() - t1
-        render_s = r.stats["render"] + r.stats["readback"] - before
+        render_s = r.stats.render_s + r.stats.readback_s - before
         return SceneRender(rows, skipped, thumb, render_s, max(total - render_s, 0.0))
 
 

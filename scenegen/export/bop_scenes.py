@@ -1,0 +1,224 @@
+"""The train_pbr scene folders of a BOP export (export/bop.py): images, depth, masks and
+the scene_camera / scene_gt / scene_gt_info files, and the test targets."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import UsageError
+from ..store.manifest import atomic_write_bytes, atomic_write_text
+
+SPLIT = "train_pbr"
+IMAGES_PER_FOLDER = 1000  # as BOP's own train_pbr groups its images
+
+
+def write_json(path: Path, doc) -> None:
+    atomic_write_text(path, json.dumps(doc, indent=1, sort_keys=True) + "\n")
+
+
+def images_per_scene(man: dict) -> int:
+    cams = man["config"]["cameras"]
+    return int(cams["n_oblique"]) + int(cams["n_overhead"])
+
+
+class _Folder:
+    """One BOP scene folder of train_pbr: up to IMAGES_PER_FOLDER images of consecutive
+    scenegen scenes, scenegen scene s's camera c at im_id (s mod Q) * P + c (P images a
+    scene, Q = IMAGES_PER_FOLDER // P scenes a folder), so every id is fixed by the scene's
+    index alone and a rebuilt scene's images replace its own."""
+
+    NAMES = ("scene_camera", "scene_gt", "scene_gt_info")
+
+    def __init__(self, path: Path, per_scene: int, per_folder: int):
+        self.path, self.per_scene, self.per_folder = path, per_scene, per_folder
+        self.docs = {n: _read_ids(path / f"{n}.json") for n in self.NAMES}
+        self.dirty = False
+
+    def complete(self) -> bool:
+        return (self.path / "scene_gt_info.json").exists()
+
+    def ids_of(self, scene_index: int) -> list[int]:
+        base = (scene_index % self.per_folder) * self.per_scene
+        return list(range(base, base + self.per_scene))
+
+    def drop(self, im_ids: list[int]) -> None:
+        """Every file and entry of these images."""
+        for im_id in im_ids:
+            for name in self.NAMES:
+                self.dirty |= self.docs[name].pop(im_id, None) is not None
+            for sub in ("rgb", "depth"):
+                for f in (self.path / sub).glob(f"{im_id:06d}.*"):
+                    f.unlink()
+            for sub in ("mask", "mask_visib"):
+                for f in (self.path / sub).glob(f"{im_id:06d}_*.png"):
+                    f.unlink()
+
+    def put(self, im_id: int, camera: dict, gt: list, gt_info: list) -> None:
+        for name, entry in zip(self.NAMES, (camera, gt, gt_info)):
+            self.docs[name][im_id] = entry
+        self.dirty = True
+
+    def flush(self) -> None:
+        import shutil
+
+        if not self.dirty:
+            return
+        if not self.docs["scene_gt"]:  # nothing left in it
+            shutil.rmtree(self.path, ignore_errors=True)
+        else:
+            for name in self.NAMES:  # scene_gt_info.json last: the folder is done when it is
+                write_json(self.path / f"{name}.json",
+                      {str(k): v for k, v in sorted(self.docs[name].items())})
+        self.dirty = False
+
+
+class Folders:
+    """The train_pbr folders an export touches, each read once and kept: every folder of
+    DEST's scenes is opened (a skipped scene's too), so the test targets and the dataset
+    entry are made from them without reading the files again."""
+
+    def __init__(self, split: Path, per_scene: int):
+        self.split, self.per_scene, self.open = split, per_scene, {}
+        self.per_folder = max(1, IMAGES_PER_FOLDER // per_scene)
+
+    def of(self, scene_index: int) -> _Folder:
+        bop_scene = scene_index // self.per_folder
+        if bop_scene not in self.open:
+            self.open[bop_scene] = _Folder(self.split / f"{bop_scene:06d}", self.per_scene,
+                                           self.per_folder)
+        return self.open[bop_scene]
+
+    def flush(self) -> None:
+        for f in self.open.values():
+            f.flush()
+
+    def written(self) -> list[tuple[int, _Folder]]:
+        """(BOP scene id, folder) of every folder that holds images, by id."""
+        return [(k, f) for k, f in sorted(self.open.items()) if f.docs["scene_gt"]]
+
+
+def _read_ids(path: Path) -> dict:
+    if not path.exists():
+        return {}
+    return {int(k): v for k, v in json.loads(path.read_text()).items()}
+
+
+def write_test_targets(dest: Path, folders: Folders, min_visib_fract: float = 0.1) -> int:
+    """DEST/test_targets_bop19.json as the toolkit's enumerate_test_targets.py defines it:
+    per image, each object id with an instance at least 10 % visible and how many; returns
+    the number of targets."""
+    targets = []
+    for scene_id, folder in folders.written():
+        gt, info = folder.docs["scene_gt"], folder.docs["scene_gt_info"]
+        for im_id in sorted(gt):
+            count: dict[int, int] = {}
+            for g, i in zip(gt[im_id], info[im_id]):
+                if i["visib_fract"] >= min_visib_fract:
+                    count[g["obj_id"]] = count.get(g["obj_id"], 0) + 1
+            targets += [{"scene_id": scene_id, "im_id": im_id, "obj_id": oid,
+                         "inst_count": n} for oid, n in count.items()]
+    write_json(dest / "test_targets_bop19.json", targets)
+    return len(targets)
+
+
+class SceneWriter:
+    """One BOP scene folder from a scenegen scene's spec and its whole frames."""
+
+    def __init__(self, dataset: Path, records: dict, rgb_format: str, per_scene: int):
+        self.dataset, self.records, self.ext = dataset, records, rgb_format
+        self.per_scene = per_scene
+        self.meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.camera: dict | None = None  # camera.json, from the first frame written
+
+    def write(self, folder: _Folder, s_index: int, spec: dict, frames: list[dict]
+              ) -> tuple[int, int]:
+        """One scenegen scene's images and masks into its folder, and their JSON entries
+        (written by the folder's flush); returns (images, object instances)."""
+        from ..store.images import decode_array
+
+        for sub in ("rgb", "depth", "mask", "mask_visib"):
+            (folder.path / sub).mkdir(parents=True, exist_ok=True)
+        cams = {c["index"]: c for c in spec["cameras"]}
+        if len(cams) > self.per_scene:
+            raise UsageError(f"scene {s_index} has {len(cams)} cameras, its config "
+                             f"{self.per_scene}: rebuild the dataset with one config")
+        ids = folder.ids_of(s_index)
+        images = gts = 0
+        for f in sorted(frames, key=lambda f: f["camera_index"]):
+            im_id, cam = ids[f["camera_index"]], cams[f["camera_index"]]
+            depth, instance = decode_array(f["depth"]), decode_array(f["instance"])
+            camera = self._image(folder.path, im_id, f, cam, decode_array(f["rgb"]), depth)
+            gt, gt_info = [], []
+            for gt_id, obj in enumerate(spec["objects"]):
+                g, info, whole, visible = self._object(obj, cam, depth, instance)
+                gt.append(g)
+                gt_info.append(info)
+                name = f"{im_id:06d}_{gt_id:06d}.png"
+                _png(folder.path / "mask" / name, whole.astype(np.uint8) * 255)
+                _png(folder.path / "mask_visib" / name, visible.astype(np.uint8) * 255)
+            folder.put(im_id, camera, gt, gt_info)
+            images += 1
+            gts += len(gt)
+        return images, gts
+
+    def _image(self, folder: Path, im_id: int, f: dict, cam: dict, rgb: np.ndarray,
+               depth: np.ndarray) -> dict:
+        """rgb/ and depth/ of one camera; returns its scene_camera.json entry."""
+        import cv2
+
+        from ..scene.cameras import camera_arrays
+
+        K, R_wc, t_wc = camera_arrays(cam)
+        params = [cv2.IMWRITE_JPEG_QUALITY, 95] if self.ext == "jpg" else []
+        _png(folder / "rgb" / f"{im_id:06d}.{self.ext}", rgb[:, :, ::-1], params)
+        _png(folder / "depth" / f"{im_id:06d}.png", depth)  # uint16: mm = value * depth_scale
+        if self.camera is None:
+            self.camera = {"cx": float(K[0, 2]), "cy": float(K[1, 2]), "fx": float(K[0, 0]),
+                           "fy": float(K[1, 1]), "width": f["width"], "height": f["height"],
+                           "depth_scale": float(f["depth_scale_mm"])}
+        return {"cam_K": K.ravel().tolist(), "depth_scale": float(f["depth_scale_mm"]),
+                "cam_R_w2c": R_wc.ravel().tolist(), "cam_t_w2c": (t_wc * 1000.0).tolist()}
+
+    def _object(self, obj: dict, cam: dict, depth: np.ndarray, instance: np.ndarray):
+        """(scene_gt entry, scene_gt_info entry, whole silhouette, visible mask) of one object
+        in one image, in BOP's definitions (millimetres; -1 boxes when not visible)."""
+        import trimesh
+
+        from ..crops import crop
+        from ..scene.cameras import camera_arrays
+        from ..scene.spec import model_to_camera
+
+        mid = obj["model_id"]
+        if mid not in self.meshes:
+            m = trimesh.load(self.dataset / self.records[mid].mesh_path, process=False)
+            self.meshes[mid] = (np.asarray(m.vertices), np.asarray(m.faces))
+        K = camera_arrays(cam)[0]
+        W, H = cam["width"], cam["height"]
+        R, t = model_to_camera(obj, cam)
+        visible = instance == obj["instance_index"] + 1
+        amodal, _ = crop.amodal_mask(*self.meshes[mid], K, R, t, W, H, pad=(W, H))
+        vis = crop.visibility(visible, amodal, pad=(W, H))
+        whole = amodal[H:2 * H, W:2 * W] | visible
+        seen = vis["px_count_visib"] > 0
+        gt = {"obj_id": int(self.records[mid].obj_id), "cam_R_m2c": R.ravel().tolist(),
+              "cam_t_m2c": (t * 1000.0).tolist()}
+        info = {"bbox_obj": vis["bbox_obj"] if seen else [-1, -1, -1, -1],
+                "bbox_visib": vis["bbox_visib"] if seen else [-1, -1, -1, -1],
+                "px_count_all": vis["px_count_all"],
+                "px_count_valid": int((depth[whole] > 0).sum()),
+                "px_count_visib": vis["px_count_visib"], "visib_fract": vis["visib_fract"]}
+        return gt, info, whole, visible
+
+
+def _png(path: Path, img: np.ndarray, params=()) -> None:
+    """An image file (PNG or JPEG by the name), written atomically (a full disk names it
+    and leaves nothing behind), or an error that names it."""
+    import cv2
+
+    ok, buf = cv2.imencode(path.suffix, img, list(params))
+    if not ok:
+        raise UsageError(f"{path}: OpenCV could not encode the image")
+    atomic_write_bytes(path, buf.tobytes())
