@@ -39,7 +39,7 @@ def _stages(path: str) -> dict:
     from scenegen.catalog.collision import build_collision
     from scenegen.catalog.normalise import realign
     from scenegen.config import CatalogConfig
-    from scenegen.crops.depth_views import cached_depth_views
+    from scenegen.crops.depth_views import depth_views
     from scenegen.posemath import views
 
     cfg = CatalogConfig()
@@ -61,7 +61,7 @@ def _stages(path: str) -> dict:
     out["collision_s"] = time.perf_counter() - t
     t = time.perf_counter()
     for n in views.SUPPORTED:
-        cached_depth_views(mesh.vertices, mesh.faces, n, 128, tmp / "dv")
+        depth_views(mesh.vertices, mesh.faces, n, 128)
     out["depth_views_s"] = time.perf_counter() - t
     shutil.rmtree(tmp, ignore_errors=True)
     out["faces"] = int(len(mesh.faces))

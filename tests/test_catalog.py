@@ -190,3 +190,44 @@ def test_bytecode_caches_and_hidden_folders_are_not_models(tmp_path):
         (src / sub / "junk.pyc").write_bytes(b"\x00" * 16)
     trimesh.creation.box((10, 10, 10)).export(src / "box.stl")
     assert [r[0] for r in catalog.discover(src)] == ["box.stl"]
+
+
+@pytest.mark.slow  # ray casts the depth views of the demo parts, twice
+def test_depth_views_run_in_the_worker_pool_and_a_failing_model_costs_that_model(
+        tmp_path, demo_catalog):
+    """Depth views on 2 workers are byte for byte those of 1 worker; a model whose mesh the
+    worker cannot read (its file damaged after ingest) fails alone with its reason, and
+    reject_models takes it out of models.parquet and models_info.json, its obj_id kept."""
+    import hashlib
+    import json
+    import shutil
+
+    from scenegen.crops.depth_views import write_depth_views
+    from scenegen.store import paths
+
+    outs = {}
+    for w in (1, 2):
+        out = tmp_path / f"w{w}"
+        shutil.copytree(demo_catalog, out, ignore=shutil.ignore_patterns("depth_views"))
+        outs[w] = out
+    records = [r for r in catalog.read_catalog(outs[1]) if r.status == "ok"][:4]
+    bad = records[1]
+    (outs[2] / bad.mesh_path).write_bytes(b"ply\nformat nonsense\n")
+    assert write_depth_views(outs[1], records, 16, progress=False, workers=1) == {}
+    failed = write_depth_views(outs[2], records, 16, progress=False, workers=2)
+    assert list(failed) == [bad.model_id] and "its depth views failed" in failed[bad.model_id]
+    for r in records:
+        one, two = (paths.depth_view_path(o, r.model_id) for o in (outs[1], outs[2]))
+        if r is bad:
+            assert not two.exists()  # nothing half-written
+            continue
+        assert hashlib.sha256(one.read_bytes()).digest() == hashlib.sha256(two.read_bytes()).digest()
+    assert write_depth_views(outs[1], records, 16, progress=False) == {}  # done: nothing to do
+    result = catalog.IngestResult(records=catalog.read_catalog(outs[2]), seconds=0.0,
+                                  catalog_dir=outs[2])
+    after = catalog.reject_models(result, failed)
+    rec = {r.model_id: r for r in catalog.read_catalog(outs[2])}
+    assert rec[bad.model_id].status == "rejected" and rec[bad.model_id].obj_id == bad.obj_id
+    assert len(after.ok) == len(result.ok) - 1
+    info = json.loads((outs[2] / "models_info.json").read_text())
+    assert str(bad.obj_id) not in info and len(info) == len(after.ok)

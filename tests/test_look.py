@@ -86,6 +86,19 @@ def test_every_look_is_a_rig_of_typed_lights_read_from_its_spec(recs):
         rig.Light("ies", (0.0, 0.0, 1.0), 10.0)
 
 
+def test_what_the_look_draws_has_exactly_the_fields_its_types_name(recs):
+    """look.Look, Sensor, Distractor and PaperLight (TypedDicts) name every field drawn:
+    a field added to a draw without its type fails here."""
+    every = Config()
+    every.set("scene.look", "varied")
+    spec = sample_scene(every, recs, 0, 5)
+    assert set(spec["look"]) == set(look.Look.__annotations__)
+    assert set(spec["look"]["sensor"]) == set(look.Sensor.__annotations__)
+    assert spec["distractors"] and all(set(d) == set(look.Distractor.__annotations__)
+                                       for d in spec["distractors"])
+    assert set(spec["light"]) == set(look.PaperLight.__annotations__)
+
+
 def test_colour_temperature_runs_from_warm_to_daylight():
     warm, d65, cold = look.blackbody_rgb(2700), look.blackbody_rgb(6504), look.blackbody_rgb(12000)
     assert warm[0] / warm[2] > 2.5 and cold[2] > cold[0]

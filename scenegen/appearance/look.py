@@ -42,12 +42,60 @@ azimuth of the world's bright side, 0 to 360 degrees, is not):
 from __future__ import annotations
 
 import math
+from typing import TypedDict
 
 import numpy as np
 
 from ..config import LOOK_FACTORS as FACTORS
 from . import library
 from .rig import LIGHT_KINDS, Light, World
+
+
+class PaperLight(TypedDict):
+    """The spec's `light`: the paper's point light (rig.paper_rig) and its world's strength."""
+
+    position: list[float]
+    power_w: float
+    ambient_strength: float
+
+
+class Sensor(TypedDict):
+    """look["sensor"]: the camera a scene's crops are seen through (appearance/sensor.py)."""
+
+    fstop: float
+    sensor_width_m: float
+    exposure_ev: float
+    wb_r: float
+    wb_b: float
+    noise_gain: float  # 1 / full well: shot-noise variance per unit of signal
+    noise_read: float
+    jpeg_quality: int  # 0: no JPEG
+    seed: int  # the noise's own generator
+
+
+class Distractor(TypedDict):
+    """One of spec["distractors"] (scene/distractors.py makes its shape)."""
+
+    distractor_index: int
+    kind: str  # box | cylinder | sphere | capsule
+    size_m: list[float]
+    material_id: str
+    material_jitter: dict
+
+
+class Look(TypedDict, total=False):
+    """spec["look"]: what each varied factor drew (a factor in paper mode draws nothing).
+    The surfaces and finishes draws also set the spec's `table_material_id` and objects'
+    `material_id`, where the paper look's draws are."""
+
+    lights: list[dict]  # rig.Light.to_spec() each
+    world: dict  # rig.World.to_spec()
+    surface: str
+    surface_wear: float
+    finishes: list[str]
+    grime: list[float]
+    sensor: Sensor
+    clutter: list[str]  # the distractors' kinds
 
 
 def varied(cfg) -> list[str]:
@@ -79,7 +127,7 @@ def blackbody_rgb(kelvin: float) -> list[float]:
     return [round(max(c, 0.0), 5) for c in rgb]
 
 
-def paper_light(cfg, rng: np.random.Generator) -> dict:
+def paper_light(cfg, rng: np.random.Generator) -> PaperLight:
     """The paper's one point light, drawn from the scene's own generator (scene/sample.py,
     between the table and the cameras), and its plain world's strength: the spec's `light`
     (rig.paper_rig makes the rig of it)."""
@@ -91,10 +139,10 @@ def paper_light(cfg, rng: np.random.Generator) -> dict:
             "ambient_strength": float(lc.ambient_strength)}
 
 
-def draw(cfg, seed: int, index: int, spec: dict) -> dict:
+def draw(cfg, seed: int, index: int, spec: dict) -> Look:
     """Every varied factor's draws for scene `index` ({} for the paper look); applies the
     surface and finish draws to `spec` (its table and object materials)."""
-    look: dict = {}
+    look: Look = {}
     if cfg.factor_mode("lighting") == "varied":
         lights, world = _lights(cfg, _rng(seed, index, "lighting"))
         look["lights"], look["world"] = [lt.to_spec() for lt in lights], world.to_spec()
@@ -136,7 +184,7 @@ def draw(cfg, seed: int, index: int, spec: dict) -> dict:
 DISTRACTOR_KINDS = ("box", "cylinder", "sphere", "capsule")
 
 
-def _distractors(cc, lib, rng: np.random.Generator) -> list[dict]:
+def _distractors(cc, lib, rng: np.random.Generator) -> list[Distractor]:
     """Simple shapes with a material of the library each (scene/distractors.py makes them)."""
     mats = lib.objects + lib.finishes
     out = []
@@ -189,7 +237,7 @@ def _lights(cfg, rng: np.random.Generator) -> tuple[list[Light], World]:
     return lights, world
 
 
-def _sensor(sc, rng: np.random.Generator) -> dict:
+def _sensor(sc, rng: np.random.Generator) -> Sensor:
     full_well = math.exp(rng.uniform(math.log(sc.full_well_min_e), math.log(sc.full_well_max_e)))
     out = {"fstop": round(float(math.exp(rng.uniform(math.log(sc.fstop_min),
                                                      math.log(sc.fstop_max)))), 3),

@@ -10,7 +10,7 @@ world), the QA report plots it.
 
 A new kind of light (say a spot with an IES profile) is four files: its fields here
 (`Light`), its draw (look.py `_lights`, with its ranges in config.py `LightingConfig`), and
-its Blender object (render/blender.py `_light`).
+its Blender object (render/lights.py `light_object`).
 """
 
 from __future__ import annotations

@@ -21,12 +21,12 @@ The model frame (its origin, axes and units) is stated once, in docs/SCHEMA.md.
 
 from .discover import DEMO_DIR, DEMO_LABELS, discover
 from .estimate import estimate_catalog
-from .ingest import ingest
+from .ingest import ingest, reject_models
 from .labels import load_labels
 from .models_info import write_models_info
 from .normalise import decimate, diameter, normalise
 from .records import IngestResult, ModelRecord, model_id_for, read_catalog
 
-__all__ = ["DEMO_DIR", "DEMO_LABELS", "IngestResult", "ModelRecord", "decimate", "diameter",
+__all__ = ["DEMO_DIR", "DEMO_LABELS", "IngestResult", "ModelRecord", "decimate", "diameter", "reject_models",
            "discover", "estimate_catalog", "ingest", "load_labels", "model_id_for", "normalise",
            "read_catalog", "write_models_info"]

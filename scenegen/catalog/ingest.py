@@ -135,6 +135,24 @@ def _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from)
                         catalog_dir=out, labels_unmatched=unmatched)
 
 
+def reject_models(result: IngestResult, reasons: dict[str, str]) -> IngestResult:
+    """The catalog with models `reasons` names rejected for those reasons (a later per-model
+    step, the depth views, failed on them): models.parquet and models_info.json rewritten;
+    their obj_ids stay theirs in obj_ids.json (an id is never given to another model)."""
+    from ..store import parquet
+
+    if not reasons:
+        return result
+    out = result.catalog_dir
+    records = [dataclasses.replace(r, status="rejected", reason=reasons[r.model_id])
+               if r.model_id in reasons else r for r in result.records]
+    meta = parquet.file_info(out / paths.MODELS)["metadata"]
+    parquet.write(out / paths.MODELS, [dataclasses.asdict(r) for r in records],
+                  metadata={"catalog_params": meta["catalog_params"]})
+    write_models_info(out, records)
+    return dataclasses.replace(result, records=records)
+
+
 @dataclass(frozen=True)
 class IngestJob:
     """What an ingest worker is sent (pickled to a spawned process): one file."""

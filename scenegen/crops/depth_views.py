@@ -14,15 +14,12 @@ farthest at EPS; missing depth is 0.  depth_m = max - (n - EPS) / (1 - EPS) * (m
 
 from __future__ import annotations
 
-import hashlib
-import io
 import math
 from pathlib import Path
 
 import numpy as np
 
 from ..posemath import views
-from ..store.manifest import atomic_write_bytes
 
 EPS = 0.1
 DISTANCE_FACTOR = 3.0
@@ -110,48 +107,58 @@ def depth_views(vertices: np.ndarray, faces: np.ndarray, n_views: int, size: int
     return {"depth": out, "depth_min_m": lo, "depth_max_m": hi, "distance_m": D, "focal_px": f}
 
 
-def cached_depth_views(vertices: np.ndarray, faces: np.ndarray, n_views: int, size: int,
-                       cache_dir: str | Path) -> dict:
-    """`depth_views`, cached by mesh content and view-sphere parameters."""
-    h = hashlib.sha256()
-    h.update(np.ascontiguousarray(vertices, dtype=np.float64).tobytes())
-    h.update(np.ascontiguousarray(faces, dtype=np.int64).tobytes())
-    h.update(f"{n_views}/{size}/{EPS}/{DISTANCE_FACTOR}/v1".encode())
-    path = Path(cache_dir) / f"{h.hexdigest()[:24]}.npz"
-    if path.exists():
-        with np.load(path) as z:
-            return {k: (z[k] if z[k].ndim else float(z[k])) for k in z.files}
-    res = depth_views(vertices, faces, n_views, size)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    buf = io.BytesIO()  # whole in memory, then one atomic write (a full disk leaves nothing)
-    np.savez(buf, **res)
-    atomic_write_bytes(path, buf.getvalue())
-    return res
+def write_depth_views(out: Path, records: list, size: int, progress: bool = True,
+                      workers: int | None = None, timeout_s: float | None = None) -> dict[str, str]:
+    """OUT/depth_views/<model_id>.parquet for every record that has none yet, one model a job
+    in the supervised worker pool (`workers`, default one per core): a model whose worker
+    crashes, runs out of memory or passes `timeout_s` costs that model alone. Each file is a
+    function of its mesh alone, so any number of workers writes the same bytes. Returns
+    {model_id: why} for the models that failed."""
+    import os
 
-
-def write_depth_views(out: Path, records: list, size: int, progress: bool = True) -> None:
-    """OUT/depth_views/<model_id>.parquet for every record that has none yet."""
-    import trimesh
     from tqdm import tqdm
+
+    from ..store import paths
+    from ..workers import Failure, run_isolated
+
+    todo = [r for r in records if not paths.depth_view_path(out, r.model_id).exists()]
+    if not todo:
+        return {}
+    jobs = [(str(out), r.model_id, r.mesh_path, int(size)) for r in todo]
+    workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
+    failed: dict[str, str] = {}
+    bar = tqdm(total=len(jobs), desc="depth views", unit="model", disable=not progress,
+               leave=False)
+    try:
+        for k, res in run_isolated(write_model_views, jobs, workers=workers, timeout_s=timeout_s,
+                                   retries=1):
+            if isinstance(res, Failure):
+                failed[todo[k].model_id] = f"its depth views failed: {res.reason}"
+            bar.update(1)
+    finally:
+        bar.close()
+    return failed
+
+
+def write_model_views(job: tuple[str, str, str, int]) -> str:
+    """One model's depth views file (a worker's job: OUT, model id, mesh path, size)."""
+    import trimesh
 
     from ..store import parquet, paths, schema
     from ..store.images import encode_unit_depth
 
-    arrow_schema = parquet.schema(schema.DEPTH_VIEW_COLUMNS)
-    for rec in tqdm(records, desc="depth views", unit="model", disable=not progress, leave=False):
-        path = paths.depth_view_path(out, rec.model_id)
-        if path.exists():
-            continue
-        mesh = trimesh.load(out / rec.mesh_path, process=False)
-        rows = []
-        for n in views.SUPPORTED:
-            dv = cached_depth_views(mesh.vertices, mesh.faces, n, size,
-                                    out / "cache" / "depth_views")
-            for j in range(n):
-                rows.append({"model_id": rec.model_id, "n_views": n, "view_index": j,
-                             "depth": encode_unit_depth(dv["depth"][j]),
-                             "depth_min_m": float(dv["depth_min_m"][j]),
-                             "depth_max_m": float(dv["depth_max_m"][j]),
-                             "distance_m": float(dv["distance_m"]),
-                             "focal_px": float(dv["focal_px"])})
-        parquet.write(path, rows, schema=arrow_schema)
+    out, model_id, mesh_path, size = Path(job[0]), job[1], job[2], job[3]
+    mesh = trimesh.load(out / mesh_path, process=False)
+    rows = []
+    for n in views.SUPPORTED:
+        dv = depth_views(mesh.vertices, mesh.faces, n, size)
+        for j in range(n):
+            rows.append({"model_id": model_id, "n_views": n, "view_index": j,
+                         "depth": encode_unit_depth(dv["depth"][j]),
+                         "depth_min_m": float(dv["depth_min_m"][j]),
+                         "depth_max_m": float(dv["depth_max_m"][j]),
+                         "distance_m": float(dv["distance_m"]),
+                         "focal_px": float(dv["focal_px"])})
+    parquet.write(paths.depth_view_path(out, model_id), rows,
+                  schema=parquet.schema(schema.DEPTH_VIEW_COLUMNS))
+    return model_id

@@ -65,7 +65,14 @@ def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path |
     cols = views.views_table()
     rows = [dict(zip(cols, vals)) for vals in zip(*cols.values())]
     parquet.write(out / paths.VIEWS, rows)
-    write_depth_views(out, result.ok, cfg.labels.depth_view_size, progress=progress)
+    failed = write_depth_views(out, result.ok, cfg.labels.depth_view_size, progress=progress,
+                               workers=workers, timeout_s=cfg.catalog.reader_timeout_s)
+    if failed:  # those models alone leave the catalog, each with its reason
+        for model_id, why in sorted(failed.items()):
+            log.warning("%s: rejected, %s", model_id, why)
+        result = catalog.reject_models(result, failed)
+        if not result.ok:
+            raise BuildError(f"{models_dir}: no usable model left: {result.summary()}")
     return result
 
 
