@@ -16,7 +16,7 @@ PKG = ROOT / "scenegen"
 # heavy dependency -> the only modules (relative to scenegen/) allowed to import it
 IMPORT_RULES = {
     "bpy": {"render/blender.py", "render/materials.py"},
-    "mathutils": {"render/blender.py"},
+    "mathutils": {"render/blender.py", "render/lights.py"},  # (Blender's; lights aim with it)
     "pybullet": {"bullet.py"},
     "pyarrow": {"store/parquet.py"},
     "matplotlib": {"qa/plots.py"},
