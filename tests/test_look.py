@@ -99,6 +99,22 @@ def test_what_the_look_draws_has_exactly_the_fields_its_types_name(recs):
     assert set(spec["light"]) == set(look.PaperLight.__annotations__)
 
 
+def test_the_usable_models_are_sorted_once_per_list_and_never_taken_from_another(recs):
+    """sample_scene keeps the sorted usable models of the list it was last given (a shard
+    passes one list for all its scenes); another list, or the same one grown, is sorted
+    anew: the specs are those of a fresh list."""
+    from scenegen.scene import sample as sampler
+
+    cfg = Config()
+    a = list(recs)
+    assert sampler.usable(a) is sampler.usable(a)
+    b = a[1:]
+    for models in (a, b, a, b):
+        assert sample_scene(cfg, models, 0, 7) == sample_scene(cfg, list(models), 0, 7)
+    a.append(a[0])  # grown in place: sorted again
+    assert len(sampler.usable(a)) == len([r for r in a if r.status == "ok"])
+
+
 def test_colour_temperature_runs_from_warm_to_daylight():
     warm, d65, cold = look.blackbody_rgb(2700), look.blackbody_rgb(6504), look.blackbody_rgb(12000)
     assert warm[0] / warm[2] > 2.5 and cold[2] > cold[0]

@@ -22,7 +22,7 @@ from .spec import SceneSpec, scene_id
 def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
                  weights: np.ndarray | None = None) -> SceneSpec:
     """The scene spec (without settled poses) for scene `index` of dataset `seed`."""
-    ok = sorted((m for m in models if m.status == "ok"), key=lambda m: m.model_id)
+    ok = usable(models)
     if not ok:
         raise ValueError("no usable models in the catalog: nothing to put in a scene")
     rng = np.random.default_rng([seed, index])
@@ -47,6 +47,21 @@ def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
     if drawn:
         spec["look"] = drawn
     return spec
+
+
+_USABLE: list = []  # [models list, its length, its usable models sorted]: the last one asked
+
+
+def usable(models: list[ModelRecord]) -> list[ModelRecord]:
+    """The usable models by model_id, the order every draw indexes. Sorted once per list a
+    shard passes for all its scenes (a catalog of 100,000 models took 53 ms a scene to sort
+    again, benchmarks/bench_catalog_scale.py): kept while the same list object, of the same
+    length, is passed again."""
+    if _USABLE and _USABLE[0] is models and _USABLE[1] == len(models):
+        return _USABLE[2]
+    ok = sorted((m for m in models if m.status == "ok"), key=lambda m: m.model_id)
+    _USABLE[:] = [models, len(models), ok]
+    return ok
 
 
 def place(spec: SceneSpec, models: dict[str, ModelRecord], cfg: Config, attempt: int
