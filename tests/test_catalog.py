@@ -222,7 +222,17 @@ def test_depth_views_run_in_the_worker_pool_and_a_failing_model_costs_that_model
             assert not two.exists()  # nothing half-written
             continue
         assert hashlib.sha256(one.read_bytes()).digest() == hashlib.sha256(two.read_bytes()).digest()
+    first = paths.depth_view_path(outs[1], records[0].model_id)
+    stamp = first.stat().st_mtime_ns
     assert write_depth_views(outs[1], records, 16, progress=False) == {}  # done: nothing to do
+    assert first.stat().st_mtime_ns == stamp
+    # another view size (a folder re-planned with another labels.depth_view_size): written
+    # again at that size, never served at the old one
+    from scenegen.store import parquet
+    from scenegen.store.images import decode_unit_depth
+
+    assert write_depth_views(outs[1], records[:1], 24, progress=False) == {}
+    assert decode_unit_depth(parquet.read_rows(first, [0])[0]["depth"]).shape == (24, 24)
     result = catalog.IngestResult(records=catalog.read_catalog(outs[2]), seconds=0.0,
                                   catalog_dir=outs[2])
     after = catalog.reject_models(result, failed)

@@ -121,10 +121,10 @@ def write_depth_views(out: Path, records: list, size: int, progress: bool = True
     from ..store import paths
     from ..workers import Failure, run_isolated
 
-    todo = [r for r in records if not paths.depth_view_path(out, r.model_id).exists()]
+    todo = [r for r in records if not _current(paths.depth_view_path(out, r.model_id), r, size)]
     if not todo:
         return {}
-    jobs = [(str(out), r.model_id, r.mesh_path, int(size)) for r in todo]
+    jobs = [(str(out), r.model_id, r.mesh_path, int(size), views_key(r, size)) for r in todo]
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     failed: dict[str, str] = {}
     bar = tqdm(total=len(jobs), desc="depth views", unit="model", disable=not progress,
@@ -140,14 +140,47 @@ def write_depth_views(out: Path, records: list, size: int, progress: bool = True
     return failed
 
 
-def write_model_views(job: tuple[str, str, str, int]) -> str:
-    """One model's depth views file (a worker's job: OUT, model id, mesh path, size)."""
+VIEWS_VERSION = "v1"  # raise it when depth_views() makes other values from the same mesh
+
+
+def views_key(rec, size: int) -> str:
+    """What a model's depth views are a function of: its catalog fingerprint (mesh path,
+    scale, frame, ...), its face count, the view size and VIEWS_VERSION."""
+    import dataclasses
+
+    from ..store.built_from import model_fingerprint
+
+    return (f"{model_fingerprint(dataclasses.asdict(rec))}/{rec.n_faces_render}/{int(size)}/"
+            f"{EPS}/{DISTANCE_FACTOR}/{VIEWS_VERSION}")
+
+
+def _current(path: Path, rec, size: int) -> bool:
+    """Whether `path` holds `rec`'s depth views at `size`: its footer's key, or for a file
+    written before the key existed, its views' size (read from the first one's header)."""
+    from ..store import parquet
+
+    if not path.exists():
+        return False
+    try:
+        key = parquet.file_info(path)["metadata"].get("views_key")
+        if key is not None:
+            return key == views_key(rec, size)
+        first = parquet.read_rows(path, [0])[0]["depth"]
+        from ..store.images import decode_unit_depth
+
+        return decode_unit_depth(first).shape == (size, size)
+    except Exception:  # damaged: written again
+        return False
+
+
+def write_model_views(job: tuple[str, str, str, int, str]) -> str:
+    """One model's depth views file (a worker's job: OUT, model id, mesh path, size, key)."""
     import trimesh
 
     from ..store import parquet, paths, schema
     from ..store.images import encode_unit_depth
 
-    out, model_id, mesh_path, size = Path(job[0]), job[1], job[2], job[3]
+    out, model_id, mesh_path, size, key = Path(job[0]), job[1], job[2], job[3], job[4]
     mesh = trimesh.load(out / mesh_path, process=False)
     rows = []
     for n in views.SUPPORTED:
@@ -160,5 +193,5 @@ def write_model_views(job: tuple[str, str, str, int]) -> str:
                          "distance_m": float(dv["distance_m"]),
                          "focal_px": float(dv["focal_px"])})
     parquet.write(paths.depth_view_path(out, model_id), rows,
-                  schema=parquet.schema(schema.DEPTH_VIEW_COLUMNS))
+                  schema=parquet.schema(schema.DEPTH_VIEW_COLUMNS), metadata={"views_key": key})
     return model_id
