@@ -97,7 +97,7 @@ def main() -> dict:
     ap.add_argument("--python", default=sys.executable, help="a Python with its dependencies")
     args = ap.parse_args()
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from scenegen.export.bop import registration_lines
+    from scenegen.export.bop_params import registration_lines
 
     dest = args.dest.resolve()
     with tempfile.TemporaryDirectory(prefix="bop-check-") as tmp:

@@ -306,7 +306,8 @@ def _decided_by(res: dict) -> str:
 
 
 def _export_bop(args) -> int:
-    from .export.bop import export_bop, registration_lines
+    from .export.bop import export_bop
+    from .export.bop_params import registration_lines
     from .pipeline.plan import read_plan
     from .store import locks
 

@@ -123,7 +123,7 @@ def submit(args) -> int:
     backend = BACKENDS[args.backend]
     if backend.extra:
         require(backend.extra, f"submit --backend {backend.name}")
-    if args.dry_run or not backend.writes:
+    if args.dry_run:
         return _submit(args, backend)
     with locks.hold(args.out, "scenegen submit", wait=args.wait):
         return _submit(args, backend)

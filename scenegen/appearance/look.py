@@ -52,7 +52,7 @@ from .rig import LIGHT_KINDS, Light, World
 
 
 class PaperLight(TypedDict):
-    """The spec's `light`: the paper's point light (rig.paper_rig) and its world's strength."""
+    """The spec's `light`: the paper's point light (rig.rig_of) and its world's strength."""
 
     position: list[float]
     power_w: float
@@ -130,7 +130,7 @@ def blackbody_rgb(kelvin: float) -> list[float]:
 def paper_light(cfg, rng: np.random.Generator) -> PaperLight:
     """The paper's one point light, drawn from the scene's own generator (scene/sample.py,
     between the table and the cameras), and its plain world's strength: the spec's `light`
-    (rig.paper_rig makes the rig of it)."""
+    (rig.rig_of makes the rig of it)."""
     lc = cfg.light
     return {"position": [float(rng.uniform(-lc.xy_range_m, lc.xy_range_m)),
                          float(rng.uniform(-lc.xy_range_m, lc.xy_range_m)),

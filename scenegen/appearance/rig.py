@@ -44,8 +44,7 @@ class Light:
 
     def to_spec(self) -> dict:
         """The spec's JSON of it: the fields that are set."""
-        return {k: list(v) if isinstance(v, tuple) else v
-                for k, v in dataclasses.asdict(self).items() if v is not None}
+        return _spec_of(self)
 
 
 @dataclass(frozen=True)
@@ -62,8 +61,18 @@ class World:
 
     def to_spec(self) -> dict:
         """The spec's JSON of a gradient world (look.world, which has no `kind`)."""
-        return {k: list(v) if isinstance(v, tuple) else v
-                for k, v in dataclasses.asdict(self).items() if v is not None and k != "kind"}
+        return _spec_of(self, skip="kind")
+
+
+def _spec_of(value, skip: str = "") -> dict:
+    """A light's or world's set fields as JSON values (tuples as lists)."""
+    return {k: list(v) if isinstance(v, tuple) else v
+            for k, v in dataclasses.asdict(value).items() if v is not None and k != skip}
+
+
+def _fields_from(d: dict) -> dict:
+    """A spec's JSON of a light or world as field values (lists as tuples)."""
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
 
 
 @dataclass(frozen=True)
@@ -85,27 +94,14 @@ class Rig:
                 and self.lights[0].temperature_k is None and self.world.kind == "plain")
 
 
-def light_from(d: dict) -> Light:
-    return Light(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
-
-
-def world_from(d: dict) -> World:
-    """A spec's look.world: a gradient."""
-    return World("gradient", **{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
-
-
-def paper_rig(light: dict) -> Rig:
-    """The paper's rig from a spec's `light` (position, power_w, ambient_strength)."""
-    return Rig(lights=(Light("point", tuple(light["position"]), light["power_w"],
-                             radius_m=PAPER_RADIUS_M),),
-               world=World("plain", light["ambient_strength"]))
-
-
 def rig_of(spec: dict) -> Rig:
-    """The rig a settled scene spec is rendered with."""
-    look = spec.get("look", {})
+    """The rig a settled scene spec is rendered with: the look's lights and gradient world
+    (`look.lights`, `look.world`), else the paper's point light (`light`: position, power_w)
+    and its plain world of `light.ambient_strength`."""
+    look, light = spec.get("look", {}), spec["light"]
+    plain = World("plain", light["ambient_strength"])
     if "lights" not in look:
-        return paper_rig(spec["light"])
-    world = (world_from(look["world"]) if "world" in look  # (else the paper's plain world)
-             else World("plain", spec["light"]["ambient_strength"]))
-    return Rig(lights=tuple(light_from(lt) for lt in look["lights"]), world=world)
+        return Rig((Light("point", tuple(light["position"]), light["power_w"],
+                          radius_m=PAPER_RADIUS_M),), plain)
+    world = World("gradient", **_fields_from(look["world"])) if "world" in look else plain
+    return Rig(tuple(Light(**_fields_from(lt)) for lt in look["lights"]), world)

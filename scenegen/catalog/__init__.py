@@ -27,6 +27,6 @@ from .models_info import write_models_info
 from .normalise import decimate, diameter, normalise
 from .records import IngestResult, ModelRecord, model_id_for, read_catalog
 
-__all__ = ["DEMO_DIR", "DEMO_LABELS", "IngestResult", "ModelRecord", "decimate", "diameter", "reject_models",
+__all__ = ["DEMO_DIR", "DEMO_LABELS", "IngestResult", "ModelRecord", "decimate", "diameter",
            "discover", "estimate_catalog", "ingest", "load_labels", "model_id_for", "normalise",
-           "read_catalog", "write_models_info"]
+           "read_catalog", "reject_models", "write_models_info"]

@@ -121,10 +121,12 @@ def write_depth_views(out: Path, records: list, size: int, progress: bool = True
     from ..store import paths
     from ..workers import Failure, run_isolated
 
-    todo = [r for r in records if not _current(paths.depth_view_path(out, r.model_id), r, size)]
+    keyed = [(r, views_key(r, size)) for r in records]
+    todo = [(r, key) for r, key in keyed
+            if not _current(paths.depth_view_path(out, r.model_id), key, size)]
     if not todo:
         return {}
-    jobs = [(str(out), r.model_id, r.mesh_path, int(size), views_key(r, size)) for r in todo]
+    jobs = [(str(out), r.model_id, r.mesh_path, int(size), key) for r, key in todo]
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     failed: dict[str, str] = {}
     bar = tqdm(total=len(jobs), desc="depth views", unit="model", disable=not progress,
@@ -133,7 +135,7 @@ def write_depth_views(out: Path, records: list, size: int, progress: bool = True
         for k, res in run_isolated(write_model_views, jobs, workers=workers, timeout_s=timeout_s,
                                    retries=1):
             if isinstance(res, Failure):
-                failed[todo[k].model_id] = f"its depth views failed: {res.reason}"
+                failed[todo[k][0].model_id] = f"its depth views failed: {res.reason}"
             bar.update(1)
     finally:
         bar.close()
@@ -154,20 +156,19 @@ def views_key(rec, size: int) -> str:
             f"{EPS}/{DISTANCE_FACTOR}/{VIEWS_VERSION}")
 
 
-def _current(path: Path, rec, size: int) -> bool:
-    """Whether `path` holds `rec`'s depth views at `size`: its footer's key, or for a file
-    written before the key existed, its views' size (read from the first one's header)."""
+def _current(path: Path, key: str, size: int) -> bool:
+    """Whether `path` holds the depth views of `key` (views_key): its footer's key, or for a
+    file written before the key existed, its views' size (read from the first one's header)."""
     from ..store import parquet
+    from ..store.images import decode_unit_depth
 
     if not path.exists():
         return False
     try:
-        key = parquet.file_info(path)["metadata"].get("views_key")
-        if key is not None:
-            return key == views_key(rec, size)
+        written = parquet.file_info(path)["metadata"].get("views_key")
+        if written is not None:
+            return written == key
         first = parquet.read_rows(path, [0])[0]["depth"]
-        from ..store.images import decode_unit_depth
-
         return decode_unit_depth(first).shape == (size, size)
     except Exception:  # damaged: written again
         return False

@@ -63,7 +63,7 @@ from ..stopping import pause_point
 from ..store import paths
 from ..store.manifest import read_manifest
 from .bop_models import export_models
-from .bop_params import PARAMS, PARAMS_JSON, registration_lines, write_dataset_params  # noqa: F401
+from .bop_params import PARAMS, PARAMS_JSON, write_dataset_params
 from .bop_scenes import SPLIT, Folders, SceneWriter, images_per_scene, write_json, write_test_targets
 
 log = logging.getLogger(__name__)

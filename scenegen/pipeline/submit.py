@@ -83,8 +83,14 @@ def slurm_seconds(limit: str) -> float | None:
     return None
 
 
-def now() -> str:
-    return records.now()
+def time_limit_s(limit: str) -> float:
+    """--time in seconds (inf for UNLIMITED), or the UsageError every backend gives for a
+    limit SLURM's forms do not parse."""
+    seconds = slurm_seconds(limit)
+    if seconds is None:
+        raise UsageError(f"--time {limit}: use SLURM's forms, e.g. 04:00:00, 1-00:00:00, "
+                         f"90 (minutes) or UNLIMITED")
+    return seconds
 
 
 def plan_device(plan: dict) -> str:

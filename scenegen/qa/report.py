@@ -338,7 +338,6 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
     surface kind, and sampled crops, one per finish."""
     scenes = [(s, lk) for s, lk in zip(built["ok_scenes"], built["looks"])
               if lk and s.get("thumbnail")]
-    rigs = {s["scene_id"]: r for s, r in zip(built["ok_scenes"], built["rigs"])}
 
     def spread(items: list, key) -> list:  # `per` items from the lowest to the highest key
         items = sorted(items, key=key)
@@ -355,8 +354,8 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
         return labelled(_shown_thumbnail(s["thumbnail"]), label)
 
     figs = []
-    lit = [(s, rigs[s["scene_id"]]) for s, _ in scenes
-           if rigs.get(s["scene_id"]) is not None and not rigs[s["scene_id"]].is_paper]
+    lit = [(s, r) for s, r in zip(built["ok_scenes"], built["rigs"])  # (a rig of the look)
+           if r is not None and not r.is_paper and s.get("thumbnail")]
     if lit:
         def kelvin(item):
             return float(np.mean([lt.temperature_k or 6500.0 for lt in item[1].lights]))

@@ -31,7 +31,6 @@ from ..config import RenderPreset, RunOptions
 from ..logs import quiet_c_output
 from ..stopping import blender_loading, deferred
 from . import convert, cycles_setup, lights
-from .cycles_setup import available_devices, setup_device  # noqa: F401 (their old home)
 from .exr import CLIP_END, read_exr, read_exr_normals
 
 log = logging.getLogger(__name__)
@@ -86,10 +85,8 @@ class BlenderRenderer:
     def __init__(self, preset: RenderPreset, run: RunOptions | None = None,
                  normals: bool = False):
         """`run`: this run's threads and where pass files are kept (config.RunOptions);
-        `normals`: also read back the world-space shading normal pass (tests, QA).
-
-        Long on purpose: the scene's fixed settings, one bpy call after another in the order
-        Blender applies them (engine, device, samples, denoiser, passes, output file)."""
+        `normals`: also read back the world-space shading normal pass (tests, QA). The
+        scene's fixed settings are cycles_setup.configure's; its world is lights.WorldNodes."""
         bpy = _bpy()
         self.bpy = bpy
         run = run or RunOptions()

@@ -2,7 +2,7 @@
 
 `render.device` names a Cycles backend (CPU, CUDA, OPTIX, HIP, METAL, ONEAPI). The devices of
 a GPU backend are numbered in the order Cycles lists them (0, 1, ...; `available_devices` in
-render/blender.py asks it). A render process enables exactly the devices it is given
+render/cycles_setup.py asks it). A render process enables exactly the devices it is given
 (`RunOptions.gpus`: `run-shard --gpus`, or SCENEGEN_GPUS, which `build` sets per worker);
 given none, every device of the backend it can see, so a scheduler that hands a task its
 GPUs (SLURM and Kubernetes set CUDA_VISIBLE_DEVICES) decides which those are.

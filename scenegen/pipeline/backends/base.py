@@ -32,7 +32,6 @@ class Backend:
     templates: tuple[str, ...] = ()  # its files in render_jobs/ (the wheel carries them)
     gpus: bool = True  # whether it takes --gpus-per-task
     extra: str | None = None  # the scenegen extra it needs on the submitting machine
-    writes: bool = True  # whether a real submission writes into OUT (and takes its writer lock)
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         """Its own flags on `scenegen submit` (named for it in their help)."""

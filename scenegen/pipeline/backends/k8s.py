@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ...errors import EXIT_OK, UsageError
 from ...store import paths
+from .. import records
 from .. import submit as common
 from ..plan import read_plan
 from ..records import PLAN_CONFIG_ENV
@@ -42,10 +43,7 @@ class Kubernetes(Backend):
                              "installed at the same version as this one)")
         deadline = None
         if job.time_limit is not None:
-            seconds = common.slurm_seconds(job.time_limit)
-            if seconds is None:
-                raise UsageError(f"--time {job.time_limit}: use the forms 04:00:00, 1-00:00:00, "
-                                 f"90 (minutes) or UNLIMITED")
+            seconds = common.time_limit_s(job.time_limit)
             deadline = None if seconds == float("inf") else int(seconds)
         manifest = indexed_job(job.out, job.indices, image=a.image, pvc=a.pvc,
                                max_parallel=job.max_parallel, cpus_per_task=job.cpus_per_task,
@@ -126,7 +124,7 @@ def write(out: Path, manifest: dict) -> Path:
     path = jobs / f"{manifest['metadata']['name']}.yaml"
     path.write_text("# scenegen: kubectl apply -f " + str(path) + "\n" + to_yaml(manifest))
     common.log_submission(out, {"backend": "k8s", "manifest": str(path),
-                                "written": common.now()})
+                                "written": records.now()})
     return path
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 from ... import resources
 from ...errors import EXIT_OK, BuildError, UsageError
 from ...store import paths
+from .. import records
 from .. import submit as common
 from ..plan import read_plan
 from .base import Backend, Job
@@ -73,9 +74,7 @@ def script(out: Path, indices: list[int], *, partition: str | None = None,
     """The sbatch script of shards `indices`, from the template's @FIELD@s."""
     if not indices:
         raise UsageError("no shard to submit")
-    if common.slurm_seconds(time_limit) is None:
-        raise UsageError(f"--time {time_limit}: use SLURM's forms, e.g. 04:00:00, 1-00:00:00, "
-                         f"90 (minutes) or UNLIMITED")
+    common.time_limit_s(time_limit)
     if template is not None and not Path(template).is_file():
         raise UsageError(f"--template {template}: no such file (the default is "
                          f"render_jobs/{TEMPLATE}; copy it to change it)")
@@ -117,5 +116,5 @@ def sbatch(out: Path, text: str, exe_name: str = "sbatch") -> tuple[str, Path]:
                          f"{(res.stderr or res.stdout).strip()[:500]}")
     job_id = res.stdout.strip().split(";")[0]
     common.log_submission(out, {"backend": "slurm", "job_id": job_id, "script": str(path),
-                                "submitted": common.now()})
+                                "submitted": records.now()})
     return job_id, path
