@@ -16,7 +16,7 @@ PKG = ROOT / "scenegen"
 # heavy dependency -> the only modules (relative to scenegen/) allowed to import it
 IMPORT_RULES = {
     "bpy": {"render/blender.py", "render/materials.py"},
-    "mathutils": {"render/blender.py", "render/lights.py"},  # (Blender's; lights aim with it)
+    "mathutils": {"render/camera.py", "render/lights.py"},  # (Blender's: matrices, aiming)
     "pybullet": {"bullet.py"},
     "pyarrow": {"store/parquet.py"},
     "matplotlib": {"qa/plots.py"},

@@ -1,6 +1,10 @@
 """Rendering: Cycles through `bpy` (Blender 5.0 as a module).
 
-    blender.py    the renderer: scene building, cameras, passes (imports bpy)
+    blender.py    the renderer: render calls, ids-only renders, read-back, stats (imports bpy)
+    cycles_setup.py  the device, sampling and fixed scene settings
+    objects.py    a scene's table, parts, distractors and their materials, lights and world
+    lights.py     a rig's lights and world as Blender objects and nodes
+    camera.py     the camera and render windows
     materials.py  procedural node graphs for the library (imports bpy)
     convert.py    OpenCV <-> Blender camera conventions (no bpy)
     exr.py        reading the pass EXR back (no bpy)

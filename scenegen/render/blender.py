@@ -14,7 +14,6 @@ mode (`render.region = "crop_cameras"`) finds its crops before rendering each at
 from __future__ import annotations
 
 import logging
-import math
 import shutil
 import tempfile
 import time
@@ -24,14 +23,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..appearance import rig
-from ..config import TABLE_HALF_M as TABLE_HALF
-from ..config import TABLE_THICKNESS_M as TABLE_THICKNESS
 from ..config import RenderPreset, RunOptions
 from ..logs import quiet_c_output
 from ..stopping import blender_loading, deferred
-from . import convert, cycles_setup, lights
-from .exr import CLIP_END, read_exr, read_exr_normals
+from . import cycles_setup
+from .camera import Camera, set_window
+from .exr import read_exr, read_exr_normals
+from .objects import SceneObjects
 
 log = logging.getLogger(__name__)
 
@@ -82,128 +80,37 @@ def _bpy():
 
 
 class BlenderRenderer:
+    """Cycles' device and sampling (cycles_setup.py), the scene's objects, materials, lights
+    and world (objects.py), the camera and its render windows (camera.py), and the render
+    calls with their read-back (here, with `stats`)."""
+
     def __init__(self, preset: RenderPreset, run: RunOptions | None = None,
                  normals: bool = False):
         """`run`: this run's threads and where pass files are kept (config.RunOptions);
-        `normals`: also read back the world-space shading normal pass (tests, QA). The
-        scene's fixed settings are cycles_setup.configure's; its world is lights.WorldNodes."""
+        `normals`: also read back the world-space shading normal pass (tests, QA)."""
         bpy = _bpy()
         self.bpy = bpy
         run = run or RunOptions()
         self.preset = preset = run.preset(preset)
         self.passes_dir = Path(run.passes_dir) if run.passes_dir else None
         self._tmp = Path(tempfile.mkdtemp(prefix="scenegen-render-"))
-        self._meshes: dict[str, object] = {}
         scene = cycles_setup.configure(bpy, preset, run.gpus, normals)
         self.normals = normals
-        self._world = lights.WorldNodes(bpy, scene)
-        cam_data = bpy.data.cameras.new("scenegen-camera")
-        cam_data.clip_start = 0.01
-        cam_data.clip_end = CLIP_END
-        self.camera = bpy.data.objects.new("scenegen-camera", cam_data)
-        scene.collection.objects.link(self.camera)
-        scene.camera = self.camera
+        self.objects = SceneObjects(bpy, scene, preset.crease_angle_deg, keep_material=PLAIN)
+        self.camera = Camera(bpy, scene)
         self.scene = scene
-        self._scene_objects: list = []
         self.stats = RenderStats()
         self._ids_only = False
         self._plain = None  # the ids-only pass's material override, made on first use
 
     # ---- scene building ------------------------------------------------------------------
-    def _mesh(self, model_id: str, mesh_path: str | Path):
-        if model_id not in self._meshes:
-            import trimesh
-
-            m = trimesh.load(mesh_path, process=False)
-            me = self._mesh_from_arrays(model_id, m.vertices, m.faces)
-            # A mesh built with foreach_set has no sharp_face attribute, so Blender shades it
-            # smooth everywhere and averages normals across hard edges (a square nut would
-            # render as a cushion): split the normals at the crease angle.
-            me.set_sharp_from_angle(angle=math.radians(self.preset.crease_angle_deg))
-            me.materials.append(None)  # one slot, linked per object to its own material
-            self._meshes[model_id] = me
-        return self._meshes[model_id]
-
-    def _mesh_from_arrays(self, name: str, vertices: np.ndarray, faces: np.ndarray):
-        bpy = self.bpy
-        v = np.asarray(vertices, dtype=np.float32)
-        f = np.asarray(faces, dtype=np.int32)
-        me = bpy.data.meshes.new(name)
-        me.vertices.add(len(v))
-        me.vertices.foreach_set("co", v.ravel())
-        me.loops.add(f.size)
-        me.loops.foreach_set("vertex_index", f.ravel())
-        me.polygons.add(len(f))
-        me.polygons.foreach_set("loop_start", np.arange(0, f.size, 3, dtype=np.int32))
-        me.update()
-        me.validate()
-        return me
-
     def build(self, spec: dict, mesh_paths: dict[str, str | Path]) -> None:
         """Create the table, objects, materials and lights of a settled spec."""
-        from ..appearance.library import library
-        from . import materials as node_materials
-
-        bpy = self.bpy
-        self.clear()
-        lib = library()
-        table_mesh = self._mesh_from_arrays("table", *_box(TABLE_HALF, TABLE_THICKNESS))
-        table_mesh.shade_flat()
-        table = bpy.data.objects.new("table", table_mesh)
-        table.pass_index = 0
-        table.data.materials.append(node_materials.build(lib.get(spec["table_material_id"]),
-                                                         spec["table_jitter"], "table"))
-        self._link(table)
-        for obj in spec["objects"]:
-            self._add(f"obj{obj['instance_index']}", obj["model_id"],
-                      mesh_paths[obj["model_id"]], obj, f"mat{obj['instance_index']}")
-        for d in spec.get("distractors", []):  # [clutter]: ids after the objects', not cropped
-            self._add(f"distractor{d['distractor_index']}", d["key"], mesh_paths[d["key"]], d,
-                      f"dmat{d['distractor_index']}")
-        self._lights(spec)
-
-    def _add(self, name: str, mesh_key: str, mesh_path, item: dict, material_name: str) -> None:
-        """One posed object of the spec (a part or a distractor): its cached mesh, instance id
-        `instance_index + 1`, pose and own material."""
-        from ..appearance.library import library
-        from . import materials as node_materials
-
-        ob = self.bpy.data.objects.new(name, self._mesh(mesh_key, mesh_path))
-        ob.pass_index = item["instance_index"] + 1
-        ob.rotation_mode = "QUATERNION"
-        ob.rotation_quaternion = item["pose"]["q"]
-        ob.location = item["pose"]["t"]
-        mat = node_materials.build(library().get(item["material_id"]), item["material_jitter"],
-                                   material_name)
-        ob.material_slots[0].link = "OBJECT"
-        ob.material_slots[0].material = mat
-        self._link(ob)
-
-    def _lights(self, spec: dict) -> None:
-        """The scene's rig (appearance/rig.py): every light, then the world."""
-        r = rig.rig_of(spec)
-        for k, lt in enumerate(r.lights):
-            self._link(lights.light_object(self.bpy, k, lt))
-        self._world.set(r.world)
-
-    def _link(self, ob) -> None:
-        self.scene.collection.objects.link(ob)
-        self._scene_objects.append(ob)
+        self.objects.build(spec, mesh_paths)
 
     def clear(self) -> None:
         """Remove the current scene's objects, materials and lights (model meshes stay)."""
-        bpy = self.bpy
-        for ob in self._scene_objects:
-            data = ob.data
-            bpy.data.objects.remove(ob, do_unlink=True)
-            if isinstance(data, bpy.types.Light):
-                bpy.data.lights.remove(data)
-            elif isinstance(data, bpy.types.Mesh) and data.name.startswith("table"):
-                bpy.data.meshes.remove(data)
-        self._scene_objects = []
-        for mat in list(bpy.data.materials):
-            if mat.name != PLAIN:
-                bpy.data.materials.remove(mat)
+        self.objects.clear()
 
     @contextmanager
     def scene_built(self, spec: dict, mesh_paths: dict[str, str | Path]):
@@ -249,21 +156,7 @@ class BlenderRenderer:
 
     # ---- rendering -----------------------------------------------------------------------
     def set_camera(self, cam: dict) -> None:
-        K = np.asarray(cam["cam_K"]).reshape(3, 3)
-        settings = convert.opencv_to_blender_intrinsics(K, cam["width"], cam["height"])
-        data = self.camera.data
-        data.sensor_fit = settings["sensor_fit"]
-        data.sensor_width = settings["sensor_width"]
-        data.sensor_height = settings["sensor_height"]
-        data.lens = settings["lens"]
-        data.shift_x = settings["shift_x"]
-        data.shift_y = settings["shift_y"]
-        m = convert.opencv_to_blender_matrix_world(cam["cam_R_w2c"], cam["cam_t_w2c"])
-        from mathutils import Matrix
-
-        self.camera.matrix_world = Matrix(m.tolist())
-        self.scene.render.resolution_x = cam["width"]
-        self.scene.render.resolution_y = cam["height"]
+        self.camera.set(cam)
 
     def render_camera(self, cam: dict, tag: str = "frame",
                       regions: list[tuple[int, int, int, int]] | None = None) -> Frame:
@@ -291,14 +184,7 @@ class BlenderRenderer:
 
     def _render_window(self, tag: str, box, W: int, H: int):
         r = self.scene.render
-        if box is None:
-            r.use_border = False
-        else:
-            # Blender truncates border * size to whole pixels: aim at pixel centres, y up
-            x0, y0, x1, y1 = box
-            r.use_border, r.use_crop_to_border = True, True
-            r.border_min_x, r.border_max_x = (x0 + 0.5) / W, min((x1 + 0.5) / W, 1.0)
-            r.border_min_y, r.border_max_y = (H - y1 + 0.5) / H, min((H - y0 + 0.5) / H, 1.0)
+        set_window(r, box, W, H)
         path = self._tmp / f"{tag}.exr"
         r.filepath = str(path)
         t0 = time.perf_counter()
@@ -343,14 +229,3 @@ class BlenderRenderer:
             self._plain = None
         shutil.rmtree(self._tmp, ignore_errors=True)
 
-
-def _box(half: float, thickness: float) -> tuple[np.ndarray, np.ndarray]:
-    """The table slab: top face at z = 0."""
-    x = np.array([-half, half])
-    z = np.array([-thickness, 0.0])
-    v = np.array([[x[i & 1], x[(i >> 1) & 1], z[(i >> 2) & 1]] for i in range(8)])
-    quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
-    f = []
-    for a, b, c, d in quads:
-        f += [(a, b, c), (a, c, d)]
-    return v, np.array(f)
