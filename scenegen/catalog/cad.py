@@ -115,8 +115,7 @@ def _meshes_of(obj) -> list[trimesh.Trimesh]:
 
 
 def load(path: str | Path, default_units: str = "mm") -> Loaded:
-    """Read one model file into a single mesh in metres (several bodies merged). Long: one
-    branch per family of formats, each with its own units rule, read top to bottom."""
+    """Read one model file into a single mesh in metres (several bodies merged)."""
     path = Path(path)
     fmt = format_of(path)
     if fmt is None:
@@ -129,6 +128,30 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
     if not data.strip():
         raise ModelLoadError(path, "empty file")
     notes: list[str] = []
+    meshes, units, units_source, to_m = _read_meshes(path, fmt, data, default_units, notes)
+    if not meshes:
+        hint = " (is it a drawing export?)" if fmt in ("step", "iges") else ""
+        raise ModelLoadError(path, f"no solids or triangles in file{hint}")
+    mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
+    mesh = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64) * to_m,
+                           np.asarray(mesh.faces), process=False)
+    # the readers hand over metres (STEP), mm (IGES) or the file's numbers (meshes); the
+    # file's own numbers are in `units`
+    file_to_mesh = np.diag([UNIT_TO_M[units]] * 3 + [1.0])
+    if fmt in ("glb", "gltf"):
+        file_to_mesh = Y_UP_TO_Z_UP.copy()
+    n_bodies = len(meshes)
+    if fmt == "obj":  # trimesh joins OBJ objects that share a material; count them here
+        n_bodies = max(n_bodies, len(re.findall(rb"^o\s", data, re.M)))
+    if n_bodies > 1:
+        notes.append(f"{n_bodies} bodies merged into one rigid body")
+    return Loaded(mesh=mesh, units=units, units_source=units_source,
+                  n_bodies=n_bodies, notes=notes, file_to_mesh=file_to_mesh)
+
+
+def _read_meshes(path: Path, fmt: str, data: bytes, default_units: str, notes: list[str]):
+    """The file's meshes by its reader, one branch per family of formats, each with its own
+    units rule: (meshes, units, units source, factor to metres of the meshes' numbers)."""
     try:
         if fmt in _BREP:
             import cascadio
@@ -162,24 +185,7 @@ def load(path: str | Path, default_units: str = "mm") -> Loaded:
         msg = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
         raise ModelLoadError(path, f"unreadable {fmt.upper()} file ({msg}); is it truncated "
                              f"or another format?") from None
-    if not meshes:
-        hint = " (is it a drawing export?)" if fmt in ("step", "iges") else ""
-        raise ModelLoadError(path, f"no solids or triangles in file{hint}")
-    mesh = trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
-    mesh = trimesh.Trimesh(np.asarray(mesh.vertices, dtype=np.float64) * to_m,
-                           np.asarray(mesh.faces), process=False)
-    # the readers hand over metres (STEP), mm (IGES) or the file's numbers (meshes); the
-    # file's own numbers are in `units`
-    file_to_mesh = np.diag([UNIT_TO_M[units]] * 3 + [1.0])
-    if fmt in ("glb", "gltf"):
-        file_to_mesh = Y_UP_TO_Z_UP.copy()
-    n_bodies = len(meshes)
-    if fmt == "obj":  # trimesh joins OBJ objects that share a material; count them here
-        n_bodies = max(n_bodies, len(re.findall(rb"^o\s", data, re.M)))
-    if n_bodies > 1:
-        notes.append(f"{n_bodies} bodies merged into one rigid body")
-    return Loaded(mesh=mesh, units=units, units_source=units_source,
-                  n_bodies=n_bodies, notes=notes, file_to_mesh=file_to_mesh)
+    return meshes, units, units_source, to_m
 
 
 # bounding-box diagonals of real hardware parts, metres: a washer of 2 mm to a 5 m beam

@@ -517,24 +517,9 @@ def _check_room(out: Path, count: int) -> None:
                           f"{free / 1e9:.1f} GB free; free space, or ask for fewer parts")
 
 
-def generate(count: int, seed: int, out: str | Path, threads: bool = False,
-             formats: tuple[str, ...] = ("stl",), random_orientation: bool = False,
-             families: list[str] | None = None, progress: bool = True) -> Path:
-    """Write `count` parts (mm) and OUT/symmetry_labels.json; deterministic from the seed.
-
-    Part i is family i mod F, its variant and dimensions drawn from a generator seeded with
-    [seed, i] (redrawn while it repeats an earlier part's shape: `_distinct`); its file
-    format is formats[i mod len(formats)]. `random_orientation` turns each
-    part by a random rotation before writing (the labels are about the symmetry frame, which
-    ingest recovers). Returns the labels file.
-    """
-    from tqdm import tqdm
-
+def _check_args(count: int, seed: int, names: list[str], formats) -> None:
     from ..errors import ConfigError
-    from ..posemath.rotations import random_rotations
 
-    out = Path(out)
-    names = families or list(FAMILIES)
     unknown = [n for n in names if n not in FAMILIES]
     if unknown:
         raise ConfigError(f"--families: unknown {', '.join(unknown)}; choose from "
@@ -553,35 +538,61 @@ def generate(count: int, seed: int, out: str | Path, threads: bool = False,
         raise ConfigError(f"--count {count}: at most {MAX_COUNT:,} parts a folder (about "
                           f"{MAX_COUNT * PART_BYTES / 1e9:.0f} GB); generate several folders "
                           f"with other --seed values")
+
+
+def _write_part(out: Path, i: int, part, tm, rng, fmt: str, random_orientation: bool):
+    """Part i's file (turned at random when asked; GLB in metres) and its label entry:
+    (file name, label)."""
+    from ..posemath.rotations import random_rotations
+
+    # every symmetry fixes the surface's centroid: the frame's origin, on its axes
+    centre = (tm.triangles_center * tm.area_faces[:, None]).sum(axis=0) / tm.area
+    T = np.eye(4)
+    if random_orientation:
+        T[:3, :3] = random_rotations(rng, 1)[0]
+        T[:3, 3] = rng.uniform(-20, 20, size=3)
+        tm.apply_transform(T)
+    name = f"{i:05d}_{part.family}_{part.variant}.{fmt}"
+    orders, F = symmetry_frame(part.generators)
+    to_sym = np.eye(4)
+    to_sym[:3, :3], to_sym[:3, 3] = F, -F @ centre
+    to_sym = to_sym @ np.linalg.inv(T)  # file coordinates -> construction -> symmetry frame
+    units = "mm"
+    if fmt == "glb":  # glTF is in metres by its specification: write metres
+        tm.apply_scale(0.001)
+        to_sym[:3, 3] *= 0.001
+        units = "m"
+    tm.export(out / name)
+    return name, {"sym_orders": orders, "units": units,
+                  "source_to_symmetry": [round(float(v), 12) + 0.0 for v in to_sym.ravel()],
+                  "family": part.family, "variant": part.variant, "params": part.params,
+                  "watertight": bool(tm.is_watertight)}
+
+
+def generate(count: int, seed: int, out: str | Path, threads: bool = False,
+             formats: tuple[str, ...] = ("stl",), random_orientation: bool = False,
+             families: list[str] | None = None, progress: bool = True) -> Path:
+    """Write `count` parts (mm) and OUT/symmetry_labels.json; deterministic from the seed.
+
+    Part i is family i mod F, its variant and dimensions drawn from a generator seeded with
+    [seed, i] (redrawn while it repeats an earlier part's shape: `_distinct`); its file
+    format is formats[i mod len(formats)]. `random_orientation` turns each
+    part by a random rotation before writing (the labels are about the symmetry frame, which
+    ingest recovers). Returns the labels file.
+    """
+    from tqdm import tqdm
+
+    out = Path(out)
+    names = families or list(FAMILIES)
+    _check_args(count, seed, names, formats)
     _check_room(out, count)
     out.mkdir(parents=True, exist_ok=True)
     labels = {}
     seen: set[str] = set()
     for i in tqdm(range(count), desc="generate", unit="part", disable=not progress, leave=False):
         part, tm, rng = _distinct(i, seed, names, threads, seen)
-        # every symmetry fixes the surface's centroid: the frame's origin, on its axes
-        centre = (tm.triangles_center * tm.area_faces[:, None]).sum(axis=0) / tm.area
-        T = np.eye(4)
-        if random_orientation:
-            T[:3, :3] = random_rotations(rng, 1)[0]
-            T[:3, 3] = rng.uniform(-20, 20, size=3)
-            tm.apply_transform(T)
-        fmt = formats[i % len(formats)]
-        name = f"{i:05d}_{part.family}_{part.variant}.{fmt}"
-        orders, F = symmetry_frame(part.generators)
-        to_sym = np.eye(4)
-        to_sym[:3, :3], to_sym[:3, 3] = F, -F @ centre
-        to_sym = to_sym @ np.linalg.inv(T)  # file coordinates -> construction -> symmetry frame
-        units = "mm"
-        if fmt == "glb":  # glTF is in metres by its specification: write metres
-            tm.apply_scale(0.001)
-            to_sym[:3, 3] *= 0.001
-            units = "m"
-        tm.export(out / name)
-        labels[name] = {"sym_orders": orders, "units": units,
-                        "source_to_symmetry": [round(float(v), 12) + 0.0 for v in to_sym.ravel()],
-                        "family": part.family, "variant": part.variant, "params": part.params,
-                        "watertight": bool(tm.is_watertight)}
+        name, labels[name] = _write_part(out, i, part, tm, rng, formats[i % len(formats)],
+                                         random_orientation)
     path = out / "symmetry_labels.json"
     doc = {"about": f"scenegen models generate --count {count} --seed {seed}"
                     f"{' --threads' if threads else ''}: symmetry orders by construction "

@@ -69,8 +69,6 @@ def ingest(models_dir: str | Path, catalog_dir: str | Path, cfg: CatalogConfig |
 
 
 def _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from) -> IngestResult:
-    from ..store import parquet
-
     cfg = cfg or CatalogConfig()
     t0 = time.perf_counter()
     root = Path(models_dir)
@@ -82,6 +80,31 @@ def _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from)
     if cache_from is not None and (Path(cache_from) / OBJ_IDS).exists() \
             and not (out / OBJ_IDS).exists():
         cache.link_or_copy(Path(cache_from) / OBJ_IDS, out / OBJ_IDS)
+    plan = _plan(root, out, cfg, labels, cache_from)
+    cache_files = {k: c for k, _, c in plan.todo}
+    for k, rec in _run_all(plan.todo, plan.cfg, workers, progress):
+        plan.records[k] = rec
+        atomic_write_text(cache_files[k], json.dumps(dataclasses.asdict(rec)))
+    done = _merge(out, plan)
+    return IngestResult(records=done, seconds=time.perf_counter() - t0, cached=plan.cached,
+                        catalog_dir=out, labels_unmatched=plan.unmatched)
+
+
+@dataclass
+class _Plan:
+    """An ingest's files in order: the records known already (rejected before reading,
+    duplicates, cached) and the jobs still to run, (index into records, job, cache file)."""
+
+    cfg: CatalogConfig  # as read (a BOP model folder is in mm)
+    params: dict
+    records: list  # ModelRecord, or None where a job will fill it
+    todo: list
+    cached: int
+    unmatched: list[str]  # hand labels that match no file
+    bop_obj_ids: dict
+
+
+def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Plan:
     hand = load_labels(labels)
     found = discover(root)
     unmatched = unmatched_labels(hand, [rel for rel, _, _ in found])
@@ -95,7 +118,7 @@ def _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from)
         hand = {**bop["labels"], **hand}
     params = cache.params(cfg)
     records: list[ModelRecord | None] = []
-    todo: list[tuple[int, tuple, Path]] = []
+    todo: list[tuple[int, IngestJob, Path]] = []
     cached = 0
     first_of: dict[str, str] = {}  # sha256 -> the first file with those bytes
     for rel, path, reason in found:
@@ -110,29 +133,38 @@ def _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from)
         first_of[digest] = rel
         label = hand.get(rel)
         cache_file = out / "cache" / f"{cache.key(params, rel, digest, label)}.json"
-        rec = cache.from_cache(cache_file, out)
-        if rec is None and cache_from is not None:
-            rec = cache.from_cache(Path(cache_from) / "cache" / cache_file.name, Path(cache_from))
-            if rec is not None and rec.status == "ok":
-                for rel_file in (rec.mesh_path, rec.collision_path):
-                    cache.link_or_copy(Path(cache_from) / rel_file, out / rel_file)
+        rec = _cached(cache_file, out, cache_from)
         if rec is not None:
             cached += 1
         else:
             todo.append((len(records), IngestJob(rel, str(path), digest, str(out),
                                                  dataclasses.asdict(cfg), label), cache_file))
         records.append(rec)
-    cache_files = {k: c for k, _, c in todo}
-    for k, rec in _run_all(todo, cfg, workers, progress):
-        records[k] = rec
-        atomic_write_text(cache_files[k], json.dumps(dataclasses.asdict(rec)))
-    done = assign_obj_ids(out, [r for r in records if r is not None],
-                          bop["obj_ids"] if bop is not None else {})
+    return _Plan(cfg, params, records, todo, cached, unmatched,
+                 bop["obj_ids"] if bop is not None else {})
+
+
+def _cached(cache_file: Path, out: Path, cache_from) -> ModelRecord | None:
+    """A file's record from this catalog's cache, or from `cache_from`'s (its mesh and
+    collision files linked or copied over)."""
+    rec = cache.from_cache(cache_file, out)
+    if rec is None and cache_from is not None:
+        rec = cache.from_cache(Path(cache_from) / "cache" / cache_file.name, Path(cache_from))
+        if rec is not None and rec.status == "ok":
+            for rel_file in (rec.mesh_path, rec.collision_path):
+                cache.link_or_copy(Path(cache_from) / rel_file, out / rel_file)
+    return rec
+
+
+def _merge(out: Path, plan: _Plan) -> list[ModelRecord]:
+    """obj_ids assigned (stably, obj_ids.json), models.parquet and models_info.json written."""
+    from ..store import parquet
+
+    done = assign_obj_ids(out, [r for r in plan.records if r is not None], plan.bop_obj_ids)
     parquet.write(out / paths.MODELS, [dataclasses.asdict(r) for r in done],
-                  metadata={"catalog_params": params})
+                  metadata={"catalog_params": plan.params})
     write_models_info(out, done)
-    return IngestResult(records=done, seconds=time.perf_counter() - t0, cached=cached,
-                        catalog_dir=out, labels_unmatched=unmatched)
+    return done
 
 
 def reject_models(result: IngestResult, reasons: dict[str, str]) -> IngestResult:
@@ -214,28 +246,7 @@ def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig
         return _rejected(rel, digest, f"unknown extension {path.suffix!r} (readable: "
                                       f"{', '.join(sorted(cad.FORMATS))})")
     try:
-        loaded = cad.load(path, default_units=cfg.units)
-        units_note = cad.units_hint(float(np.linalg.norm(loaded.mesh.extents)), loaded.units,
-                                    loaded.units_source)
-        if units_note:
-            log.warning("%s: %s", rel, units_note)
-        mesh, notes, n_source = normalise(loaded.mesh, cfg)
-        est = None
-        if cfg.estimate_symmetry:
-            est = estimator.estimate(mesh.vertices, mesh.faces, cfg)
-        frame = _label_frame(mesh, loaded, label)
-        if frame is not None:  # the label states its frame: it is the model frame
-            if est is not None:
-                frame_note = _frame_disagreement(frame, est)
-                if frame_note:
-                    notes.append(frame_note)
-                    log.warning("%s: %s", rel, frame_note)
-            realign(mesh, frame, cfg)
-            notes.append("re-expressed in its labelled symmetry frame")
-        elif est is not None and cfg.align_to_symmetry and not np.allclose(est.transform(),
-                                                                         np.eye(4)):
-            realign(mesh, est.transform(), cfg)
-            notes.append("re-expressed in its symmetry frame")
+        loaded, mesh, notes, n_source, est, units_note = _read(rel, path, cfg, label)
     except ModelLoadError as exc:
         return _rejected(rel, digest, exc.reason)
     except GeometryError as exc:
@@ -246,17 +257,7 @@ def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig
     n_hulls, coll_note = build_collision(mesh, out / coll_rel, cfg)
     if coll_note:
         notes.append(coll_note)
-    orders, source, sym_note = [1, 1, 1], "unlabelled (identity assumed)", ""
-    if est is not None:
-        orders, source, sym_note = est.orders_int, "estimated", est.note
-    if label and "sym_orders" in label:
-        labelled = symmetry.orders_to_ints(label["sym_orders"])
-        symmetry.group(labelled)  # raises on an invalid hand label
-        if est is not None and labelled != est.orders_int:
-            sym_note = (f"hand label {labelled} disagrees with the estimate {est.orders_int}: "
-                        f"the label is used; check the part or the label")
-            log.warning("%s: %s", rel, sym_note)
-        orders, source = labelled, "label"
+    orders, source, sym_note = _orders(rel, est, label)
     notes = loaded.notes + notes
     repaired = [n for n in notes if n.startswith(("repaired", "decimated", "dropped"))]
     to_model = mesh.metadata["to_model"] @ loaded.file_to_mesh
@@ -275,6 +276,52 @@ def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig
         sym_residuals=json.dumps(est.residuals, sort_keys=True) if est is not None else "",
         sym_note=sym_note, source_to_model=[float(v) for v in to_model.ravel()],
         units_note=units_note)
+
+
+def _read(rel: str, path: Path, cfg: CatalogConfig, label: dict | None):
+    """The file read, repaired and scaled, its symmetry estimated, and re-expressed in its
+    labelled or estimated symmetry frame: (loaded, mesh, notes, n_faces_source, estimate or
+    None, units note). Raises ModelLoadError or GeometryError."""
+    loaded = cad.load(path, default_units=cfg.units)
+    units_note = cad.units_hint(float(np.linalg.norm(loaded.mesh.extents)), loaded.units,
+                                loaded.units_source)
+    if units_note:
+        log.warning("%s: %s", rel, units_note)
+    mesh, notes, n_source = normalise(loaded.mesh, cfg)
+    est = None
+    if cfg.estimate_symmetry:
+        est = estimator.estimate(mesh.vertices, mesh.faces, cfg)
+    frame = _label_frame(mesh, loaded, label)
+    if frame is not None:  # the label states its frame: it is the model frame
+        if est is not None:
+            frame_note = _frame_disagreement(frame, est)
+            if frame_note:
+                notes.append(frame_note)
+                log.warning("%s: %s", rel, frame_note)
+        realign(mesh, frame, cfg)
+        notes.append("re-expressed in its labelled symmetry frame")
+    elif est is not None and cfg.align_to_symmetry and not np.allclose(est.transform(),
+                                                                     np.eye(4)):
+        realign(mesh, est.transform(), cfg)
+        notes.append("re-expressed in its symmetry frame")
+    return loaded, mesh, notes, n_source, est, units_note
+
+
+def _orders(rel: str, est, label: dict | None) -> tuple[list[int], str, str]:
+    """The symmetry orders used, their source and a note: a hand label wins over the
+    estimate (a disagreement is noted), an unlabelled, unestimated part is the identity."""
+    orders, source, sym_note = [1, 1, 1], "unlabelled (identity assumed)", ""
+    if est is not None:
+        orders, source, sym_note = est.orders_int, "estimated", est.note
+    if label and "sym_orders" in label:
+        labelled = symmetry.orders_to_ints(label["sym_orders"])
+        symmetry.group(labelled)  # raises on an invalid hand label
+        if est is not None and labelled != est.orders_int:
+            sym_note = (f"hand label {labelled} disagrees with the estimate {est.orders_int}: "
+                        f"the label is used; check the part or the label")
+            log.warning("%s: %s", rel, sym_note)
+        orders, source = labelled, "label"
+    return orders, source, sym_note
 
 
 def _label_frame(mesh, loaded, label: dict | None) -> np.ndarray | None:

@@ -351,20 +351,9 @@ class _Estimator:
         known = {}  # frame index -> (order, record) already measured
         if main is not None:
             known[2] = self.axis_order(main)
-            x, first = None, None
-            for cand in self.perpendicular_two_folds(main, known[2][0]):
-                o = self.axis_order(cand)
-                if o[0] == 1:  # the coarse search's axis is off by a degree or two:
-                    cand = self._located(main, cand)  # locate it on every sample, again
-                    o = self.axis_order(cand)
-                first = first or (cand, o)
-                if o[0] != 1:
-                    x, known[0] = cand, o
-                    break
-            if x is None and first is not None:  # only near misses: the best of them
-                x, known[0] = first
-            elif x is None:
-                x = _closest_perpendicular(main)
+            x, x_order = self._second_axis(main, known[2][0])
+            if x_order is not None:
+                known[0] = x_order
             frame = [x, np.cross(main, x), main]
         else:  # three distinct moments: the symmetry axes (if any) are the eigenvectors
             frame = axes
@@ -374,18 +363,35 @@ class _Estimator:
             orders.append(o)
             recs.append(r)
         frame, orders, recs = _arrange(frame, orders, recs)
-        note = ""
-        if not is_valid(tuple(orders)):
-            note = f"estimated orders {orders_to_ints(orders)} do not form a group"
-            if sum(math.isinf(o) for o in orders) > 1:
-                note += " (a sphere-like part: SO(3) is outside the X, Y, Z scheme)"
-                orders = [2, 2, INF]
-            else:
-                orders = [1, 1, orders[2]] if is_valid((1, 1, orders[2])) else [1, 1, 1]
+        orders, note = _as_group(orders)
         R = np.stack(frame)
         if all(o == 1 for o in orders):
             R = np.eye(3)  # nothing to align to: keep the source axes
         R = _snap(R)
+        origin = self._origin(R, orders)
+        rec["axes"] = {"XYZ"[i]: recs[i] for i in range(3)}
+        rec["tests"] = self.tests
+        return SymmetryEstimate(tuple(orders), R, origin, rec, note)
+
+    def _second_axis(self, main: np.ndarray, main_order) -> tuple[np.ndarray, tuple | None]:
+        """The frame's X: a 2-fold axis perpendicular to `main` if there is one, else the best
+        near miss, else any perpendicular; with its (order, record) where it was measured."""
+        first = None
+        for cand in self.perpendicular_two_folds(main, main_order):
+            o = self.axis_order(cand)
+            if o[0] == 1:  # the coarse search's axis is off by a degree or two:
+                cand = self._located(main, cand)  # locate it on every sample, again
+                o = self.axis_order(cand)
+            first = first or (cand, o)
+            if o[0] != 1:
+                return cand, o
+        if first is not None:  # only near misses: the best of them
+            return first
+        return _closest_perpendicular(main), None
+
+    def _origin(self, R: np.ndarray, orders: list) -> np.ndarray:
+        """The symmetry frame's origin: on every axis; with one axis, the bounding-box
+        centre's foot on it; zero where the input origin already is on the axes."""
         origin = self.c.copy()
         n_axes = sum(o != 1 for o in orders)
         if n_axes == 1:  # one axis: anywhere along it; take the bbox centre's foot on it
@@ -393,9 +399,7 @@ class _Estimator:
             origin = self.c - a * float(a @ self.c)
         if n_axes == 0 or np.linalg.norm(origin) < 1e-6 * self.diameter:
             origin = np.zeros(3)  # the bounding-box centre (input origin) is on the axes
-        rec["axes"] = {"XYZ"[i]: recs[i] for i in range(3)}
-        rec["tests"] = self.tests
-        return SymmetryEstimate(tuple(orders), R, origin, rec, note)
+        return origin
 
     def _best_axis(self, cands: list[np.ndarray], rec: dict) -> np.ndarray:
         best, best_o = cands[0], 1
@@ -417,6 +421,17 @@ def estimate(vertices: np.ndarray, faces: np.ndarray, cfg: CatalogConfig | None 
 
 def _dir(u: np.ndarray, w: np.ndarray, phi: float) -> np.ndarray:
     return math.cos(phi) * u + math.sin(phi) * w
+
+
+def _as_group(orders: list) -> tuple[list, str]:
+    """Estimated orders that form no group replaced by the nearest that does, with a note
+    (two or more infinite axes: a sphere-like part, taken as [2, 2, inf])."""
+    if is_valid(tuple(orders)):
+        return orders, ""
+    note = f"estimated orders {orders_to_ints(orders)} do not form a group"
+    if sum(math.isinf(o) for o in orders) > 1:
+        return [2, 2, INF], note + " (a sphere-like part: SO(3) is outside the X, Y, Z scheme)"
+    return ([1, 1, orders[2]] if is_valid((1, 1, orders[2])) else [1, 1, 1]), note
 
 
 def _closest_perpendicular(a: np.ndarray) -> np.ndarray:

@@ -24,15 +24,7 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
     with it (the crop-camera mode, where frames hold only ids and depth) each crop is
     `render_crop(camera record)`, a render at S x S through crop_K."""
     cc = cfg.crops
-    if cfg.output.images == "png":  # Hugging Face Image cells of PNGs
-        def images(rgb, mask, depth):
-            return {"rgb": codec.image_cell(codec.png_rgb(rgb)),
-                    "mask_visib": codec.image_cell(codec.png_mask(mask)),
-                    "depth": codec.image_cell(codec.png_depth(depth, cc.depth_scale_mm))}
-    else:
-        def images(rgb, mask, depth):
-            return {"rgb": codec.encode_rgb(rgb), "mask_visib": codec.encode_mask(mask),
-                    "depth": codec.encode_depth(depth, cc.depth_scale_mm)}
+    images = _image_cells(cfg)
     pending: list[tuple[dict, np.ndarray, str]] = []
     skipped = 0
     cams = {c["index"]: c for c in spec["cameras"]}
@@ -59,8 +51,6 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 crop_box, crop_K, crop_cam = crop.crop_camera(cam, K, box, cc)
                 c = crop.rendered_crop(render_crop(crop_cam), crop_box, crop_K,
                                        obj["instance_index"] + 1, W, H)
-            rgb = c.rgb  # with the camera look, the frame or crop render carries its effects
-            q = matrix_to_quat(R)
             q_allo = matrix_to_quat(allocentric(R, t))
             row = {
                 "sample_id": f"{spec['scene_id']}-c{cam['index']:02d}-i{obj['instance_index']:02d}",
@@ -70,10 +60,11 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 "model_id": obj["model_id"], "obj_id": rec.obj_id, "image_size": [W, H],
                 "cam_K": K.ravel().tolist(), "crop_box": c.crop_box,
                 "crop_K": c.crop_K.ravel().tolist(), "crop_size": cc.size,
-                **images(rgb, c.mask, c.depth),
+                # with the camera look, the frame or crop render carries its effects
+                **images(c.rgb, c.mask, c.depth),
                 "depth_scale_mm": cc.depth_scale_mm,
                 "cam_R_m2c": R.ravel().tolist(), "cam_t_m2c": t.tolist(),
-                "quat_m2c": q.tolist(), "quat_allo": q_allo.tolist(),
+                "quat_m2c": matrix_to_quat(R).tolist(), "quat_allo": q_allo.tolist(),
                 "cam_R_w2c": R_wc.ravel().tolist(), "cam_t_w2c": t_wc.tolist(),
                 "bbox_obj": vis["bbox_obj"],
                 "bbox_visib": vis["bbox_visib"], "px_count_all": vis["px_count_all"],
@@ -85,6 +76,22 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
             pending.append((row, q_allo, obj["model_id"]))
     _add_view_labels(pending, models, cfg.labels.equal_tolerance_deg)
     return [p[0] for p in pending], skipped
+
+
+def _image_cells(cfg: Config):
+    """images(rgb, mask, depth) -> a row's rgb, mask_visib and depth cells in the dataset's
+    image encoding (output.images: PNG as Hugging Face Image cells, or the raw codecs)."""
+    cc = cfg.crops
+    if cfg.output.images == "png":
+        def images(rgb, mask, depth):
+            return {"rgb": codec.image_cell(codec.png_rgb(rgb)),
+                    "mask_visib": codec.image_cell(codec.png_mask(mask)),
+                    "depth": codec.image_cell(codec.png_depth(depth, cc.depth_scale_mm))}
+    else:
+        def images(rgb, mask, depth):
+            return {"rgb": codec.encode_rgb(rgb), "mask_visib": codec.encode_mask(mask),
+                    "depth": codec.encode_depth(depth, cc.depth_scale_mm)}
+    return images
 
 
 def _add_view_labels(pending: list[tuple[dict, np.ndarray, str]], models: dict[str, ModelRecord],

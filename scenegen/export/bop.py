@@ -191,54 +191,18 @@ def _sweep_temporaries(dest: Path) -> None:
 
 def _export(dataset: Path, dest: Path, man: dict, shards: list[dict], left_out: list[str],
             identity: str, rec: dict, rgb_format: str, progress: bool) -> dict:
-    import shutil
-
     from tqdm import tqdm
 
-    from ..store import parquet
-
     per_scene = images_per_scene(man)
-    layout = {"version": LAYOUT_VERSION, "images_per_scene": per_scene, "rgb": rgb_format}
-    if rec.get("layout") != layout:  # another grouping or image format: none of it stays
-        shutil.rmtree(dest / SPLIT, ignore_errors=True)
-        rec["scenes"] = {}
-    rec.update({"identity": identity, "dataset": str(dataset.resolve()),
-                "config_hash": man.get("config_hash"), "layout": layout})
-    rec.pop("rgb", None)  # (layout 1 kept it here)
-    rec["left_out"] = left_out  # shards not complete, left out (--complete-only)
-    models_done = rec.setdefault("models", {})
-    write_json(dest / RECORD, rec)  # first: a stopped export is this dataset's, and resumes
-    pause_point("export-record")  # tests: stopped or raced here
-    records = export_models(dataset, dest, models_done)
+    _start_record(dataset, dest, man, rec, identity, left_out, rgb_format, per_scene)
+    records = export_models(dataset, dest, rec.setdefault("models", {}))
     writer = SceneWriter(dataset, records, rgb_format, per_scene)
     folders = Folders(dest / SPLIT, per_scene)
     counts = {"scenes": 0, "skipped": 0, "images": 0, "gt": 0, "removed": 0,
               "left_out": left_out}
     present: set[str] = set()
     for e in tqdm(shards, desc="export bop", unit="shard", disable=not progress):
-        index, files = e["index"], e["files"]
-        source = {"shard": index, "frames": files[paths.FRAMES]["sha256"],
-                  "scenes": files[paths.SCENES]["sha256"]}
-        specs = {r["scene_index"]: json.loads(r["spec"]) for r in parquet.read(
-            paths.shard_path(dataset, paths.SCENES, index), columns=["scene_index", "spec"])}
-        by_scene: dict[int, list[dict]] = {}
-        for f in parquet.read(paths.shard_path(dataset, paths.FRAMES, index)):
-            by_scene.setdefault(f["scene_index"], []).append(f)
-        for s_index, frames in sorted(by_scene.items()):
-            key = f"{s_index:06d}"
-            present.add(key)
-            folder = folders.of(s_index)
-            if rec["scenes"].get(key) == source and folder.complete():
-                counts["skipped"] += 1
-                continue
-            folder.drop(folder.ids_of(s_index))  # no file of an older export stays
-            rec["scenes"].pop(key, None)
-            images, gts = writer.write(folder, s_index, specs[s_index], frames)
-            pause_point("export-scene")  # tests: stopped between a scene's files and the JSON
-            rec["scenes"][key] = source
-            counts["scenes"] += 1
-            counts["images"] += images
-            counts["gt"] += gts
+        _export_shard(dataset, e, rec, writer, folders, counts, present)
         folders.flush()  # the folders' JSON files, then the record: a stopped export resumes
         write_json(dest / RECORD, rec)
     for key in sorted(set(rec["scenes"]) - present):  # scenes the dataset no longer has
@@ -256,3 +220,53 @@ def _export(dataset: Path, dest: Path, man: dict, shards: list[dict], left_out: 
         (dest / "camera.json").read_text()), rgb_format)
     write_json(dest / RECORD, rec)
     return counts
+
+
+def _start_record(dataset: Path, dest: Path, man: dict, rec: dict, identity: str,
+                  left_out: list[str], rgb_format: str, per_scene: int) -> None:
+    """The export record written first (a stopped export is this dataset's, and resumes);
+    another grouping or image format than the record's drops every scene folder."""
+    import shutil
+
+    layout = {"version": LAYOUT_VERSION, "images_per_scene": per_scene, "rgb": rgb_format}
+    if rec.get("layout") != layout:  # another grouping or image format: none of it stays
+        shutil.rmtree(dest / SPLIT, ignore_errors=True)
+        rec["scenes"] = {}
+    rec.update({"identity": identity, "dataset": str(dataset.resolve()),
+                "config_hash": man.get("config_hash"), "layout": layout})
+    rec.pop("rgb", None)  # (layout 1 kept it here)
+    rec["left_out"] = left_out  # shards not complete, left out (--complete-only)
+    rec.setdefault("models", {})
+    write_json(dest / RECORD, rec)
+    pause_point("export-record")  # tests: stopped or raced here
+
+
+def _export_shard(dataset: Path, e: dict, rec: dict, writer, folders, counts: dict,
+                  present: set[str]) -> None:
+    """One shard's scenes written (a scene exported from the same shard files and complete
+    is skipped); each scene's key added to `present`."""
+    from ..store import parquet
+
+    index, files = e["index"], e["files"]
+    source = {"shard": index, "frames": files[paths.FRAMES]["sha256"],
+              "scenes": files[paths.SCENES]["sha256"]}
+    specs = {r["scene_index"]: json.loads(r["spec"]) for r in parquet.read(
+        paths.shard_path(dataset, paths.SCENES, index), columns=["scene_index", "spec"])}
+    by_scene: dict[int, list[dict]] = {}
+    for f in parquet.read(paths.shard_path(dataset, paths.FRAMES, index)):
+        by_scene.setdefault(f["scene_index"], []).append(f)
+    for s_index, frames in sorted(by_scene.items()):
+        key = f"{s_index:06d}"
+        present.add(key)
+        folder = folders.of(s_index)
+        if rec["scenes"].get(key) == source and folder.complete():
+            counts["skipped"] += 1
+            continue
+        folder.drop(folder.ids_of(s_index))  # no file of an older export stays
+        rec["scenes"].pop(key, None)
+        images, gts = writer.write(folder, s_index, specs[s_index], frames)
+        pause_point("export-scene")  # tests: stopped between a scene's files and the JSON
+        rec["scenes"][key] = source
+        counts["scenes"] += 1
+        counts["images"] += images
+        counts["gt"] += gts

@@ -122,20 +122,14 @@ def train(crops: CropSet, margin: str, seed: int = 0, steps: int = 400, batch: i
     views = torch.from_numpy(crops.views).to(on)
     dist = torch.from_numpy(crops.sym_dist if margin == "symmetry-aware" else crops.naive_dist).to(on)
     model = torch.from_numpy(crops.model).to(on)
-    by_model = [np.nonzero(crops.model == m)[0] for m in range(len(crops.models))]
-    weight = np.array([len(r) for r in by_model], dtype=np.float64)
-    present = np.nonzero(weight)[0]
-    per = max(1, batch // max(1, min(models_per_step, len(present))))
+    draw = _batches(crops, rng, batch, models_per_step)
     losses = []
     best = {"score": -1.0, "step": 0, "state": None}
     curve = []
     net.train()
     step = 0
     for step in range(1, steps + 1):
-        ms = rng.choice(present, size=min(models_per_step, len(present)), replace=False,
-                        p=weight[present] / weight[present].sum())
-        rows = np.concatenate([rng.choice(by_model[m], size=per) for m in ms])
-        rows = torch.from_numpy(rows).to(on)
+        rows = torch.from_numpy(draw()).to(on)
         used, local = torch.unique(model[rows], return_inverse=True)
         e_views = net.embed_views(views[used])  # once per model of the batch
         loss = hinge(net.scores(net.embed_rgb(rgb[rows]), e_views, local), dist[rows])
@@ -161,6 +155,23 @@ def train(crops: CropSet, margin: str, seed: int = 0, steps: int = 400, batch: i
         net.load_state_dict(best["state"])
         info.update({"best_step": best["step"], "val_R@20": best["score"], "val_curve": curve})
     return net, info
+
+
+def _batches(crops: CropSet, rng: np.random.Generator, batch: int, models_per_step: int):
+    """draw() -> a step's crop rows: `batch // models_per_step` crops of each of
+    `models_per_step` models drawn without replacement, in proportion to their crops."""
+    by_model = [np.nonzero(crops.model == m)[0] for m in range(len(crops.models))]
+    weight = np.array([len(r) for r in by_model], dtype=np.float64)
+    present = np.nonzero(weight)[0]
+    n = min(models_per_step, len(present))
+    per = max(1, batch // max(1, n))
+    p = weight[present] / weight[present].sum()
+
+    def draw() -> np.ndarray:
+        ms = rng.choice(present, size=n, replace=False, p=p)
+        return np.concatenate([rng.choice(by_model[m], size=per) for m in ms])
+
+    return draw
 
 
 def save(net: PoseNet, path) -> None:

@@ -127,42 +127,49 @@ def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: st
                     "config_hash": plan["config_hash"], "schema_version": SCHEMA_VERSION,
                     **records.who(),
                     "started": records.now(), "log": str(paths.log_path(out, index).relative_to(out))}
-            records.write_record(out, index, {**base, "status": "running"})
-            t0 = time.perf_counter()
-            with log_to_file(paths.log_path(out, index)):
-                log.info("shard %d attempt %d on %s (pid %d), scenes %d..%d, threads %s, "
-                         "GPUs %s", index, attempt, base["host"], base["pid"], *rng,
-                         run.threads or "config",
-                         "all" if run.gpus is None else ",".join(map(str, run.gpus)))
-                try:
-                    _clear_attempt(out, index)
-                    entry = run_shard(out, index, rng, plan_config(plan), run)
-                except Stopped as stop:  # SIGTERM / SIGINT: say so, not "running", then stop
-                    log.warning("shard %d stopped by %s", index, stop.name)
-                    records.write_record(out, index, {
-                        **base, "status": "failed", "ended": records.now(),
-                        "seconds": round(time.perf_counter() - t0, 2),
-                        "error": f"{stop.name}: stopped during the build (a scheduler's time "
-                                 f"limit or preemption, or a user); re-running redoes it"})
-                    stop.detail = f"shard {index} recorded as failed ({stop.name}); re-run to redo it"
-                    raise
-                except Exception as exc:
-                    log.exception("shard %d failed", index)
-                    rec = {**base, "status": "failed", "ended": records.now(),
-                           "seconds": round(time.perf_counter() - t0, 2),
-                           "error": one_line(f"{type(exc).__name__}: {exc}"),
-                           "traceback": traceback.format_exc()}
-                    records.write_record(out, index, rec)
-                    return rec
-                rec = {**base, **entry, "ended": records.now(),
-                       "scene_failures": entry.get("scene_failures", [])[:50]}
-                records.write_record(out, index, rec)
-                remember_hashes(out, index, rec["files"])
-                log.info("shard %d complete: %d rows in %.1f s; stages %s", index, rec["rows"],
-                         rec["seconds"], rec.get("stage_seconds"))
-                return rec
+            return _attempt(out, index, rng, plan, run, base)
     except records.ShardBusy as busy:
         return {"index": index, "scenes": list(rng), "status": "busy", "error": str(busy)}
+
+
+def _attempt(out: Path, index: int, rng: tuple, plan: dict, run: RunOptions,
+             base: dict) -> dict:
+    """One attempt at a shard, under its lock: recorded as running, built into its log, and
+    recorded as complete or failed (a stop by SIGTERM / SIGINT is recorded, then raised)."""
+    records.write_record(out, index, {**base, "status": "running"})
+    t0 = time.perf_counter()
+    with log_to_file(paths.log_path(out, index)):
+        log.info("shard %d attempt %d on %s (pid %d), scenes %d..%d, threads %s, "
+                 "GPUs %s", index, base["attempt"], base["host"], base["pid"], *rng,
+                 run.threads or "config",
+                 "all" if run.gpus is None else ",".join(map(str, run.gpus)))
+        try:
+            _clear_attempt(out, index)
+            entry = run_shard(out, index, rng, plan_config(plan), run)
+        except Stopped as stop:  # SIGTERM / SIGINT: say so, not "running", then stop
+            log.warning("shard %d stopped by %s", index, stop.name)
+            records.write_record(out, index, {
+                **base, "status": "failed", "ended": records.now(),
+                "seconds": round(time.perf_counter() - t0, 2),
+                "error": f"{stop.name}: stopped during the build (a scheduler's time "
+                         f"limit or preemption, or a user); re-running redoes it"})
+            stop.detail = f"shard {index} recorded as failed ({stop.name}); re-run to redo it"
+            raise
+        except Exception as exc:
+            log.exception("shard %d failed", index)
+            rec = {**base, "status": "failed", "ended": records.now(),
+                   "seconds": round(time.perf_counter() - t0, 2),
+                   "error": one_line(f"{type(exc).__name__}: {exc}"),
+                   "traceback": traceback.format_exc()}
+            records.write_record(out, index, rec)
+            return rec
+        rec = {**base, **entry, "ended": records.now(),
+               "scene_failures": entry.get("scene_failures", [])[:50]}
+        records.write_record(out, index, rec)
+        remember_hashes(out, index, rec["files"])
+        log.info("shard %d complete: %d rows in %.1f s; stages %s", index, rec["rows"],
+                 rec["seconds"], rec.get("stage_seconds"))
+        return rec
 
 
 @dataclass(frozen=True)

@@ -279,23 +279,7 @@ def _look(built: dict, figures_json: dict) -> list:
     if not looks:
         return []
     figs, summary = [], {"scenes": len(looks)}
-    rigs = [r for r in built["rigs"] if r is not None and not r.is_paper]
-    lights = [lt for r in rigs for lt in r.lights]
-    if lights:
-        count = collections.Counter(len(r.lights) for r in rigs)
-        kinds = collections.Counter(lt.kind for lt in lights)
-        figs.append(("lights per scene", plots.bars(
-            [count[k] for k in sorted(count)], [str(k) for k in sorted(count)], "lights",
-            "lights in the scene", "scenes")))
-        figs.append(("light kinds", plots.bars(list(kinds.values()), list(kinds), "kinds", "",
-                                               "lights")))
-        figs.append(("colour temperature", plots.histogram(
-            [lt.temperature_k for lt in lights if lt.temperature_k], "colour temperature", "K",
-            bins=15)))
-        summary["lights"] = {"per_scene": dict(sorted(count.items())), "kinds": dict(kinds)}
-        worlds = [r.world.strength for r in rigs]
-        figs.append(("world (gradient) strength", plots.histogram(
-            worlds, "world strength", "", bins=15)))
+    _look_lights([r for r in built["rigs"] if r is not None and not r.is_paper], figs, summary)
     surfaces = collections.Counter(lk["surface"] for lk in looks if "surface" in lk)
     if surfaces:
         figs.append(("surfaces under the parts", plots.bars(
@@ -332,6 +316,45 @@ def _look(built: dict, figures_json: dict) -> list:
     return figs
 
 
+def _look_lights(rigs: list, figs: list, summary: dict) -> None:
+    """The varied rigs' lights: how many a scene, their kinds, colour temperatures and the
+    world's strength (figures and the summary's "lights")."""
+    from . import plots
+
+    lights = [lt for r in rigs for lt in r.lights]
+    if not lights:
+        return
+    count = collections.Counter(len(r.lights) for r in rigs)
+    kinds = collections.Counter(lt.kind for lt in lights)
+    figs.append(("lights per scene", plots.bars(
+        [count[k] for k in sorted(count)], [str(k) for k in sorted(count)], "lights",
+        "lights in the scene", "scenes")))
+    figs.append(("light kinds", plots.bars(list(kinds.values()), list(kinds), "kinds", "",
+                                           "lights")))
+    figs.append(("colour temperature", plots.histogram(
+        [lt.temperature_k for lt in lights if lt.temperature_k], "colour temperature", "K",
+        bins=15)))
+    summary["lights"] = {"per_scene": dict(sorted(count.items())), "kinds": dict(kinds)}
+    worlds = [r.world.strength for r in rigs]
+    figs.append(("world (gradient) strength", plots.histogram(
+        worlds, "world strength", "", bins=15)))
+
+
+def _spread(items: list, key, per: int) -> list:
+    """`per` of the items, from the lowest to the highest key, evenly spread."""
+    items = sorted(items, key=key)
+    return [items[int(i)] for i in np.unique(np.linspace(0, len(items) - 1,
+                                                         min(per, len(items))).round())]
+
+
+def _strip(tiles: list, caption: str) -> tuple[str, bytes]:
+    """Tiles scaled to one height, side by side: (caption, PNG)."""
+    h = max(t.shape[0] for t in tiles)
+    tiles = [cv2.resize(t, (round(t.shape[1] * h / t.shape[0]), h),
+                        interpolation=cv2.INTER_NEAREST) for t in tiles]
+    return caption, plots_png(np.hstack(tiles))
+
+
 def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
     """Examples of each drawn factor, labelled with what was drawn: the scenes' thumbnails
     (camera 0, the camera model applied) at values spread over the factor's range, one per
@@ -339,16 +362,8 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
     scenes = [(s, lk) for s, lk in zip(built["ok_scenes"], built["looks"])
               if lk and s.get("thumbnail")]
 
-    def spread(items: list, key) -> list:  # `per` items from the lowest to the highest key
-        items = sorted(items, key=key)
-        return [items[int(i)] for i in np.unique(np.linspace(0, len(items) - 1,
-                                                             min(per, len(items))).round())]
-
-    def strip(tiles: list, caption: str) -> tuple[str, bytes]:
-        h = max(t.shape[0] for t in tiles)
-        tiles = [cv2.resize(t, (round(t.shape[1] * h / t.shape[0]), h),
-                            interpolation=cv2.INTER_NEAREST) for t in tiles]
-        return caption, plots_png(np.hstack(tiles))
+    def spread(items: list, key) -> list:
+        return _spread(items, key, per)
 
     def thumb(s: dict, label: str) -> np.ndarray:
         return labelled(_shown_thumbnail(s["thumbnail"]), label)
@@ -359,7 +374,7 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
     if lit:
         def kelvin(item):
             return float(np.mean([lt.temperature_k or 6500.0 for lt in item[1].lights]))
-        figs.append(strip([thumb(s, f"{_count(len(r.lights), 'light')}, {kelvin((s, r)):.0f} K")
+        figs.append(_strip([thumb(s, f"{_count(len(r.lights), 'light')}, {kelvin((s, r)):.0f} K")
                            for s, r in spread(lit, kelvin)],
                           "lighting: scenes from the warmest to the coolest mean light"))
     kinds: dict = {}
@@ -367,7 +382,7 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
         if "surface" in lk:
             kinds.setdefault(lk["surface"], (s, lk))
     if kinds:
-        figs.append(strip([thumb(s, f"{k.removeprefix('surface_')} wear "
+        figs.append(_strip([thumb(s, f"{k.removeprefix('surface_')} wear "
                                     f"{lk.get('surface_wear', 0):.2f}")
                            for k, (s, lk) in sorted(kinds.items())[:8]],
                           "surfaces: one scene of each kind drawn (up to 8)"))
@@ -380,19 +395,19 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
         tiles = [labelled(cv2.resize(cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR), (192, 192),
                                       interpolation=cv2.INTER_AREA), m.split("_", 1)[-1][:22])
                  for m, s in sorted(finishes.items())[:10]]
-        figs.append(strip(tiles, "finishes: a sampled crop of each finish (up to 10)"))
+        figs.append(_strip(tiles, "finishes: a sampled crop of each finish (up to 10)"))
     cams = [(s, lk) for s, lk in scenes if "sensor" in lk]
     if cams:
         def label(lk):
             c = lk["sensor"]
             jpeg = f", JPEG {c['jpeg_quality']}" if c["jpeg_quality"] else ""
             return f"f/{c['fstop']:.1f}, {c['exposure_ev']:+.1f} EV{jpeg}"
-        figs.append(strip([thumb(s, label(lk)) for s, lk in
+        figs.append(_strip([thumb(s, label(lk)) for s, lk in
                            spread(cams, lambda it: it[1]["sensor"]["fstop"])],
                           "camera: from the widest to the narrowest aperture"))
     clut = [(s, lk) for s, lk in scenes if "clutter" in lk]
     if clut:
-        figs.append(strip([thumb(s, _count(len(lk["clutter"]), "distractor")) for s, lk in
+        figs.append(_strip([thumb(s, _count(len(lk["clutter"]), "distractor")) for s, lk in
                            spread(clut, lambda it: len(it[1]["clutter"]))],
                           "clutter: from the fewest to the most distractors"))
     return figs

@@ -156,11 +156,46 @@ def _stretched(nt, vec, sx: float, sy: float, sz: float):
     return m.outputs["Vector"]
 
 
-def _wood(nt, bsdf, e: dict, j: dict) -> None:  # long: one node graph, wired top to bottom
+def _wood(nt, bsdf, e: dict, j: dict) -> None:
     """Sawn boards: rings around a log axis below the surface, seen as arcs and stripes,
     fine grain streaked along the board, colour and ring offset varying board to board,
     dark seams between boards, a little bump. Board direction from the jitter (rotation
-    about Z); all in object coordinates (metres)."""
+    about Z); all in object coordinates (metres). The graph is wired top to bottom by the
+    helpers below, in this order."""
+    vec, y, w, board, rnd = _boards(nt, e, j)
+    ring = _rings(nt, vec, board, w, rnd, e)
+    grain_vec = _stretched(nt, vec, 2.0, e["grain_scale"], e["grain_scale"])
+    grain = _noise(nt, grain_vec, 1.0, 2.0, 0.6)
+    tone = _math(nt, "MULTIPLY_ADD", ring, 0.65, _math(nt, "MULTIPLY", grain, 0.35))
+    board_tone = _board_tone(nt, tone, rnd, e, j)
+    # seams: a thin dark line where y is a multiple of the board width
+    t = _math(nt, "PINGPONG", _math(nt, "DIVIDE", y, w), 0.5)  # 0 at a seam, 0.5 mid-board
+    seam = _math(nt, "GREATER_THAN", t, e.get("seam_width_m", 0.0015) / w)  # 0 on a seam
+    shade = nt.nodes.new("ShaderNodeMix")
+    shade.data_type = "RGBA"
+    shade.blend_type = "MULTIPLY"
+    nt.links.new(_math(nt, "SUBTRACT", 1.0, seam), shade.inputs[0])
+    nt.links.new(board_tone, shade.inputs[6])
+    shade.inputs[7].default_value = (0.25, 0.2, 0.15, 1.0)
+    nt.links.new(shade.outputs[2], bsdf.inputs["Base Color"])
+    rough = _math(nt, "MULTIPLY_ADD", grain, 0.2, _rough(e["roughness"], j) - 0.1)
+    nt.links.new(rough, bsdf.inputs["Roughness"])
+    if not e.get("bump_strength"):
+        return
+    # a bump costs about 7% of a preview frame here: only the weathered finishes have one
+    bump = nt.nodes.new("ShaderNodeBump")
+    bump.inputs["Strength"].default_value = e["bump_strength"]
+    bump.inputs["Distance"].default_value = 0.0005
+    # the bump's height is evaluated three times per shading point: keep it to the seams
+    # (no texture inside it: the grain shows through colour and roughness)
+    nt.links.new(seam, bump.inputs["Height"])
+    nt.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+
+
+def _boards(nt, e: dict, j: dict):
+    """The boards' coordinates (object space, turned by the jitter's seed about Z): (vector,
+    its Y across the boards, the board width, the board's number, three random values per
+    board)."""
     seed = int(j.get("seed", 0))
     tc = nt.nodes.new("ShaderNodeTexCoord")
     mp = nt.nodes.new("ShaderNodeMapping")
@@ -180,7 +215,11 @@ def _wood(nt, bsdf, e: dict, j: dict) -> None:  # long: one node graph, wired to
     nt.links.new(_math(nt, "ADD", board, (seed % 1009) * 0.731), wn.inputs["W"])
     rgb = nt.nodes.new("ShaderNodeSeparateColor")
     nt.links.new(wn.outputs["Color"], rgb.inputs["Color"])
-    rnd = [rgb.outputs[0], rgb.outputs[1], rgb.outputs[2]]
+    return vec, y, w, board, (rgb.outputs[0], rgb.outputs[1], rgb.outputs[2])
+
+
+def _rings(nt, vec, board, w: float, rnd, e: dict):
+    """Growth rings (0..1, sharp at the latewood) of each board's log."""
     # the log's axis runs along the board (X) at (y_c, z_c): below the top, off-centre, and a
     # little tilted to the board face, so the rings it cuts show as the arches
     # ("cathedrals") of flat-sawn boards instead of straight stripes
@@ -206,10 +245,12 @@ def _wood(nt, bsdf, e: dict, j: dict) -> None:  # long: one node graph, wired to
     wave.inputs["Detail"].default_value = 1.0
     wave.inputs["Detail Scale"].default_value = 0.3
     nt.links.new(tilt.outputs["Vector"], wave.inputs["Vector"])
-    ring = _math(nt, "POWER", wave.outputs[0], e.get("latewood_sharpness", 3.0))
-    grain_vec = _stretched(nt, vec, 2.0, e["grain_scale"], e["grain_scale"])
-    grain = _noise(nt, grain_vec, 1.0, 2.0, 0.6)
-    tone = _math(nt, "MULTIPLY_ADD", ring, 0.65, _math(nt, "MULTIPLY", grain, 0.35))
+    return _math(nt, "POWER", wave.outputs[0], e.get("latewood_sharpness", 3.0))
+
+
+def _board_tone(nt, tone, rnd, e: dict, j: dict):
+    """The wood's colour of `tone` (light to dark), each board a little brighter or darker,
+    warmer or cooler."""
     ramp = nt.nodes.new("ShaderNodeValToRGB")
     ramp.color_ramp.elements[0].color = _color(e["color_light"], j)
     ramp.color_ramp.elements[1].color = _color(e["color_dark"], j)
@@ -228,28 +269,7 @@ def _wood(nt, bsdf, e: dict, j: dict) -> None:  # long: one node graph, wired to
         nt.links.new(_math(nt, "MULTIPLY_ADD", rnd[0], 0.06 * (1 - k), gain) if k == 0 else gain,
                      comb.inputs[k])
     nt.links.new(comb.outputs["Color"], board_tone.inputs[7])
-    # seams: a thin dark line where y is a multiple of the board width
-    t = _math(nt, "PINGPONG", _math(nt, "DIVIDE", y, w), 0.5)  # 0 at a seam, 0.5 mid-board
-    seam = _math(nt, "GREATER_THAN", t, e.get("seam_width_m", 0.0015) / w)  # 0 on a seam
-    shade = nt.nodes.new("ShaderNodeMix")
-    shade.data_type = "RGBA"
-    shade.blend_type = "MULTIPLY"
-    nt.links.new(_math(nt, "SUBTRACT", 1.0, seam), shade.inputs[0])
-    nt.links.new(board_tone.outputs[2], shade.inputs[6])
-    shade.inputs[7].default_value = (0.25, 0.2, 0.15, 1.0)
-    nt.links.new(shade.outputs[2], bsdf.inputs["Base Color"])
-    rough = _math(nt, "MULTIPLY_ADD", grain, 0.2, _rough(e["roughness"], j) - 0.1)
-    nt.links.new(rough, bsdf.inputs["Roughness"])
-    if not e.get("bump_strength"):
-        return
-    # a bump costs about 7% of a preview frame here: only the weathered finishes have one
-    bump = nt.nodes.new("ShaderNodeBump")
-    bump.inputs["Strength"].default_value = e["bump_strength"]
-    bump.inputs["Distance"].default_value = 0.0005
-    # the bump's height is evaluated three times per shading point: keep it to the seams
-    # (no texture inside it: the grain shows through colour and roughness)
-    nt.links.new(seam, bump.inputs["Height"])
-    nt.links.new(bump.outputs["Normal"], bsdf.inputs["Normal"])
+    return board_tone.outputs[2]
 
 
 def _metal(nt, bsdf, e: dict, j: dict) -> None:

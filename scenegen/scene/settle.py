@@ -28,18 +28,11 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
     `first_placement` (kept indices, positions, quaternions) replaces the first sampled
     placement, to test the restart rule.
     """
-    from .physics import Body, simulate
+    from .physics import simulate
 
     catalog_dir = Path(catalog_dir)
     t0 = time.perf_counter()
-    bodies = {}
-    for obj in spec["objects"]:
-        rec = models[obj["model_id"]]
-        if rec.model_id not in bodies:
-            bodies[rec.model_id] = Body(collision_path=str(catalog_dir / rec.collision_path),
-                                        mass_kg=max(rec.volume_m3 * cfg.physics.density_kg_m3,
-                                                    1e-4),
-                                        com=_com(catalog_dir, rec))
+    bodies = _part_bodies(spec, models, catalog_dir, cfg)
     stats = {"restarts": 0, "time_limit_hits": 0, "sim_time_s": 0.0, "steps": 0,
              "wall_s": 0.0, "dropped": 0, "restart_reasons": [], "max_penetration_m": 0.0}
     spec = json.loads(json.dumps(spec))
@@ -68,13 +61,7 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
         reason = _invalid(res, objs, models, catalog_dir, cfg)
         if reason is None:
             stats["dropped"] = len(spec["objects"]) - len(kept)
-            for o, p_, q_ in zip(objs, res.positions, res.quats):
-                o["pose"] = {"t": [round(float(v), 9) for v in p_],
-                             "q": [round(float(v), 9) for v in q_]}
-            spec["objects"] = [dict(o, instance_index=i) for i, o in enumerate(objs)]
-            if extra:
-                _settle_distractors(spec, dk, res, len(objs), cfg)
-            spec["status"], spec["reason"] = "ok", ""
+            _accept(spec, objs, dk, res, cfg)
             break
         stats["restart_reasons"].append(reason)
         if attempt < cfg.physics.max_restarts:
@@ -88,6 +75,35 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
     stats["wall_s"] = round(time.perf_counter() - t0, 4)
     spec["physics"] = stats
     return spec
+
+
+def _part_bodies(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: Path,
+                 cfg: Config) -> dict:
+    """A PyBullet body per model of the spec: its collision hulls, mass from its volume at
+    the physics density, and centre of mass."""
+    from .physics import Body
+
+    bodies = {}
+    for obj in spec["objects"]:
+        rec = models[obj["model_id"]]
+        if rec.model_id not in bodies:
+            bodies[rec.model_id] = Body(collision_path=str(catalog_dir / rec.collision_path),
+                                        mass_kg=max(rec.volume_m3 * cfg.physics.density_kg_m3,
+                                                    1e-4),
+                                        com=_com(catalog_dir, rec))
+    return bodies
+
+
+def _accept(spec: SceneSpec, objs: list, dk: list, res, cfg: Config) -> None:
+    """A valid settle into the spec: the kept objects' poses and new instance indices, the
+    distractors', status ok."""
+    for o, p_, q_ in zip(objs, res.positions, res.quats):
+        o["pose"] = {"t": [round(float(v), 9) for v in p_],
+                     "q": [round(float(v), 9) for v in q_]}
+    spec["objects"] = [dict(o, instance_index=i) for i, o in enumerate(objs)]
+    if spec.get("distractors"):  # placed or not, the list becomes the settled ones
+        _settle_distractors(spec, dk, res, len(objs), cfg)
+    spec["status"], spec["reason"] = "ok", ""
 
 
 def _distractor_bodies(spec: SceneSpec, root: Path, cfg: Config) -> list:
