@@ -22,7 +22,7 @@ READER_VENV := .venv-reader
 OLDEST_VENV := .venv-reader-oldest
 OLDEST_PINS := "numpy==1.26.*" "pyarrow==15.*" "scipy==1.11.*" "tqdm==4.60.*"
 
-.PHONY: demo test test-fast lint install install-test install-readers install-slurm clean
+.PHONY: demo test test-fast lint install install-test install-readers install-slurm install-bop-toolkit clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -62,6 +62,20 @@ install-slurm:
 	@if [ "$$(id -u)" = 0 ]; then render_jobs/local_slurm.sh install; \
 	else echo "not root: the SLURM tests will be skipped"; fi
 
+# the BOP toolkit at the pinned commit, from ../shared/thirdparty/ (it is on no registry), in
+# a venv of its own (editable, as its eval scripts need; pycocotools for scene_gt_coco.json)
+# for tests/test_bop_toolkit.py: nothing where the archive is absent (a user's clone; that
+# test then skips, saying so)
+BOP_TARBALL ?= ../shared/thirdparty/bop_toolkit-cea62d6.tar.gz
+BOP_VENV := .venv-bop
+install-bop-toolkit:
+	@if [ ! -f $(BOP_TARBALL) ]; then echo "no $(BOP_TARBALL): the BOP toolkit test will be skipped"; \
+	elif [ ! -f $(BOP_VENV)/.installed ] || [ $(BOP_TARBALL) -nt $(BOP_VENV)/.installed ]; then \
+	  rm -rf $(BOP_VENV) && $(PYTHON) -m venv $(BOP_VENV) && mkdir -p $(BOP_VENV)/src && \
+	  tar -xzf $(BOP_TARBALL) -C $(BOP_VENV)/src && \
+	  $(BOP_VENV)/bin/python -m pip install --quiet -e $(BOP_VENV)/src/bop_toolkit pycocotools && \
+	  touch $(BOP_VENV)/.installed; fi
+
 demo: $(VENV)/.installed
 	$(VENV)/bin/scenegen build --scenes $(SCENES) --preset preview --shard-size 2 --out $(DEMO_OUT) --force
 	$(VENV)/bin/scenegen qa $(DEMO_OUT)
@@ -69,7 +83,7 @@ demo: $(VENV)/.installed
 # two test processes (pytest-xdist), each test file in one of them (its module fixtures built
 # once): on a 2-core machine the suite takes about 22 min against 29 in one process
 TEST_WORKERS ?= 2
-test: $(VENV)/.installed-test install-readers install-slurm
+test: $(VENV)/.installed-test install-readers install-slurm install-bop-toolkit
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # pure-Python tests only (no Blender renders, no long runs)

@@ -225,6 +225,23 @@ def _other_commands(sub, parents: dict) -> None:
                     help="export the shards that are complete and leave out the stale, "
                          "corrupt and unfinished ones (the export record lists them)")
     _wait_flag(eb)
+    ev = _command(exsub, "bop-eval", "score BOP results files against a BOP export with the "
+                  "BOP toolkit's own scripts (VSD, MSSD, MSPD: eval_bop19_pose.py's scores)",
+                  _export_bop_eval, "build", logp)
+    ev.add_argument("dest", type=Path, help="a `scenegen export bop` folder")
+    ev.add_argument("results", type=Path, nargs="+",
+                    help="BOP results files (METHOD_DEST-train[-pbr].csv, as the toolkit names "
+                         "them; DEST is the export folder's name)")
+    ev.add_argument("--python", required=True,
+                    help="a Python with the toolkit installed editable (pip install -e "
+                         "bop_toolkit/), at commit cea62d6 or later")
+    ev.add_argument("--eval-dir", type=Path,
+                    help="where the errors and scores go (default DEST/../bop_eval)")
+    ev.add_argument("--errors", default="vsd,mssd,mspd",
+                    help="comma-separated, of vsd, mssd, mspd (default all three)")
+    ev.add_argument("--workers", type=int, default=1, help="the toolkit's --num_workers")
+    ev.add_argument("--renderer", default="vispy",
+                    help="the toolkit's VSD renderer: vispy (default), cpp or python")
     q = _command(sub, "qa", "dataset QA report: OUT/qa/report.html and qa.json", _qa, "qa", logp)
     q.add_argument("out", type=Path, help="a dataset folder (scenegen build --out)")
     q.add_argument("--sample", type=int, default=300,
@@ -303,6 +320,16 @@ def _decided_by(res: dict) -> str:
     limits = (f"limits: {rec.get('outlier_fraction', 0):.2%} off beyond "
               f"{rec.get('tolerance', 0):.2%}, farthest {rec.get('outlier_max_move', 0):.2%}")
     return "; ".join(parts + [limits])
+
+
+def _export_bop_eval(args) -> int:
+    from .export import bop_eval
+
+    scores = bop_eval.evaluate(args.dest, args.results, args.python, eval_dir=args.eval_dir,
+                               errors=tuple(e.strip() for e in args.errors.split(",") if e),
+                               workers=args.workers, renderer=args.renderer)
+    bop_eval.main_print(scores)
+    return 0
 
 
 def _export_bop(args) -> int:
