@@ -462,7 +462,7 @@ _NOT_HASHED = {"dataset": ("scenes", "shard_timeout_s"),
                "render": ("threads",)}
 # bumped when what the hash covers changes, or when the code makes other data from some
 # configs; hashes of another version are compared by config (Config.data_since).
-HASH_VERSION = 4
+HASH_VERSION = 5
 # version: (the look factors it changed the data of when varied, None: every config; why)
 DATA_CHANGES: dict[int, tuple[tuple[str, ...] | None, str]] = {
     3: (None, "its physics settle scenes into other poses (PyBullet's "
@@ -470,6 +470,9 @@ DATA_CHANGES: dict[int, tuple[tuple[str, ...] | None, str]] = {
     4: (("sensor", "surfaces", "finishes"),
         "its varied camera, surfaces and finishes render other pixels (the camera on whole "
         "frames with auto-exposure, wear on surfaces, grime on parts)"),
+    5: (None, "its whole (amodal) silhouettes are sampled at pixel centres, exactly as the "
+              "instance pass (they were about 1.5 % too large): px_count_all, visib_fract, "
+              "bbox_obj, BOP's mask/ and which objects pass crops.min_visib_fract change"),
 }
 
 

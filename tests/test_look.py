@@ -2,6 +2,9 @@
 look draws nothing and keeps its hash; each factor draws from its own seeded generator into
 the spec; the sensor model against its own equations; ranges checked like every field."""
 
+import hashlib
+import json
+
 import numpy as np
 import pytest
 
@@ -147,7 +150,9 @@ def test_every_range_the_look_draws_from_is_a_config_value(recs):
     pair is refused, and a new field at its default leaves the config's hash and written
     form as they were (the hash of the varied look below is the one it had before)."""
     cfg = _varied("lighting", "surfaces", "finishes")
-    assert _varied("lighting").hash() == "e64b91d19717dd71"  # as at 7c47500
+    blob = json.dumps({"v": 4, **_varied("lighting").data_dict()}, sort_keys=True,
+                      separators=(",", ":")).encode()
+    assert hashlib.sha256(blob).hexdigest()[:16] == "e64b91d19717dd71"  # as at 7c47500 (v 4)
     assert "spot_cone_min_deg" not in _varied("lighting").to_dict()["lighting"]
     narrow = _varied("lighting", "surfaces", "finishes")
     for key, value in (("lighting.spot_cone_min_deg", 40.0), ("lighting.spot_cone_max_deg", 41.0),
@@ -281,23 +286,23 @@ def test_distractors_are_drawn_settled_on_the_table_and_numbered_after_the_objec
     assert plain["status"] == "ok" and "distractors" not in plain
 
 
-def test_shards_of_a_varied_camera_built_before_it_saw_whole_frames_are_other_data():
-    """Hash version 4 changed what a varied camera, surfaces and finishes render: a plan of
-    version 3 with one of them varied is other data; a paper-look plan of version 3 (or a
-    varied lighting one) is the same data and resumes."""
+def test_shards_built_before_a_data_change_are_other_data():
+    """Hash version 5 changed every config's silhouettes (exact amodal masks): a plan of
+    version 4, paper look or varied, is other data, and one of version 5 resumes. (Version
+    4 had changed only varied cameras, surfaces and finishes; 5 supersedes it.)"""
     from scenegen.pipeline.plan import _makes_same_data
 
     def plan_of(cfg, version):
         return {"config_hash_version": version, "config_hash": "0" * 16,
                 "config": cfg.to_dict()}
 
-    for factors, since in (((), 3), (("lighting",), 3), (("sensor",), 4), (("surfaces",), 4),
-                           (("finishes", "clutter"), 4)):
+    for factors in ((), ("lighting",), ("sensor",), ("surfaces",), ("finishes", "clutter")):
         cfg = _varied(*factors) if factors else Config()
-        assert cfg.data_since()[0] == since, factors
-        assert _makes_same_data(plan_of(cfg, 3), cfg) == (since == 3), factors
-        assert _makes_same_data(plan_of(cfg, 4), cfg), factors
-    assert "whole frames" in _varied("sensor").data_since()[1]
+        assert cfg.data_since()[0] == 5, factors
+        assert not _makes_same_data(plan_of(cfg, 3), cfg), factors
+        assert not _makes_same_data(plan_of(cfg, 4), cfg), factors
+        assert _makes_same_data(plan_of(cfg, 5), cfg), factors
+    assert "pixel centres" in Config().data_since()[1]
 
 
 def test_the_meter_puts_the_log_average_at_middle_grey_and_keeps_a_black_bench_dark():

@@ -169,3 +169,24 @@ def test_qa_label_math_agrees_with_the_writer_on_random_poses(orders):
     ours = label_math.view_distances_deg(R, V, mine)
     theirs = labels.view_labels(q, symmetry.group(orders), 80)["dist_deg"]
     assert np.abs(ours - theirs).max() < 1e-3
+
+
+def test_the_amodal_raster_takes_exactly_the_pixel_centres_inside():
+    from scenegen.crops.crop import fill_triangles
+
+    # a rectangle (two triangles) from (2.3, 1.7) to (10.6, 8.2): centres x 3..10, y 2..8
+    uv = np.array([[[2.3, 1.7], [10.6, 1.7], [10.6, 8.2]], [[2.3, 1.7], [10.6, 8.2], [2.3, 8.2]]])
+    m = fill_triangles(uv, 20, 20)
+    ys, xs = np.nonzero(m)
+    assert m.sum() == 8 * 7 and (xs.min(), xs.max(), ys.min(), ys.max()) == (3, 10, 2, 8)
+    # a disk as a 400-gon fan (off-grid centre; no pixel centre lies between its chords and
+    # the circle), whole and partly off the canvas
+    c, r = np.array([15.2, 14.9]), 7.3
+    a = np.linspace(0, 2 * np.pi, 401)
+    rim = c + r * np.stack([np.cos(a), np.sin(a)], 1)
+    fan = np.stack([np.repeat(c[None], 400, 0), rim[:-1], rim[1:]], 1)
+    yy, xx = np.mgrid[:40, :40]
+    assert (fill_triangles(fan, 40, 40) == ((xx - c[0]) ** 2 + (yy - c[1]) ** 2 <= r * r)).all()
+    cut = fill_triangles(fan - [10.0, 10.0], 12, 12)  # the disk's centre at (5.2, 4.9)
+    assert (cut == ((xx[:12, :12] - 5.2) ** 2 + (yy[:12, :12] - 4.9) ** 2 <= r * r)).all()
+    assert not fill_triangles(np.zeros((0, 3, 2)), 5, 5).any()

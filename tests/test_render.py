@@ -87,8 +87,8 @@ def test_cube_depth_at_the_centre_pixel_is_the_analytic_distance(tmp_path, rende
 
 
 def test_instance_mask_equals_the_projected_silhouette(tmp_path, renderer):
-    # Cycles' id pass and the rasteriser may disagree on single edge pixels: the IoU target
-    # (0.98) needs an object of some size, here about 60 px across
+    # both sample pixel centres: they agree but where an edge passes within rounding of a
+    # centre (an object about 60 px across)
     cam = camera([0.35, -0.25, 0.3], width=192, height=144)
     spec, paths = cube_spec(tmp_path, cam)
     frame = renderer.render_scene(spec, paths)[0]
@@ -99,8 +99,7 @@ def test_instance_mask_equals_the_projected_silhouette(tmp_path, renderer):
     K = np.asarray(cam["cam_K"]).reshape(3, 3)
     amodal, _ = crop.amodal_mask(mesh.vertices, mesh.faces, K, R, t, 192, 144)
     visible = frame.instance == 1
-    iou = (amodal & visible).sum() / (amodal | visible).sum()
-    assert iou >= 0.98, iou
+    assert (amodal != visible).sum() <= 2, ((amodal & ~visible).sum(), (visible & ~amodal).sum())
     assert set(np.unique(frame.instance)) <= {0, 1}  # no blended ids
     # depth inside the mask lies within the cube's depth range
     zc = (mesh.vertices @ R.T + t)[:, 2]

@@ -1,12 +1,12 @@
 """The cropper: one training sample per visible object per camera (BOP visibility fields).
 
 Visible mask: rendered instance ids. Whole (amodal) silhouette: the normalised mesh projected
-with the pose and rasterised (one cv2.fillConvexPoly per front-facing triangle, 4x
-supersampled, a pixel in when at least half covered) on a canvas three times the frame, so
-its part outside the frame counts, as in BOP. `visib_fract` = px_count_visib / px_count_all
-and boxes [x, y, w = x_max - x_min, h = y_max - y_min] in frame pixels, both as the BOP
-toolkit computes them: `bbox_obj` of the whole silhouette (not clipped), `bbox_visib` of the
-visible mask.
+with the pose and rasterised at pixel centres (`fill_triangles`: a pixel is in when its
+centre lies in a front-facing triangle, as the renderer's instance pass samples it) on a
+canvas three times the frame, so its part outside the frame counts, as in BOP.
+`visib_fract` = px_count_visib / px_count_all and boxes [x, y, w = x_max - x_min,
+h = y_max - y_min] in frame pixels, both as the BOP toolkit computes them: `bbox_obj` of the
+whole silhouette (not clipped), `bbox_visib` of the visible mask.
 
 The crop is a square of side `longest bbox side * (1 + context_margin)` centred on the
 unclipped projected bbox, then shifted to lie inside the frame where it fits (as a real
@@ -33,8 +33,6 @@ import numpy as np
 from ..config import CropConfig
 from ..posemath.projection import project
 
-SUPERSAMPLE = 4
-
 
 def amodal_mask(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, R: np.ndarray,
                 t: np.ndarray, width: int, height: int, pad: tuple[int, int] = (0, 0)
@@ -44,9 +42,11 @@ def amodal_mask(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, R: np.nd
     (pad_y, pad_x)), so the part of a silhouette outside the frame is counted too, as BOP
     counts it (its toolkit renders into a canvas 3x the image: pad = (W, H)).
 
-    The silhouette is the union of the projected triangles. cv2.fillPoly over many polygons
-    uses an even-odd rule (overlaps cancel), so each triangle is filled on its own; for a
-    closed mesh the front-facing ones already cover the silhouette, which halves the work.
+    The silhouette is the union of the projected triangles, sampled at pixel centres (integer
+    coordinates, cam_K's convention): a pixel is in when its centre lies in or on a
+    front-facing triangle, as a renderer's one sample at the centre finds it (the instance
+    pass; the BOP toolkit's renderer with cx, cy + 0.5). For a closed mesh the front-facing
+    triangles already cover the silhouette, which halves the work.
     """
     uvz = project(K, R, t, np.asarray(vertices, dtype=np.float64))
     px, py = pad
@@ -61,28 +61,49 @@ def amodal_mask(vertices: np.ndarray, faces: np.ndarray, K: np.ndarray, R: np.nd
     facing = area2 > 0
     if facing.any() and (~facing & ok).any():
         ok &= facing
+    return fill_triangles(tri[ok, :, :2] + [px, py], height, width), uvz
+
+
+def fill_triangles(uv: np.ndarray, height: int, width: int) -> np.ndarray:
+    """(height, width) bool: the pixels whose centre (integer coordinates) lies in or on a
+    triangle of uv (F, 3, 2). Per triangle and pixel row, the span of centres between the
+    row's crossings of its edges; the spans of all triangles are joined by one running sum
+    per row."""
     mask = np.zeros((height, width), bool)
+    if not len(uv):
+        return mask
+    v = uv[..., 1]
+    y0 = np.maximum(np.ceil(v.min(axis=1)), 0)
+    y1 = np.minimum(np.floor(v.max(axis=1)), height - 1)
+    n = np.maximum(y1 - y0 + 1, 0).astype(np.int64)
+    keep = n > 0
+    uv, y0, n = uv[keep], y0[keep].astype(np.int64), n[keep]
+    if not len(uv):
+        return mask
+    tri = np.repeat(np.arange(len(uv)), n)  # one entry per (triangle, row)
+    y = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n) + np.repeat(y0, n)).astype(float)
+    lo, hi = np.full(len(y), np.inf), np.full(len(y), -np.inf)
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        pa, pb = uv[tri, a], uv[tri, b]
+        ua, va, ub, vb = pa[:, 0], pa[:, 1], pb[:, 0], pb[:, 1]
+        cross = (y >= np.minimum(va, vb)) & (y <= np.maximum(va, vb))
+        flat = va == vb  # a horizontal edge on the row: both its ends
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.where(flat, ua, ua + (y - va) * (ub - ua) / (vb - va))
+        lo = np.where(cross, np.minimum(lo, np.where(flat, np.minimum(ua, ub), x)), lo)
+        hi = np.where(cross, np.maximum(hi, np.where(flat, np.maximum(ua, ub), x)), hi)
+    x0 = np.maximum(np.ceil(lo), 0)
+    x1 = np.minimum(np.floor(hi), width - 1)
+    ok = x1 >= x0
     if not ok.any():
-        return mask, uvz
-    uv = tri[ok, :, :2] + [px, py]
-    # only the object's bounding box, 4x supersampled: cv2 fills every pixel an edge touches
-    # (half a pixel of dilation); at 4x that is 1/8 px, and a pixel is in when >= half covered
-    x0 = int(max(np.floor(uv[..., 0].min()), 0))
-    y0 = int(max(np.floor(uv[..., 1].min()), 0))
-    x1 = int(min(np.ceil(uv[..., 0].max()) + 1, width))
-    y1 = int(min(np.ceil(uv[..., 1].max()) + 1, height))
-    if x1 <= x0 or y1 <= y0:
-        return mask, uvz
-    ss = SUPERSAMPLE
-    hi = np.zeros(((y1 - y0) * ss, (x1 - x0) * ss), np.uint8)
-    sub = (uv - [x0, y0] + 0.5) * ss - 0.5
-    pts = np.round(sub * 16.0)
-    pts = pts[(np.abs(pts) < 2 ** 27).all(axis=(1, 2))].astype(np.int32)
-    for p in pts:
-        cv2.fillConvexPoly(hi, p, 1, lineType=cv2.LINE_8, shift=4)
-    cover = hi.reshape(y1 - y0, ss, x1 - x0, ss).mean(axis=(1, 3))
-    mask[y0:y1, x0:x1] = cover >= 0.5
-    return mask, uvz
+        return mask
+    rows, x0, x1 = y[ok].astype(np.int64), x0[ok].astype(np.int64), x1[ok].astype(np.int64)
+    r0, c0 = rows.min(), x0.min()  # only the spans' window is summed
+    run = np.zeros((rows.max() - r0 + 1, x1.max() - c0 + 2), np.int32)
+    np.add.at(run, (rows - r0, x0 - c0), 1)
+    np.add.at(run, (rows - r0, x1 + 1 - c0), -1)
+    mask[r0:r0 + run.shape[0], c0:c0 + run.shape[1] - 1] = np.cumsum(run, axis=1)[:, :-1] > 0
+    return mask
 
 
 def bbox_of_mask(mask: np.ndarray, offset: tuple[int, int] = (0, 0)) -> list[int]:

@@ -215,6 +215,11 @@ def _allocentric_and_view_checks(ds, cols: dict, chunk: int = 4096) -> list[Chec
                    "labels recomputed equal")]
 
 
+# the IoU check's smallest object: a crop resampled from fewer frame pixels (about 32 x 32)
+# has edges a frame pixel wide, and a right pose can score below 0.9 (a 15 px part: 0.70-0.85)
+IOU_MIN_PX = 1000
+
+
 def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[Check], dict]:
     """Over a seeded sample of rows: decoding, the pose reprojected onto the mask, depth."""
     import trimesh
@@ -243,7 +248,7 @@ def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[C
         decoded[int(i)] = s
         if r["outside"] > 0:
             outside.append(s["sample_id"])
-        if s["visib_fract"] > 0.95:
+        if s["visib_fract"] > 0.95 and s["px_count_visib"] >= IOU_MIN_PX:
             n_unocc += 1
             if r["iou"] < 0.9:
                 low_iou.append(s["sample_id"])
@@ -254,8 +259,8 @@ def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[C
         _check("every sampled row decodes", undecodable, k, "rows decode"),
         _check("visible mask inside the reprojected silhouette (>= 99%)", outside, k,
                "samples inside", allowed=int(0.01 * k)),
-        _check("unoccluded samples: mask IoU with the silhouette >= 0.9", low_iou, n_unocc,
-               "unoccluded samples"),
+        _check(f"unoccluded samples of {IOU_MIN_PX} frame px or more: mask IoU with the "
+               f"silhouette >= 0.9", low_iou, n_unocc, "unoccluded samples"),
         _check("depth agrees with the pose", bad_depth, k, "samples agree")]
     return checks, {"rows": n, "sample_size": int(k), "sample_seed": seed, "ious": ious,
                     "decoded": decoded}

@@ -1,0 +1,219 @@
+"""A BOP export checked by the BOP toolkit's own code, at the pinned commit, unedited.
+
+The toolkit is on no registry: `make install-bop-toolkit` installs it from
+../shared/thirdparty/ into .venv-bop (editable, with its own dependencies and pycocotools).
+Without that archive (a user's clone) this file skips, saying so; in CI it runs. Every
+script runs through scenegen/export/bop_eval_driver.py, which registers the export the way
+the two printed lines would, so nothing of the toolkit is edited; the one script without
+command-line options (enumerate_test_targets.py) runs as a copy with its `p` set, as its
+own docs say to use it.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from scenegen.export import bop_eval
+
+ROOT = Path(__file__).resolve().parents[1]
+TARBALL = ROOT.parent / "shared" / "thirdparty" / "bop_toolkit-cea62d6.tar.gz"
+PYTHON = ROOT / ".venv-bop" / "bin" / "python"
+NAME = "sgci"  # the export's folder name: its BOP dataset name (no _ or -)
+
+pytestmark = [
+    pytest.mark.blender,
+    pytest.mark.skipif(not TARBALL.is_file(),
+                       reason=f"{TARBALL} absent (a clone without ../shared): the BOP "
+                              f"toolkit is on no registry"),
+    pytest.mark.skipif(TARBALL.is_file() and not PYTHON.is_file(),
+                       reason="the BOP toolkit is not installed: make install-bop-toolkit"),
+]
+
+
+@pytest.fixture(scope="module")
+def export(tmp_path_factory, small_config, three_demo_models):
+    """One scene of three demo parts in metric size, 4 cameras at 160 x 120, exported."""
+    from scenegen.export.bop import export_bop
+    from scenegen.pipeline import build
+
+    from .conftest import QUIET
+
+    root = tmp_path_factory.mktemp("boptk")
+    models, labels = three_demo_models(root / "models")
+    cfg = small_config(width=160, height=120)
+    cfg.dataset.scenes, cfg.dataset.shard_size = 1, 1
+    cfg.cameras.n_oblique, cfg.cameras.n_overhead = 3, 1
+    cfg.scene.objects_min, cfg.scene.objects_max = 3, 3
+    cfg.output.frames = True
+    cfg.catalog.scale_policy = "none"
+    rep = build(cfg, root / "ds", models_dir=models, labels_path=labels, workers=2, run=QUIET)
+    assert rep.ok, rep.failures
+    dest = root / "bop" / NAME
+    export_bop(root / "ds", dest, progress=False)
+    return dest
+
+
+def _toolkit() -> Path:
+    return bop_eval.toolkit_of(str(PYTHON))
+
+
+def _script_with(tk: Path, script: str, folder: Path, values: dict[str, str]) -> Path:
+    """A copy of one of the toolkit's scripts with its `p` values replaced (for the scripts
+    without command-line options, as their docs say to use them)."""
+    src = (tk / "scripts" / script).read_text()
+    for a, b in values.items():
+        assert a in src, (script, a)
+        src = src.replace(a, b)
+    path = folder / script
+    path.write_text(src)
+    return path
+
+
+def _run(cmds: list, exports: list[Path], log: Path) -> None:
+    bop_eval.run_scripts(str(PYTHON), cmds, exports, log, cwd=_toolkit())
+
+
+LOADERS = r'''
+import json, sys
+from bop_toolkit_lib import dataset_params, inout
+D, name, out = sys.argv[1], sys.argv[2], sys.argv[3]
+sp = dataset_params.get_split_params(D, name, "train", "pbr")
+mp = dataset_params.get_model_params(D, name, "eval")
+n_gt = n_im = 0
+for sid in sp["scene_ids"]:
+    gt = inout.load_scene_gt(sp["scene_gt_tpath"].format(scene_id=sid))
+    cams = inout.load_scene_camera(sp["scene_camera_tpath"].format(scene_id=sid))
+    info = inout.load_json(sp["scene_gt_info_tpath"].format(scene_id=sid), keys_to_int=True)
+    for im_id, gts in gt.items():
+        rgb = inout.load_im(sp["rgb_tpath"].format(scene_id=sid, im_id=im_id))
+        depth = inout.load_depth(sp["depth_tpath"].format(scene_id=sid, im_id=im_id))
+        assert rgb.shape[:2] == depth.shape == tuple(sp["im_size"][::-1])
+        assert len(info[im_id]) == len(gts) and "cam_K" in cams[im_id]
+        for k in range(len(gts)):
+            inout.load_im(sp["mask_visib_tpath"].format(scene_id=sid, im_id=im_id, gt_id=k))
+        n_gt += len(gts)
+        n_im += 1
+for oid in mp["obj_ids"]:
+    inout.load_ply(mp["model_tpath"].format(obj_id=oid))
+json.dump({"images": n_im, "gt": n_gt, "obj_ids": mp["obj_ids"]}, open(out, "w"))
+'''
+
+
+def test_the_toolkit_loads_enumerates_and_scores_the_export(export, tmp_path):
+    tk, log = _toolkit(), tmp_path / "toolkit.log"
+    loaders = tmp_path / "loaders.py"
+    loaders.write_text(LOADERS)
+    # enumerate_test_targets.py has no options: a copy with its `p` set to this dataset
+    enum = _script_with(tk, "enumerate_test_targets.py", tmp_path, {
+        '"dataset": "tudl"': f'"dataset": "{NAME}"',
+        '"dataset_split": "test"': '"dataset_split": "train"',
+        '"test_targets_bop19.json"': '"theirs_targets.json"'})
+    results = tmp_path / "results"
+    _run([[str(loaders), [str(export.parent), NAME, str(tmp_path / "loaded.json")]],
+          [str(enum), []],
+          # the toolkit's perfect results: split "train", split type None
+          [str(tk / "scripts" / "create_pose_results_file_from_gt.py"),
+           [f"--dataset={NAME}", "--split=train", "--targets_filename=test_targets_bop19.json",
+            f"--results_path={results}"]]], [export], log)
+    loaded = json.loads((tmp_path / "loaded.json").read_text())
+    scene_gt = json.loads((export / "train_pbr" / "000000" / "scene_gt.json").read_text())
+    assert loaded["images"] == len(scene_gt) == 4
+    assert loaded["gt"] == sum(map(len, scene_gt.values()))
+
+    def key(t):
+        return t["scene_id"], t["im_id"], t["obj_id"], t["inst_count"]
+
+    ours = json.loads((export / "test_targets_bop19.json").read_text())
+    theirs = json.loads((export / "theirs_targets.json").read_text())
+    assert ours and list(map(key, ours)) == list(map(key, theirs))
+
+    gt = results / f"gt-results_{NAME}-train_pose.csv"
+    assert gt.is_file()
+    sym = _with_rotation(gt, results / f"sym_{NAME}-train.csv", export, symmetry=True)
+    rot = _with_rotation(gt, results / f"rot30_{NAME}-train.csv", export, symmetry=False)
+    run = subprocess.run([sys.executable, "-m", "scenegen", "export", "bop-eval", str(export),
+                          str(gt), str(sym), str(rot), "--python", str(PYTHON),
+                          "--eval-dir", str(tmp_path / "eval")],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr[-3000:]
+    scores = {p.parent.name: json.loads(p.read_text())
+              for p in (tmp_path / "eval").glob("*/scores_bop19.json")}
+    for name in (gt.stem, sym.stem):
+        for e in ("vsd", "mssd", "mspd"):
+            assert scores[name][f"bop19_average_recall_{e}"] == 1.0, (name, scores[name])
+    for e in ("vsd", "mssd", "mspd"):
+        assert scores[rot.stem][f"bop19_average_recall_{e}"] < 0.8, scores[rot.stem]
+    assert f"{gt.stem}: average_recall_vsd 1.0000" in run.stdout
+
+
+def _with_rotation(src: Path, dst: Path, export: Path, symmetry: bool) -> Path:
+    """The results of `src` with each model turned in its own frame: by one of its
+    symmetries (models_info.json: the same pose to every error), or by 30 degrees about X."""
+    info = json.loads((export / "models" / "models_info.json").read_text())
+    c, s = np.cos(np.radians(30)), np.sin(np.radians(30))
+    turn = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+    lines = src.read_text().strip().splitlines()
+    out, turned = [lines[0]], 0
+    for line in lines[1:]:
+        f = line.split(",")
+        R = np.array(f[4].split(), float).reshape(3, 3)
+        P = turn
+        if symmetry:
+            syms = info[f[2]].get("symmetries_discrete") or []
+            P = np.reshape(syms[0], (4, 4))[:3, :3] if syms else np.eye(3)
+            turned += bool(syms)
+        f[4] = " ".join(map(str, (R @ P).ravel()))
+        out.append(",".join(f))
+    if symmetry:
+        assert turned, "no part of the scene has a discrete symmetry"
+    dst.write_text("\n".join(out) + "\n")
+    return dst
+
+
+def test_the_toolkits_masks_match_the_exports_after_the_half_pixel_shift(export, tmp_path):
+    """calc_gt_masks and calc_gt_info on a copy whose cam_K puts pixel centres where the
+    toolkit's renderer samples them (cx, cy + 0.5): mask and mask_visib as ours (IoU >= 0.99),
+    and px_count_all as ours."""
+    name = "sgshift"
+    copy = tmp_path / name
+    shutil.copytree(export, copy, ignore=shutil.ignore_patterns("mask", "mask_visib"))
+    params = json.loads((copy / "bop_dataset_params.json").read_text())
+    (copy / "bop_dataset_params.json").write_text(json.dumps({**params, "name": name}))
+    cams_path = copy / "train_pbr" / "000000" / "scene_camera.json"
+    cams = json.loads(cams_path.read_text())
+    for cam in cams.values():
+        cam["cam_K"][2] += 0.5
+        cam["cam_K"][5] += 0.5
+    cams_path.write_text(json.dumps(cams))
+    tk = _toolkit()
+    info = _script_with(tk, "calc_gt_info.py", tmp_path, {
+        '"dataset": "xyzibd"': f'"dataset": "{name}"',
+        '"dataset_split": "test"': '"dataset_split": "train"',
+        '"modality": "rgb"': '"modality": None', '"sensor": "realsense"': '"sensor": None'})
+    _run([[str(tk / "scripts" / "calc_gt_masks.py"),
+           [f"--dataset={name}", "--dataset_split=train", f"--datasets_path={tmp_path}"]],
+          [str(info), []]], [copy], tmp_path / "masks.log")
+    ious = {"mask": [], "mask_visib": []}
+    import cv2
+
+    for sub in ious:
+        for p in sorted((export / "train_pbr" / "000000" / sub).glob("*.png")):
+            a = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 0
+            b = cv2.imread(str(copy / "train_pbr" / "000000" / sub / p.name),
+                           cv2.IMREAD_GRAYSCALE) > 0
+            if (a | b).any():
+                ious[sub].append((a & b).sum() / (a | b).sum())
+    for sub, values in ious.items():
+        assert values and min(values) >= 0.99, (sub, sorted(values)[:5])
+    ours = json.loads((export / "train_pbr" / "000000" / "scene_gt_info.json").read_text())
+    theirs = json.loads((copy / "train_pbr" / "000000" / "scene_gt_info.json").read_text())
+    for im in ours:
+        for a, b in zip(ours[im], theirs[im]):
+            assert abs(a["px_count_all"] - b["px_count_all"]) <= max(2, 0.01 * b["px_count_all"])
