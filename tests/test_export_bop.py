@@ -125,8 +125,8 @@ def test_folders_group_scenes_as_bop_does_with_every_file_the_toolkit_reads(expo
                                                                             monkeypatch):
     """Two scenes of 3 cameras in one folder at im_ids 0-5 (3 scenes a folder: two folders);
     test targets as the toolkit's enumerate_test_targets.py defines them; models_eval the
-    same surface with vertices at most 1/60 of the diameter apart; the dataset_params entry
-    answers for this dataset and passes other names on."""
+    same surface remeshed with vertices on it, evenly about 1/60 of the diameter apart; the
+    dataset_params entry answers for this dataset and passes other names on."""
     import runpy
 
     from scenegen.export import bop_params, bop_scenes
@@ -144,9 +144,16 @@ def test_folders_group_scenes_as_bop_does_with_every_file_the_toolkit_reads(expo
     for oid in info:
         a = trimesh.load(bop / "models" / f"obj_{oid:06d}.ply", process=False)
         b = trimesh.load(bop / "models_eval" / f"obj_{oid:06d}.ply", process=False)
-        assert np.allclose(a.bounds, b.bounds) and abs(a.area - b.area) < 1e-6 * a.area
-        edges = np.linalg.norm(b.vertices[b.edges[:, 0]] - b.vertices[b.edges[:, 1]], axis=1)
-        assert edges.max() <= info[oid]["diameter"] / 60 * 1.001 and len(b.vertices) > len(a.vertices)
+        s = info[oid]["diameter"] / 60
+        _, off, _ = trimesh.proximity.closest_point(a, b.vertices)  # every vertex on it (to
+        assert off.max() < 1e-6 * info[oid]["diameter"]  # PLY's float32)
+        assert abs(b.area - a.area) < 0.02 * a.area and np.abs(b.bounds - a.bounds).max() < s
+        even = a.area / (np.sqrt(3) / 2 * s * s)  # vertices a triangular grid of pitch s has
+        assert 0.7 * even < len(b.vertices) < 2 * even, (len(b.vertices), even)
+        gap = cKDTree(b.vertices).query(b.vertices, k=2)[0][:, 1]
+        assert 0.5 * s < np.median(gap) < 1.5 * s
+        angles = trimesh.triangles.angles(b.vertices[b.faces])
+        assert np.mean(angles.min(axis=1) < np.radians(5)) < 0.05  # few slivers
     entry = runpy.run_path(str(bop / "bop_dataset_params.py"))
     ns = {"get_model_params": lambda *a, **k: "theirs", "get_split_params": lambda *a, **k: "theirs"}
     entry["register"](ns)
