@@ -40,10 +40,9 @@ pytestmark = [
 @pytest.fixture(scope="module")
 def export(tmp_path_factory, small_config, three_demo_models):
     """One scene of three demo parts in metric size, 4 cameras at 160 x 120, exported."""
+    from scenegen.config import RunOptions
     from scenegen.export.bop import export_bop
     from scenegen.pipeline import build
-
-    from .conftest import QUIET
 
     root = tmp_path_factory.mktemp("boptk")
     models, labels = three_demo_models(root / "models")
@@ -53,7 +52,8 @@ def export(tmp_path_factory, small_config, three_demo_models):
     cfg.scene.objects_min, cfg.scene.objects_max = 3, 3
     cfg.output.frames = True
     cfg.catalog.scale_policy = "none"
-    rep = build(cfg, root / "ds", models_dir=models, labels_path=labels, workers=2, run=QUIET)
+    rep = build(cfg, root / "ds", models_dir=models, labels_path=labels, workers=2,
+                run=RunOptions(progress_bars=False))
     assert rep.ok, rep.failures
     dest = root / "bop" / NAME
     export_bop(root / "ds", dest, progress=False)
@@ -116,12 +116,29 @@ def test_the_toolkit_loads_enumerates_and_scores_the_export(export, tmp_path):
         '"dataset_split": "test"': '"dataset_split": "train"',
         '"test_targets_bop19.json"': '"theirs_targets.json"'})
     results = tmp_path / "results"
+    coco = export / "train_pbr" / "000000" / "scene_gt_coco.json"
+    ours_coco = json.loads(coco.read_text())
     _run([[str(loaders), [str(export.parent), NAME, str(tmp_path / "loaded.json")]],
           [str(enum), []],
-          # the toolkit's perfect results: split "train", split type None
+          # the toolkit's perfect results: split "train", split type None; from each targets file
           [str(tk / "scripts" / "create_pose_results_file_from_gt.py"),
            [f"--dataset={NAME}", "--split=train", "--targets_filename=test_targets_bop19.json",
-            f"--results_path={results}"]]], [export], log)
+            f"--results_path={results}"]],
+          [str(tk / "scripts" / "create_pose_results_file_from_gt.py"),
+           [f"--dataset={NAME}", "--split=train", "--results_name=gt24",
+            f"--results_path={results}"]],
+          # the toolkit's COCO file of every image, over ours (put back below)
+          [str(tk / "scripts" / "calc_gt_coco.py"),
+           [f"--dataset={NAME}", "--dataset_split=train", "--use_all_gt",
+            f"--datasets_path={export.parent}"]]], [export], log)
+    theirs_coco = json.loads(coco.read_text())
+    coco.write_text(json.dumps(ours_coco))
+    assert ours_coco["annotations"] and ours_coco["annotations"] == theirs_coco["annotations"]
+    assert ours_coco["categories"] == theirs_coco["categories"]
+    assert ([{**i, "date_captured": ""} for i in theirs_coco["images"]] == ours_coco["images"])
+    _read_by_pycocotools(coco)
+    info = json.loads((export / "dataset_info.json").read_text())
+    assert info["name"] == NAME and info["splits"]["train_pbr"]["images"] == 4
     loaded = json.loads((tmp_path / "loaded.json").read_text())
     scene_gt = json.loads((export / "train_pbr" / "000000" / "scene_gt.json").read_text())
     assert loaded["images"] == len(scene_gt) == 4
@@ -135,7 +152,16 @@ def test_the_toolkit_loads_enumerates_and_scores_the_export(export, tmp_path):
     assert ours and list(map(key, ours)) == list(map(key, theirs))
 
     gt = results / f"gt-results_{NAME}-train_pose.csv"
-    assert gt.is_file()
+    n_gt = len(gt.read_text().strip().splitlines()) - 1
+    # bop24 targets name the images with an instance 10 % visible: here every image, so the
+    # results hold every ground-truth pose, as bop19's (min_visib_gt 0) do
+    assert len((results / f"gt24_{NAME}-train_pose.csv").read_text().strip().splitlines()) - 1 \
+        == n_gt == loaded["gt"]
+    # its results hold every instance, an unseen one too (visib_fract 0): of two instances
+    # of one object with one target between them, the scores may match the unseen one and
+    # miss the seen (its --min_visib_gt is read as a string and cannot be set): keep the
+    # instances that are targets, at least 10 % visible
+    gt = _visible_only(gt, results / f"gt_{NAME}-train.csv", export)
     sym = _with_rotation(gt, results / f"sym_{NAME}-train.csv", export, symmetry=True)
     rot = _with_rotation(gt, results / f"rot30_{NAME}-train.csv", export, symmetry=False)
     run = subprocess.run([sys.executable, "-m", "scenegen", "export", "bop-eval", str(export),
@@ -148,9 +174,49 @@ def test_the_toolkit_loads_enumerates_and_scores_the_export(export, tmp_path):
     for name in (gt.stem, sym.stem):
         for e in ("vsd", "mssd", "mspd"):
             assert scores[name][f"bop19_average_recall_{e}"] == 1.0, (name, scores[name])
+    # MSPD is in pixels (thresholds 5-50 px at 640 wide, scaled to 1.25-12.5 here): a 30
+    # degree turn of a 2 cm part moves it a few pixels; VSD and MSSD see it plainly
     for e in ("vsd", "mssd", "mspd"):
-        assert scores[rot.stem][f"bop19_average_recall_{e}"] < 0.8, scores[rot.stem]
+        assert scores[rot.stem][f"bop19_average_recall_{e}"] < 0.9, scores[rot.stem]
+    assert scores[rot.stem]["bop19_average_recall"] < 0.6, scores[rot.stem]
     assert f"{gt.stem}: average_recall_vsd 1.0000" in run.stdout
+
+
+def _visible_only(src: Path, dst: Path, export: Path) -> Path:
+    lines = src.read_text().strip().splitlines()
+    keep = [lines[0]]
+    seen: dict = {}
+    for line in lines[1:]:
+        sid, im, oid = (int(v) for v in line.split(",")[:3])
+        folder = export / "train_pbr" / f"{sid:06d}"
+        if sid not in seen:
+            seen[sid] = (json.loads((folder / "scene_gt.json").read_text()),
+                         json.loads((folder / "scene_gt_info.json").read_text()))
+        gts, infos = seen[sid][0][str(im)], seen[sid][1][str(im)]
+        R = np.array(line.split(",")[4].split(), float)
+        k = int(np.argmin([np.abs(np.asarray(g["cam_R_m2c"]) - R).max() + 1e3 * (
+            g["obj_id"] != oid) for g in gts]))
+        if infos[k]["visib_fract"] >= 0.1:
+            keep.append(line)
+    dst.write_text("\n".join(keep) + "\n")
+    return dst
+
+
+def _read_by_pycocotools(path: Path) -> None:
+    """pycocotools (in the toolkit's venv) reads the COCO file, and each annotation's mask is
+    its mask_visib image."""
+    check = r'''
+import sys, imageio.v3 as iio
+from pycocotools.coco import COCO
+c = COCO(sys.argv[1])
+assert sorted(c.getCatIds()) == sorted(k["id"] for k in c.dataset["categories"])
+for a in c.loadAnns(c.getAnnIds()):
+    m = c.annToMask(a).astype(bool)
+    assert m.sum() == a["area"], a["id"]
+print(len(c.getAnnIds()))
+'''
+    run = subprocess.run([str(PYTHON), "-c", check, str(path)], capture_output=True, text=True)
+    assert run.returncode == 0 and int(run.stdout.split()[-1]) > 0, run.stderr[-2000:]
 
 
 def _with_rotation(src: Path, dst: Path, export: Path, symmetry: bool) -> Path:

@@ -62,6 +62,7 @@ from ..errors import DamagedFileError, UsageError
 from ..stopping import pause_point
 from ..store import paths
 from ..store.manifest import read_manifest
+from . import bop_coco
 from .bop_models import export_models
 from .bop_params import PARAMS, PARAMS_JSON, write_dataset_params
 from .bop_scenes import SPLIT, Folders, SceneWriter, images_per_scene, write_json, write_test_targets
@@ -215,9 +216,14 @@ def _export(dataset: Path, dest: Path, man: dict, shards: list[dict], left_out: 
         write_json(dest / "camera.json", writer.camera)
     elif not (dest / "camera.json").exists():
         raise UsageError(f"{dataset}: no frames in its shards' frame tables")
+    camera = writer.camera or json.loads((dest / "camera.json").read_text())
+    obj_ids = sorted(int(r.obj_id) for r in records.values())
     counts["targets"] = write_test_targets(dest, folders)
-    counts["params"] = write_dataset_params(dest, folders, records, writer.camera or json.loads(
-        (dest / "camera.json").read_text()), rgb_format)
+    counts["targets_bop24"] = bop_coco.write_targets_bop24(dest, folders)
+    counts["coco"] = bop_coco.write_coco(folders, dest.resolve().name, obj_ids, rgb_format,
+                                         (int(camera["width"]), int(camera["height"])))
+    bop_coco.write_dataset_info(dest, folders, man, obj_ids, camera, rgb_format)
+    counts["params"] = write_dataset_params(dest, folders, records, camera, rgb_format)
     write_json(dest / RECORD, rec)
     return counts
 

@@ -1,18 +1,19 @@
 """A scenegen export's entry for the BOP toolkit (bop_toolkit_lib/dataset_params.py),
 written by `scenegen export bop`: this loader is the same file in every export; the values
-are this folder's bop_dataset_params.json. Register it by adding the two lines that
-`scenegen export bop` printed (also in the JSON, "registration") at the end of that file:
+are this folder's bop_dataset_params.json. `scenegen export bop-eval` registers it for its
+run; to use the toolkit's scripts directly, add the two lines that `scenegen export bop`
+printed (also in the JSON, "registration") at the end of that file:
 
     import runpy
     runpy.run_path("<this folder>/bop_dataset_params.py")["register"](globals())
 
 then use the folder's name as the dataset name, split "train" with split type "pbr" (the
-folder train_pbr), and for VSD pass --vsd_deltas NAME:15 to eval_calc_errors.py. The
-datasets path is the folder above this one (BOP_PATH, as for every BOP dataset).
+folder train_pbr) or none, and for VSD pass --vsd_deltas NAME:15 to eval_calc_errors.py.
+The datasets path is the folder above this one (BOP_PATH, as for every BOP dataset).
 
 cam_K puts pixel centres at integer coordinates (cx = (width - 1) / 2 for a centred
-camera), as OpenCV and BlenderProc do; the toolkit's renderer samples half a pixel off
-that, so masks it renders differ from mask/ by about half a pixel along their edges.
+camera), as OpenCV and BlenderProc do, and mask/ and mask_visib/ sample them there; the
+toolkit's renderer samples half a pixel off that (with cx, cy + 0.5 its masks are ours).
 """
 
 import json

@@ -66,6 +66,7 @@ class _Folder:
 
         if not self.dirty:
             return
+        (self.path / "scene_gt_coco.json").unlink(missing_ok=True)  # made again from these
         if not self.docs["scene_gt"]:  # nothing left in it
             shutil.rmtree(self.path, ignore_errors=True)
         else:
