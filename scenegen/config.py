@@ -547,6 +547,13 @@ class Config:
                 return version, why
         return 1, ""
 
+    def data_changes(self, after: int) -> list[tuple[int, str]]:
+        """(version, what changed) of every hash version after `after` whose code makes other
+        data from this config, oldest first."""
+        return [(v, why) for v, (factors, why) in sorted(DATA_CHANGES.items())
+                if v > after and (factors is None
+                                  or any(self.factor_mode(f) == "varied" for f in factors))]
+
     def hash(self) -> str:
         """A short id of exactly what changes the data (`data_dict`): two configs with the
         same hash make the same scenes, pixels and labels."""

@@ -3,6 +3,7 @@
 import json
 import shutil
 
+import cv2
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
@@ -10,6 +11,7 @@ import trimesh
 
 from scenegen import dataset
 from scenegen.config import RunOptions
+from scenegen.crops import crop
 from scenegen.errors import BuildError
 from scenegen.pipeline import build
 from scenegen.posemath import rotations, views
@@ -77,8 +79,17 @@ def test_labels_agree_with_geometry(built):
         r = qa_checks.reprojection(s, mesh.vertices, mesh.faces)
         assert r["outside"] == 0, s["sample_id"]
         assert r["depth_ok"], s["sample_id"]
-        if s["visib_fract"] > 0.95:
+        if s["visib_fract"] > 0.95 and s["px_count_visib"] >= qa_checks.IOU_MIN_PX:
             assert r["core_missing"] == 0 and r["iou"] >= 0.9, (s["sample_id"], r)
+        if s["visib_fract"] == 1.0:  # unoccluded: its crop mask is its silhouette, resampled
+            K = np.asarray(s["cam_K"]).reshape(3, 3)
+            W, H = s["image_size"]
+            sil, _ = crop.amodal_mask(mesh.vertices, mesh.faces, K, R, s["cam_t_m2c"], W, H)
+            A = np.asarray(s["crop_K"]).reshape(3, 3) @ np.linalg.inv(K)  # frame -> crop
+            sil = cv2.warpAffine(sil.astype(np.uint8), A[:2], (S, S), flags=cv2.INTER_NEAREST,
+                                 borderMode=cv2.BORDER_CONSTANT, borderValue=0).astype(bool)
+            iou = (sil & s["mask"]).sum() / (sil | s["mask"]).sum()
+            assert iou >= 0.98, (s["sample_id"], iou)
             checked += 1
         # view labels are the nearest views of the allocentric rotation (up to symmetry)
         assert np.isclose(s["view_dist_80"][s["view_80"]], s["view_dist_80"].min())

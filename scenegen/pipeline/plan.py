@@ -120,12 +120,13 @@ def _make_plan(cfg: Config, out: Path, models_dir, labels_path, force: bool, pro
     replacing = contextlib.nullcontext()
     if replace:
         if not force:
-            since, why = cfg.data_since()
-            if old.get("config_hash_version", 1) < since:
+            version = old.get("config_hash_version", 1)
+            changes = cfg.data_changes(version)
+            if changes:
                 raise BuildError(
-                    f"{out}: built by an earlier scenegen (config hash version "
-                    f"{old.get('config_hash_version', 1)}); since version {since} {why}; use "
-                    f"another --out, or --force to rebuild it")
+                    f"{out}: built by an earlier scenegen (config hash version {version}); "
+                    + "; ".join(f"since version {v} {why}" for v, why in changes)
+                    + "; use another --out, or --force to rebuild it")
             raise BuildError(
                 f"{out}: planned with config {old.get('config_hash')}, this run's config is "
                 f"{cfg.hash()}; use another --out, or --force to rebuild it with the new config")
