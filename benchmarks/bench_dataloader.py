@@ -35,7 +35,7 @@ class Crops(torch.utils.data.Dataset):  # the README's, as written there
     def __getitem__(self, i):
         s = self.ds[i]
         img = torch.from_numpy(s["rgb"]).permute(2, 0, 1).float() / 255
-        return img, torch.from_numpy(s["view_dist_80"]), s["view_80"]
+        return img, torch.tensor(s["view_dist_80"]), s["view_80"]
 
 
 def rate(root: str, workers: int, method: str | None, threads: int | None, batch: int,
