@@ -367,6 +367,7 @@ def test_png_images_hold_the_same_pixels_in_the_hugging_face_image_layout(built,
     cfg, out, models, labels, _ = built
     png_cfg = copy.deepcopy(cfg)
     png_cfg.output.images = "png"
+    png_cfg.output.frames = True  # whole frames follow output.images too
     assert png_cfg.hash() != cfg.hash() and "images" not in cfg.to_dict()["output"]
     dest = tmp_path / "png"
     assert build(png_cfg, dest, models_dir=models, labels_path=labels, workers=1, run=QUIET).ok
@@ -392,6 +393,34 @@ def test_png_images_hold_the_same_pixels_in_the_hugging_face_image_layout(built,
     assert row["rgb"]["bytes"][:8] == b"\x89PNG\r\n\x1a\n" and row["rgb"]["path"] is None
     depth = cv2.imdecode(np.frombuffer(row["depth"]["bytes"], np.uint8), cv2.IMREAD_UNCHANGED)
     assert depth.dtype == np.uint16
+    # depth views: Image cells of 16-bit PNGs, the same arrays through the reader
+    mid = next(iter(b.models))
+    for n in (80, 168):
+        assert np.array_equal(a.depth_views(mid, n), b.depth_views(mid, n))
+    dv = pq.read_table(dest / "depth_views" / f"{mid}.parquet")
+    assert str(dv.schema.field("depth").type) == "struct<bytes: binary, path: string>"
+    assert json.loads(dv.schema.metadata[b"huggingface"])["info"]["features"]["depth"] == {
+        "_type": "Image"}
+    # whole frames: Image cells (RGB 8-bit, depth and instance ids 16-bit), which the BOP
+    # export reads: its lossless rgb/ is the frame, its mask_visib/ the frame's ids
+    frames = pq.read_table(dest / "frames" / "shard-00000.parquet")
+    assert json.loads(frames.schema.metadata[b"huggingface"])["info"]["features"]["rgb"] == {
+        "_type": "Image"}
+    f0 = frames.slice(0, 1).to_pylist()[0]
+    rgb = cv2.imdecode(np.frombuffer(f0["rgb"]["bytes"], np.uint8), cv2.IMREAD_COLOR)[:, :, ::-1]
+    ids = cv2.imdecode(np.frombuffer(f0["instance"]["bytes"], np.uint8), cv2.IMREAD_UNCHANGED)
+    assert rgb.shape == (f0["height"], f0["width"], 3) and ids.dtype == np.uint16 and ids.max() > 0
+    from scenegen.export.bop import export_bop
+
+    bop = tmp_path / "bop" / "sgpng"
+    export_bop(dest, bop, rgb_format="png", progress=False)
+    (folder,) = sorted((bop / "train_pbr").iterdir())
+    per = cfg.cameras.n_oblique + cfg.cameras.n_overhead  # images a scene (BOP's grouping)
+    im_id = int(f0["scene_index"]) % (1000 // per) * per + int(f0["camera_index"])
+    assert np.array_equal(cv2.imread(str(folder / "rgb" / f"{im_id:06d}.png"))[:, :, ::-1], rgb)
+    masks = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) > 0
+             for p in sorted((folder / "mask_visib").glob(f"{im_id:06d}_*.png"))]
+    assert masks and all(np.array_equal(m, ids == k + 1) for k, m in enumerate(masks))
     try:
         import datasets as hf
     except ImportError:

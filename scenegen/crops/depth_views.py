@@ -108,12 +108,14 @@ def depth_views(vertices: np.ndarray, faces: np.ndarray, n_views: int, size: int
 
 
 def write_depth_views(out: Path, records: list, size: int, progress: bool = True,
-                      workers: int | None = None, timeout_s: float | None = None) -> dict[str, str]:
+                      workers: int | None = None, timeout_s: float | None = None,
+                      images: str = "sga1") -> dict[str, str]:
     """OUT/depth_views/<model_id>.parquet for every record that has none yet, one model a job
     in the supervised worker pool (`workers`, default one per core): a model whose worker
     crashes, runs out of memory or passes `timeout_s` costs that model alone. Each file is a
-    function of its mesh alone, so any number of workers writes the same bytes. Returns
-    {model_id: why} for the models that failed."""
+    function of its mesh alone, so any number of workers writes the same bytes; `images`
+    (output.images) stores each view SGA1 or as a PNG Image cell. Returns {model_id: why}
+    for the models that failed."""
     import os
 
     from tqdm import tqdm
@@ -121,12 +123,12 @@ def write_depth_views(out: Path, records: list, size: int, progress: bool = True
     from ..store import paths
     from ..workers import Failure, run_isolated
 
-    keyed = [(r, views_key(r, size)) for r in records]
+    keyed = [(r, views_key(r, size, images)) for r in records]
     todo = [(r, key) for r, key in keyed
             if not _current(paths.depth_view_path(out, r.model_id), key, size)]
     if not todo:
         return {}
-    jobs = [(str(out), r.model_id, r.mesh_path, int(size), key) for r, key in todo]
+    jobs = [(str(out), r.model_id, r.mesh_path, int(size), key, images) for r, key in todo]
     workers = max(1, min(workers or os.cpu_count() or 1, len(jobs)))
     failed: dict[str, str] = {}
     bar = tqdm(total=len(jobs), desc="depth views", unit="model", disable=not progress,
@@ -145,15 +147,16 @@ def write_depth_views(out: Path, records: list, size: int, progress: bool = True
 VIEWS_VERSION = "v1"  # raise it when depth_views() makes other values from the same mesh
 
 
-def views_key(rec, size: int) -> str:
-    """What a model's depth views are a function of: its catalog fingerprint (mesh path,
-    scale, frame, ...), its face count, the view size and VIEWS_VERSION."""
+def views_key(rec, size: int, images: str = "sga1") -> str:
+    """What a model's depth views file is a function of: its catalog fingerprint (mesh path,
+    scale, frame, ...), its face count, the view size, VIEWS_VERSION and, for PNG cells,
+    the encoding."""
     import dataclasses
 
     from ..store.built_from import model_fingerprint
 
     return (f"{model_fingerprint(dataclasses.asdict(rec))}/{rec.n_faces_render}/{int(size)}/"
-            f"{EPS}/{DISTANCE_FACTOR}/{VIEWS_VERSION}")
+            f"{EPS}/{DISTANCE_FACTOR}/{VIEWS_VERSION}" + ("/png" if images == "png" else ""))
 
 
 def _current(path: Path, key: str, size: int) -> bool:
@@ -174,25 +177,38 @@ def _current(path: Path, key: str, size: int) -> bool:
         return False
 
 
-def write_model_views(job: tuple[str, str, str, int, str]) -> str:
-    """One model's depth views file (a worker's job: OUT, model id, mesh path, size, key)."""
+def write_model_views(job: tuple[str, str, str, int, str, str]) -> str:
+    """One model's depth views file (a worker's job: OUT, model id, mesh path, size, key,
+    image encoding)."""
+    import json
+
     import trimesh
 
+    from ..store import images as codec
     from ..store import parquet, paths, schema
-    from ..store.images import encode_unit_depth
 
     out, model_id, mesh_path, size, key = Path(job[0]), job[1], job[2], job[3], job[4]
+    png = job[5] == "png"
+    columns = schema.depth_view_columns(job[5])
     mesh = trimesh.load(out / mesh_path, process=False)
     rows = []
     for n in views.SUPPORTED:
         dv = depth_views(mesh.vertices, mesh.faces, n, size)
         for j in range(n):
             rows.append({"model_id": model_id, "n_views": n, "view_index": j,
-                         "depth": encode_unit_depth(dv["depth"][j]),
+                         "depth": (codec.image_cell(codec.encode_png(_unit16(dv["depth"][j])))
+                                   if png else codec.encode_unit_depth(dv["depth"][j])),
                          "depth_min_m": float(dv["depth_min_m"][j]),
                          "depth_max_m": float(dv["depth_max_m"][j]),
                          "distance_m": float(dv["distance_m"]),
                          "focal_px": float(dv["focal_px"])})
-    parquet.write(paths.depth_view_path(out, model_id), rows,
-                  schema=parquet.schema(schema.DEPTH_VIEW_COLUMNS), metadata={"views_key": key})
+    parquet.write(paths.depth_view_path(out, model_id), rows, schema=parquet.schema(columns),
+                  metadata={"views_key": key},
+                  other_metadata={"huggingface": json.dumps(schema.hf_features(columns))}
+                  if png else None)
     return model_id
+
+
+def _unit16(n: np.ndarray) -> np.ndarray:
+    """A normalised depth view as uint16, value / 65535 (what encode_unit_depth stores)."""
+    return np.rint(n * 65535.0).astype(np.uint16)

@@ -138,7 +138,7 @@ class SceneWriter:
               ) -> tuple[int, int]:
         """One scenegen scene's images and masks into its folder, and their JSON entries
         (written by the folder's flush); returns (images, object instances)."""
-        from ..store.images import decode_array
+        from ..store.images import decode_raw, decode_rgb
 
         for sub in ("rgb", "depth", "mask", "mask_visib"):
             (folder.path / sub).mkdir(parents=True, exist_ok=True)
@@ -150,8 +150,8 @@ class SceneWriter:
         images = gts = 0
         for f in sorted(frames, key=lambda f: f["camera_index"]):
             im_id, cam = ids[f["camera_index"]], cams[f["camera_index"]]
-            depth, instance = decode_array(f["depth"]), decode_array(f["instance"])
-            camera = self._image(folder.path, im_id, f, cam, decode_array(f["rgb"]), depth)
+            depth, instance = decode_raw(f["depth"]), decode_raw(f["instance"])
+            camera = self._image(folder.path, im_id, f, cam, decode_rgb(f["rgb"]), depth)
             gt, gt_info = [], []
             for gt_id, obj in enumerate(spec["objects"]):
                 g, info, whole, visible = self._object(obj, cam, depth, instance)

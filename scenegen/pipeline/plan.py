@@ -66,7 +66,8 @@ def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path |
     rows = [dict(zip(cols, vals)) for vals in zip(*cols.values())]
     parquet.write(out / paths.VIEWS, rows)
     failed = write_depth_views(out, result.ok, cfg.labels.depth_view_size, progress=progress,
-                               workers=workers, timeout_s=cfg.catalog.reader_timeout_s)
+                               workers=workers, timeout_s=cfg.catalog.reader_timeout_s,
+                               images=cfg.output.images)
     if failed:  # those models alone leave the catalog, each with its reason
         for model_id, why in sorted(failed.items()):
             log.warning("%s: rejected, %s", model_id, why)

@@ -113,7 +113,8 @@ class _ShardWork:
                          len(spec["cameras"]), self.strategy.name)
                 done = self.strategy.render(self.renderer, spec, self.inputs)
                 self.stages["crop"] += done.crop_s
-                self.frame_rows += [frame_row(spec, f, self.cfg.crops.depth_scale_mm)
+                self.frame_rows += [frame_row(spec, f, self.cfg.crops.depth_scale_mm,
+                                               self.cfg.output.images)
                                     for f in done.frames]
         except Exception as exc:
             if isinstance(exc, OSError) and exc.errno in DISK_ERRNOS:
@@ -157,12 +158,13 @@ class _ShardWork:
         tables = [(paths.CROPS, self.crop_rows, schema.crop_columns(self.cfg.output.images), 64),
                   (paths.SCENES, self.scene_table, schema.SCENE_COLUMNS, None)]
         if self.cfg.output.frames:
-            tables.append((paths.FRAMES, self.frame_rows, schema.FRAME_COLUMNS, 8))
+            tables.append((paths.FRAMES, self.frame_rows,
+                           schema.frame_columns(self.cfg.output.images), 8))
         files = {}
         for kind, rows, columns, group in tables:
             p = paths.shard_path(self.out, kind, index)
             hf = ({"huggingface": json.dumps(schema.hf_features(columns))}
-                  if kind == paths.CROPS and self.cfg.output.images == "png" else None)
+                  if kind != paths.SCENES and self.cfg.output.images == "png" else None)
             parquet.write(p, rows, schema=parquet.schema(columns), metadata=meta,
                           row_group_size=group, other_metadata=hf)
             files[kind] = {"bytes": p.stat().st_size, "sha256": sha256_file(p)}
@@ -170,10 +172,11 @@ class _ShardWork:
         return files
 
 
-def frame_row(spec: SceneSpec, frame, depth_scale_mm: float) -> dict:
-    """The frames-table row of one rendered camera (schema.FRAME_COLUMNS): the whole frame."""
+def frame_row(spec: SceneSpec, frame, depth_scale_mm: float, images: str = "sga1") -> dict:
+    """The frames-table row of one rendered camera (schema.frame_columns): the whole frame,
+    its images SGA1 or, with output.images = png, PNG Image cells."""
     from ..scene.cameras import camera_arrays
-    from ..store.images import encode_array, encode_depth
+    from ..store import images as codec
 
     cam = next(c for c in spec["cameras"] if c["index"] == frame.camera_index)
     K, R, t = camera_arrays(cam)
@@ -181,9 +184,19 @@ def frame_row(spec: SceneSpec, frame, depth_scale_mm: float) -> dict:
             "camera_index": cam["index"], "camera_kind": cam["kind"],
             "width": cam["width"], "height": cam["height"], "cam_K": K.ravel().tolist(),
             "cam_R_w2c": R.ravel().tolist(), "cam_t_w2c": t.tolist(),
-            "rgb": encode_array(frame.rgb), "depth": encode_depth(frame.depth, depth_scale_mm),
-            "depth_scale_mm": depth_scale_mm,
-            "instance": encode_array(frame.instance.astype(np.uint16), up=False)}
+            **_frame_images(codec, frame, depth_scale_mm, images),
+            "depth_scale_mm": depth_scale_mm}
+
+
+def _frame_images(codec, frame, depth_scale_mm: float, images: str) -> dict:
+    ids = frame.instance.astype(np.uint16)
+    if images == "png":
+        return {"rgb": codec.image_cell(codec.png_rgb(frame.rgb)),
+                "depth": codec.image_cell(codec.png_depth(frame.depth, depth_scale_mm)),
+                "instance": codec.image_cell(codec.encode_png(ids))}
+    return {"rgb": codec.encode_array(frame.rgb),
+            "depth": codec.encode_depth(frame.depth, depth_scale_mm),
+            "instance": codec.encode_array(ids, up=False)}
 
 
 def scene_row(spec: SceneSpec, n_samples: int, skipped: int, render_s: float,

@@ -192,7 +192,14 @@ def encode_unit_depth(n: np.ndarray) -> bytes:
     return encode_array(np.rint(n * 65535.0).astype(np.uint16), up=False)
 
 
-def decode_unit_depth(data: bytes) -> np.ndarray:
-    """Schema 3 SGA1, or the 16-bit PNG of schemas 1 and 2."""
-    raw = decode_array(data) if is_array(data) else decode_png(data)
+def decode_raw(data) -> np.ndarray:
+    """A cell's array as stored, SGA1 or PNG (a Hugging Face Image cell too): uint16 depth and
+    instance ids (an RGB PNG comes back BGR: decode_rgb for colour)."""
+    data = _payload(data)
+    return decode_array(data) if is_array(data) else decode_png(data)
+
+
+def decode_unit_depth(data) -> np.ndarray:
+    """Schema 3 SGA1, or the 16-bit PNG of schemas 1 and 2 and of output.images = png."""
+    raw = decode_raw(data)
     return raw.astype(np.float32) / 65535.0

@@ -142,6 +142,30 @@ PNG_IMAGES = {
 }
 
 
+PNG_FRAMES = {
+    "rgb": "Image: PNG, 8-bit RGB, H x W: the whole rendered frame",
+    "depth": "Image: PNG, 16-bit: z-depth, mm = value * depth_scale_mm; 0 = no hit",
+    "instance": "Image: PNG, 16-bit: instance_index + 1 per pixel, 0 = table or nothing",
+}
+PNG_DEPTH_VIEWS = {"depth": "Image: PNG, 16-bit: normalised depth, value / 65535; 0 = no hit"}
+
+
+def frame_columns(images: str = "sga1") -> list[tuple[str, str, str]]:
+    """The frames table's columns for `output.images` ("sga1" or "png")."""
+    if images == "sga1":
+        return FRAME_COLUMNS
+    return [(n, "image", PNG_FRAMES[n]) if n in PNG_FRAMES else (n, t, d)
+            for n, t, d in FRAME_COLUMNS]
+
+
+def depth_view_columns(images: str = "sga1") -> list[tuple[str, str, str]]:
+    """The depth views' columns for `output.images` ("sga1" or "png")."""
+    if images == "sga1":
+        return DEPTH_VIEW_COLUMNS
+    return [(n, "image", PNG_DEPTH_VIEWS[n]) if n in PNG_DEPTH_VIEWS else (n, t, d)
+            for n, t, d in DEPTH_VIEW_COLUMNS]
+
+
 def crop_columns(images: str = "sga1") -> list[tuple[str, str, str]]:
     """The crop table's columns for `output.images` ("sga1" or "png")."""
     if images == "sga1":
@@ -190,6 +214,12 @@ def schema_markdown() -> str:
             "column as above.", "", "| column | type | meaning |", "|---|---|---|"]
     out += [f"| `{n}` | `image` | {_cell(d)} |" for n, d in PNG_IMAGES.items()]
     out.append("")
+    for title, cols in (("frames", PNG_FRAMES), ("depth_views", PNG_DEPTH_VIEWS)):
+        out += [f"### `{title}/` with output.images = png", "",
+                "The same Image cells and `huggingface` metadata; every other column as above.",
+                "", "| column | type | meaning |", "|---|---|---|"]
+        out += [f"| `{n}` | `image` | {_cell(d)} |" for n, d in cols.items()]
+        out.append("")
     return "\n".join(out)
 
 
