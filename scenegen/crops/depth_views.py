@@ -196,7 +196,7 @@ def write_model_views(job: tuple[str, str, str, int, str, str]) -> str:
         dv = depth_views(mesh.vertices, mesh.faces, n, size)
         for j in range(n):
             rows.append({"model_id": model_id, "n_views": n, "view_index": j,
-                         "depth": (codec.image_cell(codec.encode_png(_unit16(dv["depth"][j])))
+                         "depth": (codec.image_cell(codec.png_unit_depth(dv["depth"][j]))
                                    if png else codec.encode_unit_depth(dv["depth"][j])),
                          "depth_min_m": float(dv["depth_min_m"][j]),
                          "depth_max_m": float(dv["depth_max_m"][j]),
@@ -207,8 +207,3 @@ def write_model_views(job: tuple[str, str, str, int, str, str]) -> str:
                   other_metadata={"huggingface": json.dumps(schema.hf_features(columns))}
                   if png else None)
     return model_id
-
-
-def _unit16(n: np.ndarray) -> np.ndarray:
-    """A normalised depth view as uint16, value / 65535 (what encode_unit_depth stores)."""
-    return np.rint(n * 65535.0).astype(np.uint16)

@@ -82,11 +82,11 @@ def evaluate(dest: Path, results: list[Path], python: str, eval_dir: Path | None
     if bad or not errors:
         raise UsageError(f"--errors {','.join(errors)}: choose from {','.join(ERRORS)}")
     name = dest.name
-    for r in results:
-        if not Path(r).is_file():
+    for r in map(Path, results):
+        if not r.is_file():
             raise UsageError(f"{r}: no such results file")
-        if dataset_of(Path(r)) != name:
-            raise UsageError(f"{r}: it names dataset {dataset_of(Path(r))!r}; this export is "
+        if dataset_of(r) != name:
+            raise UsageError(f"{r}: it names dataset {dataset_of(r)!r}; this export is "
                              f"{name!r} (BOP's results files are METHOD_{name}-train[-pbr].csv)")
     tk = toolkit_of(python)
     eval_dir = Path(eval_dir or dest.parent / "bop_eval").resolve()

@@ -189,7 +189,16 @@ def decode_depth(data, scale_mm: float) -> np.ndarray:
 
 def encode_unit_depth(n: np.ndarray) -> bytes:
     """A normalised depth view in [0, 1] -> uint16 SGA1, unfiltered (value / 65535)."""
-    return encode_array(np.rint(n * 65535.0).astype(np.uint16), up=False)
+    return encode_array(_unit16(n), up=False)
+
+
+def png_unit_depth(n: np.ndarray) -> bytes:
+    """A normalised depth view in [0, 1] -> a 16-bit PNG, value / 65535 (output.images = png)."""
+    return encode_png(_unit16(n))
+
+
+def _unit16(n: np.ndarray) -> np.ndarray:
+    return np.rint(n * 65535.0).astype(np.uint16)
 
 
 def decode_raw(data) -> np.ndarray:

@@ -152,26 +152,25 @@ PNG_DEPTH_VIEWS = {"depth": "Image: PNG, 16-bit: normalised depth, value / 65535
 
 def frame_columns(images: str = "sga1") -> list[tuple[str, str, str]]:
     """The frames table's columns for `output.images` ("sga1" or "png")."""
-    if images == "sga1":
-        return FRAME_COLUMNS
-    return [(n, "image", PNG_FRAMES[n]) if n in PNG_FRAMES else (n, t, d)
-            for n, t, d in FRAME_COLUMNS]
+    return _as_images(FRAME_COLUMNS, PNG_FRAMES, images)
 
 
 def depth_view_columns(images: str = "sga1") -> list[tuple[str, str, str]]:
     """The depth views' columns for `output.images` ("sga1" or "png")."""
-    if images == "sga1":
-        return DEPTH_VIEW_COLUMNS
-    return [(n, "image", PNG_DEPTH_VIEWS[n]) if n in PNG_DEPTH_VIEWS else (n, t, d)
-            for n, t, d in DEPTH_VIEW_COLUMNS]
+    return _as_images(DEPTH_VIEW_COLUMNS, PNG_DEPTH_VIEWS, images)
 
 
 def crop_columns(images: str = "sga1") -> list[tuple[str, str, str]]:
     """The crop table's columns for `output.images` ("sga1" or "png")."""
+    return _as_images(CROP_COLUMNS, PNG_IMAGES, images)
+
+
+def _as_images(columns: list, png: dict[str, str], images: str) -> list[tuple[str, str, str]]:
+    """`columns` as written for `output.images`: under "png", those `png` names as Image
+    cells with its descriptions."""
     if images == "sga1":
-        return CROP_COLUMNS
-    return [(n, "image", PNG_IMAGES[n]) if n in PNG_IMAGES else (n, t, d)
-            for n, t, d in CROP_COLUMNS]
+        return columns
+    return [(n, "image", png[n]) if n in png else (n, t, d) for n, t, d in columns]
 
 
 def hf_features(columns: list[tuple[str, str, str]]) -> dict:
