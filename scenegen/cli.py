@@ -242,6 +242,14 @@ def _other_commands(sub, parents: dict) -> None:
     ev.add_argument("--workers", type=int, default=1, help="the toolkit's --num_workers")
     ev.add_argument("--renderer", default="vispy",
                     help="the toolkit's VSD renderer: vispy (default), cpp or python")
+    cv = _command(sub, "convert", "rewrite a built dataset's images (crops, frames, depth "
+                  "views) as PNG in the Hugging Face Image layout, or back to SGA1, without "
+                  "rendering: verified, atomic, resumable", _convert, "build", logp)
+    cv.add_argument("out", type=Path, help="a built dataset folder (every shard complete)")
+    cv.add_argument("--images", choices=["png", "sga1"], required=True,
+                    help="png: what `datasets` and any Parquet viewer show as images; sga1: "
+                         "the default, fastest to read")
+    _wait_flag(cv)
     q = _command(sub, "qa", "dataset QA report: OUT/qa/report.html and qa.json", _qa, "qa", logp)
     q.add_argument("out", type=Path, help="a dataset folder (scenegen build --out)")
     q.add_argument("--sample", type=int, default=300,
@@ -415,6 +423,25 @@ def _ingest(args) -> int:
         print(f"{len(res.rejected)} of {len(res.records)} files rejected (listed above)",
               file=sys.stderr)
     return EXIT_OK if res.ok and not res.rejected else EXIT_PARTIAL
+
+
+def _convert(args) -> int:
+    from .pipeline.convert import convert
+    from .pipeline.plan import read_plan
+
+    read_plan(args.out)  # a folder that is no planned build: one line, nothing created
+    check_writable(args.out, "convert rewrites the dataset in place: run it where it is writable")
+    rep = convert(args.out, args.images, progress=True, wait=args.wait)
+    if not rep.shards and not rep.views:
+        print(f"{args.out}: already output.images = {args.images} ({rep.shards_before} shards); "
+              f"nothing to do")
+        return EXIT_OK
+    ratio = f" ({rep.bytes_after / rep.bytes_before:.2f}x)" if rep.bytes_before else ""
+    print(f"{args.out}: output.images = {args.images}: {rep.shards} shards and {rep.views} depth "
+          f"views files converted ({rep.shards_before} already converted), "
+          f"{rep.bytes_before / 1e6:.1f} MB -> {rep.bytes_after / 1e6:.1f} MB{ratio}, "
+          f"{rep.seconds:.1f} s; every image read back equal")
+    return EXIT_OK
 
 
 def _qa(args) -> int:

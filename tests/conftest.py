@@ -121,3 +121,22 @@ def read_only(tmp_path):
     yield make
     for m in mounted:
         subprocess.run(["umount", str(m)], check=True)
+
+
+# a command paused at a named point (SCENEGEN_PAUSE_AT, scenegen/stopping.py), to stop it there
+def _paused(tmp_path, point: str, seconds: float = 60) -> dict:
+    flags = tmp_path / "flags"
+    flags.mkdir(exist_ok=True)
+    return {"SCENEGEN_PAUSE_AT": f"{point}={seconds}", "SCENEGEN_PAUSE_DIR": str(flags)}
+
+
+def _wait_for_pause(proc, tmp_path, point: str, limit: float = 120) -> None:
+    import time
+
+    t0 = time.perf_counter()
+    while not list((tmp_path / "flags").glob(f"{point}.{proc.pid}")):
+        if proc.poll() is not None:
+            pytest.fail(f"it ended before {point}: {proc.communicate()}")
+        if time.perf_counter() - t0 > limit:
+            pytest.fail(f"never reached {point}")
+        time.sleep(0.05)

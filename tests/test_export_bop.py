@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pytest
 import trimesh
+from conftest import _paused, _wait_for_pause
 from scipy.spatial import cKDTree
 
 from scenegen import catalog, cli, dataset
@@ -334,24 +335,6 @@ def _scenegen(*args, env=None, **kw):
     return subprocess.Popen([sys.executable, "-m", "scenegen", *map(str, args)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**__import__("os").environ, **(env or {})}, **kw)
-
-
-def _paused(tmp_path, point: str, seconds: float = 60) -> dict:
-    flags = tmp_path / "flags"
-    flags.mkdir(exist_ok=True)
-    return {"SCENEGEN_PAUSE_AT": f"{point}={seconds}", "SCENEGEN_PAUSE_DIR": str(flags)}
-
-
-def _wait_for_pause(proc, tmp_path, point: str, limit: float = 120) -> None:
-    import time
-
-    t0 = time.perf_counter()
-    while not list((tmp_path / "flags").glob(f"{point}.{proc.pid}")):
-        if proc.poll() is not None:
-            pytest.fail(f"it ended before {point}: {proc.communicate()}")
-        if time.perf_counter() - t0 > limit:
-            pytest.fail(f"never reached {point}")
-        time.sleep(0.05)
 
 
 def _files(dest: Path) -> dict[str, str]:

@@ -155,8 +155,14 @@ def views_key(rec, size: int, images: str = "sga1") -> str:
 
     from ..store.built_from import model_fingerprint
 
-    return (f"{model_fingerprint(dataclasses.asdict(rec))}/{rec.n_faces_render}/{int(size)}/"
-            f"{EPS}/{DISTANCE_FACTOR}/{VIEWS_VERSION}" + ("/png" if images == "png" else ""))
+    return rekeyed(f"{model_fingerprint(dataclasses.asdict(rec))}/{rec.n_faces_render}/"
+                   f"{int(size)}/{EPS}/{DISTANCE_FACTOR}/{VIEWS_VERSION}", images)
+
+
+def rekeyed(key: str, images: str) -> str:
+    """A views_key for the encoding `images`: PNG cells add "/png" (SGA1, the default, adds
+    nothing, so the default's keys are those written before output.images existed)."""
+    return key.removesuffix("/png") + ("/png" if images == "png" else "")
 
 
 def _current(path: Path, key: str, size: int) -> bool:
@@ -180,16 +186,13 @@ def _current(path: Path, key: str, size: int) -> bool:
 def write_model_views(job: tuple[str, str, str, int, str, str]) -> str:
     """One model's depth views file (a worker's job: OUT, model id, mesh path, size, key,
     image encoding)."""
-    import json
-
     import trimesh
 
     from ..store import images as codec
-    from ..store import parquet, paths, schema
+    from ..store import paths
 
     out, model_id, mesh_path, size, key = Path(job[0]), job[1], job[2], job[3], job[4]
     png = job[5] == "png"
-    columns = schema.depth_view_columns(job[5])
     mesh = trimesh.load(out / mesh_path, process=False)
     rows = []
     for n in views.SUPPORTED:
@@ -202,8 +205,19 @@ def write_model_views(job: tuple[str, str, str, int, str, str]) -> str:
                          "depth_max_m": float(dv["depth_max_m"][j]),
                          "distance_m": float(dv["distance_m"]),
                          "focal_px": float(dv["focal_px"])})
-    parquet.write(paths.depth_view_path(out, model_id), rows, schema=parquet.schema(columns),
-                  metadata={"views_key": key},
-                  other_metadata={"huggingface": json.dumps(schema.hf_features(columns))}
-                  if png else None)
+    write_views_file(paths.depth_view_path(out, model_id), rows, key, job[5])
     return model_id
+
+
+def write_views_file(path: Path, rows: list[dict], key: str, images: str) -> None:
+    """A model's depth views file as the catalog writes it (atomically): its columns under
+    output.images, its views_key in the footer, the `huggingface` features under png.
+    `scenegen convert` writes through this too."""
+    import json
+
+    from ..store import parquet, schema
+
+    columns = schema.depth_view_columns(images)
+    parquet.write(path, rows, schema=parquet.schema(columns), metadata={"views_key": key},
+                  other_metadata={"huggingface": json.dumps(schema.hf_features(columns))}
+                  if images == "png" else None)

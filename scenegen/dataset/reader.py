@@ -64,6 +64,9 @@ class Dataset:
         mismatch); without it, every page read is still checked against its own CRC, and
         each shard's whole file against its digest before its first row is served."""
         self.root = Path(root)
+        from ..store.complete import refuse_if_converting
+
+        refuse_if_converting(self.root, "reading")
         manifest = read_manifest(self.root)
         if manifest is None:
             raise FileNotFoundError(f"{self.root}: no manifest.json; is this a scenegen build "

@@ -173,6 +173,9 @@ def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "jpg",
     dataset, dest = Path(dataset), Path(dest)
     if rgb_format not in ("png", "jpg"):
         raise UsageError(f"--rgb {rgb_format}: png or jpg")
+    from ..store.complete import refuse_if_converting
+
+    refuse_if_converting(dataset, "export bop")
     man, shards, left_out = frame_shards(dataset, complete_only)
     identity = dataset_identity(dataset, man)
     with locks.hold(dest, "scenegen export bop", wait=wait):

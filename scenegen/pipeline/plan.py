@@ -114,7 +114,9 @@ def _make_plan(cfg: Config, out: Path, models_dir, labels_path, force: bool, pro
     import contextlib
 
     from ..store import locks
+    from ..store.complete import refuse_if_converting
 
+    refuse_if_converting(out, "planning")
     old = _previous_plan(out, cfg, force)
     same_data = old is not None and _makes_same_data(old, cfg)
     replace = old is not None and not same_data  # another config's plan, replaced (--force)

@@ -32,6 +32,7 @@ from ..store.complete import (  # noqa: F401
     Expected,
     Verdict,
     catalog_state,
+    converting_why,
     is_locked,
     judge,
     read_record,

@@ -102,6 +102,12 @@ def run_planned_shard(out: str | Path, index: int, run: RunOptions | None = None
 
 
 def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: str | None) -> dict:
+    from ..store.complete import converting_why
+
+    why = converting_why(out)
+    if why is not None:  # nothing recorded: the shard's record is the conversion's
+        return {"index": index, "status": "plan_changed",
+                "error": f"{out}: run-shard refused: {why}; nothing of shard {index} was built"}
     plan = read_plan(out)
     if expect_config is not None and plan["config_hash"] != expect_config:
         return {"index": index, "status": "plan_changed",

@@ -150,26 +150,41 @@ class _ShardWork:
 
     def write(self, index: int, scene_range: tuple[int, int], stamp: dict) -> dict:
         """The shard's files, each written atomically; returns their sizes and checksums."""
-        from ..store import parquet
-
         tw = time.perf_counter()
         meta = {"config_hash": self.cfg.hash(), "shard_index": index,
                 "scenes": list(scene_range), "config": self.cfg.to_dict(), "catalog": stamp}
-        tables = [(paths.CROPS, self.crop_rows, schema.crop_columns(self.cfg.output.images), 64),
-                  (paths.SCENES, self.scene_table, schema.SCENE_COLUMNS, None)]
+        tables = [(paths.CROPS, self.crop_rows), (paths.SCENES, self.scene_table)]
         if self.cfg.output.frames:
-            tables.append((paths.FRAMES, self.frame_rows,
-                           schema.frame_columns(self.cfg.output.images), 8))
-        files = {}
-        for kind, rows, columns, group in tables:
-            p = paths.shard_path(self.out, kind, index)
-            hf = ({"huggingface": json.dumps(schema.hf_features(columns))}
-                  if kind != paths.SCENES and self.cfg.output.images == "png" else None)
-            parquet.write(p, rows, schema=parquet.schema(columns), metadata=meta,
-                          row_group_size=group, other_metadata=hf)
-            files[kind] = {"bytes": p.stat().st_size, "sha256": sha256_file(p)}
+            tables.append((paths.FRAMES, self.frame_rows))
+        files = {kind: write_table(paths.shard_path(self.out, kind, index), kind, rows, meta,
+                                   self.cfg.output.images)
+                 for kind, rows in tables}
         self.stages["write"] = time.perf_counter() - tw
         return files
+
+
+ROW_GROUP_ROWS = {paths.CROPS: 64, paths.SCENES: None, paths.FRAMES: 8}
+
+
+def table_columns(kind: str, images: str) -> list[tuple[str, str, str]]:
+    """The columns of a shard file of `kind` written under `output.images`."""
+    return {paths.CROPS: schema.crop_columns, paths.FRAMES: schema.frame_columns,
+            paths.SCENES: lambda _: schema.SCENE_COLUMNS}[kind](images)
+
+
+def write_table(path: Path, kind: str, rows: list[dict], meta: dict, images: str) -> dict:
+    """One shard file of `kind` (crops, scenes, frames) as a build writes it: its columns
+    and row groups, the footer `meta`, and under output.images = png the `huggingface`
+    features; written atomically. Returns its {"bytes", "sha256"}. `scenegen convert`
+    writes through this too, so a converted file is the file a build would have written."""
+    from ..store import parquet
+
+    columns = table_columns(kind, images)
+    hf = ({"huggingface": json.dumps(schema.hf_features(columns))}
+          if kind != paths.SCENES and images == "png" else None)
+    parquet.write(path, rows, schema=parquet.schema(columns), metadata=meta,
+                  row_group_size=ROW_GROUP_ROWS[kind], other_metadata=hf)
+    return {"bytes": path.stat().st_size, "sha256": sha256_file(path)}
 
 
 def frame_row(spec: SceneSpec, frame, depth_scale_mm: float, images: str = "sga1") -> dict:

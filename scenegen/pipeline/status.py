@@ -54,7 +54,8 @@ def status(out: str | Path) -> dict:
         "mean_shard_seconds": round(mean, 1) if mean is not None else None,
         "eta_seconds": eta, "eta_assumes_parallel": parallel,
         "failed": failed, "running": busy,
-        "finished": not left,
+        "finished": not left and records.converting_why(out) is None,
+        "converting": records.converting_why(out),
     }
 
 
@@ -72,7 +73,9 @@ def format_status(st: dict) -> str:
         lines.append(f"  shard {f['index']} {f['state']}: {f['error']}  (log: {f['log']})")
     if len(st["failed"]) > 30:
         lines.append(f"  ... and {len(st['failed']) - 30} more (scenegen status --json)")
-    if st["finished"]:
+    if st.get("converting"):
+        lines.append(f"not servable: {st['converting']}")
+    elif st["finished"]:
         lines.append(f"all shards complete: next, scenegen finalize {st['out']}")
     elif c["failed"] or c["partial"] or c["missing"] or c["corrupt"] or c["stale"]:
         lines.append(f"to finish: re-run the same build command, or scenegen submit {st['out']} "

@@ -192,3 +192,43 @@ def read_plan(out: str | Path, required: bool = True) -> dict | None:
         raise DamagedFileError(f"{p}: the build plan is damaged (not a plan: config, "
                                f"config_hash, scenes_planned and shards 0..N-1); {fix}")
     return doc
+
+
+LAYOUTS = ("sga1", "png")  # output.images
+
+
+def journal_path(out: str | Path) -> Path:
+    """OUT/status/convert.json: there from a `scenegen convert`'s first write to its last."""
+    return Path(out) / paths.STATUS / paths.CONVERT_JOURNAL
+
+
+def converting(out: str | Path) -> dict | None:
+    """The journal of a conversion under way or stopped in OUT ({"images": the layout it
+    converts to, "since", "plan": the plan before it}), or None."""
+    try:
+        doc = json.loads(journal_path(out).read_text())
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) and doc.get("images") in LAYOUTS else None
+
+
+def converting_why(out: str | Path) -> str | None:
+    """One line saying a conversion of OUT is under way or stopped, and the command that
+    finishes it, or None: its shards are then half in one image layout, half in the other."""
+    doc = converting(out)
+    if doc is None:
+        return None
+    other = LAYOUTS[1 - LAYOUTS.index(doc["images"])]
+    return (f"a conversion to output.images = {doc['images']} began at {doc.get('since', '?')} "
+            f"and has not finished; `scenegen convert {out} --images {doc['images']}` finishes "
+            f"it (or --images {other} goes back)")
+
+
+def refuse_if_converting(out: str | Path, what: str) -> None:
+    """BuildError (exit 2) naming the command that finishes a conversion of OUT under way or
+    stopped (`converting_why`)."""
+    from ..errors import BuildError
+
+    why = converting_why(out)
+    if why is not None:
+        raise BuildError(f"{out}: {what} refused: {why}")

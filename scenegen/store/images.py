@@ -212,3 +212,23 @@ def decode_unit_depth(data) -> np.ndarray:
     """Schema 3 SGA1, or the 16-bit PNG of schemas 1 and 2 and of output.images = png."""
     raw = decode_raw(data)
     return raw.astype(np.float32) / 65535.0
+
+
+# scenegen convert: each image column's cell decoded to the array as stored, and encoded in
+# the other layout exactly as the writers encode it (so a converted file is a built one)
+_AS_STORED = {"rgb": decode_rgb, "mask_visib": decode_mask}  # the rest: decode_raw (uint16)
+
+
+def stored_array(name: str, data) -> np.ndarray:
+    """The array a cell of image column `name` holds (rgb: RGB; mask_visib: bool; depth,
+    instance and depth views: the stored uint16)."""
+    return _AS_STORED.get(name, decode_raw)(data)
+
+
+def encode_cell(name: str, a: np.ndarray, images: str):
+    """`stored_array`'s array as a cell of `images` ("sga1" or "png") layout."""
+    if name == "rgb":
+        return image_cell(png_rgb(a)) if images == "png" else encode_rgb(a)
+    if name == "mask_visib":
+        return image_cell(png_mask(a)) if images == "png" else encode_mask(a)
+    return image_cell(encode_png(a)) if images == "png" else encode_array(a, up=False)

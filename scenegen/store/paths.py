@@ -11,6 +11,7 @@
     OUT/plan.json                      the plan: config, hash, seed, shard -> scene range
     OUT/status/shard-NNNNN.json|.lock  per-shard status record and lock (pipeline.records)
     OUT/status/shard-NNNNN.hashed      when the shard's files were last hashed (manifest.py)
+    OUT/status/convert.json            while `scenegen convert` rewrites the images (convert.py)
     OUT/jobs/                          scheduler scripts and manifests written by `submit`
     OUT/retired/<kind>/                shard files, records and logs a re-plan with fewer
                                        scenes no longer has (out of the way of plain tools)
@@ -34,6 +35,7 @@ PLAN = "plan.json"
 STATUS = "status"
 JOBS = "jobs"
 RETIRED = "retired"
+CONVERT_JOURNAL = "convert.json"  # in STATUS: a conversion under way (pipeline/convert.py)
 SHARD_KINDS = (CROPS, SCENES)  # every shard writes these
 OPTIONAL_KINDS = (FRAMES,)  # and these when the config asks; its record lists what it wrote
 
