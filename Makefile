@@ -22,7 +22,7 @@ READER_VENV := .venv-reader
 OLDEST_VENV := .venv-reader-oldest
 OLDEST_PINS := "numpy==1.26.*" "pyarrow==15.*" "scipy==1.11.*" "tqdm==4.60.*"
 
-.PHONY: demo test test-fast lint install install-test install-readers install-slurm install-bop-toolkit clean
+.PHONY: demo test test-fast lint install install-test install-readers install-slurm install-bop-toolkit install-hf clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -76,6 +76,18 @@ install-bop-toolkit:
 	  $(BOP_VENV)/bin/python -m pip install --quiet -e $(BOP_VENV)/src/bop_toolkit pycocotools && \
 	  touch $(BOP_VENV)/.installed; fi
 
+# Hugging Face `datasets` (and Pillow, its Image decoder) in a venv of its own, without
+# scenegen: tests/test_export_hf.py loads an `export hf` folder with it as a user would.
+# `datasets` needs numpy 2, which bpy refuses, so it cannot live in .venv
+HF_VENV := .venv-hf
+$(HF_VENV)/.installed:
+	$(call need_python,$(READER_PYTHON),3.13,READER_PYTHON)
+	rm -rf $(HF_VENV)
+	$(READER_PYTHON) -m venv $(HF_VENV)
+	$(HF_VENV)/bin/python -m pip install --quiet "datasets>=4" pillow
+	touch $@
+install-hf: $(HF_VENV)/.installed
+
 demo: $(VENV)/.installed
 	$(VENV)/bin/scenegen build --scenes $(SCENES) --preset preview --shard-size 2 --out $(DEMO_OUT) --force
 	$(VENV)/bin/scenegen qa $(DEMO_OUT)
@@ -83,7 +95,7 @@ demo: $(VENV)/.installed
 # two test processes (pytest-xdist), each test file in one of them (its module fixtures built
 # once): on a 2-core machine the suite takes about 22 min against 29 in one process
 TEST_WORKERS ?= 2
-test: $(VENV)/.installed-test install-readers install-slurm install-bop-toolkit
+test: $(VENV)/.installed-test install-readers install-slurm install-bop-toolkit install-hf
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # pure-Python tests only (no Blender renders, no long runs)
@@ -94,4 +106,4 @@ lint: $(VENV)/.installed-test
 	$(VENV)/bin/ruff check scenegen tests benchmarks materials manifests examples
 
 clean:
-	rm -rf $(VENV) $(READER_VENV) $(OLDEST_VENV) $(DEMO_OUT)
+	rm -rf $(VENV) $(READER_VENV) $(OLDEST_VENV) $(HF_VENV) $(BOP_VENV) $(DEMO_OUT)

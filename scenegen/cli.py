@@ -225,6 +225,20 @@ def _other_commands(sub, parents: dict) -> None:
                     help="export the shards that are complete and leave out the stale, "
                          "corrupt and unfinished ones (the export record lists them)")
     _wait_flag(eb)
+    eh = _command(exsub, "hf", "write a Hugging Face dataset folder: the crops by split "
+                  "(by model), PNG images, a dataset card (README.md) that load_dataset reads",
+                  _export_hf, "build", logp)
+    eh.add_argument("dataset", type=Path, help="a built dataset folder (every shard complete)")
+    eh.add_argument("dest", type=Path, help="the folder to write (whole or absent)")
+    eh.add_argument("--split-file", type=Path,
+                    help='JSON {"train": [...], "val": [...], "test": [...]} of model ids or '
+                         "source paths (default: seeded by model id, 80 / 10 / 10 %%)")
+    eh.add_argument("--split-seed", type=int, default=0, help="the seeded split's seed (default 0)")
+    eh.add_argument("--license", default="other",
+                    help="the card's licence id, e.g. cc-by-4.0 (the CAD models' licences decide "
+                         "it; default other)")
+    eh.add_argument("--citation", type=Path, help="a BibTeX file for the card's citation")
+    eh.add_argument("--force", action="store_true", help="replace an existing DEST")
     ev = _command(exsub, "bop-eval", "score BOP results files against a BOP export with the "
                   "BOP toolkit's own scripts (VSD, MSSD, MSPD: eval_bop19_pose.py's scores)",
                   _export_bop_eval, "build", logp)
@@ -423,6 +437,20 @@ def _ingest(args) -> int:
         print(f"{len(res.rejected)} of {len(res.records)} files rejected (listed above)",
               file=sys.stderr)
     return EXIT_OK if res.ok and not res.rejected else EXIT_PARTIAL
+
+
+def _export_hf(args) -> int:
+    from .export.hf import export_hf
+
+    citation = args.citation.read_text() if args.citation else None
+    rep = export_hf(args.dataset, args.dest, split_file=args.split_file,
+                    split_seed=args.split_seed, license=args.license, citation=citation,
+                    force=args.force)
+    counts = ", ".join(f"{s} {n} crops of {rep.models[s]} models" for s, n in rep.rows.items())
+    print(f"Hugging Face dataset: {args.dest} ({counts}; {rep.files} files, "
+          f"{rep.bytes / 1e6:.1f} MB); load it with datasets.load_dataset({str(args.dest)!r}), "
+          f"or upload it: huggingface-cli upload NAME {args.dest} --repo-type dataset")
+    return EXIT_OK
 
 
 def _convert(args) -> int:

@@ -219,6 +219,7 @@ def _convert_shard(out: Path, index: int, rec: dict, cfg, rep: ConvertReport) ->
 def _convert_file(path: Path, kind: str, cfg) -> dict:
     """PATH's rows and footer in cfg's layout, written to its pending name and verified
     against PATH; returns the new file's {"bytes", "sha256"}."""
+    from ..store import images as codec
     from ..store import parquet, paths
     from .shard import write_table
 
@@ -227,7 +228,7 @@ def _convert_file(path: Path, kind: str, cfg) -> dict:
             if k != "schema_version"}  # (parquet.write writes it)
     meta.update(config_hash=cfg.hash(), config=cfg.to_dict())
     images = cfg.output.images
-    new_rows = [_recoded(r, images) for r in rows]
+    new_rows = [codec.recode_row(r, images) for r in rows]
     if kind == paths.SCENES:  # each scene's spec names the config it was made with
         for r in new_rows:
             r["spec"] = json.dumps({**json.loads(r["spec"]), "config_hash": cfg.hash()},
@@ -236,16 +237,6 @@ def _convert_file(path: Path, kind: str, cfg) -> dict:
     digest = write_table(pending, kind, new_rows, meta, images)
     _verify(pending, new_rows if kind == paths.SCENES else rows)
     return digest
-
-
-_IMAGE_NAMES = ("rgb", "mask_visib", "depth", "instance")
-
-
-def _recoded(row: dict, images: str) -> dict:
-    from ..store import images as codec
-
-    return {k: (codec.encode_cell(k, codec.stored_array(k, v), images)
-                if k in _IMAGE_NAMES else v) for k, v in row.items()}
 
 
 def _verify(path: Path, rows: list[dict]) -> None:
@@ -259,7 +250,7 @@ def _verify(path: Path, rows: list[dict]) -> None:
     got = parquet.read(path)
     for i, (a, b) in enumerate(zip(rows, got, strict=True)):
         for k, v in a.items():
-            if k in _IMAGE_NAMES:
+            if k in codec.IMAGE_CELLS:
                 x, y = codec.stored_array(k, v), codec.stored_array(k, b[k])
                 same = x.dtype == y.dtype and np.array_equal(x, y)
             else:
@@ -278,6 +269,7 @@ def _convert_views(out: Path, images: str, rep: ConvertReport) -> None:
     """Every model's depth views file in the `images` layout (each replaced atomically once
     verified; a file already in it, by its footer's views_key, is left)."""
     from ..crops.depth_views import rekeyed, write_views_file
+    from ..store import images as codec
     from ..store import parquet, paths
 
     for path in sorted((out / paths.DEPTH_VIEWS).glob("*.parquet")):
@@ -291,7 +283,7 @@ def _convert_views(out: Path, images: str, rep: ConvertReport) -> None:
             continue
         rows = parquet.read(path)
         pending = _pending(path)
-        write_views_file(pending, [_recoded(r, images) for r in rows], rekeyed(key, images),
+        write_views_file(pending, [codec.recode_row(r, images) for r in rows], rekeyed(key, images),
                          images)
         _verify(pending, rows)
         rep.bytes_before += path.stat().st_size

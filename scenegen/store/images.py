@@ -225,6 +225,16 @@ def stored_array(name: str, data) -> np.ndarray:
     return _AS_STORED.get(name, decode_raw)(data)
 
 
+IMAGE_CELLS = ("rgb", "mask_visib", "depth", "instance")  # of crops, frames, depth views
+
+
+def recode_row(row: dict, images: str) -> dict:
+    """A row of a crops, frames or depth views table with its image cells in the `images`
+    layout (the other cells as they are)."""
+    return {k: (encode_cell(k, stored_array(k, v), images) if k in IMAGE_CELLS else v)
+            for k, v in row.items()}
+
+
 def encode_cell(name: str, a: np.ndarray, images: str):
     """`stored_array`'s array as a cell of `images` ("sga1" or "png") layout."""
     if name == "rgb":
