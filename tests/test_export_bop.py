@@ -425,3 +425,23 @@ def test_export_complete_only_leaves_out_what_is_not_complete_and_records_it(exp
     assert "left out (--complete-only): shard 1" in capsys.readouterr().err
     rec = json.loads((tmp_path / "bop" / "scenegen_export.json").read_text())
     assert [s[:8] for s in rec["left_out"]] == ["shard 1 "] and list(rec["scenes"]) == ["000000"]
+
+
+def test_models_eval_comes_from_the_user_cache_equal_to_a_fresh_remesh(tmp_path, monkeypatch):
+    """The remesh is a function of the models/ file and the diameter: kept once in
+    SCENEGEN_CACHE, copied by a later export, and the copy is the fresh remesh's bytes."""
+    from scenegen.export import bop_models
+
+    monkeypatch.setenv("SCENEGEN_CACHE", str(tmp_path / "cache"))
+    model = tmp_path / "obj_000001.ply"
+    model.write_bytes((catalog.DEMO_DIR / "hex_nut.ply").read_bytes())  # in mm, 16 mm across
+    first, second = tmp_path / "a.ply", tmp_path / "b.ply"
+    bop_models._write_eval_model(model, first, 20.0)
+    (cached,) = (tmp_path / "cache" / "models_eval").glob("*.ply")
+    assert cached.read_bytes() == first.read_bytes()
+    assert first.read_bytes() == bop_models._eval_ply(model, 20.0)
+    cached.write_bytes(b"marker")  # a hit is a copy of the cache file
+    bop_models._write_eval_model(model, second, 20.0)
+    assert second.read_bytes() == b"marker"
+    bop_models._write_eval_model(model, second, 21.0)  # another diameter: another entry
+    assert len(list((tmp_path / "cache" / "models_eval").glob("*.ply"))) == 2

@@ -62,7 +62,41 @@ def _write_eval_model(model: Path, target: Path, diameter_mm: float) -> None:
     """models_eval/: the model remeshed with vertices evenly spaced at `diameter /
     EVAL_EDGES` (the errors MSSD, MSPD and ADD take their maxima and means over the
     vertices; a CAD mesh has them only at its corners and along its slivers), by
-    `even_remesh`; a mesh that is not closed has its triangles split instead."""
+    `even_remesh`; a mesh that is not closed has its triangles split instead.
+
+    The remesh (seconds a model) is a function of the models/ file's bytes and the
+    diameter alone, so it is kept in the user's cache (`cache_dir()`/models_eval/, one PLY
+    a model) and a later export of the same model copies it."""
+    import hashlib
+
+    data = model.read_bytes()
+    key = hashlib.sha256(data + f"|{diameter_mm!r}|{EVAL_EDGES}|{EVAL_VERSION}".encode())
+    cached = cache_dir() / "models_eval" / f"{key.hexdigest()[:32]}.ply"
+    try:
+        atomic_write_bytes(target, cached.read_bytes())
+        return
+    except OSError:
+        pass
+    ply = _eval_ply(model, diameter_mm)
+    atomic_write_bytes(target, ply)
+    try:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(cached, ply)
+    except OSError:  # a read-only or full home: computed again next time
+        pass
+
+
+def cache_dir() -> Path:
+    """Where results that depend on input bytes alone are kept between runs:
+    $SCENEGEN_CACHE, else $XDG_CACHE_HOME/scenegen, else ~/.cache/scenegen."""
+    import os
+
+    if os.environ.get("SCENEGEN_CACHE"):
+        return Path(os.environ["SCENEGEN_CACHE"])
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "scenegen"
+
+
+def _eval_ply(model: Path, diameter_mm: float) -> bytes:
     import trimesh
 
     mesh = trimesh.load(model, process=False)
@@ -73,7 +107,7 @@ def _write_eval_model(model: Path, target: Path, diameter_mm: float) -> None:
         v, f = trimesh.remesh.subdivide_to_size(np.asarray(mesh.vertices),
                                                 np.asarray(mesh.faces), max_edge=spacing,
                                                 max_iter=12)
-    atomic_write_bytes(target, trimesh.Trimesh(v, f, process=False).export(file_type="ply"))
+    return trimesh.Trimesh(v, f, process=False).export(file_type="ply")
 
 
 def even_remesh(mesh, spacing: float) -> tuple[np.ndarray, np.ndarray]:
