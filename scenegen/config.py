@@ -450,6 +450,9 @@ class OutputConfig:
     # how crop images are stored: "sga1" (raw arrays, fastest to read; store/images.py) or
     # "png" (PNG in the Hugging Face `datasets` Image layout: any Parquet tool shows them)
     images: str = rule("sga1", choices=("sga1", "png"), added=True)
+    # per-crop maps of the model-frame XYZ and normal of every visible pixel (the xyz and
+    # normals columns, ray cast on the mesh: crops/coords.py), what GDR-Net and ZebraPose train on
+    object_coords: bool = rule(False, choices=(True, False), added=True)
 
     RELATIONS: ClassVar = []
 

@@ -45,10 +45,14 @@ class Caster:
         TriangleMesh(self.scene, tris)
 
     def distances(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+        return self.hits(origins, dirs)[0]
+
+    def hits(self, origins: np.ndarray, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(distance along each ray, inf where none; the triangle hit, -1 where none)."""
         res = self.scene.run(origins.astype(np.float32), dirs.astype(np.float32), output=1)
         t = np.asarray(res["tfar"], dtype=np.float64)
         hit = np.asarray(res["geomID"]) >= 0
-        return np.where(hit, t, np.inf)
+        return np.where(hit, t, np.inf), np.where(hit, np.asarray(res["primID"]), -1)
 
 
 def render_direction(caster: Caster, direction: np.ndarray, D: float, f: float, size: int

@@ -27,6 +27,11 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
     images = _image_cells(cfg)
     pending: list[tuple[dict, np.ndarray, str]] = []
     skipped = 0
+    coord_maps = None
+    if cfg.output.object_coords:
+        from .coords import CoordMaps
+
+        coord_maps = CoordMaps(meshes)
     cams = {c["index"]: c for c in spec["cameras"]}
     for fr in frames:
         cam = cams[fr.camera_index]
@@ -73,6 +78,8 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 "material_id": obj["material_id"],
                 "table_material_id": spec["table_material_id"],
             }
+            if coord_maps is not None:
+                row.update(coord_maps.cells(obj["model_id"], R, t, c.crop_K, c.mask))
             pending.append((row, q_allo, obj["model_id"]))
     _add_view_labels(pending, models, cfg.labels.equal_tolerance_deg)
     return [p[0] for p in pending], skipped

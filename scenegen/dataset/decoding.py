@@ -6,7 +6,14 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from ..store.images import decode_arrays, decode_depth, decode_mask, decode_rgb
+from ..store.images import (
+    decode_arrays,
+    decode_depth,
+    decode_mask,
+    decode_normals,
+    decode_rgb,
+    decode_xyz,
+)
 from ..store.schema import IMAGE_COLUMNS, LABEL_FIELDS
 
 ARRAYS = {"cam_K": (3, 3), "crop_K": (3, 3), "cam_R_m2c": (3, 3), "cam_R_w2c": (3, 3)}
@@ -20,7 +27,14 @@ def decode(row: dict) -> dict:
     out["depth"] = decode_depth(row["depth"], row["depth_scale_mm"])
     for k, shape in ARRAYS.items():
         out[k] = np.asarray(row[k], dtype=np.float64).reshape(shape)
+    if "xyz" in row:  # output.object_coords
+        out["xyz"] = decode_xyz(_bytes(row["xyz"]), row["xyz_lo_m"], float(row["xyz_step_m"]))
+        out["normals"] = decode_normals(_bytes(row["normals"]))
     return out
+
+
+def _bytes(cell):
+    return cell.tobytes() if isinstance(cell, np.ndarray) else cell
 
 
 def decode_columns(cols: dict, rows: np.ndarray, threads: int = 0, raw_depth: bool = False
@@ -55,6 +69,12 @@ def decode_columns(cols: dict, rows: np.ndarray, threads: int = 0, raw_depth: bo
     for key in LABEL_FIELDS:
         col = cols[key]
         out[key] = col[rows] if isinstance(col, np.ndarray) else [col[r] for r in rows]
+    if "xyz" in cols:  # output.object_coords: (B, S, S, 3) each
+        lo = np.asarray(cols["xyz_lo_m"])[rows]
+        step = np.asarray(cols["xyz_step_m"])[rows]
+        out["xyz"] = np.stack([decode_xyz(_bytes(cols["xyz"][r]), lo[j], float(step[j]))
+                               for j, r in enumerate(rows)])
+        out["normals"] = np.stack([decode_normals(_bytes(cols["normals"][r])) for r in rows])
     for key, shape in ARRAYS.items():
         out[key] = np.asarray(out[key], dtype=np.float64).reshape((-1,) + shape)
     return out

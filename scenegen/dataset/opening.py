@@ -14,7 +14,7 @@ from ..store import parquet, paths
 from ..store.built_from import CatalogState, stale_why
 from ..store.images import is_array
 from ..store.manifest import file_problem
-from ..store.schema import ABSENT, CROP_COLUMNS, IMAGE_COLUMNS, SCHEMA_VERSION
+from ..store.schema import ABSENT, COORD_NAMES, CROP_COLUMNS, IMAGE_COLUMNS, SCHEMA_VERSION
 
 
 @dataclass
@@ -80,7 +80,7 @@ def _open_shard(path: Path, entry: dict, manifest: dict, catalog: CatalogState,
     info = parquet.file_info(path)
     meta = info["metadata"]
     version = str(meta.get("schema_version", SCHEMA_VERSION))
-    if version == SCHEMA_VERSION and info["columns"] != _NAMES:
+    if version == SCHEMA_VERSION and info["columns"] not in (_NAMES, _NAMES + list(COORD_NAMES)):
         raise DamagedFileError(f"{path}: its columns are not schema {SCHEMA_VERSION}'s (a "
                                f"damaged footer?); re-running the build rebuilds it")
     why = stale_why(meta, manifest.get("config_hash"), catalog,

@@ -46,6 +46,7 @@ class HfExport:
     split_bytes: dict[str, int] = field(default_factory=dict)  # HF split -> file bytes
     files: int = 0
     bytes: int = 0
+    coords: bool = False  # the dataset's output.object_coords: the crops carry their maps
 
 
 def export_hf(dataset: str | Path, dest: str | Path, split_file: str | Path | None = None,
@@ -81,10 +82,10 @@ def class_names(ds) -> list[str]:
     return [m for m, _ in sorted(ds.models.items(), key=lambda kv: (kv[1]["obj_id"], kv[0]))]
 
 
-def crop_columns() -> list[tuple[str, str, str]]:
+def crop_columns(coords: bool = False) -> list[tuple[str, str, str]]:
     from ..store import schema
 
-    return [*schema.crop_columns("png"),
+    return [*schema.crop_columns("png", coords),
             ("label", "int64", "ClassLabel: the model, by position in obj_id order (its names "
                                "are the model ids)")]
 
@@ -95,7 +96,8 @@ def _write(ds, dataset: Path, tmp: Path, progress: bool) -> HfExport:
 
     from ..store import paths
 
-    rep = HfExport(tmp)
+    rep = HfExport(tmp, coords=bool(ds.manifest.get("config", {}).get("output", {})
+                                    .get("object_coords", False)))
     names = class_names(ds)
     labels = {m: i for i, m in enumerate(names)}
     split_of = {m: SPLITS[s] for m, s in ds.split_of.items() if s in SPLITS}
@@ -132,7 +134,7 @@ def _flush(tmp: Path, split: str, pending: dict, written: dict, rep: HfExport,
            names: list[str]) -> None:
     from ..store import parquet, schema
 
-    columns = crop_columns()
+    columns = crop_columns(rep.coords)
     feats = schema.hf_features(columns)
     feats["info"]["features"]["label"] = {"_type": "ClassLabel", "names": names}
     p = tmp / "data" / f"{split}-{written[split] // ROWS_PER_FILE:05d}.parquet"
@@ -218,7 +220,7 @@ def _write_card(ds, dataset: Path, tmp: Path, rep: HfExport, license: str,
           "  - config_name: views", "    data_files: catalog/views.parquet",
           "  - config_name: depth_views", "    data_files: depth_views/*.parquet",
           "dataset_info:", "  config_name: default", "  features:"]
-    y += ["  " + ln for ln in yaml_features(crop_columns(), names)]
+    y += ["  " + ln for ln in yaml_features(crop_columns(rep.coords), names)]
     y += ["  splits:"] + [ln for s in splits
                           for ln in (f"    - name: {s}", f"      num_bytes: {rep.split_bytes[s]}",
                                      f"      num_examples: {rep.rows[s]}")]
@@ -259,7 +261,7 @@ def _write_card(ds, dataset: Path, tmp: Path, rep: HfExport, license: str,
         "",
         "| column | type | meaning |",
         "|---|---|---|",
-        *[f"| `{n}` | {t} | {_cell(d)} |" for n, t, d in crop_columns()],
+        *[f"| `{n}` | {t} | {_cell(d)} |" for n, t, d in crop_columns(rep.coords)],
         "",
         "The `models` config is the catalog (one row per model: its mesh, scale, symmetry "
         "and BOP obj_id); `depth_views` holds each model's normalised depth views (80 and "

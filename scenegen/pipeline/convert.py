@@ -234,7 +234,7 @@ def _convert_file(path: Path, kind: str, cfg) -> dict:
             r["spec"] = json.dumps({**json.loads(r["spec"]), "config_hash": cfg.hash()},
                                    sort_keys=True)
     pending = _pending(path)
-    digest = write_table(pending, kind, new_rows, meta, images)
+    digest = write_table(pending, kind, new_rows, meta, images, cfg.output.object_coords)
     _verify(pending, new_rows if kind == paths.SCENES else rows)
     return digest
 

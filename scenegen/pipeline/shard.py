@@ -157,7 +157,7 @@ class _ShardWork:
         if self.cfg.output.frames:
             tables.append((paths.FRAMES, self.frame_rows))
         files = {kind: write_table(paths.shard_path(self.out, kind, index), kind, rows, meta,
-                                   self.cfg.output.images)
+                                   self.cfg.output.images, self.cfg.output.object_coords)
                  for kind, rows in tables}
         self.stages["write"] = time.perf_counter() - tw
         return files
@@ -166,20 +166,23 @@ class _ShardWork:
 ROW_GROUP_ROWS = {paths.CROPS: 64, paths.SCENES: None, paths.FRAMES: 8}
 
 
-def table_columns(kind: str, images: str) -> list[tuple[str, str, str]]:
-    """The columns of a shard file of `kind` written under `output.images`."""
-    return {paths.CROPS: schema.crop_columns, paths.FRAMES: schema.frame_columns,
-            paths.SCENES: lambda _: schema.SCENE_COLUMNS}[kind](images)
+def table_columns(kind: str, images: str, coords: bool = False) -> list[tuple[str, str, str]]:
+    """The columns of a shard file of `kind` written under `output.images` (and
+    `output.object_coords`, the crops' coordinate maps)."""
+    if kind == paths.CROPS:
+        return schema.crop_columns(images, coords)
+    return schema.frame_columns(images) if kind == paths.FRAMES else schema.SCENE_COLUMNS
 
 
-def write_table(path: Path, kind: str, rows: list[dict], meta: dict, images: str) -> dict:
+def write_table(path: Path, kind: str, rows: list[dict], meta: dict, images: str,
+                coords: bool = False) -> dict:
     """One shard file of `kind` (crops, scenes, frames) as a build writes it: its columns
     and row groups, the footer `meta`, and under output.images = png the `huggingface`
     features; written atomically. Returns its {"bytes", "sha256"}. `scenegen convert`
     writes through this too, so a converted file is the file a build would have written."""
     from ..store import parquet
 
-    columns = table_columns(kind, images)
+    columns = table_columns(kind, images, coords)
     hf = ({"huggingface": json.dumps(schema.hf_features(columns))}
           if kind != paths.SCENES and images == "png" else None)
     parquet.write(path, rows, schema=parquet.schema(columns), metadata=meta,

@@ -242,3 +242,20 @@ def encode_cell(name: str, a: np.ndarray, images: str):
     if name == "mask_visib":
         return image_cell(png_mask(a)) if images == "png" else encode_mask(a)
     return image_cell(encode_png(a)) if images == "png" else encode_array(a, up=False)
+
+
+# output.object_coords (crops/coords.py writes them)
+def decode_xyz(data, lo, step: float) -> np.ndarray:
+    """A row's xyz cell -> (S, S, 3) float32 model-frame metres, NaN where no hit."""
+    q = decode_array(data)
+    out = (np.asarray(lo, np.float64) + (q.astype(np.float64) - 1.0) * step).astype(np.float32)
+    out[q[..., 0] == 0] = np.nan
+    return out
+
+
+def decode_normals(data) -> np.ndarray:
+    """A row's normals cell -> (S, S, 3) float32 unit normals, 0 where no hit."""
+    q = decode_array(data)
+    out = ((q.astype(np.float64) - 1.0) / 32767.0 - 1.0).astype(np.float32)
+    out[q[..., 0] == 0] = 0.0
+    return out

@@ -129,6 +129,21 @@ ABSENT: dict[str, tuple[str, object]] = {  # column -> (the schema that added it
     "px_count_all": ("3", -1),
 }
 
+# output.object_coords = true: per-crop object-coordinate and normal maps (what GDR-Net and
+# ZebraPose train on), after every other column; SGA1 in both image layouts (16-bit, three
+# channels: no PNG viewer shows them as pictures anyway). The reader decodes them to
+# `xyz` (metres, NaN where no hit) and `normals` (unit, 0 where no hit).
+COORD_COLUMNS: list[tuple[str, str, str]] = [
+    ("xyz", "binary", "SGA1 uint16 (S, S, 3): the model-frame point of the visible surface "
+                      "at each crop pixel centre, metres = xyz_lo_m + (value - 1) * "
+                      "xyz_step_m; 0 = no hit (output.object_coords)"),
+    ("xyz_lo_m", "list<float64>[3]", "the model's bounding box minimum, model frame (xyz)"),
+    ("xyz_step_m", "float64", "metres per xyz step: the box's longest side / 65534"),
+    ("normals", "binary", "SGA1 uint16 (S, S, 3): the model-frame outward unit normal of the "
+                          "triangle hit there, n = (value - 1) / 32767 - 1; 0 = no hit"),
+]
+COORD_NAMES = tuple(n for n, _, _ in COORD_COLUMNS)
+
 # Columns that hold encoded images; every other crop column is a label the reader passes on.
 IMAGE_COLUMNS = ("rgb", "mask_visib", "depth")
 LABEL_FIELDS = tuple(n for n, _, _ in CROP_COLUMNS if n not in IMAGE_COLUMNS)
@@ -160,9 +175,10 @@ def depth_view_columns(images: str = "sga1") -> list[tuple[str, str, str]]:
     return _as_images(DEPTH_VIEW_COLUMNS, PNG_DEPTH_VIEWS, images)
 
 
-def crop_columns(images: str = "sga1") -> list[tuple[str, str, str]]:
-    """The crop table's columns for `output.images` ("sga1" or "png")."""
-    return _as_images(CROP_COLUMNS, PNG_IMAGES, images)
+def crop_columns(images: str = "sga1", coords: bool = False) -> list[tuple[str, str, str]]:
+    """The crop table's columns for `output.images` ("sga1" or "png"), with
+    `output.object_coords`'s maps at the end where `coords`."""
+    return _as_images(CROP_COLUMNS, PNG_IMAGES, images) + (COORD_COLUMNS if coords else [])
 
 
 def _as_images(columns: list, png: dict[str, str], images: str) -> list[tuple[str, str, str]]:
@@ -206,6 +222,11 @@ def schema_markdown() -> str:
         out += [f"### `{title}`", "", "| column | type | meaning |", "|---|---|---|"]
         out += [f"| `{n}` | `{t}` | {_cell(d)} |" for n, t, d in cols]
         out.append("")
+    out += ["### `crops/shard-NNNNN.parquet` with output.object_coords = true", "",
+            "These columns after every other (in either image layout):", "",
+            "| column | type | meaning |", "|---|---|---|"]
+    out += [f"| `{n}` | `{t}` | {_cell(d)} |" for n, t, d in COORD_COLUMNS]
+    out.append("")
     out += ["### `crops/shard-NNNNN.parquet` with output.images = png", "",
             "The image columns as the Hugging Face `datasets` Image feature stores them, "
             "`struct<bytes: binary, path: string>` (`path` null), and the file's "
