@@ -112,6 +112,27 @@ def test_depth_views_are_readable(built):
         assert dv.max() <= 1.0 and (dv > 0).any()
 
 
+def test_depth_views_are_stored_once_per_direction_and_read_as_every_view(built):
+    """A model's views are the 4 rolls of each direction's image (crops/depth_views.py): its
+    file holds roll 0 of each direction, and the reader gives every view exactly as a file
+    of every view (views_key v1) held it."""
+    from scenegen.crops import depth_views
+    from scenegen.store import images
+
+    cfg, out, *_ = built
+    ds = dataset.open(out)
+    mid, rec = next(iter(ds.models.items()))
+    mesh = trimesh.load(out / rec["mesh_path"], process=False)
+    rows = pq.read_table(paths.depth_view_path(out, mid)).to_pylist()
+    for n in (80, 168):
+        assert sorted(r["view_index"] for r in rows if r["n_views"] == n) == list(range(0, n, 4))
+        dv = depth_views.depth_views(mesh.vertices, mesh.faces, n, cfg.labels.depth_view_size)
+        want = np.stack([images.decode_unit_depth(images.encode_unit_depth(v))
+                         for v in dv["depth"]])
+        assert np.array_equal(ds.depth_views(mid, n), want)
+        assert np.array_equal(ds.depth_view_table(mid, n)["depth_min_m"], dv["depth_min_m"])
+
+
 def test_reader_iterates_shuffled_and_filters_by_split(built):
     _, out, *_ = built
     ds = dataset.open(out)

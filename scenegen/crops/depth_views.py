@@ -148,7 +148,18 @@ def write_depth_views(out: Path, records: list, size: int, progress: bool = True
     return failed
 
 
-VIEWS_VERSION = "v1"  # raise it when depth_views() makes other values from the same mesh
+# v2: roll 0 of each direction only, "Up"-filtered (0.09 MB a model against 0.41: the
+# reader rotates it into the other rolls, exactly the arrays v1 stored); v1: every view
+VIEWS_VERSION = "v2"  # raise it when the files hold other values from the same mesh
+
+
+def expand_rolls(rows: list[dict], n_views: int) -> list[tuple[int, dict, int]]:
+    """[(view_index, row, roll k)] of every view of a sphere: a file of every view gives each
+    row as it is (k 0); a file of roll-0 rows (views_key version v2 on) gives each row N_ROLLS
+    times, view i * N_ROLLS + k being its image rotated by `roll_image(., k)`."""
+    if len(rows) == n_views:
+        return [(r["view_index"], r, 0) for r in rows]
+    return [(r["view_index"] + k, r, k) for r in rows for k in range(views.N_ROLLS)]
 
 
 def views_key(rec, size: int, images: str = "sga1") -> str:
@@ -201,10 +212,10 @@ def write_model_views(job: tuple[str, str, str, int, str, str]) -> str:
     rows = []
     for n in views.SUPPORTED:
         dv = depth_views(mesh.vertices, mesh.faces, n, size)
-        for j in range(n):
+        for j in range(0, n, views.N_ROLLS):  # roll 0 of each direction (expand_rolls)
             rows.append({"model_id": model_id, "n_views": n, "view_index": j,
                          "depth": (codec.image_cell(codec.png_unit_depth(dv["depth"][j]))
-                                   if png else codec.encode_unit_depth(dv["depth"][j])),
+                                   if png else codec.encode_unit_depth(dv["depth"][j], up=True)),
                          "depth_min_m": float(dv["depth_min_m"][j]),
                          "depth_max_m": float(dv["depth_max_m"][j]),
                          "distance_m": float(dv["distance_m"]),

@@ -281,12 +281,16 @@ class Dataset:
         if not path.exists():
             raise KeyError(f"{model_id}: no depth views in {path.parent}")
         rel = f"{paths.DEPTH_VIEWS}/{path.name}"
+        from ..crops.depth_views import expand_rolls, roll_image
+
         rows = [r for r in read_checked(self.root, rel, self.manifest, DEPTH_VIEW_NEEDS)
                 if r["n_views"] == n_views]
-        rows.sort(key=lambda r: r["view_index"])
-        depth = np.stack([decode_unit_depth(r["depth"]) for r in rows])
-        return {"depth": depth, "depth_min_m": np.array([r["depth_min_m"] for r in rows]),
-                "depth_max_m": np.array([r["depth_max_m"] for r in rows])}
+        views = sorted(expand_rolls(rows, n_views), key=lambda v: v[0])
+        decoded = {id(r): decode_unit_depth(r["depth"]) for r in rows}
+        depth = np.stack([roll_image(decoded[id(r)], k) for _, r, k in views])
+        return {"depth": np.ascontiguousarray(depth),
+                "depth_min_m": np.array([r["depth_min_m"] for _, r, _ in views]),
+                "depth_max_m": np.array([r["depth_max_m"] for _, r, _ in views])}
 
 
 def open(root: str | Path, **kwargs) -> Dataset:  # noqa: A001 - the documented entry point

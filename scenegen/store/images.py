@@ -187,9 +187,10 @@ def decode_depth(data, scale_mm: float) -> np.ndarray:
     return raw.astype(np.float32) * np.float32(scale_mm / 1000.0)
 
 
-def encode_unit_depth(n: np.ndarray) -> bytes:
-    """A normalised depth view in [0, 1] -> uint16 SGA1, unfiltered (value / 65535)."""
-    return encode_array(_unit16(n), up=False)
+def encode_unit_depth(n: np.ndarray, up: bool = False) -> bytes:
+    """A normalised depth view in [0, 1] -> uint16 SGA1 (value / 65535), "Up"-filtered if
+    `up` (depth views since VIEWS_VERSION v2: 12 % fewer bytes after zstd)."""
+    return encode_array(_unit16(n), up=up)
 
 
 def png_unit_depth(n: np.ndarray) -> bytes:

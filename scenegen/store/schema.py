@@ -109,9 +109,13 @@ FRAME_COLUMNS: list[tuple[str, str, str]] = [
 DEPTH_VIEW_COLUMNS: list[tuple[str, str, str]] = [
     ("model_id", "string", "catalog model id"),
     ("n_views", "int32", "80 or 168"),
-    ("view_index", "int32", "index into views.parquet for this n_views"),
-    ("depth", "binary", "SGA1 uint16 S x S, unfiltered: normalised depth * 65535 (see "
-                        "crops/depth_views.py; schemas 1-2: 16-bit PNG)"),
+    ("view_index", "int32", "index into views.parquet for this n_views; one row per direction "
+                            "(view_index % 4 == 0, roll 0): view i + k is its image turned by "
+                            "np.rot90(depth, -k), k = 1..3 (files of every view: before "
+                            "views_key v2)"),
+    ("depth", "binary", "SGA1 uint16 S x S, Up-filtered (unfiltered before views_key v2): "
+                        "normalised depth * 65535 (see crops/depth_views.py; schemas 1-2: "
+                        "16-bit PNG)"),
     ("depth_min_m", "float64", "metric depth of the nearest hit"),
     ("depth_max_m", "float64", "metric depth of the farthest hit"),
     ("distance_m", "float64", "camera distance from the model origin"),
