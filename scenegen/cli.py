@@ -181,6 +181,31 @@ def _model_commands(sub, parents: dict) -> None:
     ing.add_argument("--out", type=Path, required=True, help="catalog folder")
     ing.add_argument("--workers", type=int, help="processes (default: one per core)")
     _wait_flag(ing)
+    ing.add_argument("--backend", choices=["slurm", "k8s", "local"],
+                     help="read the files as an array of chunk tasks on a scheduler (the merge: "
+                          "this command again without --backend once they are done)")
+    ing.add_argument("--chunk-size", type=int, default=200,
+                     help="files a chunk task reads (default 200, about 2.6 min of one core)")
+    ing.add_argument("--max-parallel", type=int, help="chunk tasks at a time")
+    ing.add_argument("--cpus-per-task", type=int, default=2, help="CPUs (reader processes) per "
+                                                                  "chunk task (default 2)")
+    ing.add_argument("--time", help="time limit per chunk task (default 04:00:00)")
+    ing.add_argument("--scenegen", help="the command tasks run (default: this scenegen)")
+    ing.add_argument("--partition", help="slurm: the partition")
+    ing.add_argument("--sbatch-arg", action="append", metavar="ARG",
+                     help="slurm: an extra #SBATCH line; repeatable")
+    ing.add_argument("--image", help="k8s: container image with scenegen installed")
+    ing.add_argument("--pvc", help="k8s: PersistentVolumeClaim holding OUT")
+    ing.add_argument("--memory", default="8Gi", help="k8s: memory per pod (default 8Gi)")
+    ing.add_argument("--dry-run", action="store_true",
+                     help="with --backend: write the chunk plan, print the script or manifest, "
+                          "submit nothing")
+    chk = _command(msub, "ingest-chunk", "read one chunk of an ingest plan (a scheduler task "
+                   "of `models ingest --backend`)", _ingest_chunk, "build", (parents["log"],))
+    chk.add_argument("out", type=Path, help="the catalog (or dataset) folder")
+    chk.add_argument("--index", type=int, help="chunk index (default: SLURM_ARRAY_TASK_ID or "
+                                               "JOB_COMPLETION_INDEX)")
+    chk.add_argument("--workers", type=int, help="reader processes (default: one per core)")
     gen = _command(msub, "generate", "write a procedural hardware catalog with labels",
                    _generate, "build", (parents["log"],))
     gen.add_argument("--count", type=int, default=100, help="number of parts (default 100)")
@@ -420,6 +445,8 @@ def _ingest(args) -> int:
     check_out(args.out)
     from .store import locks, paths
 
+    if args.backend is not None:
+        return _ingest_on_backend(args, cfg)
     with locks.hold(args.out, "scenegen models ingest", wait=args.wait):
         res = catalog.ingest(args.dir, args.out, cfg.catalog, labels=args.labels,
                              workers=args.workers)
@@ -437,6 +464,38 @@ def _ingest(args) -> int:
         print(f"{len(res.rejected)} of {len(res.records)} files rejected (listed above)",
               file=sys.stderr)
     return EXIT_OK if res.ok and not res.rejected else EXIT_PARTIAL
+
+
+def _ingest_on_backend(args, cfg) -> int:
+    from .catalog import chunks
+    from .pipeline.ingest_jobs import submit_ingest
+    from .store import locks, paths
+
+    with locks.hold(args.out, "scenegen models ingest --backend", wait=args.wait):
+        plan = chunks.write_chunk_plan(args.dir, args.out, cfg, args.labels, args.chunk_size)
+    files = sum(map(len, plan["chunks"]))
+    print(f"ingest plan: {paths.ingest_plan_path(args.out)}: {plan['files']} files, "
+          f"{plan['cached']} in the cache already, {files} to read in {len(plan['chunks'])} "
+          f"chunk(s)")
+    if not files:
+        print(f"nothing to read: the merge is next: scenegen models ingest {args.dir} --out "
+              f"{args.out}")
+        return EXIT_OK
+    return submit_ingest(args.out, plan, args)
+
+
+def _ingest_chunk(args) -> int:
+    from .catalog import chunks
+    from .pipeline.runner import index_from_env
+
+    index = args.index if args.index is not None else index_from_env()
+    rec = chunks.run_chunk(args.out, index, workers=args.workers)
+    if rec["status"] == "busy":
+        print(f"chunk {index}: another process runs it; left to it")
+        return EXIT_OK
+    print(f"chunk {index}: {rec['read']} of {rec['files']} files read ({rec['files'] - rec['read']}"
+          f" cached already), {rec['usable']} usable, {rec['seconds']} s")
+    return EXIT_OK
 
 
 def _export_hf(args) -> int:

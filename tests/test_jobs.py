@@ -391,3 +391,63 @@ def test_two_workers_on_one_shard_give_one_complete_shard(tmp_path):
     assert "being built by another process" in other or "already complete" in other
     assert records.read_record(out, 0)["attempt"] == 1
     _assert_finished_dataset(out, 1)
+
+
+def _catalog_files(root: Path) -> dict[str, str]:
+    """Every file a catalog's ingest writes (meshes, collision shapes, cache records, depth
+    views, the records and registries), with its sha256."""
+    import hashlib
+
+    keep = ("models", "collision", "cache", "depth_views")
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()
+            and (p.relative_to(root).parts[0] in keep
+                 or p.name in ("models.parquet", "obj_ids.json", "models_info.json"))}
+
+
+@pytest.mark.slow
+def test_a_cluster_ingest_on_a_slurm_array_is_the_local_ingest_byte_for_byte(tmp_path, slurm):
+    """`models ingest --backend slurm`: 3 files in 2 chunk tasks (reading, symmetry,
+    collision shapes, depth views), the merge, then `plan`: the catalog and depth views equal
+    a local plan's, file for file; a chunk that lost a file's work is run again for it alone."""
+    models = tmp_path / "models"
+    models.mkdir()
+    for n in ("hex_nut.ply", "plain_washer.ply", "l_bracket.ply"):
+        shutil.copy(catalog.DEMO_DIR / n, models)
+    sets = [a for s in TINY for a in ("--set", s)]
+    plan_args = ["--models", models, "--scenes", 1, "--preset", "preview", *sets]
+    local, cluster = tmp_path / "local", tmp_path / "cluster"
+    _cli("plan", "--out", local, *plan_args, check=0)
+    res = subprocess.run([*SCENEGEN, "models", "ingest", str(models), "--out", str(cluster),
+                          *map(str, sets), "--backend", "slurm", "--chunk-size", "2",
+                          "--cpus-per-task", "1", "--time", "20"],
+                         capture_output=True, text=True, env=slurm, timeout=120)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "3 to read in 2 chunk(s)" in res.stdout, res.stdout
+    job_id = res.stdout.split("submitted job ")[1].split()[0]
+    st = _cli("status", cluster)
+    assert st.returncode in (0, 1) and "chunks complete" in st.stdout, st.stdout + st.stderr
+    _wait_slurm(slurm, job_id)
+    st = _cli("status", cluster, check=0)
+    assert "2/2 chunks complete" in st.stdout and "3/3 files read" in st.stdout, st.stdout
+    for i in (0, 1):
+        rec = json.loads((cluster / "ingest" / f"chunk-{i:05d}.json").read_text())
+        assert rec["status"] == "complete" and rec["slurm_array_job_id"] == job_id, rec
+    assert (cluster / "logs" / f"slurm-ingest-{job_id}_1.out").exists()
+    # a chunk whose work on a file was lost: submitted again, that file alone is read
+    lost = sorted((cluster / "cache").glob("*.json"))[0]
+    lost.unlink()
+    res = subprocess.run([*SCENEGEN, "models", "ingest", str(models), "--out", str(cluster),
+                          *map(str, sets), "--backend", "slurm", "--cpus-per-task", "1",
+                          "--time", "20"], capture_output=True, text=True, env=slurm, timeout=120)
+    assert res.returncode == 0 and "2 in the cache already, 1 to read in 1 chunk(s)" in res.stdout, \
+        res.stdout + res.stderr
+    _wait_slurm(slurm, res.stdout.split("submitted job ")[1].split()[0])
+    rec = json.loads((cluster / "ingest" / "chunk-00000.json").read_text())
+    assert rec["read"] == 1 and rec["files"] == 1, rec
+    # the merge, then the plan: every file a cache hit, every depth views file current
+    _cli("models", "ingest", models, "--out", cluster, *sets, check=0)
+    plan = _cli("plan", "--out", cluster, *plan_args, check=0)
+    assert "depth views" not in plan.stderr
+    a, b = _catalog_files(local), _catalog_files(cluster)
+    assert len(a) >= 3 * 4 + 3 and a == b

@@ -164,13 +164,15 @@ def expand_rolls(rows: list[dict], n_views: int) -> list[tuple[int, dict, int]]:
 
 def views_key(rec, size: int, images: str = "sga1") -> str:
     """What a model's depth views file is a function of: its catalog fingerprint (mesh path,
-    scale, frame, ...), its face count, the view size, VIEWS_VERSION and, for PNG cells,
-    the encoding."""
+    scale, frame, ...) but its obj_id (given at the merge, after a cluster ingest's chunks
+    wrote the views: catalog/chunks.py), its face count, the view size, VIEWS_VERSION and,
+    for PNG cells, the encoding."""
     import dataclasses
 
     from ..store.built_from import model_fingerprint
 
-    return rekeyed(f"{model_fingerprint(dataclasses.asdict(rec))}/{rec.n_faces_render}/"
+    geometry = {**dataclasses.asdict(rec), "obj_id": None}
+    return rekeyed(f"{model_fingerprint(geometry)}/{rec.n_faces_render}/"
                    f"{int(size)}/{EPS}/{DISTANCE_FACTOR}/{VIEWS_VERSION}", images)
 
 

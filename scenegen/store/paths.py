@@ -12,6 +12,8 @@
     OUT/status/shard-NNNNN.json|.lock  per-shard status record and lock (pipeline.records)
     OUT/status/shard-NNNNN.hashed      when the shard's files were last hashed (manifest.py)
     OUT/status/convert.json            while `scenegen convert` rewrites the images (convert.py)
+    OUT/ingest/plan.json               a cluster ingest's chunks (catalog/chunks.py), and each
+    OUT/ingest/chunk-NNNNN.json|.lock  chunk task's record and lock
     OUT/jobs/                          scheduler scripts and manifests written by `submit`
     OUT/retired/<kind>/                shard files, records and logs a re-plan with fewer
                                        scenes no longer has (out of the way of plain tools)
@@ -36,6 +38,7 @@ STATUS = "status"
 JOBS = "jobs"
 RETIRED = "retired"
 CONVERT_JOURNAL = "convert.json"  # in STATUS: a conversion under way (pipeline/convert.py)
+INGEST = "ingest"  # a cluster ingest's plan and chunk records (catalog/chunks.py)
 SHARD_KINDS = (CROPS, SCENES)  # every shard writes these
 OPTIONAL_KINDS = (FRAMES,)  # and these when the config asks; its record lists what it wrote
 
@@ -86,3 +89,13 @@ def hashed_path(out: str | Path, index: int) -> Path:
 def log_path(out: str | Path, index: int) -> Path:
     """OUT/logs/shard-NNNNN.log: every attempt's log."""
     return _status_file(out, LOGS, ".log", index)
+
+
+def ingest_plan_path(out: str | Path) -> Path:
+    """OUT/ingest/plan.json: the files a cluster ingest's chunk tasks read."""
+    return Path(out) / INGEST / "plan.json"
+
+
+def chunk_path(out: str | Path, index: int, suffix: str) -> Path:
+    """OUT/ingest/chunk-NNNNN.json (its record) or .lock (held while a task runs it)."""
+    return Path(out) / INGEST / f"chunk-{index:05d}{suffix}"
