@@ -210,19 +210,26 @@ def test_obj_ids_never_change_when_models_are_added_or_removed(tmp_path):
     shutil.copy(catalog.DEMO_DIR / "hex_nut.ply", src / "m_nut.ply")
     shutil.copy(catalog.DEMO_DIR / "plain_washer.ply", src / "z_washer.ply")
 
+    results = []
+
     def ids():
-        res = catalog.ingest(src, cat, cfg, progress=False)
-        return {r.source_path: r.obj_id for r in res.ok}
+        results.append(catalog.ingest(src, cat, cfg, progress=False))
+        return {r.source_path: r.obj_id for r in results[-1].ok}
 
     first = ids()
     assert sorted(first.values()) == [1, 2]
     shutil.copy(catalog.DEMO_DIR / "l_bracket.ply", src / "a_bracket.ply")  # sorts first
     second = ids()
     assert {k: second[k] for k in first} == first and second["a_bracket.ply"] == 3
+    assert results[-1].cached == 2 and results[-1].added == 1 and not results[-1].removed
     (src / "m_nut.ply").unlink()
     shutil.copy(catalog.DEMO_DIR / "dowel_pin.ply", src / "b_pin.ply")
     third = ids()
     assert third["b_pin.ply"] == 4 and first["m_nut.ply"] not in third.values()
+    res = results[-1]  # the removal reported, with its obj_id and what it does to datasets
+    assert [(s, o) for s, _, o in res.removed] == [("m_nut.ply", first["m_nut.ply"])]
+    line = next(ln for ln in res.summary().splitlines() if "removed" in ln)
+    assert "m_nut.ply (obj_id 1)" in line and "stay reserved" in line and "stale" in line
     info = json.loads((cat / "models_info.json").read_text())
     assert sorted(map(int, info)) == sorted(third.values())
 

@@ -81,13 +81,33 @@ def _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from)
             and not (out / OBJ_IDS).exists():
         cache.link_or_copy(Path(cache_from) / OBJ_IDS, out / OBJ_IDS)
     plan = _plan(root, out, cfg, labels, cache_from)
+    before = _usable_before(out)
     cache_files = {k: c for k, _, c in plan.todo}
     for k, rec in _run_all(plan.todo, plan.cfg, workers, progress):
         plan.records[k] = rec
         atomic_write_text(cache_files[k], json.dumps(dataclasses.asdict(rec)))
     done = _merge(out, plan)
+    now = {r.source_path for r in done}
+    usable = {r.model_id for r in done if r.status == "ok"}
     return IngestResult(records=done, seconds=time.perf_counter() - t0, cached=plan.cached,
-                        catalog_dir=out, labels_unmatched=plan.unmatched)
+                        catalog_dir=out, labels_unmatched=plan.unmatched,
+                        removed=[v for s, v in sorted(before.items()) if s not in now],
+                        added=len(usable - {m for _, m, _ in before.values()})
+                        if before else 0)
+
+
+def _usable_before(out: Path) -> dict[str, tuple[str, str, int]]:
+    """source path -> (source path, model id, obj_id) of the usable models of OUT's
+    models.parquet before this ingest (none when there is none, or it is unreadable)."""
+    from ..store import parquet
+
+    try:
+        rows = parquet.read(out / paths.MODELS, columns=["source_path", "model_id", "obj_id",
+                                                         "status"])
+    except Exception:
+        return {}
+    return {r["source_path"]: (r["source_path"], r["model_id"], int(r["obj_id"] or 0))
+            for r in rows if r["status"] == "ok"}
 
 
 @dataclass

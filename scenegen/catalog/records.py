@@ -61,6 +61,10 @@ class IngestResult:
     cached: int = 0
     catalog_dir: Path = field(default_factory=Path)
     labels_unmatched: list[str] = field(default_factory=list)  # labels naming no file here
+    # usable models of the previous models.parquet whose file is gone: (source path, model
+    # id, obj_id)
+    removed: list[tuple[str, str, int]] = field(default_factory=list)
+    added: int = 0  # usable models the previous models.parquet did not have
 
     @property
     def ok(self) -> list[ModelRecord]:
@@ -89,6 +93,15 @@ class IngestResult:
         n_sym = sum(r.sym_orders != [1, 1, 1] for r in ok)
         lines.append(f"  symmetry: {n_sym} of {len(ok)} symmetric; {n_est} estimated, "
                      f"{n_lab} hand-labelled")
+        if self.removed:
+            shown = ", ".join(f"{s} (obj_id {o})" for s, _, o in self.removed[:5])
+            more = f" and {len(self.removed) - 5} more" if len(self.removed) > 5 else ""
+            lines.append(
+                f"  removed   {len(self.removed)} model(s) whose file is gone since the last "
+                f"ingest: {shown}{more}. Their obj_ids stay reserved in obj_ids.json (never "
+                f"given to another model; the others keep theirs); a dataset built from this "
+                f"catalog has every shard stale now (its scenes draw from a pool of another "
+                f"size: scenegen status OUT lists them, re-running the build rebuilds them)")
         if self.labels_unmatched:
             lines.append(f"  labels    {len(self.labels_unmatched)} label(s) match no file here "
                          f"(not used):")
