@@ -467,7 +467,7 @@ def _ingest(args) -> int:
 
 
 def _ingest_on_backend(args, cfg) -> int:
-    from .catalog import chunks
+    from .pipeline import chunks
     from .pipeline.ingest_jobs import submit_ingest
     from .store import locks, paths
 
@@ -485,7 +485,7 @@ def _ingest_on_backend(args, cfg) -> int:
 
 
 def _ingest_chunk(args) -> int:
-    from .catalog import chunks
+    from .pipeline import chunks
     from .pipeline.runner import index_from_env
 
     index = args.index if args.index is not None else index_from_env()

@@ -8,6 +8,9 @@
     local.py    `scenegen build`: plan, then every pending shard in a local process pool
     submit.py   `scenegen submit`: what the backends share (shard selection, GPU checks, time)
     backends/   one Backend per scheduler: SLURM sbatch arrays, Kubernetes Indexed Jobs, local
+    chunks.py   a catalog's per-file work as chunks (`models ingest --backend`, ingest-chunk)
+    ingest_jobs.py  those chunks sent to a scheduler, and their status
+    convert.py  `scenegen convert`: a built dataset in the other image layout, no rendering
 
 The names below are imported on first use, so that `scenegen status` (a light install,
 without the build extra) imports only what it needs.

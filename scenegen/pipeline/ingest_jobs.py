@@ -1,5 +1,5 @@
 """`scenegen models ingest DIR --out OUT --backend slurm|k8s|local`: the catalog's chunks
-(catalog/chunks.py) sent to a scheduler as the render shards are: a SLURM array, a
+(pipeline/chunks.py) sent to a scheduler as the render shards are: a SLURM array, a
 Kubernetes Indexed Job, or this machine's pool. Each task runs `scenegen models ingest-chunk
 OUT`; the merge is the plain `scenegen models ingest DIR --out OUT` once they are done."""
 
@@ -30,7 +30,7 @@ exec {scenegen} models ingest-chunk {out} --workers "${{SLURM_CPUS_PER_TASK:-{cp
 
 def submit_ingest(out: Path, plan: dict, args) -> int:
     """Send the plan's chunks to `args.backend`; prints what it did and the next command."""
-    from ..catalog import chunks
+    from . import chunks
 
     n = len(plan["chunks"])
     indices = list(range(n))

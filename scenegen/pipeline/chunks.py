@@ -45,7 +45,7 @@ def write_chunk_plan(models_dir: Path, out: Path, cfg: Config, labels: Path | No
                      chunk_size: int = CHUNK_SIZE) -> dict:
     """OUT/ingest/plan.json: the files of models_dir not in OUT's cache yet, in chunks (the
     caller holds OUT's writer lock). Chunk records of an earlier plan are removed."""
-    from .ingest import _plan
+    from ..catalog.ingest import _plan
 
     if chunk_size < 1:
         raise UsageError(f"--chunk-size {chunk_size}: at least 1")
@@ -84,10 +84,10 @@ def run_chunk(out: Path, index: int, workers: int | None = None, progress: bool 
     Another process running it: {"status": "busy"}, nothing done."""
     import fcntl
 
+    from ..catalog import cache
+    from ..catalog.ingest import IngestJob, _run_all
     from ..config import CatalogConfig
     from ..crops.depth_views import write_depth_views
-    from . import cache
-    from .ingest import IngestJob, _run_all
 
     out = Path(out)
     plan = read_chunk_plan(out)
