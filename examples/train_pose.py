@@ -94,7 +94,8 @@ def main(argv=None) -> int:
         test_split = "test"
         test = crops("test")
         val = crops("val")
-        if not len(test):
+        if not len(test):  # said below: what it is scored on instead, and why
+            n_models = len(train.models) + len(val.models)
             test_split, test, val = "val", val, None
     except ScenegenError as exc:  # a damaged dataset, a split file that names no model
         print(f"error: {exc}", file=sys.stderr)
@@ -105,6 +106,10 @@ def main(argv=None) -> int:
               f"{len(test)} of {len(test.models)}): build over more models, or give another "
               f"--split-seed or a --split-file", file=sys.stderr)
         return 2
+    if test_split == "val":
+        print(f"the test split has no model (0 of {n_models}: the seeded split gives 80 / 10 / 10 "
+              f"% of the models by id): scored on the val split's {len(test.models)} model(s) "
+              f"instead, with no early stopping; a --split-file sets the splits")
     print(f"{len(train)} training crops of {len(train.models)} models, {len(test)} {test_split} "
           f"crops of {len(test.models)} other models; {args.views} views at {args.size} px; "
           f"{network.device()}")

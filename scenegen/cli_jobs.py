@@ -100,6 +100,9 @@ def finalize(args) -> int:
     if not args.no_qa:
         require("qa", "finalize")  # before the work, not after it
     read_plan(args.out)  # a folder that is no planned build: one line, nothing created
+    from .store.complete import refuse_if_converting
+
+    refuse_if_converting(args.out, "finalize")
     check_writable(args.out, "finalize records the verified manifest (and the QA report) in the "
                              "dataset: run it where the dataset is writable")
     from .store import locks
@@ -141,6 +144,9 @@ def submit(args) -> int:
 
 
 def _submit(args, backend) -> int:
+    from .store.complete import refuse_if_converting
+
+    refuse_if_converting(args.out, "submit")
     from .pipeline import submit as common
     from .pipeline.backends import Job
     from .pipeline.plan import read_plan

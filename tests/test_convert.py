@@ -103,10 +103,13 @@ def test_convert_refuses_a_dataset_with_a_shard_not_complete(pair, tmp_path, cap
     assert _digests(ds) == before and not (ds / "status" / "convert.json").exists()
 
 
-@pytest.mark.parametrize("point, sig", [("convert-renames", "SIGKILL"),
-                                        ("convert-shard", "SIGTERM")])
+@pytest.mark.parametrize("point, sig, then", [("convert-renames", "SIGKILL", "png"),
+                                              ("convert-shard", "SIGTERM", "png"),
+                                              ("convert-renames", "SIGKILL", "sga1")])
 def test_a_conversion_stopped_at_any_moment_is_finished_by_the_same_command(
-        pair, tmp_path, point, sig, capsys):
+        pair, tmp_path, point, sig, then, capsys):
+    """Stopped between a shard's record and its renames, or between shards: the same command
+    finishes it, the reverse one undoes it (then: the layout asked for next)."""
     ds = tmp_path / "ds"
     shutil.copytree(pair["sga1"], ds)
     env = {**__import__("os").environ, **_paused(tmp_path, point)}
@@ -131,9 +134,10 @@ def test_a_conversion_stopped_at_any_moment_is_finished_by_the_same_command(
     assert (ds / "status" / "shard-00001.json").read_bytes() == record
     assert cli.main(["plan", "--out", str(ds)]) == 2
     assert "planning refused" in capsys.readouterr().err
-    assert cli.main(["convert", str(ds), "--images", "png"]) == 0
-    assert "(1 already converted)" in capsys.readouterr().out  # the first was done
-    _same_as(ds, pair["png"])
+    assert cli.main(["convert", str(ds), "--images", then]) == 0
+    # png: the first shard was converted before the stop; sga1: the second was never
+    assert "(1 already converted)" in capsys.readouterr().out
+    _same_as(ds, pair[then])
     assert len(dataset.open(ds, verify=True)) > 0
     assert not list(ds.rglob("*.convert*")) and not list(ds.rglob(".*.tmp*"))
 

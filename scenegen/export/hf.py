@@ -161,7 +161,8 @@ def _copy_catalog(ds, dataset: Path, tmp: Path, labels: dict, rep: HfExport) -> 
         key = parquet.file_info(src)["metadata"].get("views_key", "")
         dst = tmp / paths.DEPTH_VIEWS / src.name
         dst.parent.mkdir(exist_ok=True)
-        write_views_file(dst, [images.recode_row(r, "png") for r in parquet.read(src)],
+        write_views_file(dst, [images.recode_row(r, "png", depth_view=True)
+                               for r in parquet.read(src)],
                          rekeyed(key, "png"), "png")
         rep.bytes += dst.stat().st_size
         rep.files += 1

@@ -87,8 +87,8 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
                          f"{before['config_hash']}, this version hashes its config "
                          f"{source.hash()}); re-run `scenegen plan` with the same options "
                          f"first, which migrates it, then convert")
-    target = plan_config(before)
-    target.output.images = images
+    target = plan_config(before)  # the other layout (a stopped run's reverse: back to source)
+    target.output.images = _other(source.output.images)
     layouts = {source.output.images: source, _other(source.output.images): target}
     cfg = layouts[images]
     _sweep(out)
@@ -126,10 +126,9 @@ def _shards_to_convert(out: Path, before: dict, layouts: dict, images: str) -> l
     neither layout (finish the build first)."""
     from ..store import complete
 
-    cfg = layouts[images]
     plans = {k: {**before, "config_hash": c.hash()} for k, c in layouts.items()}
     for s in before["shards"]:
-        _finish_renames(out, s["index"], cfg.hash())
+        _finish_renames(out, s["index"])
     verdicts = {k: complete.judge(out, p) for k, p in plans.items()}
     todo, bad = [], []
     for i, s in enumerate(before["shards"]):
@@ -164,9 +163,11 @@ def _pending(path: Path) -> Path:
     return path.with_name(f".{path.name}{PENDING}")
 
 
-def _finish_renames(out: Path, index: int, new_hash: str) -> None:
+def _finish_renames(out: Path, index: int) -> None:
     """A shard whose record already names its new files (a run stopped between the record
-    and the renames): each verified new file that its record names is renamed into place."""
+    and the renames): each verified new file that its record names is renamed into place,
+    whichever way this run converts (the shard is then whole in the layout its record
+    names, and converted from there)."""
     from ..store import paths
     from ..store.complete import read_record
     from ..store.hashing import sha256_file
@@ -180,12 +181,11 @@ def _finish_renames(out: Path, index: int, new_hash: str) -> None:
     for kind in waiting:
         new = _pending(paths.shard_path(out, kind, index))
         want = rec.get("files", {}).get(kind, {})
-        if rec.get("config_hash") == new_hash and sha256_file(new) == want.get("sha256"):
+        if sha256_file(new) == want.get("sha256"):
             os.replace(new, paths.shard_path(out, kind, index))
         else:  # written before the run stopped short of the record: converted again
             new.unlink()
-    if rec.get("config_hash") == new_hash:
-        remember_hashes(out, index, rec.get("files", {}))
+    remember_hashes(out, index, rec.get("files", {}))
 
 
 def _convert_shard(out: Path, index: int, rec: dict, cfg, rep: ConvertReport) -> None:
@@ -283,7 +283,8 @@ def _convert_views(out: Path, images: str, rep: ConvertReport) -> None:
             continue
         rows = parquet.read(path)
         pending = _pending(path)
-        write_views_file(pending, [codec.recode_row(r, images) for r in rows], rekeyed(key, images),
+        write_views_file(pending, [codec.recode_row(r, images, depth_view=True) for r in rows],
+                         rekeyed(key, images),
                          images)
         _verify(pending, rows)
         rep.bytes_before += path.stat().st_size

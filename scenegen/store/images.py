@@ -229,20 +229,22 @@ def stored_array(name: str, data) -> np.ndarray:
 IMAGE_CELLS = ("rgb", "mask_visib", "depth", "instance")  # of crops, frames, depth views
 
 
-def recode_row(row: dict, images: str) -> dict:
-    """A row of a crops, frames or depth views table with its image cells in the `images`
-    layout (the other cells as they are)."""
-    return {k: (encode_cell(k, stored_array(k, v), images) if k in IMAGE_CELLS else v)
-            for k, v in row.items()}
+def recode_row(row: dict, images: str, depth_view: bool = False) -> dict:
+    """A row of a crops, frames or (`depth_view`) depth views table with its image cells in
+    the `images` layout (the other cells as they are)."""
+    return {k: (encode_cell(k, stored_array(k, v), images, up=depth_view)
+                if k in IMAGE_CELLS else v) for k, v in row.items()}
 
 
-def encode_cell(name: str, a: np.ndarray, images: str):
-    """`stored_array`'s array as a cell of `images` ("sga1" or "png") layout."""
+def encode_cell(name: str, a: np.ndarray, images: str, up: bool = False):
+    """`stored_array`'s array as a cell of `images` ("sga1" or "png") layout; `up`: a
+    16-bit SGA1 cell "Up"-filtered (a depth view's since views_key v2; a crop's or a
+    frame's depth and ids are not)."""
     if name == "rgb":
         return image_cell(png_rgb(a)) if images == "png" else encode_rgb(a)
     if name == "mask_visib":
         return image_cell(png_mask(a)) if images == "png" else encode_mask(a)
-    return image_cell(encode_png(a)) if images == "png" else encode_array(a, up=False)
+    return image_cell(encode_png(a)) if images == "png" else encode_array(a, up=up)
 
 
 # output.object_coords (crops/coords.py writes them)
