@@ -93,9 +93,10 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
     cfg = layouts[images]
     _sweep(out)
     todo = _shards_to_convert(out, before, layouts, images)
-    if journal is None:
+    if journal is None or journal["images"] != images:  # (a stopped one's reverse: this way now)
+        since = journal.get("since", _now()) if journal is not None else _now()
         atomic_write_text(journal_path(out), json.dumps(
-            {"images": images, "since": _now(), "plan": before}, indent=1, sort_keys=True))
+            {"images": images, "since": since, "plan": before}, indent=1, sort_keys=True))
     rep = ConvertReport(images, shards_before=len(before["shards"]) - len(todo))
     bar = tqdm(total=len(todo), desc=f"convert to {images}", unit="shard",
                disable=not progress, leave=False)
