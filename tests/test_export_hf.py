@@ -111,5 +111,6 @@ def test_hugging_face_datasets_loads_the_splits_features_and_images(exported):
     test = dataset.open(out, split="test", split_file=split_file)
     assert got["id"] == test[0]["sample_id"]
     assert np.array_equal(np.asarray(got["pixels"], np.uint8), test[0]["rgb"])
-    assert got["models"] == len(ds.models) and got["views"] == len(ds.models) * (80 + 168)
+    # one row per view direction (roll 0): views i + k, k = 1..3, are it turned by 90 degrees
+    assert got["models"] == len(ds.models) and got["views"] == len(ds.models) * (80 + 168) // 4
     assert "Ignoring" not in res.stderr, res.stderr[-2000:]

@@ -265,9 +265,11 @@ def _write_card(ds, dataset: Path, tmp: Path, rep: HfExport, license: str,
         *[f"| `{n}` | {t} | {_cell(d)} |" for n, t, d in crop_columns(rep.coords)],
         "",
         "The `models` config is the catalog (one row per model: its mesh, scale, symmetry "
-        "and BOP obj_id); `depth_views` holds each model's normalised depth views (80 and "
-        "168 viewpoints, the `view_80` / `view_168` labels index them); `views` the view "
-        "spheres' directions.",
+        "and BOP obj_id); `depth_views` holds each model's normalised depth views of the "
+        "80- and 168-view spheres (the `view_80` / `view_168` labels index them), one row "
+        "per view direction: the row of `view_index` i (a multiple of 4) is view i, and "
+        "views i + k (k = 1, 2, 3) are its image turned by `numpy.rot90(depth, -k)`; "
+        "`views` holds the spheres' directions and rotations.",
         "",
         "## Licence",
         "",
