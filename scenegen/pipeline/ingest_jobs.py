@@ -73,7 +73,7 @@ def submit_ingest(out: Path, plan: dict, args) -> int:
         if not args.image:
             raise UsageError("--backend k8s needs --image (a container image with scenegen "
                              "installed at the same version as this one)")
-        manifest = _indexed_job(out, n, args, exe)
+        manifest = _indexed_job(out, n, args, args.scenegen or "scenegen")  # the image's
         if args.dry_run:
             print(k8s.to_yaml(manifest), end="")
             return EXIT_OK
