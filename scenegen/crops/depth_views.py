@@ -209,15 +209,14 @@ def write_model_views(job: tuple[str, str, str, int, str, str]) -> str:
     from ..store import paths
 
     out, model_id, mesh_path, size, key = Path(job[0]), job[1], job[2], job[3], job[4]
-    png = job[5] == "png"
     mesh = trimesh.load(out / mesh_path, process=False)
     rows = []
     for n in views.SUPPORTED:
         dv = depth_views(mesh.vertices, mesh.faces, n, size)
         for j in range(0, n, views.N_ROLLS):  # roll 0 of each direction (expand_rolls)
             rows.append({"model_id": model_id, "n_views": n, "view_index": j,
-                         "depth": (codec.image_cell(codec.png_unit_depth(dv["depth"][j]))
-                                   if png else codec.encode_unit_depth(dv["depth"][j], up=True)),
+                         "depth": codec.encode_cell("depth", codec.unit_to_uint16(dv["depth"][j]),
+                                                    job[5], up=True),
                          "depth_min_m": float(dv["depth_min_m"][j]),
                          "depth_max_m": float(dv["depth_max_m"][j]),
                          "distance_m": float(dv["distance_m"]),

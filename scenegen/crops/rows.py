@@ -88,16 +88,12 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
 def _image_cells(cfg: Config):
     """images(rgb, mask, depth) -> a row's rgb, mask_visib and depth cells in the dataset's
     image encoding (output.images: PNG as Hugging Face Image cells, or the raw codecs)."""
-    cc = cfg.crops
-    if cfg.output.images == "png":
-        def images(rgb, mask, depth):
-            return {"rgb": codec.image_cell(codec.png_rgb(rgb)),
-                    "mask_visib": codec.image_cell(codec.png_mask(mask)),
-                    "depth": codec.image_cell(codec.png_depth(depth, cc.depth_scale_mm))}
-    else:
-        def images(rgb, mask, depth):
-            return {"rgb": codec.encode_rgb(rgb), "mask_visib": codec.encode_mask(mask),
-                    "depth": codec.encode_depth(depth, cc.depth_scale_mm)}
+    scale, layout = cfg.crops.depth_scale_mm, cfg.output.images
+
+    def images(rgb, mask, depth):
+        return {"rgb": codec.encode_cell("rgb", rgb, layout),
+                "mask_visib": codec.encode_cell("mask_visib", mask, layout),
+                "depth": codec.encode_cell("depth", codec.depth_to_uint16(depth, scale), layout)}
     return images
 
 

@@ -207,14 +207,10 @@ def frame_row(spec: SceneSpec, frame, depth_scale_mm: float, images: str = "sga1
 
 
 def _frame_images(codec, frame, depth_scale_mm: float, images: str) -> dict:
-    ids = frame.instance.astype(np.uint16)
-    if images == "png":
-        return {"rgb": codec.image_cell(codec.png_rgb(frame.rgb)),
-                "depth": codec.image_cell(codec.png_depth(frame.depth, depth_scale_mm)),
-                "instance": codec.image_cell(codec.encode_png(ids))}
-    return {"rgb": codec.encode_array(frame.rgb),
-            "depth": codec.encode_depth(frame.depth, depth_scale_mm),
-            "instance": codec.encode_array(ids, up=False)}
+    depth = codec.depth_to_uint16(frame.depth, depth_scale_mm)
+    return {"rgb": codec.encode_cell("rgb", frame.rgb, images),
+            "depth": codec.encode_cell("depth", depth, images),
+            "instance": codec.encode_cell("instance", frame.instance.astype(np.uint16), images)}
 
 
 def scene_row(spec: SceneSpec, n_samples: int, skipped: int, render_s: float,

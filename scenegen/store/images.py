@@ -190,15 +190,16 @@ def decode_depth(data, scale_mm: float) -> np.ndarray:
 def encode_unit_depth(n: np.ndarray, up: bool = False) -> bytes:
     """A normalised depth view in [0, 1] -> uint16 SGA1 (value / 65535), "Up"-filtered if
     `up` (depth views since VIEWS_VERSION v2: 12 % fewer bytes after zstd)."""
-    return encode_array(_unit16(n), up=up)
+    return encode_array(unit_to_uint16(n), up=up)
 
 
 def png_unit_depth(n: np.ndarray) -> bytes:
     """A normalised depth view in [0, 1] -> a 16-bit PNG, value / 65535 (output.images = png)."""
-    return encode_png(_unit16(n))
+    return encode_png(unit_to_uint16(n))
 
 
-def _unit16(n: np.ndarray) -> np.ndarray:
+def unit_to_uint16(n: np.ndarray) -> np.ndarray:
+    """A normalised depth view in [0, 1] as stored: value / 65535."""
     return np.rint(n * 65535.0).astype(np.uint16)
 
 
@@ -215,8 +216,9 @@ def decode_unit_depth(data) -> np.ndarray:
     return raw.astype(np.float32) / 65535.0
 
 
-# scenegen convert: each image column's cell decoded to the array as stored, and encoded in
-# the other layout exactly as the writers encode it (so a converted file is a built one)
+# Each image column's cell decoded to the array as stored, and that array encoded in either
+# layout: the writers (crops/rows.py, pipeline/shard.py, crops/depth_views.py) and
+# `scenegen convert` all encode through encode_cell, so a converted file is a built one
 _AS_STORED = {"rgb": decode_rgb, "mask_visib": decode_mask}  # the rest: decode_raw (uint16)
 
 
