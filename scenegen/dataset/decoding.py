@@ -7,12 +7,15 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from ..store.images import (
+    decode_array,
     decode_arrays,
     decode_depth,
     decode_mask,
     decode_normals,
     decode_rgb,
     decode_xyz,
+    normals_from_stored,
+    xyz_from_stored,
 )
 from ..store.schema import IMAGE_COLUMNS, LABEL_FIELDS
 
@@ -28,13 +31,17 @@ def decode(row: dict) -> dict:
     for k, shape in ARRAYS.items():
         out[k] = np.asarray(row[k], dtype=np.float64).reshape(shape)
     if "xyz" in row:  # output.object_coords
-        out["xyz"] = decode_xyz(_bytes(row["xyz"]), row["xyz_lo_m"], float(row["xyz_step_m"]))
-        out["normals"] = decode_normals(_bytes(row["normals"]))
+        out["xyz"] = decode_xyz(row["xyz"], row["xyz_lo_m"], float(row["xyz_step_m"]))
+        out["normals"] = decode_normals(row["normals"])
     return out
 
 
-def _bytes(cell):
-    return cell.tobytes() if isinstance(cell, np.ndarray) else cell
+def _stored(col, rows: np.ndarray) -> np.ndarray:
+    """(B, S, S, 3) stored values of a coordinate map column: one vectorised pass over
+    fixed-size cells, as the images take."""
+    if isinstance(col, np.ndarray):
+        return decode_arrays(col[rows])
+    return np.stack([decode_array(col[r]) for r in rows])
 
 
 def decode_columns(cols: dict, rows: np.ndarray, threads: int = 0, raw_depth: bool = False
@@ -70,11 +77,10 @@ def decode_columns(cols: dict, rows: np.ndarray, threads: int = 0, raw_depth: bo
         col = cols[key]
         out[key] = col[rows] if isinstance(col, np.ndarray) else [col[r] for r in rows]
     if "xyz" in cols:  # output.object_coords: (B, S, S, 3) each
-        lo = np.asarray(cols["xyz_lo_m"])[rows]
-        step = np.asarray(cols["xyz_step_m"])[rows]
-        out["xyz"] = np.stack([decode_xyz(_bytes(cols["xyz"][r]), lo[j], float(step[j]))
-                               for j, r in enumerate(rows)])
-        out["normals"] = np.stack([decode_normals(_bytes(cols["normals"][r])) for r in rows])
+        lo = np.asarray(cols["xyz_lo_m"], np.float64)[rows][:, None, None, :]
+        step = np.asarray(cols["xyz_step_m"], np.float64)[rows][:, None, None, None]
+        out["xyz"] = xyz_from_stored(_stored(cols["xyz"], rows), lo, step)
+        out["normals"] = normals_from_stored(_stored(cols["normals"], rows))
     for key, shape in ARRAYS.items():
         out[key] = np.asarray(out[key], dtype=np.float64).reshape((-1,) + shape)
     return out

@@ -252,15 +252,24 @@ def encode_cell(name: str, a: np.ndarray, images: str, up: bool = False):
 # output.object_coords (crops/coords.py writes them)
 def decode_xyz(data, lo, step: float) -> np.ndarray:
     """A row's xyz cell -> (S, S, 3) float32 model-frame metres, NaN where no hit."""
-    q = decode_array(data)
+    return xyz_from_stored(decode_array(data), lo, step)
+
+
+def decode_normals(data) -> np.ndarray:
+    """A row's normals cell -> (S, S, 3) float32 unit normals, 0 where no hit."""
+    return normals_from_stored(decode_array(data))
+
+
+def xyz_from_stored(q: np.ndarray, lo, step) -> np.ndarray:
+    """Stored xyz values (..., 3) uint16 -> float32 metres, NaN where 0 (`lo` and `step`
+    broadcast against q: (3,) and a scalar for one cell)."""
     out = (np.asarray(lo, np.float64) + (q.astype(np.float64) - 1.0) * step).astype(np.float32)
     out[q[..., 0] == 0] = np.nan
     return out
 
 
-def decode_normals(data) -> np.ndarray:
-    """A row's normals cell -> (S, S, 3) float32 unit normals, 0 where no hit."""
-    q = decode_array(data)
+def normals_from_stored(q: np.ndarray) -> np.ndarray:
+    """Stored normal values (..., 3) uint16 -> float32 unit normals, 0 where 0."""
     out = ((q.astype(np.float64) - 1.0) / 32767.0 - 1.0).astype(np.float32)
     out[q[..., 0] == 0] = 0.0
     return out
