@@ -184,7 +184,7 @@ def _model_commands(sub, parents: dict) -> None:
     ing.add_argument("--backend", choices=["slurm", "k8s", "local"],
                      help="read the files as an array of chunk tasks on a scheduler (the merge: "
                           "this command again without --backend once they are done)")
-    ing.add_argument("--chunk-size", type=int, default=200,
+    ing.add_argument("--chunk-size", type=int,
                      help="files a chunk task reads (default 200, about 2.6 min of one core)")
     ing.add_argument("--max-parallel", type=int, help="chunk tasks at a time")
     ing.add_argument("--cpus-per-task", type=int, default=2, help="CPUs (reader processes) per "
@@ -471,6 +471,8 @@ def _ingest_on_backend(args, cfg) -> int:
     from .pipeline.ingest_jobs import submit_ingest
     from .store import locks, paths
 
+    if args.chunk_size is None:
+        args.chunk_size = chunks.CHUNK_SIZE
     with locks.hold(args.out, "scenegen models ingest --backend", wait=args.wait):
         plan = chunks.write_chunk_plan(args.dir, args.out, cfg, args.labels, args.chunk_size)
     files = sum(map(len, plan["chunks"]))

@@ -74,22 +74,22 @@ def run_shard(args) -> int:
 
 
 def status(args) -> int:
-    from .pipeline import ingest_jobs as chunks
+    from .pipeline import ingest_jobs
     from .pipeline.status import format_status
     from .pipeline.status import status as shard_status
     from .store import paths
 
     ingest = None
     if paths.ingest_plan_path(args.out).exists():  # a cluster ingest's chunks (models ingest --backend)
-        ingest = chunks.chunk_status(args.out)
+        ingest = ingest_jobs.chunk_status(args.out)
         if not (args.out / paths.PLAN).exists():
-            print(json.dumps(ingest, indent=1) if args.json else chunks.format_chunk_status(ingest))
+            print(json.dumps(ingest, indent=1) if args.json else ingest_jobs.format_chunk_status(ingest))
             return EXIT_OK if ingest["finished"] else EXIT_PARTIAL
     st = shard_status(args.out)
     if ingest is not None:
         st["ingest"] = ingest
     print(json.dumps(st, indent=1) if args.json else format_status(st)
-          + ("\n" + chunks.format_chunk_status(ingest) if ingest and not args.json else ""))
+          + ("\n" + ingest_jobs.format_chunk_status(ingest) if ingest and not args.json else ""))
     return EXIT_OK if st["finished"] else EXIT_PARTIAL
 
 

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from ..errors import BuildError, UsageError
 from ..store.complete import LAYOUTS, converting, journal_path
+from ..store.complete import other_layout as _other
 
 log = logging.getLogger(__name__)
 
@@ -48,10 +49,6 @@ class ConvertReport:
     bytes_before: int = 0  # of the files converted, before and after
     bytes_after: int = 0
     seconds: float = 0.0
-
-
-def _other(images: str) -> str:
-    return LAYOUTS[1 - LAYOUTS.index(images)]
 
 
 def convert(out: str | Path, images: str, progress: bool = True, wait: bool = False,
@@ -249,7 +246,10 @@ def _verify(path: Path, rows: list[dict]) -> None:
     from ..store import parquet
 
     got = parquet.read(path)
-    for i, (a, b) in enumerate(zip(rows, got, strict=True)):
+    if len(got) != len(rows):
+        path.unlink(missing_ok=True)
+        raise BuildError(f"{path}: {len(got)} rows read back, {len(rows)} written")
+    for i, (a, b) in enumerate(zip(rows, got)):
         for k, v in a.items():
             if k in codec.IMAGE_CELLS:
                 x, y = codec.stored_array(k, v), codec.stored_array(k, b[k])
@@ -261,9 +261,6 @@ def _verify(path: Path, rows: list[dict]) -> None:
                 raise BuildError(f"{path.with_name(path.name.removeprefix('.').removesuffix(PENDING))}:"
                                  f" row {i}'s {k} does not read back equal after conversion "
                                  f"(left unchanged); please report this")
-    if len(got) != len(rows):
-        path.unlink(missing_ok=True)
-        raise BuildError(f"{path}: {len(got)} rows read back, {len(rows)} written")
 
 
 def _convert_views(out: Path, images: str, rep: ConvertReport) -> None:

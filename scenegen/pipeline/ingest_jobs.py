@@ -34,8 +34,7 @@ def submit_ingest(out: Path, plan: dict, args) -> int:
 
     n = len(plan["chunks"])
     indices = list(range(n))
-    merge = (f"scenegen models ingest {plan['models_dir']} --out {out}"
-             + (f" --labels {plan['labels']}" if plan["labels"] else ""))
+    merge = merge_command(plan, out)
     if args.backend == "local":
         if args.dry_run:
             print(f"local: would run {n} chunk(s) of {sum(map(len, plan['chunks']))} files here; "
@@ -73,7 +72,8 @@ def submit_ingest(out: Path, plan: dict, args) -> int:
         if not args.image:
             raise UsageError("--backend k8s needs --image (a container image with scenegen "
                              "installed at the same version as this one)")
-        manifest = _indexed_job(out, n, args, args.scenegen or "scenegen")  # the image's
+        manifest = _indexed_job(out, n, args, args.scenegen or "scenegen",  # the image's
+                                common.time_limit_s(limit))
         if args.dry_run:
             print(k8s.to_yaml(manifest), end="")
             return EXIT_OK
@@ -86,7 +86,13 @@ def submit_ingest(out: Path, plan: dict, args) -> int:
     return EXIT_OK
 
 
-def _indexed_job(out: Path, n: int, args, exe: str) -> dict:
+def merge_command(plan: dict, out) -> str:
+    """The plain ingest that merges a chunk plan's results (every file a cache hit)."""
+    return (f"scenegen models ingest {plan['models_dir']} --out {out}"
+            + (f" --labels {plan['labels']}" if plan["labels"] else ""))
+
+
+def _indexed_job(out: Path, n: int, args, exe: str, seconds: float) -> dict:
     import time
 
     outp = str(out.resolve())
@@ -98,7 +104,6 @@ def _indexed_job(out: Path, n: int, args, exe: str) -> dict:
                  "resources": {"requests": {"cpu": cpus, "memory": args.memory},
                                "limits": {"cpu": cpus, "memory": args.memory}}}
     pod = {"restartPolicy": "Never", "containers": [container]}
-    seconds = common.time_limit_s(args.time or "04:00:00")
     if seconds != float("inf"):
         pod["activeDeadlineSeconds"] = int(seconds)
     if args.pvc:
@@ -117,10 +122,9 @@ def chunk_status(out: Path) -> dict:
     """Per chunk: complete (every file of it cached), running (its lock held) or to do;
     the files cached of all planned."""
     from ..store.locks import flocked
-    from ..store.manifest import read_json
+    from .chunks import read_chunk_plan
 
-    plan = read_json(paths.ingest_plan_path(out), "the ingest plan",
-                     "run `scenegen models ingest DIR --out OUT --backend ...` again")
+    plan = read_chunk_plan(out)
     states = {"complete": [], "running": [], "to do": []}
     cached = 0
     for i, entries in enumerate(plan["chunks"]):
@@ -135,7 +139,7 @@ def chunk_status(out: Path) -> dict:
     total = sum(len(c) for c in plan["chunks"])
     return {"out": str(out), "chunks": len(plan["chunks"]), "files": total, "cached": cached,
             "by_state": states, "finished": len(states["complete"]) == len(plan["chunks"]),
-            "models_dir": plan["models_dir"], "labels": plan["labels"]}
+            "merge": merge_command(plan, out)}
 
 
 def format_chunk_status(st: dict) -> str:
@@ -148,7 +152,5 @@ def format_chunk_status(st: dict) -> str:
                      + (" ..." if len(s["to do"]) > 20 else "")
                      + " (submit the ingest again: it plans and sends only the files left)")
     if st["finished"]:
-        labels = f" --labels {st['labels']}" if st["labels"] else ""
-        lines.append(f"every chunk complete: next, the merge: scenegen models ingest "
-                     f"{st['models_dir']} --out {st['out']}{labels}")
+        lines.append(f"every chunk complete: next, the merge: {st['merge']}")
     return "\n".join(lines)

@@ -35,6 +35,7 @@ def status(out: str | Path) -> dict:
         elif state == "running" and rec is not None:
             busy.append({"index": i, "host": rec.get("host"), "started": rec.get("started")})
     left = len(plan["shards"]) - len(by_state["complete"])
+    converting = records.converting_why(out)
     mean = sum(seconds) / len(seconds) if seconds else None
     parallel = max(1, len(by_state["running"]))
     if not left:
@@ -54,8 +55,8 @@ def status(out: str | Path) -> dict:
         "mean_shard_seconds": round(mean, 1) if mean is not None else None,
         "eta_seconds": eta, "eta_assumes_parallel": parallel,
         "failed": failed, "running": busy,
-        "finished": not left and records.converting_why(out) is None,
-        "converting": records.converting_why(out),
+        "finished": not left and converting is None,
+        "converting": converting,
     }
 
 

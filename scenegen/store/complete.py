@@ -197,6 +197,10 @@ def read_plan(out: str | Path, required: bool = True) -> dict | None:
 LAYOUTS = ("sga1", "png")  # output.images
 
 
+def other_layout(images: str) -> str:
+    return LAYOUTS[1 - LAYOUTS.index(images)]
+
+
 def journal_path(out: str | Path) -> Path:
     """OUT/status/convert.json: there from a `scenegen convert`'s first write to its last."""
     return Path(out) / paths.STATUS / paths.CONVERT_JOURNAL
@@ -218,7 +222,7 @@ def converting_why(out: str | Path) -> str | None:
     doc = converting(out)
     if doc is None:
         return None
-    other = LAYOUTS[1 - LAYOUTS.index(doc["images"])]
+    other = other_layout(doc["images"])
     return (f"a conversion to output.images = {doc['images']} began at {doc.get('since', '?')} "
             f"and has not finished; `scenegen convert {out} --images {doc['images']}` finishes "
             f"it (or --images {other} goes back)")
