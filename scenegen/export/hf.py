@@ -119,8 +119,8 @@ def _write(ds, dataset: Path, tmp: Path, progress: bool) -> HfExport:
     for s in SPLITS.values():
         if pending[s]:
             _flush(tmp, s, pending, written, rep, names)
-    rep.rows = {s: n for s, n in written.items()}
-    _copy_catalog(ds, dataset, tmp, labels, rep)
+    rep.rows = dict(written)
+    _copy_catalog(dataset, tmp, rep)
     return rep
 
 
@@ -130,13 +130,22 @@ def _png_rows(path: Path) -> list[dict]:
     return [images.recode_row(r, "png") for r in parquet.read(path)]
 
 
+def features(coords: bool, names: list[str]) -> dict:
+    """The crops' `huggingface` metadata (schema.hf_features) with `label` a ClassLabel of
+    `names`: each data file's, and what the card's YAML features are written from."""
+    from ..store import schema
+
+    feats = schema.hf_features(crop_columns(coords))
+    feats["info"]["features"]["label"] = {"_type": "ClassLabel", "names": names}
+    return feats
+
+
 def _flush(tmp: Path, split: str, pending: dict, written: dict, rep: HfExport,
            names: list[str]) -> None:
-    from ..store import parquet, schema
+    from ..store import parquet
 
     columns = crop_columns(rep.coords)
-    feats = schema.hf_features(columns)
-    feats["info"]["features"]["label"] = {"_type": "ClassLabel", "names": names}
+    feats = features(rep.coords, names)
     p = tmp / "data" / f"{split}-{written[split] // ROWS_PER_FILE:05d}.parquet"
     size = parquet.write(p, pending[split], schema=parquet.schema(columns), row_group_size=64,
                          other_metadata={"huggingface": json.dumps(feats)})
@@ -147,9 +156,9 @@ def _flush(tmp: Path, split: str, pending: dict, written: dict, rep: HfExport,
     rep.files += 1
 
 
-def _copy_catalog(ds, dataset: Path, tmp: Path, labels: dict, rep: HfExport) -> None:
-    """catalog/models.parquet (with each model's label) and views.parquet; each model's
-    depth views in the PNG layout."""
+def _copy_catalog(dataset: Path, tmp: Path, rep: HfExport) -> None:
+    """catalog/models.parquet and views.parquet as they are; each model's depth views in
+    the PNG layout."""
     from ..crops.depth_views import rekeyed, write_views_file
     from ..store import images, parquet, paths
 
@@ -176,25 +185,25 @@ def _size_category(n: int) -> str:
     return "10M<n<100M"
 
 
-def yaml_features(columns: list[tuple[str, str, str]], names: list[str]) -> list[str]:
-    """The card's `dataset_info.features` (the YAML form `datasets` reads, Features.
-    _from_yaml_list): Value dtypes, `dtype: image`, `list: T` with its `length`, and
-    `label` as a class_label of `names`."""
+def yaml_features(feats: dict) -> list[str]:
+    """`features`' features in the YAML form of the card's `dataset_info` (what `datasets`
+    reads, Features._from_yaml_list): a Value's dtype, `dtype: image`, a Sequence of
+    Values as `list: T` with its `length`, a ClassLabel's names by id."""
     lines = []
-    for n, t, _ in columns:
+    for n, f in feats["info"]["features"].items():
         lines.append(f"  - name: {n}")
-        if n == "label":
+        kind = f["_type"]
+        if kind == "ClassLabel":
             lines += ["    dtype:", "      class_label:", "        names:"]
-            lines += [f"          '{i}': {json.dumps(m)}" for i, m in enumerate(names)]
-        elif t == "image":
+            lines += [f"          '{i}': {json.dumps(m)}" for i, m in enumerate(f["names"])]
+        elif kind == "Image":
             lines.append("    dtype: image")
-        elif t.startswith("list<"):
-            inner = t[5:t.rindex(">")]
-            lines.append(f"    list: {inner}")
-            if t.endswith("]"):
-                lines.append(f"    length: {int(t[t.rindex('[') + 1:-1])}")
+        elif kind == "Sequence":
+            lines.append(f"    list: {f['feature']['dtype']}")
+            if f["length"] != -1:
+                lines.append(f"    length: {f['length']}")
         else:
-            lines.append(f"    dtype: {t}")
+            lines.append(f"    dtype: {f['dtype']}")
     return lines
 
 
@@ -221,7 +230,7 @@ def _write_card(ds, dataset: Path, tmp: Path, rep: HfExport, license: str,
           "  - config_name: views", "    data_files: catalog/views.parquet",
           "  - config_name: depth_views", "    data_files: depth_views/*.parquet",
           "dataset_info:", "  config_name: default", "  features:"]
-    y += ["  " + ln for ln in yaml_features(crop_columns(rep.coords), names)]
+    y += ["  " + ln for ln in yaml_features(features(rep.coords, names))]
     y += ["  splits:"] + [ln for s in splits
                           for ln in (f"    - name: {s}", f"      num_bytes: {rep.split_bytes[s]}",
                                      f"      num_examples: {rep.rows[s]}")]
