@@ -263,7 +263,12 @@ def _other_commands(sub, parents: dict) -> None:
                     help="the card's licence id, e.g. cc-by-4.0 (the CAD models' licences decide "
                          "it; default other)")
     eh.add_argument("--citation", type=Path, help="a BibTeX file for the card's citation")
-    eh.add_argument("--force", action="store_true", help="replace an existing DEST")
+    eh.add_argument("--force", action="store_true",
+                    help="replace a DEST that holds an earlier export (of any dataset)")
+    eh.add_argument("--complete-only", action="store_true",
+                    help="export the shards that are complete and leave out the stale, "
+                         "corrupt and unfinished ones (the export record lists them)")
+    _wait_flag(eh)
     ev = _command(exsub, "bop-eval", "score BOP results files against a BOP export with the "
                   "BOP toolkit's own scripts (VSD, MSSD, MSPD: eval_bop19_pose.py's scores)",
                   _export_bop_eval, "build", logp)
@@ -383,20 +388,10 @@ def _export_bop(args) -> int:
     from .export.bop import export_bop
     from .export.bop_params import registration_lines
     from .pipeline.plan import read_plan
-    from .store import locks
 
-    existed = args.dest.exists()
-    check_writable(args.dest, "give another DEST")
-    try:
-        counts = export_bop(args.dataset, args.dest, rgb_format=args.rgb, force=args.force,
-                            complete_only=args.complete_only, wait=args.wait)
-    except BaseException:
-        left = list(args.dest.iterdir()) if args.dest.is_dir() else None
-        if not existed and left is not None and all(p.name in locks.LOCK_FILES for p in left):
-            for p in left:  # a refused export leaves no folder behind
-                p.unlink()
-            args.dest.rmdir()
-        raise
+    check_writable(args.dest.parent, "give a DEST in a folder you can write")
+    counts = export_bop(args.dataset, args.dest, rgb_format=args.rgb, force=args.force,
+                        complete_only=args.complete_only, wait=args.wait)
     removed = f", {counts['removed']} removed (no longer in the dataset)" if counts["removed"] else ""
     for line in counts.get("left_out", [])[:20]:
         print(f"  left out (--complete-only): {line}", file=sys.stderr)
@@ -501,12 +496,15 @@ def _ingest_chunk(args) -> int:
 
 
 def _export_hf(args) -> int:
-    from .export.hf import export_hf
+    from .export.hf import export_hf, read_citation
 
-    citation = args.citation.read_text() if args.citation else None
+    citation = read_citation(args.citation) if args.citation else None
+    check_writable(args.dest.parent, "give a DEST in a folder you can write")
     rep = export_hf(args.dataset, args.dest, split_file=args.split_file,
                     split_seed=args.split_seed, license=args.license, citation=citation,
-                    force=args.force)
+                    force=args.force, wait=args.wait, complete_only=args.complete_only)
+    for line in rep.left_out[:20]:
+        print(f"  left out (--complete-only): {line}", file=sys.stderr)
     counts = ", ".join(f"{s} {n} crops of {rep.models[s]} models" for s, n in rep.rows.items())
     print(f"Hugging Face dataset: {args.dest} ({counts}; {rep.files} files, "
           f"{rep.bytes / 1e6:.1f} MB); load it with datasets.load_dataset({str(args.dest)!r}), "

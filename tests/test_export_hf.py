@@ -77,7 +77,7 @@ def test_an_existing_dest_is_refused_and_replaced_with_force(exported, capsys):
     out, dest, _ = exported
     assert cli.main(["export", "hf", str(out), str(dest)]) == 2
     assert "--force" in capsys.readouterr().err
-    assert not list(dest.parent.glob("*.partial"))
+    assert not list(dest.parent.glob(".*.partial*")) and not list(dest.parent.glob("*.partial"))
 
 
 def test_hugging_face_datasets_loads_the_splits_features_and_images(exported):

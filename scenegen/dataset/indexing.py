@@ -52,7 +52,13 @@ def read_splits(split_file, models: dict, seed: int) -> dict[str, str]:
             if name not in ("train", "val", "test"):
                 continue
             for x in ids:
-                out[by_source.get(x, x)] = name
+                mid = by_source.get(x, x)
+                if out.get(mid, name) != name:
+                    raise UsageError(f"split file {split_file}: {x} is in both {out[mid]!r} "
+                                     f"and {name!r} (splits are by model and disjoint: a "
+                                     f"model in two would be trained and tested on); list "
+                                     f"it once")
+                out[mid] = name
         if not set(out) & set(models):
             listed = [x for v in doc.values() for x in v]
             raise UsageError(f"split file {split_file}: none of its {len(listed)} entries is a "

@@ -86,14 +86,15 @@ def write_targets_bop24(dest: Path, folders: Folders) -> int:
 
 
 def write_dataset_info(dest: Path, folders: Folders, man: dict, obj_ids: list[int],
-                       camera: dict, rgb_ext: str) -> None:
-    """DEST/dataset_info.json: what the export holds and where it came from (name, split,
-    counts, objects, image size and format, depth scale, the scenegen dataset and config)."""
+                       camera: dict, rgb_ext: str, name: str) -> None:
+    """DEST/dataset_info.json: what the export holds and where it came from (`name`, the
+    export's folder name; split, counts, objects, image size and format, depth scale, the
+    scenegen dataset and config)."""
     folders_written = folders.written()
     n_images = sum(len(f.docs["scene_gt"]) for _, f in folders_written)
     n_gt = sum(len(v) for _, f in folders_written for v in f.docs["scene_gt"].values())
     write_json(dest / "dataset_info.json", {
-        "name": dest.resolve().name, "generator": "scenegen",
+        "name": name, "generator": "scenegen",
         "scenegen_version": man.get("scenegen_version", ""),
         "config_hash": man.get("config_hash"), "dataset_seed": man.get("config", {}).get(
             "dataset", {}).get("seed"),

@@ -23,23 +23,24 @@ def registration_lines(dest: Path) -> list[str]:
             f"runpy.run_path({str(dest.resolve() / PARAMS)!r})['register'](globals())"]
 
 
-def write_dataset_params(dest: Path, folders, records: dict, camera: dict,
-                         rgb_format: str) -> Path:
-    """DEST/bop_dataset_params.json and its loader: every field the toolkit's
-    get_model_params and get_split_params give a classic-format dataset, for this export
-    (its name is DEST's folder name, BOP's convention). Depth range: the camera-object
-    distances of the ground truth; elevation range: the cameras' over the table."""
+def write_dataset_params(folder: Path, folders, records: dict, camera: dict,
+                         rgb_format: str, dest: Path) -> Path:
+    """FOLDER/bop_dataset_params.json and its loader, for the export that FOLDER becomes
+    at DEST: every field the toolkit's get_model_params and get_split_params give a
+    classic-format dataset (its name is DEST's folder name, BOP's convention). Depth range:
+    the camera-object distances of the ground truth; elevation range: the cameras' over
+    the table."""
     dists, elevs = [], []
     scene_ids = []
-    for scene_id, folder in folders.written():
+    for scene_id, written in folders.written():
         scene_ids.append(scene_id)
-        for cam in folder.docs["scene_camera"].values():
+        for cam in written.docs["scene_camera"].values():
             R, t = np.reshape(cam["cam_R_w2c"], (3, 3)), np.asarray(cam["cam_t_w2c"])
             c = -R.T @ t
             elevs.append(float(np.arcsin(c[2] / np.linalg.norm(c))))
-        for gts in folder.docs["scene_gt"].values():
+        for gts in written.docs["scene_gt"].values():
             dists += [float(np.linalg.norm(g["cam_t_m2c"])) for g in gts]
-    info = json.loads((dest / "models" / "models_info.json").read_text())
+    info = json.loads((folder / "models" / "models_info.json").read_text())
     symmetric = sorted(int(k) for k, v in info.items()
                        if v.get("symmetries_discrete") or v.get("symmetries_continuous"))
     values = {"name": dest.resolve().name,
@@ -50,7 +51,7 @@ def write_dataset_params(dest: Path, folders, records: dict, camera: dict,
               "depth_range": [round(min(dists), 2), round(max(dists), 2)] if dists else None,
               "elev_range": [round(min(elevs), 4), round(max(elevs), 4)] if elevs else None,
               "registration": registration_lines(dest)}
-    atomic_write_text(dest / PARAMS_JSON, json.dumps(values, indent=1) + "\n")
-    path = dest / PARAMS
+    atomic_write_text(folder / PARAMS_JSON, json.dumps(values, indent=1) + "\n")
+    path = folder / PARAMS
     atomic_write_bytes(path, LOADER.read_bytes())
     return path

@@ -14,15 +14,16 @@ split file), so no model of the test split is seen in training; the reader's "va
 Hugging Face's "validation". `datasets.load_dataset(DEST)` gives the splits; a split with no
 model is left out of the configs, and the card says so.
 
-The files are written into DEST.partial (beside DEST) and renamed to DEST at the end, so a
-DEST is whole or absent; a stopped export is started again by the same command.
+Written through the export skeleton (publish.py): only a dataset whose every shard is
+complete (or --complete-only), every byte checked against its digest as it is read, DEST
+locked, the files written into a folder of this process beside DEST and renamed to DEST at
+the end, so a DEST is whole or absent; a stopped export is started again by the same
+command.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,34 +48,65 @@ class HfExport:
     files: int = 0
     bytes: int = 0
     coords: bool = False  # the dataset's output.object_coords: the crops carry their maps
+    left_out: list[str] = field(default_factory=list)  # shards not complete (--complete-only)
 
 
 def export_hf(dataset: str | Path, dest: str | Path, split_file: str | Path | None = None,
               split_seed: int = 0, license: str = "other", citation: str | None = None,
-              force: bool = False, progress: bool = True) -> HfExport:
-    """Write DEST (module docstring) from the complete dataset DATASET. `license`: the
-    card's licence id (the CAD models' licence decides it: "other" until you say);
-    `citation`: BibTeX of your dataset, shown above the recipe's paper's."""
-    from .. import dataset as reader
+              force: bool = False, progress: bool = True, wait: bool = False,
+              complete_only: bool = False) -> HfExport:
+    """Write DEST (module docstring) from the complete dataset DATASET, through the one
+    export skeleton (export/publish.py: completeness, DEST's lock, a folder per process,
+    the final rename). `license`: the card's licence id (the CAD models' licence decides
+    it: "other" until you say); `citation`: BibTeX of your dataset, shown above the
+    recipe's paper's."""
+    from .publish import Exporter, publish
 
-    dataset, dest = Path(dataset), Path(dest)
-    if dest.exists() and not force:
-        raise UsageError(f"{dest}: exists; give another DEST, or --force to replace it")
-    ds = reader.open(dataset, split_file=split_file, split_seed=split_seed)
-    tmp = dest.with_name(f"{dest.name}.partial")
-    shutil.rmtree(tmp, ignore_errors=True)  # what a stopped export left
-    tmp.mkdir(parents=True)
+    dest = Path(dest)
+
+    def write(source, tmp: Path) -> HfExport:
+        view = _View(source, split_file, split_seed)
+        rep = _write(view, source, tmp, progress)
+        rep.dest, rep.left_out = dest, list(source.left_out)
+        _write_card(view, source, tmp, rep, license, citation, split_file, split_seed)
+        return rep
+
+    return publish(dataset, dest, Exporter("hf", write), force=force, wait=wait,
+                   complete_only=complete_only)
+
+
+class _View:
+    """What the export needs of the dataset: its manifest, catalog (checked bytes) and
+    each model's split (the reader's rule: a split file, or seeded by model id)."""
+
+    def __init__(self, source, split_file, split_seed: int):
+        from ..dataset import indexing
+        from ..store import paths
+
+        self.manifest = source.manifest
+        self.models = {r["model_id"]: r for r in source.asset_rows(paths.MODELS)}
+        self.split_of = indexing.read_splits(split_file, self.models, split_seed)
+
+
+def read_citation(path: Path) -> str:
+    """A --citation file's BibTeX text: UTF-8, no control characters, at least one
+    `@type{key,` entry (UsageError naming the file otherwise: the card would carry it)."""
+    import re
+
     try:
-        rep = _write(ds, dataset, tmp, progress)
-        rep.dest = dest
-        _write_card(ds, dataset, tmp, rep, license, citation, split_file, split_seed)
-        if dest.exists():
-            shutil.rmtree(dest)
-        os.replace(tmp, dest)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return rep
+        text = Path(path).read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise UsageError(f"--citation {path}: cannot be read ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise UsageError(f"--citation {path}: not UTF-8 text (a binary file?); give a BibTeX "
+                         f"file") from None
+    if any(ord(c) < 32 and c not in "\n\r\t" for c in text):
+        raise UsageError(f"--citation {path}: holds control characters (a binary file?); give "
+                         f"a BibTeX file")
+    if not re.search(r"@\w+\s*\{", text):
+        raise UsageError(f"--citation {path}: no BibTeX entry (@article{{key, ...}}) in it; "
+                         f"give a BibTeX file")
+    return text
 
 
 def class_names(ds) -> list[str]:
@@ -90,11 +122,11 @@ def crop_columns(coords: bool = False) -> list[tuple[str, str, str]]:
                                "are the model ids)")]
 
 
-def _write(ds, dataset: Path, tmp: Path, progress: bool) -> HfExport:
+def _write(ds: _View, source, tmp: Path, progress: bool) -> HfExport:
     """The data files of every split, the catalog and the depth views, in the PNG layout."""
     from tqdm import tqdm
 
-    from ..store import paths
+    from ..store import images, paths
 
     rep = HfExport(tmp, coords=bool(ds.manifest.get("config", {}).get("output", {})
                                     .get("object_coords", False)))
@@ -105,11 +137,10 @@ def _write(ds, dataset: Path, tmp: Path, progress: bool) -> HfExport:
         rep.models[s] = sum(1 for m in ds.models if split_of.get(m) == s)
     pending: dict[str, list[dict]] = {s: [] for s in SPLITS.values()}
     written: dict[str, int] = dict.fromkeys(SPLITS.values(), 0)
-    shards = [paths.shard_path(dataset, paths.CROPS, e["index"])
-              for e in sorted(ds.manifest["shards"], key=lambda e: e["index"])
-              if e.get("status") == "complete"]
-    for path in tqdm(shards, desc="export hf", unit="shard", disable=not progress, leave=False):
-        for row in _png_rows(path):
+    for rec in tqdm(source.shards, desc="export hf", unit="shard", disable=not progress,
+                    leave=False):
+        for row in source.rows(paths.CROPS, rec):
+            row = images.recode_row(row, "png")
             s = split_of.get(row["model_id"])
             if s is None:
                 continue
@@ -120,14 +151,8 @@ def _write(ds, dataset: Path, tmp: Path, progress: bool) -> HfExport:
         if pending[s]:
             _flush(tmp, s, pending, written, rep, names)
     rep.rows = dict(written)
-    _copy_catalog(dataset, tmp, rep)
+    _copy_catalog(source, tmp, rep)
     return rep
-
-
-def _png_rows(path: Path) -> list[dict]:
-    from ..store import images, parquet
-
-    return [images.recode_row(r, "png") for r in parquet.read(path)]
 
 
 def features(coords: bool, names: list[str]) -> dict:
@@ -156,22 +181,26 @@ def _flush(tmp: Path, split: str, pending: dict, written: dict, rep: HfExport,
     rep.files += 1
 
 
-def _copy_catalog(dataset: Path, tmp: Path, rep: HfExport) -> None:
+def _copy_catalog(source, tmp: Path, rep: HfExport) -> None:
     """catalog/models.parquet and views.parquet as they are; each model's depth views in
-    the PNG layout."""
+    the PNG layout (every file's bytes checked against the manifest's record first)."""
     from ..crops.depth_views import rekeyed, write_views_file
     from ..store import images, parquet, paths
+    from ..store.manifest import atomic_write_bytes
 
     (tmp / "catalog").mkdir()
     for name in (paths.MODELS, paths.VIEWS):
-        if (dataset / name).exists():
-            shutil.copyfile(dataset / name, tmp / "catalog" / name)
-    for src in sorted((dataset / paths.DEPTH_VIEWS).glob("*.parquet")):
-        key = parquet.file_info(src)["metadata"].get("views_key", "")
-        dst = tmp / paths.DEPTH_VIEWS / src.name
+        if (source.root / name).exists():
+            atomic_write_bytes(tmp / "catalog" / name, source.asset(name))
+    for rel in source.asset_names():
+        if not rel.startswith(paths.DEPTH_VIEWS + "/"):
+            continue
+        table = parquet.table_from_bytes(source.root / rel, source.asset(rel))
+        key = parquet.scenegen_metadata(table.schema).get("views_key", "")
+        dst = tmp / rel
         dst.parent.mkdir(exist_ok=True)
         write_views_file(dst, [images.recode_row(r, "png", depth_view=True)
-                               for r in parquet.read(src)],
+                               for r in table.to_pylist()],
                          rekeyed(key, "png"), "png")
         rep.bytes += dst.stat().st_size
         rep.files += 1
@@ -207,12 +236,13 @@ def yaml_features(feats: dict) -> list[str]:
     return lines
 
 
-def _write_card(ds, dataset: Path, tmp: Path, rep: HfExport, license: str,
+def _write_card(ds: _View, source, tmp: Path, rep: HfExport, license: str,
                 citation: str | None, split_file, split_seed: int) -> None:
     from .. import __version__
     from ..store.manifest import atomic_write_text
     from ..store.schema import _cell
 
+    dataset = source.root
     man = ds.manifest
     cfg = man.get("config", {})
     splits = [s for s in SPLITS.values() if rep.rows.get(s)]
@@ -294,6 +324,7 @@ def _write_card(ds, dataset: Path, tmp: Path, rep: HfExport, license: str,
     ]
     atomic_write_text(tmp / "README.md", "\n".join(y + [""] + body))
     atomic_write_text(tmp / "scenegen_export.json", json.dumps(
-        {"dataset": str(dataset.resolve()), "config_hash": man.get("config_hash"),
-         "scenegen_version": __version__, "splits": rep.rows, "models": rep.models},
+        {"format": "hf", "identity": source.identity, "dataset": str(dataset.resolve()),
+         "config_hash": man.get("config_hash"), "scenegen_version": __version__,
+         "splits": rep.rows, "models": rep.models, "left_out": source.left_out},
         indent=1, sort_keys=True))

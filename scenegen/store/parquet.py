@@ -119,6 +119,17 @@ def read(path: str | Path, columns: list[str] | None = None) -> list[dict[str, A
     return _table(path, columns).to_pylist()
 
 
+def table_from_bytes(path: str | Path, data: bytes, columns: list[str] | None = None) -> pa.Table:
+    """A file's table parsed from `data`, its bytes already read (and checked) by the
+    caller; every page's checksum verified, a damaged one DamagedFileError naming `path`."""
+    try:
+        return pq.read_table(pa.BufferReader(data), columns=columns,
+                             page_checksum_verification=True)
+    except (OSError, pa.ArrowException, UnicodeDecodeError) as exc:
+        raise DamagedFileError(f"{path}: not a readable Parquet file "
+                               f"({str(exc).strip()[:120]}); {FIX}") from None
+
+
 @_verified
 def read_table(path: str | Path, columns: list[str] | None = None) -> pa.Table:
     return _table(path, columns)
@@ -215,8 +226,14 @@ def columns(path: str | Path) -> dict[str, Any]:
 def file_info(path: str | Path) -> dict[str, Any]:
     """Columns, row count and scenegen metadata (decoded) from the footer alone."""
     f = _file(path)
+    return {"columns": f.schema_arrow.names, "rows": f.metadata.num_rows,
+            "metadata": scenegen_metadata(f.schema_arrow)}
+
+
+def scenegen_metadata(schema: pa.Schema) -> dict[str, Any]:
+    """The scenegen.* keys of a file's (or table's) schema metadata, decoded as written."""
     meta = {}
-    for k, v in (f.schema_arrow.metadata or {}).items():
+    for k, v in (schema.metadata or {}).items():
         if k.startswith(b"scenegen."):
             key, text = k.decode().removeprefix("scenegen."), v.decode()
             if key in ("config_hash", "schema_version"):  # written as plain strings
@@ -226,4 +243,4 @@ def file_info(path: str | Path) -> dict[str, Any]:
                 meta[key] = json.loads(text)
             except ValueError:
                 meta[key] = text
-    return {"columns": f.schema_arrow.names, "rows": f.metadata.num_rows, "metadata": meta}
+    return meta
