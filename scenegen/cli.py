@@ -475,8 +475,9 @@ def _ingest_on_backend(args, cfg) -> int:
           f"{plan['cached']} in the cache already, {files} to read in {len(plan['chunks'])} "
           f"chunk(s)")
     if not files:
-        print(f"nothing to read: the merge is next: scenegen models ingest {args.dir} --out "
-              f"{args.out}")
+        from .catalog.planned import merge_command
+
+        print(f"nothing to read: the merge is next: {merge_command(plan, args.out)}")
         return EXIT_OK
     return submit_ingest(args.out, plan, args)
 
@@ -486,13 +487,17 @@ def _ingest_chunk(args) -> int:
     from .pipeline.runner import index_from_env
 
     index = args.index if args.index is not None else index_from_env()
+    from .pipeline.ingest_jobs import print_skipped
+
     rec = chunks.run_chunk(args.out, index, workers=args.workers)
     if rec["status"] == "busy":
         print(f"chunk {index}: another process runs it; left to it")
         return EXIT_OK
-    print(f"chunk {index}: {rec['read']} of {rec['files']} files read ({rec['files'] - rec['read']}"
-          f" cached already), {rec['usable']} usable, {rec['seconds']} s")
-    return EXIT_OK
+    skipped = print_skipped(index, rec)
+    print(f"chunk {index}: {rec['read']} of {rec['files']} files read "
+          f"({rec['files'] - rec['read'] - len(skipped)} cached already, {len(skipped)} skipped), "
+          f"{rec['usable']} usable, {rec['seconds']} s")
+    return EXIT_PARTIAL if skipped else EXIT_OK
 
 
 def _export_hf(args) -> int:

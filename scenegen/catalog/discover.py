@@ -1,5 +1,6 @@
-"""Which files of a models folder are candidate models: every file, hidden files,
-companions (.mtl) and Python caches left out, symlinks leading outside refused."""
+"""Which files of a models folder are candidate models: every regular file, hidden files,
+companions (.mtl) and Python caches left out, symlinks leading outside refused, anything
+that is no regular file (a FIFO, socket, device) rejected without being opened."""
 
 from __future__ import annotations
 
@@ -55,8 +56,27 @@ def discover(root: Path) -> list[tuple[str, Path | None, str | None]]:
                 if not target.exists():
                     found.append((rel, None, "broken symlink"))
                     continue
+            kind = _not_a_file(full)
+            if kind is not None:
+                found.append((rel, None, f"not a regular file ({kind}); only files are read"))
+                continue
             found.append((rel, full, None))
     return found
+
+
+def _not_a_file(path: Path) -> str | None:
+    """What `path` is when it is no regular file (a FIFO, socket or device: opening or
+    hashing one can block forever), or None. Never opens it."""
+    import stat
+
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        return f"cannot be read: {exc.strerror or exc}"
+    if stat.S_ISREG(mode):
+        return None
+    return ("a FIFO" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode)
+            else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a file")
 
 
 def _resolve(path: Path) -> Path | None:

@@ -34,7 +34,7 @@ from ..posemath import symmetry
 from ..store import paths
 from ..store.hashing import sha256_file
 from ..store.manifest import atomic_write_text
-from . import cache, cad
+from . import cache, cad, planned
 from . import symmetry as estimator
 from .bop_models import bop_folder
 from .collision import build_collision
@@ -80,13 +80,19 @@ def _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from)
     if cache_from is not None and (Path(cache_from) / OBJ_IDS).exists() \
             and not (out / OBJ_IDS).exists():
         cache.link_or_copy(Path(cache_from) / OBJ_IDS, out / OBJ_IDS)
+    chunk_plan = planned.pending(out)
+    if chunk_plan is not None:
+        planned.refuse_other_options(chunk_plan, out, root, cfg, labels)
     plan = _plan(root, out, cfg, labels, cache_from)
     before = _usable_before(out)
     cache_files = {k: c for k, _, c in plan.todo}
-    for k, rec in _run_all(plan.todo, plan.cfg, workers, progress):
+    for k, rec, transient in _run_all(plan.todo, plan.cfg, workers, progress):
         plan.records[k] = rec
-        atomic_write_text(cache_files[k], json.dumps(dataclasses.asdict(rec)))
+        if transient is None:  # a file missing or changed while read: not its bytes' result
+            atomic_write_text(cache_files[k], json.dumps(dataclasses.asdict(rec)))
     done = _merge(out, plan)
+    if chunk_plan is not None:
+        planned.mark_merged(out, chunk_plan)
     now = {r.source_path for r in done}
     usable = {r.model_id for r in done if r.status == "ok"}
     return IngestResult(records=done, seconds=time.perf_counter() - t0, cached=plan.cached,
@@ -145,7 +151,12 @@ def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Pla
         if reason is not None:
             records.append(_rejected(rel, "", reason))
             continue
-        digest = sha256_file(path)
+        try:
+            digest = sha256_file(path)
+        except OSError as exc:
+            records.append(_rejected(rel, "", f"cannot be read ({exc.strerror or exc}); fix its "
+                                              f"permissions (or restore it) and ingest again"))
+            continue
         if digest in first_of:  # the same geometry twice would be two models (and could sit
             records.append(_rejected(rel, digest, f"byte-identical to {first_of[digest]}, which "
                                                   f"is the model", status="duplicate"))
@@ -217,14 +228,40 @@ class IngestJob:
     label: dict | None  # its hand label, if any
 
 
-def _ingest_job(job: IngestJob) -> ModelRecord:
-    return _ingest_one(job.rel, Path(job.path), job.digest, Path(job.out),
-                       CatalogConfig(**job.cfg), job.label)
+def _ingest_job(job: IngestJob) -> tuple[ModelRecord, str | None]:
+    """(record, None), or (a rejection, why) where the file could not be read as planned:
+    missing, unreadable, or with other bytes than the planned sha256 before or after its
+    reader ran. Those are the file's state now, not its bytes' result: never cached, and
+    never filed under the planned digest."""
+    path = Path(job.path)
+    why = _bytes_changed(path, job.digest)
+    if why is None:
+        rec = _ingest_one(job.rel, path, job.digest, Path(job.out), CatalogConfig(**job.cfg),
+                          job.label)
+        why = _bytes_changed(path, job.digest)
+        if why is None:
+            return rec, None
+    return _rejected(job.rel, job.digest, why), why
+
+
+def _bytes_changed(path: Path, digest: str) -> str | None:
+    """Why `path` is not the planned file (missing, unreadable, other bytes), or None."""
+    try:
+        now = sha256_file(path)
+    except OSError as exc:
+        return (f"could not be read when its turn came ({exc.strerror or exc}); not cached: "
+                f"restore it (or fix its permissions) and ingest again")
+    if now != digest:
+        return (f"its bytes changed after the ingest was planned (sha256 {digest[:12]} planned, "
+                f"{now[:12]} now); not read: ingest again to read it as it is")
+    return None
 
 
 def _run_all(todo: list, cfg: CatalogConfig, workers: int | None, progress: bool):
-    """(index, record) for every job, each file read in a supervised worker process: a crash,
-    hang or memory blow-up of a reader rejects that file only."""
+    """(index, record, transient) for every job, each file read in a supervised worker
+    process: a crash, hang or memory blow-up of a reader rejects that file only. `transient`:
+    why the record is not the file's bytes' result (missing or changed, `_ingest_job`), or
+    None."""
     from tqdm import tqdm
 
     from ..workers import Failure, run_isolated
@@ -240,8 +277,9 @@ def _run_all(todo: list, cfg: CatalogConfig, workers: int | None, progress: bool
             idx, job, _ = todo[k]
             if isinstance(res, Failure):
                 fmt = (cad.format_of(Path(job.path)) or Path(job.path).suffix.lstrip(".")).upper()
-                res = _rejected(job.rel, job.digest, f"the {fmt} reader failed: {res.reason}")
-            yield idx, res
+                res = (_rejected(job.rel, job.digest, f"the {fmt} reader failed: {res.reason}"),
+                       None)
+            yield idx, *res
             bar.update(1)
     finally:
         bar.close()

@@ -12,10 +12,15 @@ ingest: a file that crashes or hangs its reader is rejected alone), writes the r
 catalog's content-addressed cache (OUT/cache/, keyed by ingest parameters, path, bytes and
 hand label) and the model's depth views to OUT/depth_views/. It is idempotent: a file whose
 cache record is there is skipped, so a killed or failed chunk is run again alone and redoes
-only what it had not finished.
+only what it had not finished. A file is read only as the plan hashed it: one missing,
+unreadable or with other bytes when its turn comes (or after its reader ran) is skipped,
+named in the chunk's record and on the task's output, and never cached; submitting the
+ingest again plans it as it is.
 
-The merge is the plain command, run once every chunk is done: `scenegen models ingest DIR
---out OUT` (or `scenegen plan` / `build` with --models DIR) finds every file in the cache,
+The merge is the plain command with the plan's options (catalog/planned.py writes it out and
+refuses a plain ingest into OUT with others), run once every chunk is done: `scenegen models
+ingest DIR --out OUT ...` (or `scenegen plan` / `build` with --models DIR) finds every file
+in the cache,
 assigns obj_ids stably (obj_ids.json) and writes models.parquet and models_info.json; `plan`
 finds every depth views file current. So the catalog is the one a local ingest writes, byte
 for byte (tests/test_jobs.py, through a real SLURM array).
@@ -33,6 +38,7 @@ import socket
 import time
 from pathlib import Path
 
+from ..catalog import planned
 from ..config import Config
 from ..errors import UsageError
 from ..store import paths
@@ -55,8 +61,7 @@ def write_chunk_plan(models_dir: Path, out: Path, cfg: Config, labels: Path | No
     p = _plan(Path(models_dir), out, cfg.catalog, labels, None)
     jobs = [{"job": dataclasses.asdict(job), "cache": str(cache_file.relative_to(out))}
             for _, job, cache_file in p.todo]
-    plan = {"models_dir": str(Path(models_dir).resolve()),
-            "labels": str(Path(labels).resolve()) if labels else None,
+    plan = {**planned.options(models_dir, cfg.catalog, labels),  # what the merge must use
             "files": len(p.records), "cached": p.cached,
             "depth_view_size": cfg.labels.depth_view_size, "images": cfg.output.images,
             "reader_timeout_s": cfg.catalog.reader_timeout_s,
@@ -108,7 +113,11 @@ def run_chunk(out: Path, index: int, workers: int | None = None, progress: bool 
         cfg = dataclasses.replace(cfg, reader_timeout_s=plan["reader_timeout_s"],
                                   reader_memory_mb=plan["reader_memory_mb"])
         files = {k: c for k, _, c in todo}
-        for k, rec in _run_all(todo, cfg, workers, progress):  # as a local ingest writes them
+        skipped = []
+        for k, rec, transient in _run_all(todo, cfg, workers, progress):  # as a local ingest
+            if transient is not None:  # missing or changed since planned: never cached, and
+                skipped.append([rec.source_path, transient])  # never under the planned digest
+                continue
             atomic_write_text(files[k], json.dumps(dataclasses.asdict(rec)))
         # every model of the chunk, also those a killed run had read: a file current is left
         ok = [r for r in (cache.from_cache(c, out) for _, _, c in jobs)
@@ -116,8 +125,9 @@ def run_chunk(out: Path, index: int, workers: int | None = None, progress: bool 
         failed = write_depth_views(out, ok, plan["depth_view_size"], progress=progress,
                                    workers=workers, timeout_s=plan["reader_timeout_s"],
                                    images=plan["images"])
-        record = {"index": index, "status": "complete", "files": len(entries),
-                  "read": len(todo), "usable": len(ok), "depth_views_failed": sorted(failed),
+        record = {"index": index, "status": "partial" if skipped else "complete",
+                  "files": len(entries), "read": len(todo) - len(skipped), "usable": len(ok),
+                  "skipped": skipped, "depth_views_failed": sorted(failed),
                   "host": socket.gethostname(), "seconds": round(time.perf_counter() - t0, 2),
                   "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
         for key in ("SLURM_ARRAY_JOB_ID", "SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX"):

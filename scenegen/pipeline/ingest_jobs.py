@@ -9,6 +9,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from ..catalog.planned import merge_command
 from ..errors import EXIT_OK, EXIT_PARTIAL, UsageError
 from ..store import paths
 from . import submit as common
@@ -40,13 +41,15 @@ def submit_ingest(out: Path, plan: dict, args) -> int:
             print(f"local: would run {n} chunk(s) of {sum(map(len, plan['chunks']))} files here; "
                   f"nothing was run (--dry-run)")
             return EXIT_OK
-        busy = 0
+        busy = skipped = 0
         for i in indices:
             rec = chunks.run_chunk(out, i, workers=args.workers, progress=True)
             busy += rec["status"] == "busy"
-        print(f"local: {n - busy} chunk(s) run ({busy} left to another process); next, the "
-              f"merge: {merge}")
-        return EXIT_OK if not busy else EXIT_PARTIAL
+            skipped += len(print_skipped(i, rec))
+        print(f"local: {n - busy} chunk(s) run ({busy} left to another process"
+              f"{f', {skipped} file(s) skipped: submit again to read them' if skipped else ''}"
+              f"); next, the merge: {merge}")
+        return EXIT_OK if not busy and not skipped else EXIT_PARTIAL
     limit = args.time or "04:00:00"
     common.time_limit_s(limit)
     exe = args.scenegen or common.scenegen_command()
@@ -86,10 +89,12 @@ def submit_ingest(out: Path, plan: dict, args) -> int:
     return EXIT_OK
 
 
-def merge_command(plan: dict, out) -> str:
-    """The plain ingest that merges a chunk plan's results (every file a cache hit)."""
-    return (f"scenegen models ingest {plan['models_dir']} --out {out}"
-            + (f" --labels {plan['labels']}" if plan["labels"] else ""))
+def print_skipped(index: int, rec: dict) -> list:
+    """One line on stderr for each file chunk `index` skipped (missing or changed since it
+    was planned); returns them."""
+    for rel, why in rec.get("skipped", []):
+        print(f"chunk {index}: skipped {rel}: {why}", file=sys.stderr)
+    return rec.get("skipped", [])
 
 
 def _indexed_job(out: Path, n: int, args, exe: str, seconds: float) -> dict:
@@ -139,7 +144,7 @@ def chunk_status(out: Path) -> dict:
     total = sum(len(c) for c in plan["chunks"])
     return {"out": str(out), "chunks": len(plan["chunks"]), "files": total, "cached": cached,
             "by_state": states, "finished": len(states["complete"]) == len(plan["chunks"]),
-            "merge": merge_command(plan, out)}
+            "merge": merge_command(plan, out), "merged": plan.get("merged")}
 
 
 def format_chunk_status(st: dict) -> str:
@@ -151,6 +156,8 @@ def format_chunk_status(st: dict) -> str:
         lines.append(f"  to do: chunks {', '.join(map(str, s['to do'][:20]))}"
                      + (" ..." if len(s["to do"]) > 20 else "")
                      + " (submit the ingest again: it plans and sends only the files left)")
-    if st["finished"]:
+    if st.get("merged"):
+        lines.append(f"merged into the catalog at {st['merged']}")
+    elif st["finished"]:
         lines.append(f"every chunk complete: next, the merge: {st['merge']}")
     return "\n".join(lines)
