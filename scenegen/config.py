@@ -650,7 +650,26 @@ class Config:
                                     f"({self._sources.get(f'{sf.name}.{n}', 'default')})"
                                     for n in names)
                     raise ConfigError(f"[{sf.name}] needs {desc}; got {got}")
+        self._check_depth_range()
         return self
+
+    def _check_depth_range(self) -> None:
+        """The farthest depth a camera of this rig can see fits the 16-bit depth cells
+        (65535 steps of crops.depth_scale_mm), else ConfigError naming both values and
+        the fix: a depth past the range would be stored clipped."""
+        far, cam = farthest_depth_m(self)
+        most = 65535 * self.crops.depth_scale_mm / 1000.0
+        if far > most:
+            src = self._sources
+            need = math.ceil(far * 1000.0 / 65535 * 100) / 100
+            raise ConfigError(
+                f"cameras.radius_mean_m = {self.cameras.radius_mean_m} "
+                f"({src.get('cameras.radius_mean_m', 'default')}) and crops.depth_scale_mm = "
+                f"{self.crops.depth_scale_mm} ({src.get('crops.depth_scale_mm', 'default')}): "
+                f"depths up to {far:.2f} m can be seen (cameras out to {cam:.2f} m at 4 standard "
+                f"deviations, then the table and a model), past the {most:.4f} m that 16-bit "
+                f"depth holds at {self.crops.depth_scale_mm} mm a step; set "
+                f"crops.depth_scale_mm={need} or more (or bring the cameras closer)")
 
 
 @dataclass(frozen=True)
@@ -747,3 +766,16 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     raise TypeError(f"cannot write {value!r} as TOML")
+
+
+def farthest_depth_m(cfg: Config) -> tuple[float, float]:
+    """(the farthest z-depth a camera of cfg's rig can see, the farthest camera from the
+    table's centre), bounded: an oblique camera at 4 standard deviations of height and
+    distance (a draw past that is under 1 in 30,000), an overhead camera at radius_mean_m,
+    then the table's half diagonal and a model's largest diagonal (catalog.max_diagonal_m).
+    Everything the renderer sees lies on the table."""
+    c = cfg.cameras
+    h = c.height_mean_m + 4 * c.height_std_m
+    rho = math.sqrt(max(c.radius_mean_m ** 2 - c.height_mean_m ** 2, 0.0)) + 4 * c.distance_std_m
+    cam = max(math.hypot(h, rho), c.radius_mean_m)
+    return cam + math.sqrt(2.0) * TABLE_HALF_M + cfg.catalog.max_diagonal_m, cam

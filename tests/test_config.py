@@ -261,3 +261,28 @@ def test_the_default_preset_is_the_render_settings_own_defaults_and_added_fields
     assert cfg.data_dict()["lighting"]["spot_cone_max_deg"] == 80.0 and cfg.hash() != h
     assert cfg.to_dict()["lighting"]["spot_cone_max_deg"] == 80.0
     assert Config.from_dict(cfg.to_dict()).hash() == cfg.hash()
+
+
+def test_a_rig_that_sees_past_the_16_bit_depth_range_is_refused_naming_both_values():
+    """Depth is stored in 65535 steps of crops.depth_scale_mm: a rig that can see farther
+    would store clipped depth (issue 54), so the config is refused before any work."""
+    import numpy as np
+
+    from scenegen.config import farthest_depth_m
+    from scenegen.store.images import depth_to_uint16
+
+    far, _ = farthest_depth_m(Config())
+    assert 1.5 < far < 6.5535  # the paper's rig fits the default 0.1 mm step
+    for sets in (["cameras.radius_mean_m=4", "crops.depth_scale_mm=0.05"],
+                 ["cameras.radius_mean_m=10"]):
+        cfg = Config()
+        with pytest.raises(ConfigError) as err:
+            cfg.apply_overrides(sets)
+        msg = str(err.value)
+        assert "cameras.radius_mean_m" in msg and "crops.depth_scale_mm" in msg, msg
+        assert "set crops.depth_scale_mm=" in msg, msg
+    cfg = Config()
+    cfg.apply_overrides(["cameras.radius_mean_m=4", "crops.depth_scale_mm=0.1"])  # 6.55 m: fits
+    assert np.array_equal(depth_to_uint16(np.float32([0.0, 6.5535]), 0.1), [0, 65535])
+    with pytest.raises(ValueError, match="past the 6.5535 m"):
+        depth_to_uint16(np.float32([6.56]), 0.1)

@@ -178,7 +178,16 @@ def encode_depth(depth_m: np.ndarray, scale_mm: float) -> bytes:
 
 
 def depth_to_uint16(depth_m: np.ndarray, scale_mm: float) -> np.ndarray:
-    return np.clip(np.rint(depth_m * 1000.0 / scale_mm), 0, 65535).astype(np.uint16)
+    """Metric z-depth as uint16 steps of `scale_mm` (0 = no hit); ValueError where a depth
+    is past the 65535 steps (never stored clipped: the config check bounds the rig's depths,
+    config.farthest_depth_m, so this is a camera drawn past 4 standard deviations)."""
+    steps = np.rint(depth_m * 1000.0 / scale_mm)  # (in the input's dtype, as always)
+    if steps.size and steps.max() > 65535:
+        raise ValueError(f"a depth of {float(np.max(depth_m)):.3f} m is past the "
+                         f"{65535 * scale_mm / 1000:.4f} m that 16-bit depth holds at "
+                         f"crops.depth_scale_mm = {scale_mm}: set a larger crops.depth_scale_mm "
+                         f"(or bring the cameras closer)")
+    return np.clip(steps, 0, 65535).astype(np.uint16)
 
 
 def decode_depth(data, scale_mm: float) -> np.ndarray:
