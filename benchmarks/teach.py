@@ -137,6 +137,27 @@ def examples(root: Path, settings, recipe, test, path: Path, n: int = 12) -> Non
     cv2.imwrite(str(path), grid[..., ::-1])
 
 
+def _positive(text: str) -> int:
+    """An argparse type: an integer of at least 1 (a count of seeds, steps, crops...)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{n}: must be at least 1")
+    return n
+
+
+def _fraction(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= x < 1.0:
+        raise argparse.ArgumentTypeError(f"{x}: must be in [0, 1)")
+    return x
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--root", type=Path, default=Path("/tmp/scenegen-teach"))
@@ -152,13 +173,13 @@ def main(argv=None) -> int:
                     help="a folder of CAD files to build and train on too (a symmetry-labels "
                          "JSON, else the ingest estimates the labels); paper look, preview, "
                          "--crops crops")
-    ap.add_argument("--seeds", type=int, help="training seeds (default 3; --quick 2)")
-    ap.add_argument("--steps", type=int, help="training steps (default 600; --quick 500)")
-    ap.add_argument("--val-fraction", type=float, default=0.0,
+    ap.add_argument("--seeds", type=_positive, help="training seeds (default 3; --quick 2)")
+    ap.add_argument("--steps", type=_positive, help="training steps (default 600; --quick 500)")
+    ap.add_argument("--val-fraction", type=_fraction, default=0.0,
                     help="hold this fraction of each training set's parts out as validation "
                          "and stop by the paper's rule (--steps at most; off by default)")
-    ap.add_argument("--crops", type=int, help="crop budget of every train recipe")
-    ap.add_argument("--workers", type=int, help="build workers (default: one per core)")
+    ap.add_argument("--crops", type=_positive, help="crop budget of every train recipe")
+    ap.add_argument("--workers", type=_positive, help="build workers (default: one per core)")
     ap.add_argument("--json", type=Path, help="write the figures here too")
     ap.add_argument("--plot", type=Path, help="write the R@20-against-parts figure here (PNG)")
     ap.add_argument("--examples", type=Path, metavar="PNG",

@@ -464,8 +464,10 @@ def _ingest(args) -> int:
 def _ingest_on_backend(args, cfg) -> int:
     from .pipeline import chunks
     from .pipeline.ingest_jobs import submit_ingest
+    from .pipeline.submit import check_task_options
     from .store import locks, paths
 
+    check_task_options(args)
     if args.chunk_size is None:
         args.chunk_size = chunks.CHUNK_SIZE
     with locks.hold(args.out, "scenegen models ingest --backend", wait=args.wait):

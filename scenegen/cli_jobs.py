@@ -15,7 +15,7 @@ import json
 import sys
 
 from .cli_args import check_writable, dataset_config, print_estimate, run_options
-from .errors import EXIT_OK, EXIT_PARTIAL, UsageError
+from .errors import EXIT_OK, EXIT_PARTIAL
 from .extras import require
 
 
@@ -158,10 +158,7 @@ def _submit(args, backend) -> int:
         print(f"{out}: nothing to submit (every shard is complete or running); "
               f"see scenegen status {out}")
         return EXIT_OK
-    if args.max_parallel is not None and args.max_parallel < 1:
-        raise UsageError(f"--max-parallel {args.max_parallel}: must be at least 1")
-    if args.cpus_per_task < 1:
-        raise UsageError(f"--cpus-per-task {args.cpus_per_task}: must be at least 1")
+    common.check_task_options(args)
     warning = common.check_gpus(plan, args.gpus_per_task, backend)
     if warning:
         print(f"warning: {warning}", file=sys.stderr)

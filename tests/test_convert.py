@@ -103,6 +103,28 @@ def test_convert_refuses_a_dataset_with_a_shard_not_complete(pair, tmp_path, cap
     assert _digests(ds) == before and not (ds / "status" / "convert.json").exists()
 
 
+@pytest.mark.parametrize("damage", ["flipped byte", "rewritten without a column"])
+def test_convert_refuses_a_damaged_depth_views_file_in_one_line_before_any_write(
+        pair, tmp_path, capsys, damage):
+    import pyarrow.parquet as pq
+
+    ds = tmp_path / "ds"
+    shutil.copytree(pair["sga1"], ds)
+    path = sorted((ds / paths.DEPTH_VIEWS).glob("*.parquet"))[0]
+    if damage == "flipped byte":
+        data = bytearray(path.read_bytes())
+        data[len(data) // 2] ^= 0xFF
+        path.write_bytes(bytes(data))
+    else:
+        t = pq.read_table(path)
+        pq.write_table(t.drop(["depth"]).replace_schema_metadata(t.schema.metadata), path)
+    before = _digests(ds)
+    assert cli.main(["convert", str(ds), "--images", "png"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and path.name in err[0] and "Traceback" not in err[0], err
+    assert _digests(ds) == before and not (ds / "status" / "convert.json").exists()
+
+
 @pytest.mark.parametrize("point, sig, then", [("convert-renames", "SIGKILL", "png"),
                                               ("convert-shard", "SIGTERM", "png"),
                                               ("convert-renames", "SIGKILL", "sga1")])

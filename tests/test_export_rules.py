@@ -170,3 +170,31 @@ def test_an_export_stopped_between_its_final_renames_leaves_the_last_export(tiny
     assert cli.main(["export", "hf", str(ds), str(dest), "--force"]) == 0
     assert _digests(dest) == want
     assert not [p for p in tmp_path.iterdir() if ".partial" in p.name or ".old-" in p.name]
+
+
+def test_bop_eval_with_a_python_that_is_not_one_is_one_line(tmp_path, capsys):
+    dest = tmp_path / "mine"
+    dest.mkdir()
+    (dest / "bop_dataset_params.py").write_text("")
+    result = tmp_path / "m_mine-train-pbr.csv"
+    result.write_text("scene_id,im_id,obj_id,score,R,t,time\n")
+    assert cli.main(["export", "bop-eval", str(dest), str(result), "--python", "/bin/true"]) == 2
+    assert "did not say where bop_toolkit_lib is" in _one_error(capsys)
+
+
+@pytest.mark.parametrize("flag, words", [(["--max-parallel", "0"], "--max-parallel 0"),
+                                         (["--cpus-per-task", "0"], "--cpus-per-task 0"),
+                                         (["--time", "0"], "--time 0"),
+                                         (["--memory", "8XB"], "--memory 8XB")])
+def test_a_cluster_ingest_refuses_task_options_that_cannot_work_before_planning(
+        tmp_path, capsys, flag, words):
+    from scenegen import catalog
+
+    models = tmp_path / "models"
+    models.mkdir()
+    shutil.copy(catalog.DEMO_DIR / "hex_nut.ply", models)
+    out = tmp_path / "cat"
+    assert cli.main(["models", "ingest", str(models), "--out", str(out), "--backend", "slurm",
+                     "--dry-run", *flag]) == 2
+    assert words in _one_error(capsys)
+    assert not (out / "ingest").exists()

@@ -50,7 +50,13 @@ def toolkit_of(python: str) -> Path:
         raise UsageError(f"--python {python}: it cannot import bop_toolkit_lib. Install the "
                          f"toolkit into that Python: pip install -e bop_toolkit/ (its "
                          f"checkout); last line: {run.stderr.strip().splitlines()[-1:]}")
-    root = Path(run.stdout.strip().splitlines()[-1])
+    lines = run.stdout.strip().splitlines()
+    if not lines or not Path(lines[-1]).is_dir():
+        raise UsageError(f"--python {python}: it ran but did not say where bop_toolkit_lib is "
+                         f"(is it a Python? it printed {run.stdout.strip()[:80]!r}); give the "
+                         f"Python of a venv with the toolkit installed (pip install -e "
+                         f"bop_toolkit/)")
+    root = Path(lines[-1])
     if not (root / "scripts" / "eval_calc_errors.py").is_file():
         raise UsageError(f"--python {python}: its bop_toolkit_lib is installed from {root}, "
                          f"which has no scripts/eval_calc_errors.py; install the toolkit from "

@@ -90,6 +90,8 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
     cfg = layouts[images]
     _sweep(out)
     todo = _shards_to_convert(out, before, layouts, images)
+    _check_views(out, images, source.output.images)  # before the journal: a refusal
+    # leaves the folder as it was
     if journal is None or journal["images"] != images:  # (a stopped one's reverse: this way now)
         since = journal.get("since", _now()) if journal is not None else _now()
         atomic_write_text(journal_path(out), json.dumps(
@@ -263,6 +265,26 @@ def _verify(path: Path, rows: list[dict]) -> None:
                                  f"(left unchanged); please report this")
 
 
+def _check_views(out: Path, images: str, recorded: str) -> None:
+    """Every depth views file still to convert has its key and, where it is still in the
+    `recorded` layout (the one the manifest records), the bytes the manifest records:
+    DamagedFileError or BuildError naming it and the fix otherwise, before anything is
+    written. A file a stopped conversion wrote was verified when it was written."""
+    from ..crops.depth_views import rekeyed
+    from ..store import parquet, paths
+    from ..store.manifest import read_manifest, verify_asset
+
+    man = read_manifest(out) or {}
+    for path in sorted((out / paths.DEPTH_VIEWS).glob("*.parquet")):
+        key = parquet.file_info(path)["metadata"].get("views_key")
+        if key is None:
+            raise BuildError(f"{path}: depth views written before their key was recorded; "
+                             f"re-run `scenegen plan` (same options) first, which writes them "
+                             f"again, then convert")
+        if rekeyed(key, images) != key and rekeyed(key, recorded) == key:
+            verify_asset(out, f"{paths.DEPTH_VIEWS}/{path.name}", man)
+
+
 def _convert_views(out: Path, images: str, rep: ConvertReport) -> None:
     """Every model's depth views file in the `images` layout (each replaced atomically once
     verified; a file already in it, by its footer's views_key, is left)."""
@@ -271,11 +293,7 @@ def _convert_views(out: Path, images: str, rep: ConvertReport) -> None:
     from ..store import parquet, paths
 
     for path in sorted((out / paths.DEPTH_VIEWS).glob("*.parquet")):
-        key = parquet.file_info(path)["metadata"].get("views_key")
-        if key is None:
-            raise BuildError(f"{path}: depth views written before their key was recorded; "
-                             f"re-run `scenegen plan` (same options) first, which writes them "
-                             f"again, then convert")
+        key = parquet.file_info(path)["metadata"]["views_key"]  # (_check_views: there)
         if rekeyed(key, images) == key:
             rep.views_before += 1
             continue

@@ -93,6 +93,27 @@ def time_limit_s(limit: str) -> float:
     return seconds
 
 
+_QUANTITY = re.compile(r"(\d+(\.\d+)?|\.\d+)([eE]\d+|Ki|Mi|Gi|Ti|Pi|Ei|k|M|G|T|P|E)?")
+
+
+def check_task_options(args) -> None:
+    """The options every scheduler task takes, refused before anything is written or sent
+    when they cannot work (UsageError naming the flag): --max-parallel and --cpus-per-task
+    at least 1, --time one of SLURM's forms and more than 0 (SLURM reads 0 as no limit:
+    say UNLIMITED), --memory (k8s) a Kubernetes quantity over 0 ("8Gi", "16G", "512Mi")."""
+    if getattr(args, "max_parallel", None) is not None and args.max_parallel < 1:
+        raise UsageError(f"--max-parallel {args.max_parallel}: must be at least 1")
+    if getattr(args, "cpus_per_task", 1) < 1:
+        raise UsageError(f"--cpus-per-task {args.cpus_per_task}: must be at least 1")
+    if getattr(args, "time", None) is not None and time_limit_s(args.time) <= 0:
+        raise UsageError(f"--time {args.time}: must be more than 0 (UNLIMITED for no limit)")
+    memory = getattr(args, "memory", None)
+    if memory is not None and (not _QUANTITY.fullmatch(str(memory).strip())
+                               or float(re.match(r"[\d.]+", memory.strip()).group()) <= 0):
+        raise UsageError(f"--memory {memory}: a Kubernetes memory quantity over 0, e.g. 8Gi, "
+                         f"16G or 512Mi")
+
+
 def plan_device(plan: dict) -> str:
     """The render.device a plan's shards render on."""
     from .plan import plan_config
