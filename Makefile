@@ -22,20 +22,24 @@ READER_VENV := .venv-reader
 OLDEST_VENV := .venv-reader-oldest
 OLDEST_PINS := "numpy==1.26.*" "pyarrow==15.*" "scipy==1.11.*" "tqdm==4.60.*"
 
-.PHONY: demo test test-fast lint install install-test install-readers install-slurm install-bop-toolkit install-hf clean
+.PHONY: demo test test-fast lint lock install install-test install-readers install-slurm install-bop-toolkit install-hf clean
 
-$(VENV)/.installed: pyproject.toml
+# the build environment from the lock of exact versions (constraints/build-py311.txt): the
+# same config hash makes the same data from a fresh install on any day (README, "Same hash,
+# same data"); pyproject.toml's ranges stay for the reader
+LOCK := constraints/build-py311.txt
+$(VENV)/.installed: pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[build]'
+	$(PY) -m pip install --quiet -c $(LOCK) -e '.[build]'
 	touch $@
 
 # torch for tests/test_learn.py and the recipe benchmark (never a scenegen dependency):
 # exactly 2.13.0, the CPU build that lies on these machines' disk (a newer or unpinned torch
 # pulls a CUDA build of several GB)
 $(VENV)/.installed-test: $(VENV)/.installed
-	$(PY) -m pip install --quiet -e '.[build,test]'
-	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet -c $(LOCK) -e '.[build,test]'
+	$(PY) -m pip install --quiet -c $(LOCK) torch==2.13.0
 	touch $@
 
 $(READER_VENV)/.installed: pyproject.toml $(shell find scenegen -name '*.py')
@@ -104,6 +108,15 @@ test-fast: $(VENV)/.installed-test
 
 lint: $(VENV)/.installed-test
 	$(VENV)/bin/ruff check scenegen tests benchmarks materials manifests examples
+
+# the lock written again from what pyproject.toml resolves to today, in a fresh venv (a
+# change of it can change data: tests/test_reproducible.py then says so)
+lock:
+	rm -rf .venv-lock && $(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/python -m pip install --quiet --upgrade pip
+	.venv-lock/bin/python -m pip install --quiet -e '.[build,test]' torch==2.13.0
+	{ sed -n '/^#/p' $(LOCK); .venv-lock/bin/python -m pip freeze --exclude-editable | grep -v '^torch=='; } > $(LOCK).new
+	mv $(LOCK).new $(LOCK) && rm -rf .venv-lock
 
 clean:
 	rm -rf $(VENV) $(READER_VENV) $(OLDEST_VENV) $(HF_VENV) $(BOP_VENV) $(DEMO_OUT)

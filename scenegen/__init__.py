@@ -11,6 +11,7 @@ The stages, one package each, data flowing one way as plain values:
     posemath/   rotations, view spheres, symmetry groups, labels             (numpy, scipy)
     appearance/ the material library as data, below the sampler and the renderer
     bullet.py   the PyBullet client, below catalog/ (V-HACD) and scene/ (settling)
+    environment.py  the versions and CPU kernels that make the bytes, recorded with the data
     dataset/    the trainer's reader
     learn/      the paper's pose network trained and scored on a dataset (PyTorch, optional)
 
@@ -24,7 +25,7 @@ __version__ = "0.1.0"
 
 LAYERS = (
     ("errors",),
-    ("config", "extras", "logs", "stopping", "store", "posemath", "resources"),
+    ("config", "environment", "extras", "logs", "stopping", "store", "posemath", "resources"),
     ("workers", "bullet", "appearance"),
     ("catalog",),
     ("scene",),

@@ -114,10 +114,18 @@ def _dataset_commands(sub, parents: dict) -> None:
     b.add_argument("--wait", action="store_true",
                    help="wait for another command writing OUT, and for shards another process "
                         "is building, then build what is left")
+    _accept_environment_flag(b)
     pl = _command(sub, "plan", "ingest the catalog and write OUT/plan.json for a cluster run",
                   cli_jobs.plan, "build", (parents["dataset"],))
     pl.add_argument("--workers", type=int, help="ingest processes (default: one per core)")
     _wait_flag(pl)
+    _accept_environment_flag(pl)
+
+
+def _accept_environment_flag(p) -> None:
+    p.add_argument("--accept-environment", action="store_true",
+                   help="build shards where package versions or CPU kernels differ from the "
+                        "plan's (their pixels may differ; each shard records its environment)")
 
 
 def _cluster_commands(sub, parents: dict) -> None:
@@ -136,6 +144,7 @@ def _cluster_commands(sub, parents: dict) -> None:
                     help="GPUs to render on, by Cycles' index (default: SCENEGEN_GPUS, else "
                          "every GPU this task sees)")
     rs.add_argument("--keep-frames", action="store_true", help=argparse.SUPPRESS)
+    _accept_environment_flag(rs)
     st = _command(sub, "status", "shards done, running, partial, missing, failed; ETA",
                   cli_jobs.status, None, logp)
     st.add_argument("out", type=Path)

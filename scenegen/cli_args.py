@@ -37,6 +37,7 @@ def run_options(args, threads: int | None = None) -> RunOptions:
     gpus = parse_gpus(given) if given is not None else gpus_from_env()
     return RunOptions(threads=threads or None, gpus=gpus,
                       gpus_from="--gpus" if given is not None else f"{GPUS_ENV} (environment)",
+                      accept_environment=getattr(args, "accept_environment", False),
                       passes_dir=(Path(args.out) / paths.PASSES
                                   if getattr(args, "keep_frames", False) else None))
 

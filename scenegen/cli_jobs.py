@@ -26,7 +26,8 @@ def plan(args) -> int:
     if cfg is None:
         return EXIT_OK
     plan = make_plan(cfg, args.out, args.models, args.labels, force=args.force,
-                     workers=args.workers, wait=args.wait)
+                     workers=args.workers, wait=args.wait,
+                     accept_environment=args.accept_environment)
     n = len(plan["shards"])
     print(f"planned: {plan['scenes_planned']} scenes in {n} shards of {plan['shard_size']}, "
           f"config {plan['config_hash']}, {plan['models']} models: {args.out / 'plan.json'}")

@@ -683,7 +683,8 @@ class RunOptions:
     of a shard with {"samples": crop rows, "failed": 0 or 1} (what feeds the local pool's bar).
     `gpus`: the devices of render.device's GPU backend this process renders on, by Cycles'
     index (render/devices.py); None: every one it lists. `gpus_from`: where they were given
-    (the flag or the environment variable an error names).
+    (the flag or the environment variable an error names). `accept_environment`: build
+    shards in another environment than the plan's (`--accept-environment`).
     """
 
     threads: int | None = None
@@ -692,6 +693,9 @@ class RunOptions:
     on_scene: Callable[[dict], None] | None = None
     gpus: tuple[int, ...] | None = None
     gpus_from: str = "--gpus"
+    # build shards in another environment (package versions, CPU kernels) than the plan's:
+    # their pixels may differ (environment.py); each shard records the one it was built in
+    accept_environment: bool = False
 
     def preset(self, preset: RenderPreset) -> RenderPreset:
         """`preset` with this run's threads (a copy; the config's preset is left alone)."""

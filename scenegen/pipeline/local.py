@@ -93,7 +93,8 @@ def _build(cfg: Config, out: Path, models_dir, labels_path, workers, force: bool
            run: RunOptions, wait: bool, poll_s: float, t0: float) -> BuildReport:
     plan = make_plan(cfg, out, Path(models_dir) if models_dir else None,
                      Path(labels_path) if labels_path else None, force=force,
-                     progress=run.progress_bars, workers=workers, command="scenegen build")
+                     progress=run.progress_bars, workers=workers, command="scenegen build",
+                     accept_environment=run.accept_environment)
     pause_point("planned")  # tests: the window between this plan and its shards' locks
     report = run_local(out, plan, workers=workers, run=run)
     while wait and report.shards_busy:

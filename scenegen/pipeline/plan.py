@@ -80,7 +80,8 @@ def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path |
 def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
               labels_path: Path | None = None, force: bool = False, progress: bool = True,
               workers: int | None = None, dry_run_catalog: Path | None = None,
-              command: str = "scenegen plan", wait: bool = False) -> dict:
+              command: str = "scenegen plan", wait: bool = False,
+              accept_environment: bool = False) -> dict:
     """`scenegen plan`: refuse a folder planned with another config (unless `force`), ingest
     the catalog once into OUT, and write OUT/plan.json and the initial OUT/manifest.json.
 
@@ -97,20 +98,25 @@ def make_plan(cfg: Config, out: Path, models_dir: Path | None = None,
 
     OUT's writer lock (store/locks.py) is held throughout, and while the plan is replaced
     the shards lock too: a second writer, or --force while shard tasks run, is refused in one
-    line naming the holder (`wait`: waits for the writer instead)."""
+    line naming the holder (`wait`: waits for the writer instead).
+
+    The plan records the environment its shards are built in (environment.py): a re-plan
+    in another environment of a folder with complete shards is refused (their data would
+    differ) unless `accept_environment`, which the plan then records for every task."""
     out = Path(out)
     cfg.validate()
     if dry_run_catalog is not None:  # writes nothing in OUT: no lock
         return _make_plan(cfg, out, models_dir, labels_path, force, progress, workers,
-                          dry_run_catalog)
+                          dry_run_catalog, accept_environment)
     from ..store import locks
 
     with locks.hold(out, command, wait=wait):
-        return _make_plan(cfg, out, models_dir, labels_path, force, progress, workers, None)
+        return _make_plan(cfg, out, models_dir, labels_path, force, progress, workers, None,
+                          accept_environment)
 
 
 def _make_plan(cfg: Config, out: Path, models_dir, labels_path, force: bool, progress: bool,
-               workers, dry_run_catalog) -> dict:
+               workers, dry_run_catalog, accept_environment: bool = False) -> dict:
     import contextlib
 
     from ..store import locks
@@ -119,6 +125,7 @@ def _make_plan(cfg: Config, out: Path, models_dir, labels_path, force: bool, pro
     refuse_if_converting(out, "planning")
     old = _previous_plan(out, cfg, force)
     same_data = old is not None and _makes_same_data(old, cfg)
+    env = _plan_environment(out, old if same_data else None, accept_environment)
     replace = old is not None and not same_data  # another config's plan, replaced (--force)
     replacing = contextlib.nullcontext()
     if replace:
@@ -144,11 +151,46 @@ def _make_plan(cfg: Config, out: Path, models_dir, labels_path, force: bool, pro
             _refuse_if_held(out, "--force")  # a shard lock of a process without the shards lock
             _clear_shards(out)
         return _write_plan(cfg, out, models_dir, labels_path, progress, workers,
-                           dry_run_catalog, old, same_data)
+                           dry_run_catalog, old, same_data, env)
+
+
+def _plan_environment(out: Path, old: dict | None, accept: bool) -> dict:
+    """The plan's environment entries: {"environment": the one its shards are built in,
+    "accept_other_environments": whether tasks in another may add to them}. A plan of the
+    same data keeps its environment while it has complete shards; this process's
+    environment differing from it is refused (BuildError naming the differences and the
+    fixes) unless `accept` (or the plan accepted others already)."""
+    from .. import environment
+    from . import records
+
+    here = environment.fingerprint()
+    accepted = accept or bool(old and old.get("accept_other_environments"))
+    if old is None:
+        return {"environment": here, "accept_other_environments": accepted}
+    diffs = environment.differences(old.get("environment"), here)
+    done = [s["index"] for s in old.get("shards", [])
+            if (records.read_record(out, s["index"]) or {}).get("status") == "complete"]
+    if not diffs or not done:
+        return {"environment": here, "accept_other_environments": accepted}
+    if not accepted:
+        raise BuildError(environment_refusal(out, old["environment"], diffs, len(done)))
+    return {"environment": old["environment"], "accept_other_environments": True}
+
+
+def environment_refusal(out: Path, recorded: dict, diffs: list[str], n_done: int) -> str:
+    """The one line a build, plan or shard task in another environment is refused with."""
+    from .. import environment
+
+    return (f"{out}: planned in another environment ({environment.short(recorded)}, "
+            f"{n_done} shard(s) complete; here: {'; '.join(diffs[:4])}"
+            f"{'; ...' if len(diffs) > 4 else ''}): the same config makes other pixels here "
+            f"(the README's \"Same hash, same data\"). Build in that environment (make install "
+            f"pins it: constraints/build-py311.txt), use another --out, or pass "
+            f"--accept-environment to mix them (every shard records its own)")
 
 
 def _write_plan(cfg: Config, out: Path, models_dir, labels_path, progress: bool, workers,
-                dry_run_catalog, old: dict | None, same_data: bool) -> dict:
+                dry_run_catalog, old: dict | None, same_data: bool, env: dict) -> dict:
     from . import records
 
     # OUT's catalog as the shards built so far saw it, read before this plan ingests again
@@ -163,7 +205,7 @@ def _write_plan(cfg: Config, out: Path, models_dir, labels_path, progress: bool,
         print(result.summary(), file=sys.stderr)
     plan = {
         "schema_version": schema.SCHEMA_VERSION, "scenegen_version": __version__,
-        "versions": versions(), "config": cfg.to_dict(), "config_hash": cfg.hash(),
+        "versions": versions(), **env, "config": cfg.to_dict(), "config_hash": cfg.hash(),
         "config_hash_version": HASH_VERSION,
         "dataset_seed": cfg.dataset.seed, "scenes_planned": cfg.dataset.scenes,
         "shard_size": cfg.dataset.shard_size,
@@ -364,7 +406,8 @@ def _entry(v) -> dict:
     e = {"index": v.index, "scenes": list(v.scenes), "status": v.state, "rows": 0}
     if v.state == "complete":
         e.update({k: v.record[k] for k in ("rows", "files", "seconds", "scenes_failed",
-                                           "config_hash", "file_config_hash") if k in v.record})
+                                           "config_hash", "file_config_hash", "environment")
+                  if k in v.record})
     elif v.why:
         e["reason"] = v.why
     return e

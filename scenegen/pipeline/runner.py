@@ -19,6 +19,7 @@ import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
+from .. import environment
 from ..config import RunOptions
 from ..errors import UsageError, one_line
 from ..logs import log_to_file
@@ -27,7 +28,7 @@ from ..store import paths
 from ..store.manifest import remember_hashes
 from ..store.schema import SCHEMA_VERSION
 from . import backends, records
-from .plan import plan_config, read_plan
+from .plan import environment_refusal, plan_config, read_plan
 from .shard import clean_sys_path, run_shard
 
 log = logging.getLogger(__name__)
@@ -129,10 +130,21 @@ def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: st
             if state in ("corrupt", "stale"):
                 log.warning("shard %d was complete but %s: rebuilding it", index, why)
             attempt = int((rec or {}).get("attempt", 0)) + 1
+            here = environment.fingerprint()
             base = {"index": index, "scenes": list(rng), "attempt": attempt,
                     "config_hash": plan["config_hash"], "schema_version": SCHEMA_VERSION,
-                    **records.who(),
+                    **records.who(), "environment": here,
                     "started": records.now(), "log": str(paths.log_path(out, index).relative_to(out))}
+            diffs = environment.differences(plan.get("environment"), here)
+            if diffs and not (plan.get("accept_other_environments") or run.accept_environment):
+                done = sum(e.get("status") == "complete"
+                           for e in (records.read_record(out, s["index"]) or {}
+                                     for s in plan["shards"]))
+                refused = {**base, "status": "failed", "ended": records.now(), "error":
+                           environment_refusal(out, plan["environment"], diffs, done)
+                           + f"; nothing of shard {index} was built"}
+                records.write_record(out, index, refused)
+                return refused
             return _attempt(out, index, rng, plan, run, base)
     except records.ShardBusy as busy:
         return {"index": index, "scenes": list(rng), "status": "busy", "error": str(busy)}

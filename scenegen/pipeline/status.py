@@ -10,6 +10,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .. import environment
 from ..store import paths, schema
 from ..store.manifest import file_problem
 from . import records
@@ -22,10 +23,13 @@ def status(out: str | Path) -> dict:
     plan = read_plan(out)
     by_state: dict[str, list[int]] = {s: [] for s in records.STATES}
     failed, samples, seconds, busy = [], 0, [], []
+    other_env: list[int] = []  # complete shards built in another environment than the plan's
     for v in records.judge(out, plan):
         i, rec, state, why = v.index, v.record, v.state, v.why
         by_state[state].append(i)
         if state == "complete":
+            if environment.differences(plan.get("environment"), rec.get("environment")):
+                other_env.append(i)
             samples += rec.get("rows", 0)
             if rec.get("seconds"):
                 seconds.append(rec["seconds"])
@@ -56,7 +60,7 @@ def status(out: str | Path) -> dict:
         "eta_seconds": eta, "eta_assumes_parallel": parallel,
         "failed": failed, "running": busy,
         "finished": not left and converting is None,
-        "converting": converting,
+        "converting": converting, "other_environment": other_env,
     }
 
 
@@ -74,6 +78,12 @@ def format_status(st: dict) -> str:
         lines.append(f"  shard {f['index']} {f['state']}: {f['error']}  (log: {f['log']})")
     if len(st["failed"]) > 30:
         lines.append(f"  ... and {len(st['failed']) - 30} more (scenegen status --json)")
+    if st.get("other_environment"):
+        k = st["other_environment"]
+        lines.append(f"  {len(k)} complete shard(s) were built in another environment than the "
+                     f"plan's (--accept-environment; their pixels may differ): shards "
+                     f"{', '.join(map(str, k[:10]))}{' ...' if len(k) > 10 else ''} (each "
+                     f"record's `environment` says which)")
     if st.get("converting"):
         lines.append(f"not servable: {st['converting']}")
     elif st["finished"]:
