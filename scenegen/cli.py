@@ -486,7 +486,7 @@ def _ingest_on_backend(args, cfg) -> int:
           f"{plan['cached']} in the cache already, {files} to read in {len(plan['chunks'])} "
           f"chunk(s)")
     if not files:
-        from .catalog.planned import merge_command
+        from .store.ingest_plan import merge_command
 
         print(f"nothing to read: the merge is next: {merge_command(plan, args.out)}")
         return EXIT_OK

@@ -31,10 +31,11 @@ import numpy as np
 from ..config import CatalogConfig
 from ..errors import GeometryError, ModelLoadError
 from ..posemath import symmetry
+from ..store import ingest_plan as planned
 from ..store import paths
 from ..store.hashing import sha256_file
 from ..store.manifest import atomic_write_text
-from . import cache, cad, planned
+from . import cache, cad
 from . import symmetry as estimator
 from .bop_models import bop_folder
 from .collision import build_collision
@@ -82,7 +83,8 @@ def _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from)
         cache.link_or_copy(Path(cache_from) / OBJ_IDS, out / OBJ_IDS)
     chunk_plan = planned.pending(out)
     if chunk_plan is not None:
-        planned.refuse_other_options(chunk_plan, out, root, cfg, labels)
+        planned.refuse_other_options(chunk_plan, out,
+                                     planned.options(root, dataclasses.asdict(cfg), labels))
     plan = _plan(root, out, cfg, labels, cache_from)
     before = _usable_before(out)
     cache_files = {k: c for k, _, c in plan.todo}

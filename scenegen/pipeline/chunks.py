@@ -17,7 +17,7 @@ unreadable or with other bytes when its turn comes (or after its reader ran) is 
 named in the chunk's record and on the task's output, and never cached; submitting the
 ingest again plans it as it is.
 
-The merge is the plain command with the plan's options (catalog/planned.py writes it out and
+The merge is the plain command with the plan's options (store/ingest_plan.py writes it out and
 refuses a plain ingest into OUT with others), run once every chunk is done: `scenegen models
 ingest DIR --out OUT ...` (or `scenegen plan` / `build` with --models DIR) finds every file
 in the cache,
@@ -38,9 +38,9 @@ import socket
 import time
 from pathlib import Path
 
-from ..catalog import planned
 from ..config import Config
 from ..errors import UsageError
+from ..store import ingest_plan as planned
 from ..store import paths
 from ..store.manifest import atomic_write_text
 
@@ -61,7 +61,10 @@ def write_chunk_plan(models_dir: Path, out: Path, cfg: Config, labels: Path | No
     p = _plan(Path(models_dir), out, cfg.catalog, labels, None)
     jobs = [{"job": dataclasses.asdict(job), "cache": str(cache_file.relative_to(out))}
             for _, job, cache_file in p.todo]
-    plan = {**planned.options(models_dir, cfg.catalog, labels),  # what the merge must use
+    from ..config import CatalogConfig
+
+    plan = {**planned.options(models_dir, dataclasses.asdict(cfg.catalog), labels,  # what the
+                              dataclasses.asdict(CatalogConfig())),  # merge must use
             "files": len(p.records), "cached": p.cached,
             "depth_view_size": cfg.labels.depth_view_size, "images": cfg.output.images,
             "reader_timeout_s": cfg.catalog.reader_timeout_s,

@@ -9,9 +9,9 @@ import shlex
 import sys
 from pathlib import Path
 
-from ..catalog.planned import merge_command
 from ..errors import EXIT_OK, EXIT_PARTIAL, UsageError
 from ..store import paths
+from ..store.ingest_plan import merge_command
 from . import submit as common
 
 SLURM_SCRIPT = """#!/bin/bash

@@ -11,16 +11,14 @@ run, the plan is marked merged and OUT takes any options again.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import shlex
 import time
 from pathlib import Path
 
-from ..config import CatalogConfig
 from ..errors import UsageError
-from ..store import paths
-from ..store.manifest import atomic_write_text
+from . import paths
+from .manifest import atomic_write_text
 
 
 def pending(out: Path) -> dict | None:
@@ -32,11 +30,15 @@ def pending(out: Path) -> dict | None:
     return doc if isinstance(doc, dict) and not doc.get("merged") else None
 
 
-def options(models_dir: Path, cfg: CatalogConfig, labels) -> dict:
-    """What a chunk plan records of the options its files are read with."""
+def options(models_dir: Path, catalog: dict, labels, defaults: dict | None = None) -> dict:
+    """What a chunk plan records of the options its files are read with: the folder, the
+    labels, every catalog option (`catalog`, a CatalogConfig as a dict) and, given the
+    `defaults`, the --set words of those that differ (what the merge command carries)."""
+    sets = [f"catalog.{k}={json.dumps(v) if isinstance(v, bool) else v}"
+            for k, v in sorted(catalog.items()) if defaults is not None and defaults.get(k) != v]
     return {"models_dir": str(Path(models_dir).resolve()),
             "labels": str(Path(labels).resolve()) if labels else None,
-            "catalog": dataclasses.asdict(cfg)}
+            "catalog": dict(catalog), "merge_sets": sets}
 
 
 def merge_command(plan: dict, out) -> str:
@@ -45,22 +47,18 @@ def merge_command(plan: dict, out) -> str:
     words = ["scenegen", "models", "ingest", plan["models_dir"], "--out", str(out)]
     if plan.get("labels"):
         words += ["--labels", plan["labels"]]
-    default = dataclasses.asdict(CatalogConfig())
-    for key, value in sorted((plan.get("catalog") or {}).items()):
-        if default.get(key) != value:
-            text = json.dumps(value) if isinstance(value, bool) else str(value)
-            words += ["--set", f"catalog.{key}={text}"]
+    for s in plan.get("merge_sets", []):
+        words += ["--set", s]
     return " ".join(shlex.quote(w) for w in words)
 
 
-def refuse_other_options(plan: dict, out: Path, models_dir: Path, cfg: CatalogConfig,
-                         labels) -> None:
-    """UsageError when this ingest into OUT would not read the files as OUT's unmerged chunk
-    plan did (another folder, labels or catalog option), naming both values and the merge
-    command. A plan of an older scenegen, which recorded no catalog options, is not judged."""
+def refuse_other_options(plan: dict, out: Path, mine: dict) -> None:
+    """UsageError when this ingest into OUT (`mine`: its `options`) would not read the files
+    as OUT's unmerged chunk plan did (another folder, labels or catalog option), naming both
+    values and the merge command. A plan of an older scenegen, which recorded no catalog
+    options, is not judged."""
     if "catalog" not in plan:
         return
-    mine = options(models_dir, cfg, labels)
     diffs = [f"models folder {plan['models_dir']} planned, {mine['models_dir']} given"
              ] if mine["models_dir"] != plan["models_dir"] else []
     if mine["labels"] != plan.get("labels"):
