@@ -1,10 +1,13 @@
-"""What the data teaches: recipes built, the paper's network trained on each with the
-symmetry-aware and the naive margin from several seeds, scored on objects no training set
-holds (R@20, R@40, d_rot,avg of the top 5 % of 80 views, symmetry-aware; each test set's
-chance level). The logic is scenegen/learn/bench.py; this is its command line.
+"""What the data teaches: recipes built, a pose network trained on each (scenegen.learn's
+default learner, or each of network.LEARNERS) with the symmetry-aware and the naive labels
+from several seeds, scored on four kinds of test set (the training parts in unseen scenes,
+held-out parts of the trained families, parts of unseen families, your own dataset), each
+with its exact chance level and ceiling: R@20, R@40, d_rot,avg of the top 5 % of 80 views,
+symmetry-aware. The logic is scenegen/learn/bench.py; this is its command line.
 
-    python benchmarks/teach.py --quick                  # 1 recipe, under 30 min here
+    python benchmarks/teach.py --quick                  # 300 parts, under 30 min here
     python benchmarks/teach.py                          # the headline table (README)
+    python benchmarks/teach.py --learners               # every learner choice, 3 seeds
     python benchmarks/teach.py --presets                # train sets at each render preset
     python benchmarks/teach.py --test my_ds/:split.json # also score on your own dataset
     python benchmarks/teach.py --train-models cad/      # also train on your own CAD folder
@@ -18,6 +21,7 @@ how big it is at the end; --clean removes it.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import shutil
 import sys
@@ -28,79 +32,73 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a check
 
 from scenegen.learn import bench  # noqa: E402
 
+REFERENCE = Path(__file__).with_name("reference_workload.py")
+
 
 def _size(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file() and not p.is_symlink())
 
 
 def plot(doc: dict, path: Path) -> None:
-    """R@20 on the unseen families against the training parts, per look and margin, the
-    seeds' range as error bars (docs/teach.png)."""
+    """R@20 over chance per test set, one bar group per train row (mean and the seeds'
+    range), the targets as lines (docs/teach.png)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
-    tests = [t for t in doc["tests"] if t.startswith("unseen-families")]
-    for ax, test in zip(axes, tests[:1] + [t for t in doc["tests"] if t.startswith("held-out")][:1]):
-        for look, colour in (("paper", "tab:blue"), ("varied", "tab:orange")):
-            for margin, style in (("symmetry-aware", "-o"), ("naive", "--s")):
-                pts = []
-                for row in doc["table"]:
-                    name = row["recipe"]
-                    if (row["test"] != test or row["margin"] != margin
-                            or not name.startswith(look + "-") or not name.split("-")[1].isdigit()
-                            or len(name.split("-")) != 2):
-                        continue
-                    s = row["all:R@20"]
-                    pts.append((doc["recipes"][name]["recipe"]["catalog"]["parts"], s))
-                if not pts:
-                    continue
-                pts.sort(key=lambda p: p[0])
-                x = [p[0] for p in pts]
-                y = [100 * p[1]["mean"] for p in pts]
-                err = [[100 * (p[1]["mean"] - p[1]["min"]) for p in pts],
-                       [100 * (p[1]["max"] - p[1]["mean"]) for p in pts]]
-                ax.errorbar(x, y, yerr=err, fmt=style, color=colour, capsize=3,
-                            label=f"{look}, {margin}")
-        ch = 100 * doc["tests"][test]["chance"]["all"]["R@20"]
-        ax.axhline(ch, color="grey", lw=1, ls=":", label=f"chance {ch:.1f}")
-        ax.set_xscale("log")
-        ax.set_xlabel("training parts (same crop budget)")
-        ax.set_title(f"test: {test}")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("R@20 (%), mean and range over seeds")
-    axes[0].legend(fontsize=8)
-    fig.suptitle(f"What the data teaches ({doc['date']}, {doc['machine']['cores']} cores, "
-                 f"{doc['machine']['device']})")
+    rows = [r for r in doc["table"] if r["test"] != "train" and bench._info(doc, r) is not None]
+    tests = list(dict.fromkeys(r["test"] for r in rows))
+    groups = list(dict.fromkeys((r["recipe"], r["margin"]) for r in rows))
+    fig, ax = plt.subplots(figsize=(max(8, 1.2 * len(tests) * max(1, len(groups)) / 2), 4.5))
+    width = 0.8 / max(1, len(groups))
+    for g, (name, margin) in enumerate(groups):
+        xs, ys, lo, hi = [], [], [], []
+        for i, test in enumerate(tests):
+            row = next((r for r in rows if (r["recipe"], r["margin"], r["test"]) ==
+                        (name, margin, test)), None)
+            if row is None or not row["all:R@20"]["n"]:
+                continue
+            c = bench._info(doc, row)["chance"]["all"]["R@20"]
+            s = row["all:R@20"]
+            xs.append(i + (g - (len(groups) - 1) / 2) * width)
+            ys.append(100 * (s["mean"] - c))
+            lo.append(100 * (s["mean"] - s["min"]))
+            hi.append(100 * (s["max"] - s["mean"]))
+        ax.bar(xs, ys, width * 0.95, yerr=[lo, hi], capsize=2, label=f"{name} ({margin})")
+    for kind, target in bench.TARGETS.items():
+        idx = [i for i, t in enumerate(tests) if t.startswith(kind)]
+        for i in idx:
+            ax.hlines(100 * target, i - 0.45, i + 0.45, colors="black", linestyles=":", lw=1)
+    ax.axhline(0, color="grey", lw=0.8)
+    ax.set_xticks(np.arange(len(tests)), tests, rotation=15, fontsize=8)
+    ax.set_ylabel("R@20 over the test set's chance (points)")
+    ax.set_title(f"What the data teaches ({doc['date']}, {doc['machine']['cores']} cores, "
+                 f"{doc['machine']['device']}); dotted: targets")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
 
 
-def examples(root: Path, settings, recipe, test, path: Path, n: int = 12) -> None:
-    """What one network (symmetry-aware margin, the first seed) gets right and wrong on a test
-    set, as the paper's figures show it: per row the crop, the depth view nearest its pose
-    (symmetry-aware), the network's top-4 views (the best match framed green when under 20
-    degrees, red else) and that best match's d_rot; rows from the worst to the best of `n`
-    crops drawn at random."""
+def examples(root: Path, settings, train: bench.Train, spec: bench.TestSet, path: Path,
+             n: int = 12) -> None:
+    """What one network (symmetry-aware labels, the first seed) gets right and wrong on a
+    test set, as the paper's figures show it: per row the crop, the depth view nearest its
+    pose (symmetry-aware), the network's top-4 views (the best match framed green when
+    under 20 degrees, red else) and that best match's d_rot; rows from the worst to the best
+    of `n` crops drawn at random."""
     import cv2
     import numpy as np
 
     from scenegen.learn import network, scoring
 
-    test_set = bench.load_set(bench.build(root, test, progress=lambda m: None), settings,
-                              test.crops)
-    result = bench.result_path(root, recipe.name, "symmetry-aware", settings.seeds[0])
-    if not result.with_suffix(".pt").exists():  # scored by an older run: train it again
-        result.unlink(missing_ok=True)
-        import dataclasses
-
-        bench.run(root, [recipe], [test], dataclasses.replace(settings, seeds=settings.seeds[:1]),
-                  progress=lambda m: None)
-    net = bench.trained_net(root, recipe.name, "symmetry-aware", settings.seeds[0],
-                            settings.size)
+    learner = bench.learner_of(train, settings)
+    test_set = bench.load_set(bench.build(root, spec.recipe(train.recipe), progress=lambda m: None),
+                              learner, settings, spec.crops)
+    net = bench.trained_net(root, train.name(), "symmetry-aware", settings.seeds[0])
     scores = network.predict(net, test_set)
     deg = np.degrees(test_set.sym_dist)
     k = scoring.top_k(deg.shape[1])
@@ -126,8 +124,10 @@ def examples(root: Path, settings, recipe, test, path: Path, n: int = 12) -> Non
         views = test_set.views[m, :, 0]
         top = np.argsort(-scores[r])[:k]
         hit = top[np.argmin(deg[r, top])]
-        row = [tile(test_set.rgb[r], text=test_set.models[m][:14]),
-               tile(views[np.argmin(deg[r])], (255, 255, 255), "nearest")]
+        row = [tile(test_set.rgb[r], text=test_set.models[m][:14])]
+        if test_set.mask is not None:
+            row.append(tile(test_set.mask[r, 0], text="mask"))
+        row.append(tile(views[np.argmin(deg[r])], (255, 255, 255), "nearest"))
         for v in top:
             row.append(tile(views[v], ((0, 200, 0) if deg[r, v] < 20 else (220, 0, 0))
                             if v == hit else None, f"{deg[r, v]:.0f} deg"))
@@ -158,33 +158,48 @@ def _fraction(text: str) -> float:
     return x
 
 
+def reference_workload() -> dict:
+    """This machine's reference workload (benchmarks/reference_workload.py), to set the
+    table's seconds against another machine's."""
+    import runpy
+
+    sys.path.insert(0, str(REFERENCE.parent))  # its `_common`
+    try:
+        return runpy.run_path(str(REFERENCE))["measure"](repeats=1)
+    except Exception as exc:  # a figure to read, not one the table depends on
+        return {"error": f"{type(exc).__name__}: {exc}"}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--root", type=Path, default=Path("/tmp/scenegen-teach"))
     which = ap.add_mutually_exclusive_group()
-    which.add_argument("--quick", action="store_true", help="1 recipe, 2 test sets, 2 seeds")
+    which.add_argument("--quick", action="store_true",
+                       help="300 parts, 6,000 crops, three test sets, 3 seeds (30 min here)")
+    which.add_argument("--learners", action="store_true",
+                       help="every learner of scenegen.learn.network.LEARNERS on the quick "
+                            "recipe, 3 seeds")
     which.add_argument("--presets", action="store_true",
-                       help="train sets rendered at preview, default, default with crop "
-                            "cameras and the cheaper denoiser, and baseline")
-    ap.add_argument("--recipes", help="comma-separated recipe names of the chosen table")
+                       help="train sets rendered at the learn, preview and default presets")
+    ap.add_argument("--recipes", help="comma-separated row names of the chosen table")
     ap.add_argument("--test", action="append", default=[], metavar="DATASET[:SPLIT_FILE]",
                     help="a scenegen dataset to score on too (its split file's test models)")
     ap.add_argument("--train-models", action="append", default=[], metavar="DIR[:LABELS]",
                     help="a folder of CAD files to build and train on too (a symmetry-labels "
-                         "JSON, else the ingest estimates the labels); paper look, preview, "
-                         "--crops crops")
-    ap.add_argument("--seeds", type=_positive, help="training seeds (default 3; --quick 2)")
-    ap.add_argument("--steps", type=_positive, help="training steps (default 600; --quick 500)")
+                         "JSON, else the ingest estimates the labels); paper look, learn "
+                         "preset, --crops crops")
+    ap.add_argument("--seeds", type=_positive, help="training seeds (default 3)")
+    ap.add_argument("--steps", type=_positive, help="training steps (default: the learner's)")
     ap.add_argument("--val-fraction", type=_fraction, default=0.0,
                     help="hold this fraction of each training set's parts out as validation "
                          "and stop by the paper's rule (--steps at most; off by default)")
     ap.add_argument("--crops", type=_positive, help="crop budget of every train recipe")
     ap.add_argument("--workers", type=_positive, help="build workers (default: one per core)")
     ap.add_argument("--json", type=Path, help="write the figures here too")
-    ap.add_argument("--plot", type=Path, help="write the R@20-against-parts figure here (PNG)")
+    ap.add_argument("--plot", type=Path, help="write the R@20-over-chance figure here (PNG)")
     ap.add_argument("--examples", type=Path, metavar="PNG",
-                    help="draw what the first train recipe's network gets right and wrong on "
-                         "the first test set (crop, nearest view, its top-4 views)")
+                    help="draw what the first row's network gets right and wrong on each of "
+                         "its test sets (PNG, one per test set: NAME-TEST.png)")
     ap.add_argument("--clean", action="store_true", help="remove --root and stop")
     args = ap.parse_args(argv)
     if args.clean:
@@ -197,21 +212,20 @@ def main(argv=None) -> int:
         print("benchmarks/teach.py needs PyTorch: pip install torch==2.13.0 (a CPU build)",
               file=sys.stderr)
         return 2
-    recipes, tests = (bench.quick() if args.quick else bench.presets() if args.presets
-                      else bench.headline())
+    plan = (bench.quick() if args.quick else bench.learners() if args.learners
+            else bench.presets() if args.presets else bench.headline())
     if args.recipes:
         names = args.recipes.split(",")
-        unknown = sorted(set(names) - {r.name for r in recipes})
+        unknown = sorted(set(names) - {t.name() for t in plan})
         if unknown:
             print(f"--recipes: unknown {', '.join(unknown)}; this table has "
-                  f"{', '.join(r.name for r in recipes)}", file=sys.stderr)
+                  f"{', '.join(t.name() for t in plan)}", file=sys.stderr)
             return 2
-        recipes = [r for r in recipes if r.name in names]
+        plan = [t for t in plan if t.name() in names]
     if args.crops:
-        import dataclasses
-
-        recipes = [dataclasses.replace(r, crops=args.crops) for r in recipes]
-    names = {r.name for r in [*recipes, *tests]}
+        plan = [dataclasses.replace(t, recipe=dataclasses.replace(t.recipe, crops=args.crops))
+                for t in plan]
+    names = {t.name() for t in plan}
 
     def unique(name: str) -> str:
         base, i = name, 2
@@ -220,6 +234,18 @@ def main(argv=None) -> int:
         names.add(name)
         return name
 
+    user_tests = []
+    for spec in args.test:
+        ds, _, split = spec.partition(":")
+        if not (Path(ds) / "manifest.json").exists():
+            print(f"--test {spec}: {ds} is no scenegen dataset (no manifest.json)", file=sys.stderr)
+            return 2
+        if split and not Path(split).is_file():
+            print(f"--test {spec}: no split file {split}", file=sys.stderr)
+            return 2
+        user_tests.append(bench.TestSet("dataset", dataset=bench.Recipe(
+            unique(f"user-{Path(ds).resolve().name}"), dataset=ds, split_file=split or None,
+            split="test" if split else None)))
     for spec in args.train_models:
         folder, _, labels = spec.partition(":")
         if not Path(folder).is_dir():
@@ -231,41 +257,37 @@ def main(argv=None) -> int:
         cat = bench.Catalog(folder=str(Path(folder).resolve()),
                             labels_file=str(Path(labels).resolve()) if labels else None,
                             labels="exact" if labels else "estimated")
-        recipes.append(bench.Recipe(unique(f"models-{Path(folder).resolve().name}"), cat,
-                                    crops=args.crops or bench.Recipe.crops))
-    for spec in args.test:
-        ds, _, split = spec.partition(":")
-        if not (Path(ds) / "manifest.json").exists():
-            print(f"--test {spec}: {ds} is no scenegen dataset (no manifest.json)", file=sys.stderr)
-            return 2
-        if split and not Path(split).is_file():
-            print(f"--test {spec}: no split file {split}", file=sys.stderr)
-            return 2
-        tests.append(bench.Recipe(unique(f"user-{Path(ds).resolve().name}"), dataset=ds,
-                                  split_file=split or None, split="test" if split else None))
-    seeds = args.seeds or (2 if args.quick else 3)
-    steps = args.steps or (500 if args.quick else 600)
-    if not 0.0 <= args.val_fraction < 1.0:
-        print(f"--val-fraction {args.val_fraction}: from 0 to under 1", file=sys.stderr)
-        return 2
-    settings = bench.Settings(seeds=tuple(range(seeds)), steps=steps,
+        recipe = bench.Recipe(unique(f"models-{Path(folder).resolve().name}"), cat,
+                              crops=args.crops or bench.Recipe.crops)
+        plan.append(bench.Train(recipe, (bench.TestSet("seen-parts"),
+                                         *(t for t in plan[0].tests if t.kind != "seen-parts"))))
+    if user_tests:
+        plan = [dataclasses.replace(t, tests=(*t.tests, *user_tests)) for t in plan]
+    settings = bench.Settings(seeds=tuple(range(args.seeds or 3)), steps=args.steps,
                               val_fraction=args.val_fraction, patience=3)
+    print(f"teach: {len(plan)} row group(s): {', '.join(t.name() for t in plan)}; under {args.root}",
+          flush=True)
     t0 = time.perf_counter()
-    doc = bench.run(args.root, recipes, tests, settings, workers=args.workers,
+    doc = bench.run(args.root, plan, settings, workers=args.workers,
                     progress=lambda m: print(m, flush=True))
     doc["wall_s"] = round(time.perf_counter() - t0, 1)
     doc["command"] = "python benchmarks/teach.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    doc["reference_workload"] = reference_workload()
     print()
     print(bench.format_table(doc))
     print()
-    for line in bench.findings(doc):
+    for line in bench.findings(doc, quick=args.quick):
         print(line)
-    print(f"\nstages (s): {doc['stages_s']}; wall {doc['wall_s']} s")
+    print(f"\nstages (s): {doc['stages_s']}; wall {doc['wall_s']} s; reference workload "
+          f"{doc['reference_workload']}")
     if args.plot:
         plot(doc, args.plot)
     if args.examples:
-        examples(args.root, settings, recipes[0], tests[0], args.examples)
-        (args.root / "teach.json").write_text(json.dumps(doc, indent=1, default=float))
+        for spec in plan[0].tests:
+            out = args.examples.with_name(f"{args.examples.stem}-{spec.name}{args.examples.suffix}")
+            examples(args.root, settings, plan[0], spec, out)
+            print(f"examples: {out}")
+    (args.root / "teach.json").write_text(json.dumps(doc, indent=1, default=float))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(doc, indent=1, default=float))

@@ -56,68 +56,122 @@ def test_chance_is_the_mean_over_every_k_subset_of_the_views():
 
 @pytest.fixture(scope="module")
 def tiny(tiny_build, tmp_path_factory):
+    """The tiny build and a split file (two models train, one test)."""
     from scenegen import dataset
 
     _, out, *_ = tiny_build
     mids = sorted(dataset.open(out).models)
-    split = tmp_path_factory.mktemp("split") / "split.json"
+    split = tmp_path_factory.mktemp("learn") / "split.json"
     split.write_text(json.dumps({"train": mids[:2], "test": mids[2:]}))
     return out, split
 
 
+@pytest.fixture(scope="module")
+def seen_parts(tmp_path_factory, three_demo_models):
+    """Three demo parts at the `learn` preset, 32 px crops: a training set of 20 scenes and
+    set 1 of the recipe benchmark, the same parts in 12 scenes of another seed."""
+    from conftest import QUIET
+
+    from scenegen.config import Config
+    from scenegen.pipeline import build
+
+    root = tmp_path_factory.mktemp("seen")
+    models, labels = three_demo_models(root / "models")
+    out = {}
+    for name, seed, scenes in (("train", 0, 20), ("seen", 77, 12)):
+        cfg = Config()
+        cfg.render.preset = "learn"
+        cfg.cameras.n_oblique, cfg.cameras.n_overhead = 3, 1
+        cfg.crops.size, cfg.labels.depth_view_size = 32, 32
+        cfg.dataset.seed, cfg.dataset.scenes, cfg.dataset.shard_size = seed, scenes, 10
+        rep = build(cfg, root / name, models_dir=models, labels_path=labels, workers=2,
+                    run=QUIET)
+        assert rep.ok, rep.failures
+        out[name] = root / name
+    return out["train"], out["seen"]
+
+
 @pytest.mark.slow
-def test_the_harness_builds_trains_and_tabulates_every_recipe_test_and_margin(tiny, tmp_path):
+def test_the_harness_builds_trains_and_tabulates_every_row_test_and_label(tiny, tmp_path):
     pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
     from scenegen.learn import bench
 
     out, split = tiny
-    recipes = [bench.Recipe("all", dataset=str(out), split_file=str(split), split="train"),
-               bench.Recipe("fewer", dataset=str(out), split_file=str(split), split="train",
-                            crops=6)]
-    tests = [bench.Recipe("held-out", dataset=str(out), split_file=str(split), split="test")]
+    held = bench.TestSet("dataset", dataset=bench.Recipe("held-out", dataset=str(out),
+                                                         split_file=str(split), split="test"))
+    train = bench.Recipe("all", dataset=str(out), split_file=str(split), split="train")
+    plan = [bench.Train(train, (held,)),
+            bench.Train(bench.Recipe("fewer", dataset=str(out), split_file=str(split),
+                                     split="train", crops=6), (held,))]
     settings = bench.Settings(seeds=(0,), steps=3, models_per_step=2)
-    doc = bench.run(tmp_path / "root", recipes, tests, settings, progress=lambda m: None)
-    assert len(doc["table"]) == 2 * 2 * 2  # recipes x (train, held-out) x margins
+    doc = bench.run(tmp_path / "root", plan, settings, progress=lambda m: None)
+    assert len(doc["table"]) == 2 * 2 * 2  # row groups x (train, held-out) x labels
     assert {(r["recipe"], r["test"], r["margin"]) for r in doc["table"]} == {
         (a, t, m) for a in ("all", "fewer") for t in ("train", "held-out")
         for m in ("symmetry-aware", "naive")}
     assert doc["recipes"]["fewer"]["crops"] == 6
-    assert doc["tests"]["held-out"]["chance"]["all"]["n"] == doc["tests"]["held-out"]["crops"] > 0
+    info = doc["tests"]["held-out"]
+    assert info["chance"]["all"]["n"] == info["crops"] > 0
+    assert info["ceiling"]["all"]["R@20"] >= info["chance"]["all"]["R@20"]
     for row in doc["table"]:
         assert row["seeds"] == 1 and 0 <= row["all:R@20"]["mean"] <= row["all:R@40"]["mean"] <= 1
     text = bench.format_table(doc)
     assert text.count("\n") == 1 + 2 * 2  # the head, its rule and the held-out rows
+    assert "over chance" in text
     # a second run trains nothing again: every result is read back
-    again = bench.run(tmp_path / "root", recipes, tests, settings, progress=lambda m: None)
+    again = bench.run(tmp_path / "root", plan, settings, progress=lambda m: None)
     assert again["stages_s"]["train_s"] == 0.0
     assert json.dumps(again["runs"], default=float) == json.dumps(doc["runs"], default=float)
 
 
 @pytest.mark.slow
-def test_shuffled_view_labels_score_at_chance_and_the_true_ones_above_it(tiny):
+def test_every_learner_choice_trains_and_scores(tiny, tmp_path):
+    """Each of network.LEARNERS (the paper's, the raw hinge, the mask channel, 64 px, ...)
+    trains a few steps on the tiny build, scores, saves and loads back to the same scores."""
     pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
-    import dataclasses
-
     from scenegen.learn import data, network
 
     out, _ = tiny
-    crops = data.load(out, size=32)
-    k = scoring.top_k(80)
-    chance = scoring.chance(np.degrees(crops.sym_dist), k)["d_rot_avg"]
-    perm = np.random.default_rng(0).permutation(len(crops))
-    shuffled = dataclasses.replace(crops, sym_dist=crops.sym_dist[perm])
+    for learner in network.LEARNERS.values():
+        crops = data.load(out, size=learner.size, view_size=learner.view_size,
+                          masks=learner.mask)
+        net, info = network.train(crops, "symmetry-aware", learner, seed=0, steps=3,
+                                  models_per_step=2, augment=learner.augment)
+        assert info["steps"] == 3 and info["learner"]["name"] == learner.name
+        got = network.evaluate(net, crops)
+        assert got["all"]["n"] == len(crops) and 0 <= got["all"]["R@20"] <= 1
+        network.save(net, tmp_path / "net.pt")
+        back = network.load(tmp_path / "net.pt")
+        assert np.array_equal(network.predict(back, crops), network.predict(net, crops)), learner
+    with pytest.raises(ValueError, match="load them with masks=True"):
+        network.train(data.load(out, size=32), "symmetry-aware", network.DEFAULT, steps=1)
+
+
+@pytest.mark.slow
+def test_shuffled_view_labels_score_at_chance_on_seen_parts_and_the_true_ones_above_it(
+        seen_parts):
+    """Set 1 (the training parts in scenes of another seed): the default learner trained on
+    the true labels scores far above the set's chance level, and on labels shuffled among
+    the crops of each part (each part's resting poses kept, what a crop shows lost) at it.
+    Measured here (seeds 0, 1, 2; 430 training crops, 269 test crops, chance 0.398): true
+    0.658, 0.639, 0.621; shuffled 0.353, 0.368, 0.338. The bounds leave room for another
+    CPU's float paths (R@20's binomial spread on 269 crops is 0.03): true at least chance +
+    0.15, shuffled within 0.12 of chance."""
+    pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
+    from scenegen.learn import data, network
+
+    out, seen = seen_parts
+    crops = data.load(out, size=32, masks=True)
+    test = data.load(seen, size=32, masks=True)
+    chance = scoring.chance(np.degrees(test.sym_dist), scoring.top_k(80))["R@20"]
+    shuffled = crops.shuffled_labels(seed=0)
     got = {}
     for name, labels in (("true", crops), ("shuffled", shuffled)):
-        net, info = network.train(labels, "symmetry-aware", seed=0, steps=100, lr=1e-3,
-                                  batch=16, models_per_step=2)
+        net, info = network.train(labels, "symmetry-aware", seed=0, steps=150)
         assert info["loss_last"] < info["loss_first"]  # it fits what it is given
-        got[name] = network.evaluate(net, crops)["all"]["d_rot_avg"]  # on the true labels
-    # the true labels teach the training objects' poses: well under chance's mean best match
-    # (0.63 of it on an AVX2 CPU, lower on AVX-512: torch's float paths differ by CPU, and
-    # 100 steps on these few crops leave that much of a margin)
-    assert got["true"] < 0.7 * chance and got["true"] < 0.7 * got["shuffled"], (got, chance)
-    # shuffled labels teach nothing about them: about chance (the crops are few: +-30 %)
-    assert abs(got["shuffled"] - chance) < 0.3 * chance, (got, chance)
+        got[name] = network.evaluate(net, test)["all"]["R@20"]
+    assert got["true"] >= chance + 0.15, (got, chance)
+    assert abs(got["shuffled"] - chance) <= 0.12, (got, chance)
 
 
 @pytest.mark.slow
@@ -126,7 +180,7 @@ def test_the_stopping_rule_keeps_the_network_of_its_best_validation_score(tiny):
     from scenegen.learn import data, network
 
     out, _ = tiny
-    crops = data.load(out, size=32)
+    crops = data.load(out, size=32, masks=True)
     fit, val = crops.hold_out(0.34, seed=0)
     assert set(fit.models).isdisjoint(val.models) and len(fit) + len(val) == len(crops)
     for margin in network.MARGINS:

@@ -1,15 +1,29 @@
-"""The recipe benchmark: each named recipe built, the paper's network trained on it with the
-symmetry-aware and the naive margin from several seeds, and scored on test sets whose objects
-no training set contains (benchmarks/teach.py is its command line; README "What the data
-teaches").
+"""The recipe benchmark: recipes built, a pose network trained on each (`Learner`, several
+seeds, with the symmetry-aware and the naive labels) and scored on four kinds of test set,
+each with its exact chance level and its ceiling (benchmarks/teach.py is its command line;
+README "What the data teaches"):
+
+1. `seen-parts`: the training parts in scenes no training set holds (another dataset seed):
+   what an industrial user who trains on synthetic scenes of their own parts gets;
+2. `held-out-parts`: other parts of the trained families;
+3. `unseen-families`: parts of families no training catalog has (a fixed fifth of the
+   wider families);
+4. any dataset a user passes (`--test DATASET[:SPLIT_FILE]`), crops of objects a training
+   set holds left out by file digest.
 
 A recipe is a build config (look, preset, config overrides) plus a catalog (generated: a
 count, a seed and a family set, with the generator's exact labels or with labels the ingest
-estimates; or a folder of CAD files) plus a crop budget. A test set is the same, or any
-dataset a user passes. Everything a run makes lives under ROOT:
+estimates; or a folder of CAD files) plus a crop budget. Its crops are cheap: the `learn`
+preset renders each crop by its own camera at the network's 64 px (2 samples, no denoiser),
+4 cameras a scene; the generator's exact labels are used as they are (no estimate), with
+convex hulls as collision shapes (the ingest's V-HACD is 70 % of its time), and a catalog
+ingested once is shared by every recipe and test set that uses it.
+
+Everything a run makes lives under ROOT:
 
     ROOT/catalogs/KEY/          generated parts and their labels (KEY: what made them)
-    ROOT/builds/KEY/            a scenegen dataset per recipe (KEY: config hash + catalog);
+    ROOT/ingest/KEY/            an ingested catalog, shared by the builds that use it
+    ROOT/builds/KEY/            a scenegen dataset per recipe (KEY: config + catalog);
                                 grown until it has the crop budget, resumed when stopped
     ROOT/results/NAME.json      one trained network's scores (resume: a finished one is kept)
     ROOT/teach.json             the table's figures
@@ -29,17 +43,20 @@ import shutil
 import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .scoring import ceiling, chance, top_k
 
+MARGINS = ("symmetry-aware", "naive")  # the labels a network is trained with
+
 
 # The generator's families: the 20 the catalog had before the wider ones (issue 34), and a
 # fixed fifth of the wider ones held out of every training catalog (the unseen families).
-def _families() -> tuple[list[str], list[str], list[str]]:
+def families() -> tuple[list[str], list[str], list[str]]:
+    """(the 20 core families, every family a training catalog may draw, the held-out ones)."""
     from ..catalog import generate
 
     names = list(generate.FAMILIES)
@@ -55,7 +72,7 @@ class Catalog:
     with `labels_file` or none); `labels`: "exact" (the generator's, or the folder's file)
     or "estimated" (ingest without labels: the symmetry estimator's)."""
 
-    parts: int = 200
+    parts: int = 300
     families: str = "trained"  # "trained" (all but the held-out), "core20", "held-out"
     seed: int = 0
     labels: str = "exact"
@@ -66,15 +83,27 @@ class Catalog:
         return _digest(dataclasses.asdict(self))
 
 
+# 4 cameras a scene (3 oblique, 1 overhead) instead of the recipe's 17: a crop budget then
+# shows about 4x the parts (measured on 100 generated parts at preview: 430 crops of 20
+# scenes showed 65 parts, 548 crops of 5 scenes with 17 cameras 27). What a network learns
+# to generalise from is parts, not views of the same parts.
+CAMERAS = ("cameras.n_oblique=3", "cameras.n_overhead=1")
+# convex hulls as collision shapes (every part, whatever its concavity): V-HACD is 70 % of an
+# ingest (40 generated parts: 11.2 s against 3.6 s on 2 cores); the parts settle on their
+# hulls' faces
+FAST_COLLISION = ("catalog.convex_ratio=0.01",)
+
+
 @dataclass(frozen=True)
 class Recipe:
-    """A named build: its catalog, look, preset, crop budget and any other config values."""
+    """A named build: its catalog, look, preset, crop budget and any other config values;
+    or an existing dataset (`dataset`, `split` of `split_file`)."""
 
     name: str
     catalog: Catalog = Catalog()
     look: str = "paper"
-    preset: str = "preview"
-    crops: int = 1500
+    preset: str = "learn"
+    crops: int = 6000
     sets: tuple[str, ...] = ()  # more SECTION.FIELD=VALUE
     seed: int = 0  # the dataset seed
     dataset: str | None = None  # an existing dataset instead of a build (tests, --test)
@@ -82,61 +111,112 @@ class Recipe:
     split: str | None = None
 
     def config_sets(self) -> list[str]:
-        return [f"scene.look={self.look}", "labels.depth_view_size=32", "crops.size=64",
-                *CAMERAS, *self.sets]
+        sets = [f"scene.look={self.look}", "labels.depth_view_size=32", "crops.size=64",
+                *CAMERAS, *FAST_COLLISION]
+        if self.catalog.labels == "exact":  # the labels are the truth: nothing to estimate
+            sets.append("catalog.estimate_symmetry=false")
+        return [*sets, *self.sets]
 
 
-# 4 cameras a scene (3 oblique, 1 overhead) instead of the recipe's 17, in every recipe and
-# test set of the benchmark: a crop budget then shows about 4x the parts (measured on 100
-# generated parts at preview: 430 crops of 20 scenes showed 65 parts, 548 crops of 5 scenes
-# with 17 cameras 27), and a crop costs less (124 crops a minute on 2 cores against 96-104).
-# What a network learns to generalise from is parts, not views of the same parts.
-CAMERAS = ("cameras.n_oblique=3", "cameras.n_overhead=1")
+@dataclass(frozen=True)
+class TestSet:
+    """A kind of test set (module docstring) in a look: built per train recipe for
+    `seen-parts` (its own parts), once for the others; `dataset` for a user's."""
+
+    kind: str  # "seen-parts", "held-out-parts", "unseen-families", "dataset"
+    look: str = "paper"
+    parts: int = 60
+    crops: int = 1200
+    dataset: Recipe | None = None  # kind "dataset": the user's, as a Recipe(dataset=...)
+
+    @property
+    def name(self) -> str:
+        return self.dataset.name if self.kind == "dataset" else f"{self.kind}-{self.look}"
+
+    def recipe(self, train: Recipe) -> Recipe:
+        """What to build for it next to the train recipe `train`."""
+        if self.kind == "dataset":
+            return self.dataset
+        if self.kind == "seen-parts":  # the same parts, scenes of another dataset seed
+            return Recipe(f"{self.name}@{train.name}", train.catalog, look=self.look,
+                          preset=train.preset, crops=self.crops, sets=train.sets,
+                          seed=train.seed + 1000)
+        fam, seed = (("trained", 902) if self.kind == "held-out-parts" else ("held-out", 901))
+        return Recipe(self.name, Catalog(parts=self.parts, families=fam, seed=seed),
+                      look=self.look, crops=self.crops, seed=seed)
 
 
-# the headline's crop budget a train recipe. From the rates measured here (2026-12-20:
-# 0.62 s a crop at preview, 1.4 s a part to ingest, 0.27 s a training step) the table is
-# about 4 hours on 2 cores (65 min rendering, 36 ingesting, 130 training), over its 3-hour
-# target: training dominates
-HEADLINE_CROPS = 600
+@dataclass(frozen=True)
+class Train:
+    """One row group of a table: a recipe's network (`learner`), trained with each of
+    `margins` and scored on `tests`. `label`: the rows' name (default: the recipe's, or
+    RECIPE/LEARNER for another learner than the default)."""
+
+    recipe: Recipe
+    tests: tuple[TestSet, ...]
+    margins: tuple[str, ...] = MARGINS
+    learner: object = None  # network.Learner; None: network.DEFAULT
+    label: str | None = None
+
+    def name(self) -> str:
+        if self.label:
+            return self.label
+        if self.learner is None or self.learner.name == "scenegen":
+            return self.recipe.name
+        return f"{self.recipe.name}/{self.learner.name}"
 
 
-# what the headline table trains on and tests with (README "What the data teaches")
-def headline() -> tuple[list[Recipe], list[Recipe]]:
-    trained = [Recipe(f"{look}-{n}", Catalog(parts=n, seed=1), look=look, crops=HEADLINE_CROPS)
-               for look in ("paper", "varied") for n in (50, 200, 800)]
-    trained += [Recipe("paper-200-core20", Catalog(parts=200, families="core20", seed=1),
-                       crops=HEADLINE_CROPS),
-                Recipe("paper-200-estimated", Catalog(parts=200, seed=1, labels="estimated"),
-                       crops=HEADLINE_CROPS)]
-    return trained, _tests(("paper", "varied"), crops=300)
+def _tests(looks=("paper",), parts: int = 60, crops: int = 1200) -> tuple[TestSet, ...]:
+    return tuple(TestSet(k, look, parts, crops) for look in looks
+                 for k in ("seen-parts", "held-out-parts", "unseen-families"))
 
 
-def quick() -> tuple[list[Recipe], list[Recipe]]:
-    """The --quick subset (at most 30 minutes on 2 cores): the paper look at 100 parts and 400
-    crops, tested on the paper look (with the varied look too it took 36 min: 2026-12-20)."""
-    trained = [Recipe("paper-100", Catalog(parts=100, seed=1), crops=400)]
-    return trained, _tests(("paper",), parts=24, crops=300)
+def quick() -> list[Train]:
+    """The --quick table (at most 30 minutes on 2 cores): 300 parts, 6,000 crops, the
+    paper look, both labels, the three generated test sets."""
+    return [Train(Recipe("paper-300", Catalog(parts=300, seed=1), crops=6000), _tests())]
 
 
-def _tests(looks, parts: int = 40, crops: int = 500) -> list[Recipe]:
-    out = [Recipe(f"unseen-families-{look}", Catalog(parts=parts, families="held-out", seed=901),
-                  look=look, crops=crops, seed=901) for look in looks]
-    out.append(Recipe("held-out-parts-paper", Catalog(parts=parts, seed=902), crops=crops,
-                      seed=902))
+def headline() -> list[Train]:
+    """The headline table (at most 2 hours on 2 cores, resumable): 1,000 parts and 20,000
+    crops with both labels; the look's 2 x 2 and 20 against every trainable family at 300
+    parts, symmetry-aware."""
+    main = Train(Recipe("paper-1000", Catalog(parts=1000, seed=1), crops=20000),
+                 _tests(), label="paper-1000")
+    sym = ("symmetry-aware",)
+    two_looks = _tests(("paper", "varied"))
+    two_looks = tuple(t for t in two_looks if t.kind != "unseen-families")
+    looks = [Train(Recipe(f"{look}-300", Catalog(parts=300, seed=1), look=look), two_looks,
+                   margins=sym) for look in ("paper", "varied")]
+    core = Train(Recipe("paper-300-core20", Catalog(parts=300, families="core20", seed=1)),
+                 tuple(t for t in _tests() if t.kind != "unseen-families"), margins=sym)
+    return [main, *looks, core]
+
+
+def learners() -> list[Train]:
+    """Every learner of network.LEARNERS on the quick recipe, symmetry-aware."""
+    from . import network
+
+    recipe = quick()[0].recipe
+    return [Train(recipe, _tests(), margins=("symmetry-aware",), learner=lr,
+                  label=f"{recipe.name}/{lr.name}") for lr in network.LEARNERS.values()]
+
+
+def presets(crops: int = 1500) -> list[Train]:
+    """Train sets rendered at each preset (the same parts and test sets, learn preset):
+    what a noisier, cheaper render costs a network, in R@20 per core-hour."""
+    cat = Catalog(parts=300, seed=1)
+    out = []
+    for name, p, s in (("learn", "learn", ()), ("learn-8spp", "learn", ("render.spp=8",)),
+                       ("preview", "preview", ()),
+                       ("default-cc-fast", "default", ("render.region=crop_cameras",
+                                                       "render.denoise_prefilter=FAST",
+                                                       "render.denoise_quality=BALANCED")),
+                       ("default", "default", ())):
+        out.append(Train(Recipe(f"preset-{name}", cat, preset=p, crops=crops, sets=s),
+                         tuple(t for t in _tests() if t.kind != "unseen-families"),
+                         margins=("symmetry-aware",)))
     return out
-
-
-def presets(crops: int = 1000) -> tuple[list[Recipe], list[Recipe]]:
-    """Train sets at each preset against test sets at one fixed preset (preview)."""
-    cat = Catalog(parts=200, seed=1)
-    trained = [Recipe(f"preset-{name}", cat, preset=p, crops=crops, sets=s) for name, p, s in (
-        ("preview", "preview", ()), ("default", "default", ()),
-        ("default-cc-fast", "default", ("render.region=crop_cameras",
-                                        "render.denoise_prefilter=FAST",
-                                        "render.denoise_quality=BALANCED")),
-        ("baseline", "baseline", ()))]
-    return trained, _tests(("paper",))
 
 
 # ---- building -------------------------------------------------------------------------------
@@ -162,7 +242,7 @@ def catalog_folder(root: Path, cat: Catalog) -> tuple[Path, Path | None]:
     """(models folder, labels file or None) of a catalog, generating it once."""
     if cat.folder is not None:
         return Path(cat.folder), Path(cat.labels_file) if cat.labels_file else None
-    core, trained, held = _families()
+    core, trained, held = families()
     fam = {"trained": trained, "core20": core, "held-out": held}[cat.families]
     spec = dataclasses.replace(cat, labels="exact")  # the parts do not depend on the labels
     d = root / "catalogs" / spec.key()
@@ -177,11 +257,10 @@ def catalog_folder(root: Path, cat: Catalog) -> tuple[Path, Path | None]:
 # what a build's ingest leaves that another build of the same catalog (and [catalog], [labels]
 # settings) finds in its cache instead of ingesting again: records by content and settings,
 # meshes, collision shapes, depth views by mesh content, the obj_id registry
-INGESTED = ("cache", "models", "collision", "obj_ids.json")
+INGESTED = ("cache", "models", "collision", "depth_views", "obj_ids.json")
 
-
-# scenes a shard (the --quick run of 2026-12-19 was measured with it)
-SHARD_SIZE = 5
+SHARD_SIZE = 10  # scenes a shard
+GROWTH_ROUNDS = 6  # a build short of its budget grows at most this many times, then stops
 
 
 @dataclass
@@ -197,7 +276,9 @@ class Built:
 
 def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> Built:
     """The recipe's dataset with at least its crop budget (grown by more scenes until it
-    has it: the scene count is not in the config hash, so a grown build keeps its shards)."""
+    has it: the scene count is not in the config hash, so a grown build keeps its shards);
+    RuntimeError when GROWTH_ROUNDS rounds did not reach it (a catalog whose parts are
+    rarely visible, a config that renders no crop)."""
     if r.dataset is not None:
         from .. import dataset
 
@@ -210,23 +291,23 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
     meta_path = out.parent / f"{key}.json"
     meta = json.loads(meta_path.read_text()) if meta_path.exists() else {"wall_s": 0.0}
     shared = root / "ingest" / _digest({"catalog": r.catalog.key(), "sets": [
-        x for x in r.config_sets() if x.startswith(("catalog.", "labels."))]})
+        x for x in r.config_sets() if x.startswith(("catalog.", "labels.", "output.images"))]})
     if not out.exists() and shared.exists():  # the same catalog ingested for another recipe
         _copy_ingested(shared, out)
 
-    # measured at preview: about 22 crops a scene of generated parts (CAMERAS, 3 to 8
-    # parts); a build short of its budget grows by what it lacks, in whole shards (growing
-    # then adds shards, and never rebuilds one for a longer range)
+    # about 20 crops a scene of generated parts (CAMERAS, 3 to 8 parts); a build short of
+    # its budget grows by what it lacks, in whole shards (growing then adds shards, and
+    # never rebuilds one for a longer range)
     def whole(x: float) -> int:
         return max(1, -(-int(x) // SHARD_SIZE)) * SHARD_SIZE
 
-    scenes = meta.get("scenes") or whole(-(-r.crops // 20))
-    while True:
-        n = _crops_in(out)
+    scenes = meta.get("scenes") or whole(-(-r.crops // 19))
+    for _ in range(GROWTH_ROUNDS + 1):
+        n = crops_in(out)
         if n >= r.crops:
             break
         if meta.get("scenes") == scenes and n:  # built at this size and still short: grow
-            scenes = whole(scenes * max(1.25, 1.1 * r.crops / n) + 1)
+            scenes = whole(scenes * max(1.1, 1.05 * r.crops / n) + 1)
         progress(f"  build {r.name}: {scenes} scenes ({n} crops so far, {r.crops} wanted)")
         argv = ["build", "--models", models, "--out", out, "--scenes", scenes, "--preset",
                 r.preset, "--seed", r.seed, "--shard-size", SHARD_SIZE]
@@ -241,8 +322,11 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
         meta["wall_s"] += time.perf_counter() - t0
         meta.update({"scenes": scenes, "recipe": r.name, "cores": os.cpu_count()})
         meta_path.write_text(json.dumps(meta, indent=1))
+    else:
+        raise RuntimeError(f"build {r.name}: {n} crops after {GROWTH_ROUNDS} rounds of "
+                           f"growth, {r.crops} wanted; see {root / 'logs' / f'build-{key}.log'}")
     meta.setdefault("cores", os.cpu_count())
-    if not shared.exists():  # ingest cache files (by content and settings) for the next recipe
+    if not shared.exists():  # ingest cache files (by content and settings) for the next build
         tmp = shared.with_name(shared.name + ".tmp")
         shutil.rmtree(tmp, ignore_errors=True)
         _copy_ingested(out, tmp)
@@ -260,14 +344,17 @@ def _copy_ingested(src: Path, dst: Path) -> None:
             shutil.copy2(src / name, dst / name)
 
 
-def _crops_in(out: Path) -> int:
+def crops_in(out: Path) -> int:
+    """The crops a build folder serves now: 0 where there is no dataset yet, or its shards
+    are stale or unfinished (the next build command rebuilds them)."""
+    from .. import dataset
+    from ..errors import ScenegenError
+
     if not (out / "manifest.json").exists():
         return 0
-    from .. import dataset
-
     try:
         return len(dataset.open(out))
-    except Exception:  # stale or unfinished shards: the next build command rebuilds them
+    except (ScenegenError, FileNotFoundError):
         return 0
 
 
@@ -275,36 +362,53 @@ def _crops_in(out: Path) -> int:
 
 @dataclass
 class Settings:
-    """How each network is trained: `steps` steps; with `val_fraction` > 0, at most that,
-    stopped by the paper's rule on that fraction of the training set's parts held out of its
-    fitting (scored every `eval_every` steps by the margin's own distances; `patience`
-    scores without a new best stop it, and the best network is scored).
+    """How each network of a table is trained beyond its learner: `seeds`; `steps` (None:
+    the learner's); with `val_fraction` > 0, at most that, stopped by the paper's rule on
+    that fraction of the training set's parts held out of its fitting (scored every
+    `eval_every` steps by the labels' own distances; `patience` scores without a new best
+    stop it, and the best network is scored)."""
 
-    The rule is off by default: on the quick run of 2026-12-20 (100 parts, 400 crops: about
-    10 validation parts, 60 crops) the validation score was noise that peaked at step
-    100-500, and the networks it kept scored below chance on held-out parts (R@20 36.0
-    against 40.1; benchmarks/results/teach-quick-2026-12-20.json)."""
     seeds: tuple[int, ...] = (0, 1, 2)
-    steps: int = 600
-    batch: int = 32
-    models_per_step: int = 4
-    lr: float = 3e-4
-    size: int = 32
+    steps: int | None = None
     n_views: int = 80
     val_fraction: float = 0.0
     eval_every: int = 100
     patience: int = 4
+    models_per_step: int | None = None  # (tests: fewer models than the learner's)
 
 
-def load_set(b: Built, s: Settings, budget: int | None, seed: int = 0):
+def learner_of(t: Train, s: Settings):
+    from . import network
+
+    lr = t.learner or network.DEFAULT
+    over = {k: v for k, v in (("steps", s.steps), ("models_per_step", s.models_per_step))
+            if v is not None}
+    return dataclasses.replace(lr, **over) if over else lr
+
+
+def load_set(b: Built, learner, s: Settings, budget: int | None, seed: int = 0):
     from . import data
 
-    return data.load(b.path, size=s.size, n_views=s.n_views, budget=budget, seed=seed,
-                     split=b.split, split_file=b.split_file)
+    return data.load(b.path, size=learner.size, view_size=learner.view_size,
+                     n_views=s.n_views, budget=budget, seed=seed, split=b.split,
+                     split_file=b.split_file, masks=learner.mask)
 
 
-def run(root: str | Path, recipes: list[Recipe], tests: list[Recipe], settings: Settings,
-        workers: int | None = None, progress=print, shuffled: bool = False) -> dict:
+@dataclass
+class _Loaded:
+    """The crop sets of a run, loaded once per (build, input form)."""
+
+    sets: dict = field(default_factory=dict)
+
+    def get(self, b: Built, learner, s: Settings, budget):
+        key = (str(b.path), b.split, learner.size, learner.view_size, learner.mask, budget)
+        if key not in self.sets:
+            self.sets[key] = load_set(b, learner, s, budget)
+        return self.sets[key]
+
+
+def run(root: str | Path, plan: list[Train], settings: Settings, workers: int | None = None,
+        progress=print, shuffled: bool = False) -> dict:
     """Build, train, score; returns (and writes to ROOT/teach.json) every figure. Results of
     trainings already done with the same inputs are read back, not trained again.
     `shuffled`: train on view labels shuffled across crops (a network that must score at
@@ -315,113 +419,131 @@ def run(root: str | Path, recipes: list[Recipe], tests: list[Recipe], settings: 
     root.mkdir(parents=True, exist_ok=True)
     stages: dict[str, float] = {"build_s": 0.0, "load_s": 0.0, "train_s": 0.0, "score_s": 0.0}
     t0 = time.perf_counter()
-    built = {r.name: build(root, r, workers, progress) for r in [*recipes, *tests]}
+    built: dict[str, Built] = {}
+    for t in plan:
+        for r in (t.recipe, *(ts.recipe(t.recipe) for ts in t.tests)):
+            if r.name not in built:
+                built[r.name] = build(root, r, workers, progress)
     stages["build_s"] = round(time.perf_counter() - t0, 1)
-    t0 = time.perf_counter()
-    test_sets, test_info = {}, {}
+    loaded = _Loaded()
+    rows, tests_info, recipes_info = [], {}, {}
     train_sha: set[str] = set()
-    train_sets = {}
-    for r in recipes:
-        train_sets[r.name] = load_set(built[r.name], settings, r.crops)
-        train_sha |= set(train_sets[r.name].sha256)
-    for r in tests:
-        ts = load_set(built[r.name], settings, r.crops)
-        overlap = np.isin(np.asarray(ts.sha256, dtype=object)[ts.model], list(train_sha))
-        if overlap.any():  # a user's test set sharing objects with a training set
-            progress(f"  test {r.name}: {int(overlap.sum())} crops of objects a training set "
-                     f"holds are left out")
-            ts = ts.subset(np.nonzero(~overlap)[0])
-        test_sets[r.name] = ts
-        k = top_k(settings.n_views)
-        deg = np.degrees(ts.sym_dist)
-        sym = ts.symmetric_rows()
-        parts = {"all": np.ones(len(ts), bool), "symmetric": sym, "asymmetric": ~sym}
-        test_info[r.name] = {"crops": len(ts), "models": len(ts.models),
-                             "symmetric_crops": int(sym.sum()),
-                             "chance": {p: chance(deg[m], k) for p, m in parts.items()},
-                             "ceiling": {p: ceiling(deg[m]) for p, m in parts.items()}}
-    stages["load_s"] = round(time.perf_counter() - t0, 1)
-    rows = []
-    for r in recipes:
-        for margin in network.MARGINS:
+    for t in plan:
+        lr = learner_of(t, settings)
+        ts = loaded.get(built[t.recipe.name], lr, settings, t.recipe.crops)
+        train_sha |= set(ts.sha256)
+    for t in plan:
+        lr = learner_of(t, settings)
+        t1 = time.perf_counter()
+        train_set = loaded.get(built[t.recipe.name], lr, settings, t.recipe.crops)
+        test_sets = {}
+        for spec in t.tests:
+            r = spec.recipe(t.recipe)
+            test = loaded.get(built[r.name], lr, settings, r.crops)
+            if spec.kind != "seen-parts":  # objects a training set holds are left out
+                overlap = np.isin(np.asarray(test.sha256, dtype=object)[test.model],
+                                  list(train_sha))
+                if overlap.any():
+                    progress(f"  test {r.name}: {int(overlap.sum())} crops of objects a "
+                             f"training set holds are left out")
+                    test = test.subset(np.nonzero(~overlap)[0])
+            test_sets[spec.name] = test
+            tests_info.setdefault(r.name, describe(test, settings.n_views))
+        stages["load_s"] = round(stages["load_s"] + time.perf_counter() - t1, 1)
+        recipes_info[t.name()] = {"recipe": dataclasses.asdict(t.recipe),
+                                  "learner": lr.key(), "crops": len(train_set),
+                                  "models": len(train_set.models),
+                                  "core_hours": built[t.recipe.name].core_hours,
+                                  "build_wall_s": round(built[t.recipe.name].build_s, 1),
+                                  "tests": {s.name: s.recipe(t.recipe).name for s in t.tests}}
+        for margin in t.margins:
             for seed in settings.seeds:
-                res = _trained(root, r, built[r.name], train_sets[r.name], test_sets, margin,
-                               seed, settings, shuffled, progress, stages)
-                rows.append(res)
+                rows.append(_trained(root, t, lr, built[t.recipe.name], train_set, test_sets,
+                                     margin, seed, settings, shuffled, progress, stages))
     doc = {"settings": dataclasses.asdict(settings), "stages_s": stages,
-           "recipes": {r.name: {"recipe": dataclasses.asdict(r), "crops": len(train_sets[r.name]),
-                                "models": len(train_sets[r.name].models),
-                                "core_hours": built[r.name].core_hours,
-                                "build_wall_s": round(built[r.name].build_s, 1)}
-                       for r in recipes},
-           "tests": test_info, "runs": rows, "table": table(rows, recipes, tests, built),
+           "recipes": recipes_info, "tests": tests_info, "runs": rows,
+           "table": table(rows, plan, recipes_info),
            "machine": {"cores": os.cpu_count(), "device": str(network.device())},
            "date": time.strftime("%Y-%m-%d")}
     (root / "teach.json").write_text(json.dumps(doc, indent=1, default=float))
     return doc
 
 
-def _trained(root: Path, r: Recipe, b: Built, train_set, test_sets: dict, margin: str,
-             seed: int, s: Settings, shuffled: bool, progress, stages: dict) -> dict:
+def describe(ts, n_views: int) -> dict:
+    """A test set's size, its chance level and its ceiling (all, symmetric, asymmetric)."""
+    k = top_k(n_views)
+    deg = np.degrees(ts.sym_dist)
+    sym = ts.symmetric_rows()
+    parts = {"all": np.ones(len(ts), bool), "symmetric": sym, "asymmetric": ~sym}
+    return {"crops": len(ts), "models": len(ts.models), "symmetric_crops": int(sym.sum()),
+            "chance": {p: chance(deg[m], k) for p, m in parts.items()},
+            "ceiling": {p: ceiling(deg[m]) for p, m in parts.items()}}
+
+
+def _trained(root: Path, t: Train, learner, b: Built, train_set, test_sets: dict,
+             margin: str, seed: int, s: Settings, shuffled: bool, progress,
+             stages: dict) -> dict:
     from . import network
 
-    inputs = {"recipe": dataclasses.asdict(r), "build": str(b.path), "crops": len(train_set),
-              "margin": margin, "seed": seed, "settings": dataclasses.asdict(s),
-              "shuffled": shuffled, "tests": {k: len(v) for k, v in test_sets.items()}}
-    path = result_path(root, r.name, margin, seed, shuffled)
-    name = path.stem
+    inputs = {"recipe": dataclasses.asdict(t.recipe), "learner": learner.key(),
+              "build": str(b.path), "crops": len(train_set), "margin": margin, "seed": seed,
+              "settings": dataclasses.asdict(s), "shuffled": shuffled,
+              "tests": {k: len(v) for k, v in test_sets.items()}}
+    path = result_path(root, t.name(), margin, seed, shuffled)
     if path.exists():
         done = json.loads(path.read_text())
         if done.get("inputs") == json.loads(json.dumps(inputs)):
             return done
     # the parts held out for validation, then (the harness's own check) the fitted crops'
-    # view labels shuffled; every score is of the true labels
+    # view labels shuffled among each part's crops; every score is of the true labels
     fit, val = (train_set.hold_out(s.val_fraction, seed) if s.val_fraction > 0
                 else (train_set, None))
-    data = fit
-    if shuffled:
-        perm = np.random.default_rng(seed).permutation(len(data))
-        data = dataclasses.replace(data, sym_dist=data.sym_dist[perm],
-                                   naive_dist=data.naive_dist[perm])
-    net, info = network.train(data, margin, seed=seed, steps=s.steps, batch=s.batch,
-                              models_per_step=s.models_per_step, lr=s.lr, val=val,
+    data = fit.shuffled_labels(seed) if shuffled else fit
+    net, info = network.train(data, margin, learner, seed=seed, val=val,
                               eval_every=s.eval_every, patience=s.patience)
     stages["train_s"] = round(stages["train_s"] + info["seconds"], 1)
     t0 = time.perf_counter()
-    scores = {"train": network.evaluate(net, fit)}
+    scores = {"train": network.evaluate(net, fit.subset(_sample(len(fit), 2000, seed)))}
     if val is not None and len(val):
         scores["val"] = network.evaluate(net, val)
     for k, ts in test_sets.items():
         scores[k] = network.evaluate(net, ts)
     stages["score_s"] = round(stages["score_s"] + time.perf_counter() - t0, 1)
-    res = {"inputs": inputs, "recipe": r.name, "margin": margin, "seed": seed,
+    res = {"inputs": inputs, "recipe": t.name(), "margin": margin, "seed": seed,
            "train": info, "scores": scores}
     path.parent.mkdir(parents=True, exist_ok=True)
     network.save(net, path.with_suffix(".pt"))  # for `teach.py --examples`
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(res, indent=1, default=float))
     tmp.replace(path)
-    progress(f"  {name}: train {info['seconds']:.0f} s, "
+    progress(f"  {path.stem}: train {info['seconds']:.0f} s, "
              + ", ".join(f"{k} R@20 {100 * v['all']['R@20']:.1f}" for k, v in scores.items()))
     return res
 
 
-def result_path(root: str | Path, recipe: str, margin: str, seed: int,
+def _sample(n: int, k: int, seed: int) -> np.ndarray:
+    """Up to k of n rows, drawn with `seed` (the training crops a network is scored on)."""
+    if n <= k:
+        return np.arange(n)
+    return np.sort(np.random.default_rng(seed).choice(n, k, replace=False))
+
+
+def result_path(root: str | Path, name: str, margin: str, seed: int,
                 shuffled: bool = False) -> Path:
-    """ROOT/results/RECIPE-MARGIN-SEED[-shuffled].json: one trained network's scores (its
-    weights beside it, .pt)."""
-    name = f"{recipe}-{margin}-{seed}" + ("-shuffled" if shuffled else "")
-    return Path(root) / "results" / f"{name}.json"
+    """ROOT/results/NAME-MARGIN-SEED[-shuffled].json: one trained network's scores (its
+    weights beside it, .pt); NAME's "/" (RECIPE/LEARNER) is "~"."""
+    stem = f"{name.replace('/', '~')}-{margin}-{seed}" + ("-shuffled" if shuffled else "")
+    return Path(root) / "results" / f"{stem}.json"
 
 
-def trained_net(root: str | Path, recipe: str, margin: str, seed: int, size: int):
-    """The network `run` trained for (recipe, margin, seed), read back from ROOT/results."""
+def trained_net(root: str | Path, name: str, margin: str, seed: int):
+    """The network `run` trained for (row name, margin, seed), read back from ROOT/results."""
     from . import network
 
-    path = result_path(root, recipe, margin, seed).with_suffix(".pt")
+    path = result_path(root, name, margin, seed).with_suffix(".pt")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no trained network (run the table first)")
-    return network.load(path, size)
+    return network.load(path)
 
 
 def _spread(values: list[float]) -> dict:
@@ -431,86 +553,99 @@ def _spread(values: list[float]) -> dict:
     return {"mean": float(np.mean(v)), "min": float(min(v)), "max": float(max(v)), "n": len(v)}
 
 
-def table(runs: list[dict], recipes: list[Recipe], tests: list[Recipe], built: dict) -> list[dict]:
-    """One row per train recipe x test set x margin: each metric's mean and range over the
-    seeds, for all test crops and for the symmetric and asymmetric ones apart."""
+def table(runs: list[dict], plan: list[Train], recipes_info: dict) -> list[dict]:
+    """One row per train row group x test set x margin: each metric's mean and range over
+    the seeds, for all test crops and for the symmetric and asymmetric ones apart."""
     rows = []
-    for r in recipes:
-        for t in ["train", *[t.name for t in tests]]:
-            for margin in ("symmetry-aware", "naive"):
-                mine = [x for x in runs if x["recipe"] == r.name and x["margin"] == margin]
-                row = {"recipe": r.name, "test": t, "margin": margin, "seeds": len(mine),
-                       "core_hours": built[r.name].core_hours}
+    for t in plan:
+        name = t.name()
+        for test in ["train", *[s.name for s in t.tests]]:
+            for margin in t.margins:
+                mine = [x for x in runs if x["recipe"] == name and x["margin"] == margin]
+                row = {"recipe": name, "test": test, "margin": margin, "seeds": len(mine),
+                       "test_build": recipes_info[name]["tests"].get(test),
+                       "core_hours": recipes_info[name]["core_hours"]}
                 for part in ("all", "symmetric", "asymmetric"):
                     for m in ("R@20", "R@40", "d_rot_avg"):
-                        row[f"{part}:{m}"] = _spread([x["scores"][t][part][m] for x in mine])
+                        row[f"{part}:{m}"] = _spread([x["scores"][test][part][m] for x in mine])
                 rows.append(row)
     return rows
 
 
+def _info(doc: dict, row: dict) -> dict | None:
+    return doc["tests"].get(row.get("test_build") or row["test"])
+
+
 def format_table(doc: dict) -> str:
-    """The table a person reads: R@ in percent, mean [min-max] over the seeds."""
+    """The table a person reads: R@ in percent, mean [min-max] over the seeds, each test
+    set's chance level and ceiling, and R@20 over chance."""
     def cell(s, pct=True):
         if s["n"] == 0:
             return "-"
         f = 100.0 if pct else 1.0
         return f"{f * s['mean']:.1f} [{f * s['min']:.1f}-{f * s['max']:.1f}]"
 
-    head = ("| train recipe | test set | margin | R@20 | R@40 | d_rot,avg | R@20 symmetric | "
-            "R@20 asymmetric | chance R@20 (sym / asym) | ceiling R@20 | train core-h |")
+    head = ("| train | test set | labels | R@20 | over chance | R@40 | d_rot,avg | "
+            "R@20 symmetric | R@20 asymmetric | chance R@20 (sym / asym) | ceiling R@20 | "
+            "train core-h |")
     lines = [head, "|---" * (head.count("|") - 1) + "|"]
     for row in doc["table"]:
-        if row["test"] == "train":
+        info = _info(doc, row)
+        if row["test"] == "train" or info is None:
             continue
-        ch = doc["tests"][row["test"]]["chance"]
+        ch = info["chance"]
+        over = row["all:R@20"]["mean"] - ch["all"]["R@20"]
         lines.append(
             f"| {row['recipe']} | {row['test']} | {row['margin']} | {cell(row['all:R@20'])} | "
-            f"{cell(row['all:R@40'])} | {cell(row['all:d_rot_avg'], False)} | "
+            f"{100 * over:+.1f} | {cell(row['all:R@40'])} | "
+            f"{cell(row['all:d_rot_avg'], False)} | "
             f"{cell(row['symmetric:R@20'])} | {cell(row['asymmetric:R@20'])} | "
             f"{100 * ch['all']['R@20']:.1f} ({100 * ch['symmetric']['R@20']:.1f} / "
             f"{100 * ch['asymmetric']['R@20']:.1f}) | "
-            f"{100 * doc['tests'][row['test']].get('ceiling', ch)['all']['R@20']:.1f} | "
-            f"{row['core_hours']:.3f} |")
+            f"{100 * info['ceiling']['all']['R@20']:.1f} | {row['core_hours']:.3f} |")
     return "\n".join(lines)
 
 
-def findings(doc: dict) -> list[str]:
-    """The paper's claims and the targets, read off the table: one line each, with the
-    numbers that decide it."""
+# R@20 over each test set's own chance level, mean of the seeds (issue 55's targets)
+TARGETS = {"seen-parts": 0.30, "held-out-parts": 0.15, "unseen-families": 0.10}
+
+
+def findings(doc: dict, quick: bool = False) -> list[str]:
+    """The targets and the paper's claims, read off the table: one line each, with the
+    numbers that decide it (`quick`: set 1's target is +20)."""
     rows = {(x["recipe"], x["test"], x["margin"]): x for x in doc["table"]}
     out = []
-
-    def r20(recipe, test, margin, part="all"):
-        return rows[(recipe, test, margin)][f"{part}:R@20"]
 
     def apart(a, b) -> str:
         return ("ranges apart" if a["min"] > b["max"] or b["min"] > a["max"]
                 else "ranges overlap")
 
-    for recipe in doc["recipes"]:
-        fits = [x for x in doc["runs"] if x["recipe"] == recipe
-                and x["margin"] == "symmetry-aware"]
+    targets = {**TARGETS, **({"seen-parts": 0.20} if quick else {})}
+    for (name, test, margin), row in rows.items():
+        info = _info(doc, row)
+        if test == "train" or info is None or margin != "symmetry-aware":
+            continue
+        kind = test.rsplit("-", 1)[0]
+        a, c = row["all:R@20"], info["chance"]["all"]["R@20"]
+        if kind in targets and a["n"]:
+            ok = a["mean"] - c >= targets[kind]
+            out.append(f"{name} on {test}: R@20 {100 * a['mean']:.1f} is "
+                       f"{100 * (a['mean'] - c):+.1f} over chance {100 * c:.1f} (target "
+                       f"+{100 * targets[kind]:.0f}: {'met' if ok else 'NOT met'})")
+        nv = rows.get((name, test, "naive"))
+        if nv is not None and info["symmetric_crops"] and kind in ("seen-parts",
+                                                                    "held-out-parts"):
+            sa, na = row["symmetric:R@20"], nv["symmetric:R@20"]
+            verdict = "beats" if sa["min"] > na["max"] else "does not beat"
+            out.append(f"{name} on {test}, symmetric parts: symmetry-aware "
+                       f"{100 * sa['mean']:.1f} [{100 * sa['min']:.1f}-{100 * sa['max']:.1f}] "
+                       f"{verdict} naive {100 * na['mean']:.1f} [{100 * na['min']:.1f}-"
+                       f"{100 * na['max']:.1f}] ({apart(sa, na)})")
+    for name in doc["recipes"]:
+        fits = [x for x in doc["runs"] if x["recipe"] == name and x["margin"] == "symmetry-aware"]
         if fits:
             tr = _spread([x["scores"]["train"]["all"]["R@20"] for x in fits])
-            steps = [x["train"].get("best_step", x["train"]["steps"]) for x in fits]
-            out.append(f"{recipe}: its own training crops R@20 {100 * tr['mean']:.1f} "
-                       f"[{100 * tr['min']:.1f}-{100 * tr['max']:.1f}] (symmetry-aware; best "
-                       f"validation step {min(steps)}-{max(steps)}): what it fits, against "
-                       f"what it generalises below")
-        for test, info in doc["tests"].items():
-            sa, nv = r20(recipe, test, "symmetry-aware", "symmetric"), r20(recipe, test, "naive",
-                                                                           "symmetric")
-            if sa["n"] and info["symmetric_crops"]:
-                verdict = "beats" if sa["min"] > nv["max"] else "does not beat"
-                out.append(f"{recipe} on {test}, symmetric parts: symmetry-aware "
-                           f"{100 * sa['mean']:.1f} [{100 * sa['min']:.1f}-{100 * sa['max']:.1f}] "
-                           f"{verdict} naive {100 * nv['mean']:.1f} [{100 * nv['min']:.1f}-"
-                           f"{100 * nv['max']:.1f}] ({apart(sa, nv)})")
-            if test.startswith("unseen-families"):
-                a = r20(recipe, test, "symmetry-aware")
-                c = info["chance"]["all"]["R@20"]
-                ok = a["mean"] - c >= 0.20
-                out.append(f"{recipe} on {test}: R@20 {100 * a['mean']:.1f} is "
-                           f"{100 * (a['mean'] - c):+.1f} points over chance {100 * c:.1f} "
-                           f"(target +20: {'met' if ok else 'NOT met'})")
+            out.append(f"{name}: its own training crops R@20 {100 * tr['mean']:.1f} "
+                       f"[{100 * tr['min']:.1f}-{100 * tr['max']:.1f}] (symmetry-aware): what "
+                       f"it fits, against what it generalises above")
     return out

@@ -8,8 +8,11 @@ A `CropSet` holds, for N crops of M models and the V views of one sphere:
     naive_dist (N, V) float32 radians: d_rot of `quat_allo` to each view, ignoring symmetry
                (what a pipeline without symmetry labels trains on)
     model      (N,) int: the crop's model, an index into `models`
-    views      (M, V, 1, S, S) float32: each model's normalised depth views, downsampled
+    views      (M, V, 1, S', S') float32: each model's normalised depth views, downsampled
+               (S' = `view_size`, S unless given)
     symmetric  (M,) bool: the model has a rotational symmetry (any order other than 1)
+    mask       (N, 1, S, S) float32 in [0, 1]: the visible mask, downsampled by area (the
+               fraction of each pixel that is the object), or None (not loaded)
 Numpy only: the trainer's framework converts the arrays once.
 """
 
@@ -32,6 +35,7 @@ class CropSet:
     symmetric: np.ndarray
     sources: list[str] = field(default_factory=list)  # each model's source path
     sha256: list[str] = field(default_factory=list)  # each model's source file digest
+    mask: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.model)
@@ -46,7 +50,8 @@ class CropSet:
                        renum[self.model[rows]], self.views[used],
                        [self.models[i] for i in used], self.symmetric[used],
                        [self.sources[i] for i in used] if self.sources else [],
-                       [self.sha256[i] for i in used] if self.sha256 else [])
+                       [self.sha256[i] for i in used] if self.sha256 else [],
+                       self.mask[rows] if self.mask is not None else None)
 
     def hold_out(self, fraction: float, seed: int = 0) -> tuple[CropSet, CropSet]:
         """(rest, held): the crops of round(`fraction` x the models) models drawn with `seed`
@@ -58,6 +63,19 @@ class CropSet:
         held = np.random.default_rng(seed).choice(present, n, replace=False)
         mask = np.isin(self.model, held)
         return self.subset(np.nonzero(~mask)[0]), self.subset(np.nonzero(mask)[0])
+
+    def shuffled_labels(self, seed: int = 0) -> CropSet:
+        """The crops with their view distances shuffled among the crops of each model
+        (each part's resting poses kept, what each crop shows lost): what a network must
+        learn nothing of (the benchmark's own check)."""
+        import dataclasses
+
+        rng, perm = np.random.default_rng(seed), np.arange(len(self))
+        for m in np.unique(self.model):
+            rows = np.nonzero(self.model == m)[0]
+            perm[rows] = rng.permutation(rows)
+        return dataclasses.replace(self, sym_dist=self.sym_dist[perm],
+                                   naive_dist=self.naive_dist[perm])
 
     def symmetric_rows(self) -> np.ndarray:
         """(N,) bool: crops of a symmetric model."""
@@ -84,10 +102,11 @@ def area_resize(img: np.ndarray, size: int) -> np.ndarray:
 def load(root: str | Path, size: int = 32, n_views: int = 80, split: str | None = None,
          split_file: str | Path | None = None, split_seed: int = 0,
          models: set[str] | None = None, budget: int | None = None, seed: int = 0,
-         batch: int = 512) -> CropSet:
+         batch: int = 512, masks: bool = False, view_size: int | None = None) -> CropSet:
     """The crops of a dataset (`split` of `split_file` or of the seeded split; `models`: only
     those model ids or source paths), `budget` of them drawn with `seed` when there are more,
-    as a CropSet at `size` pixels."""
+    as a CropSet at `size` pixels (depth views at `view_size`, default `size`), with their
+    masks where `masks`."""
     from .. import dataset
     from ..posemath.rotations import d_rot
 
@@ -99,18 +118,20 @@ def load(root: str | Path, size: int = 32, n_views: int = 80, split: str | None 
     if budget is not None and len(rows) > budget:
         rows = np.sort(np.random.default_rng(seed).choice(rows, budget, replace=False))
     view_q = ds.views(n_views)["quat_m2c"]
-    rgb, sym, naive, mids = [], [], [], []
+    rgb, sym, naive, mids, mask = [], [], [], [], []
     for a in range(0, len(rows), batch):
         b = ds.batch(rows[a:a + batch])
         rgb.append(area_resize(np.moveaxis(b["rgb"], -1, 1), size) / np.float32(255))
+        if masks:
+            mask.append(area_resize(b["mask"][:, None].astype(np.float32), size))
         sym.append(np.radians(b[f"view_dist_{n_views}"]).astype(np.float32))
         naive.append(d_rot(b["quat_allo"], view_q).astype(np.float32))
         mids += list(b["model_id"])
     names = sorted(set(mids))
     index = {m: i for i, m in enumerate(names)}
-    views = np.stack([area_resize(np.asarray(ds.depth_views(m, n_views)), size)[:, None]
-                      for m in names]) if names else np.zeros((0, n_views, 1, size, size),
-                                                              np.float32)
+    vs = view_size or size
+    views = np.stack([area_resize(np.asarray(ds.depth_views(m, n_views)), vs)[:, None]
+                      for m in names]) if names else np.zeros((0, n_views, 1, vs, vs), np.float32)
     sym_orders = [list(ds.models[m]["sym_orders"]) for m in names]
 
     def cat(xs, shape):
@@ -122,5 +143,6 @@ def load(root: str | Path, size: int = 32, n_views: int = 80, split: str | None 
                    views=views.astype(np.float32), models=names,
                    symmetric=np.array([any(o != 1 for o in s) for s in sym_orders], dtype=bool),
                    sources=[ds.models[m]["source_path"] for m in names],
-                   sha256=[ds.models[m]["sha256"] for m in names])
+                   sha256=[ds.models[m]["sha256"] for m in names],
+                   mask=cat(mask, (0, 1, size, size)) if masks else None)
 

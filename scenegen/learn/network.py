@@ -1,25 +1,43 @@
 """The paper's pose network ("Pose Estimation for Objects with Rotational Symmetry", Section
-III-A), its loss and its training, in PyTorch (not a scenegen dependency: only this module
+III), its losses and its training, in PyTorch (not a scenegen dependency: only this module
 imports it).
 
-g_rgb embeds an RGB crop and g_depth a depth view of the CAD model, each
+g_rgb embeds a crop and g_depth a depth view of the CAD model, each
 C(8, 32, 2) - ReLU - P(2, 1) - C(4, 64, 1) - ReLU - P(2, 1) - C(3, 64, 1) - ReLU - P(2, 1) -
-FC(124) - ReLU - FC(64) - L2 norm; the score of crop x and view v_j is
-f(x, v_j) = g_rgb(x) . g_depth(v_j). The loss is the paper's structured hinge,
-sum_j max(0, m_j + f(x, v_j) - f(x, v_bar)), v_bar the crop's nearest view under the margin's
-distance and m_j = d(v, v_j) - d(v, v_bar) in radians, where d is
-  - symmetry-aware: d_rot minimised over the model's symmetry group (`CropSet.sym_dist`), or
-  - naive: d_rot of the pose alone (`CropSet.naive_dist`), what training without symmetry
-    labels amounts to.
-Each training step embeds the depth views of each model in the batch once (not once per
-crop); evaluation embeds every model's views once. Inputs are as small as the CropSet was
-loaded (32 px by default: the paper's network takes small inputs; the fully connected layer
-is sized for it).
+FC(124) - ReLU - FC(64) - L2 norm; s(x, v_j) = g_rgb(x) . g_depth(v_j) is their score, and a
+crop's pose is the view of the highest score. How it is trained is a `Learner`:
+
+- `loss`:
+  - "hinge-softmax", the paper's (Section III-B): f(x, v_j) = softmax_j s(x, v_j) and the
+    structured hinge sum_j max(0, m_j + f(x, v_j) - f(x, v_bar)), v_bar the crop's nearest
+    view under the labels' distance d and m_j = d(v, v_j) - d(v, v_bar) in radians. The
+    probabilities differ by less than the margins, so every term is active and the loss is
+    the margins' sum minus (N + 1) f(x, v_bar): it raises the probability of one view, the
+    nearest, and (for a symmetric part, whose equivalent views are all nearest) an
+    arbitrary one of them;
+  - "hinge": the same hinge on the raw scores s (what this benchmark trained before);
+  - "soft-ce": the cross-entropy of softmax_j(s_j / T), T a learned temperature (from 0.1),
+    against the target softmax_j(-d(v, v_j) / w), w = `target_width_rad`: every view as
+    near as the nearest (each symmetric equivalent) is as right, nearer views more right.
+- the distance d, `margin` in `train`: "symmetry-aware", d_rot minimised over the model's
+  symmetry group (`CropSet.sym_dist`), or "naive", d_rot of the pose alone
+  (`CropSet.naive_dist`), what training without symmetry labels amounts to;
+- `mask`: the crop's visible mask as a fourth input channel (what a detector gives a
+  deployed pipeline), `size` / `view_size`: the inputs' pixels, `steps`, `lr` (Adam),
+  `batch` crops of `models_per_step` models a step, `augment` (brightness, contrast, tint,
+  noise and shifts of up to 2 px, drawn from the seed).
+
+`LEARNERS` names the ones the recipe benchmark compares (benchmarks/teach.py --learners);
+`DEFAULT` is the best of them here. Each training step embeds the depth views of each model
+in the batch once (not once per crop); evaluation embeds every model's views once.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -29,6 +47,66 @@ from .data import CropSet
 from .scoring import best_match, metrics, top_k
 
 MARGINS = ("symmetry-aware", "naive")
+LOSSES = ("hinge-softmax", "hinge", "soft-ce")
+
+
+def _side(size: int) -> int:
+    s = size
+    for k, st in ((8, 2), (2, 1), (4, 1), (2, 1), (3, 1), (2, 1)):
+        s = (s - k) // st + 1
+    if s < 1:
+        raise ValueError(f"inputs of {size} px: under 22 pixels are too small for the paper's "
+                         f"network")
+    return s
+
+
+@dataclass(frozen=True)
+class Learner:
+    """How a network is trained (module docstring); `name` labels its row in a table."""
+
+    name: str = "scenegen"
+    loss: str = "soft-ce"
+    mask: bool = True
+    size: int = 32
+    view_size: int = 32
+    steps: int = 1000
+    lr: float = 3e-4
+    batch: int = 128
+    models_per_step: int = 4
+    augment: bool = False
+    target_width_rad: float = 0.1  # soft-ce: 5.7 degrees of d_rot
+
+    def __post_init__(self):
+        if self.loss not in LOSSES:
+            raise ValueError(f"loss {self.loss!r}: one of {', '.join(LOSSES)}")
+        for f in ("size", "view_size"):
+            _side(getattr(self, f))
+        if self.steps < 1 or self.batch < 1 or self.models_per_step < 1:
+            raise ValueError("steps, batch and models_per_step: at least 1")
+        if not (math.isfinite(self.lr) and self.lr > 0):
+            raise ValueError(f"lr {self.lr}: a finite rate above 0")
+
+    def key(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+# the paper's network and loss at the batch this benchmark trained with, and the choices
+# tried against them; DEFAULT is the learner measured best (README "What the data teaches")
+PAPER = Learner("paper", loss="hinge-softmax", mask=False, batch=32)
+DEFAULT = Learner()
+LEARNERS = {
+    "paper": PAPER,
+    "paper-raw-hinge": dataclasses.replace(PAPER, name="paper-raw-hinge", loss="hinge"),
+    "paper-raw-hinge-mask": dataclasses.replace(PAPER, name="paper-raw-hinge-mask",
+                                                loss="hinge", mask=True),
+    "soft-ce-rgb": dataclasses.replace(DEFAULT, name="soft-ce-rgb", mask=False),
+    "scenegen": DEFAULT,
+    "scenegen-64px": dataclasses.replace(DEFAULT, name="scenegen-64px", size=64),
+    "scenegen-batch-32": dataclasses.replace(DEFAULT, name="scenegen-batch-32", batch=32),
+    "scenegen-lr-1e-3": dataclasses.replace(DEFAULT, name="scenegen-lr-1e-3", lr=1e-3),
+    "scenegen-augment": dataclasses.replace(DEFAULT, name="scenegen-augment", augment=True),
+    "scenegen-3000-steps": dataclasses.replace(DEFAULT, name="scenegen-3000-steps", steps=3000),
+}
 
 
 def device() -> torch.device:
@@ -36,16 +114,8 @@ def device() -> torch.device:
     return torch.device("cuda" if torch.cuda.is_available() else "cpu")
 
 
-def _side(size: int) -> int:
-    for k, s in ((8, 2), (2, 1), (4, 1), (2, 1), (3, 1), (2, 1)):
-        size = (size - k) // s + 1
-    if size < 1:
-        raise ValueError("inputs under 22 pixels are too small for the paper's network")
-    return size
-
-
 def branch(channels: int, size: int) -> nn.Sequential:
-    """The paper's g_rgb (3 channels) or g_depth (1 channel) for `size` x `size` inputs."""
+    """The paper's g_rgb (3 channels, 4 with the mask) or g_depth (1) for `size` px inputs."""
     side = _side(size)
     return nn.Sequential(
         nn.Conv2d(channels, 32, 8, stride=2), nn.ReLU(), nn.MaxPool2d(2, 1),
@@ -55,13 +125,17 @@ def branch(channels: int, size: int) -> nn.Sequential:
 
 
 class PoseNet(nn.Module):
-    def __init__(self, size: int = 32):
+    def __init__(self, learner: Learner = DEFAULT):
         super().__init__()
-        self.size = size
-        self.g_rgb, self.g_depth = branch(3, size), branch(1, size)
+        self.learner = learner
+        self.g_rgb = branch(4 if learner.mask else 3, learner.size)
+        self.g_depth = branch(1, learner.view_size)
+        # soft-ce's temperature, learned (log of it); the paper's softmax has none
+        self.log_t = nn.Parameter(torch.tensor(math.log(0.1))) if learner.loss == "soft-ce" \
+            else None
 
     def embed_rgb(self, img: torch.Tensor) -> torch.Tensor:
-        """(B, 3, S, S) -> (B, 64) unit vectors."""
+        """(B, C, S, S) -> (B, 64) unit vectors."""
         return nn.functional.normalize(self.g_rgb(img), dim=1)
 
     def embed_views(self, views: torch.Tensor) -> torch.Tensor:
@@ -71,32 +145,64 @@ class PoseNet(nn.Module):
 
     def scores(self, e_img: torch.Tensor, e_views: torch.Tensor, model: torch.Tensor
                ) -> torch.Tensor:
-        """(B, V) f(x, v_j): each crop's embedding (B, 64) against its model's views
+        """(B, V) s(x, v_j): each crop's embedding (B, 64) against its model's views
         (`e_views` (M, V, 64), `model` (B,) indices into it)."""
         return torch.einsum("bd,bvd->bv", e_img, e_views[model])
 
 
-def hinge(scores: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
-    """The paper's structured hinge loss, averaged over the batch: `dist` (B, V) radians."""
+def hinge(f: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
+    """The paper's structured hinge, averaged over the batch: `f` (B, V) the scores it
+    compares (the softmax probabilities, or the raw scores), `dist` (B, V) radians."""
     best = dist.argmin(dim=1, keepdim=True)
     margin = dist - dist.gather(1, best)
-    return (margin + scores - scores.gather(1, best)).clamp(min=0).sum(dim=1).mean()
+    return (margin + f - f.gather(1, best)).clamp(min=0).sum(dim=1).mean()
 
 
-# Adam's rate: the paper trains its CNNs at 1e-4 until validation stops improving; 1e-3
-# underfits here (the quick run's networks reached R@20 42 % on their own training crops,
-# chance 29 %) and 3e-4 fits them (87 % after 1,200 steps on 548 crops of 27 parts)
-LR = 3e-4
+def loss_of(net: PoseNet, s: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
+    """The learner's loss of scores `s` (B, V) against distances `dist` (B, V) radians."""
+    kind = net.learner.loss
+    if kind == "hinge":
+        return hinge(s, dist)
+    if kind == "hinge-softmax":
+        return hinge(torch.softmax(s, dim=1), dist)
+    target = torch.softmax(-dist / net.learner.target_width_rad, dim=1)
+    return -(target * torch.log_softmax(s / torch.exp(net.log_t), dim=1)).sum(dim=1).mean()
 
 
-def train(crops: CropSet, margin: str, seed: int = 0, steps: int = 400, batch: int = 32,
-          models_per_step: int = 4, lr: float = LR, on: torch.device | None = None,
-          log=None, val: CropSet | None = None, eval_every: int = 100,
-          patience: int = 4) -> tuple[PoseNet, dict]:
-    """A PoseNet trained on `crops` for at most `steps` steps of `batch` crops drawn with
-    `seed` (the same seed gives the same network on the same device); returns it and
-    {"seconds", "steps", "loss_first", "loss_last", "device"}. `log(step, loss)` is called
-    every 50 steps.
+def inputs(crops: CropSet, learner: Learner) -> np.ndarray:
+    """(N, C, S, S) the network's input: the crops' RGB, and their masks with `mask`."""
+    if learner.size != crops.rgb.shape[-1]:
+        raise ValueError(f"the crops are {crops.rgb.shape[-1]} px, the learner takes "
+                         f"{learner.size}: load them at its size")
+    if not learner.mask:
+        return crops.rgb
+    if crops.mask is None:
+        raise ValueError("the learner takes the crops' masks: load them with masks=True")
+    return np.concatenate([crops.rgb, crops.mask], axis=1)
+
+
+def _augment(x: torch.Tensor, rng: np.random.Generator) -> torch.Tensor:
+    """Brightness, contrast, tint and noise on the RGB channels, a shift of up to 2 px of
+    every channel, each drawn per crop from `rng`."""
+    b = x.shape[0]
+
+    def u(lo, hi, shape):
+        return torch.from_numpy(rng.uniform(lo, hi, shape).astype(np.float32)).to(x.device)
+
+    rgb = x[:, :3] * u(0.7, 1.3, (b, 1, 1, 1)) * u(0.85, 1.15, (b, 3, 1, 1)) + u(-0.1, 0.1, (b, 1, 1, 1))
+    rgb = rgb + torch.from_numpy(rng.normal(0, 0.03, tuple(rgb.shape)).astype(np.float32)).to(x.device)
+    out = torch.cat([rgb.clamp(0, 1), x[:, 3:]], dim=1)
+    dy, dx = (int(v) for v in rng.integers(-2, 3, size=2))
+    return torch.roll(out, shifts=(dy, dx), dims=(2, 3))
+
+
+def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0,
+          on: torch.device | None = None, log=None, val: CropSet | None = None,
+          eval_every: int = 100, patience: int = 4, **overrides) -> tuple[PoseNet, dict]:
+    """A PoseNet trained on `crops` the `learner`'s way (`overrides`: any of its fields,
+    e.g. steps=, lr=) from `seed` (the same seed gives the same network on the same
+    device); returns it and {"seconds", "steps", "loss_first", "loss_last", "device",
+    "learner"}. `log(step, loss)` is called every 50 steps.
 
     With `val` (crops of other models than `crops`'), the paper's stopping rule: every
     `eval_every` steps the network is scored on `val` by the margin's own distances (the
@@ -106,40 +212,41 @@ def train(crops: CropSet, margin: str, seed: int = 0, steps: int = 400, batch: i
 
     A step's crops are `batch // models_per_step` crops of each of `models_per_step` models
     (drawn in proportion to their crops): the cost of a step is its models' depth views
-    (80 each), embedded once per step, so a few models a step keep it cheap (measured on 2
-    cores at 32 px: 4 models 0.23 s a step, 8 models 0.45 s)."""
+    (80 each), embedded once per step, so a few models a step keep it cheap."""
     if margin not in MARGINS:
         raise ValueError(f"margin {margin!r}: one of {', '.join(MARGINS)}")
     if not len(crops):
         raise ValueError("no crops to train on")
+    learner = dataclasses.replace(learner, **overrides) if overrides else learner
     on = on or device()
     t0 = time.perf_counter()
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    net = PoseNet(crops.rgb.shape[-1]).to(on)
-    opt = torch.optim.Adam(net.parameters(), lr=lr)
-    rgb = torch.from_numpy(crops.rgb).to(on)
+    net = PoseNet(learner).to(on)
+    opt = torch.optim.Adam(net.parameters(), lr=learner.lr)
+    x = torch.from_numpy(inputs(crops, learner)).to(on)
     views = torch.from_numpy(crops.views).to(on)
     dist = torch.from_numpy(crops.sym_dist if margin == "symmetry-aware" else crops.naive_dist).to(on)
     model = torch.from_numpy(crops.model).to(on)
-    draw = _batches(crops, rng, batch, models_per_step)
+    draw = _batches(crops, rng, learner.batch, learner.models_per_step)
     losses = []
     best = {"score": -1.0, "step": 0, "state": None}
     curve = []
     net.train()
     step = 0
-    for step in range(1, steps + 1):
+    for step in range(1, learner.steps + 1):
         rows = torch.from_numpy(draw()).to(on)
         used, local = torch.unique(model[rows], return_inverse=True)
         e_views = net.embed_views(views[used])  # once per model of the batch
-        loss = hinge(net.scores(net.embed_rgb(rgb[rows]), e_views, local), dist[rows])
+        xb = _augment(x[rows], rng) if learner.augment else x[rows]
+        loss = loss_of(net, net.scores(net.embed_rgb(xb), e_views, local), dist[rows])
         opt.zero_grad()
         loss.backward()
         opt.step()
         losses.append(float(loss.detach()))
-        if log is not None and (step % 50 == 0 or step == steps):
+        if log is not None and (step % 50 == 0 or step == learner.steps):
             log(step, float(np.mean(losses[-50:])))
-        if val is not None and len(val) and (step % eval_every == 0 or step == steps):
+        if val is not None and len(val) and (step % eval_every == 0 or step == learner.steps):
             score = evaluate(net, val, margin)["all"]["R@20"]
             net.train()
             curve.append([step, score])
@@ -150,7 +257,8 @@ def train(crops: CropSet, margin: str, seed: int = 0, steps: int = 400, batch: i
                 break
     info = {"seconds": round(time.perf_counter() - t0, 2), "steps": step,
             "loss_first": float(np.mean(losses[:20])),
-            "loss_last": float(np.mean(losses[-20:])), "device": str(on)}
+            "loss_last": float(np.mean(losses[-20:])), "device": str(on),
+            "learner": learner.key()}
     if best["state"] is not None:
         net.load_state_dict(best["state"])
         info.update({"best_step": best["step"], "val_R@20": best["score"], "val_curve": curve})
@@ -175,14 +283,15 @@ def _batches(crops: CropSet, rng: np.random.Generator, batch: int, models_per_st
 
 
 def save(net: PoseNet, path) -> None:
-    """The network's weights to `path` (torch's format)."""
-    torch.save(net.state_dict(), path)
+    """The network's learner and weights to `path` (torch's format)."""
+    torch.save({"learner": net.learner.key(), "state": net.state_dict()}, path)
 
 
-def load(path, size: int) -> PoseNet:
-    """A PoseNet for `size` px inputs with the weights `save` wrote, on `device()`."""
-    net = PoseNet(size)
-    net.load_state_dict(torch.load(path, map_location="cpu"))
+def load(path) -> PoseNet:
+    """The PoseNet `save` wrote, on `device()`."""
+    doc = torch.load(path, map_location="cpu")
+    net = PoseNet(Learner(**doc["learner"]))
+    net.load_state_dict(doc["state"])
     return net.to(device())
 
 
@@ -193,12 +302,13 @@ def predict(net: PoseNet, crops: CropSet, chunk: int = 256) -> np.ndarray:
     net.eval()
     if not len(crops):
         return np.zeros((0, crops.sym_dist.shape[1]), np.float32)
+    x = inputs(crops, net.learner)
     e_views = torch.cat([net.embed_views(torch.from_numpy(crops.views[a:a + 16]).to(on))
                          for a in range(0, len(crops.views), 16)])
     model = torch.from_numpy(crops.model).to(on)
     out = []
     for a in range(0, len(crops), chunk):
-        img = torch.from_numpy(crops.rgb[a:a + chunk]).to(on)
+        img = torch.from_numpy(x[a:a + chunk]).to(on)
         out.append(net.scores(net.embed_rgb(img), e_views, model[a:a + chunk]).cpu().numpy())
     return np.concatenate(out) if out else np.zeros((0, crops.sym_dist.shape[1]), np.float32)
 
