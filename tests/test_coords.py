@@ -2,6 +2,8 @@
 the pixel it is stored at and at the depth Cycles rendered there; its normals are unit and
 face the camera; off by default, where the config and its hash are unchanged."""
 
+import json
+
 import numpy as np
 import pytest
 from conftest import QUIET
@@ -90,3 +92,17 @@ def test_off_by_default_with_the_config_and_its_hash_unchanged():
     on = Config()
     on.output.object_coords = True
     assert on.hash() != cfg.hash() and on.to_dict()["output"]["object_coords"] is True
+
+
+def test_finalize_verifies_a_build_with_coordinate_maps(coords_build, tmp_path, capsys):
+    """The writer, the reader and finalize share one column rule (schema.shard_columns):
+    a build with output.object_coords finalizes (it was refused: "columns differ")."""
+    import shutil
+
+    from scenegen import cli
+
+    out = tmp_path / "ds"
+    shutil.copytree(coords_build, out)
+    assert cli.main(["finalize", str(out), "--no-qa"]) == 0, capsys.readouterr()
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["verified"] and man["samples"] == len(dataset.open(out)) > 0

@@ -73,3 +73,22 @@ def test_every_absent_value_is_a_crop_column_of_its_type(name):
     if kind.endswith("]"):
         assert len(value) == int(kind[kind.rindex("[") + 1:-1])
     pa.array([value])  # an Arrow value
+
+
+def test_finalize_of_the_schema_3_fixture_says_each_shard_is_stale_and_how_to_rebuild(
+        tmp_path, capsys):
+    """finalize judges the fixture by the one completeness rule: a schema-3 shard is stale to
+    a scenegen that writes schema 4 (a dataset never mixes them), one line a shard naming
+    both schemas and the fix, exit 1, nothing rewritten; the reader still serves it."""
+    from scenegen import cli
+
+    out = tmp_path / "ds"
+    shutil.copytree(FIXTURE, out)
+    before = (out / "manifest.json").read_bytes()
+    assert cli.main(["finalize", str(out), "--no-qa"]) == 1
+    got = capsys.readouterr()
+    line, = [ln for ln in (got.out + got.err).splitlines() if ln.strip().startswith("shard 0")]
+    assert f"written in schema 3, this scenegen writes schema {schema.SCHEMA_VERSION}" in line
+    assert "re-running the build rewrites it" in line, line
+    assert (out / "manifest.json").read_bytes() == before
+    assert len(dataset.open(out)) == 6

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DamagedFileError, StaleShardError
-from ..store import parquet, paths
+from ..store import parquet, paths, schema
 from ..store.built_from import CatalogState, stale_why
 from ..store.images import is_array
 from ..store.manifest import file_problem
-from ..store.schema import ABSENT, COORD_NAMES, CROP_COLUMNS, IMAGE_COLUMNS, SCHEMA_VERSION
+from ..store.schema import ABSENT, CROP_COLUMNS, IMAGE_COLUMNS, SCHEMA_VERSION
 
 
 @dataclass
@@ -69,7 +69,6 @@ def open_shards(root: Path, manifest: dict, models: dict, on_error: str = "raise
 
 
 _FIXED = {n: int(t[t.rindex("[") + 1:-1]) for n, t, _ in CROP_COLUMNS if t.endswith("]")}
-_NAMES = [n for n, _, _ in CROP_COLUMNS]
 
 
 def _open_shard(path: Path, entry: dict, manifest: dict, catalog: CatalogState,
@@ -80,7 +79,9 @@ def _open_shard(path: Path, entry: dict, manifest: dict, catalog: CatalogState,
     info = parquet.file_info(path)
     meta = info["metadata"]
     version = str(meta.get("schema_version", SCHEMA_VERSION))
-    if version == SCHEMA_VERSION and info["columns"] not in (_NAMES, _NAMES + list(COORD_NAMES)):
+    _, coords = schema.layout_of(manifest.get("config", {}))
+    if version == SCHEMA_VERSION and info["columns"] != schema.shard_column_names(paths.CROPS,
+                                                                                  coords):
         raise DamagedFileError(f"{path}: its columns are not schema {SCHEMA_VERSION}'s (a "
                                f"damaged footer?); re-running the build rebuilds it")
     why = stale_why(meta, manifest.get("config_hash"), catalog,

@@ -166,14 +166,6 @@ class _ShardWork:
 ROW_GROUP_ROWS = {paths.CROPS: 64, paths.SCENES: None, paths.FRAMES: 8}
 
 
-def table_columns(kind: str, images: str, coords: bool = False) -> list[tuple[str, str, str]]:
-    """The columns of a shard file of `kind` written under `output.images` (and
-    `output.object_coords`, the crops' coordinate maps)."""
-    if kind == paths.CROPS:
-        return schema.crop_columns(images, coords)
-    return schema.frame_columns(images) if kind == paths.FRAMES else schema.SCENE_COLUMNS
-
-
 def write_table(path: Path, kind: str, rows: list[dict], meta: dict, images: str,
                 coords: bool = False) -> dict:
     """One shard file of `kind` (crops, scenes, frames) as a build writes it: its columns
@@ -182,7 +174,7 @@ def write_table(path: Path, kind: str, rows: list[dict], meta: dict, images: str
     writes through this too, so a converted file is the file a build would have written."""
     from ..store import parquet
 
-    columns = table_columns(kind, images, coords)
+    columns = schema.shard_columns(kind, images, coords)
     hf = ({"huggingface": json.dumps(schema.hf_features(columns))}
           if kind != paths.SCENES and images == "png" else None)
     parquet.write(path, rows, schema=parquet.schema(columns), metadata=meta,

@@ -116,11 +116,9 @@ def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
 
     bad = []
     rng = tuple(plan["shards"][index]["scenes"])
-    columns_of = {paths.CROPS: schema.CROP_COLUMNS, paths.SCENES: schema.SCENE_COLUMNS,
-                  paths.FRAMES: schema.FRAME_COLUMNS}
+    _, coords = schema.layout_of(plan.get("config", {}))
     files = rec.get("files", {})
     for kind in paths.shard_kinds(files):
-        columns = columns_of[kind]
         f = paths.shard_path(out, kind, index)
         problem, _ = file_problem(f, files.get(kind, {}))  # every byte: no stat cache
         if problem is not None:
@@ -131,9 +129,10 @@ def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
         except Exception as exc:  # truncated or not Parquet
             bad.append(f"shard {index}: {f.relative_to(out)} unreadable ({type(exc).__name__})")
             continue
-        if info["columns"] != [c[0] for c in columns]:
+        if info["columns"] != schema.shard_column_names(kind, coords):
             bad.append(f"shard {index}: {f.relative_to(out)} columns differ from schema "
-                       f"{schema.SCHEMA_VERSION}")
+                       f"{schema.SCHEMA_VERSION}'s (damaged after it was built?): re-running "
+                       f"the build command rebuilds it")
         meta = info["metadata"]
         # a migrated record keeps the hash its files carry (file_config_hash)
         written_for = {rec.get("config_hash"), rec.get("file_config_hash", rec.get("config_hash"))}

@@ -185,6 +185,37 @@ def crop_columns(images: str = "sga1", coords: bool = False) -> list[tuple[str, 
     return _as_images(CROP_COLUMNS, PNG_IMAGES, images) + (COORD_COLUMNS if coords else [])
 
 
+def shard_columns(kind: str, images: str = "sga1", coords: bool = False
+                  ) -> list[tuple[str, str, str]]:
+    """The one rule for a shard file's columns, which the writer writes, the reader and
+    `finalize` check: `kind` "crops", "scenes" or "frames", for `output.images` and
+    `output.object_coords` (`coords`: the crops' coordinate maps)."""
+    if kind == "crops":
+        return crop_columns(images, coords)
+    if kind == "frames":
+        return frame_columns(images)
+    if kind == "scenes":
+        return SCENE_COLUMNS
+    raise ValueError(f"{kind!r}: a shard file is crops, scenes or frames")
+
+
+def shard_column_names(kind: str, coords: bool = False, version: str = SCHEMA_VERSION
+                       ) -> list[str]:
+    """The column names a shard file of `kind` written at schema `version` has (a crops
+    file of an older schema lacks the ABSENT columns added after it)."""
+    names = [n for n, _, _ in shard_columns(kind, "sga1", coords)]
+    if kind != "crops":
+        return names
+    return [n for n in names if int(ABSENT.get(n, ("0",))[0]) <= int(version)]
+
+
+def layout_of(config: dict) -> tuple[str, bool]:
+    """(output.images, output.object_coords) of a config as plan.json and the manifest
+    hold it (the defaults where an older config lacks them)."""
+    out = (config or {}).get("output", {})
+    return out.get("images", "sga1"), bool(out.get("object_coords", False))
+
+
 def _as_images(columns: list, png: dict[str, str], images: str) -> list[tuple[str, str, str]]:
     """`columns` as written for `output.images`: under "png", those `png` names as Image
     cells with its descriptions."""
