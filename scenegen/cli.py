@@ -131,13 +131,13 @@ def _accept_environment_flag(p) -> None:
 def _cluster_commands(sub, parents: dict) -> None:
     """run-shard, status, finalize, submit."""
     from . import cli_jobs
+    from .pipeline.backends import index_help
 
     logp = (parents["log"],)
     rs = _command(sub, "run-shard", "build one planned shard (a scheduler task)",
                   cli_jobs.run_shard, "build", logp)
     rs.add_argument("out", type=Path, help="the planned dataset folder")
-    rs.add_argument("--index", type=int, help="shard index (default: SLURM_ARRAY_TASK_ID or "
-                                              "JOB_COMPLETION_INDEX)")
+    rs.add_argument("--index", type=int, help=index_help("shard"))
     rs.add_argument("--threads", type=int, help="Cycles threads (default: SCENEGEN_THREADS, "
                                                 "SLURM_CPUS_PER_TASK, else the config's)")
     rs.add_argument("--gpus", metavar="I,J,...",
@@ -182,6 +182,8 @@ def _cluster_commands(sub, parents: dict) -> None:
 
 def _model_commands(sub, parents: dict) -> None:
     """models ingest / generate / preview / symmetry."""
+    from .pipeline.backends import BACKENDS, index_help
+
     m = sub.add_parser("models", help="model catalog")
     msub = m.add_subparsers(dest="models_cmd", required=True)
     ing = _command(msub, "ingest", "ingest a folder of CAD files into a catalog", _ingest,
@@ -190,7 +192,7 @@ def _model_commands(sub, parents: dict) -> None:
     ing.add_argument("--out", type=Path, required=True, help="catalog folder")
     ing.add_argument("--workers", type=int, help="processes (default: one per core)")
     _wait_flag(ing)
-    ing.add_argument("--backend", choices=["slurm", "k8s", "local"],
+    ing.add_argument("--backend", choices=list(BACKENDS),
                      help="read the files as an array of chunk tasks on a scheduler (the merge: "
                           "this command again without --backend once they are done)")
     ing.add_argument("--chunk-size", type=int,
@@ -200,20 +202,15 @@ def _model_commands(sub, parents: dict) -> None:
                                                                   "chunk task (default 2)")
     ing.add_argument("--time", help="time limit per chunk task (default 04:00:00)")
     ing.add_argument("--scenegen", help="the command tasks run (default: this scenegen)")
-    ing.add_argument("--partition", help="slurm: the partition")
-    ing.add_argument("--sbatch-arg", action="append", metavar="ARG",
-                     help="slurm: an extra #SBATCH line; repeatable")
-    ing.add_argument("--image", help="k8s: container image with scenegen installed")
-    ing.add_argument("--pvc", help="k8s: PersistentVolumeClaim holding OUT")
-    ing.add_argument("--memory", default="8Gi", help="k8s: memory per pod (default 8Gi)")
+    for backend in BACKENDS.values():  # each scheduler's own flags, as on `submit`
+        backend.add_arguments(ing)
     ing.add_argument("--dry-run", action="store_true",
                      help="with --backend: write the chunk plan, print the script or manifest, "
                           "submit nothing")
     chk = _command(msub, "ingest-chunk", "read one chunk of an ingest plan (a scheduler task "
                    "of `models ingest --backend`)", _ingest_chunk, "build", (parents["log"],))
     chk.add_argument("out", type=Path, help="the catalog (or dataset) folder")
-    chk.add_argument("--index", type=int, help="chunk index (default: SLURM_ARRAY_TASK_ID or "
-                                               "JOB_COMPLETION_INDEX)")
+    chk.add_argument("--index", type=int, help=index_help("chunk"))
     chk.add_argument("--workers", type=int, help="reader processes (default: one per core)")
     gen = _command(msub, "generate", "write a procedural hardware catalog with labels",
                    _generate, "build", (parents["log"],))
@@ -495,9 +492,10 @@ def _ingest_on_backend(args, cfg) -> int:
 
 def _ingest_chunk(args) -> int:
     from .pipeline import chunks
-    from .pipeline.runner import index_from_env
+    from .pipeline.backends import task_index, task_threads
 
-    index = args.index if args.index is not None else index_from_env()
+    index = args.index if args.index is not None else task_index(what="chunk")
+    args.workers = args.workers or task_threads()
     from .pipeline.ingest_jobs import print_skipped
 
     rec = chunks.run_chunk(args.out, index, workers=args.workers)

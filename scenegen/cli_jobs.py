@@ -41,10 +41,11 @@ def plan(args) -> int:
 
 
 def run_shard(args) -> int:
-    from .pipeline.runner import index_from_env, run_supervised, threads_from_env
+    from .pipeline.backends import task_index, task_threads
+    from .pipeline.runner import run_supervised
 
-    index = args.index if args.index is not None else index_from_env()
-    threads = args.threads if args.threads is not None else threads_from_env()
+    index = args.index if args.index is not None else task_index()
+    threads = args.threads if args.threads is not None else task_threads()
     run = run_options(args, threads)
     if run.gpus is not None:  # --gpus or SCENEGEN_GPUS: refused on a CPU plan, as by build
         from .pipeline.plan import read_plan
@@ -116,9 +117,9 @@ def finalize(args) -> int:
             print(f"  {p}", file=sys.stderr)
         if len(rep.problems) > 50:
             print(f"  ... and {len(rep.problems) - 50} more", file=sys.stderr)
-        print(f"finish them with: scenegen submit {args.out} --backend slurm --retry-failed "
-              f"(or scenegen run-shard {args.out} --index I), then finalize again",
-              file=sys.stderr)
+        from .pipeline.submit import retry_advice
+
+        print(f"finish them with: {retry_advice(args.out)}, then finalize again", file=sys.stderr)
         return EXIT_PARTIAL
     print(f"finalized: {rep.shards} shards verified (checksums, schema, row counts), "
           f"{rep.samples} samples, {rep.seconds:.1f} s; manifest: {args.out / 'manifest.json'}")
@@ -148,22 +149,14 @@ def _submit(args, backend) -> int:
     from .store.complete import refuse_if_converting
 
     refuse_if_converting(args.out, "submit")
-    from .pipeline import submit as common
-    from .pipeline.backends import Job
     from .pipeline.plan import read_plan
+    from .pipeline.submit import select_shards, submit_shards
 
     out = args.out
     plan = read_plan(out)
-    indices = common.select_shards(out, plan, args.retry_failed)
+    indices = select_shards(out, plan, args.retry_failed)
     if not indices:
         print(f"{out}: nothing to submit (every shard is complete or running); "
               f"see scenegen status {out}")
         return EXIT_OK
-    common.check_task_options(args)
-    warning = common.check_gpus(plan, args.gpus_per_task, backend)
-    if warning:
-        print(f"warning: {warning}", file=sys.stderr)
-    job = Job(out=out, plan=plan, indices=indices, max_parallel=args.max_parallel,
-              cpus_per_task=args.cpus_per_task, gpus_per_task=args.gpus_per_task,
-              time_limit=args.time, scenegen=args.scenegen, args=args)
-    return backend.submit(job, dry_run=args.dry_run)
+    return submit_shards(out, plan, indices, args, backend)

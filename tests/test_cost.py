@@ -7,7 +7,6 @@ import re
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -126,15 +125,15 @@ def test_build_dry_run_and_plan_print_the_estimate_of_the_planned_scenes(tmp_pat
 
 
 def test_slurm_time_limits_parse_in_every_form_sbatch_takes():
-    """One parser (pipeline/submit.py) for submit's check and the cost model's warning."""
-    from scenegen.pipeline import submit
-    from scenegen.pipeline.backends import slurm
+    """One parser (pipeline/backends/common.py) for every backend's tasks and the cost
+    model's warning."""
+    from scenegen.pipeline.backends import common
 
-    assert cost.slurm_seconds is submit.slurm_seconds
+    assert cost.slurm_seconds is common.slurm_seconds
     for bad in ("4h", "1-", "-02", "1:2:3:4", "", "04:00:00x"):
         assert cost.slurm_seconds(bad) is None, bad
         with pytest.raises(UsageError, match="--time"):
-            slurm.script(Path("/tmp"), [0], time_limit=bad)
+            common.time_limit_s(bad)
     assert cost.slurm_seconds("30") == 1800
     assert cost.slurm_seconds("30:15") == 1815
     assert cost.slurm_seconds("04:00:00") == 4 * 3600

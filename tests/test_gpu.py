@@ -144,7 +144,9 @@ def test_build_refuses_gpus_on_the_cpu_and_an_absent_gpu_before_any_work(tmp_pat
                           str(tmp_path / "o"), "--gpus", "0"], capture_output=True, text=True,
                          timeout=120)
     assert res.returncode == 2 and "render.device is CPU" in res.stderr, res.stderr
-    found = available_devices()
+    from scenegen.render.blender import available_devices as here
+
+    found = here()
     missing = next((d for d in ("CUDA", "OPTIX", "HIP") if d not in found), None)
     if missing is None:
         pytest.skip(f"every GPU backend is present here: {found}")

@@ -5,6 +5,7 @@ a tiny preview so that the faults are real: a SIGKILL in the middle of a render,
 error while writing, two processes on one shard.
 """
 
+import argparse
 import json
 import os
 import shutil
@@ -19,9 +20,8 @@ import pytest
 
 from scenegen import catalog
 from scenegen.pipeline import records, submit
-from scenegen.pipeline.backends import k8s
+from scenegen.pipeline.backends import common, k8s, task_index, task_threads
 from scenegen.pipeline.backends import slurm as slurm_backend
-from scenegen.pipeline.runner import index_from_env, threads_from_env
 from scenegen.store import paths
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -78,14 +78,19 @@ def _assert_finished_dataset(out, n_scenes):
 # --- pure parts ----------------------------------------------------------------------------
 
 def test_array_spec_and_scheduler_indices():
-    assert submit.array_spec([0, 1, 2, 3]) == "0-3"
-    assert submit.array_spec([9, 0, 1, 3, 7, 8], 4) == "0-1,3,7-9%4"
-    assert index_from_env({"SLURM_ARRAY_TASK_ID": "7"}) == 7
-    assert index_from_env({"JOB_COMPLETION_INDEX": "1", "SCENEGEN_SHARD_LIST": "3,8,9"}) == 8
-    assert threads_from_env({"SLURM_CPUS_PER_TASK": "4"}) == 4
-    assert threads_from_env({"SCENEGEN_THREADS": "3", "SLURM_CPUS_PER_TASK": "4"}) == 3
+    assert common.array_spec([0, 1, 2, 3]) == "0-3"
+    assert common.array_spec([9, 0, 1, 3, 7, 8], 4) == "0-1,3,7-9%4"
+    assert task_index({"SLURM_ARRAY_TASK_ID": "7"}) == 7
+    assert task_index({"JOB_COMPLETION_INDEX": "1", "SCENEGEN_TASK_LIST": "3,8,9"}) == 8
+    assert task_index({"JOB_COMPLETION_INDEX": "1", "SCENEGEN_SHARD_LIST": "3,8,9"}) == 8
+    assert task_threads({"SLURM_CPUS_PER_TASK": "4"}) == 4
+    assert task_threads({"SCENEGEN_THREADS": "3", "SLURM_CPUS_PER_TASK": "4"}) == 3
     with pytest.raises(Exception, match="--index"):
-        index_from_env({})
+        task_index({})
+    # a limit in seconds, written in SLURM's form and read back by its one parser
+    for text in ("1:00:00", "30", "1-02:30", "UNLIMITED"):
+        seconds = common.time_limit_s(text)
+        assert common.slurm_seconds(common.slurm_time(seconds)) == seconds
 
 
 def test_lock_is_exclusive_and_released_when_its_holder_is_killed(tmp_path):
@@ -167,10 +172,16 @@ def test_k8s_indexed_job_manifest(planned):
     assert c["volumeMounts"][0]["mountPath"] == str(planned.resolve())
     assert pod["volumes"][0]["persistentVolumeClaim"]["claimName"] == "datasets"
     assert _cli("submit", planned, "--backend", "k8s").returncode == 2  # no --image
-    # a retry of chosen shards maps completion index -> shard through SCENEGEN_SHARD_LIST
-    job = k8s.indexed_job(planned, [1, 4], image="x")
+    # a retry of chosen shards maps completion index -> shard through SCENEGEN_TASK_LIST
+    from scenegen.pipeline.backends import BACKENDS
+
+    args = argparse.Namespace(time=None, cpus_per_task=2, gpus_per_task=0, max_parallel=None,
+                              scenegen=None)
+    tasks = submit.shard_tasks(planned, json.loads((planned / "plan.json").read_text()), [1, 4],
+                               args)
+    job = k8s.indexed_job(tasks, BACKENDS["k8s"].time_limit_s(tasks), image="x")
     env = {e["name"]: e["value"] for e in job["spec"]["template"]["spec"]["containers"][0]["env"]}
-    assert job["spec"]["completions"] == 2 and env["SCENEGEN_SHARD_LIST"] == "1,4"
+    assert job["spec"]["completions"] == 2 and env["SCENEGEN_TASK_LIST"] == "1,4"
     assert yaml.safe_load(k8s.to_yaml(job)) == job
     # every pod has a deadline past the shard time limit run-shard enforces itself, and the
     # plan's config hash, which a task checks the plan against
@@ -178,9 +189,9 @@ def test_k8s_indexed_job_manifest(planned):
 
     plan = read_plan(planned)
     assert job["spec"]["template"]["spec"]["activeDeadlineSeconds"] == \
-        int(shard_timeout(plan_config(plan))) + k8s.GRACE_S
+        int(shard_timeout(plan_config(plan))) + submit.GRACE_S
     assert env["SCENEGEN_PLAN_CONFIG"] == plan["config_hash"]
-    script = slurm_backend.script(planned, [0, 1])
+    script = slurm_backend.script(tasks, BACKENDS["slurm"].time_limit_s(tasks))
     assert f"export SCENEGEN_PLAN_CONFIG={plan['config_hash']}" in script.splitlines()
 
 
@@ -191,8 +202,7 @@ def test_every_backend_dry_runs_what_it_would_submit_and_writes_nothing(planned)
     backend's task-index variable is one run-shard reads."""
     import hashlib
 
-    from scenegen.pipeline.backends import BACKENDS
-    from scenegen.pipeline.runner import INDEX_ENV
+    from scenegen.pipeline.backends import BACKENDS, index_env
 
     yaml = pytest.importorskip("yaml")
 
@@ -212,11 +222,11 @@ def test_every_backend_dry_runs_what_it_would_submit_and_writes_nothing(planned)
     job = yaml.safe_load(printed["k8s"])
     assert job["kind"] == "Job" and job["spec"]["completions"] == 5
     assert job["spec"]["template"]["spec"]["activeDeadlineSeconds"] == 7200
-    assert "would build 5 shard(s) (0-4)" in printed["local"]
+    assert "would run 5 shard(s) (0-4)" in printed["local"]
     for backend in BACKENDS.values():
-        assert set(backend.index_env) <= set(INDEX_ENV)
+        assert set(backend.index_env) <= set(index_env())
         for v in backend.index_env:
-            assert index_from_env({v: "3"}) == 3
+            assert task_index({v: "3"}) == 3
 
 
 @pytest.mark.slow

@@ -192,3 +192,88 @@ def test_the_readme_states_the_symmetry_rule_with_the_config_numbers():
             f"of the model's diameter") in readme
     assert (f"moves farther than {c.symmetry_outlier_max_move * 100:g}% of the diameter "
             f"(`symmetry_outlier_max_move`)") in readme
+
+
+def _module_of(path: Path, root: Path = PKG) -> str:
+    rel = list(path.relative_to(root).with_suffix("").parts)
+    return ".".join(rel[:-1] if rel[-1] == "__init__" else rel)
+
+
+def _module_imports(path: Path, modules: set[str], root: Path = PKG) -> set[str]:
+    """The modules of the package that `path` imports (lazy imports inside functions
+    included; `from . import x` resolved to module x where x is one)."""
+    me = _module_of(path, root)
+    pkg = me.split(".") if path.name == "__init__.py" else me.split(".")[:-1]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.ImportFrom) and node.level:
+            base = pkg[:len(pkg) - node.level + 1] if node.level > 1 else pkg
+            mod = ".".join(base + (node.module.split(".") if node.module else []))
+            names = [f"{mod}.{a.name}".lstrip(".") for a in node.names]
+            hits = [n for n in names if n in modules]
+            found |= set(hits) if hits else ({mod} & modules)
+        elif isinstance(node, ast.ImportFrom) and (node.module or "").startswith("scenegen."):
+            mod = node.module.removeprefix("scenegen.")
+            names = [f"{mod}.{a.name}" for a in node.names]
+            hits = [n for n in names if n in modules]
+            found |= set(hits) if hits else ({mod} & modules)
+        elif isinstance(node, ast.Import):
+            found |= {a.name.removeprefix("scenegen.") for a in node.names} & modules
+    return found - {me}
+
+
+def import_cycles(root: Path = PKG) -> list[list[str]]:
+    """Every circle of imports between the package's modules (Tarjan's strongly connected
+    components of more than one module; lazy imports count: a circle through a function's
+    import still ties the two modules together)."""
+    paths = {_module_of(p, root): p for p in sorted(root.rglob("*.py"))}
+    modules = set(paths)
+    graph = {m: sorted(_module_imports(p, modules, root)) for m, p in paths.items()}
+    # a package's __init__ re-exporting its modules is not a circle with them
+    graph = {m: [d for d in deps if not (d and m.startswith(d + ".") and paths[d].name == "__init__.py")]
+             for m, deps in graph.items()}
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in graph[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    import sys as _sys
+
+    _sys.setrecursionlimit(10000)
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def test_no_module_imports_itself_round_a_circle():
+    """0 circles in the house: no two modules import each other, directly or through
+    others, lazily or not (runner -> backends -> local -> runner was one)."""
+    assert import_cycles() == []
+
+
+def test_the_circle_check_finds_a_lazy_circle(tmp_path):
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "__init__.py").write_text("")
+    (tmp_path / "pkg" / "a.py").write_text("from . import b\n")
+    (tmp_path / "pkg" / "b.py").write_text("def f():\n    from .a import x\n")
+    (tmp_path / "pkg" / "c.py").write_text("from .a import y\n")
+    assert import_cycles(tmp_path) == [["pkg.a", "pkg.b"]]

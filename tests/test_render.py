@@ -328,7 +328,7 @@ def test_a_gpu_device_that_is_absent_is_an_error_not_a_silent_cpu_render(tmp_pat
     import sys
 
     found = json.loads(subprocess.run(
-        [sys.executable, "-c", "import json; from scenegen.render.cycles_setup import "
+        [sys.executable, "-c", "import json; from scenegen.render.blender import "
          "available_devices as a; print(json.dumps(a()))"],
         capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
     missing = [d for d in ("CUDA", "OPTIX", "HIP", "ONEAPI") if d not in found]

@@ -598,7 +598,7 @@ def test_submit_local_dry_run_builds_nothing(tmp_path):
     make_plan(cfg, out, models, progress=False, workers=1)
     before = _tree(out)
     res = _cli("submit", out, "--backend", "local", "--dry-run")
-    assert res.returncode == 0 and "would build 2 shard(s)" in res.stdout, res.stdout + res.stderr
+    assert res.returncode == 0 and "would run 2 shard(s)" in res.stdout, res.stdout + res.stderr
     assert _tree(out) == before and not (out / paths.CROPS).exists()
 
 

@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 from ..config import Config
 from ..render.strategy import strategy_for
 from ..resources import RENDER_JOBS, read_json
+from .backends.common import slurm_seconds
 from .records import TO_DO
-from .submit import slurm_seconds
 
 COST_FILE = "measured_cost.json"
 

@@ -172,7 +172,7 @@ def check_device(device: str) -> dict[str, list[str]]:
 
     from ..errors import ConfigError, device_missing
 
-    res = subprocess.run([sys.executable, "-c", "import json; from scenegen.render.cycles_setup "
+    res = subprocess.run([sys.executable, "-c", "import json; from scenegen.render.blender "
                           "import available_devices as a; print(json.dumps(a()))"],
                          capture_output=True, text=True)
     try:

@@ -52,15 +52,11 @@ def write_record(out: str | Path, index: int, record: dict) -> None:
 
 
 def who() -> dict:
-    """Where this process runs: host, pid and the scheduler's job ids if any."""
-    env = os.environ
-    d = {"host": socket.gethostname(), "pid": os.getpid()}
-    for key, name in (("SLURM_JOB_ID", "slurm_job_id"), ("SLURM_ARRAY_JOB_ID", "slurm_array_job_id"),
-                      ("SLURM_ARRAY_TASK_ID", "slurm_array_task_id"),
-                      ("JOB_COMPLETION_INDEX", "k8s_completion_index"), ("HOSTNAME", "pod")):
-        if key in env and (name != "pod" or "KUBERNETES_SERVICE_HOST" in env):
-            d[name] = env[key]
-    return d
+    """Where this process runs: host, pid and the scheduler's job ids if any (each backend
+    names its own variables, backends/)."""
+    from .backends import job_ids
+
+    return {"host": socket.gethostname(), "pid": os.getpid(), **job_ids()}
 
 
 class ShardBusy(Exception):

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import os
 import time
 import traceback
 from dataclasses import dataclass
@@ -27,56 +26,11 @@ from ..stopping import Stopped
 from ..store import paths
 from ..store.manifest import remember_hashes
 from ..store.schema import SCHEMA_VERSION
-from . import backends, records
+from . import records
 from .plan import environment_refusal, plan_config, read_plan
 from .shard import clean_sys_path, run_shard
 
 log = logging.getLogger(__name__)
-
-# the environment variables schedulers set (each backend names its own), in the order tried
-INDEX_ENV = backends.index_env()
-SHARD_LIST_ENV = "SCENEGEN_SHARD_LIST"  # "3,7,9": task k runs shard 3/7/9 (retries of a few)
-THREADS_ENV = ("SCENEGEN_THREADS", *backends.threads_env())
-
-
-def index_from_env(env: dict | None = None) -> int:
-    """The shard index of this task: SLURM_ARRAY_TASK_ID or JOB_COMPLETION_INDEX, mapped
-    through SCENEGEN_SHARD_LIST when the job runs a chosen list of shards."""
-    env = os.environ if env is None else env
-    for key in INDEX_ENV:
-        if env.get(key, "").strip():
-            k = _env_int(env, key)
-            try:
-                listed = [int(x) for x in env.get(SHARD_LIST_ENV, "").split(",") if x.strip()]
-            except ValueError:
-                raise UsageError(f"{SHARD_LIST_ENV}={env[SHARD_LIST_ENV]!r}: expected shard "
-                                 f"indices separated by commas (3,7,9)") from None
-            if listed:
-                if not 0 <= k < len(listed):
-                    raise UsageError(f"{key}={k} but {SHARD_LIST_ENV} lists {len(listed)} shards")
-                return listed[k]
-            return k
-    named = ", ".join(f"{b.name}: {v}" for b in backends.BACKENDS.values() for v in b.index_env)
-    raise UsageError(f"no shard index: give --index I, or run inside a scheduler's array task "
-                     f"({named})")
-
-
-def _env_int(env, key: str) -> int:
-    value = env[key].strip()
-    if not value.isdigit():
-        raise UsageError(f"{key}={env[key]!r}: not a shard index (a whole number >= 0); is "
-                         f"this task an array task of a scenegen job?")
-    return int(value)
-
-
-def threads_from_env(env: dict | None = None) -> int | None:
-    """Cycles threads for this task: SCENEGEN_THREADS, else the scheduler's CPUs per task."""
-    env = os.environ if env is None else env
-    for key in THREADS_ENV:
-        if env.get(key, "").strip().isdigit() and int(env[key]) > 0:
-            return int(env[key])
-    return None
-
 
 def _clear_attempt(out: Path, index: int) -> None:
     """The files an earlier attempt of this shard finished (run_shard removes its temporaries)."""

@@ -89,8 +89,9 @@ def format_status(st: dict) -> str:
     elif st["finished"]:
         lines.append(f"all shards complete: next, scenegen finalize {st['out']}")
     elif c["failed"] or c["partial"] or c["missing"] or c["corrupt"] or c["stale"]:
-        lines.append(f"to finish: re-run the same build command, or scenegen submit {st['out']} "
-                     f"--backend slurm --retry-failed (or scenegen run-shard {st['out']} --index I)")
+        from .submit import retry_advice
+
+        lines.append(f"to finish: re-run the same build command, or {retry_advice(st['out'])}")
     return "\n".join(lines)
 
 

@@ -1,4 +1,5 @@
-"""`scenegen submit`: what every backend shares (pipeline/backends/ holds the schedulers).
+"""`scenegen submit`: a planned build's shards as `Tasks` (backends/base.py), handed to the
+backend asked for (pipeline/backends/ holds the schedulers).
 
 `--retry-failed` sends only the shards not complete (missing, partial, failed) and never one
 that is running now. Assumptions, documented in the README: OUT is on storage every node sees
@@ -13,27 +14,16 @@ sees.
 
 from __future__ import annotations
 
-import json
-import math
 import re
-import shlex
-import shutil
 import sys
 from pathlib import Path
 
-from ..errors import UsageError
-from ..store import paths
+from ..errors import EXIT_OK, EXIT_PARTIAL, UsageError
 from . import records
+from .backends import Backend, Tasks
+from .backends.common import slurm_time, time_limit_s
 
-
-def scenegen_command() -> str:
-    """The executable that runs this process, absolute, so tasks run the same install."""
-    argv0 = Path(sys.argv[0])
-    if argv0.name == "scenegen":
-        exe = argv0 if argv0.exists() else shutil.which("scenegen")
-        if exe is not None:
-            return shlex.quote(str(Path(exe).resolve()))
-    return f"{shlex.quote(sys.executable)} -m scenegen"
+GRACE_S = 300  # past the shard time limit, for a pod to start and run-shard to record a timeout
 
 
 def select_shards(out: Path, plan: dict, retry_failed: bool) -> list[int]:
@@ -41,56 +31,6 @@ def select_shards(out: Path, plan: dict, retry_failed: bool) -> list[int]:
     if not retry_failed:
         return [s["index"] for s in plan["shards"]]
     return records.shards_to_do(out, plan)
-
-
-def array_spec(indices: list[int], max_parallel: int | None = None) -> str:
-    """SLURM's --array value: ranges "0-3,7,9-11", throttled with "%M"."""
-    parts, run = [], []
-    for i in sorted(indices):
-        if run and i == run[-1] + 1:
-            run.append(i)
-            continue
-        if run:
-            parts.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0]))
-        run = [i]
-    if run:
-        parts.append(f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0]))
-    return ",".join(parts) + (f"%{max_parallel}" if max_parallel else "")
-
-
-def slurm_seconds(limit: str) -> float | None:
-    """SLURM's --time ("MM", "MM:SS", "HH:MM:SS", "D-HH", "D-HH:MM", "D-HH:MM:SS") in
-    seconds; inf for UNLIMITED / INFINITE; None for what it is not (a typo). The one parser
-    of it: `submit` checks --time with it, the cost model compares an estimate with it."""
-    text = limit.strip()
-    if text.upper() in ("UNLIMITED", "INFINITE"):
-        return math.inf
-    m = re.fullmatch(r"(?:(\d+)-)?(\d+(?::\d+){0,2})", text)
-    if m is None:
-        return None
-    days = m.group(1)
-    parts = [int(x) for x in m.group(2).split(":")]
-    d = int(days) if days else 0
-    if days:  # D-HH[:MM[:SS]]
-        parts = (parts + [0, 0])[:3]
-        return float(d * 86400 + parts[0] * 3600 + parts[1] * 60 + parts[2])
-    if len(parts) == 1:
-        return parts[0] * 60.0
-    if len(parts) == 2:
-        return parts[0] * 60.0 + parts[1]
-    if len(parts) == 3:
-        return parts[0] * 3600.0 + parts[1] * 60 + parts[2]
-    return None
-
-
-def time_limit_s(limit: str) -> float:
-    """--time in seconds (inf for UNLIMITED), or the UsageError every backend gives for a
-    limit SLURM's forms do not parse."""
-    seconds = slurm_seconds(limit)
-    if seconds is None:
-        raise UsageError(f"--time {limit}: use SLURM's forms, e.g. 04:00:00, 1-00:00:00, "
-                         f"90 (minutes) or UNLIMITED")
-    return seconds
 
 
 _QUANTITY = re.compile(r"(\d+(\.\d+)?|\.\d+)([eE]\d+|Ki|Mi|Gi|Ti|Pi|Ei|k|M|G|T|P|E)?")
@@ -121,7 +61,7 @@ def plan_device(plan: dict) -> str:
     return plan_config(plan).render.resolved().device
 
 
-def check_gpus(plan: dict, gpus_per_task: int, backend) -> str | None:
+def check_gpus(plan: dict, gpus_per_task: int, backend: Backend) -> str | None:
     """Refuse --gpus-per-task that cannot work with the plan's device; a warning (or None)
     for a GPU plan submitted without GPUs."""
     device = plan_device(plan)
@@ -141,10 +81,79 @@ def check_gpus(plan: dict, gpus_per_task: int, backend) -> str | None:
     return None
 
 
-def log_submission(out: Path, entry: dict) -> None:
-    from ..store.manifest import atomic_write_text
+def shard_tasks(out: Path, plan: dict, indices: list[int], args) -> Tasks:
+    """The shards `indices` of OUT's plan as scheduler tasks, each `scenegen run-shard OUT`
+    (its shard from the task index), under the plan's config hash (a task finding OUT
+    re-planned since builds nothing), with the shard time limit plus GRACE_S as the work's
+    own bound."""
+    from .plan import plan_config, shard_timeout
+    from .records import PLAN_CONFIG_ENV
 
-    p = out / paths.JOBS / "submissions.json"
-    doc = json.loads(p.read_text()) if p.exists() else []
-    doc.append(entry)
-    atomic_write_text(p, json.dumps(doc, indent=1))
+    return Tasks(out=out, what="shard", argv=["run-shard", str(Path(out).resolve())],
+                 indices=indices, total=len(plan["shards"]),
+                 time_limit_s=time_limit_s(args.time) if args.time else None,
+                 deadline_s=shard_timeout(plan_config(plan)) + GRACE_S,
+                 cpus_per_task=args.cpus_per_task, gpus_per_task=args.gpus_per_task,
+                 max_parallel=args.max_parallel, scenegen=args.scenegen,
+                 env={PLAN_CONFIG_ENV: plan["config_hash"]},
+                 labels={"scenegen/config-hash": plan["config_hash"]},
+                 device=plan_device(plan), run_here=_build_here, args=args)
+
+
+def _build_here(tasks: Tasks) -> int:
+    """The local backend's way: the shards in a process pool (what `scenegen build` does)."""
+    from .local import run_local
+    from .plan import read_plan
+
+    rep = run_local(tasks.out, read_plan(tasks.out), workers=tasks.max_parallel,
+                    indices=tasks.indices)
+    print(f"local: {rep.shards_built} shards built, {rep.shards_failed} failed; "
+          f"{rep.samples} samples; {rep.seconds:.1f} s")
+    return EXIT_OK if rep.shards_failed == 0 else EXIT_PARTIAL
+
+
+def submit_shards(out: Path, plan: dict, indices: list[int], args, backend: Backend) -> int:
+    """Hand the shards to `backend` (after the warnings a time limit or a GPU plan calls
+    for); prints what it did and the next command."""
+    from .cost import no_estimate, shard_over_limit
+    from .plan import plan_config
+
+    check_task_options(args)
+    warning = check_gpus(plan, args.gpus_per_task, backend)
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
+    tasks = shard_tasks(out, plan, indices, args)
+    if backend.name != "local":
+        cfg = plan_config(plan)
+        limit = slurm_time(backend.time_limit_s(tasks))
+        longest = max(s["scenes"][1] - s["scenes"][0] for s in plan["shards"])
+        # a shard's time on what each task gets: its GPUs if it asks for them, else its CPUs
+        warning = shard_over_limit(cfg, longest, args.gpus_per_task or args.cpus_per_task, limit)
+        if warning:
+            print(f"warning: {warning}", file=sys.stderr)
+        why = no_estimate(cfg) if cfg.render.resolved().device != "CPU" else None
+        if why:
+            print(f"note: --time {limit} is not checked against an estimate: {why}",
+                  file=sys.stderr)
+    code = backend.submit(tasks, dry_run=args.dry_run)
+    if not args.dry_run:
+        print(f"next: scenegen status {out}; when every shard is complete, scenegen finalize "
+              f"{out}")
+    return code
+
+
+def retry_advice(out: Path) -> str:
+    """How to build what is not complete: the submit of the backend OUT was last submitted
+    to (OUT/jobs/submissions.json), any backend where there was none, or one shard."""
+    import json
+
+    from ..store import paths
+    from .backends import BACKENDS
+
+    try:
+        last = json.loads((Path(out) / paths.JOBS / "submissions.json").read_text())[-1]["backend"]
+    except (OSError, ValueError, IndexError, KeyError, TypeError):
+        last = None
+    backend = last if last in BACKENDS else "|".join(BACKENDS)
+    return (f"scenegen submit {out} --backend {backend} --retry-failed (or scenegen run-shard "
+            f"{out} --index I)")

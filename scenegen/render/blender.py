@@ -79,6 +79,11 @@ def _bpy():
     return bpy
 
 
+def available_devices() -> dict[str, list[str]]:
+    """Cycles' compute devices here ({"CUDA": [...], ...}, CPU always), Blender loaded."""
+    return cycles_setup.available_devices(_bpy())
+
+
 class BlenderRenderer:
     """Cycles' device and sampling (cycles_setup.py), the scene's objects, materials, lights
     and world (objects.py), the camera and its render windows (camera.py), and the render

@@ -58,12 +58,9 @@ def configure(bpy, preset, gpus, normals: bool):
     return scene
 
 
-def available_devices(bpy=None) -> dict[str, list[str]]:
-    """Cycles' compute devices here: {"CUDA": ["NVIDIA H100 ..."], ...} (CPU always)."""
-    if bpy is None:
-        from .blender import _bpy
-
-        bpy = _bpy()
+def available_devices(bpy) -> dict[str, list[str]]:
+    """Cycles' compute devices here: {"CUDA": ["NVIDIA H100 ..."], ...} (CPU always), asked
+    of the `bpy` module (blender.available_devices loads it)."""
     prefs = bpy.context.preferences.addons["cycles"].preferences
     found: dict[str, list[str]] = {"CPU": ["CPU"]}
     for kind in ("CUDA", "OPTIX", "HIP", "METAL", "ONEAPI"):

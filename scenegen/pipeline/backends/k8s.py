@@ -1,9 +1,10 @@
-"""Kubernetes: an Indexed Job manifest (one completion per shard), for `kubectl apply -f`.
+"""Kubernetes: an Indexed Job manifest (one completion per task), for `kubectl apply -f`.
 
 GPUs: the container asks for N of the device's resource (`nvidia.com/gpu`, `amd.com/gpu`,
 `gpu.intel.com/i915`) and tolerates its taint. Every pod has a deadline
-(`activeDeadlineSeconds`): --time if given, else the shard time limit run-shard enforces
-itself (`dataset.shard_timeout_s`) plus a grace for the pod to start, so a hung render ends."""
+(`activeDeadlineSeconds`): --time if given, else the work's own bound (a build's: the shard
+time limit run-shard enforces itself plus a grace for the pod to start, so a hung render
+ends), else 4 hours."""
 
 from __future__ import annotations
 
@@ -14,13 +15,9 @@ from pathlib import Path
 
 from ...errors import EXIT_OK, UsageError
 from ...store import paths
-from .. import records
-from .. import submit as common
-from ..plan import read_plan
-from ..records import PLAN_CONFIG_ENV
-from .base import Backend, Job
+from . import common
+from .base import DEFAULT_TIME_S, Backend, Tasks
 
-GRACE_S = 300  # past the shard limit, for the pod to start and run-shard to record a timeout
 GPU_RESOURCES = {"CUDA": "nvidia.com/gpu", "OPTIX": "nvidia.com/gpu", "HIP": "amd.com/gpu",
                  "ONEAPI": "gpu.intel.com/i915"}  # the device plugins' resource names
 
@@ -29,6 +26,7 @@ class Kubernetes(Backend):
     name = "k8s"
     about = "a Kubernetes Indexed Job manifest"
     index_env = ("JOB_COMPLETION_INDEX",)
+    job_env = {"JOB_COMPLETION_INDEX": "k8s_completion_index"}
 
     def add_arguments(self, parser) -> None:
         parser.add_argument("--image", help="k8s: container image with scenegen installed")
@@ -36,77 +34,80 @@ class Kubernetes(Backend):
                                           "OUT's path)")
         parser.add_argument("--memory", default="8Gi", help="k8s: memory per pod (default 8Gi)")
 
-    def submit(self, job: Job, dry_run: bool) -> int:
-        a = job.args
-        if not a.image:
+    def job_ids(self, env=None) -> dict[str, str]:
+        import os
+
+        env = os.environ if env is None else env
+        ids = super().job_ids(env)
+        if "KUBERNETES_SERVICE_HOST" in env and env.get("HOSTNAME"):
+            ids["pod"] = env["HOSTNAME"]
+        return ids
+
+    def time_limit_s(self, tasks: Tasks) -> float:
+        if tasks.time_limit_s is not None:
+            return tasks.time_limit_s
+        return tasks.deadline_s if tasks.deadline_s is not None else DEFAULT_TIME_S
+
+    def submit(self, tasks: Tasks, dry_run: bool) -> int:
+        a = tasks.args
+        if not getattr(a, "image", None):
             raise UsageError("--backend k8s needs --image (a container image with scenegen "
                              "installed at the same version as this one)")
-        deadline = None
-        if job.time_limit is not None:
-            seconds = common.time_limit_s(job.time_limit)
-            deadline = None if seconds == float("inf") else int(seconds)
-        manifest = indexed_job(job.out, job.indices, image=a.image, pvc=a.pvc,
-                               max_parallel=job.max_parallel, cpus_per_task=job.cpus_per_task,
-                               memory=a.memory, scenegen=job.scenegen or "scenegen",
-                               gpus_per_task=job.gpus_per_task, deadline_s=deadline)
+        manifest = indexed_job(tasks, self.time_limit_s(tasks), image=a.image,
+                               pvc=getattr(a, "pvc", None),
+                               memory=getattr(a, "memory", None) or "8Gi")
         if dry_run:
             print(to_yaml(manifest), end="")
             return EXIT_OK
-        path = write(job.out, manifest)
-        print(f"k8s: Indexed Job for {len(job.indices)} shards: {path}\n"
-              f"next: kubectl apply -f {path}; then scenegen status {job.out}")
+        path = write(tasks.out, manifest)
+        print(f"k8s: Indexed Job for {len(tasks.indices)} {tasks.what}s: {path}\n"
+              f"next: kubectl apply -f {path}")
         return EXIT_OK
 
 
-def indexed_job(out: Path, indices: list[int], *, image: str, pvc: str | None = None,
-                max_parallel: int | None = None, cpus_per_task: int = 2, memory: str = "8Gi",
-                name: str | None = None, scenegen: str = "scenegen",
-                backoff_limit_per_index: int = 1, gpus_per_task: int = 0,
-                deadline_s: int | None = None) -> dict:
-    """An Indexed Job: one completion per shard, OUT mounted at the same path in every pod.
+def indexed_job(tasks: Tasks, limit_s: float, *, image: str, pvc: str | None = None,
+                memory: str = "8Gi", name: str | None = None,
+                backoff_limit_per_index: int = 1) -> dict:
+    """An Indexed Job: one completion per task, OUT mounted at the same path in every pod,
+    each pod's activeDeadlineSeconds `limit_s` (none where it is infinite).
 
-    With a chosen list of shards (a retry), SCENEGEN_SHARD_LIST maps completion index k to
-    the k-th shard of the list. `deadline_s`: each pod's activeDeadlineSeconds (None: the
-    plan's shard time limit plus GRACE_S)."""
-    if not indices:
-        raise UsageError("no shard to submit")
-    plan = read_plan(out)
-    outp = str(out.resolve())
-    name = name or f"scenegen-{plan['config_hash'][:8]}-{time.strftime('%Y%m%d%H%M%S')}"
-    every = sorted(indices) == list(range(len(plan["shards"])))
-    env = [{"name": "SCENEGEN_THREADS", "value": str(cpus_per_task)},
-           {"name": "OMP_NUM_THREADS", "value": str(cpus_per_task)},
-           {"name": PLAN_CONFIG_ENV, "value": plan["config_hash"]}]
-    if not every:
-        env.append({"name": "SCENEGEN_SHARD_LIST", "value": ",".join(map(str, sorted(indices)))})
+    With a chosen list of indices (a retry), SCENEGEN_TASK_LIST maps completion index k to
+    the k-th index of the list."""
+    if not tasks.indices:
+        raise UsageError(f"no {tasks.what} to submit")
+    outp = str(tasks.out.resolve())
+    tag = f"-{tasks.tag}" if tasks.tag else ""
+    name = name or f"scenegen{tag}-{time.strftime('%Y%m%d%H%M%S')}"
+    cpus = str(int(tasks.cpus_per_task))
+    env = [{"name": "SCENEGEN_THREADS", "value": cpus}, {"name": "OMP_NUM_THREADS", "value": cpus},
+           *({"name": k, "value": v} for k, v in tasks.env.items())]
+    if not tasks.every():
+        env.append({"name": common.TASK_LIST_ENV,
+                    "value": ",".join(map(str, sorted(tasks.indices)))})
     container = {
-        "name": "shard", "image": image,
-        "command": [*shlex.split(scenegen), "run-shard", outp],
+        "name": tasks.what, "image": image,
+        "command": [*shlex.split(tasks.scenegen or "scenegen"), *map(str, tasks.argv)],
         "env": env,
-        "resources": {"requests": {"cpu": str(cpus_per_task), "memory": memory},
-                      "limits": {"cpu": str(cpus_per_task), "memory": memory}},
+        "resources": {"requests": {"cpu": cpus, "memory": memory},
+                      "limits": {"cpu": cpus, "memory": memory}},
     }
-    from ..plan import plan_config, shard_timeout
-
-    if deadline_s is None:  # run-shard fails a shard at its limit and records why
-        deadline_s = int(shard_timeout(plan_config(plan))) + GRACE_S
-    pod = {"restartPolicy": "Never", "containers": [container],
-           "activeDeadlineSeconds": int(deadline_s)}
-    if gpus_per_task:
-        resource = gpu_resource(common.plan_device(plan))
-        container["resources"]["limits"][resource] = str(int(gpus_per_task))
+    pod = {"restartPolicy": "Never", "containers": [container]}
+    if limit_s != float("inf"):
+        pod["activeDeadlineSeconds"] = int(limit_s)
+    if tasks.gpus_per_task:
+        resource = gpu_resource(tasks.device)
+        container["resources"]["limits"][resource] = str(int(tasks.gpus_per_task))
         pod["tolerations"] = [{"key": resource, "operator": "Exists", "effect": "NoSchedule"}]
     if pvc:
         container["volumeMounts"] = [{"name": "dataset", "mountPath": outp}]
         pod["volumes"] = [{"name": "dataset", "persistentVolumeClaim": {"claimName": pvc}}]
+    n = len(tasks.indices)
     return {
         "apiVersion": "batch/v1", "kind": "Job",
-        "metadata": {"name": name, "labels": {"app": "scenegen",
-                                              "scenegen/config-hash": plan["config_hash"]}},
-        "spec": {"completionMode": "Indexed", "completions": len(indices),
-                 "parallelism": min(max_parallel or len(indices), len(indices)),
-                 "backoffLimitPerIndex": backoff_limit_per_index,
-                 "maxFailedIndexes": len(indices),
+        "metadata": {"name": name, "labels": {"app": "scenegen", **tasks.labels}},
+        "spec": {"completionMode": "Indexed", "completions": n,
+                 "parallelism": min(tasks.max_parallel or n, n),
+                 "backoffLimitPerIndex": backoff_limit_per_index, "maxFailedIndexes": n,
                  "template": {"metadata": {"labels": {"app": "scenegen"}}, "spec": pod}},
     }
 
@@ -123,8 +124,7 @@ def write(out: Path, manifest: dict) -> Path:
     jobs.mkdir(parents=True, exist_ok=True)
     path = jobs / f"{manifest['metadata']['name']}.yaml"
     path.write_text("# scenegen: kubectl apply -f " + str(path) + "\n" + to_yaml(manifest))
-    common.log_submission(out, {"backend": "k8s", "manifest": str(path),
-                                "written": records.now()})
+    common.log_submission(out, {"backend": "k8s", "manifest": str(path)})
     return path
 
 
