@@ -97,9 +97,9 @@ demo: $(VENV)/.installed
 	$(VENV)/bin/scenegen qa $(DEMO_OUT)
 
 # two test processes (pytest-xdist), each test file in one of them (its module fixtures built
-# once): on a 2-core machine the suite takes about 22 min against 29 in one process
+# once): the README's quick start says how long it takes on a 2-core machine
 TEST_WORKERS ?= 2
-test: $(VENV)/.installed-test install-readers install-slurm install-bop-toolkit install-hf
+test: $(VENV)/.installed-test install-readers install-slurm install-bop-toolkit install-hf lint
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 # pure-Python tests only (no Blender renders, no long runs)

@@ -82,6 +82,8 @@ def _drop_added_defaults(d: dict, section) -> None:
 
 LOOKS = ("paper", "varied")
 LOOK_FACTORS = ("lighting", "surfaces", "finishes", "sensor", "clutter")  # sections of the look
+# every kind of light a rig has (appearance/rig.py KINDS draws each, render/lights.py makes it)
+LIGHT_KINDS = ("point", "area", "spot", "sun")
 _MODES = (None, "paper", "varied")  # a factor's mode; None: scene.look's
 UNITS = ("mm", "cm", "m", "inch")
 SCALE_POLICIES = ("fit", "shrink", "none")
@@ -232,8 +234,15 @@ class LightingConfig:
     world_elevation_max_deg: float = rule(90.0, ge=-90.0, le=90.0, added=True)
     world_ground_min: float = rule(0.1, ge=0.0, le=1.0, added=True)  # ground / sky colour
     world_ground_max: float = rule(0.5, ge=0.0, le=1.0, added=True)
+    # the kinds a light is drawn from, comma-separated (appearance/rig.py KINDS has each
+    # kind's draw and render/lights.py its Blender object): a kind added there is drawn only
+    # where a config names it, so every existing config keeps its hash and its data
+    kinds: str = rule(",".join(LIGHT_KINDS), added=True)
 
     RELATIONS: ClassVar = [
+        (f"every one of kinds is a light kind ({', '.join(LIGHT_KINDS)}) and none twice",
+         lambda c: bool(c.kinds.split(",")) and set(c.kinds.split(",")) <= set(LIGHT_KINDS)
+         and len(set(c.kinds.split(","))) == len(c.kinds.split(","))),
         ("lights_min <= lights_max", lambda c: c.lights_min <= c.lights_max),
         ("softness_min_m <= softness_max_m", lambda c: c.softness_min_m <= c.softness_max_m),
         ("area_size_min_m <= area_size_max_m", lambda c: c.area_size_min_m <= c.area_size_max_m),

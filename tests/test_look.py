@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from scenegen.appearance import look, sensor
+from scenegen.appearance import look, rig, sensor
 from scenegen.config import Config
 from scenegen.errors import ConfigError
 from scenegen.scene import sample_scene
@@ -60,7 +60,7 @@ def test_each_factor_draws_alone_from_the_seed_and_is_recorded_in_the_spec(recs)
     assert min(n) == 1 and max(n) == 4
     kinds = {lt["kind"] for i in range(40)
              for lt in sample_scene(_varied("lighting"), recs, 0, i)["look"]["lights"]}
-    assert kinds == set(look.LIGHT_KINDS)
+    assert kinds == set(rig.KINDS)
     fin = sample_scene(_varied("finishes", "surfaces"), recs, 0, 3)
     lib_ids = {m["id"] for m in look.library.library().finishes}
     assert fin["look"]["finishes"] == [o["material_id"] for o in fin["objects"]]
@@ -316,6 +316,8 @@ def test_the_meter_puts_the_log_average_at_middle_grey_and_keeps_a_black_bench_d
     assert sensor.meter_ev(grey, valid=valid) == pytest.approx(1.0)  # only the dark half
 
 
+@pytest.mark.blender
+@pytest.mark.slow
 def test_a_varied_build_shows_each_factor_in_the_qa_report(tmp_path, small_config,
                                                           three_demo_models):
     """A real 3-scene varied build: QA passes, its look section summarises the draws and
@@ -368,3 +370,47 @@ def test_a_varied_build_shows_each_factor_in_the_qa_report(tmp_path, small_confi
         assert table["lights"] == drawn["lights"] and len(table["lights"]) >= 1
         assert table["world"] == {"kind": "gradient", **drawn["world"]}
         assert row["light_position"] is None and row["light_power_w"] is None
+
+
+def test_light_kinds_are_one_registry_drawn_from_the_configs_kinds():
+    """Each kind's draw (appearance/rig.py KINDS) and Blender object (render/lights.py
+    BLENDER) are named by config.LIGHT_KINDS; a config draws from the kinds `lighting.kinds`
+    names, which at its default stays out of the hash (a kind added later changes no
+    existing config's hash or draws)."""
+    from scenegen.config import LIGHT_KINDS
+    from scenegen.render import lights
+
+    assert tuple(rig.KINDS) == LIGHT_KINDS == tuple(lights.BLENDER)
+    cfg = _varied("lighting")
+    assert "kinds" not in cfg.data_dict()["lighting"]
+    cfg.set("lighting.kinds", "area,sun")
+    cfg.validate()
+    assert "kinds" in cfg.data_dict()["lighting"] and cfg.hash() != _varied("lighting").hash()
+    for bad in ("point,torch", "point,point", ""):
+        other = _varied("lighting")
+        with pytest.raises(ConfigError, match="light kind"):
+            other.apply_overrides([f"lighting.kinds={bad}"])
+
+
+def test_a_configs_light_kinds_are_the_only_ones_drawn(recs):
+    cfg = _varied("lighting")
+    cfg.apply_overrides(["lighting.kinds=area,sun"])
+    kinds = {lt["kind"] for i in range(30)
+             for lt in sample_scene(cfg, recs, 0, i)["look"]["lights"]}
+    assert kinds == {"area", "sun"}
+
+
+def test_draw_returns_its_draws_and_leaves_the_spec_it_is_given_alone(recs):
+    """look.draw reads the paper's draws and returns the factors' (Draws.apply puts them in
+    a spec), so the spec a sampler builds is never changed under it."""
+    import copy
+
+    cfg = _varied("surfaces", "finishes", "clutter")
+    paper = sample_scene(Config(), recs, 0, 5)
+    before = copy.deepcopy(paper)
+    drawn = look.draw(cfg, 0, 5, paper)
+    assert paper == before
+    varied = drawn.apply(paper)
+    assert paper == before
+    assert {**varied, "config_hash": cfg.hash()} == sample_scene(cfg, recs, 0, 5)
+    assert varied["distractors"] == drawn.distractors and varied["look"] == drawn.look

@@ -42,21 +42,14 @@ azimuth of the world's bright side, 0 to 360 degrees, is not):
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import TypedDict
 
 import numpy as np
 
 from ..config import LOOK_FACTORS as FACTORS
 from . import library
-from .rig import LIGHT_KINDS, Light, World
-
-
-class PaperLight(TypedDict):
-    """The spec's `light`: the paper's point light (rig.rig_of) and its world's strength."""
-
-    position: list[float]
-    power_w: float
-    ambient_strength: float
+from .rig import KINDS, Light, PaperLight, World
 
 
 class Sensor(TypedDict):
@@ -139,46 +132,94 @@ def paper_light(cfg, rng: np.random.Generator) -> PaperLight:
             "ambient_strength": float(lc.ambient_strength)}
 
 
-def draw(cfg, seed: int, index: int, spec: dict) -> Look:
-    """Every varied factor's draws for scene `index` ({} for the paper look); applies the
-    surface and finish draws to `spec` (its table and object materials)."""
+@dataclass(frozen=True)
+class Draws:
+    """What the varied factors drew for a scene: the spec's `look`, and what they put in
+    place of the paper's draws: the table's material and jitter (surfaces), each object's
+    material and jitter (finishes), the distractors (clutter); None where a factor drew
+    nothing. `apply` puts them in a spec."""
+
+    look: Look
+    table: tuple[str, dict] | None = None
+    objects: list[tuple[str, dict]] | None = None
+    distractors: list[Distractor] | None = None
+
+    def apply(self, spec: dict) -> dict:
+        """`spec` with the draws in it (a new dict; `spec` is left as it was)."""
+        out = {**spec}
+        if self.table is not None:
+            out["table_material_id"], out["table_jitter"] = self.table
+        if self.objects is not None:
+            out["objects"] = [{**o, "material_id": m, "material_jitter": j}
+                              for o, (m, j) in zip(spec["objects"], self.objects)]
+        if self.distractors is not None:
+            out["distractors"] = self.distractors
+        if self.look:
+            out["look"] = self.look
+        return out
+
+
+def draw(cfg, seed: int, index: int, spec: dict) -> Draws:
+    """Every varied factor's draws for scene `index` (nothing for the paper look), from the
+    factor's own generator; `spec` (the paper's draws) is read, never changed."""
     look: Look = {}
     if cfg.factor_mode("lighting") == "varied":
         lights, world = _lights(cfg, _rng(seed, index, "lighting"))
         look["lights"], look["world"] = [lt.to_spec() for lt in lights], world.to_spec()
     lib = library.library()
+    table = objects = distractors = None
     if cfg.factor_mode("surfaces") == "varied":
-        rng = _rng(seed, index, "surfaces")
-        if rng.uniform() >= cfg.surfaces.wood_fraction:
-            mat = lib.surfaces[int(rng.integers(len(lib.surfaces)))]
-            spec["table_material_id"], spec["table_jitter"] = mat["id"], library.jitter(rng)
-        wear = round(float(rng.uniform(0.0, cfg.surfaces.wear_max)), 4)
-        if wear > 0.0:
-            spec["table_jitter"] = {**spec["table_jitter"], "wear": wear, "scuffs": True,
-                                    "wear_size_m": round(float(rng.uniform(
-                                        cfg.surfaces.wear_size_min_m,
-                                        cfg.surfaces.wear_size_max_m)), 4)}
-        look["surface"], look["surface_wear"] = spec["table_material_id"], wear
+        table = _surface(cfg.surfaces, lib, _rng(seed, index, "surfaces"),
+                         (spec["table_material_id"], spec["table_jitter"]))
+        look["surface"], look["surface_wear"] = table[0], table[1].get("wear", 0.0)
     if cfg.factor_mode("finishes") == "varied":
-        rng = _rng(seed, index, "finishes")
-        for o in spec["objects"]:
-            if rng.uniform() >= cfg.finishes.library_fraction:
-                mat = lib.finishes[int(rng.integers(len(lib.finishes)))]
-                o["material_id"], o["material_jitter"] = mat["id"], library.jitter(rng)
-            if rng.uniform() < cfg.finishes.grime_fraction:
-                o["material_jitter"] = {
-                    **o["material_jitter"], "grime": True,
-                    "wear": round(float(rng.uniform(0.0, cfg.finishes.grime_max)), 4),
-                    "wear_size_m": round(float(rng.uniform(cfg.finishes.grime_size_min_m,
-                                                           cfg.finishes.grime_size_max_m)), 4)}
-        look["finishes"] = [o["material_id"] for o in spec["objects"]]
-        look["grime"] = [o["material_jitter"].get("wear", 0.0) for o in spec["objects"]]
+        objects = _finishes(cfg.finishes, lib, _rng(seed, index, "finishes"),
+                            [(o["material_id"], o["material_jitter"]) for o in spec["objects"]])
+        look["finishes"] = [m for m, _ in objects]
+        look["grime"] = [j.get("wear", 0.0) for _, j in objects]
     if cfg.factor_mode("sensor") == "varied":
         look["sensor"] = _sensor(cfg.sensor, _rng(seed, index, "sensor"))
     if cfg.factor_mode("clutter") == "varied":
-        spec["distractors"] = _distractors(cfg.clutter, lib, _rng(seed, index, "clutter"))
-        look["clutter"] = [d["kind"] for d in spec["distractors"]]
-    return look
+        distractors = _distractors(cfg.clutter, lib, _rng(seed, index, "clutter"))
+        look["clutter"] = [d["kind"] for d in distractors]
+    return Draws(look, table, objects, distractors)
+
+
+def _surface(sc, lib, rng: np.random.Generator, paper: tuple[str, dict]) -> tuple[str, dict]:
+    """The table's material and jitter: a surface of the library for 1 - wood_fraction of
+    the scenes (else the paper's wood), worn in patches."""
+    mat_id, jitter = paper
+    if rng.uniform() >= sc.wood_fraction:
+        mat = lib.surfaces[int(rng.integers(len(lib.surfaces)))]
+        mat_id, jitter = mat["id"], library.jitter(rng)
+    wear = round(float(rng.uniform(0.0, sc.wear_max)), 4)
+    if wear > 0.0:
+        jitter = {**jitter, "wear": wear, "scuffs": True, "wear_size_m": round(float(
+            rng.uniform(sc.wear_size_min_m, sc.wear_size_max_m)), 4)}
+    return mat_id, jitter
+
+
+def _finishes(fc, lib, rng: np.random.Generator, paper: list[tuple[str, dict]]
+              ) -> list[tuple[str, dict]]:
+    """Each object's material and jitter: a finish of the library for 1 - library_fraction
+    of them (else the paper's draw), with grime on grime_fraction."""
+    out = []
+    for mat_id, jitter in paper:
+        if rng.uniform() >= fc.library_fraction:
+            mat = lib.finishes[int(rng.integers(len(lib.finishes)))]
+            mat_id, jitter = mat["id"], library.jitter(rng)
+        if rng.uniform() < fc.grime_fraction:
+            jitter = {**jitter, "grime": True,
+                      "wear": round(float(rng.uniform(0.0, fc.grime_max)), 4),
+                      "wear_size_m": round(float(rng.uniform(fc.grime_size_min_m,
+                                                             fc.grime_size_max_m)), 4)}
+        out.append((mat_id, jitter))
+    return out
+
+
+def sensor_of(spec: dict) -> Sensor | None:
+    """The camera a scene's crops are seen through ([sensor] varied), or None (ideal)."""
+    return spec.get("look", {}).get("sensor")
 
 
 DISTRACTOR_KINDS = ("box", "cylinder", "sphere", "capsule")
@@ -204,8 +245,9 @@ def _lights(cfg, rng: np.random.Generator) -> tuple[list[Light], World]:
                   * 2.0 ** rng.uniform(-lc.exposure_ev, lc.exposure_ev))
     share = rng.dirichlet(np.ones(n))
     lights = []
+    kinds = lc.kinds.split(",")  # (the config's: its order is the draws')
     for k in range(n):  # the draws' order is the data's: never reorder them
-        kind = LIGHT_KINDS[int(rng.integers(len(LIGHT_KINDS)))]
+        kind = kinds[int(rng.integers(len(kinds)))]
         kelvin = float(rng.uniform(lc.temperature_min_k, lc.temperature_max_k))
         power = round(total * float(share[k]), 3)
         position = (round(float(rng.uniform(-base.xy_range_m, base.xy_range_m)), 4),
@@ -213,18 +255,7 @@ def _lights(cfg, rng: np.random.Generator) -> tuple[list[Light], World]:
                     round(float(rng.uniform(base.z_min_m, base.z_max_m)), 4))
         target = (*(round(float(v), 4)
                     for v in rng.uniform(-lc.target_range_m, lc.target_range_m, 2)), 0.0)
-        own: dict = {}
-        if kind == "point":
-            own["radius_m"] = round(float(rng.uniform(lc.softness_min_m, lc.softness_max_m)), 4)
-        elif kind == "area":
-            own["size_m"] = round(float(rng.uniform(lc.area_size_min_m, lc.area_size_max_m)), 3)
-        elif kind == "spot":
-            own["cone_deg"] = round(float(rng.uniform(lc.spot_cone_min_deg,
-                                                      lc.spot_cone_max_deg)), 2)
-            own["radius_m"] = round(float(rng.uniform(lc.softness_min_m, lc.softness_max_m)), 4)
-        else:  # sun: its direction from the position; strength in W/m^2 (SUN_W_M2 per W)
-            own["angle_deg"] = round(float(rng.uniform(lc.sun_angle_min_deg,
-                                                       lc.sun_angle_max_deg)), 3)
+        own = KINDS[kind].draw(lc, rng)
         lights.append(Light(kind, position, power, tuple(blackbody_rgb(kelvin)), round(kelvin, 1),
                             target, **own))
     kelvin = float(rng.uniform(lc.world_temperature_min_k, lc.world_temperature_max_k))

@@ -8,19 +8,35 @@ JSON it always had (the paper's `light`, the varied `look.lights` and `look.worl
 which look drew it, the scenes table records it (`rig`: every light rendered, and the
 world), the QA report plots it.
 
-A new kind of light (say a spot with an IES profile) is four files: its fields here
-(`Light`), its draw (look.py `_lights`, with its ranges in config.py `LightingConfig`), and
-its Blender object (render/lights.py `light_object`).
+Light kinds are a registry (`KINDS`): each kind's name and the draw of its own fields
+(from the [lighting] ranges and the scene's generator, after the fields every light draws);
+render/lights.py `BLENDER` makes each kind's Blender object. A config draws from the kinds its
+`lighting.kinds` names (config.LIGHT_KINDS by default, in that order: the draws' order is the
+data's), so a new kind (say a spot with an IES profile: its fields on `Light`, its entry here
+with its ranges in config.py `LightingConfig`, its name in config.LIGHT_KINDS, its Blender
+object) leaves every existing config's hash and data as they are.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypedDict
 
-LIGHT_KINDS = ("point", "area", "spot", "sun")
+from ..config import LIGHT_KINDS
+
 PAPER_RADIUS_M = 0.05  # the paper's point light: a 5 cm bulb
+
+
+class PaperLight(TypedDict):
+    """A scene spec's `light`: the paper's point light and its plain world's strength (drawn
+    by every look, look.paper_light; `rig_of` makes the rig of it)."""
+
+    position: list[float]
+    power_w: float
+    ambient_strength: float
 
 
 @dataclass(frozen=True)
@@ -45,6 +61,38 @@ class Light:
     def to_spec(self) -> dict:
         """The spec's JSON of it: the fields that are set."""
         return _spec_of(self)
+
+
+@dataclass(frozen=True)
+class LightKind:
+    """A kind of light: its name and `draw(lc, rng) -> its own fields` ([lighting] `lc`)."""
+
+    name: str
+    draw: Callable
+
+
+def _point(lc, rng) -> dict:
+    return {"radius_m": round(float(rng.uniform(lc.softness_min_m, lc.softness_max_m)), 4)}
+
+
+def _area(lc, rng) -> dict:
+    return {"size_m": round(float(rng.uniform(lc.area_size_min_m, lc.area_size_max_m)), 3)}
+
+
+def _spot(lc, rng) -> dict:
+    cone = round(float(rng.uniform(lc.spot_cone_min_deg, lc.spot_cone_max_deg)), 2)
+    return {"cone_deg": cone,
+            "radius_m": round(float(rng.uniform(lc.softness_min_m, lc.softness_max_m)), 4)}
+
+
+def _sun(lc, rng) -> dict:  # its direction from the position; strength in W/m^2 per W
+    return {"angle_deg": round(float(rng.uniform(lc.sun_angle_min_deg, lc.sun_angle_max_deg)), 3)}
+
+
+KINDS: dict[str, LightKind] = {k.name: k for k in (
+    LightKind("point", _point), LightKind("area", _area), LightKind("spot", _spot),
+    LightKind("sun", _sun))}
+assert tuple(KINDS) == LIGHT_KINDS, "config.LIGHT_KINDS and rig.KINDS name the same kinds"
 
 
 @dataclass(frozen=True)

@@ -107,12 +107,13 @@ def _ingest(models_dir, catalog_dir, cfg, labels, progress, workers, cache_from)
 def _usable_before(out: Path) -> dict[str, tuple[str, str, int]]:
     """source path -> (source path, model id, obj_id) of the usable models of OUT's
     models.parquet before this ingest (none when there is none, or it is unreadable)."""
+    from ..errors import DamagedFileError
     from ..store import parquet
 
     try:
         rows = parquet.read(out / paths.MODELS, columns=["source_path", "model_id", "obj_id",
                                                          "status"])
-    except Exception:
+    except (OSError, DamagedFileError):  # none yet, or unreadable: nothing to compare with
         return {}
     return {r["source_path"]: (r["source_path"], r["model_id"], int(r["obj_id"] or 0))
             for r in rows if r["status"] == "ok"}

@@ -22,6 +22,7 @@ import cv2
 import numpy as np
 
 from ..appearance import rig
+from ..errors import DamagedFileError
 from ..store import complete
 from . import checks as qa_checks
 
@@ -139,7 +140,7 @@ def _built(out: Path, man: dict, verdicts: list | None = None) -> dict:
         if f.exists():
             try:
                 scenes += [dict(r, _shard=e["index"]) for r in parquet.read(f)]
-            except Exception:  # reported by the integrity checks
+            except (OSError, DamagedFileError):  # reported by the integrity checks
                 pass
     failures = [f"{s['scene_id']}: {s['reason']}" for s in scenes if s["status"] != "ok"]
     failures += [f"shard {e['index']}: {e.get('reason', e.get('status'))}" for e in man["shards"]
@@ -494,7 +495,7 @@ def _frames_with_boxes(out: Path, ok_scenes: list[dict], frames: int) -> list:
             boxes = parquet.rows_where(paths.shard_path(out, paths.CROPS, int(s["_shard"])),
                                        {"scene_id": s["scene_id"], "camera_index": 0},
                                        ["bbox_visib", "instance_index"])
-        except Exception:  # an unreadable shard: reported by the integrity checks
+        except (OSError, DamagedFileError):  # unreadable: reported by the integrity checks
             continue
         for r in boxes:
             x, y, w, h = r["bbox_visib"]

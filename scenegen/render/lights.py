@@ -1,5 +1,6 @@
-"""A rig's lights and world as Blender objects and nodes (the rig: appearance/rig.py). A new
-kind of light is one branch of `light_object`."""
+"""A rig's lights and world as Blender objects and nodes (the rig: appearance/rig.py). Each
+kind of light (appearance/rig.py KINDS) has its entry in `BLENDER`: what its Blender light
+sets beyond the colour, power and position every light has."""
 
 from __future__ import annotations
 
@@ -12,26 +13,38 @@ from ..appearance import rig
 SUN_W_M2_PER_W = 0.074
 
 
+def _point(data, lt: rig.Light) -> None:
+    data.shadow_soft_size = lt.radius_m
+
+
+def _spot(data, lt: rig.Light) -> None:
+    data.shadow_soft_size = lt.radius_m
+    data.spot_size = math.radians(lt.cone_deg)
+    data.spot_blend = 0.15
+
+
+def _area(data, lt: rig.Light) -> None:
+    data.shape = "SQUARE"
+    data.size = lt.size_m
+
+
+def _sun(data, lt: rig.Light) -> None:  # the irradiance a point light of this power gives at
+    data.energy = lt.power_w * SUN_W_M2_PER_W / max(lt.position[2], 0.1) ** 2  # its height
+    data.angle = math.radians(lt.angle_deg)
+
+
+BLENDER = {"point": _point, "area": _area, "spot": _spot, "sun": _sun}  # by rig.KINDS' names
+
+
 def light_object(bpy, k: int, lt: rig.Light):
-    """One light: its kind, colour, power and softness, aimed at its target if it has one."""
+    """One light: its kind, colour, power and its kind's own settings (`BLENDER`), aimed at
+    its target if it has one."""
     from mathutils import Vector
 
-    kind = lt.kind.upper()
-    data = bpy.data.lights.new(f"light{k}", type=kind)
+    data = bpy.data.lights.new(f"light{k}", type=lt.kind.upper())
     data.color = lt.color
-    if kind == "SUN":  # the irradiance a point light of this power gives at its height
-        data.energy = lt.power_w * SUN_W_M2_PER_W / max(lt.position[2], 0.1) ** 2
-        data.angle = math.radians(lt.angle_deg)
-    else:
-        data.energy = lt.power_w
-    if kind in ("POINT", "SPOT"):
-        data.shadow_soft_size = lt.radius_m
-    if kind == "SPOT":
-        data.spot_size = math.radians(lt.cone_deg)
-        data.spot_blend = 0.15
-    if kind == "AREA":
-        data.shape = "SQUARE"
-        data.size = lt.size_m
+    data.energy = lt.power_w
+    BLENDER[lt.kind](data, lt)
     ob = bpy.data.objects.new(f"light{k}", data)
     ob.location = lt.position
     if lt.target is not None:  # lights shine down their -Z

@@ -25,7 +25,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..appearance import sensor
+from ..appearance import look, sensor
 from ..config import Config
 
 THUMB_SPP = 8  # the crop-camera thumbnail's samples
@@ -135,7 +135,7 @@ class CropCameras(Strategy):
         before = r.stats.render_s + r.stats.readback_s
         n = itertools.count()
         cams = {c["index"]: c for c in spec["cameras"]}
-        camera = metered = spec.get("look", {}).get("sensor")
+        camera = metered = look.sensor_of(spec)
 
         def render_crop(crop_cam: dict):
             k = next(n)
@@ -209,7 +209,7 @@ def camera_frames(spec: dict, frames: list, regions: dict | None = None) -> list
     each camera rendered (None or a camera's None: all of it). Unchanged without a camera
     look. One generator per camera, seeded from the look's seed and the camera index; one
     exposure for the scene, metered on the first frame."""
-    camera = spec.get("look", {}).get("sensor")
+    camera = look.sensor_of(spec)
     if camera is None or not frames:
         return frames
     cams = {c["index"]: c for c in spec["cameras"]}

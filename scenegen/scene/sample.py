@@ -43,10 +43,8 @@ def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
             "scene_index": int(index), "config_hash": cfg.hash(), "objects": objects,
             "table_material_id": table["id"], "table_jitter": library.jitter(rng),
             "light": light, "cameras": cams, "status": "planned", "reason": "", "physics": {}}
-    drawn = look.draw(cfg, seed, index, spec)  # generators of their own: the above is unchanged
-    if drawn:
-        spec["look"] = drawn
-    return spec
+    # the varied factors' draws, from generators of their own: the above is unchanged
+    return look.draw(cfg, seed, index, spec).apply(spec)
 
 
 _USABLE: list = []  # [models list, its length, its usable models sorted]: the last one asked

@@ -12,6 +12,8 @@ from typing import TypedDict
 
 import numpy as np
 
+from ..appearance.look import Distractor, Look
+from ..appearance.rig import PaperLight
 from ..posemath.rotations import quat_to_matrix
 from . import cameras
 from .cameras import Camera
@@ -30,15 +32,10 @@ class ObjectSpec(TypedDict, total=False):
     pose: Pose  # present once settled
 
 
-class Light(TypedDict):
-    position: list[float]
-    power_w: float
-    ambient_strength: float
-
-
 class SceneSpec(TypedDict, total=False):
-    """A scene; every key is present except `look`, which only a varied look draws (the
-    factors' draws, appearance/look.py: lights, world, surface, finishes, sensor)."""
+    """A scene; every key is present except `look` and `distractors`, which only a varied
+    look draws (the factors' draws, appearance/look.py: lights, world, surface, finishes,
+    sensor, clutter)."""
 
     scene_id: str
     dataset_seed: int
@@ -47,12 +44,13 @@ class SceneSpec(TypedDict, total=False):
     objects: list[ObjectSpec]
     table_material_id: str
     table_jitter: dict
-    light: Light
+    light: PaperLight  # the paper's, drawn by every look (a varied rig: look["lights"])
     cameras: list[Camera]
     status: str  # planned | ok | failed
     reason: str
     physics: dict
-    look: dict
+    look: Look
+    distractors: list[Distractor]  # [clutter] varied
 
 
 def scene_id(seed: int, index: int) -> str:

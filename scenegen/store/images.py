@@ -143,9 +143,6 @@ def png_mask(mask: np.ndarray) -> bytes:
     return encode_png(mask.astype(np.uint8) * 255)
 
 
-def png_depth(depth_m: np.ndarray, scale_mm: float) -> bytes:
-    """Metric z-depth -> a 16-bit PNG, mm = value * scale_mm (BOP's depth images)."""
-    return encode_png(depth_to_uint16(depth_m, scale_mm))
 
 
 def encode_rgb(rgb: np.ndarray) -> bytes:
@@ -172,9 +169,6 @@ def decode_mask(data) -> np.ndarray:
     return decode_png(data, 0) > 127  # schema 1: PNG 0 / 255 (0 = cv2.IMREAD_GRAYSCALE)
 
 
-def encode_depth(depth_m: np.ndarray, scale_mm: float) -> bytes:
-    """Metric z-depth -> uint16 SGA1 (unfiltered), mm = value * scale_mm (BOP), 0 = no hit."""
-    return encode_array(depth_to_uint16(depth_m, scale_mm), up=False)
 
 
 def depth_to_uint16(depth_m: np.ndarray, scale_mm: float) -> np.ndarray:
@@ -202,9 +196,6 @@ def encode_unit_depth(n: np.ndarray, up: bool = False) -> bytes:
     return encode_array(unit_to_uint16(n), up=up)
 
 
-def png_unit_depth(n: np.ndarray) -> bytes:
-    """A normalised depth view in [0, 1] -> a 16-bit PNG, value / 65535 (output.images = png)."""
-    return encode_png(unit_to_uint16(n))
 
 
 def unit_to_uint16(n: np.ndarray) -> np.ndarray:
