@@ -44,14 +44,14 @@ $(VENV)/.installed-test: $(VENV)/.installed
 
 $(READER_VENV)/.installed: pyproject.toml $(shell find scenegen -name '*.py')
 	$(call need_python,$(READER_PYTHON),3.13,READER_PYTHON)
-	rm -rf $(READER_VENV)
+	rm -rf $(READER_VENV) build  # (a stale build/lib of an older layout would be installed too)
 	$(READER_PYTHON) -m venv $(READER_VENV)
 	$(READER_VENV)/bin/python -m pip install --quiet . "numpy>=2"
 	touch $@
 
 $(OLDEST_VENV)/.installed: pyproject.toml $(shell find scenegen -name '*.py')
 	$(call need_python,$(OLDEST_PYTHON),3.10,OLDEST_PYTHON)
-	rm -rf $(OLDEST_VENV)
+	rm -rf $(OLDEST_VENV) build
 	$(OLDEST_PYTHON) -m venv $(OLDEST_VENV)
 	$(OLDEST_VENV)/bin/python -m pip install --quiet . $(OLDEST_PINS)
 	touch $@

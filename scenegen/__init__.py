@@ -34,8 +34,6 @@ LAYERS = (
     ("dataset",),
     ("qa", "export", "learn"),
     ("pipeline",),
-    ("cli_args",),
-    ("cli_jobs",),
     ("cli",),
     ("__main__",),
 )

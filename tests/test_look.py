@@ -388,7 +388,7 @@ def test_light_kinds_are_one_registry_drawn_from_the_configs_kinds():
     assert "kinds" in cfg.data_dict()["lighting"] and cfg.hash() != _varied("lighting").hash()
     for bad in ("point,torch", "point,point", ""):
         other = _varied("lighting")
-        with pytest.raises(ConfigError, match="light kind"):
+        with pytest.raises(ConfigError, match="comma-separated list, none twice, of point"):
             other.apply_overrides([f"lighting.kinds={bad}"])
 
 

@@ -9,7 +9,7 @@ existed. A "varied" factor draws from its own generator, seeded [dataset seed, s
 2, factor], so turning one factor on changes no other draw, and writes what it drew into the
 scene spec's "look" (recorded in scenes/shard-*.parquet with the rest of the spec).
 
-Where the ranges come from (each is a config value, with its rule, in config.py; only the
+Where the ranges come from (each is a config value, with its rule, in config/sections.py; only the
 azimuth of the world's bright side, 0 to 360 degrees, is not):
 - lights: 1 to 4 of point (bulbs), area (ceiling panels, 0.3 to 1.2 m: 600 x 600 mm LED
   panels and 1.2 m troffers), spot (track lights, 30 to 70 degree cones) and sun (a window,

@@ -13,7 +13,7 @@ Light kinds are a registry (`KINDS`): each kind's name and the draw of its own f
 render/lights.py `BLENDER` makes each kind's Blender object. A config draws from the kinds its
 `lighting.kinds` names (config.LIGHT_KINDS by default, in that order: the draws' order is the
 data's), so a new kind (say a spot with an IES profile: its fields on `Light`, its entry here
-with its ranges in config.py `LightingConfig`, its name in config.LIGHT_KINDS, its Blender
+with its ranges in config/sections.py `LightingConfig`, its name in config.LIGHT_KINDS, its Blender
 object) leaves every existing config's hash and data as they are.
 """
 

@@ -6,8 +6,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .config import Config, RunOptions
-from .errors import UsageError
+from ..config import Config, RunOptions
+from ..errors import UsageError
 
 
 def config_from(args) -> Config:
@@ -26,12 +26,12 @@ def run_options(args, threads: int | None = None) -> RunOptions:
     """How this command runs its shards (none of it changes the data): `--keep-frames` keeps
     the pass files in OUT/passes; `--gpus` (else SCENEGEN_GPUS) the GPUs it renders on;
     bars are drawn when stderr is a terminal or a log."""
-    from .render.devices import gpus_from_env, parse_gpus
-    from .store import paths
+    from ..render.devices import gpus_from_env, parse_gpus
+    from ..store import paths
 
     if threads is not None and threads < 0:
         raise UsageError(f"--threads {threads}: must be 0 (automatic) or more")
-    from .render.devices import GPUS_ENV
+    from ..render.devices import GPUS_ENV
 
     given = getattr(args, "gpus", None)
     gpus = parse_gpus(given) if given is not None else gpus_from_env()
@@ -62,7 +62,7 @@ def check_out(path: Path, flag: str = "--out") -> None:
 
 def check_models(path: Path, flag: str) -> None:
     """A readable folder holding at least one file the catalog can read."""
-    from .catalog import cad, discover
+    from ..catalog import cad, discover
 
     if not path.is_dir():
         raise UsageError(f"{flag} {path}: no such folder")
@@ -104,7 +104,7 @@ def print_estimate(cfg, scenes: int, workers: int | None) -> None:
     """The planned build's expected crops and core-hours (pipeline.cost), or why there is none."""
     import os
 
-    from .pipeline.cost import estimate, no_estimate
+    from ..pipeline.cost import estimate, no_estimate
 
     est = estimate(cfg, scenes)
     if est is None:

@@ -1,4 +1,5 @@
-"""The cluster commands of the CLI: `plan`, `run-shard`, `status`, `finalize`, `submit`.
+"""The cluster commands of the CLI: `run-shard`, `status`, `finalize`, `submit` (`plan` is
+build.py's).
 
 From plan to a verified dataset (README, "On a cluster"):
 
@@ -11,52 +12,34 @@ From plan to a verified dataset (README, "On a cluster"):
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
+from pathlib import Path
 
-from .cli_args import check_writable, dataset_config, print_estimate, run_options
-from .errors import EXIT_OK, EXIT_PARTIAL
-from .extras import require
-
-
-def plan(args) -> int:
-    from .pipeline.plan import make_plan
-
-    cfg = dataset_config(args)
-    if cfg is None:
-        return EXIT_OK
-    plan = make_plan(cfg, args.out, args.models, args.labels, force=args.force,
-                     workers=args.workers, wait=args.wait,
-                     accept_environment=args.accept_environment)
-    n = len(plan["shards"])
-    print(f"planned: {plan['scenes_planned']} scenes in {n} shards of {plan['shard_size']}, "
-          f"config {plan['config_hash']}, {plan['models']} models: {args.out / 'plan.json'}")
-    from .pipeline.cost import scenes_to_do
-    from .store.manifest import read_manifest
-
-    print_estimate(cfg, scenes_to_do(read_manifest(args.out)), args.workers)
-    print(f"next: scenegen submit {args.out} --backend slurm   (or k8s, or local; one shard: "
-          f"scenegen run-shard {args.out} --index 0)")
-    return EXIT_OK
+from ..errors import EXIT_OK, EXIT_PARTIAL
+from ..extras import require
+from .args import check_writable, run_options
+from .parser import accept_environment_flag, command, wait_flag
 
 
 def run_shard(args) -> int:
-    from .pipeline.backends import task_index, task_threads
-    from .pipeline.runner import run_supervised
+    from ..pipeline.backends import task_index, task_threads
+    from ..pipeline.runner import run_supervised
 
     index = args.index if args.index is not None else task_index()
     threads = args.threads if args.threads is not None else task_threads()
     run = run_options(args, threads)
     if run.gpus is not None:  # --gpus or SCENEGEN_GPUS: refused on a CPU plan, as by build
-        from .pipeline.plan import read_plan
-        from .pipeline.submit import plan_device
-        from .render.devices import worker_devices
+        from ..pipeline.plan import read_plan
+        from ..pipeline.submit import plan_device
+        from ..render.devices import worker_devices
 
         if plan_device(read_plan(args.out)) == "CPU":
             worker_devices("CPU", [], run.gpus, None, run.gpus_from)
     import os
 
-    from .pipeline.records import PLAN_CONFIG_ENV
+    from ..pipeline.records import PLAN_CONFIG_ENV
 
     rec = run_supervised(args.out, index, run,
                          expect_config=os.environ.get(PLAN_CONFIG_ENV, "").strip() or None)
@@ -76,10 +59,10 @@ def run_shard(args) -> int:
 
 
 def status(args) -> int:
-    from .pipeline import ingest_jobs
-    from .pipeline.status import format_status
-    from .pipeline.status import status as shard_status
-    from .store import paths
+    from ..pipeline import ingest_jobs
+    from ..pipeline.status import format_status
+    from ..pipeline.status import status as shard_status
+    from ..store import paths
 
     ingest = None
     if paths.ingest_plan_path(args.out).exists():  # a cluster ingest's chunks (models ingest --backend)
@@ -96,18 +79,18 @@ def status(args) -> int:
 
 
 def finalize(args) -> int:
-    from .pipeline.plan import read_plan
-    from .pipeline.status import finalize as verify
+    from ..pipeline.plan import read_plan
+    from ..pipeline.status import finalize as verify
 
     if not args.no_qa:
         require("qa", "finalize")  # before the work, not after it
     read_plan(args.out)  # a folder that is no planned build: one line, nothing created
-    from .store.complete import refuse_if_converting
+    from ..store.complete import refuse_if_converting
 
     refuse_if_converting(args.out, "finalize")
     check_writable(args.out, "finalize records the verified manifest (and the QA report) in the "
                              "dataset: run it where the dataset is writable")
-    from .store import locks
+    from ..store import locks
 
     with locks.hold(args.out, "scenegen finalize", wait=args.wait):
         rep = verify(args.out, run_qa=not args.no_qa)
@@ -117,7 +100,7 @@ def finalize(args) -> int:
             print(f"  {p}", file=sys.stderr)
         if len(rep.problems) > 50:
             print(f"  ... and {len(rep.problems) - 50} more", file=sys.stderr)
-        from .pipeline.submit import retry_advice
+        from ..pipeline.submit import retry_advice
 
         print(f"finish them with: {retry_advice(args.out)}, then finalize again", file=sys.stderr)
         return EXIT_PARTIAL
@@ -133,8 +116,8 @@ def finalize(args) -> int:
 def submit(args) -> int:
     """`scenegen submit`: the writer lock of OUT held while the backend writes its job files
     (and, for --backend local, for the whole pool); a dry run writes nothing and takes none."""
-    from .pipeline.backends import BACKENDS
-    from .store import locks
+    from ..pipeline.backends import BACKENDS
+    from ..store import locks
 
     backend = BACKENDS[args.backend]
     if backend.extra:
@@ -146,11 +129,11 @@ def submit(args) -> int:
 
 
 def _submit(args, backend) -> int:
-    from .store.complete import refuse_if_converting
+    from ..store.complete import refuse_if_converting
 
     refuse_if_converting(args.out, "submit")
-    from .pipeline.plan import read_plan
-    from .pipeline.submit import select_shards, submit_shards
+    from ..pipeline.plan import read_plan
+    from ..pipeline.submit import select_shards, submit_shards
 
     out = args.out
     plan = read_plan(out)
@@ -160,3 +143,58 @@ def _submit(args, backend) -> int:
               f"see scenegen status {out}")
         return EXIT_OK
     return submit_shards(out, plan, indices, args, backend)
+
+
+def add(sub, parents: dict) -> None:
+    """run-shard, status, finalize, submit."""
+    from ..pipeline.backends import index_help
+
+    logp = (parents["log"],)
+    rs = command(sub, "run-shard", "build one planned shard (a scheduler task)", run_shard,
+                 "build", logp)
+    rs.add_argument("out", type=Path, help="the planned dataset folder")
+    rs.add_argument("--index", type=int, help=index_help("shard"))
+    rs.add_argument("--threads", type=int, help="Cycles threads (default: SCENEGEN_THREADS, "
+                                                "SLURM_CPUS_PER_TASK, else the config's)")
+    rs.add_argument("--gpus", metavar="I,J,...",
+                    help="GPUs to render on, by Cycles' index (default: SCENEGEN_GPUS, else "
+                         "every GPU this task sees)")
+    rs.add_argument("--keep-frames", action="store_true", help=argparse.SUPPRESS)
+    accept_environment_flag(rs)
+    st = command(sub, "status", "shards done, running, partial, missing, failed; ETA", status,
+                 None, logp)
+    st.add_argument("out", type=Path)
+    st.add_argument("--json", action="store_true", help="print the status as JSON")
+    fz = command(sub, "finalize", "verify every shard, write the final manifest, run QA",
+                 finalize, None, logp)
+    fz.add_argument("out", type=Path)
+    fz.add_argument("--no-qa", action="store_true", help="skip the QA report")
+    wait_flag(fz)
+    _add_submit(sub, logp)
+
+
+def _add_submit(sub, logp) -> None:
+    from ..pipeline.backends import BACKENDS
+
+    sm = command(sub, "submit", "send a planned build's shards to SLURM, Kubernetes or a "
+                                "local pool", submit, None, logp)
+    sm.add_argument("out", type=Path)
+    sm.add_argument("--backend", choices=list(BACKENDS), required=True,
+                    help="; ".join(f"{b.name}: {b.about}" for b in BACKENDS.values()))
+    sm.add_argument("--retry-failed", action="store_true",
+                    help="only the shards missing, partial, failed or corrupt (never a running one)")
+    sm.add_argument("--max-parallel", type=int, help="tasks at a time (SLURM %%M, k8s "
+                                                     "parallelism, local workers)")
+    sm.add_argument("--cpus-per-task", type=int, default=2,
+                    help="CPUs per task; Cycles uses as many threads (default 2)")
+    sm.add_argument("--gpus-per-task", type=int, default=0, metavar="N",
+                    help="GPUs per task (slurm: --gpus-per-task, k8s: the device's GPU "
+                         "limit), for a plan with a GPU render.device (default 0)")
+    sm.add_argument("--time", help="time limit per task (slurm: --time, default 04:00:00; k8s: "
+                                   "each pod's deadline, default the shard time limit + 5 min)")
+    sm.add_argument("--scenegen", help="the command tasks run (default: this scenegen, absolute "
+                                       "path; set it where nodes see another path)")
+    for backend in BACKENDS.values():
+        backend.add_arguments(sm)
+    sm.add_argument("--dry-run", action="store_true", help="write the script or manifest, submit nothing")
+    wait_flag(sm)
