@@ -32,7 +32,8 @@ def main() -> dict:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     import trimesh
 
-    from scenegen.export import bop_eval, bop_models
+    from scenegen.export.bop import models as bop_models
+    from scenegen.export.bop.toolkit import eval as bop_eval
 
     dest = args.dest.resolve()
     tk = bop_eval.toolkit_of(args.python)

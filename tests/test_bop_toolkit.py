@@ -3,7 +3,7 @@
 The toolkit is on no registry: `make install-bop-toolkit` installs it from
 ../shared/thirdparty/ into .venv-bop (editable, with its own dependencies and pycocotools).
 Without that archive (a user's clone) this file skips, saying so; in CI it runs. Every
-script runs through scenegen/export/bop_eval_driver.py, which registers the export the way
+script runs through scenegen/export/bop/toolkit/eval_driver.py, which registers the export the way
 the two printed lines would, so nothing of the toolkit is edited; the one script without
 command-line options (enumerate_test_targets.py) runs as a copy with its `p` set, as its
 own docs say to use it.
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from scenegen.export import bop_eval
+from scenegen.export.bop.toolkit import eval as bop_eval
 
 ROOT = Path(__file__).resolve().parents[1]
 TARBALL = ROOT.parent / "shared" / "thirdparty" / "bop_toolkit-cea62d6.tar.gz"

@@ -130,7 +130,8 @@ def test_folders_group_scenes_as_bop_does_with_every_file_the_toolkit_reads(expo
     dataset_params entry answers for this dataset and passes other names on."""
     import runpy
 
-    from scenegen.export import bop_params, bop_scenes
+    from scenegen.export.bop import params as bop_params
+    from scenegen.export.bop import scenes as bop_scenes
 
     _, ds_dir, bop, _ = exported
     (folder,) = sorted((bop / SPLIT).iterdir())
@@ -437,7 +438,7 @@ def test_export_complete_only_leaves_out_what_is_not_complete_and_records_it(exp
 def test_models_eval_comes_from_the_user_cache_equal_to_a_fresh_remesh(tmp_path, monkeypatch):
     """The remesh is a function of the models/ file and the diameter: kept once in
     SCENEGEN_CACHE, copied by a later export, and the copy is the fresh remesh's bytes."""
-    from scenegen.export import bop_models
+    from scenegen.export.bop import models as bop_models
 
     monkeypatch.setenv("SCENEGEN_CACHE", str(tmp_path / "cache"))
     model = tmp_path / "obj_000001.ply"

@@ -14,7 +14,7 @@ from .parser import command, wait_flag
 
 def _export_bop(args) -> int:
     from ..export.bop import export_bop
-    from ..export.bop_params import registration_lines
+    from ..export.bop.params import registration_lines
     from ..pipeline.plan import read_plan
 
     check_writable(args.dest.parent, "give a DEST in a folder you can write")
@@ -57,7 +57,7 @@ def _export_hf(args) -> int:
 
 
 def _export_bop_eval(args) -> int:
-    from ..export import bop_eval
+    from ..export.bop.toolkit import eval as bop_eval
 
     scores = bop_eval.evaluate(args.dest, args.results, args.python, eval_dir=args.eval_dir,
                                errors=tuple(e.strip() for e in args.errors.split(",") if e),

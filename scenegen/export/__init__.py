@@ -1,8 +1,13 @@
-"""A built dataset in other tools' formats.
+"""A built dataset in other tools' formats, every one through one skeleton.
 
-    bop.py          `scenegen export bop DATASET DEST`: a BOP dataset (record, resume, loop)
-    bop_scenes.py   its train_pbr folders: images, depth, masks, scene_* JSON, test targets
-    bop_models.py   its models/ and models_eval/ (millimetres)
-    bop_params.py   its entry for the toolkit's dataset_params (JSON and a fixed loader,
-                    bop_dataset_loader.py)
+    publish.py   the skeleton every export is written through: the completeness rule with
+                 digests, DEST's writer lock, a folder per process, the final rename
+    bop/         `scenegen export bop DATASET DEST`: a BOP dataset (bop/__init__.py: the
+                 record, resume and loop; scenes.py: the train_pbr folders; models.py:
+                 models/ and models_eval/; params.py: the toolkit's dataset entry; coco.py:
+                 COCO annotations, bop24 targets, dataset_info.json)
+    bop/toolkit/ what runs beside the BOP toolkit: eval.py (`scenegen export bop-eval`, its
+                 own scripts), eval_driver.py (registers an export for them), and
+                 dataset_loader.py (copied into every export: its dataset_params entry)
+    hf.py        `scenegen export hf DATASET DEST`: a Hugging Face dataset folder
 """

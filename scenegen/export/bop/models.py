@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..store.manifest import atomic_write_bytes
-from .bop_scenes import write_json
+from ...store.manifest import atomic_write_bytes
+from .scenes import write_json
 
 
 def export_models(dataset: Path, dest: Path, done: dict) -> dict:
@@ -22,8 +22,8 @@ def export_models(dataset: Path, dest: Path, done: dict) -> dict:
 
     import trimesh
 
-    from ..catalog import read_catalog
-    from ..store.built_from import model_fingerprint
+    from ...catalog import read_catalog
+    from ...store.built_from import model_fingerprint
 
     (dest / "models").mkdir(parents=True, exist_ok=True)
     (dest / "models_eval").mkdir(parents=True, exist_ok=True)

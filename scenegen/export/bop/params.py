@@ -1,6 +1,6 @@
 """The toolkit's dataset entry of a BOP export (export/bop.py), written as data: this
 export's values in DEST/bop_dataset_params.json, read by a fixed loader,
-DEST/bop_dataset_params.py (a copy of export/bop_dataset_loader.py, the same bytes in every
+DEST/bop_dataset_params.py (a copy of export/bop/toolkit/dataset_loader.py, the same bytes in every
 export), which the toolkit's dataset_params.py runs (`registration_lines`)."""
 
 from __future__ import annotations
@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..store.manifest import atomic_write_bytes, atomic_write_text
+from ...store.manifest import atomic_write_bytes, atomic_write_text
 
 PARAMS = "bop_dataset_params.py"  # in DEST: the loader the toolkit's dataset_params runs
 PARAMS_JSON = "bop_dataset_params.json"  # in DEST: the values it reads
-LOADER = Path(__file__).with_name("bop_dataset_loader.py")
+LOADER = Path(__file__).parent / "toolkit" / "dataset_loader.py"
 
 
 def registration_lines(dest: Path) -> list[str]:

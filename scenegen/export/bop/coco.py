@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .bop_scenes import Folders, write_json
+from .scenes import Folders, write_json
 
 COCO = "scene_gt_coco.json"
 MIN_VISIB = 0.1  # an instance less visible is marked "ignore", as the toolkit marks it

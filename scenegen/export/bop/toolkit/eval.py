@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UsageError
-from .bop_params import PARAMS
+from ....errors import UsageError
+from ..params import PARAMS
 
-DRIVER = Path(__file__).with_name("bop_eval_driver.py")
-VSD_DELTA = 15  # mm: the loader's (bop_dataset_loader.VSD_DELTA), most BOP datasets'
+DRIVER = Path(__file__).with_name("eval_driver.py")
+VSD_DELTA = 15  # mm: the loader's (dataset_loader.VSD_DELTA), most BOP datasets'
 ERRORS = ("vsd", "mssd", "mspd")
 # eval_bop19_pose.py's parameters (thresholds, taus, n_top, visibility, symmetry step)
 N_TOP = -1
@@ -156,7 +156,7 @@ def toolkit_env(python: str, datasets: Path, **extra: str) -> dict:
 def run_scripts(python: str, cmds: list, exports: list[Path], log: Path,
                 env: dict | None = None, cwd: Path | None = None) -> None:
     """The toolkit's scripts [(path, [args])] run in turn by its Python, unedited, with the
-    exports registered (bop_eval_driver.py); their output appended to `log`."""
+    exports registered (eval_driver.py); their output appended to `log`."""
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
         json.dump(cmds, f)
     try:

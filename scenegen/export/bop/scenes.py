@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import UsageError
-from ..store.manifest import atomic_write_bytes, atomic_write_text
+from ...errors import UsageError
+from ...store.manifest import atomic_write_bytes, atomic_write_text
 
 SPLIT = "train_pbr"
 IMAGES_PER_FOLDER = 1000  # as BOP's own train_pbr groups its images
@@ -138,7 +138,7 @@ class SceneWriter:
               ) -> tuple[int, int]:
         """One scenegen scene's images and masks into its folder, and their JSON entries
         (written by the folder's flush); returns (images, object instances)."""
-        from ..store.images import decode_raw, decode_rgb
+        from ...store.images import decode_raw, decode_rgb
 
         for sub in ("rgb", "depth", "mask", "mask_visib"):
             (folder.path / sub).mkdir(parents=True, exist_ok=True)
@@ -170,7 +170,7 @@ class SceneWriter:
         """rgb/ and depth/ of one camera; returns its scene_camera.json entry."""
         import cv2
 
-        from ..scene.cameras import camera_arrays
+        from ...scene.cameras import camera_arrays
 
         K, R_wc, t_wc = camera_arrays(cam)
         params = [cv2.IMWRITE_JPEG_QUALITY, 95] if self.ext == "jpg" else []
@@ -188,9 +188,9 @@ class SceneWriter:
         in one image, in BOP's definitions (millimetres; -1 boxes when not visible)."""
         import trimesh
 
-        from ..crops import crop
-        from ..scene.cameras import camera_arrays
-        from ..scene.spec import model_to_camera
+        from ...crops import crop
+        from ...scene.cameras import camera_arrays
+        from ...scene.spec import model_to_camera
 
         mid = obj["model_id"]
         if mid not in self.meshes:

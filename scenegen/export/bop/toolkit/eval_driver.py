@@ -4,7 +4,7 @@ would at the end of that file), then runs each of the toolkit's scripts unedited
 as `python SCRIPT ARGS...` would. It never imports scenegen (the toolkit's Python need not
 have it).
 
-    python bop_eval_driver.py COMMANDS.json EXPORT/bop_dataset_params.py [...]
+    python eval_driver.py COMMANDS.json EXPORT/bop_dataset_params.py [...]
 
 COMMANDS.json: [[script path, [argument, ...]], ...]. Every export named is registered.
 """

@@ -29,9 +29,10 @@ itself, as data (bop_dataset_params.json, named by DEST's folder name) read by a
 loader (bop_dataset_params.py, the same file in every export), and prints the two lines
 that register it at the end of the toolkit's dataset_params.py.
 
-Where the work is: this module (the export's record, resume and loop), bop_scenes.py (the
-train_pbr folders, their images, masks and JSON files, the test targets), bop_models.py
-(models/ and models_eval/), bop_params.py (the toolkit's dataset entry).
+Where the work is: this module (the export's record, resume and loop), scenes.py (the
+train_pbr folders, their images, masks and JSON files, the test targets), models.py
+(models/ and models_eval/), params.py (the toolkit's dataset entry), coco.py (COCO
+annotations, bop24 targets, dataset_info.json); toolkit/ what runs beside the toolkit.
 
 Pixel centres: cam_K puts them at integer coordinates (cx = (W - 1) / 2 for a centred
 camera), as OpenCV and BlenderProc do. The toolkit's own renderer samples half a pixel off
@@ -58,14 +59,14 @@ import json
 import logging
 from pathlib import Path
 
-from ..errors import UsageError
-from ..stopping import pause_point
-from ..store import paths
-from . import bop_coco
-from .bop_models import export_models
-from .bop_params import write_dataset_params
-from .bop_scenes import SPLIT, Folders, SceneWriter, images_per_scene, write_json, write_test_targets
-from .publish import RECORD, read_record  # RECORD: which dataset DEST holds, what each scene came from
+from ...errors import UsageError
+from ...stopping import pause_point
+from ...store import paths
+from ..publish import RECORD, read_record  # RECORD: which dataset DEST holds, what each scene came from
+from . import coco as bop_coco
+from .models import export_models
+from .params import write_dataset_params
+from .scenes import SPLIT, Folders, SceneWriter, images_per_scene, write_json, write_test_targets
 
 log = logging.getLogger(__name__)
 
@@ -100,7 +101,7 @@ def export_bop(dataset: str | Path, dest: str | Path, rgb_format: str = "jpg",
     sha256 of the shard files it was written from: a scene is written again only when
     those changed, scenes the dataset no longer has are removed, and a DEST holding
     another dataset's export is refused unless `force`."""
-    from .publish import Exporter, publish
+    from ..publish import Exporter, publish
 
     dest = Path(dest)
     if rgb_format not in ("png", "jpg"):
