@@ -19,9 +19,10 @@ import pyarrow.parquet as pq
 import pytest
 
 from scenegen import catalog
-from scenegen.pipeline import records, submit
+from scenegen.pipeline import records
 from scenegen.pipeline.backends import common, k8s, task_index, task_threads
 from scenegen.pipeline.backends import slurm as slurm_backend
+from scenegen.pipeline.jobs import submit
 from scenegen.store import paths
 
 ROOT = Path(__file__).resolve().parents[1]

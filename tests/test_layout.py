@@ -277,3 +277,21 @@ def test_the_circle_check_finds_a_lazy_circle(tmp_path):
     (tmp_path / "pkg" / "b.py").write_text("def f():\n    from .a import x\n")
     (tmp_path / "pkg" / "c.py").write_text("from .a import y\n")
     assert import_cycles(tmp_path) == [["pkg.a", "pkg.b"]]
+
+
+def test_pipeline_runs_down_its_three_floors():
+    """pipeline/backends/ imports nothing else of pipeline; the build's modules do not import
+    pipeline/jobs/ (jobs is the floor above: the backends' Tasks of a build's work)."""
+    modules = {_module_of(p) for p in PKG.rglob("*.py")}
+    back = []
+    for path in sorted((PKG / "pipeline").rglob("*.py")):
+        me = _module_of(path)
+        for dep in sorted(_module_imports(path, modules)):
+            if not dep.startswith("pipeline") or dep == "pipeline":
+                continue
+            if me.startswith("pipeline.backends") and not dep.startswith("pipeline.backends"):
+                back.append(f"{me} imports {dep}")
+            elif not me.startswith(("pipeline.jobs", "pipeline.backends")) and \
+                    dep.startswith("pipeline.jobs"):
+                back.append(f"{me} imports {dep}")
+    assert not back, back

@@ -13,7 +13,8 @@
     models_info.py  BOP's models_info.json
     records.py      ModelRecord, IngestResult, the model id, read_catalog
     estimate.py     re-estimating a catalog's symmetry (`scenegen models estimate`)
-    generate.py     the generated parametric catalog
+    generate/       the generated parametric catalog (its families and solids), apart from
+                    the ingest of files
     demo_models/    the bundled demo parts
 
 The model frame (its origin, axes and units) is stated once, in docs/SCHEMA.md.

@@ -31,8 +31,8 @@ def run_shard(args) -> int:
     threads = args.threads if args.threads is not None else task_threads()
     run = run_options(args, threads)
     if run.gpus is not None:  # --gpus or SCENEGEN_GPUS: refused on a CPU plan, as by build
+        from ..pipeline.jobs.submit import plan_device
         from ..pipeline.plan import read_plan
-        from ..pipeline.submit import plan_device
         from ..render.devices import worker_devices
 
         if plan_device(read_plan(args.out)) == "CPU":
@@ -59,7 +59,7 @@ def run_shard(args) -> int:
 
 
 def status(args) -> int:
-    from ..pipeline import ingest_jobs
+    from ..pipeline.jobs import ingest as ingest_jobs
     from ..pipeline.status import format_status
     from ..pipeline.status import status as shard_status
     from ..store import paths
@@ -100,7 +100,7 @@ def finalize(args) -> int:
             print(f"  {p}", file=sys.stderr)
         if len(rep.problems) > 50:
             print(f"  ... and {len(rep.problems) - 50} more", file=sys.stderr)
-        from ..pipeline.submit import retry_advice
+        from ..pipeline.status import retry_advice
 
         print(f"finish them with: {retry_advice(args.out)}, then finalize again", file=sys.stderr)
         return EXIT_PARTIAL
@@ -132,8 +132,8 @@ def _submit(args, backend) -> int:
     from ..store.complete import refuse_if_converting
 
     refuse_if_converting(args.out, "submit")
+    from ..pipeline.jobs.submit import select_shards, submit_shards
     from ..pipeline.plan import read_plan
-    from ..pipeline.submit import select_shards, submit_shards
 
     out = args.out
     plan = read_plan(out)

@@ -48,9 +48,9 @@ def _ingest(args) -> int:
 
 
 def _ingest_on_backend(args, cfg) -> int:
-    from ..pipeline import chunks
-    from ..pipeline.ingest_jobs import submit_ingest
-    from ..pipeline.submit import check_task_options
+    from ..pipeline.jobs import chunks
+    from ..pipeline.jobs.ingest import submit_ingest
+    from ..pipeline.jobs.submit import check_task_options
     from ..store import locks, paths
 
     check_task_options(args)
@@ -71,12 +71,12 @@ def _ingest_on_backend(args, cfg) -> int:
 
 
 def _ingest_chunk(args) -> int:
-    from ..pipeline import chunks
     from ..pipeline.backends import task_index, task_threads
+    from ..pipeline.jobs import chunks
 
     index = args.index if args.index is not None else task_index(what="chunk")
     args.workers = args.workers or task_threads()
-    from ..pipeline.ingest_jobs import print_skipped
+    from ..pipeline.jobs.ingest import print_skipped
 
     rec = chunks.run_chunk(args.out, index, workers=args.workers)
     if rec["status"] == "busy":

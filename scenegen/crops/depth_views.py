@@ -166,7 +166,7 @@ def expand_rolls(rows: list[dict], n_views: int) -> list[tuple[int, dict, int]]:
 def views_key(rec, size: int, images: str = "sga1") -> str:
     """What a model's depth views file is a function of: its catalog fingerprint (mesh path,
     scale, frame, ...) but its obj_id (given at the merge, after a cluster ingest's chunks
-    wrote the views: pipeline/chunks.py), its face count, the view size, VIEWS_VERSION and,
+    wrote the views: pipeline/jobs/chunks.py), its face count, the view size, VIEWS_VERSION and,
     for PNG cells, the encoding."""
     import dataclasses
 

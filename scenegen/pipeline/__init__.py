@@ -1,16 +1,20 @@
 """Running a build: plan, shards, status, and the adapters to schedulers people already run.
+Three floors, each importing only the ones below it (tests/test_layout.py): backends/
+knows nothing of builds; the build (plan ... convert) asks backends/ only what a task is;
+jobs/ turns a build's and a catalog's work into the backends' Tasks.
 
+    backends/   one Backend per scheduler (SLURM sbatch arrays, Kubernetes Indexed Jobs,
+                local), handed Tasks: a command line, indices, a time limit
     plan.py     versions, shard ranges, the shared assets; `make_plan` writes OUT/plan.json
     shard.py    one shard, a pure function of (config, catalog, index), written atomically
     records.py  per-shard status records and flock locks under OUT/status/
     runner.py   `scenegen run-shard`: one planned shard, locked, idempotent, recorded
     status.py   `scenegen status` and `scenegen finalize` (verification, final manifest, QA)
     local.py    `scenegen build`: plan, then every pending shard in a local process pool
-    submit.py   `scenegen submit`: what the backends share (shard selection, GPU checks, time)
-    backends/   one Backend per scheduler: SLURM sbatch arrays, Kubernetes Indexed Jobs, local
-    chunks.py   a catalog's per-file work as chunks (`models ingest --backend`, ingest-chunk)
-    ingest_jobs.py  those chunks sent to a scheduler, and their status
+    cost.py     what a planned build costs (the measured rates of render_jobs/)
     convert.py  `scenegen convert`: a built dataset in the other image layout, no rendering
+    jobs/       `scenegen submit` (the shards as Tasks) and a catalog's chunks (`models
+                ingest --backend`, `models ingest-chunk`)
 
 The names below are imported on first use, so that `scenegen status` (a light install,
 without the build extra) imports only what it needs.

@@ -89,8 +89,6 @@ def format_status(st: dict) -> str:
     elif st["finished"]:
         lines.append(f"all shards complete: next, scenegen finalize {st['out']}")
     elif c["failed"] or c["partial"] or c["missing"] or c["corrupt"] or c["stale"]:
-        from .submit import retry_advice
-
         lines.append(f"to finish: re-run the same build command, or {retry_advice(st['out'])}")
     return "\n".join(lines)
 
@@ -199,3 +197,15 @@ def finalize(out: str | Path, run_qa: bool = True, progress: bool = True) -> Fin
         rep.ok = ok
     rep.seconds = time.perf_counter() - t0
     return rep
+
+
+def retry_advice(out: str | Path) -> str:
+    """How to build what is not complete: the submit of the backend OUT was last submitted
+    to (OUT/jobs/submissions.json), any backend where there was none, or one shard."""
+    from .backends import BACKENDS
+    from .backends.common import last_backend
+
+    last = last_backend(Path(out))
+    backend = last if last in BACKENDS else "|".join(BACKENDS)
+    return (f"scenegen submit {out} --backend {backend} --retry-failed (or scenegen run-shard "
+            f"{out} --index I)")

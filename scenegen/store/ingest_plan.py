@@ -1,4 +1,4 @@
-"""What a cluster ingest's chunk plan (OUT/ingest/plan.json, pipeline/chunks.py) promised:
+"""What a cluster ingest's chunk plan (OUT/ingest/plan.json, pipeline/jobs/chunks.py) promised:
 the models folder, the hand labels and every catalog option its chunks read the files with.
 
 The merge is the plain ingest into OUT with those same options: every file is then a cache

@@ -12,7 +12,7 @@
     OUT/status/shard-NNNNN.json|.lock  per-shard status record and lock (pipeline.records)
     OUT/status/shard-NNNNN.hashed      when the shard's files were last hashed (manifest.py)
     OUT/status/convert.json            while `scenegen convert` rewrites the images (convert.py)
-    OUT/ingest/plan.json               a cluster ingest's chunks (pipeline/chunks.py), and each
+    OUT/ingest/plan.json               a cluster ingest's chunks (pipeline/jobs/chunks.py), and each
     OUT/ingest/chunk-NNNNN.json|.lock  chunk task's record and lock
     OUT/jobs/                          scheduler scripts and manifests written by `submit`
     OUT/retired/<kind>/                shard files, records and logs a re-plan with fewer
@@ -38,7 +38,7 @@ STATUS = "status"
 JOBS = "jobs"
 RETIRED = "retired"
 CONVERT_JOURNAL = "convert.json"  # in STATUS: a conversion under way (pipeline/convert.py)
-INGEST = "ingest"  # a cluster ingest's plan and chunk records (pipeline/chunks.py)
+INGEST = "ingest"  # a cluster ingest's plan and chunk records (pipeline/jobs/chunks.py)
 SHARD_KINDS = (CROPS, SCENES)  # every shard writes these
 OPTIONAL_KINDS = (FRAMES,)  # and these when the config asks; its record lists what it wrote
 

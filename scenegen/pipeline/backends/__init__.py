@@ -3,8 +3,8 @@ each owning everything scheduler-specific (its flags, its script or manifest and
 files, submission and dry-run, the environment variables that give a task its index, its
 CPUs and its job ids, how it asks for time and GPUs). A backend is handed `Tasks` (base.py):
 a command line, the indices to run, a time limit in seconds; it knows nothing of shards or
-chunks. `scenegen submit` builds the shards' tasks (pipeline/submit.py) and `models ingest
---backend` the chunks' (pipeline/ingest_jobs.py), and both hand them to `BACKENDS[name]`.
+chunks. `scenegen submit` builds the shards' tasks (pipeline/jobs/submit.py) and `models ingest
+--backend` the chunks' (pipeline/jobs/ingest.py), and both hand them to `BACKENDS[name]`.
 
     slurm  an sbatch array script from render_jobs/slurm_array.sbatch, `sbatch --parsable`
     k8s    a Kubernetes Indexed Job manifest (completions = tasks), for `kubectl apply -f`

@@ -98,3 +98,11 @@ def log_submission(out: Path, entry: dict) -> None:
     doc = json.loads(p.read_text()) if p.exists() else []
     doc.append({**entry, "submitted": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
     atomic_write_text(p, json.dumps(doc, indent=1))
+
+
+def last_backend(out: Path) -> str | None:
+    """The backend OUT was last submitted to (OUT/jobs/submissions.json), or None."""
+    try:
+        return json.loads((out / paths.JOBS / "submissions.json").read_text())[-1]["backend"]
+    except (OSError, ValueError, IndexError, KeyError, TypeError):
+        return None

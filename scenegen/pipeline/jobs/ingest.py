@@ -1,5 +1,5 @@
 """`scenegen models ingest DIR --out OUT --backend slurm|k8s|local`: the catalog's chunks
-(pipeline/chunks.py) as `Tasks`, sent to a backend exactly as the render shards are (a SLURM
+(pipeline/jobs/chunks.py) as `Tasks`, sent to a backend exactly as the render shards are (a SLURM
 array from render_jobs/slurm_array.sbatch, a Kubernetes Indexed Job, or this machine). Each
 task runs `scenegen models ingest-chunk OUT`; the merge is the plain `scenegen models ingest
 DIR --out OUT` with the plan's options once they are done."""
@@ -9,17 +9,17 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import EXIT_OK, EXIT_PARTIAL, UsageError
-from ..store import paths
-from ..store.ingest_plan import merge_command
-from .backends import Tasks
-from .backends.common import time_limit_s
+from ...errors import EXIT_OK, EXIT_PARTIAL, UsageError
+from ...store import paths
+from ...store.ingest_plan import merge_command
+from ..backends import Tasks
+from ..backends.common import time_limit_s
 
 
 def submit_ingest(out: Path, plan: dict, args) -> int:
     """Send the plan's chunks to `args.backend` as `Tasks` (the backends' one interface, as
     `submit` sends shards); prints what it did and the next command."""
-    from .backends import BACKENDS
+    from ..backends import BACKENDS
     from .submit import check_task_options
 
     if args.backend not in BACKENDS:
@@ -67,7 +67,7 @@ def print_skipped(index: int, rec: dict) -> list:
 def chunk_status(out: Path) -> dict:
     """Per chunk: complete (every file of it cached), running (its lock held) or to do;
     the files cached of all planned."""
-    from ..store.locks import flocked
+    from ...store.locks import flocked
     from .chunks import read_chunk_plan
 
     plan = read_chunk_plan(out)

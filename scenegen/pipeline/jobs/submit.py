@@ -18,10 +18,10 @@ import re
 import sys
 from pathlib import Path
 
-from ..errors import EXIT_OK, EXIT_PARTIAL, UsageError
-from . import records
-from .backends import Backend, Tasks
-from .backends.common import slurm_time, time_limit_s
+from ...errors import EXIT_OK, EXIT_PARTIAL, UsageError
+from .. import records
+from ..backends import Backend, Tasks
+from ..backends.common import slurm_time, time_limit_s
 
 GRACE_S = 300  # past the shard time limit, for a pod to start and run-shard to record a timeout
 
@@ -56,7 +56,7 @@ def check_task_options(args) -> None:
 
 def plan_device(plan: dict) -> str:
     """The render.device a plan's shards render on."""
-    from .plan import plan_config
+    from ..plan import plan_config
 
     return plan_config(plan).render.resolved().device
 
@@ -86,8 +86,8 @@ def shard_tasks(out: Path, plan: dict, indices: list[int], args) -> Tasks:
     (its shard from the task index), under the plan's config hash (a task finding OUT
     re-planned since builds nothing), with the shard time limit plus GRACE_S as the work's
     own bound."""
-    from .plan import plan_config, shard_timeout
-    from .records import PLAN_CONFIG_ENV
+    from ..plan import plan_config, shard_timeout
+    from ..records import PLAN_CONFIG_ENV
 
     return Tasks(out=out, what="shard", argv=["run-shard", str(Path(out).resolve())],
                  indices=indices, total=len(plan["shards"]),
@@ -102,8 +102,8 @@ def shard_tasks(out: Path, plan: dict, indices: list[int], args) -> Tasks:
 
 def _build_here(tasks: Tasks) -> int:
     """The local backend's way: the shards in a process pool (what `scenegen build` does)."""
-    from .local import run_local
-    from .plan import read_plan
+    from ..local import run_local
+    from ..plan import read_plan
 
     rep = run_local(tasks.out, read_plan(tasks.out), workers=tasks.max_parallel,
                     indices=tasks.indices)
@@ -115,8 +115,8 @@ def _build_here(tasks: Tasks) -> int:
 def submit_shards(out: Path, plan: dict, indices: list[int], args, backend: Backend) -> int:
     """Hand the shards to `backend` (after the warnings a time limit or a GPU plan calls
     for); prints what it did and the next command."""
-    from .cost import no_estimate, shard_over_limit
-    from .plan import plan_config
+    from ..cost import no_estimate, shard_over_limit
+    from ..plan import plan_config
 
     check_task_options(args)
     warning = check_gpus(plan, args.gpus_per_task, backend)
@@ -140,20 +140,3 @@ def submit_shards(out: Path, plan: dict, indices: list[int], args, backend: Back
         print(f"next: scenegen status {out}; when every shard is complete, scenegen finalize "
               f"{out}")
     return code
-
-
-def retry_advice(out: Path) -> str:
-    """How to build what is not complete: the submit of the backend OUT was last submitted
-    to (OUT/jobs/submissions.json), any backend where there was none, or one shard."""
-    import json
-
-    from ..store import paths
-    from .backends import BACKENDS
-
-    try:
-        last = json.loads((Path(out) / paths.JOBS / "submissions.json").read_text())[-1]["backend"]
-    except (OSError, ValueError, IndexError, KeyError, TypeError):
-        last = None
-    backend = last if last in BACKENDS else "|".join(BACKENDS)
-    return (f"scenegen submit {out} --backend {backend} --retry-failed (or scenegen run-shard "
-            f"{out} --index I)")

@@ -4,7 +4,7 @@ standoffs, hose clamps, T-slot nuts and extrusions, pipe wyes, caps and reducers
 hooks, chain links, O-rings, levers, hex keys, U-bolts, acorn nuts, tooth lock washers, rod
 ends, hand wheels, racks, timing pulleys, carriage bolts and thumb screws.
 
-Each builder is (rng, threads) -> Part, as in catalog/generate.py: millimetres, the
+Each builder is (rng, threads) -> Part, as in catalog/generate/__init__.py: millimetres, the
 proportions drawn within what is made (ISO / DIN sizes where a table is short), and the
 generators of its rotation group as they follow from the construction, with what breaks
 them: a hinge's odd knuckle count leaves the half turn about the in-plane axis across its
@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..posemath.symmetry import INF
+from ...posemath.symmetry import INF
 from .solids import (
     ISO,
     SEG,

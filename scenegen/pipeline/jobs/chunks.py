@@ -38,11 +38,11 @@ import socket
 import time
 from pathlib import Path
 
-from ..config import Config
-from ..errors import UsageError
-from ..store import ingest_plan as planned
-from ..store import paths
-from ..store.manifest import atomic_write_text
+from ...config import Config
+from ...errors import UsageError
+from ...store import ingest_plan as planned
+from ...store import paths
+from ...store.manifest import atomic_write_text
 
 CHUNK_SIZE = 200  # files a chunk (about 2.6 min of one core at 0.78 s a file)
 
@@ -51,7 +51,7 @@ def write_chunk_plan(models_dir: Path, out: Path, cfg: Config, labels: Path | No
                      chunk_size: int = CHUNK_SIZE) -> dict:
     """OUT/ingest/plan.json: the files of models_dir not in OUT's cache yet, in chunks (the
     caller holds OUT's writer lock). Chunk records of an earlier plan are removed."""
-    from ..catalog.ingest import _plan
+    from ...catalog.ingest import _plan
 
     if chunk_size < 1:
         raise UsageError(f"--chunk-size {chunk_size}: at least 1")
@@ -61,7 +61,7 @@ def write_chunk_plan(models_dir: Path, out: Path, cfg: Config, labels: Path | No
     p = _plan(Path(models_dir), out, cfg.catalog, labels, None)
     jobs = [{"job": dataclasses.asdict(job), "cache": str(cache_file.relative_to(out))}
             for _, job, cache_file in p.todo]
-    from ..config import CatalogConfig
+    from ...config import CatalogConfig
 
     plan = {**planned.options(models_dir, dataclasses.asdict(cfg.catalog), labels,  # what the
                               dataclasses.asdict(CatalogConfig())),  # merge must use
@@ -77,7 +77,7 @@ def write_chunk_plan(models_dir: Path, out: Path, cfg: Config, labels: Path | No
 
 
 def read_chunk_plan(out: Path) -> dict:
-    from ..store.manifest import read_json
+    from ...store.manifest import read_json
 
     p = paths.ingest_plan_path(out)
     if not p.exists():
@@ -92,10 +92,10 @@ def run_chunk(out: Path, index: int, workers: int | None = None, progress: bool 
     Another process running it: {"status": "busy"}, nothing done."""
     import fcntl
 
-    from ..catalog import cache
-    from ..catalog.ingest import IngestJob, _run_all
-    from ..config import CatalogConfig
-    from ..crops.depth_views import write_depth_views
+    from ...catalog import cache
+    from ...catalog.ingest import IngestJob, _run_all
+    from ...config import CatalogConfig
+    from ...crops.depth_views import write_depth_views
 
     out = Path(out)
     plan = read_chunk_plan(out)

@@ -13,6 +13,10 @@ one), in the labels format `scenegen build --labels` reads.
 Threads (`threads=True`) are single-start helices (a twisted eccentric extrusion) on the
 families that have them; by the README's symmetry rule a helix whose depth is well over half a
 crop pixel breaks every rotation about the part's axis, and the labels say so.
+
+    __init__.py  the catalog: parts, their labels, the files written
+    families.py  one builder a family (61 of them)
+    solids.py    the CSG solids and the rotation groups the builders compose
 """
 
 from __future__ import annotations
@@ -24,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..posemath.rotations import axis_angle_matrix
-from ..posemath.symmetry import (
+from ...posemath.rotations import axis_angle_matrix
+from ...posemath.symmetry import (
     INF,
     PROXY_ORDER,
     axis_order,
@@ -504,7 +508,7 @@ def _check_room(out: Path, count: int) -> None:
     """ConfigError when the disk OUT is on has less free space than `count` parts need."""
     import shutil
 
-    from ..errors import ConfigError
+    from ...errors import ConfigError
 
     parent = out
     while not parent.exists():
@@ -518,7 +522,7 @@ def _check_room(out: Path, count: int) -> None:
 
 
 def _check_args(count: int, seed: int, names: list[str], formats) -> None:
-    from ..errors import ConfigError
+    from ...errors import ConfigError
 
     unknown = [n for n in names if n not in FAMILIES]
     if unknown:
@@ -543,7 +547,7 @@ def _check_args(count: int, seed: int, names: list[str], formats) -> None:
 def _write_part(out: Path, i: int, part, tm, rng, fmt: str, random_orientation: bool):
     """Part i's file (turned at random when asked; GLB in metres) and its label entry:
     (file name, label)."""
-    from ..posemath.rotations import random_rotations
+    from ...posemath.rotations import random_rotations
 
     # every symmetry fixes the surface's centroid: the frame's origin, on its axes
     centre = (tm.triangles_center * tm.area_faces[:, None]).sum(axis=0) / tm.area

@@ -1,4 +1,4 @@
-"""Solids for the generated catalog (catalog/generate.py, catalog/families.py): CSG
+"""Solids for the generated catalog (catalog/generate/__init__.py, families.py): CSG
 primitives on manifold3d (watertight by construction) in millimetres, Z the part's main axis,
 the ISO metric size table, and `Part` (a solid and the rotations its construction is
 symmetric under)."""
