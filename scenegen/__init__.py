@@ -14,6 +14,13 @@ The stages, one package each, data flowing one way as plain values:
     environment.py  the versions and CPU kernels that make the bytes, recorded with the data
     dataset/    the trainer's reader
     learn/      the paper's pose network trained and scored on a dataset (PyTorch, optional)
+    qa/         the dataset QA report
+    export/     a built dataset in other tools' formats (BOP, Hugging Face), one skeleton
+    config/     the typed config (the recipe's values, presets, the hash), RunOptions
+    cli/        the command line, one module per command family; __main__.py runs it
+    errors.py   the error tree and exit codes; logs.py logging; stopping.py SIGTERM / SIGINT
+    workers.py  supervised worker processes (a crash or hang fails one job, not the run)
+    extras.py   which extra a command needs (the build, qa ones); resources/ packaged data
 
 `LAYERS` is the import order, lowest floor first: a module imports only from its own package
 and from packages on lower floors (tests/test_layout.py checks every import, lazy ones too).

@@ -295,3 +295,58 @@ def test_pipeline_runs_down_its_three_floors():
                     dep.startswith("pipeline.jobs"):
                 back.append(f"{me} imports {dep}")
     assert not back, back
+
+
+def _units_of(pkg: Path) -> set[str]:
+    """A package's modules (stems) and subpackages (name/), its __init__ aside."""
+    return ({p.stem for p in pkg.glob("*.py") if p.stem != "__init__"}
+            | {f"{p.name}/" for p in pkg.iterdir() if p.is_dir() and (p / "__init__.py").exists()})
+
+
+def test_every_module_is_named_in_its_packages_docstring():
+    import re
+
+    missing = []
+    for init in sorted(PKG.rglob("__init__.py")):
+        doc = ast.get_docstring(ast.parse(init.read_text())) or ""
+        for unit in sorted(_units_of(init.parent)):
+            name = unit.rstrip("/")
+            if not re.search(r"(?<![\w.])" + re.escape(name) + r"(\.py|/)", doc):
+                missing.append(f"{init.parent.relative_to(ROOT)}: {unit}")
+    assert not missing, f"name these in their package's docstring: {missing}"
+
+
+def test_the_readmes_layout_block_names_every_package_and_module():
+    """README "## Layout": a package's line (and its more indented continuation lines) lists
+    its modules up to a gap of three spaces, then what it is; the top-level modules are
+    named as NAME.py. Checked as docs/SCHEMA.md is: the words follow the code."""
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    block = text.split("## Layout\n\n```\n", 1)[1].split("```", 1)[0].splitlines()
+    listed: dict[str, set[str]] = {}
+    top: set[str] = set()
+    current = None
+    for line in block:
+        m = re.match(r"  (\w+)/\s+", line)
+        rest = line[m.end():] if m else line.strip()
+        parts = re.split(r" {3,}", rest.strip()) if rest.strip() else [""]
+        names = set(parts[0].split()) - {"(no", "modules)"}
+        if m and (PKG / m.group(1)).is_dir():  # a package: its modules, then what it is
+            current = m.group(1) if len(parts) == 1 else None  # (its list goes on below)
+            listed[m.group(1)] = names
+            last = m.group(1)
+        elif line.startswith("              ") and current:
+            listed[last] |= names
+            current = current if len(parts) == 1 else None
+        elif not line.startswith("              "):
+            current = None
+            top |= {n for n in names if n.endswith(".py")}
+    packages = {p.name for p in PKG.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    assert set(listed) == packages, (set(listed) ^ packages)
+    for pkg in packages:
+        want = {u.rstrip("/") if not u.endswith("/") else u for u in _units_of(PKG / pkg)}
+        got = listed[pkg]
+        assert got == want, f"README layout, {pkg}/: {sorted(got ^ want)}"
+    modules = {p.name for p in PKG.glob("*.py") if p.name != "__init__.py"}
+    assert top == modules, sorted(top ^ modules)

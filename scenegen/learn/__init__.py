@@ -6,8 +6,11 @@ the paper scores it, in one home for `examples/train_pose.py` and the recipe ben
                  chance level of a test set (numpy only)
     data.py      a dataset's crops, distances to every view and depth views as arrays in
                  memory, downsampled (numpy only)
-    network.py   the paper's two-branch network, its structured hinge loss with the
-                 symmetry-aware or the naive margin, training and evaluation (PyTorch)
+    network.py   the paper's two-branch network, its losses (the paper's hinge on the
+                 softmax, on raw scores, soft-target cross-entropy), the Learner choices,
+                 training and evaluation (PyTorch)
+    bench.py     the recipe benchmark: recipes built, networks trained, four kinds of test
+                 set scored with their chance levels (benchmarks/teach.py runs it)
 
 PyTorch is not a scenegen dependency: network.py imports it, the rest does not.
 """

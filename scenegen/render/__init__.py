@@ -9,6 +9,8 @@
     convert.py    OpenCV <-> Blender camera conventions (no bpy)
     exr.py        reading the pass EXR back (no bpy)
     preview.py    `scenegen materials preview`
+    strategy.py   one strategy per render.region (frame, crops, crop_cameras, whole frames)
+    devices.py    the GPUs a render process renders on (CUDA_VISIBLE_DEVICES, --gpus)
 
 `bpy` is imported only in this package, and only when a renderer is created:
 `from scenegen.render import convert` works without Blender.

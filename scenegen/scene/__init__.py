@@ -5,6 +5,7 @@
     sample.py   (dataset seed, scene index) -> SceneSpec without poses
     settle.py   PyBullet settling and the restart rule
     physics.py  stepping the bodies to rest (the client is scenegen.bullet)
+distractors.py  the clutter's shapes (boxes, cylinders, spheres, capsules)
 """
 
 from .sample import place, sample_scene

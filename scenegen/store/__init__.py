@@ -5,4 +5,9 @@
     images.py    PNG and depth codecs
     manifest.py  OUT/manifest.json and shard completeness
     parquet.py   reading and writing Parquet (the only module that imports pyarrow)
+complete.py  the one rule for what is complete (judge), and conversions under way
+built_from.py  what a shard was built from (config, catalog stamp): stale or current
+hashing.py   content hashes of files
+locks.py     who writes a folder: the writer and shards locks (flock)
+ingest_plan.py  what a cluster ingest's chunk plan promised (options, the merge command)
 """

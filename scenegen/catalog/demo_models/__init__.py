@@ -1,0 +1,1 @@
+"""The bundled demo parts (PLY, millimetres), written by make_demo_models.py."""

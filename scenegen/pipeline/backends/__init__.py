@@ -6,10 +6,12 @@ a command line, the indices to run, a time limit in seconds; it knows nothing of
 chunks. `scenegen submit` builds the shards' tasks (pipeline/jobs/submit.py) and `models ingest
 --backend` the chunks' (pipeline/jobs/ingest.py), and both hand them to `BACKENDS[name]`.
 
-    slurm  an sbatch array script from render_jobs/slurm_array.sbatch, `sbatch --parsable`
-    k8s    a Kubernetes Indexed Job manifest (completions = tasks), for `kubectl apply -f`
-    local  the tasks here (a build's shards in a local process pool, what `scenegen build`
-           does)
+    base.py    the interface: Tasks and Backend
+    common.py  what backends share: the task's command, SLURM's array and time forms
+    slurm.py   an sbatch array script from render_jobs/slurm_array.sbatch, `sbatch --parsable`
+    k8s.py     a Kubernetes Indexed Job manifest (completions = tasks), `kubectl apply -f`
+    local.py   the tasks here (a build's shards in a local process pool, what `scenegen
+               build` does)
 
 A new scheduler (say PBS) is at most four files: its module here (a `Backend` subclass: its
 name, `index_env` / `threads_env` / `job_env`, `add_arguments`, `submit`), its template in
