@@ -98,7 +98,7 @@ def examples(root: Path, settings, train: bench.Train, spec: bench.TestSet, path
     learner = bench.learner_of(train, settings)
     test_set = bench.load_set(bench.build(root, spec.recipe(train.recipe), progress=lambda m: None),
                               learner, settings, spec.crops)
-    net = bench.trained_net(root, train.name(), "symmetry-aware", settings.seeds[0])
+    net = bench.trained_net(root, train, settings, "symmetry-aware", settings.seeds[0])
     scores = network.predict(net, test_set)
     deg = np.degrees(test_set.sym_dist)
     k = scoring.top_k(deg.shape[1])

@@ -122,6 +122,13 @@ def test_the_harness_builds_trains_and_tabulates_every_row_test_and_label(tiny, 
     again = bench.run(tmp_path / "root", plan, settings, progress=lambda m: None)
     assert again["stages_s"]["train_s"] == 0.0
     assert json.dumps(again["runs"], default=float) == json.dumps(doc["runs"], default=float)
+    # another table with one more test set scores the same networks on it, training none
+    more = bench.TestSet("dataset", dataset=bench.Recipe("all-again", dataset=str(out)))
+    wider = [bench.Train(t.recipe, (held, more), label=f"{t.name()}-wider") for t in plan]
+    third = bench.run(tmp_path / "root", wider, settings, progress=lambda m: None)
+    assert third["stages_s"]["train_s"] == 0.0 and third["stages_s"]["score_s"] > 0
+    assert all("all-again" in x["scores"] and x["recipe"].endswith("-wider")
+               for x in third["runs"])
 
 
 @pytest.mark.slow

@@ -177,12 +177,17 @@ def quick() -> list[Train]:
     return [Train(Recipe("paper-300", Catalog(parts=300, seed=1), crops=6000), _tests())]
 
 
+HEADLINE_STEPS = 3000  # the main row's (its 20,000 crops are 3x the quick run's)
+
+
 def headline() -> list[Train]:
     """The headline table (at most 2 hours on 2 cores, resumable): 1,000 parts and 20,000
-    crops with both labels; the look's 2 x 2 and 20 against every trainable family at 300
-    parts, symmetry-aware."""
-    main = Train(Recipe("paper-1000", Catalog(parts=1000, seed=1), crops=20000),
-                 _tests(), label="paper-1000")
+    crops with both labels and 3,000 steps; the look's 2 x 2 and 20 against every trainable
+    family at 300 parts, symmetry-aware."""
+    from . import network
+
+    main = Train(Recipe("paper-1000", Catalog(parts=1000, seed=1), crops=20000), _tests(),
+                 learner=dataclasses.replace(network.DEFAULT, steps=HEADLINE_STEPS))
     sym = ("symmetry-aware",)
     two_looks = _tests(("paper", "varied"))
     two_looks = tuple(t for t in two_looks if t.kind != "unseen-families")
@@ -487,13 +492,13 @@ def _trained(root: Path, t: Train, learner, b: Built, train_set, test_sets: dict
 
     inputs = {"recipe": dataclasses.asdict(t.recipe), "learner": learner.key(),
               "build": str(b.path), "crops": len(train_set), "margin": margin, "seed": seed,
-              "settings": dataclasses.asdict(s), "shuffled": shuffled,
-              "tests": {k: len(v) for k, v in test_sets.items()}}
-    path = result_path(root, t.name(), margin, seed, shuffled)
-    if path.exists():
+              "settings": dataclasses.asdict(s), "shuffled": shuffled}
+    path = result_path(root, network_name(t, learner), margin, seed, shuffled)
+    if path.exists():  # trained already (by this table or another): scored on what it lacks
         done = json.loads(path.read_text())
-        if done.get("inputs") == json.loads(json.dumps(inputs)):
-            return done
+        if {k: v for k, v in done.get("inputs", {}).items() if k != "tests"} == \
+                json.loads(json.dumps(inputs)) and path.with_suffix(".pt").exists():
+            return _scored(path, done, t, test_sets, stages)
     # the parts held out for validation, then (the harness's own check) the fitted crops'
     # view labels shuffled among each part's crops; every score is of the true labels
     fit, val = (train_set.hold_out(s.val_fraction, seed) if s.val_fraction > 0
@@ -512,13 +517,39 @@ def _trained(root: Path, t: Train, learner, b: Built, train_set, test_sets: dict
     res = {"inputs": inputs, "recipe": t.name(), "margin": margin, "seed": seed,
            "train": info, "scores": scores}
     path.parent.mkdir(parents=True, exist_ok=True)
-    network.save(net, path.with_suffix(".pt"))  # for `teach.py --examples`
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(res, indent=1, default=float))
-    tmp.replace(path)
+    network.save(net, path.with_suffix(".pt"))  # for `teach.py --examples` and new test sets
+    _write(path, res)
     progress(f"  {path.stem}: train {info['seconds']:.0f} s, "
              + ", ".join(f"{k} R@20 {100 * v['all']['R@20']:.1f}" for k, v in scores.items()))
     return res
+
+
+def _scored(path: Path, done: dict, t: Train, test_sets: dict, stages: dict) -> dict:
+    """A trained network's result, scored on any of `test_sets` it has no score for yet (its
+    weights read back), under this table's row name."""
+    from . import network
+
+    missing = [k for k in test_sets if k not in done["scores"]]
+    if missing:
+        t0 = time.perf_counter()
+        net = network.load(path.with_suffix(".pt"))
+        for k in missing:
+            done["scores"][k] = network.evaluate(net, test_sets[k])
+        stages["score_s"] = round(stages["score_s"] + time.perf_counter() - t0, 1)
+        _write(path, done)
+    return {**done, "recipe": t.name()}
+
+
+def _write(path: Path, res: dict) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(res, indent=1, default=float))
+    tmp.replace(path)
+
+
+def network_name(t: Train, learner) -> str:
+    """What names a trained network's files: its recipe, and its learner unless it is the
+    default one ("scenegen"), so every table that trains the same network finds it."""
+    return t.recipe.name if learner.name == "scenegen" else f"{t.recipe.name}~{learner.name}"
 
 
 def _sample(n: int, k: int, seed: int) -> np.ndarray:
@@ -531,16 +562,18 @@ def _sample(n: int, k: int, seed: int) -> np.ndarray:
 def result_path(root: str | Path, name: str, margin: str, seed: int,
                 shuffled: bool = False) -> Path:
     """ROOT/results/NAME-MARGIN-SEED[-shuffled].json: one trained network's scores (its
-    weights beside it, .pt); NAME's "/" (RECIPE/LEARNER) is "~"."""
-    stem = f"{name.replace('/', '~')}-{margin}-{seed}" + ("-shuffled" if shuffled else "")
+    weights beside it, .pt); NAME is `network_name`'s."""
+    stem = f"{name}-{margin}-{seed}" + ("-shuffled" if shuffled else "")
     return Path(root) / "results" / f"{stem}.json"
 
 
-def trained_net(root: str | Path, name: str, margin: str, seed: int):
-    """The network `run` trained for (row name, margin, seed), read back from ROOT/results."""
+def trained_net(root: str | Path, t: Train, settings: Settings, margin: str, seed: int):
+    """The network `run` trained for row group `t` (margin, seed), read back from
+    ROOT/results."""
     from . import network
 
-    path = result_path(root, name, margin, seed).with_suffix(".pt")
+    path = result_path(root, network_name(t, learner_of(t, settings)), margin,
+                       seed).with_suffix(".pt")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no trained network (run the table first)")
     return network.load(path)
