@@ -18,7 +18,7 @@ IMPORT_RULES = {
     "bpy": {"render/blender.py", "render/materials.py"},
     "mathutils": {"render/camera.py", "render/lights.py"},  # (Blender's: matrices, aiming)
     "pybullet": {"bullet.py"},
-    "pyarrow": {"store/parquet.py"},
+    "pyarrow": {"store/parquet.py", "store/remote.py"},  # (remote: its filesystems)
     "matplotlib": {"qa/plots.py"},
     "torch": {"learn/network.py"},
 }

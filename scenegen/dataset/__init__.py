@@ -1,6 +1,7 @@
 """Reading a built dataset, for the trainer (no torch dependency).
 
     ds = scenegen.dataset.open("dataset/", split="train")
+    ds = scenegen.dataset.open("s3://bucket/dataset", cache="/scratch/mirror")  # a store
     len(ds); s = ds[0]; s["rgb"] (S, S, 3) uint8, s["mask"] (S, S) bool, s["depth"] float32 m
     for s in ds.iter(shuffle=True, seed=0): ...
     ds.depth_views(model_id, 80) -> (80, S, S) float32 normalised depth
@@ -13,6 +14,7 @@ split by model id (default fractions 0.8 / 0.1 / 0.1).
     indexing.py  splits, the (shard, row) index, the visiting order
     decoding.py  encoded image columns to arrays, one row or a shard's rows at once
     reader.py    Dataset: the decoded-shard cache, rows, batches, iteration, depth views
+    sources.py   where the files are read from: a folder, or a URL through a local mirror
 """
 
 from .indexing import seeded_split

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DamagedFileError, StaleShardError
-from ..store import parquet, paths, schema
+from ..store import paths, schema
 from ..store.built_from import CatalogState, stale_why
 from ..store.images import is_array
 from ..store.manifest import file_problem
@@ -23,24 +23,27 @@ class OpenedShards:
     with and its rows' model ids; the ones left out, stale or unreadable (on_error="skip")."""
 
     paths: list[Path] = field(default_factory=list)
+    rels: list[str] = field(default_factory=list)  # each one relative to the dataset
     digests: list[dict] = field(default_factory=list)  # {"bytes", "sha256"} per shard
     model_ids: list[list[str]] = field(default_factory=list)
     unreadable: list[Path] = field(default_factory=list)
     stale: list[Path] = field(default_factory=list)
 
 
-def open_shards(root: Path, manifest: dict, models: dict, on_error: str = "raise",
+def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
                 verify: bool = False) -> OpenedShards:
     """Every complete shard of the manifest that `_open_shard` accepts (`verify`: and whose
-    bytes hash to the manifest's sha256 now)."""
+    bytes hash to the manifest's sha256 now). `files`: where the dataset's files are
+    (sources.py: a folder, or a URL read through a mirror; a footer is read in place)."""
     catalog = CatalogState(models.values())
     out = OpenedShards()
     for e in sorted(manifest["shards"], key=lambda e: e["index"]):
-        path = paths.shard_path(root, paths.CROPS, e["index"])
+        rel = f"{paths.CROPS}/{paths.shard_name(e['index'])}"
+        path = files.path(rel)
         if e.get("status") in ("stale", "corrupt"):  # judged so when the manifest was written
             err = (StaleShardError if e["status"] == "stale" else DamagedFileError)(
-                f"{path}: {e['status']}: {e.get('reason', '')}; re-run the build command, which "
-                f"rebuilds it")
+                f"{files.name(rel)}: {e['status']}: {e.get('reason', '')}; re-run the build "
+                f"command, which rebuilds it")
             if on_error != "skip":
                 raise err
             (out.stale if e["status"] == "stale" else out.unreadable).append(path)
@@ -49,9 +52,9 @@ def open_shards(root: Path, manifest: dict, models: dict, on_error: str = "raise
             continue
         want = e.get("files", {}).get(paths.CROPS, {})
         if verify:
-            verify_file(path, want)
+            files.checked(rel, want)
         try:
-            mids = _open_shard(path, e, manifest, catalog, models)
+            mids = _open_shard(files, rel, e, manifest, catalog, models)
         except StaleShardError:
             if on_error != "skip":
                 raise
@@ -63,6 +66,7 @@ def open_shards(root: Path, manifest: dict, models: dict, on_error: str = "raise
             out.unreadable.append(path)
             continue
         out.paths.append(path)
+        out.rels.append(rel)
         out.digests.append(want)
         out.model_ids.append(mids)
     return out
@@ -71,12 +75,13 @@ def open_shards(root: Path, manifest: dict, models: dict, on_error: str = "raise
 _FIXED = {n: int(t[t.rindex("[") + 1:-1]) for n, t, _ in CROP_COLUMNS if t.endswith("]")}
 
 
-def _open_shard(path: Path, entry: dict, manifest: dict, catalog: CatalogState,
+def _open_shard(files, rel: str, entry: dict, manifest: dict, catalog: CatalogState,
                 models: dict) -> list[str]:
     """A complete shard's model ids, once its footer says it is what the manifest lists:
     the schema's columns, the recorded row count, built with the dataset's config and from
     its catalog (StaleShardError otherwise), and ids the catalog holds."""
-    info = parquet.file_info(path)
+    path = files.name(rel)
+    info = files.footer(rel)
     meta = info["metadata"]
     version = str(meta.get("schema_version", SCHEMA_VERSION))
     _, coords = schema.layout_of(manifest.get("config", {}))
@@ -91,7 +96,7 @@ def _open_shard(path: Path, entry: dict, manifest: dict, catalog: CatalogState,
     if "rows" in entry and info["rows"] != entry["rows"]:
         raise DamagedFileError(f"{path}: {info['rows']} rows, the manifest says "
                                f"{entry['rows']}; re-running the build rebuilds it")
-    mids = parquet.read_table(path, columns=["model_id"]).column(0).to_pylist()
+    mids = files.model_ids(rel)
     unknown = {m for m in mids if m not in models}
     if unknown:
         raise StaleShardError(f"{path}: its rows name {len(unknown)} model(s) the catalog "

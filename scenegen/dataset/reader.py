@@ -16,10 +16,9 @@ import numpy as np
 
 from ..store import parquet, paths
 from ..store.images import decode_unit_depth
-from ..store.manifest import read_manifest
 from ..store.schema import IMAGE_COLUMNS, LABEL_FIELDS
-from . import decoding, indexing
-from .opening import fill_absent, fill_absent_row, open_shards, validate_columns, validate_row, verify_file
+from . import decoding, indexing, sources
+from .opening import fill_absent, fill_absent_row, open_shards, validate_columns, validate_row
 
 # the columns of the shared files the reader uses: a file without one of them is damaged
 MODEL_COLUMNS = ("model_id", "source_path", "status", "sym_orders", "sym_source", "obj_id",
@@ -29,15 +28,21 @@ VIEW_COLUMNS = ("n_views", "view_index", "quat_m2c", "direction")
 DEPTH_VIEW_NEEDS = ("n_views", "view_index", "depth", "depth_min_m", "depth_max_m")
 
 
-def read_checked(root: Path, rel: str, manifest: dict, needs: tuple[str, ...]) -> list[dict]:
+def read_checked(files, rel: str, manifest: dict, needs: tuple[str, ...]) -> list[dict]:
     """The rows of a file the shards share (models.parquet, views.parquet, a model's depth
     views), once its bytes are those the manifest records and it has the columns `needs`:
-    DamagedFileError naming it otherwise, never a KeyError or a column silently gone."""
+    DamagedFileError naming it otherwise, never a KeyError or a column silently gone.
+    `files`: where the dataset's files are (sources.py: a folder, or a URL's mirror)."""
     from ..errors import DamagedFileError
     from ..store.manifest import verify_asset
 
-    verify_asset(root, rel, manifest)
-    path = root / rel
+    want = (manifest.get("assets") or {}).get(rel)
+    if isinstance(files, sources.Folder) or want is None:
+        path = files.path(rel) if isinstance(files, sources.Folder) else \
+            files.remote.fetch(rel, None)  # (a manifest of an older scenegen records none)
+        verify_asset(files.root, rel, manifest)
+    else:
+        path = files.checked(rel, want)
     try:
         table = parquet.read_table(path)
     except FileNotFoundError:
@@ -56,32 +61,50 @@ def read_checked(root: Path, rel: str, manifest: dict, needs: tuple[str, ...]) -
 class Dataset:
     def __init__(self, root: str | Path, split: str | None = None,
                  split_file: str | Path | None = None, split_seed: int = 0,
-                 cache_shards: int = 4, on_error: str = "raise", verify: bool = False):
+                 cache_shards: int = 4, on_error: str = "raise", verify: bool = False,
+                 cache: str | Path | None = None):
         """`on_error="skip"` leaves out shard files that cannot be read (listed in
         `unreadable`) or were built from another config or catalog (`stale`) instead of
         raising: what the QA report uses on a damaged dataset. `verify`: hash every crop
         shard and compare it with the sha256 the manifest records (DamagedFileError on a
         mismatch); without it, every page read is still checked against its own CRC, and
-        each shard's whole file against its digest before its first row is served."""
-        self.root = Path(root)
-        from ..store.complete import refuse_if_converting
+        each shard's whole file against its digest before its first row is served.
 
-        refuse_if_converting(self.root, "reading")
-        manifest = read_manifest(self.root)
+        `root` may be a URL (s3://, gs://, any pyarrow or fsspec filesystem's): its files are
+        read through a local mirror, `cache` (a folder kept between runs and safe to share
+        between processes; default a temporary one), each checked against the manifest's
+        digest before it is used (store/remote.py)."""
+        self._files = sources.source(root, cache)
+        self.root = self._files.root
+        self.url = str(root) if isinstance(self._files, sources.Mirrored) else None
+        self._refuse_if_converting()
+        manifest = self._files.manifest()
         if manifest is None:
-            raise FileNotFoundError(f"{self.root}: no manifest.json; is this a scenegen build "
-                                    f"output? (scenegen build --out {self.root})")
+            raise FileNotFoundError(f"{root}: no manifest.json; is this a scenegen build "
+                                    f"output? (scenegen build --out {root})")
         self.manifest = manifest
         self.models = {r["model_id"]: r for r in read_checked(
-            self.root, paths.MODELS, manifest, MODEL_COLUMNS)}
+            self._files, paths.MODELS, manifest, MODEL_COLUMNS)}
         self.split_of = indexing.read_splits(split_file, self.models, split_seed)
-        opened = open_shards(self.root, manifest, self.models, on_error, verify)
-        self._shards, self._digests = opened.paths, opened.digests
+        opened = open_shards(self._files, manifest, self.models, on_error, verify)
+        self._shards, self._digests, self._rels = opened.paths, opened.digests, opened.rels
         self.unreadable, self.stale = opened.unreadable, opened.stale
         self._index = indexing.build_index(opened.model_ids, self.split_of, split)
         self._model_ids = opened.model_ids
         self._cache_size = cache_shards
         self._fresh_caches()
+
+    def _refuse_if_converting(self) -> None:
+        from ..store import complete
+
+        if isinstance(self._files, sources.Folder):
+            complete.refuse_if_converting(self.root, "reading")
+        elif self._files.exists(f"{paths.STATUS}/{paths.CONVERT_JOURNAL}"):
+            from ..errors import BuildError
+
+            raise BuildError(f"{self.url}: reading refused: it was uploaded mid-conversion "
+                             f"(status/convert.json); finish `scenegen convert` where it was "
+                             f"built, then upload it again")
 
     def model_ids(self) -> list[str]:
         """The model id of every sample, in order (read when the dataset was opened: no
@@ -117,10 +140,10 @@ class Dataset:
         whole-file sha256: page CRCs do not cover page headers or the footer)."""
         if k in self._checked:
             return
-        verify_file(self._shards[k], self._digests[k],
-                     fix="or it was replaced since this dataset was opened: nothing of it is "
-                         "served (open the dataset again; re-running the build rebuilds a "
-                         "damaged shard)")
+        self._files.checked(self._rels[k], self._digests[k],
+                            fix="or it was replaced since this dataset was opened: nothing of "
+                                "it is served (open the dataset again; re-running the build "
+                                "rebuilds a damaged shard)")
         self._checked.add(k)
 
     def __setstate__(self, state: dict) -> None:
@@ -268,7 +291,7 @@ class Dataset:
         """The view sphere of `n_views` (80 or 168) as views.parquet holds it, checked
         against the manifest's digest: {"quat_m2c": (N, 4) (w, x, y, z), "direction": (N, 3)}
         in view_index order."""
-        rows = [r for r in read_checked(self.root, paths.VIEWS, self.manifest, VIEW_COLUMNS)
+        rows = [r for r in read_checked(self._files, paths.VIEWS, self.manifest, VIEW_COLUMNS)
                 if r["n_views"] == n_views]
         if not rows:
             raise KeyError(f"{self.root / paths.VIEWS}: no sphere of {n_views} views (80 or 168)")
@@ -278,12 +301,12 @@ class Dataset:
 
     def _read_depth_views(self, model_id: str, n_views: int) -> dict:
         path = paths.depth_view_path(self.root, model_id)
-        if not path.exists():
-            raise KeyError(f"{model_id}: no depth views in {path.parent}")
         rel = f"{paths.DEPTH_VIEWS}/{path.name}"
+        if rel not in (self.manifest.get("assets") or {}) and not self._files.exists(rel):
+            raise KeyError(f"{model_id}: no depth views in {self._files.name(paths.DEPTH_VIEWS)}")
         from ..crops.depth_views import expand_rolls, roll_image
 
-        rows = [r for r in read_checked(self.root, rel, self.manifest, DEPTH_VIEW_NEEDS)
+        rows = [r for r in read_checked(self._files, rel, self.manifest, DEPTH_VIEW_NEEDS)
                 if r["n_views"] == n_views]
         views = sorted(expand_rolls(rows, n_views), key=lambda v: v[0])
         decoded = {id(r): decode_unit_depth(r["depth"]) for r in rows}

@@ -10,4 +10,5 @@ built_from.py  what a shard was built from (config, catalog stamp): stale or cur
 hashing.py   content hashes of files
 locks.py     who writes a folder: the writer and shards locks (flock)
 ingest_plan.py  what a cluster ingest's chunk plan promised (options, the merge command)
+remote.py    a dataset in object storage (s3://, gs://, ...) read through a local mirror
 """

@@ -119,6 +119,28 @@ def read(path: str | Path, columns: list[str] | None = None) -> list[dict[str, A
     return _table(path, columns).to_pylist()
 
 
+def footer_of(source, name: str) -> dict[str, Any]:
+    """`file_info` of an open random-access file (a remote object read in place); `name`
+    what errors call it."""
+    try:
+        f = pq.ParquetFile(source, page_checksum_verification=True)
+        return {"columns": f.schema_arrow.names, "rows": f.metadata.num_rows,
+                "metadata": scenegen_metadata(f.schema_arrow)}
+    except (OSError, pa.ArrowException) as exc:
+        raise DamagedFileError(f"{name}: not a readable Parquet file "
+                               f"({str(exc).strip()[:120]}); {FIX}") from None
+
+
+def column_of(source, name: str, column: str) -> list:
+    """One column of an open random-access file, only its pages read."""
+    try:
+        return pq.read_table(source, columns=[column], page_checksum_verification=True
+                             ).column(0).to_pylist()
+    except (OSError, pa.ArrowException) as exc:
+        raise DamagedFileError(f"{name}: column {column} unreadable "
+                               f"({str(exc).strip()[:120]}); {FIX}") from None
+
+
 def table_from_bytes(path: str | Path, data: bytes, columns: list[str] | None = None) -> pa.Table:
     """A file's table parsed from `data`, its bytes already read (and checked) by the
     caller; every page's checksum verified, a damaged one DamagedFileError naming `path`."""
