@@ -199,3 +199,48 @@ def test_the_stopping_rule_keeps_the_network_of_its_best_validation_score(tiny):
         # the network returned is the best one, not the last: its score is the best again
         again = network.evaluate(net, val, margin)["all"]["R@20"]
         assert again == pytest.approx(info["val_R@20"], abs=1e-9)
+
+
+@pytest.fixture(scope="module")
+def many_shards(tmp_path_factory, three_demo_models):
+    """Three demo parts, 12 scenes in 6 shards at the learn preset (cheap 32 px crops)."""
+    from conftest import QUIET
+
+    from scenegen.config import Config
+    from scenegen.pipeline import build
+
+    root = tmp_path_factory.mktemp("shards")
+    models, labels = three_demo_models(root / "models")
+    cfg = Config()
+    cfg.render.preset = "learn"
+    cfg.cameras.n_oblique, cfg.cameras.n_overhead = 2, 1
+    cfg.crops.size, cfg.labels.depth_view_size = 32, 32
+    cfg.dataset.scenes, cfg.dataset.shard_size = 12, 2
+    assert build(cfg, root / "ds", models_dir=models, labels_path=labels, workers=2,
+                 run=QUIET).ok
+    return root / "ds"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("world", [1, 2, 3])
+def test_ranks_of_two_dataloader_workers_read_every_sample_once(many_shards, world):
+    """examples/read_distributed.py's IterableDataset in real DataLoaders (2 workers each,
+    forked): the union of what the ranks read is every sample exactly once."""
+    torch = pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
+    import importlib.util
+    from pathlib import Path
+
+    from scenegen import dataset
+
+    spec = importlib.util.spec_from_file_location(
+        "read_distributed", Path(__file__).resolve().parents[1] / "examples" / "read_distributed.py")
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    every = [s["sample_id"] for s in dataset.open(many_shards)]
+    got = []
+    for rank in range(world):
+        shards = example.Shards(str(many_shards), seed=3, rank=rank, world=world)
+        shards.set_epoch(1)
+        loader = torch.utils.data.DataLoader(shards, batch_size=None, num_workers=2)
+        got += [b["sample_id"] for b in loader]
+    assert len(got) == len(every) > 0 and sorted(got) == sorted(every)

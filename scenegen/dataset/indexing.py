@@ -89,3 +89,46 @@ def order(index: np.ndarray, n_shards: int, shuffle: bool, seed: int, buffer: in
                 yield buf.pop()
     rng.shuffle(buf)
     yield from buf
+
+
+def partition(index: np.ndarray, n_shards: int, seed: int = 0, epoch: int = 0, rank: int = 0,
+              world: int = 1, worker: int = 0, workers: int = 1, shuffle: bool = True
+              ) -> np.ndarray:
+    """The sample positions (into `index`) that task (rank, worker) reads in epoch `epoch`,
+    in the order it reads them.
+
+    The epoch's order is a function of (seed, epoch) alone: the shards in a seeded random
+    order, each shard's rows in a seeded random order of their own (`shuffle`; else shard
+    and row order). Whole shards go to the ranks, each to the rank with the fewest samples
+    so far (ties: the lowest rank), and a rank's shards to its DataLoader workers the same
+    way; each task reads its shards' samples in the epoch's order. So the tasks of an epoch
+    read disjoint shards (a shard is fetched and decoded by one task only), their union is
+    every sample exactly once, whatever `world` and `workers` are, and a rank's share is as
+    even as whole shards allow."""
+    if not (0 <= rank < world and 0 <= worker < workers):
+        raise ValueError(f"rank {rank} of {world}, worker {worker} of {workers}: out of range")
+    rng = np.random.default_rng([int(seed), int(epoch)])
+    shard_order = rng.permutation(n_shards) if shuffle else np.arange(n_shards)
+    rows_of = [np.nonzero(index[:, 0] == k)[0] for k in range(n_shards)]
+    mine = _share(shard_order, [len(r) for r in rows_of], world, rank)
+    mine = _share(np.asarray(mine, dtype=np.int64), [len(r) for r in rows_of], workers, worker)
+    out = []
+    for k in mine:
+        rows = rows_of[int(k)]
+        if shuffle:
+            rows = rows[np.random.default_rng([int(seed), int(epoch), int(k)]).permutation(len(rows))]
+        out.append(rows)
+    return np.concatenate(out).astype(np.int64) if out else np.zeros(0, np.int64)
+
+
+def _share(shards: np.ndarray, sizes: list[int], parts: int, part: int) -> list[int]:
+    """The shards of `shards` (in their order) that part `part` of `parts` gets: each in turn
+    to the part with the fewest samples so far, ties to the lowest part."""
+    load = [0] * parts
+    got: list[int] = []
+    for k in shards:
+        p = min(range(parts), key=lambda j: (load[j], j))
+        load[p] += sizes[int(k)]
+        if p == part:
+            got.append(int(k))
+    return got

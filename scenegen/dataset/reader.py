@@ -265,6 +265,24 @@ class Dataset:
         if pending:
             yield from self._split(self.batch(pending, threads=threads), len(pending))
 
+    def epoch(self, seed: int = 0, epoch: int = 0, rank: int = 0, world: int = 1,
+              worker: int = 0, workers: int = 1, shuffle: bool = True) -> np.ndarray:
+        """The sample indices that task (rank, worker) of a distributed run reads in epoch
+        `epoch`, in order (indexing.partition): the tasks read disjoint whole shards, their
+        union is every sample exactly once for any world size and worker count, and the
+        epoch's shuffle depends on (seed, epoch) alone. README "Reading it on many GPUs"."""
+        return indexing.partition(self._index, len(self._shards), seed, epoch, rank, world,
+                                  worker, workers, shuffle)
+
+    def iter_epoch(self, seed: int = 0, epoch: int = 0, rank: int = 0, world: int = 1,
+                   worker: int = 0, workers: int = 1, shuffle: bool = True,
+                   chunk: int = 64) -> Iterator[dict]:
+        """The samples of `epoch(...)`, decoded `chunk` at a time, as `ds[i]` gives them."""
+        order = self.epoch(seed, epoch, rank, world, worker, workers, shuffle)
+        for a in range(0, len(order), chunk):
+            part = order[a:a + chunk]
+            yield from self._split(self.batch(part), len(part))
+
     @staticmethod
     def _split(b: dict, n: int) -> Iterator[dict]:
         for j in range(n):
