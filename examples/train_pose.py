@@ -1,18 +1,22 @@
 """The paper's pose-embedding network trained on a scenegen dataset, with symmetry-aware and
 naive margins, scored by R@20, R@40 and d_rot,avg on objects it never saw.
 
-    python examples/train_pose.py DATASET [--steps 400] [--batch 32] [--size 32]
-        [--views 80] [--lr 3e-4] [--split-seed 0 | --split-file FILE]
+    python examples/train_pose.py DATASET [--learner scenegen | paper | ...] [--steps N]
+        [--batch N] [--lr R] [--size 32] [--views 80] [--split-seed 0 | --split-file FILE]
 
 The network, its loss and its scoring are scenegen.learn's (the one home the recipe
-benchmark, benchmarks/teach.py, shares): g_rgb embeds an RGB crop and g_depth a depth view of
-the CAD model, each C(8, 32, 2) - ReLU - P(2, 1) - C(4, 64, 1) - ReLU - P(2, 1) - C(3, 64, 1) -
-ReLU - P(2, 1) - FC(124) - ReLU - FC(64) - L2 norm, scored f(x, v_j) = g_rgb(x) . g_depth(v_j),
-trained with the paper's structured hinge whose margin is d_rot with the model's symmetries
-(`view_dist_N`, what scenegen labels) or without them (naive). Both are trained for --steps
-steps from the same seed (stopped earlier by the paper's rule where the split has
-validation objects: when their R@20, by the margin's own distances, stopped improving; the
-best network is kept) and scored on the test split (objects disjoint from training:
+benchmark, benchmarks/teach.py, shares): g_rgb embeds a crop (its RGB, and its visible mask
+as a fourth channel where the learner takes it) and g_depth a depth view of the CAD model,
+each C(8, 32, 2) - ReLU - P(2, 1) - C(4, 64, 1) - ReLU - P(2, 1) - C(3, 64, 1) - ReLU -
+P(2, 1) - FC(124) - ReLU - FC(64) - L2 norm, scored f(x, v_j) = g_rgb(x) . g_depth(v_j).
+--learner picks how it is trained (scenegen.learn.network.LEARNERS): the default,
+"scenegen", is the one measured best here (soft cross-entropy towards the views near the
+pose, with the mask channel: README "What the data teaches"); "paper" is the paper's
+structured hinge. Either way the margin is d_rot with the model's symmetries (`view_dist_N`,
+what scenegen labels) or without them (naive); --steps, --batch and --lr default to the
+learner's. Both margins are trained from the same seed (stopped earlier by the paper's rule
+where the split has validation objects: when their R@20, by the margin's own distances,
+stopped improving; the best network is kept) and scored on the test split (objects disjoint from training:
 scenegen splits by model) as the paper scores them: a crop counts at R@t when one of its
 top-k views (k = 5 % of the views: 4 of 80) lies within t degrees of its pose,
 symmetry-aware; the test split's chance level is printed beside them.
@@ -29,6 +33,7 @@ torch finds one.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -43,14 +48,17 @@ except ImportError:  # said clearly in main()
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset")
-    ap.add_argument("--steps", type=int, default=400, help="training steps per margin")
-    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--learner", default="scenegen", help="how the network is trained: "
+                    "scenegen (the default, measured best) or one of scenegen.learn.network."
+                    "LEARNERS, e.g. paper")
+    ap.add_argument("--steps", type=int, help="training steps per margin (default: the "
+                    "learner's)")
+    ap.add_argument("--batch", type=int, help="crops per step (default: the learner's)")
     ap.add_argument("--size", type=int, default=32, help="pixels the crops and views are "
                                                          "downsampled to (at least 22)")
     ap.add_argument("--threads", type=int, help="torch threads (default: torch's, the cores)")
     ap.add_argument("--views", type=int, default=80, choices=[80, 168])
-    ap.add_argument("--lr", type=float, default=3e-4, help="Adam's rate (scenegen.learn."
-                                                           "network.LR)")
+    ap.add_argument("--lr", type=float, help="Adam's rate (default: the learner's)")
     ap.add_argument("--split-seed", type=int, default=0, help="the seeded split by model")
     ap.add_argument("--split-file", help='JSON {"train": [...], "val": [...], "test": [...]} '
                                          "of model ids or source paths (instead of the seed)")
@@ -58,13 +66,15 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     import math
 
-    for bad, why in ((args.steps < 1, f"--steps {args.steps}: at least 1"),
-                     (args.batch < 1, f"--batch {args.batch}: at least 1"),
+    for bad, why in ((args.steps is not None and args.steps < 1,
+                      f"--steps {args.steps}: at least 1"),
+                     (args.batch is not None and args.batch < 1,
+                      f"--batch {args.batch}: at least 1"),
                      (args.size < 22, f"--size {args.size}: at least 22 (the network's "
                                       f"three convolutions)"),
                      (args.threads is not None and args.threads < 1,
                       f"--threads {args.threads}: at least 1"),
-                     (not (math.isfinite(args.lr) and args.lr > 0),
+                     (args.lr is not None and not (math.isfinite(args.lr) and args.lr > 0),
                       f"--lr {args.lr}: a finite rate above 0"),
                      (not (Path(args.dataset) / "manifest.json").exists(),
                       f"{args.dataset}: no manifest.json; is it a scenegen dataset? "
@@ -84,10 +94,23 @@ def main(argv=None) -> int:
     from scenegen.learn import data, network, scoring
 
     torch.set_num_threads(args.threads or torch.get_num_threads())
+    base = network.DEFAULT if args.learner == "scenegen" else network.LEARNERS.get(args.learner)
+    if base is None:
+        print(f"error: --learner {args.learner}: one of scenegen, "
+              f"{', '.join(network.LEARNERS)}", file=sys.stderr)
+        return 2
+    chosen = {k: v for k, v in (("steps", args.steps), ("batch", args.batch), ("lr", args.lr))
+              if v is not None}
+    try:
+        learner = dataclasses.replace(base, size=args.size, view_size=args.size, **chosen)
+    except ValueError as exc:  # a size under 22 px, steps or a rate out of range
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
 
     def crops(split):
         return data.load(args.dataset, size=args.size, n_views=args.views, split=split,
-                         split_file=args.split_file, split_seed=args.split_seed)
+                         split_file=args.split_file, split_seed=args.split_seed,
+                         masks=learner.mask)
 
     try:
         train = crops("train")
@@ -115,14 +138,13 @@ def main(argv=None) -> int:
           f"{network.device()}")
     results = {}
     for margin in network.MARGINS:
-        net, info = network.train(train, margin, seed=args.seed, steps=args.steps,
-                                  batch=args.batch, lr=args.lr, val=val,
+        net, info = network.train(train, margin, learner, seed=args.seed, val=val,
                                   log=lambda step, loss, m=margin: print(
                                       f"[{m}] step {step}: loss {loss:.3f}", flush=True))
         results[margin] = network.evaluate(net, test)["all"]
         best = (f"; kept step {info['best_step']}, validation R@20 {100 * info['val_R@20']:.1f}%"
                 if "best_step" in info else "")
-        print(f"[{margin}] trained {info['steps']} steps of {args.batch} in "
+        print(f"[{margin}] trained {info['steps']} steps of {learner.batch} in "
               f"{info['seconds']:.0f} s{best}")
     k = scoring.top_k(args.views)
     ch = scoring.chance(np.degrees(test.sym_dist), k)

@@ -283,3 +283,115 @@ def test_the_toolkits_masks_match_the_exports_after_the_half_pixel_shift(export,
     for im in ours:
         for a, b in zip(ours[im], theirs[im]):
             assert abs(a["px_count_all"] - b["px_count_all"]) <= max(2, 0.01 * b["px_count_all"])
+
+
+WDS_LOADER = r'''
+import json, sys
+from pathlib import Path
+import numpy as np
+from bop_toolkit_lib.dataset import bop_webdataset
+folder, out, suffix = Path(sys.argv[1]), sys.argv[2], sys.argv[3]
+key_to_shard = json.loads((folder / "key_to_shard.json").read_text())
+arrays = {}
+for key, n in sorted(key_to_shard.items()):
+    im = bop_webdataset.load_image_data(folder / f"shard-{n:06d}.tar", key, load_rgb=True,
+                                        load_depth=True, load_mask=True, load_mask_visib=True,
+                                        load_gt=True, load_gt_info=True, rgb_suffix=suffix)
+    arrays[f"{key}/rgb"] = im["im_rgb"]
+    arrays[f"{key}/depth"] = im["im_depth"]
+    arrays[f"{key}/mask"] = im["mask"]
+    arrays[f"{key}/mask_visib"] = im["mask_visib"]
+    arrays[f"{key}/K"] = np.asarray(im["camera"]["cam_K"], float).reshape(3, 3)
+    arrays[f"{key}/obj_id"] = np.array([g["obj_id"] for g in im["gt"]])
+    arrays[f"{key}/R"] = np.stack([g["cam_R_m2c"] for g in im["gt"]])
+    arrays[f"{key}/t"] = np.stack([np.ravel(g["cam_t_m2c"]) for g in im["gt"]])
+    arrays[f"{key}/visib_fract"] = np.array([g["visib_fract"] for g in im["gt_info"]])
+np.savez(out, **arrays)
+'''
+
+
+def _toolkit_reads(folder: Path, out: Path, suffix: str = ".jpg") -> dict:
+    script = out.with_suffix(".py")
+    script.write_text(WDS_LOADER)
+    res = subprocess.run([str(PYTHON), str(script), str(folder), str(out), suffix],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    with np.load(out) as z:
+        return {k: z[k] for k in z.files}
+
+
+def test_the_webdataset_export_reads_as_the_toolkits_own_conversion_of_the_bop_export(
+        export, tmp_path):
+    """`export webdataset` (4 images, 3 a shard: 2 tars) read by the toolkit's
+    bop_webdataset.load_image_data, key by key, equals what the toolkit's own converters
+    (convert_scenewise_to_imagewise, then convert_imagewise_to_webdataset) make of the same
+    dataset's `export bop`: the same keys, RGB bytes, depth, masks, poses and K; and it
+    agrees with the dataset's frames (visible masks = the instance pass, poses = the
+    scene's). A shuffled export holds the same samples in another order, the same on a
+    second run."""
+    import tarfile
+
+    from scenegen import cli
+    from scenegen.export.webdataset import export_webdataset
+    from scenegen.scene.cameras import camera_arrays
+    from scenegen.scene.spec import model_to_camera
+    from scenegen.store import parquet, paths
+    from scenegen.store.images import decode_raw
+
+    ds = export.parents[1] / "ds"
+    ours = tmp_path / "wds"
+    counts = export_webdataset(ds, ours, per_shard=3, progress=False)
+    assert counts["images"] == 4 and counts["shards"] == 2
+    assert sorted(p.name for p in ours.glob("shard-*.tar")) == ["shard-000000.tar",
+                                                               "shard-000001.tar"]
+    imw, theirs = tmp_path / "imw", tmp_path / "twds"
+    imw.mkdir()
+    tk = _toolkit()
+    for mod, args in (("convert_scenewise_to_imagewise",  # its --nprocs 0 path is broken
+                       ["--input", str(export / "train_pbr"), "--output", str(imw),
+                        "--nprocs", "1"]),
+                      ("convert_imagewise_to_webdataset",
+                       ["--input", str(imw), "--output", str(theirs), "--maxcount", "3"])):
+        res = subprocess.run([str(PYTHON), "-m", f"bop_toolkit_lib.dataset.{mod}", *args],
+                             capture_output=True, text=True, cwd=tk, timeout=600)
+        assert res.returncode == 0, (mod, res.stderr[-3000:])
+    a = _toolkit_reads(ours, tmp_path / "ours.npz")
+    b = _toolkit_reads(theirs, tmp_path / "theirs.npz")
+    assert sorted(a) == sorted(b) and len(a) == 4 * 9
+    for k in a:
+        if k.endswith(("/R", "/t", "/K", "/visib_fract")):
+            np.testing.assert_allclose(a[k], b[k], rtol=0, atol=1e-6, err_msg=k)
+        else:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    # the same images as the dataset's frames, by BOP's definitions
+    spec = json.loads(parquet.read(paths.shard_path(ds, paths.SCENES, 0))[0]["spec"])
+    frames = parquet.read(paths.shard_path(ds, paths.FRAMES, 0))
+    cams = {c["index"]: c for c in spec["cameras"]}
+    for f in frames:
+        key = f"000000_{f['camera_index']:06d}"
+        cam = cams[f["camera_index"]]
+        instance = decode_raw(f["instance"])
+        depth_mm = decode_raw(f["depth"]).astype(np.float32) * f["depth_scale_mm"]
+        np.testing.assert_allclose(a[f"{key}/depth"], depth_mm, rtol=1e-6)
+        np.testing.assert_allclose(a[f"{key}/K"], camera_arrays(cam)[0], atol=1e-9)
+        for i, obj in enumerate(spec["objects"]):
+            np.testing.assert_array_equal(a[f"{key}/mask_visib"][i],
+                                          instance == obj["instance_index"] + 1)
+            assert (a[f"{key}/mask"][i] >= a[f"{key}/mask_visib"][i]).all()
+            R, t = model_to_camera(obj, cam)
+            np.testing.assert_allclose(a[f"{key}/R"][i], R, atol=1e-6)
+            np.testing.assert_allclose(a[f"{key}/t"][i], t * 1000.0, atol=1e-6)
+    # a shuffled export: the same samples in a seeded order, the same bytes twice
+    shuf1, shuf2 = tmp_path / "s1", tmp_path / "s2"
+    assert cli.main(["export", "webdataset", str(ds), str(shuf1), "--shuffle", "5",
+                     "--per-shard", "3"]) == 0
+    export_webdataset(ds, shuf2, shuffle=5, per_shard=3, progress=False)
+    for name in ("shard-000000.tar", "shard-000001.tar", "key_to_shard.json"):
+        assert (shuf1 / name).read_bytes() == (shuf2 / name).read_bytes(), name
+    with tarfile.open(shuf1 / "shard-000000.tar") as t1, \
+            tarfile.open(ours / "shard-000000.tar") as t0:
+        assert t1.getnames() != t0.getnames()
+    c = _toolkit_reads(shuf1, tmp_path / "shuf.npz")
+    assert sorted(c) == sorted(a)
+    for k in a:
+        np.testing.assert_array_equal(a[k], c[k], err_msg=k)

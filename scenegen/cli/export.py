@@ -1,4 +1,5 @@
-"""`scenegen export bop / hf / bop-eval` and `scenegen convert`: a built dataset in other tools' formats."""
+"""`scenegen export bop / hf / webdataset / bop-eval` and `scenegen convert`: a built
+dataset in other tools' formats."""
 
 from __future__ import annotations
 
@@ -56,6 +57,25 @@ def _export_hf(args) -> int:
     return EXIT_OK
 
 
+def _export_webdataset(args) -> int:
+    from ..export.webdataset import export_webdataset
+
+    check_writable(args.dest.parent, "give a DEST in a folder you can write")
+    counts = export_webdataset(args.dataset, args.dest, rgb_format=args.rgb,
+                               shuffle=args.shuffle, per_shard=args.per_shard,
+                               force=args.force, complete_only=args.complete_only,
+                               wait=args.wait)
+    for line in counts.get("left_out", [])[:20]:
+        print(f"  left out (--complete-only): {line}", file=sys.stderr)
+    order = "key order" if args.shuffle is None else f"shuffled by seed {args.shuffle}"
+    print(f"BOP-webdataset: {args.dest} ({counts['shards']} shards of at most "
+          f"{args.per_shard} images, {order}; {counts['images']} images, {counts['gt']} object "
+          f"instances); read one with bop_toolkit_lib.dataset.bop_webdataset.load_image_data, "
+          f"or stream them: webdataset.WebDataset({str(args.dest)!r} + "
+          f"'/shard-{{000000..{counts['shards'] - 1:06d}}}.tar')")
+    return EXIT_OK
+
+
 def _export_bop_eval(args) -> int:
     from ..export.bop.toolkit import eval as bop_eval
 
@@ -92,6 +112,7 @@ def add(sub, parents: dict) -> None:
     exsub = ex.add_subparsers(dest="export_cmd", required=True)
     _add_bop(exsub, logp)
     _add_hf(exsub, logp)
+    _add_webdataset(exsub, logp)
     _add_bop_eval(exsub, logp)
     cv = command(sub, "convert", "rewrite a built dataset's images (crops, frames, depth "
                  "views) as PNG in the Hugging Face Image layout, or back to SGA1, without "
@@ -141,6 +162,28 @@ def _add_hf(exsub, logp) -> None:
                     help="replace a DEST that holds an earlier export (of any dataset)")
     _complete_only_flag(eh)
     wait_flag(eh)
+
+
+def _add_webdataset(exsub, logp) -> None:
+    from ..export.webdataset import PER_SHARD
+
+    ew = command(exsub, "webdataset", "write BOP-webdataset tar shards, the format the BOP "
+                 "Challenge's unseen-object training sets (MegaPose) come in (needs a build "
+                 "with output.frames = true)", _export_webdataset, "build", logp)
+    ew.add_argument("dataset", type=Path, help="a dataset folder built with whole frames")
+    ew.add_argument("dest", type=Path, help="the folder to write (whole or absent)")
+    ew.add_argument("--rgb", choices=["png", "jpg"], default="jpg",
+                    help="KEY.rgb.jpg at quality 95 (default: what the toolkit's reader and "
+                         "MegaPose's sets use) or KEY.rgb.png (lossless)")
+    ew.add_argument("--shuffle", type=int, metavar="SEED",
+                    help="put the images into the shards in an order drawn from SEED (default: "
+                         "key order), so a reader streaming them sees a mixed sample")
+    ew.add_argument("--per-shard", type=int, default=PER_SHARD,
+                    help=f"images a tar (default {PER_SHARD}, as the BOP Challenge's shards)")
+    ew.add_argument("--force", action="store_true",
+                    help="replace a DEST that holds an earlier export (of any dataset)")
+    _complete_only_flag(ew)
+    wait_flag(ew)
 
 
 def _add_bop_eval(exsub, logp) -> None:

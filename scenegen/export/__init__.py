@@ -10,4 +10,6 @@
                  own scripts), eval_driver.py (registers an export for them), and
                  dataset_loader.py (copied into every export: its dataset_params entry)
     hf.py        `scenegen export hf DATASET DEST`: a Hugging Face dataset folder
+    webdataset.py `scenegen export webdataset DATASET DEST`: BOP-webdataset tar shards, the
+                 unseen-object trainers' format (MegaPose), from the same BOP images
 """

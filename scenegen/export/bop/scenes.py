@@ -4,6 +4,7 @@ the scene_camera / scene_gt / scene_gt_info files, and the test targets."""
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -125,57 +126,92 @@ def write_test_targets(dest: Path, folders: Folders, min_visib_fract: float = 0.
     return len(targets)
 
 
+@dataclass
+class Image:
+    """One camera of one scene in BOP's terms, ready to be written as files (export bop)
+    or as a webdataset sample (export webdataset): the image, its uint16 depth, its
+    scene_camera / scene_gt / scene_gt_info entries, and per object (gt index order) the
+    whole silhouette and the visible mask."""
+
+    camera_index: int
+    rgb: np.ndarray  # H x W x 3, RGB
+    depth: np.ndarray  # uint16: mm = value * camera["depth_scale"]
+    camera: dict
+    gt: list[dict]
+    gt_info: list[dict]
+    masks: list[np.ndarray]  # bool, the whole silhouette within the image
+    masks_visib: list[np.ndarray]  # bool, the visible pixels
+
+
 class SceneWriter:
-    """One BOP scene folder from a scenegen scene's spec and its whole frames."""
+    """The BOP images of a scenegen scene, from its spec and its whole frames."""
 
     def __init__(self, dataset: Path, records: dict, rgb_format: str, per_scene: int):
         self.dataset, self.records, self.ext = dataset, records, rgb_format
         self.per_scene = per_scene
         self.meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-        self.camera: dict | None = None  # camera.json, from the first frame written
+        self.camera: dict | None = None  # camera.json, from the first frame made
+
+    def images(self, s_index: int, spec: dict, frames: list[dict]):
+        """The scene's images, by camera index (a generator)."""
+        from ...store.images import decode_raw, decode_rgb
+
+        cams = {c["index"]: c for c in spec["cameras"]}
+        if len(cams) > self.per_scene:
+            raise UsageError(f"scene {s_index} has {len(cams)} cameras, its config "
+                             f"{self.per_scene}: rebuild the dataset with one config")
+        for f in sorted(frames, key=lambda f: f["camera_index"]):
+            cam = cams[f["camera_index"]]
+            depth, instance = decode_raw(f["depth"]), decode_raw(f["instance"])
+            im = Image(f["camera_index"], decode_rgb(f["rgb"]), depth,
+                       self._camera(f, cam), [], [], [], [])
+            for obj in spec["objects"]:
+                g, info, whole, visible = self._object(obj, cam, depth, instance)
+                im.gt.append(g)
+                im.gt_info.append(info)
+                im.masks.append(whole)
+                im.masks_visib.append(visible)
+            yield im
 
     def write(self, folder: _Folder, s_index: int, spec: dict, frames: list[dict]
               ) -> tuple[int, int]:
         """One scenegen scene's images and masks into its folder, and their JSON entries
         (written by the folder's flush); returns (images, object instances)."""
-        from ...store.images import decode_raw, decode_rgb
-
         for sub in ("rgb", "depth", "mask", "mask_visib"):
             (folder.path / sub).mkdir(parents=True, exist_ok=True)
-        cams = {c["index"]: c for c in spec["cameras"]}
-        if len(cams) > self.per_scene:
-            raise UsageError(f"scene {s_index} has {len(cams)} cameras, its config "
-                             f"{self.per_scene}: rebuild the dataset with one config")
         ids = folder.ids_of(s_index)
         images = gts = 0
-        for f in sorted(frames, key=lambda f: f["camera_index"]):
-            im_id, cam = ids[f["camera_index"]], cams[f["camera_index"]]
-            depth, instance = decode_raw(f["depth"]), decode_raw(f["instance"])
-            camera = self._image(folder.path, im_id, f, cam, decode_rgb(f["rgb"]), depth)
-            gt, gt_info = [], []
-            for gt_id, obj in enumerate(spec["objects"]):
-                g, info, whole, visible = self._object(obj, cam, depth, instance)
-                gt.append(g)
-                gt_info.append(info)
+        for im in self.images(s_index, spec, frames):
+            im_id = ids[im.camera_index]
+            self._image(folder.path, im_id, im)
+            for gt_id, (whole, visible) in enumerate(zip(im.masks, im.masks_visib)):
                 name = f"{im_id:06d}_{gt_id:06d}.png"
                 _png(folder.path / "mask" / name, whole.astype(np.uint8) * 255)
                 _png(folder.path / "mask_visib" / name, visible.astype(np.uint8) * 255)
-            folder.put(im_id, camera, gt, gt_info)
+            folder.put(im_id, im.camera, im.gt, im.gt_info)
             images += 1
-            gts += len(gt)
+            gts += len(im.gt)
         return images, gts
 
-    def _image(self, folder: Path, im_id: int, f: dict, cam: dict, rgb: np.ndarray,
-               depth: np.ndarray) -> dict:
-        """rgb/ and depth/ of one camera; returns its scene_camera.json entry."""
+    def encoded(self, im: Image) -> tuple[bytes, bytes]:
+        """(rgb file bytes, depth PNG bytes) of an image, as rgb/ and depth/ hold them."""
         import cv2
 
+        params = [cv2.IMWRITE_JPEG_QUALITY, 95] if self.ext == "jpg" else []
+        return (_encode(f".{self.ext}", im.rgb[:, :, ::-1], params),
+                _encode(".png", im.depth))
+
+    def _image(self, folder: Path, im_id: int, im: Image) -> None:
+        """rgb/ and depth/ of one camera."""
+        rgb, depth = self.encoded(im)
+        atomic_write_bytes(folder / "rgb" / f"{im_id:06d}.{self.ext}", rgb)
+        atomic_write_bytes(folder / "depth" / f"{im_id:06d}.png", depth)
+
+    def _camera(self, f: dict, cam: dict) -> dict:
+        """One camera's scene_camera.json entry (camera.json from the first)."""
         from ...scene.cameras import camera_arrays
 
         K, R_wc, t_wc = camera_arrays(cam)
-        params = [cv2.IMWRITE_JPEG_QUALITY, 95] if self.ext == "jpg" else []
-        _png(folder / "rgb" / f"{im_id:06d}.{self.ext}", rgb[:, :, ::-1], params)
-        _png(folder / "depth" / f"{im_id:06d}.png", depth)  # uint16: mm = value * depth_scale
         if self.camera is None:
             self.camera = {"cx": float(K[0, 2]), "cy": float(K[1, 2]), "fx": float(K[0, 0]),
                            "fy": float(K[1, 1]), "width": f["width"], "height": f["height"],
@@ -214,12 +250,20 @@ class SceneWriter:
         return gt, info, whole, visible
 
 
+def _encode(suffix: str, img: np.ndarray, params=()) -> bytes:
+    import cv2
+
+    ok, buf = cv2.imencode(suffix, img, list(params))
+    if not ok:
+        raise UsageError(f"OpenCV could not encode a {suffix} image of shape {img.shape}")
+    return buf.tobytes()
+
+
 def _png(path: Path, img: np.ndarray, params=()) -> None:
     """An image file (PNG or JPEG by the name), written atomically (a full disk names it
     and leaves nothing behind), or an error that names it."""
-    import cv2
-
-    ok, buf = cv2.imencode(path.suffix, img, list(params))
-    if not ok:
-        raise UsageError(f"{path}: OpenCV could not encode the image")
-    atomic_write_bytes(path, buf.tobytes())
+    try:
+        data = _encode(path.suffix, img, params)
+    except UsageError as e:
+        raise UsageError(f"{path}: {e}") from None
+    atomic_write_bytes(path, data)
