@@ -7,7 +7,7 @@
 # SCENEGEN: the command to run (default: scenegen; for a worktree of an old commit,
 # "env PYTHONPATH=/path/to/worktree python -m scenegen"). The builds run in a scratch folder:
 # `python -m` puts the current folder first on sys.path, and a checkout's scenegen/ there
-# would shadow the worktree's.
+# would shadow the worktree's. EXTRA: more options for every build (e.g. "--set scene.look=varied").
 set -e
 P=$(realpath -m "$1")
 S=${SCENEGEN:-scenegen}
@@ -21,7 +21,7 @@ json.dump({'models': {n: d['models'][n] for n in ['hex_nut.ply', 'plain_washer.p
 cd "$W"
 common="--models $W --labels $W/labels.json --scenes 4 --shard-size 2 --preset preview
  --set render.width=96 --set render.height=72 --set cameras.n_oblique=2 --set cameras.n_overhead=1
- --set crops.size=64 --set labels.depth_view_size=32 --workers 2 --force"
+ --set crops.size=64 --set labels.depth_view_size=32 --workers 2 --force ${EXTRA:-}"
 $S build $common --out "${P}_frame" --set render.region=frame --set output.frames=true
 $S build $common --out "${P}_crops" --set render.region=crops
 $S build $common --out "${P}_cc" --set render.region=crop_cameras

@@ -13,6 +13,7 @@ from ..store.images import (
     decode_mask,
     decode_normals,
     decode_rgb,
+    decode_rows,
     decode_xyz,
     normals_from_stored,
     xyz_from_stored,
@@ -44,22 +45,25 @@ def _stored(col, rows: np.ndarray) -> np.ndarray:
     return np.stack([decode_array(col[r]) for r in rows])
 
 
-def decode_columns(cols: dict, rows: np.ndarray, threads: int = 0, raw_depth: bool = False
-                   ) -> dict:
-    """Rows `rows` of one shard's cached columns, stacked and decoded (see Dataset.batch)."""
+def decode_columns(cols: dict, rows: np.ndarray, threads: int = 0, raw_depth: bool = False,
+                   into: dict | None = None) -> dict:
+    """Rows `rows` of one shard's cached columns, stacked and decoded (see Dataset.batch).
+    `into`: C-contiguous arrays for rgb, mask and depth that schema-2 images are decoded
+    straight into (a batch's slice of its output); the returned dict holds them."""
     out: dict = {}
     enc = {name: cols[name] for name in IMAGE_COLUMNS}
     if all(isinstance(c, np.ndarray) for c in enc.values()):  # schema 2: fixed-size arrays
-        out["rgb"] = decode_arrays(enc["rgb"][rows], inplace=True)
-        out["mask"] = decode_arrays(enc["mask_visib"][rows], inplace=True)
-        depth = decode_arrays(enc["depth"][rows], inplace=True)
+        into = into or {}
+        out["rgb"] = decode_rows(enc["rgb"], rows, into.get("rgb"))
+        out["mask"] = decode_rows(enc["mask_visib"], rows, into.get("mask"))
         if raw_depth:
-            out["depth"] = np.ascontiguousarray(depth)
+            out["depth"] = decode_rows(enc["depth"], rows, into.get("depth"))
         else:
+            depth = decode_rows(enc["depth"], rows)
             scale = (np.asarray(cols["depth_scale_mm"][rows], np.float64) / 1000.0).astype(np.float32)
-            depth = depth.astype(np.float32)
-            depth *= scale[:, None, None]
-            out["depth"] = depth
+            # one pass: uint16 * float32 scale -> float32 metres (as astype, then *=)
+            out["depth"] = np.multiply(depth, scale[:, None, None], dtype=np.float32,
+                                       out=into.get("depth"))
     else:
         raw = [{n: enc[n][r] for n in IMAGE_COLUMNS} | {"depth_scale_mm": cols["depth_scale_mm"][r]}
                for r in rows]

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..store import parquet, paths
-from ..store.images import decode_unit_depth
+from ..store.images import decode_unit_depth, row_shape
 from ..store.schema import IMAGE_COLUMNS, LABEL_FIELDS
 from . import decoding, indexing, sources
 from .opening import fill_absent, fill_absent_row, open_shards, validate_columns, validate_row
@@ -229,11 +229,17 @@ class Dataset:
         if len(shards) == 1:  # no reordering needed
             return decoding.decode_columns(self._shard(int(shards[0])), loc[:, 1], threads,
                                             raw_depth)
-        out: dict = {}
+        out = self._images_out(len(idx), loc, raw_depth)
         for k in shards:
             sel = np.nonzero(loc[:, 0] == k)[0]
-            part = decoding.decode_columns(self._shard(int(k)), loc[sel, 1], threads, raw_depth)
+            # a shard's run of positions (as an epoch's order gives): decoded in place
+            into = ({n: out[n][sel[0]:sel[-1] + 1] for n in ("rgb", "mask", "depth")}
+                    if out and sel[-1] - sel[0] + 1 == len(sel) else None)
+            part = decoding.decode_columns(self._shard(int(k)), loc[sel, 1], threads, raw_depth,
+                                           into=into)
             for key, v in part.items():
+                if into is not None and key in into:
+                    continue
                 if key not in out:
                     out[key] = ([None] * len(idx) if isinstance(v, list)
                                 else np.empty((len(idx),) + v.shape[1:], v.dtype))
@@ -243,6 +249,21 @@ class Dataset:
                 else:
                     out[key][sel] = v
         return out
+
+    def _images_out(self, n: int, loc: np.ndarray, raw_depth: bool) -> dict:
+        """Empty rgb, mask and depth arrays for a batch of `n` from schema-2 shards of one
+        image size (from the first row's headers), or {} (the images are then stacked)."""
+        shapes = set()
+        for k in np.unique(loc[:, 0]):
+            cols = self._shard(int(k))
+            if not all(isinstance(cols[c], np.ndarray) for c in IMAGE_COLUMNS):
+                return {}
+            shapes.add(tuple(row_shape(cols[c][0]) for c in ("rgb", "mask_visib", "depth")))
+        if len(shapes) != 1:
+            return {}
+        (rgb, rdt), (mask, mdt), (depth, ddt) = shapes.pop()
+        return {"rgb": np.empty((n, *rgb), rdt), "mask": np.empty((n, *mask), mdt),
+                "depth": np.empty((n, *depth), ddt if raw_depth else np.float32)}
 
     def __iter__(self) -> Iterator[dict]:
         return self.iter()
@@ -270,7 +291,7 @@ class Dataset:
         """The sample indices that task (rank, worker) of a distributed run reads in epoch
         `epoch`, in order (indexing.partition): the tasks read disjoint whole shards, their
         union is every sample exactly once for any world size and worker count, and the
-        epoch's shuffle depends on (seed, epoch) alone. README "Reading it on many GPUs"."""
+        epoch's shuffle depends on (seed, epoch) alone. README "On many GPUs"."""
         return indexing.partition(self._index, len(self._shards), seed, epoch, rank, world,
                                   worker, workers, shuffle)
 

@@ -92,6 +92,60 @@ def decode_arrays(rows: np.ndarray, inplace: bool = False) -> np.ndarray:
     return a.reshape(shape)
 
 
+def row_shape(row: np.ndarray) -> tuple[tuple[int, ...], np.dtype]:
+    """(shape, dtype) that an SGA1 row decodes to, from its header alone (bool for bits)."""
+    _, code, _, c, h, w = HEADER.unpack(bytes(row[:HEADER.size]))
+    dt = np.dtype(bool) if code == b"1" else _DTYPES[code]
+    return ((h, w, c) if c > 1 else (h, w)), dt
+
+
+def decode_rows(col: np.ndarray, rows: np.ndarray, out: np.ndarray | None = None
+                ) -> np.ndarray:
+    """Rows `rows` of a column of SGA1 rows ((N, L) uint8, equal headers) decoded to
+    (B, H, W[, C]) arrays, written into `out` (a C-contiguous array of that shape and dtype:
+    bool for bits) or a new one. Into `out` the pixels are copied from the column straight
+    into it and unfiltered there, one pass each, where decoding and then placing them costs
+    a copy more. Rows of other headers than the first decode one by one."""
+    rows = np.asarray(rows, np.int64)
+    head = col[rows[0], :HEADER.size]
+    magic, code, flt, c, h, w = HEADER.unpack(head.tobytes())
+    if magic != MAGIC or code not in (b"1", *_DTYPES) or flt not in (b"u", b"n"):
+        raise ValueError(f"not a known SGA1 array (magic {magic!r}, dtype {code!r}, filter "
+                         f"{flt!r}): written by a newer scenegen?")
+    B = len(rows)
+    if B > 1 and not (col[rows, :HEADER.size] == head).all():
+        got = decode_arrays(col[rows])
+        if out is None:
+            return got
+        out[...] = got
+        return out
+    body = col[:, HEADER.size:]
+    if code == b"1":
+        bits = np.unpackbits(body[rows], axis=1, count=h * w).reshape(B, h, w).view(bool)
+        if out is None:
+            return bits
+        out[...] = bits
+        return out
+    dt = _DTYPES[code]
+    shape = (B, h, w, c) if c > 1 else (B, h, w)
+    if out is None:  # a fancy-indexed copy (the fastest gather), unfiltered in place
+        return decode_arrays(col[rows], inplace=True)
+    if out.shape != shape or out.dtype != dt or not out.flags.c_contiguous:
+        raise ValueError(f"out: a C-contiguous {dt} array of shape {shape}, not {out.dtype} "
+                         f"{out.shape}")
+    flat = out.reshape(B, h * w * c).view(np.uint8)
+    for j, r in enumerate(rows.tolist()):  # row copies: np.take of a strided view is 3x slower
+        flat[j] = body[r]
+    if flt == b"u":
+        a = out.reshape(B, h, w * c)
+        if B == 1:
+            a[0] = np.cumsum(a[0], axis=0, dtype=dt)
+        else:
+            for y in range(1, h):
+                np.add(a[:, y], a[:, y - 1], out=a[:, y])
+    return out
+
+
 def _cv2():
     """OpenCV, for PNG only (schema-1 crops, older depth views, thumbnails)."""
     try:
