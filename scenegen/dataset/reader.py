@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..store import parquet, paths
-from ..store.images import decode_unit_depth, row_shape
+from ..store.images import decode_unit_depth, is_array, row_shape
 from ..store.schema import IMAGE_COLUMNS, LABEL_FIELDS
 from . import decoding, indexing, sources
 from .opening import fill_absent, fill_absent_row, open_shards, validate_columns, validate_row
@@ -238,7 +238,7 @@ class Dataset:
             part = decoding.decode_columns(self._shard(int(k)), loc[sel, 1], threads, raw_depth,
                                            into=into)
             for key, v in part.items():
-                if into is not None and key in into:
+                if into is not None and v is into.get(key):  # decoded in place
                     continue
                 if key not in out:
                     out[key] = ([None] * len(idx) if isinstance(v, list)
@@ -256,7 +256,8 @@ class Dataset:
         shapes = set()
         for k in np.unique(loc[:, 0]):
             cols = self._shard(int(k))
-            if not all(isinstance(cols[c], np.ndarray) for c in IMAGE_COLUMNS):
+            if not all(isinstance(cols[c], np.ndarray) and len(cols[c]) and is_array(cols[c][0])
+                       for c in IMAGE_COLUMNS):  # PNG cells (schema 1, output.images = png)
                 return {}
             shapes.add(tuple(row_shape(cols[c][0]) for c in ("rgb", "mask_visib", "depth")))
         if len(shapes) != 1:
