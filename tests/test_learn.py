@@ -244,3 +244,17 @@ def test_ranks_of_two_dataloader_workers_read_every_sample_once(many_shards, wor
         loader = torch.utils.data.DataLoader(shards, batch_size=None, num_workers=2)
         got += [b["sample_id"] for b in loader]
     assert len(got) == len(every) > 0 and sorted(got) == sorted(every)
+
+
+def test_a_saved_network_is_reused_whatever_the_runs_list_of_seeds():
+    """A network's inputs are its own seed, recipe, learner and settings, not the list of
+    seeds the run asked for (a --seeds 1 run reuses a 3-seed run's seed 0) nor its test
+    sets; any other setting makes it another network."""
+    from scenegen.learn.bench import _same_network
+
+    base = {"recipe": {"name": "r"}, "seed": 0, "tests": ["a"],
+            "settings": {"seeds": [0, 1, 2], "steps": None, "n_views": 80}}
+    assert _same_network(base, {**base, "tests": ["b"],
+                                "settings": {**base["settings"], "seeds": [0]}})
+    assert not _same_network(base, {**base, "seed": 1})
+    assert not _same_network(base, {**base, "settings": {**base["settings"], "n_views": 168}})

@@ -485,6 +485,18 @@ def describe(ts, n_views: int) -> dict:
             "ceiling": {p: ceiling(deg[m]) for p, m in parts.items()}}
 
 
+def _same_network(done: dict, inputs: dict) -> bool:
+    """Whether a saved network was trained from `inputs`: its test sets and the run's list
+    of seeds are not its inputs (its own seed is), so a run with --seeds 1 reuses seed 0's
+    network of a run with 3."""
+    def key(d: dict) -> dict:
+        d = {k: v for k, v in json.loads(json.dumps(d)).items() if k != "tests"}
+        d["settings"] = {k: v for k, v in d.get("settings", {}).items() if k != "seeds"}
+        return d
+
+    return key(done) == key(inputs)
+
+
 def _trained(root: Path, t: Train, learner, b: Built, train_set, test_sets: dict,
              margin: str, seed: int, s: Settings, shuffled: bool, progress,
              stages: dict) -> dict:
@@ -496,8 +508,7 @@ def _trained(root: Path, t: Train, learner, b: Built, train_set, test_sets: dict
     path = result_path(root, network_name(t, learner), margin, seed, shuffled)
     if path.exists():  # trained already (by this table or another): scored on what it lacks
         done = json.loads(path.read_text())
-        if {k: v for k, v in done.get("inputs", {}).items() if k != "tests"} == \
-                json.loads(json.dumps(inputs)) and path.with_suffix(".pt").exists():
+        if _same_network(done.get("inputs", {}), inputs) and path.with_suffix(".pt").exists():
             return _scored(path, done, t, test_sets, stages)
     # the parts held out for validation, then (the harness's own check) the fitted crops'
     # view labels shuffled among each part's crops; every score is of the true labels
