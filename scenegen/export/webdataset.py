@@ -47,9 +47,9 @@ import numpy as np
 from ..errors import UsageError
 from ..store import paths
 from ..store.manifest import atomic_write_bytes
-from .bop import frame_shards
+from .bop import frame_shards, shard_scenes
 from .bop.models import export_models
-from .bop.scenes import IMAGES_PER_FOLDER, SceneWriter, images_per_scene, write_json
+from .bop.scenes import SceneWriter, bop_ids, images_per_scene, write_json
 from .publish import RECORD, Exporter, publish
 
 PER_SHARD = 1000  # images a tar, as the BOP Challenge's own shards
@@ -79,9 +79,7 @@ def export_webdataset(dataset: str | Path, dest: str | Path, rgb_format: str = "
 
 def image_key(scene_index: int, camera_index: int, per_scene: int) -> str:
     """The image's key: its BOP scene and image ids as `export bop` numbers them."""
-    per_folder = max(1, IMAGES_PER_FOLDER // per_scene)
-    im_id = (scene_index % per_folder) * per_scene + camera_index
-    return f"{scene_index // per_folder:06d}_{im_id:06d}"
+    return "{:06d}_{:06d}".format(*bop_ids(scene_index, camera_index, per_scene))
 
 
 def mask_rle(mask: np.ndarray) -> dict:
@@ -136,13 +134,8 @@ def _export(source, folder: Path, shards: list[dict], rgb_format: str, shuffle: 
     counts = {"images": 0, "gt": 0, "left_out": source.left_out}
     bar = tqdm(total=len(order), desc="export webdataset", unit="image", disable=not progress)
     for e in shards:  # each image's members spooled once, as its shard is read
-        specs = {r["scene_index"]: json.loads(r["spec"])
-                 for r in source.rows(paths.SCENES, e, columns=["scene_index", "spec"])}
-        by_scene: dict[int, list[dict]] = {}
-        for f in source.rows(paths.FRAMES, e):
-            by_scene.setdefault(f["scene_index"], []).append(f)
-        for s_index, frames in sorted(by_scene.items()):
-            for im in writer.images(s_index, specs[s_index], frames):
+        for s_index, spec, frames in shard_scenes(source, e):
+            for im in writer.images(s_index, spec, frames):
                 key = image_key(s_index, im.camera_index, per_scene)
                 (spool / key[:6]).mkdir(parents=True, exist_ok=True)
                 for suffix, data in sample_members(writer, im).items():

@@ -63,10 +63,7 @@ def decode_array(data) -> np.ndarray:
 def decode_arrays(rows: np.ndarray, inplace: bool = False) -> np.ndarray:
     """(B, L) uint8 rows of equal SGA1 headers -> (B, H, W[, C]) arrays in one pass.
     `inplace`: `rows` is a scratch copy the filter may be undone in (no further copy)."""
-    magic, code, flt, c, h, w = HEADER.unpack(rows[0, :HEADER.size].tobytes())
-    if magic != MAGIC or code not in (b"1", *_DTYPES) or flt not in (b"u", b"n"):
-        raise ValueError(f"not a known SGA1 array (magic {magic!r}, dtype {code!r}, filter "
-                         f"{flt!r}): written by a newer scenegen?")
+    code, flt, c, h, w = _header(rows[0])
     if len(rows) > 1 and not (rows[:, :HEADER.size] == rows[0, :HEADER.size]).all():
         return np.stack([decode_array(r) for r in rows])
     body = rows[:, HEADER.size:]
@@ -84,17 +81,32 @@ def decode_arrays(rows: np.ndarray, inplace: bool = False) -> np.ndarray:
         a = body.reshape(B, h, w * c)  # a view of the scratch rows
     else:
         a = np.array(body).view(dt).reshape(B, h, w * c)  # a writable copy
-    if B == 1:
-        a[0] = np.cumsum(a[0], axis=0, dtype=dt)
-    else:  # row by row over the whole batch: contiguous adds, ~2x numpy's cumsum here
-        for y in range(1, h):
-            np.add(a[:, y], a[:, y - 1], out=a[:, y])
+    _unfilter(a)
     return a.reshape(shape)
+
+
+def _header(row: np.ndarray) -> tuple[bytes, bytes, int, int, int]:
+    """(dtype code, filter, channels, height, width) of an SGA1 row's header, or a
+    ValueError naming what it is not."""
+    magic, code, flt, c, h, w = HEADER.unpack(bytes(row[:HEADER.size]))
+    if magic != MAGIC or code not in (b"1", *_DTYPES) or flt not in (b"u", b"n"):
+        raise ValueError(f"not a known SGA1 array (magic {magic!r}, dtype {code!r}, filter "
+                         f"{flt!r}): written by a newer scenegen?")
+    return code, flt, c, h, w
+
+
+def _unfilter(a: np.ndarray) -> None:
+    """The "Up" filter undone in place on (B, H, W * C) rows: a running sum down them."""
+    if len(a) == 1:
+        a[0] = np.cumsum(a[0], axis=0, dtype=a.dtype)
+    else:  # row by row over the whole batch: contiguous adds, ~2x numpy's cumsum here
+        for y in range(1, a.shape[1]):
+            np.add(a[:, y], a[:, y - 1], out=a[:, y])
 
 
 def row_shape(row: np.ndarray) -> tuple[tuple[int, ...], np.dtype]:
     """(shape, dtype) that an SGA1 row decodes to, from its header alone (bool for bits)."""
-    _, code, _, c, h, w = HEADER.unpack(bytes(row[:HEADER.size]))
+    code, _, c, h, w = _header(row)
     dt = np.dtype(bool) if code == b"1" else _DTYPES[code]
     return ((h, w, c) if c > 1 else (h, w)), dt
 
@@ -108,10 +120,7 @@ def decode_rows(col: np.ndarray, rows: np.ndarray, out: np.ndarray | None = None
     a copy more. Rows of other headers than the first decode one by one."""
     rows = np.asarray(rows, np.int64)
     head = col[rows[0], :HEADER.size]
-    magic, code, flt, c, h, w = HEADER.unpack(head.tobytes())
-    if magic != MAGIC or code not in (b"1", *_DTYPES) or flt not in (b"u", b"n"):
-        raise ValueError(f"not a known SGA1 array (magic {magic!r}, dtype {code!r}, filter "
-                         f"{flt!r}): written by a newer scenegen?")
+    code, flt, c, h, w = _header(head)
     B = len(rows)
     if B > 1 and not (col[rows, :HEADER.size] == head).all():
         got = decode_arrays(col[rows])
@@ -137,12 +146,7 @@ def decode_rows(col: np.ndarray, rows: np.ndarray, out: np.ndarray | None = None
     for j, r in enumerate(rows.tolist()):  # row copies: np.take of a strided view is 3x slower
         flat[j] = body[r]
     if flt == b"u":
-        a = out.reshape(B, h, w * c)
-        if B == 1:
-            a[0] = np.cumsum(a[0], axis=0, dtype=dt)
-        else:
-            for y in range(1, h):
-                np.add(a[:, y], a[:, y - 1], out=a[:, y])
+        _unfilter(out.reshape(B, h, w * c))
     return out
 
 

@@ -188,6 +188,17 @@ def _start_record(source, folder: Path, rec: dict, rgb_format: str, per_scene: i
     pause_point("export-record")  # tests: stopped or raced here
 
 
+def shard_scenes(source, e: dict) -> list[tuple[int, dict, list[dict]]]:
+    """(scene index, spec, its frames) of each scene of shard `e` with frames, in scene
+    order, read through the skeleton's `source` (the files' bytes checked)."""
+    specs = {r["scene_index"]: json.loads(r["spec"])
+             for r in source.rows(paths.SCENES, e, columns=["scene_index", "spec"])}
+    by_scene: dict[int, list[dict]] = {}
+    for f in source.rows(paths.FRAMES, e):
+        by_scene.setdefault(f["scene_index"], []).append(f)
+    return [(s, specs[s], frames) for s, frames in sorted(by_scene.items())]
+
+
 def _export_shard(source, e: dict, rec: dict, writer, folders, counts: dict,
                   present: set[str]) -> None:
     """One shard's scenes written (a scene exported from the same shard files and complete
@@ -196,12 +207,7 @@ def _export_shard(source, e: dict, rec: dict, writer, folders, counts: dict,
     files = e["files"]
     origin = {"shard": e["index"], "frames": files[paths.FRAMES]["sha256"],
               "scenes": files[paths.SCENES]["sha256"]}
-    specs = {r["scene_index"]: json.loads(r["spec"])
-             for r in source.rows(paths.SCENES, e, columns=["scene_index", "spec"])}
-    by_scene: dict[int, list[dict]] = {}
-    for f in source.rows(paths.FRAMES, e):
-        by_scene.setdefault(f["scene_index"], []).append(f)
-    for s_index, frames in sorted(by_scene.items()):
+    for s_index, spec, frames in shard_scenes(source, e):
         key = f"{s_index:06d}"
         present.add(key)
         folder = folders.of(s_index)
@@ -210,7 +216,7 @@ def _export_shard(source, e: dict, rec: dict, writer, folders, counts: dict,
             continue
         folder.drop(folder.ids_of(s_index))  # no file of an older export stays
         rec["scenes"].pop(key, None)
-        images, gts = writer.write(folder, s_index, specs[s_index], frames)
+        images, gts = writer.write(folder, s_index, spec, frames)
         pause_point("export-scene")  # tests: stopped between a scene's files and the JSON
         rec["scenes"][key] = origin
         counts["scenes"] += 1

@@ -20,6 +20,13 @@ def write_json(path: Path, doc) -> None:
     atomic_write_text(path, json.dumps(doc, indent=1, sort_keys=True) + "\n")
 
 
+def bop_ids(scene_index: int, camera_index: int, per_scene: int) -> tuple[int, int]:
+    """(BOP scene id, im_id) of scenegen scene s's camera c, P = `per_scene` images a scene:
+    folder s // Q at im_id (s mod Q) * P + c, Q = IMAGES_PER_FOLDER // P scenes a folder."""
+    per_folder = max(1, IMAGES_PER_FOLDER // per_scene)
+    return scene_index // per_folder, (scene_index % per_folder) * per_scene + camera_index
+
+
 def images_per_scene(man: dict) -> int:
     cams = man["config"]["cameras"]
     return int(cams["n_oblique"]) + int(cams["n_overhead"])
@@ -33,8 +40,8 @@ class _Folder:
 
     NAMES = ("scene_camera", "scene_gt", "scene_gt_info")
 
-    def __init__(self, path: Path, per_scene: int, per_folder: int):
-        self.path, self.per_scene, self.per_folder = path, per_scene, per_folder
+    def __init__(self, path: Path, per_scene: int):
+        self.path, self.per_scene = path, per_scene
         self.docs = {n: _read_ids(path / f"{n}.json") for n in self.NAMES}
         self.dirty = False
 
@@ -42,8 +49,7 @@ class _Folder:
         return (self.path / "scene_gt_info.json").exists()
 
     def ids_of(self, scene_index: int) -> list[int]:
-        base = (scene_index % self.per_folder) * self.per_scene
-        return list(range(base, base + self.per_scene))
+        return [bop_ids(scene_index, c, self.per_scene)[1] for c in range(self.per_scene)]
 
     def drop(self, im_ids: list[int]) -> None:
         """Every file and entry of these images."""
@@ -84,13 +90,11 @@ class Folders:
 
     def __init__(self, split: Path, per_scene: int):
         self.split, self.per_scene, self.open = split, per_scene, {}
-        self.per_folder = max(1, IMAGES_PER_FOLDER // per_scene)
 
     def of(self, scene_index: int) -> _Folder:
-        bop_scene = scene_index // self.per_folder
+        bop_scene = bop_ids(scene_index, 0, self.per_scene)[0]
         if bop_scene not in self.open:
-            self.open[bop_scene] = _Folder(self.split / f"{bop_scene:06d}", self.per_scene,
-                                           self.per_folder)
+            self.open[bop_scene] = _Folder(self.split / f"{bop_scene:06d}", self.per_scene)
         return self.open[bop_scene]
 
     def flush(self) -> None:
