@@ -35,6 +35,9 @@ log = logging.getLogger(__name__)
 DISK_ERRNOS = (errno.ENOSPC, errno.EDQUOT, errno.EROFS)
 
 
+TIMED_OUT = "timed out"
+
+
 @dataclass
 class Failure:
     """A job that did not return: why, and how many times it was tried."""
@@ -42,6 +45,8 @@ class Failure:
     reason: str
     attempts: int = 1
     crashed: bool = False  # the worker died or was killed (not a Python exception)
+    timed_out: bool = False  # it ran past the time limit (a state of the machine as much as
+    # of the job: a caller never caches it as the job's result)
 
 
 def _worker(conn, memory_mb: int | None, parent_pid: int, env: dict[str, str]) -> None:
@@ -180,7 +185,8 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
                 if pool.attempts[i] <= retries:
                     pool.pending.append(i)
                 else:
-                    yield i, Failure(reason, pool.attempts[i], crashed=True)
+                    yield i, Failure(reason, pool.attempts[i], crashed=True,
+                                     timed_out=reason.startswith(TIMED_OUT))
     finally:  # done, or stopped (a signal, an exception in the caller): no worker outlives it
         _stop_all(pool.slots)
 
@@ -252,7 +258,7 @@ class _Pool:
             slot.proc.join(timeout=5)
             reason = _death_reason(slot.proc.exitcode)
         elif timeout_s is not None and time.monotonic() - slot.started > timeout_s:
-            reason = f"timed out after {timeout_s:.0f} s"
+            reason = f"{TIMED_OUT} after {timeout_s:.0f} s"
         if reason is not None:
             self.slots.remove(slot)
             slot.stop(kill=True)

@@ -33,6 +33,7 @@ from ..errors import GeometryError, ModelLoadError
 from ..posemath import symmetry
 from ..store import ingest_plan as planned
 from ..store import paths
+from ..store.assets import mesh_digests
 from ..store.hashing import sha256_file
 from ..store.manifest import atomic_write_text
 from . import cache, cad
@@ -145,7 +146,10 @@ def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Pla
     if bop is not None:  # a BOP model folder: mm, its symmetries as hand labels (yours win)
         cfg = dataclasses.replace(cfg, units="mm")
         hand = {**bop["labels"], **hand}
+    from ..store.assets import StatCache
+
     params = cache.params(cfg)
+    stats = StatCache(out)  # the meshes of cached records checked against their digests
     records: list[ModelRecord | None] = []
     todo: list[tuple[int, IngestJob, Path]] = []
     cached = 0
@@ -167,23 +171,25 @@ def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Pla
         first_of[digest] = rel
         label = hand.get(rel)
         cache_file = out / "cache" / f"{cache.key(params, rel, digest, label)}.json"
-        rec = _cached(cache_file, out, cache_from)
+        rec = _cached(cache_file, out, cache_from, stats)
         if rec is not None:
             cached += 1
         else:
             todo.append((len(records), IngestJob(rel, str(path), digest, str(out),
                                                  dataclasses.asdict(cfg), label), cache_file))
         records.append(rec)
+    stats.save()
     return _Plan(cfg, params, records, todo, cached, unmatched,
                  bop["obj_ids"] if bop is not None else {})
 
 
-def _cached(cache_file: Path, out: Path, cache_from) -> ModelRecord | None:
+def _cached(cache_file: Path, out: Path, cache_from, stats=None) -> ModelRecord | None:
     """A file's record from this catalog's cache, or from `cache_from`'s (its mesh and
     collision files linked or copied over)."""
-    rec = cache.from_cache(cache_file, out)
+    rec = cache.from_cache(cache_file, out, stats)
     if rec is None and cache_from is not None:
-        rec = cache.from_cache(Path(cache_from) / "cache" / cache_file.name, Path(cache_from))
+        rec = cache.from_cache(Path(cache_from) / "cache" / cache_file.name, Path(cache_from),
+                               write_back=False)
         if rec is not None and rec.status == "ok":
             for rel_file in (rec.mesh_path, rec.collision_path):
                 cache.link_or_copy(Path(cache_from) / rel_file, out / rel_file)
@@ -280,8 +286,14 @@ def _run_all(todo: list, cfg: CatalogConfig, workers: int | None, progress: bool
             idx, job, _ = todo[k]
             if isinstance(res, Failure):
                 fmt = (cad.format_of(Path(job.path)) or Path(job.path).suffix.lstrip(".")).upper()
-                res = (_rejected(job.rel, job.digest, f"the {fmt} reader failed: {res.reason}"),
-                       None)
+                rec = _rejected(job.rel, job.digest, f"the {fmt} reader failed: {res.reason}")
+                # the file's state now, not its bytes' result (never cached): it is no longer
+                # the planned regular file, or its reader ran out of time
+                transient = _bytes_changed(Path(job.path), job.digest) or (
+                    f"its reader {res.reason}; not cached: ingest again (a larger "
+                    f"catalog.reader_timeout_s gives it longer)" if res.timed_out else None)
+                res = (rec if transient is None else _rejected(job.rel, job.digest, transient),
+                       transient)
             yield idx, *res
             bar.update(1)
     finally:
@@ -316,6 +328,7 @@ def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig
     mesh_rel, coll_rel = f"models/{mid}.ply", f"collision/{mid}.obj"
     mesh.export(out / mesh_rel)
     n_hulls, coll_note = build_collision(mesh, out / coll_rel, cfg)
+    mesh_sha, coll_sha = mesh_digests(out, mesh_rel, coll_rel)
     if coll_note:
         notes.append(coll_note)
     orders, source, sym_note = _orders(rel, est, label)
@@ -336,7 +349,7 @@ def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig
         sym_orders_estimated=est.orders_int if est is not None else [1, 1, 1],
         sym_residuals=json.dumps(est.residuals, sort_keys=True) if est is not None else "",
         sym_note=sym_note, source_to_model=[float(v) for v in to_model.ravel()],
-        units_note=units_note)
+        units_note=units_note, mesh_sha256=mesh_sha, collision_sha256=coll_sha)
 
 
 def _read(rel: str, path: Path, cfg: CatalogConfig, label: dict | None):

@@ -52,6 +52,10 @@ class ModelRecord:
     # reused (OBJ_IDS); 0 for a file that is not a usable model
     obj_id: int = 0
     units_note: str = ""  # a size implausible in its units (cad.units_hint), with the likely unit
+    # the sha256 of mesh_path's and collision_path's bytes as the ingest wrote them: what
+    # every later reader checks them against (store/assets.py)
+    mesh_sha256: str = ""
+    collision_sha256: str = ""
 
 
 @dataclass
@@ -128,6 +132,11 @@ def model_id_for(rel_path: str, sha256: str) -> str:
 def read_catalog(catalog_dir: str | Path) -> list[ModelRecord]:
     from ..store import parquet
 
-    rows = parquet.read(Path(catalog_dir) / paths.MODELS)
+    return records_from_rows(parquet.read(Path(catalog_dir) / paths.MODELS))
+
+
+def records_from_rows(rows: list[dict]) -> list[ModelRecord]:
+    """models.parquet's rows as ModelRecords (a column this version does not know is left
+    out; one it added since is its default)."""
     names = {f.name for f in dataclasses.fields(ModelRecord)}
     return [ModelRecord(**{k: v for k, v in r.items() if k in names}) for r in rows]

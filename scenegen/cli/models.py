@@ -31,11 +31,8 @@ def _ingest(args) -> int:
     with locks.hold(args.out, "scenegen models ingest", wait=args.wait):
         res = catalog.ingest(args.dir, args.out, cfg.catalog, labels=args.labels,
                              workers=args.workers)
-        if (args.out / paths.PLAN).exists():  # a dataset's catalog: its manifest says so
-            from ..pipeline.plan import manifest_from, read_plan
-            from ..store.manifest import write_manifest
-
-            write_manifest(args.out, manifest_from(args.out, read_plan(args.out)))
+        if (args.out / paths.PLAN).exists():  # a dataset's catalog: its plan records the
+            _record_catalog(args.out)  # files this wrote, its manifest the stale shards
             print(f"{args.out} is a dataset: the shards that drew a changed model are stale "
                   f"now (scenegen status {args.out}); re-run its build command to rebuild them",
                   file=sys.stderr)
@@ -45,6 +42,21 @@ def _ingest(args) -> int:
         print(f"{len(res.rejected)} of {len(res.records)} files rejected (listed above)",
               file=sys.stderr)
     return EXIT_OK if res.ok and not res.rejected else EXIT_PARTIAL
+
+
+def _record_catalog(out: Path) -> None:
+    """A dataset's plan and manifest once `models ingest` wrote its catalog again: the
+    plan's record of the files the ingest wrote (models.parquet, models_info.json) taken
+    anew, every other file's kept (store/assets.py)."""
+    from ..pipeline.plan import manifest_from, read_plan, recorded_assets
+    from ..store import assets, paths
+    from ..store.manifest import atomic_write_text, write_manifest
+
+    plan = read_plan(out)
+    plan["assets"] = {**recorded_assets(out, plan),
+                      **assets.record(out, only=(paths.MODELS, assets.MODELS_INFO))}
+    atomic_write_text(out / paths.PLAN, json.dumps(plan, indent=1, sort_keys=True))
+    write_manifest(out, manifest_from(out, plan))
 
 
 def _ingest_on_backend(args, cfg) -> int:

@@ -14,12 +14,15 @@ farthest at EPS; missing depth is 0.  depth_m = max - (n - EPS) / (1 - EPS) * (m
 
 from __future__ import annotations
 
+import logging
 import math
 from pathlib import Path
 
 import numpy as np
 
 from ..posemath import views
+
+log = logging.getLogger(__name__)
 
 EPS = 0.1
 DISTANCE_FACTOR = 3.0
@@ -113,8 +116,9 @@ def depth_views(vertices: np.ndarray, faces: np.ndarray, n_views: int, size: int
 
 def write_depth_views(out: Path, records: list, size: int, progress: bool = True,
                       workers: int | None = None, timeout_s: float | None = None,
-                      images: str = "sga1") -> dict[str, str]:
-    """OUT/depth_views/<model_id>.parquet for every record that has none yet, one model a job
+                      images: str = "sga1", recorded: dict | None = None) -> dict[str, str]:
+    """OUT/depth_views/<model_id>.parquet for every record that has none yet (or one whose
+    bytes are not those `recorded`, the plan's "assets", holds), one model a job
     in the supervised worker pool (`workers`, default one per core): a model whose worker
     crashes, runs out of memory or passes `timeout_s` costs that model alone. Each file is a
     function of its mesh alone, so any number of workers writes the same bytes; `images`
@@ -125,11 +129,24 @@ def write_depth_views(out: Path, records: list, size: int, progress: bool = True
     from tqdm import tqdm
 
     from ..store import paths
+    from ..store.assets import StatCache, matches
     from ..workers import Failure, run_isolated
 
     keyed = [(r, views_key(r, size, images)) for r in records]
+    stats = StatCache(out)
+
+    def written(r) -> bool:  # the file the plan recorded, where it recorded one
+        rel = f"{paths.DEPTH_VIEWS}/{r.model_id}.parquet"
+        want = (recorded or {}).get(rel)
+        if want is None or matches(out, rel, want.get("sha256", ""), stats):
+            return True
+        log.warning("%s: its bytes are not those recorded when it was written (changed after "
+                    "the build): written again", out / rel)
+        return False
+
     todo = [(r, key) for r, key in keyed
-            if not _current(paths.depth_view_path(out, r.model_id), key, size)]
+            if not (_current(paths.depth_view_path(out, r.model_id), key, size) and written(r))]
+    stats.save()
     if not todo:
         return {}
     jobs = [(str(out), r.model_id, r.mesh_path, int(size), key, images) for r, key in todo]

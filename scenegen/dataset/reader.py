@@ -34,13 +34,13 @@ def read_checked(files, rel: str, manifest: dict, needs: tuple[str, ...]) -> lis
     DamagedFileError naming it otherwise, never a KeyError or a column silently gone.
     `files`: where the dataset's files are (sources.py: a folder, or a URL's mirror)."""
     from ..errors import DamagedFileError
-    from ..store.manifest import verify_asset
+    from ..store.assets import verify
 
     want = (manifest.get("assets") or {}).get(rel)
     if isinstance(files, sources.Folder) or want is None:
         path = files.path(rel) if isinstance(files, sources.Folder) else \
             files.remote.fetch(rel, None)  # (a manifest of an older scenegen records none)
-        verify_asset(files.root, rel, manifest)
+        verify(files.root, rel, manifest.get("assets"))
     else:
         path = files.checked(rel, want)
     try:

@@ -18,8 +18,10 @@
    own files (hard links: every export file is written under a temporary name and renamed,
    so DEST's copies are never changed); the others start empty.
 5. **Bytes as recorded.** The exporter reads every shard and catalog file through
-   `Source`, which reads the bytes once, checks them against their recorded sha256 and
-   parses what it checked (a file changed after the judgement is DamagedFileError).
+   `Source` (the shards, models.parquet, models_info.json, views.parquet, the depth views
+   and each model's mesh), which reads the bytes once, checks them against their recorded
+   sha256 (store/assets.py) and parses what it checked (a file changed after the judgement
+   is DamagedFileError).
 6. **The final rename.** DEST is then replaced whole (the old one renamed aside and
    removed), so DEST is always the last complete export or absent; a stopped export
    leaves its partial folder, which the next export resumes (or removes).
@@ -92,24 +94,49 @@ class Source:
     def asset_names(self) -> list[str]:
         """The shared files the manifest records (relative paths), or for a manifest of an
         older scenegen, those the folder holds."""
-        from ..store.manifest import asset_files
+        from ..store import assets
 
         recorded = self.manifest.get("assets")
-        return sorted(recorded) if recorded else asset_files(self.root)
+        return sorted(recorded) if recorded else assets.shared_files(self.root)
 
     def asset(self, rel: str) -> bytes:
-        """A file every shard shares (models.parquet, views.parquet, depth_views/X.parquet),
-        its bytes checked against the manifest's record of them."""
+        """A file every shard shares (models.parquet, models_info.json, views.parquet,
+        depth_views/X.parquet), its bytes checked against the manifest's record of them (a
+        manifest of an older scenegen records none: as they are)."""
+        from ..store import assets
+
         want = (self.manifest.get("assets") or {}).get(rel)
-        path = self.root / rel
-        if want is None:  # a manifest of an older scenegen records none
-            return _read(path)
-        return self._checked(path, want)
+        return assets.read(self.root, rel, want.get("sha256") if want else None)
 
     def asset_rows(self, rel: str) -> list[dict]:
         from ..store import parquet
 
         return parquet.table_from_bytes(self.root / rel, self.asset(rel)).to_pylist()
+
+    def catalog(self) -> dict:
+        """model_id -> ModelRecord of every usable model, from models.parquet's checked bytes."""
+        from ..catalog.records import records_from_rows
+
+        return {r.model_id: r for r in records_from_rows(self.asset_rows(paths.MODELS))
+                if r.status == "ok"}
+
+    def models_info(self) -> dict:
+        """models_info.json, from its checked bytes."""
+        from ..store import assets
+
+        return json.loads(self.asset(assets.MODELS_INFO))
+
+    def mesh(self, rec):
+        """A usable model's mesh (trimesh, unprocessed) from the bytes of its mesh_path,
+        checked against the sha256 its models.parquet row records."""
+        import io
+
+        import trimesh
+
+        from ..store import assets
+
+        data = assets.read(self.root, rec.mesh_path, rec.mesh_sha256 or None)
+        return trimesh.load(io.BytesIO(data), file_type="ply", process=False)
 
     @staticmethod
     def _checked(path: Path, want: dict) -> bytes:
@@ -175,13 +202,12 @@ def complete_shards(dataset: Path, complete_only: bool = False) -> tuple[dict, l
     return man, done, left_out
 
 
-def dataset_identity(dataset: Path, man: dict) -> str:
+def dataset_identity(man: dict, models_rows: list[dict]) -> str:
     """What makes two builds the same dataset: the config hash and the catalog's fingerprints
     (a build with more scenes of the same recipe is the same dataset, grown)."""
-    from ..store import parquet
     from ..store.built_from import CatalogState
 
-    cat = CatalogState(parquet.read(dataset / paths.MODELS))
+    cat = CatalogState(models_rows)
     blob = json.dumps({"config_hash": man.get("config_hash"), "models": cat.pool,
                        "prints": cat.prints}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -225,7 +251,8 @@ def publish(dataset: str | Path, dest: str | Path, exporter: Exporter, *, force:
     dataset, dest = Path(dataset), Path(dest)
     check_dest(dataset, dest)
     man, shards, left_out = complete_shards(dataset, complete_only)
-    source = Source(dataset, man, shards, left_out, dataset_identity(dataset, man))
+    source = Source(dataset, man, shards, left_out, "")
+    source.identity = dataset_identity(man, source.asset_rows(paths.MODELS))
     if exporter.check is not None:
         exporter.check(source)
     with locks.hold(dest.parent, f"scenegen export {exporter.name}", name=lock_name(dest),

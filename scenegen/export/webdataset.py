@@ -128,8 +128,8 @@ def _export(source, folder: Path, shards: list[dict], rgb_format: str, shuffle: 
 
     per_scene = images_per_scene(source.manifest)
     order = _plan(source, shards, per_scene, shuffle)
-    records = export_models(source.root, folder, {})
-    writer = SceneWriter(source.root, records, rgb_format, per_scene)
+    records = export_models(source, folder, {})
+    writer = SceneWriter(source, records, rgb_format, per_scene)
     spool = folder / SPOOL
     counts = {"images": 0, "gt": 0, "left_out": source.left_out}
     bar = tqdm(total=len(order), desc="export webdataset", unit="image", disable=not progress)

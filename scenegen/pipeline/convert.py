@@ -71,7 +71,7 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
 
     from ..store import paths
     from ..store.manifest import atomic_write_text, write_manifest
-    from .plan import manifest_from, plan_config, read_plan
+    from .plan import manifest_from, plan_config, read_plan, recorded_assets
 
     t0 = time.perf_counter()
     journal = converting(out)
@@ -90,8 +90,9 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
     cfg = layouts[images]
     _sweep(out)
     todo = _shards_to_convert(out, before, layouts, images)
-    _check_views(out, images, source.output.images)  # before the journal: a refusal
-    # leaves the folder as it was
+    recorded = recorded_assets(out, before)
+    _check_catalog(out, recorded)  # before the journal: a refusal leaves the folder as it was
+    _check_views(out, images, source.output.images, recorded)
     if journal is None or journal["images"] != images:  # (a stopped one's reverse: this way now)
         since = journal.get("since", _now()) if journal is not None else _now()
         atomic_write_text(journal_path(out), json.dumps(
@@ -108,7 +109,8 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
         bar.close()
     plan = {**before, "config": cfg.to_dict(), "config_hash": cfg.hash(),
             "converted": [*before.get("converted", []),
-                          {"images": images, "at": _now()}]}
+                          {"images": images, "at": _now()}],
+            "assets": _views_recorded(out, recorded)}
     atomic_write_text(out / paths.PLAN, json.dumps(plan, indent=1, sort_keys=True))
     write_manifest(out, manifest_from(out, plan))
     journal_path(out).unlink()
@@ -124,9 +126,14 @@ def _shards_to_convert(out: Path, before: dict, layouts: dict, images: str) -> l
     """[(index, status record)] of the shards still in the other layout, once the renames a
     stopped run left are finished; BuildError naming the shards that are complete in
     neither layout (finish the build first)."""
-    from ..store import complete
+    from ..store import complete, paths
+    from .plan import recorded_assets
 
-    plans = {k: {**before, "config_hash": c.hash()} for k, c in layouts.items()}
+    # the depth views are judged by _check_views: some may be converted already
+    catalog = {k: v for k, v in recorded_assets(out, before).items()
+               if not k.startswith(f"{paths.DEPTH_VIEWS}/")}
+    plans = {k: {**before, "config_hash": c.hash(), "assets": catalog}
+             for k, c in layouts.items()}
     for s in before["shards"]:
         _finish_renames(out, s["index"])
     verdicts = {k: complete.judge(out, p) for k, p in plans.items()}
@@ -265,24 +272,43 @@ def _verify(path: Path, rows: list[dict]) -> None:
                                  f"(left unchanged); please report this")
 
 
-def _check_views(out: Path, images: str, recorded: str) -> None:
-    """Every depth views file still to convert has its key and, where it is still in the
-    `recorded` layout (the one the manifest records), the bytes the manifest records:
-    DamagedFileError or BuildError naming it and the fix otherwise, before anything is
-    written. A file a stopped conversion wrote was verified when it was written."""
-    from ..crops.depth_views import rekeyed
-    from ..store import parquet, paths
-    from ..store.manifest import read_manifest, verify_asset
+def _check_catalog(out: Path, recorded: dict) -> None:
+    """DamagedFileError naming the first catalog file (but the depth views, which
+    `_check_views` judges) that is not what its writer recorded."""
+    from ..store import assets, paths
 
-    man = read_manifest(out) or {}
+    views = f"{paths.DEPTH_VIEWS}/"
+    assets.check(out, {k: v for k, v in recorded.items() if not k.startswith(views)},
+                 "nothing converted")
+
+
+def _views_recorded(out: Path, recorded: dict) -> dict:
+    """The plan's record of the shared files once the depth views are converted: theirs
+    hashed now (this command wrote them), every other file's as it was recorded."""
+    from ..store import assets, paths
+
+    views = f"{paths.DEPTH_VIEWS}/"
+    now = assets.record(out)
+    return {**{k: v for k, v in recorded.items() if not k.startswith(views)},
+            **{k: v for k, v in now.items() if k.startswith(views)}}
+
+
+def _check_views(out: Path, images: str, layout: str, recorded: dict) -> None:
+    """Every depth views file still to convert has its key and, where it is still in the
+    recorded `layout`, the bytes `recorded` (the plan's record) holds: DamagedFileError or
+    BuildError naming it and the fix otherwise, before anything is written. A file a
+    stopped conversion wrote was verified when it was written."""
+    from ..crops.depth_views import rekeyed
+    from ..store import assets, parquet, paths
+
     for path in sorted((out / paths.DEPTH_VIEWS).glob("*.parquet")):
         key = parquet.file_info(path)["metadata"].get("views_key")
         if key is None:
             raise BuildError(f"{path}: depth views written before their key was recorded; "
                              f"re-run `scenegen plan` (same options) first, which writes them "
                              f"again, then convert")
-        if rekeyed(key, images) != key and rekeyed(key, recorded) == key:
-            verify_asset(out, f"{paths.DEPTH_VIEWS}/{path.name}", man)
+        if rekeyed(key, images) != key and rekeyed(key, layout) == key:
+            assets.verify(out, f"{paths.DEPTH_VIEWS}/{path.name}", recorded)
 
 
 def _convert_views(out: Path, images: str, rep: ConvertReport) -> None:

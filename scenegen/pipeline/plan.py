@@ -44,10 +44,13 @@ def plan_shards(n_scenes: int, shard_size: int) -> list[tuple[int, int]]:
 
 def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path | None,
             progress: bool = True, workers: int | None = None,
-            cache_from: Path | None = None, catalog_only: bool = False) -> IngestResult:
+            cache_from: Path | None = None, catalog_only: bool = False,
+            recorded: dict | None = None) -> IngestResult:
     """Catalog, views.parquet and depth views: everything shards share. `catalog_only`:
     the catalog alone (a dry run's); `cache_from`: another catalog folder whose ingest cache
-    is read, never written."""
+    is read, never written; `recorded`: the previous plan's record of the shared files (a
+    depth views file that is not the one it records is written again, as the ingest writes
+    again a mesh that is not the one it wrote: store/assets.py)."""
     from .. import catalog  # trimesh and OpenCASCADE: the build extra, imported when used
     from ..crops.depth_views import write_depth_views
     from ..posemath import views
@@ -67,7 +70,7 @@ def prepare(cfg: Config, out: Path, models_dir: Path | None, labels_path: Path |
     parquet.write(out / paths.VIEWS, rows)
     failed = write_depth_views(out, result.ok, cfg.labels.depth_view_size, progress=progress,
                                workers=workers, timeout_s=cfg.catalog.reader_timeout_s,
-                               images=cfg.output.images)
+                               images=cfg.output.images, recorded=recorded)
     if failed:  # those models alone leave the catalog, each with its reason
         for model_id, why in sorted(failed.items()):
             log.warning("%s: rejected, %s", model_id, why)
@@ -200,7 +203,8 @@ def _write_plan(cfg: Config, out: Path, models_dir, labels_path, progress: bool,
     result = prepare(cfg, dry_run_catalog or out, Path(models_dir) if models_dir else None,
                      Path(labels_path) if labels_path else None, progress=progress,
                      workers=workers, cache_from=out if dry_run_catalog is not None else None,
-                     catalog_only=dry_run_catalog is not None)
+                     catalog_only=dry_run_catalog is not None,
+                     recorded=(old or {}).get("assets"))
     if progress:
         print(result.summary(), file=sys.stderr)
     plan = {
@@ -217,9 +221,10 @@ def _write_plan(cfg: Config, out: Path, models_dir, labels_path, progress: bool,
     }
     if dry_run_catalog is not None:
         return plan
-    from ..store import paths
+    from ..store import assets, paths
     from ..store.manifest import atomic_write_text, write_manifest
 
+    plan["assets"] = assets.record(out)  # what every later reader checks the shared files against
     if old is not None and same_data:
         _migrate_records(out, plan, old.get("config_hash"), legacy)
     retired = retire_unplanned(out, len(plan["shards"]))
@@ -382,16 +387,35 @@ def manifest_from(out: str | Path, plan: dict, extra: dict | None = None,
                   expected=None, assets: bool = True) -> dict:
     """OUT/manifest.json as the plan and the shards' status records say it is now
     (`expected`: what complete shards must be built from; default the plan and OUT's
-    catalog)."""
-    from ..store.manifest import asset_digests
+    catalog). The shared files' record ("assets") is the plan's, made by the command that
+    wrote them (store/assets.py), never the disk's now: a file changed since is found out,
+    not recorded. A plan of an older scenegen, which holds none, keeps the manifest's."""
     from . import records
 
     man = {k: v for k, v in plan.items() if k != "shards"}
     man["shards"] = [_entry(v) for v in records.judge(out, plan, expected)]
-    if assets:  # what the reader checks the shared files against
-        man["assets"] = asset_digests(out)
+    if not assets:
+        man.pop("assets", None)
+    elif "assets" not in plan:
+        man["assets"] = recorded_assets(out, plan)
     man.update(extra or {})
     return man
+
+
+def recorded_assets(out: str | Path, plan: dict) -> dict:
+    """The record of OUT's shared files: the plan's; for a plan of an older scenegen, the
+    manifest's, else (the first time) the files as they are."""
+    from ..errors import DamagedFileError
+    from ..store import assets
+    from ..store.manifest import read_manifest
+
+    if "assets" in plan:
+        return plan["assets"]
+    try:
+        man = read_manifest(out) or {}
+    except DamagedFileError:
+        man = {}
+    return man.get("assets") or assets.record(out)
 
 
 def manifest_entry(out: str | Path, shard: dict, expected) -> dict:

@@ -23,7 +23,7 @@ from ..config import RunOptions
 from ..errors import UsageError, one_line
 from ..logs import log_to_file
 from ..stopping import Stopped
-from ..store import paths
+from ..store import assets, paths
 from ..store.manifest import remember_hashes
 from ..store.schema import SCHEMA_VERSION
 from . import records
@@ -76,9 +76,9 @@ def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: st
     try:
         with records.shard_lock(out, index):
             rec = records.read_record(out, index)
+            expected = records.Expected(out, plan)
             # we hold the lock: the state is what the record and files say, never "running"
-            state, why = records.shard_state_why(out, index, rng, records.Expected(out, plan),
-                                                 rec, locked=False)
+            state, why = records.shard_state_why(out, index, rng, expected, rec, locked=False)
             if state == "complete":
                 return {**rec, "skipped": True}
             if state in ("corrupt", "stale"):
@@ -89,6 +89,12 @@ def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: st
                     "config_hash": plan["config_hash"], "schema_version": SCHEMA_VERSION,
                     **records.who(), "environment": here,
                     "started": records.now(), "log": str(paths.log_path(out, index).relative_to(out))}
+            if expected.damaged:  # a catalog file is not what its writer wrote: never rendered
+                refused = {**base, "status": "failed", "ended": records.now(), "error": str(
+                    assets.refusal(out, expected.damaged[0], f"nothing of shard {index} was built",
+                                   len(expected.damaged) - 1))}
+                records.write_record(out, index, refused)
+                return refused
             diffs = environment.differences(plan.get("environment"), here)
             if diffs and not (plan.get("accept_other_environments") or run.accept_environment):
                 done = sum(e.get("status") == "complete"

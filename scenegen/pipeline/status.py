@@ -181,6 +181,11 @@ def finalize(out: str | Path, run_qa: bool = True, progress: bool = True) -> Fin
         rep.samples += len(ids)
     if len(seen) != rep.samples:
         rep.problems.append(f"{rep.samples - len(seen)} duplicate sample_id values across shards")
+    from ..store import assets  # every byte of every catalog file, whatever its stat says
+    from .plan import recorded_assets
+
+    rep.problems += [f"{p.line()}: {assets.FIX}"
+                     for p in assets.problems(out, recorded_assets(out, plan), strict=True)]
     if rep.problems:
         rep.seconds = time.perf_counter() - t0
         return rep

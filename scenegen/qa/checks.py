@@ -118,9 +118,22 @@ def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], 
     """All integrity checks on a `scenegen.dataset.Dataset`; returns (checks, info): info has
     the sample's size and seed, its decoded rows and IoUs, and the label columns read."""
     cols = _label_columns(ds)
-    checks = [_shard_check(ds), *_label_checks(ds, cols)]
+    checks = [_catalog_check(ds), _shard_check(ds), *_label_checks(ds, cols)]
     sampled, info = _sampled_checks(ds, cols, sample_size, seed)
     return checks + sampled, {**info, "columns": cols}
+
+
+def _catalog_check(ds) -> Check:
+    """Every catalog file the data depends on (models.parquet, models_info.json,
+    views.parquet, the depth views, meshes and collision shapes) hashes to what its writer
+    recorded (store/assets.py, the check status and every export make)."""
+    from ..store import assets
+
+    found = assets.problems(ds.root, ds.manifest.get("assets"))
+    n = len(assets.shared_files(ds.root)) + 2 * len(ds.models)
+    return Check("catalog files are the bytes their writers recorded", not found,
+                 f"{n - len(found)} of {n} files" + (f"; {found[0].line()}" if found else ""),
+                 n, [p.line() for p in found[:MAX_IDS]])
 
 
 def _shard_check(ds) -> Check:
@@ -222,7 +235,12 @@ IOU_MIN_PX = 1000
 
 def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[Check], dict]:
     """Over a seeded sample of rows: decoding, the pose reprojected onto the mask, depth."""
+    import io
+
     import trimesh
+
+    from ..errors import DamagedFileError
+    from ..store import assets
 
     ids = cols["sample_id"]
     n = len(ids)
@@ -240,9 +258,17 @@ def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[C
             undecodable.append(ids[i])
             continue
         mid = s["model_id"]
-        if mid not in meshes:
-            m = trimesh.load(Path(ds.root) / ds.models[mid]["mesh_path"], process=False)
+        if mid not in meshes:  # its bytes checked against models.parquet's record of them
+            rec = ds.models[mid]
+            try:
+                data = assets.read(ds.root, rec["mesh_path"], rec.get("mesh_sha256") or None)
+            except DamagedFileError:  # the catalog check names it; its samples unjudged
+                meshes[mid] = None
+                continue
+            m = trimesh.load(io.BytesIO(data), file_type="ply", process=False)
             meshes[mid] = (np.asarray(m.vertices), np.asarray(m.faces))
+        if meshes[mid] is None:
+            continue
         r = reprojection(s, *meshes[mid])
         ious.append((r["iou"], int(i)))
         decoded[int(i)] = s

@@ -4,6 +4,7 @@
     paths.py     where each file of a dataset lives
     images.py    PNG and depth codecs
     manifest.py  OUT/manifest.json and shard completeness
+    assets.py    every catalog file under the digest its writer recorded, checked one way
     parquet.py   reading and writing Parquet (the only module that imports pyarrow)
 complete.py  the one rule for what is complete (judge), and conversions under way
 built_from.py  what a shard was built from (config, catalog stamp): stale or current

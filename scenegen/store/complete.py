@@ -7,6 +7,9 @@ A shard is complete only
   resumed build never mixes schema versions;
 - for the plan's config (its record's config hash) and the catalog as it is now (its
   record's catalog stamp: built_from.py), `built_from.stale_why`;
+- while every catalog file its scenes use (models.parquet, models_info.json, views.parquet,
+  the meshes, collision shapes and depth views of its models) hashes to what its writer
+  recorded (store/assets.py `problems`);
 - while the bytes of each of its files hash to the sha256 its record holds,
   `manifest.file_problem` (with the stat cache of manifest.py);
 - for the scene range the plan gives it.
@@ -33,11 +36,36 @@ TO_DO = ("missing", "partial", "failed", "corrupt", "stale")
 
 class Expected:
     """What a complete shard of a plan must have been built from: the plan's config hash and
-    OUT's catalog as it is now (models.parquet, read once per change of the file)."""
+    OUT's catalog as it is now (models.parquet, read once per change of the file), every
+    catalog file as its writer recorded it (`damaged`: store/assets.py `problems`, found
+    once; none checked for a dry run's catalog elsewhere, `catalog_dir`)."""
 
-    def __init__(self, out: str | Path, plan: dict, catalog_dir: str | Path | None = None):
+    def __init__(self, out: str | Path, plan: dict, catalog_dir: str | Path | None = None,
+                 strict: bool = False):
+        from . import assets
+
         self.config_hash = plan["config_hash"]
         self.catalog = catalog_state(Path(catalog_dir or out))
+        self.damaged = [] if catalog_dir is not None else \
+            assets.problems(out, _recorded(Path(out), plan), strict)
+
+    def damaged_why(self, rec: dict) -> str | None:
+        """Why a shard whose record is `rec` cannot be trusted for its catalog files: the
+        first damaged one its scenes use (any of its models' files, or a file every model's
+        data comes from), or None."""
+        used = None
+        stamp = rec.get("catalog")
+        if self.catalog is not None and isinstance(stamp, dict) and \
+                isinstance(stamp.get("used"), dict):
+            try:
+                used = {self.catalog.pool[int(p)] for p in stamp["used"]}
+            except (ValueError, IndexError):
+                used = None
+        for p in self.damaged:
+            if p.touches(used):
+                return (f"{p.rel} (a catalog file its scenes use) {p.what}: re-run the build "
+                        f"command, which writes it again from the catalog's source files")
+        return None
 
     def stale_why(self, rec: dict) -> str | None:
         from .schema import SCHEMA_VERSION
@@ -47,6 +75,20 @@ class Expected:
             return (f"written in schema {written}, this scenegen writes schema {SCHEMA_VERSION} "
                     f"(a dataset never mixes them: re-running the build rewrites it)")
         return built_from.stale_why(rec, self.config_hash, self.catalog)
+
+
+def _recorded(out: Path, plan: dict) -> dict | None:
+    """The shared files' record: the plan's (or for a copy of the dataset alone, the
+    manifest it was given); for a plan of an older scenegen, the manifest's, if any."""
+    if "assets" in plan:
+        return plan["assets"]
+    from ..errors import DamagedFileError
+    from .manifest import read_manifest
+
+    try:
+        return (read_manifest(out) or {}).get("assets")
+    except DamagedFileError:  # the reader and status say so themselves
+        return None
 
 
 _CATALOGS: dict[str, tuple[tuple, built_from.CatalogState | None]] = {}
@@ -111,6 +153,7 @@ def shard_state_why(out: str | Path, index: int, scene_range: tuple[int, int],
             and list(rec.get("scenes", [])) == list(scene_range)):
         stale = expected.stale_why(rec)
         problem = shard_files_problem(out, rec) if stale is None else None
+        problem = problem or (expected.damaged_why(rec) if stale is None else None)
         if problem is None and stale is None:
             return "complete", ""
     if is_locked(out, index) if locked is None else locked:

@@ -136,8 +136,8 @@ def _export(source, folder: Path, dest: Path, shards: list[dict], rec: dict,
     dataset, man = source.root, source.manifest
     per_scene = images_per_scene(man)
     _start_record(source, folder, rec, rgb_format, per_scene)
-    records = export_models(dataset, folder, rec.setdefault("models", {}))
-    writer = SceneWriter(dataset, records, rgb_format, per_scene)
+    records = export_models(source, folder, rec.setdefault("models", {}))
+    writer = SceneWriter(source, records, rgb_format, per_scene)
     folders = Folders(folder / SPLIT, per_scene)
     counts = {"scenes": 0, "skipped": 0, "images": 0, "gt": 0, "removed": 0,
               "left_out": source.left_out}

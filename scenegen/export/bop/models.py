@@ -4,7 +4,6 @@ diameter, as BOP's own models_eval (remeshed by voxels) are."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -13,22 +12,20 @@ from ...store.manifest import atomic_write_bytes
 from .scenes import write_json
 
 
-def export_models(dataset: Path, dest: Path, done: dict) -> dict:
-    """models/obj_OOOOOO.ply in mm and models_info.json; returns the usable catalog records
-    by model_id (obj_id, mesh_path). A model whose catalog entry changed since `done` (the
-    export record's fingerprints by obj_id) is written again, and meshes of obj ids the
-    catalog no longer holds are removed."""
+def export_models(source, dest: Path, done: dict) -> dict:
+    """models/obj_OOOOOO.ply in mm and models_info.json, read through the export's `source`
+    (every byte checked against its record, export/publish.py); returns the usable catalog
+    records by model_id (obj_id, mesh_path). A model whose catalog entry changed since
+    `done` (the export record's fingerprints by obj_id) is written again, and meshes of obj
+    ids the catalog no longer holds are removed."""
     import dataclasses
 
-    import trimesh
-
-    from ...catalog import read_catalog
     from ...store.built_from import model_fingerprint
 
     (dest / "models").mkdir(parents=True, exist_ok=True)
     (dest / "models_eval").mkdir(parents=True, exist_ok=True)
-    records = {r.model_id: r for r in read_catalog(dataset) if r.status == "ok"}
-    info = json.loads((dataset / "models_info.json").read_text())
+    records = source.catalog()
+    info = source.models_info()
     eval_current = done.get("models_eval") == EVAL_VERSION  # models_eval/ made as now
     prints: dict = {}
     for r in records.values():
@@ -36,7 +33,7 @@ def export_models(dataset: Path, dest: Path, done: dict) -> dict:
         prints[str(r.obj_id)] = fp
         target = dest / "models" / f"obj_{r.obj_id:06d}.ply"
         if not target.exists() or done.get(str(r.obj_id)) != fp:
-            mesh = trimesh.load(dataset / r.mesh_path, process=False)
+            mesh = source.mesh(r)
             mesh.apply_scale(1000.0)  # metres -> millimetres
             atomic_write_bytes(target, mesh.export(file_type="ply"))
         evaluated = dest / "models_eval" / target.name

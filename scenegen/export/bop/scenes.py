@@ -150,8 +150,8 @@ class Image:
 class SceneWriter:
     """The BOP images of a scenegen scene, from its spec and its whole frames."""
 
-    def __init__(self, dataset: Path, records: dict, rgb_format: str, per_scene: int):
-        self.dataset, self.records, self.ext = dataset, records, rgb_format
+    def __init__(self, source, records: dict, rgb_format: str, per_scene: int):
+        self.source, self.records, self.ext = source, records, rgb_format
         self.per_scene = per_scene
         self.meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self.camera: dict | None = None  # camera.json, from the first frame made
@@ -226,15 +226,13 @@ class SceneWriter:
     def _object(self, obj: dict, cam: dict, depth: np.ndarray, instance: np.ndarray):
         """(scene_gt entry, scene_gt_info entry, whole silhouette, visible mask) of one object
         in one image, in BOP's definitions (millimetres; -1 boxes when not visible)."""
-        import trimesh
-
         from ...crops import crop
         from ...scene.cameras import camera_arrays
         from ...scene.spec import model_to_camera
 
         mid = obj["model_id"]
-        if mid not in self.meshes:
-            m = trimesh.load(self.dataset / self.records[mid].mesh_path, process=False)
+        if mid not in self.meshes:  # (its bytes checked against its record: export/publish.py)
+            m = self.source.mesh(self.records[mid])
             self.meshes[mid] = (np.asarray(m.vertices), np.asarray(m.faces))
         K = camera_arrays(cam)[0]
         W, H = cam["width"], cam["height"]
