@@ -372,11 +372,35 @@ def test_a_varied_build_shows_each_factor_in_the_qa_report(tmp_path, small_confi
         assert row["light_position"] is None and row["light_power_w"] is None
 
 
+def test_light_kinds_default_is_frozen_not_the_registry():
+    """lighting.kinds' default is a frozen list in the hash's terms, written out as a string
+    literal, never derived from the registry (LIGHT_KINDS grows when a kind is added: a
+    default that followed it would change every default varied build's data under its
+    hash). Read from the source, so it fails the moment the default is computed."""
+    import ast
+    import dataclasses
+    import inspect
+
+    from scenegen.config import sections
+
+    tree = ast.parse(inspect.getsource(sections))
+    frozen = [n.value for n in tree.body if isinstance(n, ast.Assign)
+              and any(getattr(t, "id", "") == "DEFAULT_LIGHT_KINDS" for t in n.targets)]
+    assert len(frozen) == 1 and isinstance(frozen[0], ast.Constant)
+    assert frozen[0].value == "point,area,spot,sun"
+    (cls,) = [n for n in tree.body if isinstance(n, ast.ClassDef) and n.name == "LightingConfig"]
+    (kinds,) = [n for n in cls.body if isinstance(n, ast.AnnAssign) and n.target.id == "kinds"]
+    assert isinstance(kinds.value.args[0], ast.Name)
+    assert kinds.value.args[0].id == "DEFAULT_LIGHT_KINDS"
+    (field,) = [f for f in dataclasses.fields(sections.LightingConfig) if f.name == "kinds"]
+    assert field.default == "point,area,spot,sun"
+
+
 def test_light_kinds_are_one_registry_drawn_from_the_configs_kinds():
     """Each kind's draw (appearance/rig.py KINDS) and Blender object (render/lights.py
     BLENDER) are named by config.LIGHT_KINDS; a config draws from the kinds `lighting.kinds`
-    names, which at its default stays out of the hash (a kind added later changes no
-    existing config's hash or draws)."""
+    names, which at its default (the frozen DEFAULT_LIGHT_KINDS) stays out of the hash: a
+    kind added later changes no existing config's hash or draws."""
     from scenegen.config import LIGHT_KINDS
     from scenegen.render import lights
 

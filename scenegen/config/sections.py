@@ -22,7 +22,10 @@ TABLE_THICKNESS_M = 0.05
 LOOKS = ("paper", "varied")
 LOOK_FACTORS = ("lighting", "surfaces", "finishes", "sensor", "clutter")  # sections of the look
 # every kind of light a rig has (appearance/rig.py KINDS draws each, render/lights.py makes it)
-LIGHT_KINDS = ("point", "area", "spot", "sun")
+LIGHT_KINDS = ("point", "area", "spot", "sun")  # the registry (appearance/rig.py KINDS)
+# lighting.kinds' default, in the hash's terms: the four kinds of hash version 5, written out (not
+# derived from LIGHT_KINDS, which grows; a test holds it)
+DEFAULT_LIGHT_KINDS = "point,area,spot,sun"
 _MODES = (None, "paper", "varied")  # a factor's mode; None: scene.look's
 UNITS = ("mm", "cm", "m", "inch")
 SCALE_POLICIES = ("fit", "shrink", "none")
@@ -174,9 +177,10 @@ class LightingConfig:
     world_ground_min: float = rule(0.1, ge=0.0, le=1.0, added=True)  # ground / sky colour
     world_ground_max: float = rule(0.5, ge=0.0, le=1.0, added=True)
     # the kinds a light is drawn from, comma-separated (appearance/rig.py KINDS has each
-    # kind's draw and render/lights.py its Blender object): a kind added there is drawn only
-    # where a config names it, so every existing config keeps its hash and its data
-    kinds: str = rule(",".join(LIGHT_KINDS), added=True, items=LIGHT_KINDS)
+    # kind's draw and render/lights.py its Blender object). Its default is frozen
+    # (DEFAULT_LIGHT_KINDS), never the registry: a kind added there is drawn only where a
+    # config names it, so every existing config keeps its hash and its data
+    kinds: str = rule(DEFAULT_LIGHT_KINDS, added=True, items=LIGHT_KINDS)
 
     RELATIONS: ClassVar = [
         ("lights_min <= lights_max", lambda c: c.lights_min <= c.lights_max),
