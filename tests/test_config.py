@@ -223,6 +223,19 @@ def test_a_split_file_naming_no_model_of_the_dataset_says_so(tmp_path):
         read_splits(f, models, 0)
     f.write_text(json.dumps({"train": ["nut.ply"], "test": ["washer-2", "gear.stl"]}))
     assert read_splits(f, models, 0) == {"nut-1": "train", "washer-2": "test", "gear.stl": "test"}
+    f.write_text(json.dumps({"train": ["nut.ply"], "tset": ["washer-2"]}))
+    with pytest.raises(UsageError, match="key 'tset' is not a split"):
+        read_splits(f, models, 0)
+
+
+def test_a_webdataset_shuffle_seed_out_of_range_is_one_line(tmp_path, capsys):
+    from scenegen import cli
+
+    for seed in ("-1", str(2 ** 63)):
+        assert cli.main(["export", "webdataset", str(tmp_path / "ds"), str(tmp_path / "w"),
+                         "--shuffle", seed]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"--shuffle {seed}: a seed is a whole number" in err[0], err
 
 
 @pytest.mark.slow  # ingests the demo parts (into a temporary folder: a dry run writes nothing)

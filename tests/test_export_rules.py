@@ -145,6 +145,8 @@ def test_two_hf_exports_into_one_dest_cannot_both_succeed(tiny_build, tmp_path):
     assert second.returncode == 2, out + err
     line, = err.strip().splitlines()
     assert f"pid {first.pid}" in line and "scenegen export hf" in line and "--wait" in line, line
+    # the folder named is DEST, not the parent its lock lies in
+    assert line.startswith(f"error: {dest}: ") and "is writing it now" in line, line
     waiting = _scenegen("export", "hf", ds, dest, "--force", "--wait")
     out, err = waiting.communicate(timeout=300)
     assert waiting.returncode == 0 and "waiting for it" in err, out + err

@@ -124,3 +124,60 @@ def test_a_fifo_in_the_models_folder_is_rejected_without_being_opened(tmp_path):
     res = _cli("models", "ingest", models, "--out", tmp_path / "cat", *FAST, timeout=120)
     assert res.returncode == 1, res.stdout + res.stderr
     assert "stuck.stl: not a regular file (a FIFO)" in res.stdout, res.stdout
+
+
+def test_a_planned_file_replaced_by_a_fifo_is_skipped_at_once_and_never_cached(tmp_path):
+    """A file of the chunk plan replaced by a FIFO before its chunk runs: the chunk does not
+    block on it (it is not opened for reading; a reader timeout of 60 s is never reached),
+    it is skipped with a line and not cached, and once the file is back it is read."""
+    import time
+
+    models = _models(tmp_path)
+    out = tmp_path / "cat"
+    _planned(models, out, "--set", "catalog.reader_timeout_s=60")
+    washer = models / "plain_washer.ply"
+    kept = tmp_path / "kept.ply"
+    washer.rename(kept)
+    os.mkfifo(washer)
+    t0 = time.monotonic()
+    res = _cli("models", "ingest-chunk", out, "--index", "0", "--workers", "1", timeout=120)
+    assert time.monotonic() - t0 < 45, "the chunk waited on the FIFO"
+    assert res.returncode == 1, res.stdout + res.stderr
+    line, = [ln for ln in res.stderr.splitlines() if "plain_washer.ply" in ln]
+    assert "not a regular file" in line and "not cached" in line, line
+    assert len(list((out / "cache").glob("*.json"))) == 1  # the hex nut's record alone
+    washer.unlink()
+    kept.rename(washer)
+    res = _cli("models", "ingest-chunk", out, "--index", "0", "--workers", "1")
+    assert res.returncode == 0 and "1 of 2 files read" in res.stdout, res.stdout + res.stderr
+    records = [json.loads(p.read_text()) for p in (out / "cache").glob("*.json")]
+    assert sorted(r["status"] for r in records) == ["ok", "ok"]
+
+
+def test_a_reader_timeout_is_never_cached_as_the_files_verdict(tmp_path, monkeypatch):
+    """A reader past its time limit rejects the file for this run, and is not cached: the
+    next ingest (with more time, or a quieter machine) reads it. The reader is slowed in
+    the worker by a sitecustomize on its path (spawned workers import it)."""
+    models = _models(tmp_path, ("hex_nut.ply",))
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(
+        "import os, time\n"
+        "if os.environ.get('SLOW_READER'):\n"
+        "    import scenegen.catalog.cad as cad\n"
+        "    real = cad.load\n"
+        "    def slow(*a, **k):\n"
+        "        time.sleep(30)\n"
+        "        return real(*a, **k)\n"
+        "    cad.load = slow\n")
+    monkeypatch.setenv("PYTHONPATH", f"{hook}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    monkeypatch.setenv("SLOW_READER", "1")
+    out = tmp_path / "cat"
+    res = _cli("models", "ingest", models, "--out", out, *FAST, "--set",
+               "catalog.reader_timeout_s=3", timeout=120)
+    assert res.returncode == 1, res.stdout + res.stderr
+    assert "timed out after 3 s" in res.stdout and "not cached" in res.stdout, res.stdout
+    assert not list((out / "cache").glob("*.json"))
+    monkeypatch.delenv("SLOW_READER")
+    res = _cli("models", "ingest", models, "--out", out, *FAST)
+    assert res.returncode == 0 and "(0 from cache)" in res.stdout, res.stdout + res.stderr

@@ -133,3 +133,51 @@ def test_a_server_that_does_not_answer_is_retried_then_named(monkeypatch, tmp_pa
                                                      f"read after {remote.RETRIES} tries"):
         dataset.open(f"s3://{BUCKET}/nowhere", cache=tmp_path / "m")
     assert time.perf_counter() - t0 < 60
+
+
+def test_a_mirror_copy_damaged_on_this_disk_is_removed_and_fetched_again(
+        tiny_build, aws, tmp_path):
+    """A byte of the mirror's copy of a shard flipped in place after it was fetched and
+    verified (its size and mtime put back, so the mirror still trusts it): the page's CRC
+    fails, the error names the mirror's copy and says it is removed and fetched afresh on
+    the next read, which then returns the store's bytes (before: it advised `status` or a
+    rebuild of a dataset that was fine)."""
+    import os
+
+    _, out, *_ = tiny_build
+    _upload(aws, out, "crc")
+    mirror = tmp_path / "mirror"
+    ds = dataset.open(f"s3://{BUCKET}/crc", cache=mirror)
+    want = ds.batch(range(len(ds)))
+    copy, = mirror.rglob("crops/shard-00000.parquet")
+    st = copy.stat()
+    with open(copy, "r+b") as f:
+        f.seek(st.st_size // 3)
+        b = f.read(1)
+        f.seek(st.st_size // 3)
+        f.write(bytes([b[0] ^ 0x01]))
+    os.utime(copy, ns=(st.st_atime_ns, st.st_mtime_ns))
+    again = dataset.open(f"s3://{BUCKET}/crc", cache=mirror)
+    with pytest.raises(DamagedFileError, match="the mirror's copy of .* is removed from the "
+                                               "mirror: read again"):
+        again.batch(range(len(again)))
+    assert not copy.exists()
+    got = dataset.open(f"s3://{BUCKET}/crc", cache=mirror).batch(range(len(again)))
+    assert all(np.array_equal(np.asarray(want[k]), np.asarray(got[k])) for k in want)
+
+
+@pytest.mark.parametrize("exc, refused", [
+    (PermissionError("denied"), True),
+    (OSError("When reading information for key 'ds/b403.txt' in bucket 'b': AWS Error "
+             "NETWORK_CONNECTION during HeadObject operation: curlCode: 7"), False),
+    (OSError("AWS Error ACCESS_DENIED during GetObject operation: Access Denied"), True),
+    (OSError("AWS Error [code 15] during HeadObject operation: 403 bytes"), False),
+    (OSError("HTTP status code 403 for https://x/ds/manifest.json"), True),
+    (OSError("read 4030 bytes of crops/shard-00403.parquet"), False),
+    (OSError("Status(PERMISSION_DENIED: caller lacks storage.objects.get)"), True),
+])
+def test_an_access_refusal_is_told_by_the_errors_status_never_a_number_in_its_text(
+        exc, refused):
+    from scenegen.store import remote
+
+    assert remote._refused(exc) is refused

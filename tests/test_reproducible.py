@@ -193,8 +193,24 @@ def test_shards_of_another_environment_are_refused_unless_accepted(tmp_path, thr
     assert "planned in another environment" in line and "cycles_kernel AVX2 -> SSE42" in line, line
     res = cli("run-shard", out, "--index", 1, "--accept-environment", env=sse)
     assert res.returncode == 0, res.stdout + res.stderr
+    assert "built in another environment than the plan's" in res.stderr, res.stderr
     rec = json.loads((out / "status" / "shard-00001.json").read_text())
     assert rec["status"] == "complete" and rec["environment"]["cycles_kernel"] == "SSE42"
     st = cli("status", out)
     assert "1 complete shard(s) were built in another environment" in st.stdout, st.stdout
     assert "shards 1 " in st.stdout, st.stdout
+    # finalize, QA and every export's record say so too
+    res = cli("finalize", out)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "1 shard(s) were built in another environment" in res.stdout, res.stdout
+    man = json.loads((out / "manifest.json").read_text())
+    assert man["built_elsewhere"] == [1], man["built_elsewhere"]
+    qa = json.loads((out / "qa" / "qa.json").read_text())
+    check = next(c for c in qa["checks"] if c["name"] == "shards built in the plan's environment")
+    assert check["passed"] and "1 built in another (accepted" in check["detail"], check
+    res = cli("export", "hf", out, out.parent / "hf")
+    assert res.returncode == 0, res.stdout + res.stderr
+    rec = json.loads((out.parent / "hf" / "scenegen_export.json").read_text())
+    env = rec["environments"]
+    assert list(env["built_elsewhere"]) == ["1"] and env["built_elsewhere"]["1"]["accepted"], env
+    assert "AVX2 -> SSE42" in env["built_elsewhere"]["1"]["differs"], env

@@ -11,10 +11,11 @@ world), the QA report plots it.
 Light kinds are a registry (`KINDS`): each kind's name and the draw of its own fields
 (from the [lighting] ranges and the scene's generator, after the fields every light draws);
 render/lights.py `BLENDER` makes each kind's Blender object. A config draws from the kinds its
-`lighting.kinds` names (by default the frozen "point,area,spot,sun", in that order: the draws'
-order is the data's; never the registry, which grows), so a new kind (say a spot with an IES profile: its fields on `Light`, its entry here
-with its ranges in config/sections.py `LightingConfig`, its name in config.LIGHT_KINDS, its Blender
-object) leaves every existing config's hash and data as they are.
+`lighting.kinds` names (by default the frozen "point,area,spot,sun", in that order: the
+draws' order is the data's; never the registry, which grows), so a new kind (say a spot with
+an IES profile: its fields on `Light`, its entry here with its ranges in config/sections.py
+`LightingConfig`, its name in config.LIGHT_KINDS, its Blender object) leaves every existing
+config's hash and data as they are.
 """
 
 from __future__ import annotations

@@ -106,6 +106,12 @@ def finalize(args) -> int:
         return EXIT_PARTIAL
     print(f"finalized: {rep.shards} shards verified (checksums, schema, row counts), "
           f"{rep.samples} samples, {rep.seconds:.1f} s; manifest: {args.out / 'manifest.json'}")
+    if rep.other_environment:
+        k = rep.other_environment
+        print(f"  {len(k)} shard(s) were built in another environment than the plan's "
+              f"(--accept-environment: their pixels may differ): shards "
+              f"{', '.join(map(str, k[:10]))}{' ...' if len(k) > 10 else ''}; the manifest's "
+              f"built_elsewhere lists them, each record's environment says which")
     if rep.qa is not None:
         print(f"QA report: {rep.qa['report']}"
               + (f"; failed checks: {', '.join(rep.qa['failed_checks'])}" if not rep.qa["ok"] else

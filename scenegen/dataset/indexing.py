@@ -46,11 +46,14 @@ def read_splits(split_file, models: dict, seed: int) -> dict[str, str]:
             raise UsageError(f"split file {split_file}: expected "
                              f'{{"train": [...], "val": [...], "test": [...]}} of model ids or '
                              f"source paths")
+        unknown = sorted(set(doc) - {"train", "val", "test"})
+        if unknown:
+            raise UsageError(f"split file {split_file}: key {unknown[0]!r} is not a split "
+                             f"(the keys are train, val and test; a misspelt one would leave "
+                             f"its models out of every split)")
         by_source = {r["source_path"]: mid for mid, r in models.items()}
         out = {}
         for name, ids in doc.items():
-            if name not in ("train", "val", "test"):
-                continue
             for x in ids:
                 mid = by_source.get(x, x)
                 if out.get(mid, name) != name:

@@ -146,6 +146,16 @@ class Dataset:
                                 "rebuilds a damaged shard)")
         self._checked.add(k)
 
+    def _read(self, k: int, read, *args):
+        """read(shard k's file, *args); a page that fails its checksum is named as its
+        source names it (a mirror's copy is removed from the mirror, to be fetched again)."""
+        from ..errors import DamagedFileError
+
+        try:
+            return read(self._shards[k], *args)
+        except DamagedFileError as exc:
+            raise self._files.damaged(self._rels[k], exc) from None
+
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._fresh_caches()
@@ -159,7 +169,7 @@ class Dataset:
                 self._cache.move_to_end(k)
                 return self._cache[k]
             self._check_once(k)
-            cols = parquet.columns(self._shards[k])
+            cols = self._read(k, parquet.columns)
             validate_columns(self._shards[k], cols)
             fill_absent(cols, len(cols["sample_id"]))
             self._cache[k] = cols
@@ -201,7 +211,7 @@ class Dataset:
         for k, items in by_shard.items():
             with self._lock:
                 self._check_once(k)
-            rows = parquet.read_rows(self._shards[k], [r for _, r in items])
+            rows = self._read(k, parquet.read_rows, [r for _, r in items])
             for row in rows:
                 validate_row(self._shards[k], row)
                 fill_absent_row(row)

@@ -49,6 +49,11 @@ class Folder:
     def exists(self, rel: str) -> bool:
         return (self.root / rel).exists()
 
+    @staticmethod
+    def damaged(rel: str, exc: Exception) -> Exception:
+        """The error a damaged page of `rel` raises: as it is (its fix: status, rebuild)."""
+        return exc
+
     def manifest(self) -> dict | None:
         from ..store.manifest import read_manifest
 
@@ -95,6 +100,19 @@ class Mirrored:
 
     def exists(self, rel: str) -> bool:
         return self.remote.exists(rel)
+
+    def damaged(self, rel: str, exc: Exception) -> Exception:
+        """A damaged page of the mirror's copy of `rel` (its bytes were checked when fetched:
+        the copy changed on this disk since): the copy is removed from the mirror, and the
+        error says so and that the next read fetches it again."""
+        from ..errors import DamagedFileError
+
+        local = self.path(rel)
+        self.remote.forget(rel)
+        why = str(exc).split(": ", 1)[-1].split("; ")[0]
+        return DamagedFileError(f"{local}: the mirror's copy of {self.name(rel)} is damaged "
+                                f"({why}); it is removed from the mirror: read again, and it is "
+                                f"fetched afresh from the store")
 
     def manifest(self) -> dict | None:
         """The manifest, read fresh from the store (a dataset grows), checked for shape."""

@@ -326,5 +326,16 @@ def _write_card(ds: _View, source, tmp: Path, rep: HfExport, license: str,
     atomic_write_text(tmp / "scenegen_export.json", json.dumps(
         {"format": "hf", "identity": source.identity, "dataset": str(dataset.resolve()),
          "config_hash": man.get("config_hash"), "scenegen_version": __version__,
-         "splits": rep.rows, "models": rep.models, "left_out": source.left_out},
+         "splits": rep.rows, "models": rep.models, "left_out": source.left_out,
+         "split_file": _split_record(split_file), "environments": source.environments()},
         indent=1, sort_keys=True))
+
+
+def _split_record(split_file) -> dict | None:
+    """The split file an export was made with (its path and the sha256 of its bytes), so the
+    record says which splits it holds; None for the seeded split."""
+    if split_file is None:
+        return None
+    from ..store.hashing import sha256_file
+
+    return {"path": str(Path(split_file).resolve()), "sha256": sha256_file(split_file)}

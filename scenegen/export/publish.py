@@ -126,6 +126,22 @@ class Source:
 
         return json.loads(self.asset(assets.MODELS_INFO))
 
+    def environments(self) -> dict:
+        """What every export record says of where its shards were built: the plan's
+        environment, whether it accepted others (--accept-environment), and each exported
+        shard built in another: what differs, and whether its task accepted it."""
+        from .. import environment
+
+        plan_env = self.manifest.get("environment")
+        accepted = bool(self.manifest.get("accept_other_environments"))
+        elsewhere = {str(r["index"]): {"differs": "; ".join(d[:4]),
+                                       "accepted": accepted or bool(r.get("accepted_environment"))}
+                     for r in self.shards
+                     if (d := environment.differences(plan_env, r.get("environment")))}
+        return {"plan": environment.short(plan_env),
+                "accept_other_environments": bool(self.manifest.get("accept_other_environments")),
+                "built_elsewhere": elsewhere}
+
     def mesh(self, rec):
         """A usable model's mesh (trimesh, unprocessed) from the bytes of its mesh_path,
         checked against the sha256 its models.parquet row records."""
@@ -256,7 +272,7 @@ def publish(dataset: str | Path, dest: str | Path, exporter: Exporter, *, force:
     if exporter.check is not None:
         exporter.check(source)
     with locks.hold(dest.parent, f"scenegen export {exporter.name}", name=lock_name(dest),
-                    wait=wait):
+                    wait=wait, guards=dest):
         _recover(dest)
         start = _starting_point(dest, exporter, source.identity, force)
         tmp = partial_path(dest)

@@ -68,6 +68,8 @@ def export_webdataset(dataset: str | Path, dest: str | Path, rgb_format: str = "
         raise UsageError(f"--rgb {rgb_format}: png or jpg")
     if per_shard < 1:
         raise UsageError(f"--per-shard {per_shard}: give a positive number of images")
+    if shuffle is not None and not 0 <= shuffle < 2 ** 63:
+        raise UsageError(f"--shuffle {shuffle}: a seed is a whole number from 0 to 2**63 - 1")
 
     def write(source, folder: Path) -> dict:
         return _export(source, folder, frame_shards(source), rgb_format, shuffle, per_shard,
@@ -160,7 +162,8 @@ def _export(source, folder: Path, shards: list[dict], rgb_format: str, shuffle: 
         "config_hash": source.manifest.get("config_hash"),
         "layout": {"per_shard": per_shard, "shuffle": shuffle, "rgb": rgb_format,
                    "images_per_scene": per_scene},
-        "images": counts["images"], "shards": counts["shards"], "left_out": source.left_out})
+        "images": counts["images"], "shards": counts["shards"], "left_out": source.left_out,
+        "environments": source.environments()})
     return counts
 
 

@@ -177,6 +177,10 @@ def _plan_environment(out: Path, old: dict | None, accept: bool) -> dict:
         return {"environment": here, "accept_other_environments": accepted}
     if not accepted:
         raise BuildError(environment_refusal(out, old["environment"], diffs, len(done)))
+    log.warning("%s: building in another environment than its plan's (%s; here: %s): accepted "
+                "(--accept-environment, recorded in the plan); every shard built here records "
+                "its own, and status, finalize, qa and every export list them", out,
+                environment.short(old["environment"]), "; ".join(diffs[:4]))
     return {"environment": old["environment"], "accept_other_environments": True}
 
 
@@ -430,7 +434,8 @@ def _entry(v) -> dict:
     e = {"index": v.index, "scenes": list(v.scenes), "status": v.state, "rows": 0}
     if v.state == "complete":
         e.update({k: v.record[k] for k in ("rows", "files", "seconds", "scenes_failed",
-                                           "config_hash", "file_config_hash", "environment")
+                                           "config_hash", "file_config_hash", "environment",
+                                           "accepted_environment")
                   if k in v.record})
     elif v.why:
         e["reason"] = v.why

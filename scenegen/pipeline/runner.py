@@ -96,6 +96,11 @@ def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: st
                 records.write_record(out, index, refused)
                 return refused
             diffs = environment.differences(plan.get("environment"), here)
+            if diffs and (plan.get("accept_other_environments") or run.accept_environment):
+                base["accepted_environment"] = True  # QA and the exports list it as accepted
+                log.warning("shard %d: built in another environment than the plan's (%s): "
+                            "accepted (--accept-environment); its record keeps its own", index,
+                            "; ".join(diffs[:4]))
             if diffs and not (plan.get("accept_other_environments") or run.accept_environment):
                 done = sum(e.get("status") == "complete"
                            for e in (records.read_record(out, s["index"]) or {}

@@ -107,6 +107,7 @@ class FinalizeReport:
     samples: int = 0
     seconds: float = 0.0
     qa: dict | None = None
+    other_environment: list[int] = field(default_factory=list)  # shards built elsewhere
 
 
 def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
@@ -158,6 +159,7 @@ def finalize(out: str | Path, run_qa: bool = True, progress: bool = True) -> Fin
     plan = read_plan(out)
     rep = FinalizeReport(out=out, ok=False, shards=len(plan["shards"]))
     st = status(out)
+    rep.other_environment = st["other_environment"]
     if not st["finished"]:
         for state in ("missing", "partial", "failed", "corrupt", "stale", "running"):
             for i in st["shards_by_state"][state]:
@@ -190,7 +192,8 @@ def finalize(out: str | Path, run_qa: bool = True, progress: bool = True) -> Fin
         rep.seconds = time.perf_counter() - t0
         return rep
     man = manifest_from(out, plan, extra={"finalized": records.now(), "verified": True,
-                                          "samples": rep.samples})
+                                          "samples": rep.samples,
+                                          "built_elsewhere": rep.other_environment})
     write_manifest(out, man)
     rep.ok = True
     if run_qa:

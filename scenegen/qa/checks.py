@@ -118,7 +118,8 @@ def run_checks(ds, sample_size: int = 300, seed: int = 0) -> tuple[list[Check], 
     """All integrity checks on a `scenegen.dataset.Dataset`; returns (checks, info): info has
     the sample's size and seed, its decoded rows and IoUs, and the label columns read."""
     cols = _label_columns(ds)
-    checks = [_catalog_check(ds), _shard_check(ds), *_label_checks(ds, cols)]
+    checks = [_catalog_check(ds), _shard_check(ds), _environment_check(ds),
+              *_label_checks(ds, cols)]
     sampled, info = _sampled_checks(ds, cols, sample_size, seed)
     return checks + sampled, {**info, "columns": cols}
 
@@ -134,6 +135,29 @@ def _catalog_check(ds) -> Check:
     return Check("catalog files are the bytes their writers recorded", not found,
                  f"{n - len(found)} of {n} files" + (f"; {found[0].line()}" if found else ""),
                  n, [p.line() for p in found[:MAX_IDS]])
+
+
+def _environment_check(ds) -> Check:
+    """The complete shards built in the plan's environment; those built in another (mixed in
+    by --accept-environment, so their pixels may differ) listed, the check failed only where
+    neither the plan nor the shard's own task accepted one (a record of an older scenegen, or
+    one edited by hand)."""
+    from .. import environment
+
+    man = ds.manifest
+    done = [e for e in man["shards"] if e.get("status") == "complete"]
+    elsewhere = [(e, d) for e in done
+                 if (d := environment.differences(man.get("environment"), e.get("environment")))]
+    other = [f"shard {e['index']}: " + "; ".join(d[:3]) for e, d in elsewhere]
+    accepted = bool(man.get("accept_other_environments")) or all(
+        e.get("accepted_environment") for e, _ in elsewhere)
+    detail = f"{len(done) - len(other)} of {len(done)} shards in the plan's environment"
+    if other:
+        detail += (f"; {len(other)} built in another"
+                   + (" (accepted: --accept-environment; their pixels may differ)" if accepted
+                      else "") + f": {other[0]}")
+    return Check("shards built in the plan's environment", not other or accepted, detail,
+                 len(done), other[:MAX_IDS])
 
 
 def _shard_check(ds) -> Check:

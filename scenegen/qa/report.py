@@ -448,7 +448,10 @@ def _looking(out: Path, ds, info: dict, built: dict, sheet: int, frames: int, se
     tiles = []
     for i in rng.choice(len(keys), size=min(sheet, len(keys)), replace=False) if keys else []:
         s = decoded[keys[int(i)]]
-        dv = ds.depth_views(s["model_id"], 80)[s["view_80"]]
+        try:
+            dv = ds.depth_views(s["model_id"], 80)[s["view_80"]]
+        except DamagedFileError:  # the catalog check names the file; shown black here
+            dv = np.zeros((8, 8), np.float32)
         dv = cv2.resize((dv * 255).astype(np.uint8), s["rgb"].shape[:2][::-1],
                         interpolation=cv2.INTER_NEAREST)
         tiles.append(np.hstack([cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR), _outlined(s),

@@ -97,8 +97,10 @@ def flocked(path: Path) -> bool:
 
 @contextlib.contextmanager
 def hold(folder: str | Path, command: str, name: str = WRITER, shared: bool = False,
-         wait: bool = False, busy=None):
+         wait: bool = False, busy=None, guards: str | Path | None = None):
     """Hold FOLDER's lock `name` (exclusive, or `shared`) for the body; FOLDER is created.
+    `guards`: what the lock guards when that is not FOLDER itself (an export's DEST, whose
+    lock lies beside it): the refusal names it.
 
     Refused at once with FolderBusy naming the holder when another process has it, unless
     `wait` (then one line on stderr says what it waits for). `busy(folder)`: the one-line
@@ -125,8 +127,9 @@ def hold(folder: str | Path, command: str, name: str = WRITER, shared: bool = Fa
         except BlockingIOError:
             if busy is not None and not wait:
                 raise FolderBusy(busy(folder)) from None
-            reason = (f"{folder}: {command} refused: {holder(folder, name) or 'another process'}"
-                      f" is writing this folder now")
+            reason = (f"{guards or folder}: {command} refused: "
+                      f"{holder(folder, name) or 'another process'} is writing "
+                      f"{'it' if guards else 'this folder'} now")
             if not wait:
                 raise FolderBusy(f"{reason}; wait for it to finish (--wait) or use another "
                                  f"folder") from None

@@ -66,10 +66,38 @@ def _filesystem(url: str):
     return pafs.PyFileSystem(pafs.FSSpecHandler(fs)), path
 
 
+# the error types and codes a store answers a refused request with: the AWS SDK's error type
+# names (pyarrow's S3 errors say "AWS Error ACCESS_DENIED during GetObject operation"), S3's
+# error codes, and gRPC / Google Cloud status names
+_REFUSED_NAMES = {"ACCESS_DENIED", "ACCESSDENIED", "INVALID_ACCESS_KEY_ID", "INVALIDACCESSKEYID",
+                  "SIGNATURE_DOES_NOT_MATCH", "SIGNATUREDOESNOTMATCH", "UNRECOGNIZED_CLIENT",
+                  "INVALID_CLIENT_TOKEN_ID", "EXPIRED_TOKEN", "EXPIREDTOKEN",
+                  "PERMISSION_DENIED", "UNAUTHENTICATED", "FORBIDDEN", "UNAUTHORIZED"}
+
+
 def _refused(exc: Exception) -> bool:
-    text = str(exc).upper()
-    return any(w in text for w in ("ACCESS_DENIED", "ACCESSDENIED", "FORBIDDEN", "403",
-                                   "INVALIDACCESSKEYID", "SIGNATUREDOESNOTMATCH", "UNAUTHORIZED"))
+    """Whether a store refused the request (401 / 403), by the error's own status: its type
+    (fsspec's PermissionError), its status code attribute, or the status field of the
+    message pyarrow builds ("AWS Error NAME during ...", "HTTP status code 403",
+    "Status(PERMISSION_DENIED: ...)"), never a number anywhere in its text (a key named
+    b403.txt, a size of 4030 bytes)."""
+    import re
+
+    if isinstance(exc, PermissionError):
+        return True
+    for attr in ("status", "status_code", "code"):
+        code = getattr(exc, attr, None)
+        if isinstance(code, int) and 100 <= code < 600:
+            return code in (401, 403)
+    text = str(exc)
+    m = re.search(r"AWS Error \[?([A-Za-z_]+)\]? during", text)
+    if m:
+        return m.group(1).upper() in _REFUSED_NAMES
+    m = re.search(r"HTTP (?:status|response) code:? (\d{3})\b", text, re.IGNORECASE)
+    if m:
+        return int(m.group(1)) in (401, 403)
+    m = re.search(r"Status\(([A-Z_]+)\b", text)
+    return bool(m) and m.group(1) in _REFUSED_NAMES
 
 
 class Remote:
@@ -164,6 +192,12 @@ class Remote:
         if want is not None:
             self._record(local, want)
         return local
+
+    def forget(self, rel: str) -> None:
+        """`rel`'s copy and its verification removed from the mirror (fetched again next)."""
+        local = self.root / rel
+        for p in (local, self._ok_path(local)):
+            p.unlink(missing_ok=True)
 
     @staticmethod
     def _ok_path(local: Path) -> Path:

@@ -183,6 +183,7 @@ def _start_record(source, folder: Path, rec: dict, rgb_format: str, per_scene: i
                 "config_hash": source.manifest.get("config_hash"), "layout": layout})
     rec.pop("rgb", None)  # (layout 1 kept it here)
     rec["left_out"] = source.left_out  # shards not complete, left out (--complete-only)
+    rec["environments"] = source.environments()  # shards built elsewhere (--accept-environment)
     rec.setdefault("models", {})
     write_json(folder / RECORD, rec)
     pause_point("export-record")  # tests: stopped or raced here
