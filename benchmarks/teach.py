@@ -9,7 +9,10 @@ symmetry-aware. The logic is scenegen/learn/bench.py; this is its command line.
     python benchmarks/teach.py                          # the headline table (README)
     python benchmarks/teach.py --learners               # every learner choice, 3 seeds
     python benchmarks/teach.py --presets                # train sets at each render preset
+    python benchmarks/teach.py --inputs                 # RGB, exact mask, detector-like mask
+    python benchmarks/teach.py --regression             # one rotation regressed (6D head)
     python benchmarks/teach.py --test my_ds/:split.json # also score on your own dataset
+    python benchmarks/teach.py --test-models cad/:labels.json  # your CAD, built our way
     python benchmarks/teach.py --train-models cad/      # also train on your own CAD folder
     python benchmarks/teach.py --clean                  # remove ROOT (builds, results)
 
@@ -39,45 +42,57 @@ def _size(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file() and not p.is_symlink())
 
 
-def plot(doc: dict, path: Path) -> None:
-    """R@20 over chance per test set, one bar group per train row (mean and the seeds'
-    range), the targets as lines (docs/teach.png)."""
+def plot(doc: dict, path: Path, quick: bool = False) -> None:
+    """R@20 over each test set's floor (the per-part blind floor for seen parts, the blind
+    floor elsewhere: bench.floor_of), one bar group per train row (mean and the seeds'
+    range), for all crops and for the symmetric and asymmetric ones apart; the targets as
+    dotted lines (docs/teach.png)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    rows = [r for r in doc["table"] if r["test"] != "train" and bench._info(doc, r) is not None]
+    rows = [r for r in doc["table"] if r["test"] != "train" and bench.floor_of(r)[1] is not None]
     tests = list(dict.fromkeys(r["test"] for r in rows))
     groups = list(dict.fromkeys((r["recipe"], r["margin"]) for r in rows))
-    fig, ax = plt.subplots(figsize=(max(8, 1.2 * len(tests) * max(1, len(groups)) / 2), 4.5))
+    targets = bench.QUICK_TARGETS if quick else bench.TARGETS
+    fig, axes = plt.subplots(1, 3, figsize=(max(12, 1.6 * len(tests) * max(1, len(groups))),
+                                            4.5), sharey=True)
     width = 0.8 / max(1, len(groups))
-    for g, (name, margin) in enumerate(groups):
-        xs, ys, lo, hi = [], [], [], []
-        for i, test in enumerate(tests):
-            row = next((r for r in rows if (r["recipe"], r["margin"], r["test"]) ==
-                        (name, margin, test)), None)
-            if row is None or not row["all:R@20"]["n"]:
-                continue
-            c = bench._info(doc, row)["chance"]["all"]["R@20"]
-            s = row["all:R@20"]
-            xs.append(i + (g - (len(groups) - 1) / 2) * width)
-            ys.append(100 * (s["mean"] - c))
-            lo.append(100 * (s["mean"] - s["min"]))
-            hi.append(100 * (s["max"] - s["mean"]))
-        ax.bar(xs, ys, width * 0.95, yerr=[lo, hi], capsize=2, label=f"{name} ({margin})")
-    for kind, target in bench.TARGETS.items():
-        idx = [i for i, t in enumerate(tests) if t.startswith(kind)]
-        for i in idx:
-            ax.hlines(100 * target, i - 0.45, i + 0.45, colors="black", linestyles=":", lw=1)
-    ax.axhline(0, color="grey", lw=0.8)
-    ax.set_xticks(np.arange(len(tests)), tests, rotation=15, fontsize=8)
-    ax.set_ylabel("R@20 over the test set's chance (points)")
-    ax.set_title(f"What the data teaches ({doc['date']}, {doc['machine']['cores']} cores, "
-                 f"{doc['machine']['device']}); dotted: targets")
-    ax.legend(fontsize=7, ncol=2)
-    ax.grid(alpha=0.3, axis="y")
+    for ax, part in zip(axes, ("all", "symmetric", "asymmetric")):
+        for g, (name, margin) in enumerate(groups):
+            xs, ys, lo, hi = [], [], [], []
+            for i, test in enumerate(tests):
+                row = next((r for r in rows if (r["recipe"], r["margin"], r["test"]) ==
+                            (name, margin, test)), None)
+                if row is None or not row[f"{part}:R@20"]["n"]:
+                    continue
+                f = bench.floor_of(row)[1][part]
+                if f != f:
+                    continue
+                s = row[f"{part}:R@20"]
+                xs.append(i + (g - (len(groups) - 1) / 2) * width)
+                ys.append(100 * (s["mean"] - f))
+                lo.append(100 * (s["mean"] - s["min"]))
+                hi.append(100 * (s["max"] - s["mean"]))
+            ax.bar(xs, ys, width * 0.95, yerr=[lo, hi], capsize=2,
+                   label=f"{name} ({margin}, {next(r['input'] for r in rows if r['recipe'] == name)})")
+        if part == "all":
+            for kind, target in targets.items():
+                for i, t in enumerate(tests):
+                    if t.startswith(kind):
+                        ax.hlines(100 * target, i - 0.45, i + 0.45, colors="black",
+                                  linestyles=":", lw=1)
+        ax.axhline(0, color="grey", lw=0.8)
+        ax.set_xticks(np.arange(len(tests)), tests, rotation=15, fontsize=8)
+        ax.set_title(f"{part} crops", fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_ylabel("R@20 over its floor (points)")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"What the data teaches ({doc['date']}, {doc['machine']['cores']} cores, "
+                 f"{doc['machine']['device']}); floor: per-part blind on seen parts, blind elsewhere; "
+                 f"dotted: targets", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -179,11 +194,21 @@ def main(argv=None) -> int:
     which.add_argument("--learners", action="store_true",
                        help="every learner of scenegen.learn.network.LEARNERS on the quick "
                             "recipe, 3 seeds")
+    which.add_argument("--inputs", action="store_true",
+                       help="the quick recipe's network with RGB, RGB + the exact mask and RGB + "
+                            "a detector-like mask, 3 seeds")
+    which.add_argument("--regression", action="store_true",
+                       help="a rotation regression learner (6D head) on the quick recipe, "
+                            "symmetry-aware and naive loss, 3 seeds")
     which.add_argument("--presets", action="store_true",
                        help="train sets rendered at the learn, preview and default presets")
     ap.add_argument("--recipes", help="comma-separated row names of the chosen table")
     ap.add_argument("--test", action="append", default=[], metavar="DATASET[:SPLIT_FILE]",
                     help="a scenegen dataset to score on too (its split file's test models)")
+    ap.add_argument("--test-models", action="append", default=[], metavar="DIR[:LABELS]",
+                    help="a folder of CAD files to score on too, built as the benchmark builds "
+                         "its own test sets (learn preset, 3 + 1 cameras, 64 px crops, convex "
+                         "hulls; a symmetry-labels JSON, else the ingest estimates the labels)")
     ap.add_argument("--train-models", action="append", default=[], metavar="DIR[:LABELS]",
                     help="a folder of CAD files to build and train on too (a symmetry-labels "
                          "JSON, else the ingest estimates the labels); paper look, learn "
@@ -196,7 +221,7 @@ def main(argv=None) -> int:
     ap.add_argument("--crops", type=_positive, help="crop budget of every train recipe")
     ap.add_argument("--workers", type=_positive, help="build workers (default: one per core)")
     ap.add_argument("--json", type=Path, help="write the figures here too")
-    ap.add_argument("--plot", type=Path, help="write the R@20-over-chance figure here (PNG)")
+    ap.add_argument("--plot", type=Path, help="write the R@20-over-the-floor figure here (PNG)")
     ap.add_argument("--examples", type=Path, metavar="PNG",
                     help="draw what the first row's network gets right and wrong on each of "
                          "its test sets (PNG, one per test set: NAME-TEST.png)")
@@ -213,6 +238,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     plan = (bench.quick() if args.quick else bench.learners() if args.learners
+            else bench.inputs() if args.inputs else bench.regression() if args.regression
             else bench.presets() if args.presets else bench.headline())
     if args.recipes:
         names = args.recipes.split(",")
@@ -246,6 +272,16 @@ def main(argv=None) -> int:
         user_tests.append(bench.TestSet("dataset", dataset=bench.Recipe(
             unique(f"user-{Path(ds).resolve().name}"), dataset=ds, split_file=split or None,
             split="test" if split else None)))
+    for spec in args.test_models:
+        folder, _, labels = spec.partition(":")
+        if not Path(folder).is_dir():
+            print(f"--test-models {spec}: no folder {folder}", file=sys.stderr)
+            return 2
+        if labels and not Path(labels).is_file():
+            print(f"--test-models {spec}: no labels file {labels}", file=sys.stderr)
+            return 2
+        user_tests.append(bench.models_test_set(
+            unique(f"models-{Path(folder).resolve().name}"), folder, labels or None))
     for spec in args.train_models:
         folder, _, labels = spec.partition(":")
         if not Path(folder).is_dir():
@@ -276,12 +312,13 @@ def main(argv=None) -> int:
     print()
     print(bench.format_table(doc))
     print()
-    for line in bench.findings(doc, quick=args.quick):
+    quick = args.quick or args.inputs or args.regression  # the quick recipe's targets
+    for line in bench.findings(doc, quick=quick):
         print(line)
     print(f"\nstages (s): {doc['stages_s']}; wall {doc['wall_s']} s; reference workload "
           f"{doc['reference_workload']}")
     if args.plot:
-        plot(doc, args.plot)
+        plot(doc, args.plot, quick=quick)
     if args.examples:
         for spec in plan[0].tests:
             out = args.examples.with_name(f"{args.examples.stem}-{spec.name}{args.examples.suffix}")

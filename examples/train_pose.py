@@ -110,7 +110,7 @@ def main(argv=None) -> int:
     def crops(split):
         return data.load(args.dataset, size=args.size, n_views=args.views, split=split,
                          split_file=args.split_file, split_seed=args.split_seed,
-                         masks=learner.mask)
+                         masks=learner.mask, mask_source=learner.mask_source)
 
     try:
         train = crops("train")

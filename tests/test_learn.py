@@ -52,6 +52,65 @@ def test_chance_is_the_mean_over_every_k_subset_of_the_views():
         assert got[key] == pytest.approx(np.mean(v), abs=1e-12), key
 
 
+def _crop_set(dist_deg, model, symmetric, sha):
+    from scenegen.learn.data import CropSet
+
+    n, v = dist_deg.shape
+    return CropSet(rgb=np.zeros((n, 3, 4, 4), np.float32), sym_dist=np.radians(dist_deg),
+                   naive_dist=np.radians(dist_deg), model=np.asarray(model),
+                   views=np.zeros((len(sha), v, 1, 4, 4), np.float32),
+                   models=[f"m{i}" for i in range(len(sha))], symmetric=np.asarray(symmetric),
+                   sha256=list(sha))
+
+
+def test_the_blind_floor_is_the_best_fixed_top_k_by_brute_force():
+    """The blind floor's k views cover as many training crops within 20 degrees as the best
+    of every k-subset (counted by brute force); its score on a test set is that subset's,
+    and the per-part floor takes each training part's own best subset."""
+    from scenegen.learn import floors
+
+    rng = np.random.default_rng(11)
+    for _ in range(40):
+        n, v, k = int(rng.integers(1, 25)), int(rng.integers(2, 10)), int(rng.integers(1, 5))
+        d = rng.uniform(0, 70, size=(n, v))
+        got = floors.best_cover(d, k)
+        assert len(got) == min(k, v) == len(set(got))
+
+        def missed(views, d=d):
+            return int((d[:, list(views)].min(axis=1) >= 20).sum())
+        assert missed(got) == min(missed(c) for c in itertools.combinations(range(v), min(k, v)))
+    # two parts resting in two poses each: part 0 near views 0 / 1, part 1 near views 4 / 5
+    train = np.full((8, 6), 60.0)
+    train[[0, 1, 2], 0] = train[[3], 1] = 5.0
+    train[[4, 5, 6], 4] = train[[7], 5] = 5.0
+    tr = _crop_set(train, [0, 0, 0, 0, 1, 1, 1, 1], [True, False], ["a", "b"])
+    test = np.full((4, 6), 60.0)
+    test[0, 1] = test[1, 0] = test[2, 5] = test[3, 2] = 5.0
+    te = _crop_set(test, [0, 0, 1, 1], [True, False], ["a", "b"])
+    fl = floors.floors(tr, te, k=2, per_part=True)
+    assert fl["views"] == [0, 4]  # 6 of 8 training crops; no other pair covers more
+    assert fl["blind"]["all"]["R@20"] == pytest.approx(1 / 4)  # only test crop 1
+    assert fl["per-part"]["all"]["R@20"] == pytest.approx(3 / 4)  # a: {0, 1}, b: {4, 5}
+    assert fl["per-part"]["symmetric"]["R@20"] == 1.0 and fl["unmatched"] == 0
+
+
+def test_a_detector_mask_is_the_exact_one_shifted_and_grown_or_shrunk_a_few_pixels():
+    from scenegen.learn.data import DETECTOR_EDGE_PX, DETECTOR_SHIFT_PX, detector_mask
+
+    exact = np.zeros((64, 64), bool)
+    exact[20:44, 16:40] = True
+    ious, moved = [], 0
+    for i in range(60):
+        m = detector_mask(exact, f"scene-{i}")
+        assert np.array_equal(m, detector_mask(exact, f"scene-{i}"))  # the crop's own draw
+        ious.append((m & exact).sum() / (m | exact).sum())
+        ys, xs = np.nonzero(m)
+        lim = DETECTOR_SHIFT_PX + DETECTOR_EDGE_PX
+        assert 20 - lim <= ys.min() and ys.max() < 44 + lim and 16 - lim <= xs.min()
+        moved += not np.array_equal(m, exact)
+    assert moved >= 50 and 0.55 < min(ious) and np.mean(ious) < 0.9, (min(ious), np.mean(ious))
+
+
 # ---- the harness, with the paper's network (PyTorch: installed by `make test`) -------------
 
 @pytest.fixture(scope="module")
@@ -126,9 +185,21 @@ def test_the_harness_builds_trains_and_tabulates_every_row_test_and_label(tiny, 
     more = bench.TestSet("dataset", dataset=bench.Recipe("all-again", dataset=str(out)))
     wider = [bench.Train(t.recipe, (held, more), label=f"{t.name()}-wider") for t in plan]
     third = bench.run(tmp_path / "root", wider, settings, progress=lambda m: None)
-    assert third["stages_s"]["train_s"] == 0.0 and third["stages_s"]["score_s"] > 0
-    assert all("all-again" in x["scores"] and x["recipe"].endswith("-wider")
-               for x in third["runs"])
+    assert third["stages_s"]["train_s"] == 0.0
+    assert all(x["scores"]["all-again"]["test_digest"]
+               == third["recipes"][x["recipe"]]["test_digests"]["all-again"]
+               and x["recipe"].endswith("-wider") for x in third["runs"])
+    # a test set of the same name and other crops is scored again, never read back
+    other = bench.TestSet("dataset", dataset=bench.Recipe("held-out", dataset=str(out),
+                                                          split_file=str(split), split="test",
+                                                          crops=3))  # 3 of its crops
+    fourth = bench.run(tmp_path / "root", [bench.Train(plan[0].recipe, (other,))], settings,
+                       progress=lambda m: None)
+    assert fourth["stages_s"]["train_s"] == 0.0
+    digest = fourth["recipes"]["all"]["test_digests"]["held-out"]
+    assert digest != doc["recipes"]["all"]["test_digests"]["held-out"]
+    assert all(x["scores"]["held-out"]["test_digest"] == digest for x in fourth["runs"])
+    assert fourth["recipes"]["all"]["floors"]["held-out"]["blind"]["all"]["n"] > 0
 
 
 @pytest.mark.slow
@@ -136,20 +207,23 @@ def test_every_learner_choice_trains_and_scores(tiny, tmp_path):
     """Each of network.LEARNERS (the paper's, the raw hinge, the mask channel, 64 px, ...)
     trains a few steps on the tiny build, scores, saves and loads back to the same scores."""
     pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
-    from scenegen.learn import data, network
+    import dataclasses
+
+    from scenegen.learn import bench, data, network
 
     out, _ = tiny
     for learner in network.LEARNERS.values():
         crops = data.load(out, size=learner.size, view_size=learner.view_size,
-                          masks=learner.mask)
-        net, info = network.train(crops, "symmetry-aware", learner, seed=0, steps=3,
-                                  models_per_step=2, augment=learner.augment)
+                          masks=learner.mask, mask_source=learner.mask_source)
+        mod = bench.learner_module(learner)  # network.py, or regress.py for a rotation head
+        net, info = mod.train(crops, "symmetry-aware",
+                              dataclasses.replace(learner, steps=3, models_per_step=2), seed=0)
         assert info["steps"] == 3 and info["learner"]["name"] == learner.name
-        got = network.evaluate(net, crops)
+        got = mod.evaluate(net, crops)
         assert got["all"]["n"] == len(crops) and 0 <= got["all"]["R@20"] <= 1
-        network.save(net, tmp_path / "net.pt")
-        back = network.load(tmp_path / "net.pt")
-        assert np.array_equal(network.predict(back, crops), network.predict(net, crops)), learner
+        mod.save(net, tmp_path / "net.pt")
+        back = mod.load(tmp_path / "net.pt")
+        assert np.array_equal(mod.predict(back, crops), mod.predict(net, crops)), learner
     with pytest.raises(ValueError, match="load them with masks=True"):
         network.train(data.load(out, size=32), "symmetry-aware", network.DEFAULT, steps=1)
 
@@ -258,3 +332,106 @@ def test_a_saved_network_is_reused_whatever_the_runs_list_of_seeds():
                                 "settings": {**base["settings"], "seeds": [0]}})
     assert not _same_network(base, {**base, "seed": 1})
     assert not _same_network(base, {**base, "settings": {**base["settings"], "n_views": 168}})
+
+
+@pytest.mark.slow  # one build of 10 scenes at the learn preset (about 20 s)
+def test_a_folder_of_cad_files_is_built_as_the_benchmark_builds_its_own_test_sets(
+        tmp_path, three_demo_models):
+    """`teach.py --test-models DIR:LABELS`: the demo parts built with the settings of the
+    benchmark's generated test sets (learn preset, 3 + 1 cameras, 64 px crops, 32 px depth
+    views, convex hulls, the labels file's symmetries), once: a second build reuses it."""
+    from scenegen.learn import bench, data
+
+    models, labels = three_demo_models(tmp_path / "models")
+    spec = bench.models_test_set("mine", models, labels, crops=30)
+    generated = bench.TestSet("held-out-parts").recipe(None)
+    assert spec.recipe(None).config_sets() == generated.config_sets()
+    assert spec.recipe(None).preset == generated.preset == "learn"
+    b = bench.build(tmp_path / "root", spec.recipe(None), progress=lambda m: None)
+    assert b.crops >= 30
+    cfg = json.loads((b.path / "plan.json").read_text())["config"]
+    assert (cfg["render"]["preset"], cfg["crops"]["size"], cfg["labels"]["depth_view_size"],
+            cfg["cameras"]["n_oblique"], cfg["cameras"]["n_overhead"]) == ("learn", 64, 32, 3, 1)
+    crops = data.load(b.path, size=32, masks=True)
+    assert len(crops) == b.crops and crops.symmetric.any()  # the hex nut's labels
+    again = bench.build(tmp_path / "root", spec.recipe(None), progress=lambda m: None)
+    assert again.path == b.path and again.crops == b.crops
+
+
+@pytest.mark.parametrize("orders", [(1, 1, 1), (2, 2, 6), (1, 1, 4), (2, 2, 0), (1, 1, 0)])
+def test_the_regression_loss_is_zero_for_a_pose_and_each_symmetric_twin(orders):
+    """The rotation learner's symmetry-aware loss: 0 for the truth times any element of the
+    part's group (a continuous axis at any angle), sin^2 of the symmetry-aware d_rot that
+    posemath.labels computes (its own code) for any other prediction; the naive loss is
+    not 0 for a twin."""
+    pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
+    import torch
+
+    from scenegen.learn import regress
+    from scenegen.posemath.labels import sym_d_rot
+    from scenegen.posemath.rotations import matrix_to_quat, quat_to_matrix, random_rotations
+    from scenegen.posemath.symmetry import group
+
+    rng = np.random.default_rng(4)
+    g = group(orders)
+    twins = g.sampled(7.0)  # (G, 3, 3), the continuous axis every 7 degrees
+    truth = random_rotations(rng, 1)[0]
+    mats = np.zeros((1, len(g.discrete), 3, 3))
+    mats[0] = quat_to_matrix(g.discrete)
+    axis = np.zeros((1, 3)) if g.axis is None else g.axis[None]
+
+    def lossof(pred, m=mats, a=axis):
+        t = [torch.tensor(x, dtype=torch.float64) for x in (pred[None], truth[None], m, a)]
+        return float(regress.loss(*t)[0])
+
+    for s in twins:
+        assert lossof(truth @ s) == pytest.approx(0.0, abs=1e-6)
+    if len(twins) > 1:
+        naive = [lossof(truth @ s, np.eye(3)[None, None], np.zeros((1, 3))) for s in twins[1:]]
+        assert min(naive) > 1e-3
+    for p in random_rotations(rng, 20):
+        want = sym_d_rot(matrix_to_quat(truth)[None], matrix_to_quat(p)[None], g)[0, 0]
+        assert lossof(p) == pytest.approx(np.sin(want) ** 2, abs=1e-6)
+
+
+def test_a_held_out_set_keeps_no_rescaled_copy_of_a_training_part(tmp_path):
+    """novelty.select_new: candidates that are a training part rescaled (and turned), or
+    the same part again, are left out; every kept part is at least MIN_DISTANCE from every
+    training part by the scale-free descriptor, and novelty.json says how far."""
+    import subprocess
+    import sys
+
+    import trimesh
+
+    from scenegen.learn import novelty
+
+    def generate(count, seed, out):
+        subprocess.run([sys.executable, "-m", "scenegen", "models", "generate", "--count",
+                        str(count), "--seed", str(seed), "--out", str(out)], check=True,
+                       capture_output=True, timeout=300)
+        return out
+
+    train, cand = generate(20, 1, tmp_path / "train"), generate(40, 902, tmp_path / "cand")
+    labels = json.loads((cand / "symmetry_labels.json").read_text())
+    src = sorted(train.glob("*.stl"))[:3]
+    for i, p in enumerate(src):  # copies of training parts, rescaled and turned, first
+        m = trimesh.load(p, force="mesh")
+        m.apply_scale(1.5 + i)
+        m.apply_transform(trimesh.transformations.rotation_matrix(0.3 * (i + 1), [1, 1, 0]))
+        name = f"0000{i}_copy.stl"
+        m.export(cand / name)
+        labels["models"][name] = json.loads((train / "symmetry_labels.json").read_text()
+                                            )["models"][p.name]
+    (cand / "symmetry_labels.json").write_text(json.dumps(labels))
+    rep = novelty.select_new(cand, [train], 3, tmp_path / "new")
+    kept = [e["part"] for e in rep["kept"]]
+    assert len(kept) == 3 and not any("copy" in k for k in kept), rep["kept"]
+    assert all(e["distance"] >= novelty.MIN_DISTANCE for e in rep["kept"])
+    assert rep["left_out_too_near"] >= 3
+    d = novelty.distances(novelty.descriptor(trimesh.load(cand / "00000_copy.stl", force="mesh")),
+                          novelty.descriptor(trimesh.load(src[0], force="mesh")))
+    assert d[0, 0] < 0.02  # the descriptor is scale- and rotation-free
+    new = tmp_path / "new"
+    assert sorted(p.name for p in new.glob("*.stl")) == sorted(kept)
+    assert set(json.loads((new / "symmetry_labels.json").read_text())["models"]) == set(kept)
+    assert not list(new.glob("*.npz")) and not list(train.glob("*.npz"))  # caches beside

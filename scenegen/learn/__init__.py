@@ -5,12 +5,18 @@ the paper scores it, in one home for `examples/train_pose.py` and the recipe ben
     scoring.py   R@20, R@40, d_rot,avg of the top 5 % of views, symmetry-aware, and the exact
                  chance level of a test set (numpy only)
     data.py      a dataset's crops, distances to every view and depth views as arrays in
-                 memory, downsampled (numpy only)
+                 memory, downsampled, with the exact or a detector-like mask (numpy only)
+    floors.py    the blind floors: the best fixed top-k views from the training labels
+                 alone, for every crop and per training part (numpy only)
+    novelty.py   held-out parts of new shapes: a scale-free shape descriptor, and the
+                 candidates no training part is near (numpy, trimesh)
     network.py   the paper's two-branch network, its losses (the paper's hinge on the
                  softmax, on raw scores, soft-target cross-entropy), the Learner choices,
                  training and evaluation (PyTorch)
+    regress.py   the rotation regression learner: a 6D head on the crop tower, its
+                 symmetry-aware and naive losses, scored by the symmetry-aware error (PyTorch)
     bench.py     the recipe benchmark: recipes built, networks trained, four kinds of test
                  set scored with their chance levels (benchmarks/teach.py runs it)
 
-PyTorch is not a scenegen dependency: network.py imports it, the rest does not.
+PyTorch is not a scenegen dependency: network.py and regress.py import it, the rest does not.
 """

@@ -48,6 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import floors
 from .scoring import ceiling, chance, top_k
 
 MARGINS = ("symmetry-aware", "naive")  # the labels a network is trained with
@@ -78,9 +79,20 @@ class Catalog:
     labels: str = "exact"
     folder: str | None = None
     labels_file: str | None = None
+    new_shapes: bool = False  # only parts of new shapes against NOVELTY_REFERENCES (novelty.py)
 
     def key(self) -> str:
-        return _digest(dataclasses.asdict(self))
+        d = dataclasses.asdict(self)
+        if not self.new_shapes:
+            d.pop("new_shapes")  # the keys of catalogs made before it stay as they were
+        return _digest(d)
+
+
+# the training catalogs a held-out set's parts must differ from in shape: the largest this
+# benchmark trains on (the 300-part catalog of seed 1 is the first 300 of its 1,000) and the
+# 20-family one; and how many candidates a held-out part is drawn from
+NOVELTY_REFERENCES = (Catalog(parts=1000, seed=1), Catalog(parts=300, families="core20", seed=1))
+NOVELTY_CANDIDATES = 16
 
 
 # 4 cameras a scene (3 oblique, 1 overhead) instead of the recipe's 17: a crop budget then
@@ -127,6 +139,7 @@ class TestSet:
     look: str = "paper"
     parts: int = 60
     crops: int = 1200
+    preset: str = "learn"  # every test set's, whatever the train recipe's (--presets)
     dataset: Recipe | None = None  # kind "dataset": the user's, as a Recipe(dataset=...)
 
     @property
@@ -137,13 +150,15 @@ class TestSet:
         """What to build for it next to the train recipe `train`."""
         if self.kind == "dataset":
             return self.dataset
-        if self.kind == "seen-parts":  # the same parts, scenes of another dataset seed
-            return Recipe(f"{self.name}@{train.name}", train.catalog, look=self.look,
-                          preset=train.preset, crops=self.crops, sets=train.sets,
-                          seed=train.seed + 1000)
+        if self.kind == "seen-parts":  # the same parts, scenes of another dataset seed, at
+            # the test preset (a train recipe's preset and render settings are its own)
+            seed = f"-seed{train.seed}" if train.seed else ""
+            return Recipe(f"{self.name}@{train.catalog.key()}{seed}", train.catalog, look=self.look,
+                          preset=self.preset, crops=self.crops, seed=train.seed + 1000)
         fam, seed = (("trained", 902) if self.kind == "held-out-parts" else ("held-out", 901))
-        return Recipe(self.name, Catalog(parts=self.parts, families=fam, seed=seed),
-                      look=self.look, crops=self.crops, seed=seed)
+        return Recipe(self.name, Catalog(parts=self.parts, families=fam, seed=seed,
+                                         new_shapes=self.kind == "held-out-parts"),
+                      look=self.look, preset=self.preset, crops=self.crops, seed=seed)
 
 
 @dataclass(frozen=True)
@@ -164,6 +179,21 @@ class Train:
         if self.learner is None or self.learner.name == "scenegen":
             return self.recipe.name
         return f"{self.recipe.name}/{self.learner.name}"
+
+
+def models_test_set(name: str, folder: str | Path, labels_file: str | Path | None = None,
+                    crops: int = 1200, look: str = "paper") -> TestSet:
+    """A test set of a folder of CAD files built exactly as the benchmark builds its own
+    (`teach.py --test-models DIR[:LABELS]`): the same preset, cameras, crop and depth view
+    sizes and convex-hull collision (Recipe.config_sets), its own dataset seed; with a
+    labels file its labels, else the ingest's estimate. Built once under ROOT (its key is
+    the folder's path, the labels and the settings) and reused; crops of parts a training
+    set holds are left out by file digest, as for every test set but seen parts."""
+    cat = Catalog(folder=str(Path(folder).resolve()),
+                  labels_file=str(Path(labels_file).resolve()) if labels_file else None,
+                  labels="exact" if labels_file else "estimated")
+    return TestSet("dataset", look=look, crops=crops, dataset=Recipe(
+        name, cat, look=look, preset=TestSet.preset, crops=crops, seed=903))
 
 
 def _tests(looks=("paper",), parts: int = 60, crops: int = 1200) -> tuple[TestSet, ...]:
@@ -207,6 +237,30 @@ def learners() -> list[Train]:
                   label=f"{recipe.name}/{lr.name}") for lr in network.LEARNERS.values()]
 
 
+def inputs() -> list[Train]:
+    """The quick recipe's network with each input (network.Learner.input): RGB only, RGB and
+    the renderer's exact mask (an oracle), RGB and a detector-like mask (the default),
+    symmetry-aware: what the mask channel is worth, and what an exact one flatters."""
+    from . import network
+
+    recipe = quick()[0].recipe
+    return [Train(recipe, _tests(), margins=("symmetry-aware",), learner=lr,
+                  label=f"{recipe.name}/{lr.input}")
+            for lr in (network.LEARNERS["soft-ce-rgb"], network.LEARNERS["soft-ce-exact-mask"],
+                       network.DEFAULT)]
+
+
+def regression() -> list[Train]:
+    """One rotation regressed (regress.py, the 6D head on the crop tower) on the quick
+    recipe, with the symmetry-aware and the naive loss: whether naive labels hurt where
+    a trainer regresses a rotation, as most do."""
+    from . import network
+
+    recipe = quick()[0].recipe
+    lr = network.LEARNERS["rotation-6d"]
+    return [Train(recipe, _tests(), learner=lr, label=f"{recipe.name}/{lr.name}")]
+
+
 def presets(crops: int = 1500) -> list[Train]:
     """Train sets rendered at each preset (the same parts and test sets, learn preset):
     what a noisier, cheaper render costs a network, in R@20 per core-hour."""
@@ -247,6 +301,21 @@ def catalog_folder(root: Path, cat: Catalog) -> tuple[Path, Path | None]:
     """(models folder, labels file or None) of a catalog, generating it once."""
     if cat.folder is not None:
         return Path(cat.folder), Path(cat.labels_file) if cat.labels_file else None
+    if cat.new_shapes:  # drawn from more candidates, kept where no training part is near
+        from . import novelty
+
+        d = root / "catalogs" / dataclasses.replace(cat, labels="exact").key()
+        labels = d / "symmetry_labels.json"
+        if not labels.exists():
+            cand, _ = catalog_folder(root, dataclasses.replace(
+                cat, parts=cat.parts * NOVELTY_CANDIDATES, new_shapes=False))
+            refs = [catalog_folder(root, c)[0] for c in NOVELTY_REFERENCES]
+            tmp = d.with_name(d.name + ".tmp")
+            shutil.rmtree(tmp, ignore_errors=True)
+            novelty.select_new(cand, refs, cat.parts, tmp)
+            shutil.rmtree(d, ignore_errors=True)
+            tmp.rename(d)
+        return d, (labels if cat.labels == "exact" else None)
     core, trained, held = families()
     fam = {"trained": trained, "core20": core, "held-out": held}[cat.families]
     spec = dataclasses.replace(cat, labels="exact")  # the parts do not depend on the labels
@@ -382,6 +451,18 @@ class Settings:
     models_per_step: int | None = None  # (tests: fewer models than the learner's)
 
 
+def learner_module(learner):
+    """The module that trains, scores, saves and loads a learner's networks (train,
+    evaluate, save, load): network.py for the views head, regress.py for the rotation one."""
+    from . import network
+
+    if learner.head == "rotation":
+        from . import regress
+
+        return regress
+    return network
+
+
 def learner_of(t: Train, s: Settings):
     from . import network
 
@@ -396,7 +477,8 @@ def load_set(b: Built, learner, s: Settings, budget: int | None, seed: int = 0):
 
     return data.load(b.path, size=learner.size, view_size=learner.view_size,
                      n_views=s.n_views, budget=budget, seed=seed, split=b.split,
-                     split_file=b.split_file, masks=learner.mask)
+                     split_file=b.split_file, masks=learner.mask,
+                     mask_source=learner.mask_source)
 
 
 @dataclass
@@ -406,7 +488,7 @@ class _Loaded:
     sets: dict = field(default_factory=dict)
 
     def get(self, b: Built, learner, s: Settings, budget):
-        key = (str(b.path), b.split, learner.size, learner.view_size, learner.mask, budget)
+        key = (str(b.path), b.split, learner.size, learner.view_size, learner.input, budget)
         if key not in self.sets:
             self.sets[key] = load_set(b, learner, s, budget)
         return self.sets[key]
@@ -455,12 +537,20 @@ def run(root: str | Path, plan: list[Train], settings: Settings, workers: int | 
             test_sets[spec.name] = test
             tests_info.setdefault(r.name, describe(test, settings.n_views))
         stages["load_s"] = round(stages["load_s"] + time.perf_counter() - t1, 1)
+        t1 = time.perf_counter()
+        k = 1 if lr.head == "rotation" else top_k(settings.n_views)  # one answer, or top 5 %
+        floor = {spec.name: floors.floors(train_set, test_sets[spec.name], k,
+                                          per_part=spec.kind == "seen-parts")
+                 for spec in t.tests}
+        stages["floors_s"] = round(stages.get("floors_s", 0.0) + time.perf_counter() - t1, 1)
         recipes_info[t.name()] = {"recipe": dataclasses.asdict(t.recipe),
-                                  "learner": lr.key(), "crops": len(train_set),
+                                  "learner": lr.key(), "input": lr.input, "crops": len(train_set),
                                   "models": len(train_set.models),
                                   "core_hours": built[t.recipe.name].core_hours,
                                   "build_wall_s": round(built[t.recipe.name].build_s, 1),
-                                  "tests": {s.name: s.recipe(t.recipe).name for s in t.tests}}
+                                  "tests": {s.name: s.recipe(t.recipe).name for s in t.tests},
+                                  "test_digests": {k: v.digest for k, v in test_sets.items()},
+                                  "floors": floor}
         for margin in t.margins:
             for seed in settings.seeds:
                 rows.append(_trained(root, t, lr, built[t.recipe.name], train_set, test_sets,
@@ -500,7 +590,7 @@ def _same_network(done: dict, inputs: dict) -> bool:
 def _trained(root: Path, t: Train, learner, b: Built, train_set, test_sets: dict,
              margin: str, seed: int, s: Settings, shuffled: bool, progress,
              stages: dict) -> dict:
-    from . import network
+    network = learner_module(learner)  # views: network.py; rotation: regress.py
 
     inputs = {"recipe": dataclasses.asdict(t.recipe), "learner": learner.key(),
               "build": str(b.path), "crops": len(train_set), "margin": margin, "seed": seed,
@@ -509,7 +599,7 @@ def _trained(root: Path, t: Train, learner, b: Built, train_set, test_sets: dict
     if path.exists():  # trained already (by this table or another): scored on what it lacks
         done = json.loads(path.read_text())
         if _same_network(done.get("inputs", {}), inputs) and path.with_suffix(".pt").exists():
-            return _scored(path, done, t, test_sets, stages)
+            return _scored(path, done, t, test_sets, stages, network)
     # the parts held out for validation, then (the harness's own check) the fitted crops'
     # view labels shuffled among each part's crops; every score is of the true labels
     fit, val = (train_set.hold_out(s.val_fraction, seed) if s.val_fraction > 0
@@ -523,7 +613,7 @@ def _trained(root: Path, t: Train, learner, b: Built, train_set, test_sets: dict
     if val is not None and len(val):
         scores["val"] = network.evaluate(net, val)
     for k, ts in test_sets.items():
-        scores[k] = network.evaluate(net, ts)
+        scores[k] = {**network.evaluate(net, ts), "test_digest": ts.digest}
     stages["score_s"] = round(stages["score_s"] + time.perf_counter() - t0, 1)
     res = {"inputs": inputs, "recipe": t.name(), "margin": margin, "seed": seed,
            "train": info, "scores": scores}
@@ -535,17 +625,19 @@ def _trained(root: Path, t: Train, learner, b: Built, train_set, test_sets: dict
     return res
 
 
-def _scored(path: Path, done: dict, t: Train, test_sets: dict, stages: dict) -> dict:
+def _scored(path: Path, done: dict, t: Train, test_sets: dict, stages: dict, network) -> dict:
     """A trained network's result, scored on any of `test_sets` it has no score for yet (its
-    weights read back), under this table's row name."""
-    from . import network
-
-    missing = [k for k in test_sets if k not in done["scores"]]
+    weights read back), under this table's row name. A saved score is reused only for the
+    same crops: its test set's content digest (`CropSet.digest`), never its name alone (the
+    overlap filter, a test preset, a rebuilt test set change the crops under one name)."""
+    missing = [k for k, ts in test_sets.items()
+               if done["scores"].get(k, {}).get("test_digest") != ts.digest]
     if missing:
         t0 = time.perf_counter()
         net = network.load(path.with_suffix(".pt"))
         for k in missing:
-            done["scores"][k] = network.evaluate(net, test_sets[k])
+            done["scores"][k] = {**network.evaluate(net, test_sets[k]),
+                                 "test_digest": test_sets[k].digest}
         stages["score_s"] = round(stages["score_s"] + time.perf_counter() - t0, 1)
         _write(path, done)
     return {**done, "recipe": t.name()}
@@ -581,13 +673,12 @@ def result_path(root: str | Path, name: str, margin: str, seed: int,
 def trained_net(root: str | Path, t: Train, settings: Settings, margin: str, seed: int):
     """The network `run` trained for row group `t` (margin, seed), read back from
     ROOT/results."""
-    from . import network
-
-    path = result_path(root, network_name(t, learner_of(t, settings)), margin,
+    learner = learner_of(t, settings)
+    path = result_path(root, network_name(t, learner), margin,
                        seed).with_suffix(".pt")
     if not path.exists():
         raise FileNotFoundError(f"{path}: no trained network (run the table first)")
-    return network.load(path)
+    return learner_module(learner).load(path)
 
 
 def _spread(values: list[float]) -> dict:
@@ -608,12 +699,26 @@ def table(runs: list[dict], plan: list[Train], recipes_info: dict) -> list[dict]
                 mine = [x for x in runs if x["recipe"] == name and x["margin"] == margin]
                 row = {"recipe": name, "test": test, "margin": margin, "seeds": len(mine),
                        "test_build": recipes_info[name]["tests"].get(test),
+                       "input": recipes_info[name].get("input"),
                        "core_hours": recipes_info[name]["core_hours"]}
+                fl = recipes_info[name].get("floors", {}).get(test)
+                if fl is not None:  # the floors' R@20: all, symmetric, asymmetric crops
+                    row["floors"] = {f: {p: fl[f][p]["R@20"] for p in fl[f]}
+                                     for f in ("blind", "per-part") if f in fl}
+                    if "chance" in fl:  # at the learner's k (1 for a rotation regressor)
+                        row["chance"] = {p: fl["chance"][p]["R@20"] for p in fl["chance"]}
                 for part in ("all", "symmetric", "asymmetric"):
                     for m in ("R@20", "R@40", "d_rot_avg"):
                         row[f"{part}:{m}"] = _spread([x["scores"][test][part][m] for x in mine])
                 rows.append(row)
     return rows
+
+
+def _over(row: dict, fl: dict, part: str) -> str:
+    s = row[f"{part}:R@20"]
+    if not s["n"] or fl[part] != fl[part]:
+        return "-"
+    return f"{100 * (s['mean'] - fl[part]):+.1f}"
 
 
 def _info(doc: dict, row: dict) -> dict | None:
@@ -629,18 +734,29 @@ def format_table(doc: dict) -> str:
         f = 100.0 if pct else 1.0
         return f"{f * s['mean']:.1f} [{f * s['min']:.1f}-{f * s['max']:.1f}]"
 
-    head = ("| train | test set | labels | R@20 | over chance | R@40 | d_rot,avg | "
-            "R@20 symmetric | R@20 asymmetric | chance R@20 (sym / asym) | ceiling R@20 | "
-            "train core-h |")
+    head = ("| train | input | test set | labels | R@20 | over its floor (sym / asym) | floor "
+            "R@20 | over chance | R@40 | d_rot,avg | R@20 symmetric | R@20 asymmetric | "
+            "chance R@20 (sym / asym) | ceiling R@20 | train core-h |")
     lines = [head, "|---" * (head.count("|") - 1) + "|"]
     for row in doc["table"]:
         info = _info(doc, row)
         if row["test"] == "train" or info is None:
             continue
-        ch = info["chance"]
+        ch = ({p: {"R@20": v} for p, v in row["chance"].items()} if "chance" in row
+              else info["chance"])
         over = row["all:R@20"]["mean"] - ch["all"]["R@20"]
+        fname, fl = floor_of(row)
+        if fl is None:
+            over_floor, floor_cell = "-", "-"
+        else:
+            over_floor = " / ".join(
+                f"{100 * (row[f'{p}:R@20']['mean'] - fl[p]):+.1f}" if row[f"{p}:R@20"]["n"]
+                and fl[p] == fl[p] else "-" for p in ("all", "symmetric", "asymmetric"))
+            over_floor = over_floor.replace(" / ", " (", 1) + ")"
+            floor_cell = f"{100 * fl['all']:.1f} ({fname})"
         lines.append(
-            f"| {row['recipe']} | {row['test']} | {row['margin']} | {cell(row['all:R@20'])} | "
+            f"| {row['recipe']} | {row.get('input') or '-'} | {row['test']} | {row['margin']} | "
+            f"{cell(row['all:R@20'])} | {over_floor} | {floor_cell} | "
             f"{100 * over:+.1f} | {cell(row['all:R@40'])} | "
             f"{cell(row['all:d_rot_avg'], False)} | "
             f"{cell(row['symmetric:R@20'])} | {cell(row['asymmetric:R@20'])} | "
@@ -650,8 +766,20 @@ def format_table(doc: dict) -> str:
     return "\n".join(lines)
 
 
-# R@20 over each test set's own chance level, mean of the seeds (issue 55's targets)
-TARGETS = {"seen-parts": 0.30, "held-out-parts": 0.15, "unseen-families": 0.10}
+def floor_of(row: dict) -> tuple[str | None, dict | None]:
+    """(name, {part: R@20}) of the floor a row is judged against: the per-part blind floor
+    for seen parts (the network knows the part), the blind floor elsewhere."""
+    fl = row.get("floors") or {}
+    for name in ("per-part", "blind"):
+        if name in fl:
+            return name, fl[name]
+    return None, None
+
+
+# R@20 over each test set's floor (`floor_of`), mean of the seeds (issue 60's targets): the
+# headline's, and the quick run's
+TARGETS = {"seen-parts": 0.15, "held-out-parts": 0.15, "unseen-families": 0.15}
+QUICK_TARGETS = {"seen-parts": 0.10, "held-out-parts": 0.10, "unseen-families": 0.15}
 
 
 def findings(doc: dict, quick: bool = False) -> list[str]:
@@ -664,18 +792,25 @@ def findings(doc: dict, quick: bool = False) -> list[str]:
         return ("ranges apart" if a["min"] > b["max"] or b["min"] > a["max"]
                 else "ranges overlap")
 
-    targets = {**TARGETS, **({"seen-parts": 0.20} if quick else {})}
+    targets = QUICK_TARGETS if quick else TARGETS
     for (name, test, margin), row in rows.items():
         info = _info(doc, row)
         if test == "train" or info is None or margin != "symmetry-aware":
             continue
         kind = test.rsplit("-", 1)[0]
-        a, c = row["all:R@20"], info["chance"]["all"]["R@20"]
-        if kind in targets and a["n"]:
-            ok = a["mean"] - c >= targets[kind]
-            out.append(f"{name} on {test}: R@20 {100 * a['mean']:.1f} is "
-                       f"{100 * (a['mean'] - c):+.1f} over chance {100 * c:.1f} (target "
-                       f"+{100 * targets[kind]:.0f}: {'met' if ok else 'NOT met'})")
+        a = row["all:R@20"]
+        c = row["chance"]["all"] if "chance" in row else info["chance"]["all"]["R@20"]
+        fname, fl = floor_of(row)
+        if kind in targets and a["n"] and fl is not None:
+            ok = a["mean"] - fl["all"] >= targets[kind]
+            beats = "beats" if a["min"] > fl["all"] else "does NOT beat"
+            out.append(f"{name} ({row.get('input')}) on {test}: R@20 {100 * a['mean']:.1f} "
+                       f"[{100 * a['min']:.1f}-{100 * a['max']:.1f}] is "
+                       f"{100 * (a['mean'] - fl['all']):+.1f} over the {fname} floor "
+                       f"{100 * fl['all']:.1f} (its range {beats} it; symmetric "
+                       f"{_over(row, fl, 'symmetric')}, asymmetric {_over(row, fl, 'asymmetric')}"
+                       f"; chance {100 * c:.1f}; target +{100 * targets[kind]:.0f}: "
+                       f"{'met' if ok else 'NOT met'})")
         nv = rows.get((name, test, "naive"))
         if nv is not None and info["symmetric_crops"] and kind in ("seen-parts",
                                                                     "held-out-parts"):

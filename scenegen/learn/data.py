@@ -11,13 +11,19 @@ A `CropSet` holds, for N crops of M models and the V views of one sphere:
     views      (M, V, 1, S', S') float32: each model's normalised depth views, downsampled
                (S' = `view_size`, S unless given)
     symmetric  (M,) bool: the model has a rotational symmetry (any order other than 1)
+    quat       (N, 4) float64: each crop's allocentric rotation (w, x, y, z), model to camera
+               (what the rotation regression learner, regress.py, predicts)
+    sym_orders (M,) each model's symmetry orders (X, Y, Z; 0 = a continuous axis)
     mask       (N, 1, S, S) float32 in [0, 1]: the visible mask, downsampled by area (the
-               fraction of each pixel that is the object), or None (not loaded)
+               fraction of each pixel that is the object), or None (not loaded): the
+               renderer's exact mask, or a detector-like one (`detector_mask`)
 Numpy only: the trainer's framework converts the arrays once.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,9 +42,26 @@ class CropSet:
     sources: list[str] = field(default_factory=list)  # each model's source path
     sha256: list[str] = field(default_factory=list)  # each model's source file digest
     mask: np.ndarray | None = None
+    mask_source: str | None = None  # "exact" or "detector" where `mask` is loaded
+    quat: np.ndarray | None = None  # (N, 4) each crop's allocentric rotation (w, x, y, z)
+    sym_orders: list = field(default_factory=list)  # each model's symmetry orders (X, Y, Z)
 
     def __len__(self) -> int:
         return len(self.model)
+
+    @functools.cached_property
+    def digest(self) -> str:
+        """What identifies these crops whatever they are called: the sha256 of each crop's
+        part (its source digest), its labels and its pixels (a saved score is reused only
+        for a test set of the same digest)."""
+        h = hashlib.sha256()
+        keys = self.sha256 or self.models
+        h.update("\n".join(keys[i] for i in self.model).encode())
+        for a in (self.sym_dist, self.rgb, self.mask):
+            if a is not None:
+                h.update(str(a.shape).encode())
+                h.update(np.ascontiguousarray(a).tobytes())
+        return h.hexdigest()
 
     def subset(self, rows: np.ndarray) -> CropSet:
         """The crops `rows` (the models they use, renumbered)."""
@@ -51,7 +74,9 @@ class CropSet:
                        [self.models[i] for i in used], self.symmetric[used],
                        [self.sources[i] for i in used] if self.sources else [],
                        [self.sha256[i] for i in used] if self.sha256 else [],
-                       self.mask[rows] if self.mask is not None else None)
+                       self.mask[rows] if self.mask is not None else None, self.mask_source,
+                       self.quat[rows] if self.quat is not None else None,
+                       [self.sym_orders[i] for i in used] if self.sym_orders else [])
 
     def hold_out(self, fraction: float, seed: int = 0) -> tuple[CropSet, CropSet]:
         """(rest, held): the crops of round(`fraction` x the models) models drawn with `seed`
@@ -99,14 +124,46 @@ def area_resize(img: np.ndarray, size: int) -> np.ndarray:
     return out.reshape(*img.shape[:-2], size, size)
 
 
+MASK_SOURCES = ("exact", "detector")
+DETECTOR_SHIFT_PX = 2  # of a 64 px crop: a box regressed within about 3 % of its side
+DETECTOR_EDGE_PX = 2  # eroded or dilated by up to this: a low-resolution mask head's edge
+
+
+def detector_mask(mask: np.ndarray, sample_id: str) -> np.ndarray:
+    """A detector-like mask made from a crop's exact visible mask (H, W) bool: what a
+    deployed pipeline's instance segmenter gives, not the renderer's truth. Shifted by up to
+    DETECTOR_SHIFT_PX in x and y (a detector's box is off by a few pixels: box regression at
+    an IoU of 0.75 to 0.9), then eroded or dilated by up to DETECTOR_EDGE_PX (a Mask R-CNN
+    style 28 x 28 mask head, upsampled, misses or adds a pixel or two along the silhouette);
+    drawn from the crop's sample_id, so every load and every learner sees the same one."""
+    import cv2
+
+    rng = np.random.default_rng(int.from_bytes(hashlib.sha256(
+        f"detector-mask:{sample_id}".encode()).digest()[:8], "little"))
+    dx, dy = rng.integers(-DETECTOR_SHIFT_PX, DETECTOR_SHIFT_PX + 1, size=2)
+    edge = int(rng.integers(-DETECTOR_EDGE_PX, DETECTOR_EDGE_PX + 1))
+    m = mask.astype(np.uint8)
+    h, w = m.shape
+    m = cv2.warpAffine(m, np.float32([[1, 0, dx], [0, 1, dy]]), (w, h),
+                       flags=cv2.INTER_NEAREST, borderValue=0)
+    if edge:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * abs(edge) + 1,) * 2)
+        m = cv2.dilate(m, k) if edge > 0 else cv2.erode(m, k)
+    return m.astype(bool)
+
+
 def load(root: str | Path, size: int = 32, n_views: int = 80, split: str | None = None,
          split_file: str | Path | None = None, split_seed: int = 0,
          models: set[str] | None = None, budget: int | None = None, seed: int = 0,
-         batch: int = 512, masks: bool = False, view_size: int | None = None) -> CropSet:
+         batch: int = 512, masks: bool = False, view_size: int | None = None,
+         mask_source: str = "detector") -> CropSet:
     """The crops of a dataset (`split` of `split_file` or of the seeded split; `models`: only
     those model ids or source paths), `budget` of them drawn with `seed` when there are more,
     as a CropSet at `size` pixels (depth views at `view_size`, default `size`), with their
-    masks where `masks`."""
+    masks where `masks`: the renderer's exact ones, or (`mask_source` "detector") each
+    degraded as a detector's (`detector_mask`)."""
+    if mask_source not in MASK_SOURCES:
+        raise ValueError(f"mask_source {mask_source!r}: one of {', '.join(MASK_SOURCES)}")
     from .. import dataset
     from ..posemath.rotations import d_rot
 
@@ -118,14 +175,18 @@ def load(root: str | Path, size: int = 32, n_views: int = 80, split: str | None 
     if budget is not None and len(rows) > budget:
         rows = np.sort(np.random.default_rng(seed).choice(rows, budget, replace=False))
     view_q = ds.views(n_views)["quat_m2c"]
-    rgb, sym, naive, mids, mask = [], [], [], [], []
+    rgb, sym, naive, mids, mask, quat = [], [], [], [], [], []
     for a in range(0, len(rows), batch):
         b = ds.batch(rows[a:a + batch])
         rgb.append(area_resize(np.moveaxis(b["rgb"], -1, 1), size) / np.float32(255))
         if masks:
-            mask.append(area_resize(b["mask"][:, None].astype(np.float32), size))
+            m = b["mask"]
+            if mask_source == "detector":
+                m = np.stack([detector_mask(x, str(sid)) for x, sid in zip(m, b["sample_id"])])
+            mask.append(area_resize(m[:, None].astype(np.float32), size))
         sym.append(np.radians(b[f"view_dist_{n_views}"]).astype(np.float32))
         naive.append(d_rot(b["quat_allo"], view_q).astype(np.float32))
+        quat.append(np.asarray(b["quat_allo"], dtype=np.float64))
         mids += list(b["model_id"])
     names = sorted(set(mids))
     index = {m: i for i, m in enumerate(names)}
@@ -144,5 +205,8 @@ def load(root: str | Path, size: int = 32, n_views: int = 80, split: str | None 
                    symmetric=np.array([any(o != 1 for o in s) for s in sym_orders], dtype=bool),
                    sources=[ds.models[m]["source_path"] for m in names],
                    sha256=[ds.models[m]["sha256"] for m in names],
-                   mask=cat(mask, (0, 1, size, size)) if masks else None)
+                   mask=cat(mask, (0, 1, size, size)) if masks else None,
+                   mask_source=mask_source if masks else None,
+                   quat=np.concatenate(quat) if quat else np.zeros((0, 4)),
+                   sym_orders=sym_orders)
 

@@ -22,8 +22,10 @@ crop's pose is the view of the highest score. How it is trained is a `Learner`:
 - the distance d, `margin` in `train`: "symmetry-aware", d_rot minimised over the model's
   symmetry group (`CropSet.sym_dist`), or "naive", d_rot of the pose alone
   (`CropSet.naive_dist`), what training without symmetry labels amounts to;
-- `mask`: the crop's visible mask as a fourth input channel (what a detector gives a
-  deployed pipeline), `size` / `view_size`: the inputs' pixels, `steps`, `lr` (Adam),
+- `mask`: the crop's visible mask as a fourth input channel, `mask_source` which: "detector"
+  (the default: the exact mask degraded as a detector's, data.detector_mask, what a deployed
+  pipeline has) or "exact" (the renderer's, an oracle); `input` names it in every row;
+  `size` / `view_size`: the inputs' pixels, `steps`, `lr` (Adam),
   `batch` crops of `models_per_step` models a step, `augment` (brightness, contrast, tint,
   noise and shifts of up to 2 px, drawn from the seed).
 
@@ -67,6 +69,8 @@ class Learner:
     name: str = "scenegen"
     loss: str = "soft-ce"
     mask: bool = True
+    mask_source: str = "detector"  # with `mask`: "exact" (the renderer's), "detector"
+    head: str = "views"  # "views": ranks the depth views (the paper's); "rotation": regress.py
     size: int = 32
     view_size: int = 32
     steps: int = 1000
@@ -79,6 +83,10 @@ class Learner:
     def __post_init__(self):
         if self.loss not in LOSSES:
             raise ValueError(f"loss {self.loss!r}: one of {', '.join(LOSSES)}")
+        if self.head not in ("views", "rotation"):
+            raise ValueError(f"head {self.head!r}: views or rotation")
+        if self.mask_source not in ("exact", "detector"):
+            raise ValueError(f"mask_source {self.mask_source!r}: exact or detector")
         for f in ("size", "view_size"):
             _side(getattr(self, f))
         if self.steps < 1 or self.batch < 1 or self.models_per_step < 1:
@@ -88,6 +96,12 @@ class Learner:
 
     def key(self) -> dict:
         return dataclasses.asdict(self)
+
+    @property
+    def input(self) -> str:
+        """What the network sees, as every row names it: "rgb", "rgb+exact-mask" (the
+        renderer's: an oracle no deployed pipeline has) or "rgb+detector-mask"."""
+        return f"rgb+{self.mask_source}-mask" if self.mask else "rgb"
 
 
 # the paper's network and loss at the batch this benchmark trained with, and the choices
@@ -100,12 +114,17 @@ LEARNERS = {
     "paper-raw-hinge-mask": dataclasses.replace(PAPER, name="paper-raw-hinge-mask",
                                                 loss="hinge", mask=True),
     "soft-ce-rgb": dataclasses.replace(DEFAULT, name="soft-ce-rgb", mask=False),
+    "soft-ce-exact-mask": dataclasses.replace(DEFAULT, name="soft-ce-exact-mask",
+                                              mask_source="exact"),
     "scenegen": DEFAULT,
     "scenegen-64px": dataclasses.replace(DEFAULT, name="scenegen-64px", size=64),
     "scenegen-batch-32": dataclasses.replace(DEFAULT, name="scenegen-batch-32", batch=32),
     "scenegen-lr-1e-3": dataclasses.replace(DEFAULT, name="scenegen-lr-1e-3", lr=1e-3),
     "scenegen-augment": dataclasses.replace(DEFAULT, name="scenegen-augment", augment=True),
     "scenegen-3000-steps": dataclasses.replace(DEFAULT, name="scenegen-3000-steps", steps=3000),
+    # one rotation regressed (a 6D head on the crop tower: regress.py), as most trainers do
+    "rotation-6d": dataclasses.replace(DEFAULT, name="rotation-6d", head="rotation",
+                                       lr=1e-3),
 }
 
 
@@ -178,6 +197,10 @@ def inputs(crops: CropSet, learner: Learner) -> np.ndarray:
         return crops.rgb
     if crops.mask is None:
         raise ValueError("the learner takes the crops' masks: load them with masks=True")
+    if crops.mask_source != learner.mask_source:
+        raise ValueError(f"the learner takes {learner.mask_source} masks, the crops hold "
+                         f"{crops.mask_source} ones: load them with "
+                         f"mask_source={learner.mask_source!r}")
     return np.concatenate([crops.rgb, crops.mask], axis=1)
 
 
@@ -218,6 +241,9 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
     if not len(crops):
         raise ValueError("no crops to train on")
     learner = dataclasses.replace(learner, **overrides) if overrides else learner
+    if learner.head != "views":
+        raise ValueError(f"learner {learner.name}: a {learner.head} head trains in "
+                         f"regress.py (bench.learner_module picks it)")
     on = on or device()
     t0 = time.perf_counter()
     torch.manual_seed(seed)
@@ -287,10 +313,15 @@ def save(net: PoseNet, path) -> None:
     torch.save({"learner": net.learner.key(), "state": net.state_dict()}, path)
 
 
+def learner_of_doc(doc: dict) -> Learner:
+    """The Learner a saved network's file records (one saved before mask_source: exact)."""
+    return Learner(**{"mask_source": "exact", **doc["learner"]})
+
+
 def load(path) -> PoseNet:
     """The PoseNet `save` wrote, on `device()`."""
     doc = torch.load(path, map_location="cpu")
-    net = PoseNet(Learner(**doc["learner"]))
+    net = PoseNet(learner_of_doc(doc))
     net.load_state_dict(doc["state"])
     return net.to(device())
 
