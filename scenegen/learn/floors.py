@@ -88,8 +88,9 @@ def parts(symmetric_rows: np.ndarray) -> dict[str, np.ndarray]:
 def floors(train, test, k: int, per_part: bool) -> dict:
     """{"blind": {part: metrics}, "per-part": {part: metrics} (with `per_part`), "chance":
     {part: metrics} (k views at random), "views": the blind cover} of `test` (a CropSet)
-    against `train`'s labels; `part`: all, symmetric, asymmetric crops. A test crop of a part the training set lacks gets the blind cover in
-    the per-part floor (counted in "unmatched")."""
+    against `train`'s labels; `part`: all, symmetric, asymmetric crops. A test crop of a
+    part the training set lacks gets the blind cover in the per-part floor (counted in
+    "unmatched")."""
     train_deg = np.degrees(train.sym_dist)
     test_deg = np.degrees(test.sym_dist)
     views = best_cover(train_deg, k)
