@@ -1,6 +1,7 @@
-"""Samples per second through a torch DataLoader over the README's `Crops` dataset (batch 32),
-side by side in one run: 0 workers with torch's default threads and with one thread, and 2
-workers started by spawn and by fork.
+"""Samples per second through a torch DataLoader, side by side in one run: over the README's
+old per-sample `Crops` dataset (batch 32; 0 workers with torch's default threads and with
+one thread, 2 workers by spawn and by fork), and over batches (scenegen.dataset.loader,
+--loader-batch 256: 0, 1 and 2 workers by fork, 2 by spawn).
 
     python benchmarks/bench_dataloader.py DATASET [--seconds 20] [--batch 32]
 
@@ -64,21 +65,53 @@ def rate(root: str, workers: int, method: str | None, threads: int | None, batch
         torch.set_num_threads(saved)
 
 
+def loader_rate(root: str, workers: int, method: str | None, batch: int, seconds: float
+                ) -> tuple[float, float]:
+    """(samples/s after the first batch, seconds to the first batch) of
+    scenegen.dataset.loader: batches of `batch` cross the DataLoader, epoch after epoch."""
+    from scenegen.dataset.loader import loader
+
+    kw = {"multiprocessing_context": mp.get_context(method)} if workers else {}
+    dl = loader(scenegen.dataset.open(root), batch, seed=0, num_workers=workers, **kw)
+    t0 = time.perf_counter()
+    n, first, t1 = 0, None, None
+    while True:
+        for b in dl:
+            if first is None:
+                first, t1 = time.perf_counter() - t0, time.perf_counter()
+                continue
+            n += len(b["sample_id"])
+            if time.perf_counter() - t1 >= seconds:
+                return n / (time.perf_counter() - t1), first
+
+
 def main() -> dict:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("dataset")
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--loader-batch", type=int, default=256)
+    ap.add_argument("--only-loader", action="store_true", help="the loader's rows alone")
     args = ap.parse_args()
-    settings = {"0 workers, torch threads": (0, None, None),
-                "0 workers, 1 torch thread": (0, None, 1),
-                "2 workers, spawn": (2, "spawn", None),
-                "2 workers, fork": (2, "fork", None)}
+    settings = {} if args.only_loader else {
+        "0 workers, torch threads": (0, None, None),
+        "0 workers, 1 torch thread": (0, None, 1),
+        "2 workers, spawn": (2, "spawn", None),
+        "2 workers, fork": (2, "fork", None)}
+    lb = args.loader_batch
+    settings.update({f"loader {lb}, 0 workers": ("loader", 0, None),
+                     f"loader {lb}, 1 worker, fork": ("loader", 1, "fork"),
+                     f"loader {lb}, 2 workers, fork": ("loader", 2, "fork"),
+                     f"loader {lb}, 2 workers, spawn": ("loader", 2, "spawn")})
     got: dict = {k: [] for k in settings}
     start: dict = {k: [] for k in settings}
     for rep in range(2):
         for name in (list(settings) if rep % 2 == 0 else list(settings)[::-1]):
-            r, first = rate(args.dataset, *settings[name], args.batch, args.seconds)
+            spec = settings[name]
+            if spec[0] == "loader":
+                r, first = loader_rate(args.dataset, spec[1], spec[2], lb, args.seconds)
+            else:
+                r, first = rate(args.dataset, *spec, args.batch, args.seconds)
             got[name].append(r)
             start[name].append(first)
     out = {"dataset": args.dataset, "rows": len(scenegen.dataset.open(args.dataset)),
@@ -86,7 +119,7 @@ def main() -> dict:
            "samples_per_s": {k: round(float(np.median(v))) for k, v in got.items()},
            "first_batch_s": {k: round(float(np.median(v)), 2) for k, v in start.items()}}
     for k in settings:
-        print(f"{k:28s} {out['samples_per_s'][k]:6d} samples/s (first batch after "
+        print(f"{k:34s} {out['samples_per_s'][k]:6d} samples/s (first batch after "
               f"{out['first_batch_s'][k]:.1f} s)")
     print(json.dumps(out))
     return out

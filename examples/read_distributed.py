@@ -1,7 +1,8 @@
-"""Reading a scenegen dataset on many GPUs: every rank, and every DataLoader worker of it,
-reads its own whole shards of the epoch (`Dataset.iter_epoch`), so no sample is read twice
-or skipped, no shard is fetched by two tasks, and the epoch's shuffle is the same for a
-given (seed, epoch) whatever the number of ranks.
+"""Reading a scenegen dataset on many GPUs: every rank reads as many samples as every other
+(its contiguous run of the epoch's one order, padded as torch's DistributedSampler pads:
+`Dataset.iter_epoch`), each DataLoader worker its part of the rank's run, so no sample is
+skipped, and the epoch's shuffle is the same for a given (seed, epoch) whatever the number
+of ranks. For whole batches and exact resume, see scenegen.dataset.loader.
 
     torchrun --nproc-per-node 8 examples/read_distributed.py s3://bucket/dataset \
         --cache /scratch/scenegen-mirror --workers 4 --epochs 2

@@ -20,7 +20,7 @@ IMPORT_RULES = {
     "pybullet": {"bullet.py"},
     "pyarrow": {"store/parquet.py", "store/remote.py"},  # (remote: its filesystems)
     "matplotlib": {"qa/plots.py"},
-    "torch": {"learn/network.py", "learn/regress.py"},
+    "torch": {"learn/network.py", "learn/regress.py", "dataset/loader.py"},
 }
 
 

@@ -299,7 +299,8 @@ def many_shards(tmp_path_factory, three_demo_models):
 @pytest.mark.parametrize("world", [1, 2, 3])
 def test_ranks_of_two_dataloader_workers_read_every_sample_once(many_shards, world):
     """examples/read_distributed.py's IterableDataset in real DataLoaders (2 workers each,
-    forked): the union of what the ranks read is every sample exactly once."""
+    forked): every rank reads as many samples, and their union is every sample (padded by
+    fewer than `world` repeats)."""
     torch = pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
     import importlib.util
     from pathlib import Path
@@ -311,13 +312,16 @@ def test_ranks_of_two_dataloader_workers_read_every_sample_once(many_shards, wor
     example = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(example)
     every = [s["sample_id"] for s in dataset.open(many_shards)]
-    got = []
+    got, counts = [], []
     for rank in range(world):
         shards = example.Shards(str(many_shards), seed=3, rank=rank, world=world)
         shards.set_epoch(1)
         loader = torch.utils.data.DataLoader(shards, batch_size=None, num_workers=2)
-        got += [b["sample_id"] for b in loader]
-    assert len(got) == len(every) > 0 and sorted(got) == sorted(every)
+        mine = [b["sample_id"] for b in loader]
+        got += mine
+        counts.append(len(mine))
+    assert len(set(counts)) == 1 and set(got) == set(every) and len(every) > 0
+    assert 0 <= len(got) - len(every) < world
 
 
 def test_a_saved_network_is_reused_whatever_the_runs_list_of_seeds():
@@ -435,3 +439,21 @@ def test_a_held_out_set_keeps_no_rescaled_copy_of_a_training_part(tmp_path):
     assert sorted(p.name for p in new.glob("*.stl")) == sorted(kept)
     assert set(json.loads((new / "symmetry_labels.json").read_text())["models"]) == set(kept)
     assert not list(new.glob("*.npz")) and not list(train.glob("*.npz"))  # caches beside
+
+
+def test_every_table_of_what_the_data_teaches_is_its_committed_json():
+    """Each benchmark table in the README follows a marker naming its JSON
+    (`<!-- table: benchmarks/results/NAME.json -->`) and is exactly what bench.format_table
+    prints from it: no number typed by hand, none left from an older run."""
+    import re
+    from pathlib import Path
+
+    from scenegen.learn import bench
+
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text()
+    found = re.findall(r"<!-- table: (\S+) -->\n((?:\|.*\n)+)", readme)
+    assert len(found) >= 2, "the README's benchmark tables lost their markers"
+    for rel, block in found:
+        doc = json.loads((root / rel).read_text())
+        assert block.strip() == bench.format_table(doc).strip(), rel

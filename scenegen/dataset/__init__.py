@@ -1,4 +1,4 @@
-"""Reading a built dataset, for the trainer (no torch dependency).
+"""Reading a built dataset, for the trainer (no torch dependency; loader.py uses it if there).
 
     ds = scenegen.dataset.open("dataset/", split="train")
     ds = scenegen.dataset.open("s3://bucket/dataset", cache="/scratch/mirror")  # a store
@@ -11,7 +11,9 @@ Splits are object-disjoint: by model, from `manifests/splits.json`-style files
 split by model id (default fractions 0.8 / 0.1 / 0.1).
 
     opening.py   which shards are served: footers against the manifest, digests, stale ones
-    indexing.py  splits, the (shard, row) index, the visiting order
+    indexing.py  splits, the (shard, row) index, the visiting order, ranks' equal shares
+    epochs.py    Batches: one rank's batches, epoch after epoch, resumable exactly
+    loader.py    a torch DataLoader of those batches, at the reader's speed (imports torch)
     decoding.py  encoded image columns to arrays, one row or a shard's rows at once
     reader.py    Dataset: the decoded-shard cache, rows, batches, iteration, depth views
     sources.py   where the files are read from: a folder, or a URL through a local mirror

@@ -94,22 +94,92 @@ def order(index: np.ndarray, n_shards: int, shuffle: bool, seed: int, buffer: in
     yield from buf
 
 
+BALANCES = ("pad", "drop", "shards")
+
+
+def epoch_sequence(index: np.ndarray, n_shards: int, seed: int = 0, epoch: int = 0,
+                   shuffle: bool = True) -> np.ndarray:
+    """The epoch's one order of every sample position (into `index`), whatever the world:
+    the shards in a seeded random order, each shard's rows in a seeded random order of
+    their own (`shuffle`; else shard and row order). O(samples)."""
+    index = np.asarray(index).reshape(-1, 2)
+    rng = np.random.default_rng([int(seed), int(epoch)])
+    shard_order = rng.permutation(n_shards) if shuffle else np.arange(n_shards)
+    by_shard = np.argsort(index[:, 0], kind="stable")
+    starts = np.concatenate([[0], np.cumsum(np.bincount(index[:, 0], minlength=n_shards))])
+    out = []
+    for k in shard_order:
+        rows = by_shard[starts[k]:starts[k + 1]]
+        if shuffle:
+            rows = rows[np.random.default_rng([int(seed), int(epoch), int(k)]).permutation(len(rows))]
+        out.append(rows)
+    return np.concatenate(out).astype(np.int64) if out else np.zeros(0, np.int64)
+
+
+def _slices(seq: np.ndarray, world: int, balance: str) -> tuple[np.ndarray, int]:
+    """(the sequence as the world's ranks read it: padded by repeating its start ("pad") or
+    cut ("drop") to a multiple of `world`, each rank's share `per` long and contiguous)."""
+    n = len(seq)
+    per = -(-n // world) if balance == "pad" else n // world
+    if balance == "pad" and n:
+        seq = np.resize(seq, per * world)  # repeats from the start, as often as it takes
+    return seq[:per * world], per
+
+
+def remaining(seq: np.ndarray, history: list, balance: str) -> np.ndarray:
+    """`seq` less what a resumed epoch has read: `history` is [[world, read], ...], each a
+    run of the epoch in `world` ranks of which every rank read its first `read` samples (an
+    int, or one count a rank), applied in turn; the order of the rest is kept. A sample read
+    as another's padding counts as read."""
+    for world, read in history:
+        world = int(world)
+        reads = [int(read)] * world if np.isscalar(read) else [int(x) for x in read]
+        if len(reads) != world:
+            raise ValueError(f"resume state: {len(reads)} counts for a world of {world}")
+        ranks, per = _slices(np.arange(len(seq)), world, balance)
+        done = np.zeros(len(seq), bool)
+        for r, c in enumerate(reads):
+            done[ranks[r * per:r * per + min(max(c, 0), per)]] = True
+        seq = seq[~done]
+    return seq
+
+
 def partition(index: np.ndarray, n_shards: int, seed: int = 0, epoch: int = 0, rank: int = 0,
-              world: int = 1, worker: int = 0, workers: int = 1, shuffle: bool = True
-              ) -> np.ndarray:
+              world: int = 1, worker: int = 0, workers: int = 1, shuffle: bool = True,
+              balance: str = "pad", history: list | None = None) -> np.ndarray:
     """The sample positions (into `index`) that task (rank, worker) reads in epoch `epoch`,
     in the order it reads them.
 
-    The epoch's order is a function of (seed, epoch) alone: the shards in a seeded random
-    order, each shard's rows in a seeded random order of their own (`shuffle`; else shard
-    and row order). Whole shards go to the ranks, each to the rank with the fewest samples
-    so far (ties: the lowest rank), and a rank's shards to its DataLoader workers the same
-    way; each task reads its shards' samples in the epoch's order. So the tasks of an epoch
-    read disjoint shards (a shard is fetched and decoded by one task only), their union is
-    every sample exactly once, whatever `world` and `workers` are, and a rank's share is as
-    even as whole shards allow."""
+    The epoch's order is a function of (seed, epoch) alone (`epoch_sequence`). Each rank
+    reads one contiguous run of it, and every rank as many samples (so as many batches) as
+    every other: `balance` "pad" repeats the order's first samples to fill the last ranks
+    (as torch's DistributedSampler pads), "drop" leaves the last len % world out; a world
+    larger than the shard count works. A run splits at most world - 1 shards between two
+    ranks (each such shard is fetched by both: read amplification at most (shards + world
+    - 1) / shards). "shards": the older rule, whole shards dealt to the rank with the fewest
+    samples so far, uneven counts. A rank's run is split among its `workers` in contiguous
+    parts (within one sample of each other). `history` (`remaining`): the runs of a resumed
+    epoch already read; the rest is shared out the same way, among any world size."""
     if not (0 <= rank < world and 0 <= worker < workers):
         raise ValueError(f"rank {rank} of {world}, worker {worker} of {workers}: out of range")
+    if balance not in BALANCES:
+        raise ValueError(f"balance {balance!r}: one of {', '.join(BALANCES)}")
+    if balance == "shards":
+        if history:
+            raise ValueError("balance 'shards' cannot resume mid-epoch: use pad or drop")
+        return _whole_shards(index, n_shards, seed, epoch, rank, world, worker, workers, shuffle)
+    seq = epoch_sequence(index, n_shards, seed, epoch, shuffle)
+    if history:
+        seq = remaining(seq, history, balance)
+    ranks, per = _slices(seq, world, balance)
+    mine = ranks[rank * per:(rank + 1) * per]
+    bounds = (np.arange(workers + 1) * len(mine)) // workers
+    return mine[bounds[worker]:bounds[worker + 1]].astype(np.int64)
+
+
+def _whole_shards(index, n_shards, seed, epoch, rank, world, worker, workers, shuffle):
+    """The older partition: whole shards to the rank (then the worker) with the fewest
+    samples so far, ties to the lowest; uneven counts."""
     rng = np.random.default_rng([int(seed), int(epoch)])
     shard_order = rng.permutation(n_shards) if shuffle else np.arange(n_shards)
     rows_of = [np.nonzero(index[:, 0] == k)[0] for k in range(n_shards)]

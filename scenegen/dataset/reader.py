@@ -298,19 +298,33 @@ class Dataset:
             yield from self._split(self.batch(pending, threads=threads), len(pending))
 
     def epoch(self, seed: int = 0, epoch: int = 0, rank: int = 0, world: int = 1,
-              worker: int = 0, workers: int = 1, shuffle: bool = True) -> np.ndarray:
+              worker: int = 0, workers: int = 1, shuffle: bool = True, balance: str = "pad",
+              history: list | None = None) -> np.ndarray:
         """The sample indices that task (rank, worker) of a distributed run reads in epoch
-        `epoch`, in order (indexing.partition): the tasks read disjoint whole shards, their
-        union is every sample exactly once for any world size and worker count, and the
-        epoch's shuffle depends on (seed, epoch) alone. README "On many GPUs"."""
+        `epoch`, in order (indexing.partition): every rank as many as every other
+        (`balance` "pad": the epoch's first samples repeated to fill, as torch's
+        DistributedSampler pads; "drop": the remainder left out; "shards": whole shards,
+        uneven), each rank a contiguous run of the one epoch order, which depends on
+        (seed, epoch) alone; `history`: what a resumed epoch has read (`Batches`). README
+        "On many GPUs"."""
         return indexing.partition(self._index, len(self._shards), seed, epoch, rank, world,
-                                  worker, workers, shuffle)
+                                  worker, workers, shuffle, balance, history)
+
+    def batches(self, batch_size: int, seed: int = 0, rank: int = 0, world: int = 1,
+                shuffle: bool = True, balance: str = "pad", epoch: int = 0):
+        """A resumable stream of one rank's batches, epoch after epoch (`Batches`: its
+        state_dict() and load_state_dict() resume an epoch at the next unread sample, under
+        any world size)."""
+        from .epochs import Batches
+
+        return Batches(self, batch_size, seed=seed, rank=rank, world=world, shuffle=shuffle,
+                       balance=balance, epoch=epoch)
 
     def iter_epoch(self, seed: int = 0, epoch: int = 0, rank: int = 0, world: int = 1,
                    worker: int = 0, workers: int = 1, shuffle: bool = True,
-                   chunk: int = 64) -> Iterator[dict]:
+                   chunk: int = 64, balance: str = "pad") -> Iterator[dict]:
         """The samples of `epoch(...)`, decoded `chunk` at a time, as `ds[i]` gives them."""
-        order = self.epoch(seed, epoch, rank, world, worker, workers, shuffle)
+        order = self.epoch(seed, epoch, rank, world, worker, workers, shuffle, balance)
         for a in range(0, len(order), chunk):
             part = order[a:a + chunk]
             yield from self._split(self.batch(part), len(part))

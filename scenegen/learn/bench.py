@@ -714,6 +714,15 @@ def table(runs: list[dict], plan: list[Train], recipes_info: dict) -> list[dict]
     return rows
 
 
+def _input_of(doc: dict, row: dict) -> str:
+    """A row's input in a table made before rows named it: from its learner (every mask
+    then was the renderer's exact one)."""
+    lr = (doc.get("recipes", {}).get(row["recipe"]) or {}).get("learner") or {}
+    if "mask" not in lr:
+        return "-"
+    return f"rgb+{lr.get('mask_source', 'exact')}-mask" if lr["mask"] else "rgb"
+
+
 def _over(row: dict, fl: dict, part: str) -> str:
     s = row[f"{part}:R@20"]
     if not s["n"] or fl[part] != fl[part]:
@@ -755,7 +764,8 @@ def format_table(doc: dict) -> str:
             over_floor = over_floor.replace(" / ", " (", 1) + ")"
             floor_cell = f"{100 * fl['all']:.1f} ({fname})"
         lines.append(
-            f"| {row['recipe']} | {row.get('input') or '-'} | {row['test']} | {row['margin']} | "
+            f"| {row['recipe']} | {row.get('input') or _input_of(doc, row)} | {row['test']} | "
+            f"{row['margin']} | "
             f"{cell(row['all:R@20'])} | {over_floor} | {floor_cell} | "
             f"{100 * over:+.1f} | {cell(row['all:R@40'])} | "
             f"{cell(row['all:d_rot_avg'], False)} | "

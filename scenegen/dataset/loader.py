@@ -1,0 +1,81 @@
+"""A torch DataLoader at the reader's speed: batches, not samples, cross the DataLoader.
+
+    from scenegen.dataset.loader import loader
+    ds = scenegen.dataset.open("dataset/", split="train")
+    dl = loader(ds, 256, seed=0, rank=rank, world=world, num_workers=2)
+    for epoch in range(epochs):
+        for b in dl: ...                     # dicts of tensors (sample_id: strings), 256 each
+    ckpt["data"] = dl.state_dict()           # resume: dl.load_state_dict(ckpt["data"])
+
+The DataLoader's dataset is batch-level (`batch_size=None`): each item is one `ds.batch` of
+the rank's order (epochs.Batches), so a worker decodes a whole batch with the reader's
+vectorised path and collation is only numpy to torch. A rank's batches are dealt to its
+workers in turn (batch j to worker j mod workers), and a DataLoader returns its workers'
+items in that same turn, so the stream is the rank's order whatever the worker count, and
+the state counts what the training loop has been handed (not what workers prefetched).
+torch is imported here only (not a scenegen dependency).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+from torch.utils.data import DataLoader, IterableDataset, get_worker_info
+
+from .epochs import Batches
+
+
+class _BatchItems(IterableDataset):
+    def __init__(self, batches: Batches):
+        self.batches = batches
+
+    def __iter__(self) -> Iterator[dict]:
+        b = self.batches
+        info = get_worker_info()
+        w, n = (info.id, info.num_workers) if info is not None else (0, 1)
+        order = b.order()
+        starts = range(b.read, len(order), b.batch_size)
+        for j, a in enumerate(starts):
+            if j % n == w:
+                yield b.ds.batch(order[a:a + b.batch_size])
+
+
+class Loader:
+    """One rank's resumable DataLoader (module docstring)."""
+
+    def __init__(self, batches: Batches, **dataloader_kwargs):
+        self.batches = batches
+        self._kwargs = {"batch_size": None, **dataloader_kwargs}
+
+    def __len__(self) -> int:
+        return len(self.batches)
+
+    def __iter__(self) -> Iterator[dict]:
+        b = self.batches
+        order_len = len(b.order())
+        for item in DataLoader(_BatchItems(b), **self._kwargs):
+            b.read = min(order_len, b.read + len(item["sample_id"]))
+            yield item
+        b.epoch, b.history, b.read = b.epoch + 1, [], 0
+
+    def set_epoch(self, epoch: int) -> None:
+        self.batches.set_epoch(epoch)
+
+    def state_dict(self) -> dict:
+        return self.batches.state_dict()
+
+    def load_state_dict(self, state: dict) -> None:
+        self.batches.load_state_dict(state)
+
+
+def loader(ds, batch_size: int, seed: int = 0, rank: int = 0, world: int = 1,
+           shuffle: bool = True, balance: str = "pad", epoch: int = 0, num_workers: int = 0,
+           **dataloader_kwargs) -> Loader:
+    """A Loader of `ds.batches(...)` through a torch DataLoader with `num_workers` (its
+    other arguments as given: multiprocessing_context, pin_memory, prefetch_factor, ...)."""
+    return Loader(ds.batches(batch_size, seed=seed, rank=rank, world=world, shuffle=shuffle,
+                             balance=balance, epoch=epoch),
+                  num_workers=num_workers, persistent_workers=False, **dataloader_kwargs)
+
+
+__all__ = ["Loader", "loader"]
