@@ -26,6 +26,10 @@ from .epochs import Batches
 
 
 class _BatchItems(IterableDataset):
+    """Every batch of the rank from its state on, epoch after epoch, numbered globally: a
+    worker yields the batches j = worker (mod workers), so one DataLoader (its workers kept
+    across epochs) returns them in order."""
+
     def __init__(self, batches: Batches):
         self.batches = batches
 
@@ -33,19 +37,28 @@ class _BatchItems(IterableDataset):
         b = self.batches
         info = get_worker_info()
         w, n = (info.id, info.num_workers) if info is not None else (0, 1)
-        order = b.order()
-        starts = range(b.read, len(order), b.batch_size)
-        for j, a in enumerate(starts):
-            if j % n == w:
-                yield b.ds.batch(order[a:a + b.batch_size])
+        j, epoch, history, read = 0, b.epoch, b.history, b.read
+        while True:
+            order = b.ds.epoch(b.seed, epoch, b.rank, b.world, shuffle=b.shuffle,
+                               balance=b.balance, history=history or None)
+            for a in range(read, len(order), b.batch_size):
+                if j % n == w:
+                    yield b.ds.batch(order[a:a + b.batch_size])
+                j += 1
+            epoch, history, read = epoch + 1, [], 0
+            if not len(order):  # an empty split: nothing, ever
+                return
 
 
 class Loader:
-    """One rank's resumable DataLoader (module docstring)."""
+    """One rank's resumable DataLoader (module docstring). Its DataLoader and workers live
+    across epochs (workers started once, not once an epoch); `load_state_dict` and
+    `set_epoch` start them again from the new position."""
 
     def __init__(self, batches: Batches, **dataloader_kwargs):
         self.batches = batches
         self._kwargs = {"batch_size": None, **dataloader_kwargs}
+        self._it = None
 
     def __len__(self) -> int:
         return len(self.batches)
@@ -53,19 +66,27 @@ class Loader:
     def __iter__(self) -> Iterator[dict]:
         b = self.batches
         order_len = len(b.order())
-        for item in DataLoader(_BatchItems(b), **self._kwargs):
+        if self._it is None:
+            self._it = iter(DataLoader(_BatchItems(b), **self._kwargs))
+        while b.read < order_len:
+            item = next(self._it)
             b.read = min(order_len, b.read + len(item["sample_id"]))
             yield item
         b.epoch, b.history, b.read = b.epoch + 1, [], 0
 
+    def _restart(self) -> None:
+        self._it = None  # the old DataLoader's workers end with it
+
     def set_epoch(self, epoch: int) -> None:
         self.batches.set_epoch(epoch)
+        self._restart()
 
     def state_dict(self) -> dict:
         return self.batches.state_dict()
 
     def load_state_dict(self, state: dict) -> None:
         self.batches.load_state_dict(state)
+        self._restart()
 
 
 def loader(ds, batch_size: int, seed: int = 0, rank: int = 0, world: int = 1,
@@ -75,7 +96,7 @@ def loader(ds, batch_size: int, seed: int = 0, rank: int = 0, world: int = 1,
     other arguments as given: multiprocessing_context, pin_memory, prefetch_factor, ...)."""
     return Loader(ds.batches(batch_size, seed=seed, rank=rank, world=world, shuffle=shuffle,
                              balance=balance, epoch=epoch),
-                  num_workers=num_workers, persistent_workers=False, **dataloader_kwargs)
+                  num_workers=num_workers, **dataloader_kwargs)
 
 
 __all__ = ["Loader", "loader"]
