@@ -149,7 +149,7 @@ def _built(out: Path, man: dict, verdicts: list | None = None) -> dict:
     missing_shards = [v for v in verdicts if v.state != "complete"]
     n_missing = sum(v.scenes[1] - v.scenes[0] for v in missing_shards)
     missing = (f"{len(missing_shards)} of {len(verdicts)} shards not complete "
-               f"({', '.join(f'{v.index} {v.state}' for v in missing_shards[:30])}); "
+               f"({', '.join(f'shard {v.index} {v.state}' for v in missing_shards[:30])}); "
                f"{n_missing} of {man.get('scenes_planned')} scenes missing"
                ) if missing_shards else ""
     models = parquet.read(out / paths.MODELS)
