@@ -272,28 +272,22 @@ def main(argv=None) -> int:
         user_tests.append(bench.TestSet("dataset", dataset=bench.Recipe(
             unique(f"user-{Path(ds).resolve().name}"), dataset=ds, split_file=split or None,
             split="test" if split else None)))
-    for spec in args.test_models:
-        folder, _, labels = spec.partition(":")
-        if not Path(folder).is_dir():
-            print(f"--test-models {spec}: no folder {folder}", file=sys.stderr)
-            return 2
-        if labels and not Path(labels).is_file():
-            print(f"--test-models {spec}: no labels file {labels}", file=sys.stderr)
-            return 2
-        user_tests.append(bench.models_test_set(
-            unique(f"models-{Path(folder).resolve().name}"), folder, labels or None))
-    for spec in args.train_models:
-        folder, _, labels = spec.partition(":")
-        if not Path(folder).is_dir():
-            print(f"--train-models {spec}: no folder {folder}", file=sys.stderr)
-            return 2
-        if labels and not Path(labels).is_file():
-            print(f"--train-models {spec}: no labels file {labels}", file=sys.stderr)
-            return 2
-        cat = bench.Catalog(folder=str(Path(folder).resolve()),
-                            labels_file=str(Path(labels).resolve()) if labels else None,
-                            labels="exact" if labels else "estimated")
-        recipe = bench.Recipe(unique(f"models-{Path(folder).resolve().name}"), cat,
+    folders = {}
+    for flag, specs in (("--test-models", args.test_models), ("--train-models", args.train_models)):
+        for spec in specs:
+            folder, _, labels = spec.partition(":")
+            if not Path(folder).is_dir():
+                print(f"{flag} {spec}: no folder {folder}", file=sys.stderr)
+                return 2
+            if labels and not Path(labels).is_file():
+                print(f"{flag} {spec}: no labels file {labels}", file=sys.stderr)
+                return 2
+            folders.setdefault(flag, []).append(
+                (unique(f"models-{Path(folder).resolve().name}"), folder, labels or None))
+    for name, folder, labels in folders.get("--test-models", []):
+        user_tests.append(bench.models_test_set(name, folder, labels))
+    for name, folder, labels in folders.get("--train-models", []):
+        recipe = bench.Recipe(name, bench.folder_catalog(folder, labels),
                               crops=args.crops or bench.Recipe.crops)
         plan.append(bench.Train(recipe, (bench.TestSet("seen-parts"),
                                          *(t for t in plan[0].tests if t.kind != "seen-parts"))))

@@ -39,10 +39,13 @@ class Batches:
         self.history: list = []  # the earlier runs of this epoch: [[world, read], ...]
         self.read = 0  # samples of this run's order handed out so far
 
-    def order(self) -> np.ndarray:
-        """This rank's sample indices for the rest of the epoch's current run."""
-        return self.ds.epoch(self.seed, self.epoch, self.rank, self.world, shuffle=self.shuffle,
-                             balance=self.balance, history=self.history or None)
+    def order(self, epoch: int | None = None, history: list | None = None) -> np.ndarray:
+        """This rank's sample indices for the current run of its epoch (or of `epoch`, after
+        the runs `history`)."""
+        if epoch is None:
+            epoch, history = self.epoch, self.history
+        return self.ds.epoch(self.seed, epoch, self.rank, self.world, shuffle=self.shuffle,
+                             balance=self.balance, history=history or None)
 
     def __len__(self) -> int:
         """Batches left in this epoch."""
@@ -55,7 +58,7 @@ class Batches:
             batch = self.ds.batch(idx)
             self.read = a + len(idx)
             yield batch
-        self.epoch, self.history, self.read = self.epoch + 1, [], 0
+        self.set_epoch(self.epoch + 1)
 
     def set_epoch(self, epoch: int) -> None:
         """Start epoch `epoch` from its beginning (as DistributedSampler.set_epoch)."""

@@ -103,16 +103,25 @@ def epoch_sequence(index: np.ndarray, n_shards: int, seed: int = 0, epoch: int =
     the shards in a seeded random order, each shard's rows in a seeded random order of
     their own (`shuffle`; else shard and row order). O(samples)."""
     index = np.asarray(index).reshape(-1, 2)
-    rng = np.random.default_rng([int(seed), int(epoch)])
-    shard_order = rng.permutation(n_shards) if shuffle else np.arange(n_shards)
     by_shard = np.argsort(index[:, 0], kind="stable")
     starts = np.concatenate([[0], np.cumsum(np.bincount(index[:, 0], minlength=n_shards))])
-    out = []
-    for k in shard_order:
-        rows = by_shard[starts[k]:starts[k + 1]]
-        if shuffle:
-            rows = rows[np.random.default_rng([int(seed), int(epoch), int(k)]).permutation(len(rows))]
-        out.append(rows)
+    shards = _shard_order(n_shards, seed, epoch, shuffle)
+    return _in_epoch_order([by_shard[starts[k]:starts[k + 1]] for k in shards], shards, seed,
+                           epoch, shuffle)
+
+
+def _shard_order(n_shards: int, seed: int, epoch: int, shuffle: bool) -> np.ndarray:
+    """The epoch's order of the shards: seeded by (seed, epoch), or shard order."""
+    if not shuffle:
+        return np.arange(n_shards)
+    return np.random.default_rng([int(seed), int(epoch)]).permutation(n_shards)
+
+
+def _in_epoch_order(rows_of: list, shards, seed: int, epoch: int, shuffle: bool) -> np.ndarray:
+    """The rows of each of `shards` (`rows_of[i]` those of shards[i]) one shard after the
+    other, each shard's in its own seeded order (seed, epoch, shard) when `shuffle`."""
+    out = [rows[np.random.default_rng([int(seed), int(epoch), int(k)]).permutation(len(rows))]
+           if shuffle else rows for rows, k in zip(rows_of, shards)]
     return np.concatenate(out).astype(np.int64) if out else np.zeros(0, np.int64)
 
 
@@ -180,18 +189,11 @@ def partition(index: np.ndarray, n_shards: int, seed: int = 0, epoch: int = 0, r
 def _whole_shards(index, n_shards, seed, epoch, rank, world, worker, workers, shuffle):
     """The older partition: whole shards to the rank (then the worker) with the fewest
     samples so far, ties to the lowest; uneven counts."""
-    rng = np.random.default_rng([int(seed), int(epoch)])
-    shard_order = rng.permutation(n_shards) if shuffle else np.arange(n_shards)
     rows_of = [np.nonzero(index[:, 0] == k)[0] for k in range(n_shards)]
-    mine = _share(shard_order, [len(r) for r in rows_of], world, rank)
+    mine = _share(_shard_order(n_shards, seed, epoch, shuffle), [len(r) for r in rows_of],
+                  world, rank)
     mine = _share(np.asarray(mine, dtype=np.int64), [len(r) for r in rows_of], workers, worker)
-    out = []
-    for k in mine:
-        rows = rows_of[int(k)]
-        if shuffle:
-            rows = rows[np.random.default_rng([int(seed), int(epoch), int(k)]).permutation(len(rows))]
-        out.append(rows)
-    return np.concatenate(out).astype(np.int64) if out else np.zeros(0, np.int64)
+    return _in_epoch_order([rows_of[int(k)] for k in mine], mine, seed, epoch, shuffle)
 
 
 def _share(shards: np.ndarray, sizes: list[int], parts: int, part: int) -> list[int]:

@@ -39,8 +39,7 @@ class _BatchItems(IterableDataset):
         w, n = (info.id, info.num_workers) if info is not None else (0, 1)
         j, epoch, history, read = 0, b.epoch, b.history, b.read
         while True:
-            order = b.ds.epoch(b.seed, epoch, b.rank, b.world, shuffle=b.shuffle,
-                               balance=b.balance, history=history or None)
+            order = b.order(epoch, history)
             for a in range(read, len(order), b.batch_size):
                 if j % n == w:
                     yield b.ds.batch(order[a:a + b.batch_size])
@@ -72,7 +71,7 @@ class Loader:
             item = next(self._it)
             b.read = min(order_len, b.read + len(item["sample_id"]))
             yield item
-        b.epoch, b.history, b.read = b.epoch + 1, [], 0
+        b.set_epoch(b.epoch + 1)
 
     def _restart(self) -> None:
         self._it = None  # the old DataLoader's workers end with it

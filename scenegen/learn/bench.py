@@ -181,6 +181,14 @@ class Train:
         return f"{self.recipe.name}/{self.learner.name}"
 
 
+def folder_catalog(folder: str | Path, labels_file: str | Path | None = None) -> Catalog:
+    """The Catalog of a folder of CAD files: with a labels file its labels ("exact"), else
+    the ingest's estimate."""
+    return Catalog(folder=str(Path(folder).resolve()),
+                   labels_file=str(Path(labels_file).resolve()) if labels_file else None,
+                   labels="exact" if labels_file else "estimated")
+
+
 def models_test_set(name: str, folder: str | Path, labels_file: str | Path | None = None,
                     crops: int = 1200, look: str = "paper") -> TestSet:
     """A test set of a folder of CAD files built exactly as the benchmark builds its own
@@ -189,9 +197,7 @@ def models_test_set(name: str, folder: str | Path, labels_file: str | Path | Non
     labels file its labels, else the ingest's estimate. Built once under ROOT (its key is
     the folder's path, the labels and the settings) and reused; crops of parts a training
     set holds are left out by file digest, as for every test set but seen parts."""
-    cat = Catalog(folder=str(Path(folder).resolve()),
-                  labels_file=str(Path(labels_file).resolve()) if labels_file else None,
-                  labels="exact" if labels_file else "estimated")
+    cat = folder_catalog(folder, labels_file)
     return TestSet("dataset", look=look, crops=crops, dataset=Recipe(
         name, cat, look=look, preset=TestSet.preset, crops=crops, seed=903))
 

@@ -281,14 +281,19 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
                         "state": {k: v.detach().clone() for k, v in net.state_dict().items()}}
             elif step - best["step"] >= patience * eval_every:
                 break
-    info = {"seconds": round(time.perf_counter() - t0, 2), "steps": step,
-            "loss_first": float(np.mean(losses[:20])),
-            "loss_last": float(np.mean(losses[-20:])), "device": str(on),
-            "learner": learner.key()}
+    info = trained_info(t0, step, losses, on, learner)
     if best["state"] is not None:
         net.load_state_dict(best["state"])
         info.update({"best_step": best["step"], "val_R@20": best["score"], "val_curve": curve})
     return net, info
+
+
+def trained_info(t0: float, steps: int, losses: list, on, learner: Learner) -> dict:
+    """What a training returns beside its network (network.train's, regress.train's)."""
+    return {"seconds": round(time.perf_counter() - t0, 2), "steps": steps,
+            "loss_first": float(np.mean(losses[:20])),
+            "loss_last": float(np.mean(losses[-20:])), "device": str(on),
+            "learner": learner.key()}
 
 
 def _batches(crops: CropSet, rng: np.random.Generator, batch: int, models_per_step: int):
@@ -308,8 +313,9 @@ def _batches(crops: CropSet, rng: np.random.Generator, batch: int, models_per_st
     return draw
 
 
-def save(net: PoseNet, path) -> None:
-    """The network's learner and weights to `path` (torch's format)."""
+def save(net: nn.Module, path) -> None:
+    """The network's learner and weights to `path` (torch's format); a PoseNet or a
+    regress.RotationNet."""
     torch.save({"learner": net.learner.key(), "state": net.state_dict()}, path)
 
 
@@ -318,10 +324,10 @@ def learner_of_doc(doc: dict) -> Learner:
     return Learner(**{"mask_source": "exact", **doc["learner"]})
 
 
-def load(path) -> PoseNet:
-    """The PoseNet `save` wrote, on `device()`."""
+def load(path, net_class=None) -> nn.Module:
+    """The network `save` wrote (a `net_class`, default PoseNet), on `device()`."""
     doc = torch.load(path, map_location="cpu")
-    net = PoseNet(learner_of_doc(doc))
+    net = (net_class or PoseNet)(learner_of_doc(doc))
     net.load_state_dict(doc["state"])
     return net.to(device())
 

@@ -102,7 +102,7 @@ def train(crops: CropSet, margin: str, learner, seed: int = 0, on=None, log=None
     """A RotationNet trained on `crops` with `margin`'s loss (the learner's steps, lr,
     batch, models_per_step, augment), from `seed`; returns it and the same info dict as
     network.train."""
-    from .network import _augment, _batches, device, inputs
+    from .network import _augment, _batches, device, inputs, trained_info
 
     if margin not in MARGINS:
         raise ValueError(f"margin {margin!r}: one of {', '.join(MARGINS)}")
@@ -136,25 +136,21 @@ def train(crops: CropSet, margin: str, learner, seed: int = 0, on=None, log=None
         losses.append(float(value.detach()))
         if log is not None and (step % 50 == 0 or step == learner.steps):
             log(step, float(np.mean(losses[-50:])))
-    return net, {"seconds": round(time.perf_counter() - t0, 2), "steps": learner.steps,
-                 "loss_first": float(np.mean(losses[:20])),
-                 "loss_last": float(np.mean(losses[-20:])), "device": str(on),
-                 "learner": learner.key()}
+    return net, trained_info(t0, learner.steps, losses, on, learner)
 
 
 def save(net: RotationNet, path) -> None:
     """The network's learner and weights to `path` (network.save's format)."""
-    torch.save({"learner": net.learner.key(), "state": net.state_dict()}, path)
+    from . import network
+
+    network.save(net, path)
 
 
 def load(path) -> RotationNet:
     """The RotationNet `save` wrote, on the device network.device() picks."""
-    from .network import device, learner_of_doc
+    from . import network
 
-    doc = torch.load(path, map_location="cpu")
-    net = RotationNet(learner_of_doc(doc))
-    net.load_state_dict(doc["state"])
-    return net.to(device())
+    return network.load(path, RotationNet)
 
 
 @torch.no_grad()
