@@ -148,3 +148,34 @@ def test_worker_killed_mid_shard_fails_that_shard_and_a_rerun_completes_it(tmp_p
     ids = [i for s in man["shards"] for i in pq.read_table(
         out / "crops" / f"shard-{s['index']:05d}.parquet", columns=["sample_id"]).column(0).to_pylist()]
     assert len(ids) == len(set(ids)) == sum(s["rows"] for s in man["shards"])
+
+
+def test_the_command_ends_with_its_exit_code_not_in_native_teardown(tmp_path):
+    """`scenegen` skips the interpreter's finalisation of native modules (pyarrow's thread
+    pools torn down there abort a loaded machine's process now and then: exit -6 after a
+    refusal's exit 2): Python's exit handlers and the streams still run and flush, objects
+    alive at the end are never finalised."""
+    import subprocess
+    import sys
+
+    script = f"""
+import atexit, sys
+import pyarrow as pa, pyarrow.parquet as pq
+pq.write_table(pa.table({{"x": list(range(1000))}}), {str(tmp_path / "t.parquet")!r})
+table = pq.read_table({str(tmp_path / "t.parquet")!r})  # arrow's pools started
+atexit.register(lambda: print("exit handler ran", flush=True))
+class Alive:
+    def __del__(self):
+        print("finalised", flush=True)
+alive = Alive()
+sys.stdout.write("buffered, unflushed")
+sys.argv = ["scenegen", "status", {str(tmp_path / "none")!r}]
+from scenegen.__main__ import main
+main()
+print("not reached")
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 2, done
+    assert "no plan.json" in done.stderr and done.stderr.count("\n") == 1, done.stderr
+    assert done.stdout == "buffered, unflushedexit handler ran\n", done.stdout
