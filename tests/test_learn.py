@@ -226,6 +226,18 @@ def test_every_learner_choice_trains_and_scores(tiny, tmp_path):
         assert np.array_equal(mod.predict(back, crops), mod.predict(net, crops)), learner
     with pytest.raises(ValueError, match="load them with masks=True"):
         network.train(data.load(out, size=32), "symmetry-aware", network.DEFAULT, steps=1)
+    # a per-part head knows its training parts only: other parts' crops are refused by name
+    from scenegen.learn import regress
+
+    lr = dataclasses.replace(network.LEARNERS["rotation-6d-per-part"], steps=2)
+    first = crops.subset(np.nonzero(crops.model == crops.model[0])[0])
+    net, _ = regress.train(first, "naive", lr, seed=0)
+    assert net.parts == tuple(first.sha256) and len(net.parts) == 1
+    other = sorted(set(crops.models) - set(first.models))
+    assert other  # the tiny build has several parts
+    with pytest.raises(ValueError, match="score it on seen parts") as refused:
+        regress.evaluate(net, crops)
+    assert other[0] in str(refused.value) and f"not {len(other)} of" in str(refused.value)
 
 
 @pytest.mark.slow

@@ -259,12 +259,15 @@ def inputs() -> list[Train]:
 def regression() -> list[Train]:
     """One rotation regressed (regress.py, the 6D head on the crop tower) on the quick
     recipe, with the symmetry-aware and the naive loss: whether naive labels hurt where
-    a trainer regresses a rotation, as most do."""
+    a trainer regresses a rotation, as most do. Two heads: one for any part (every test
+    set), one per training part (seen parts only: it knows no other)."""
     from . import network
 
     recipe = quick()[0].recipe
-    lr = network.LEARNERS["rotation-6d"]
-    return [Train(recipe, _tests(), learner=lr, label=f"{recipe.name}/{lr.name}")]
+    one, per_part = network.LEARNERS["rotation-6d"], network.LEARNERS["rotation-6d-per-part"]
+    seen = tuple(t for t in _tests() if t.kind == "seen-parts")  # all a per-part head knows
+    return [Train(recipe, _tests(), learner=one, label=f"{recipe.name}/{one.name}"),
+            Train(recipe, seen, learner=per_part, label=f"{recipe.name}/{per_part.name}")]
 
 
 def presets(crops: int = 1500) -> list[Train]:
@@ -462,7 +465,7 @@ def learner_module(learner):
     evaluate, save, load): network.py for the views head, regress.py for the rotation one."""
     from . import network
 
-    if learner.head == "rotation":
+    if learner.regresses:
         from . import regress
 
         return regress
@@ -544,7 +547,7 @@ def run(root: str | Path, plan: list[Train], settings: Settings, workers: int | 
             tests_info.setdefault(r.name, describe(test, settings.n_views))
         stages["load_s"] = round(stages["load_s"] + time.perf_counter() - t1, 1)
         t1 = time.perf_counter()
-        k = 1 if lr.head == "rotation" else top_k(settings.n_views)  # one answer, or top 5 %
+        k = 1 if lr.regresses else top_k(settings.n_views)  # one answer, or top 5 %
         floor = {spec.name: floors.floors(train_set, test_sets[spec.name], k,
                                           per_part=spec.kind == "seen-parts")
                  for spec in t.tests}

@@ -50,6 +50,7 @@ from .scoring import best_match, metrics, top_k
 
 MARGINS = ("symmetry-aware", "naive")
 LOSSES = ("hinge-softmax", "hinge", "soft-ce")
+HEADS = ("views", "rotation", "rotation-per-part")
 
 
 def _side(size: int) -> int:
@@ -70,7 +71,8 @@ class Learner:
     loss: str = "soft-ce"
     mask: bool = True
     mask_source: str = "detector"  # with `mask`: "exact" (the renderer's), "detector"
-    head: str = "views"  # "views": ranks the depth views (the paper's); "rotation": regress.py
+    head: str = "views"  # "views": ranks the depth views (the paper's); "rotation",
+    # "rotation-per-part": one rotation regressed (regress.py)
     size: int = 32
     view_size: int = 32
     steps: int = 1000
@@ -83,8 +85,8 @@ class Learner:
     def __post_init__(self):
         if self.loss not in LOSSES:
             raise ValueError(f"loss {self.loss!r}: one of {', '.join(LOSSES)}")
-        if self.head not in ("views", "rotation"):
-            raise ValueError(f"head {self.head!r}: views or rotation")
+        if self.head not in HEADS:
+            raise ValueError(f"head {self.head!r}: one of {', '.join(HEADS)}")
         if self.mask_source not in ("exact", "detector"):
             raise ValueError(f"mask_source {self.mask_source!r}: exact or detector")
         for f in ("size", "view_size"):
@@ -96,6 +98,11 @@ class Learner:
 
     def key(self) -> dict:
         return dataclasses.asdict(self)
+
+    @property
+    def regresses(self) -> bool:
+        """Whether it answers one rotation (regress.py) rather than ranking views."""
+        return self.head != "views"
 
     @property
     def input(self) -> str:
@@ -125,6 +132,11 @@ LEARNERS = {
     # one rotation regressed (a 6D head on the crop tower: regress.py), as most trainers do
     "rotation-6d": dataclasses.replace(DEFAULT, name="rotation-6d", head="rotation",
                                        lr=1e-3),
+    # the same, one output per training part (PoseCNN's class-specific branch); no views
+    # are embedded, so a step's crops are drawn from many parts
+    "rotation-6d-per-part": dataclasses.replace(DEFAULT, name="rotation-6d-per-part",
+                                                head="rotation-per-part", lr=1e-3,
+                                                models_per_step=32),
 }
 
 
@@ -241,7 +253,7 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
     if not len(crops):
         raise ValueError("no crops to train on")
     learner = dataclasses.replace(learner, **overrides) if overrides else learner
-    if learner.head != "views":
+    if learner.regresses:
         raise ValueError(f"learner {learner.name}: a {learner.head} head trains in "
                          f"regress.py (bench.learner_module picks it)")
     on = on or device()
@@ -316,7 +328,8 @@ def _batches(crops: CropSet, rng: np.random.Generator, batch: int, models_per_st
 def save(net: nn.Module, path) -> None:
     """The network's learner and weights to `path` (torch's format); a PoseNet or a
     regress.RotationNet."""
-    torch.save({"learner": net.learner.key(), "state": net.state_dict()}, path)
+    torch.save({"learner": net.learner.key(), "state": net.state_dict(),
+                "init": getattr(net, "init_kwargs", {})}, path)
 
 
 def learner_of_doc(doc: dict) -> Learner:
@@ -327,7 +340,7 @@ def learner_of_doc(doc: dict) -> Learner:
 def load(path, net_class=None) -> nn.Module:
     """The network `save` wrote (a `net_class`, default PoseNet), on `device()`."""
     doc = torch.load(path, map_location="cpu")
-    net = (net_class or PoseNet)(learner_of_doc(doc))
+    net = (net_class or PoseNet)(learner_of_doc(doc), **doc.get("init", {}))
     net.load_state_dict(doc["state"])
     return net.to(device())
 

@@ -6,6 +6,15 @@ followed by a 6D rotation head (Zhou et al., "On the Continuity of Rotation Repr
 in Neural Networks", 2019: two 3-vectors made orthonormal by Gram-Schmidt, the third their
 cross product). It predicts each crop's allocentric rotation R (model to camera).
 
+Two heads (the learner's `head`):
+- "rotation": one rotation for any part. The rotation is of the part's own model frame,
+  which the generator and the CAD file fix, not a frame shared by the parts: with nothing
+  telling it which part it sees, the head must tell each part's frame from its crop alone.
+- "rotation-per-part": one output per training part, the crop's own part's chosen (PoseCNN's
+  class-specific rotation branch; GDR-Net's per-object heads): the instance-level regressor
+  those trainers are. It knows only its training parts (`parts`, by source digest), so it is
+  scored on seen parts alone.
+
 Its loss is 1 - cos^2 of half the geodesic angle between the prediction P and the truth,
 sin^2(theta / 2) = (3 - tr(P^T R)) / 4, a smooth function of the paper's d_rot:
 - "symmetry-aware": minimised over the part's symmetry group (every R S equally right): the
@@ -43,18 +52,49 @@ def rot6d_to_matrix(x: torch.Tensor) -> torch.Tensor:
 
 
 class RotationNet(nn.Module):
-    """The paper's crop tower and a 6D rotation head."""
+    """The paper's crop tower and a 6D rotation head: one for any part, or one per part of
+    `parts` (source digests) with the "rotation-per-part" head."""
 
-    def __init__(self, learner):
+    def __init__(self, learner, parts: tuple[str, ...] | list[str] = ()):
         from .network import branch
 
         super().__init__()
         self.learner = learner
+        self.parts = tuple(parts) if learner.head == "rotation-per-part" else ()
+        if learner.head == "rotation-per-part" and not self.parts:
+            raise ValueError(f"learner {learner.name}: a per-part head needs its parts")
+        self.init_kwargs = {"parts": list(self.parts)} if self.parts else {}  # network.save
         self.g_rgb = branch(4 if learner.mask else 3, learner.size)
-        self.head = nn.Sequential(nn.ReLU(), nn.Linear(64, 6))
+        self.head = nn.Sequential(nn.ReLU(), nn.Linear(64, 6 * max(1, len(self.parts))))
 
-    def forward(self, img: torch.Tensor) -> torch.Tensor:
-        return rot6d_to_matrix(self.head(self.g_rgb(img)))
+    def forward(self, img: torch.Tensor, part: torch.Tensor | None = None) -> torch.Tensor:
+        """(B, C, S, S) crops -> (B, 3, 3) rotations; `part` (B,): each crop's index in
+        `parts` (per-part head only)."""
+        out = self.head(self.g_rgb(img))
+        if self.parts:
+            out = out.view(len(out), len(self.parts), 6)[torch.arange(len(out)), part]
+        return rot6d_to_matrix(out)
+
+    def part_of(self, crops: CropSet) -> np.ndarray:
+        """(N,) each crop's index in `parts` (zeros without a per-part head); ValueError
+        naming a part this network was not trained on."""
+        if not self.parts:
+            return np.zeros(len(crops), np.int64)
+        index = {d: i for i, d in enumerate(self.parts)}
+        keys = _part_keys(crops)
+        unknown = sorted({crops.models[m] for m in np.unique(crops.model)
+                          if keys[m] not in index})
+        if unknown:
+            raise ValueError(f"a per-part rotation head knows only its {len(self.parts)} "
+                             f"training parts, not {len(unknown)} of these crops' "
+                             f"(e.g. {unknown[0]}): score it on seen parts")
+        return np.asarray([index[keys[m]] for m in crops.model], np.int64)
+
+
+def _part_keys(crops: CropSet) -> list[str]:
+    """Each model of `crops` as a per-part head knows it: its source file's digest (the same
+    part in another build), else its id."""
+    return list(crops.sha256) if len(crops.sha256) == len(crops.models) else list(crops.models)
 
 
 def groups(crops: CropSet, margin: str) -> tuple[np.ndarray, np.ndarray]:
@@ -114,7 +154,7 @@ def train(crops: CropSet, margin: str, learner, seed: int = 0, on=None, log=None
     t0 = time.perf_counter()
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    net = RotationNet(learner).to(on)
+    net = RotationNet(learner, _part_keys(crops)).to(on)
     opt = torch.optim.Adam(net.parameters(), lr=learner.lr)
     x = torch.from_numpy(inputs(crops, learner)).to(on)
     truth = torch.from_numpy(quat_to_matrix(crops.quat).astype(np.float32)).to(on)
@@ -122,6 +162,7 @@ def train(crops: CropSet, margin: str, learner, seed: int = 0, on=None, log=None
     mats = torch.from_numpy(mats.astype(np.float32)).to(on)
     axes = torch.from_numpy(axes.astype(np.float32)).to(on)
     model = torch.from_numpy(crops.model).to(on)
+    part = torch.from_numpy(net.part_of(crops)).to(on)
     draw = _batches(crops, rng, learner.batch, learner.models_per_step)
     losses = []
     net.train()
@@ -129,7 +170,7 @@ def train(crops: CropSet, margin: str, learner, seed: int = 0, on=None, log=None
         rows = torch.from_numpy(draw()).to(on)
         xb = _augment(x[rows], rng) if learner.augment else x[rows]
         m = model[rows]
-        value = loss(net(xb), truth[rows], mats[m], axes[m]).mean()
+        value = loss(net(xb, part[rows]), truth[rows], mats[m], axes[m]).mean()
         opt.zero_grad()
         value.backward()
         opt.step()
@@ -164,7 +205,8 @@ def predict(net: RotationNet, crops: CropSet, chunk: int = 256) -> np.ndarray:
     if not len(crops):
         return np.zeros((0, 4))
     x = inputs(crops, net.learner)
-    out = [net(torch.from_numpy(x[a:a + chunk]).to(on)).cpu().numpy()
+    part = torch.from_numpy(net.part_of(crops))
+    out = [net(torch.from_numpy(x[a:a + chunk]).to(on), part[a:a + chunk].to(on)).cpu().numpy()
            for a in range(0, len(crops), chunk)]
     return matrix_to_quat(np.concatenate(out).astype(np.float64))
 
