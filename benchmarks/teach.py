@@ -46,7 +46,7 @@ def plot(doc: dict, path: Path, quick: bool = False) -> None:
     """R@20 over each test set's floor (the per-part blind floor for seen parts, the blind
     floor elsewhere: bench.floor_of), one bar group per train row (mean and the seeds'
     range), for all crops and for the symmetric and asymmetric ones apart; the targets as
-    dotted lines (docs/teach.png)."""
+    dotted lines (e.g. docs/teach_quick.png)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -181,7 +181,8 @@ def reference_workload() -> dict:
     sys.path.insert(0, str(REFERENCE.parent))  # its `_common`
     try:
         return runpy.run_path(str(REFERENCE))["measure"](repeats=1)
-    except Exception as exc:  # a figure to read, not one the table depends on
+    except Exception as exc:  # noqa: BLE001 (a figure to read, not one the table depends on: any
+        # failure of it is printed in its place)
         return {"error": f"{type(exc).__name__}: {exc}"}
 
 

@@ -94,7 +94,8 @@ def _serve(conn, memory_mb: int | None) -> None:
                 conn.send(("error", one_line(f"{type(exc).__name__}: {exc}")))
             else:  # not this job's fault: the whole run stops (the parent raises it)
                 conn.send(("disk", (exc.errno, exc.strerror, str(exc.filename or ""))))
-        except Exception as exc:  # reported to the parent, the worker goes on
+        except Exception as exc:  # noqa: BLE001 (any failure of a job is that job's: reported
+            # to the parent with its type and line, which records it; the worker goes on)
             tb = traceback.format_exc(limit=4).strip().splitlines()
             where = tb[-3].strip() if len(tb) >= 3 else ""
             conn.send(("error", one_line(f"{type(exc).__name__}: {exc}")

@@ -350,3 +350,33 @@ def test_the_readmes_layout_block_names_every_package_and_module():
         assert got == want, f"README layout, {pkg}/: {sorted(got ^ want)}"
     modules = {p.name for p in PKG.glob("*.py") if p.name != "__init__.py"}
     assert top == modules, sorted(top ^ modules)
+
+
+# a file of another project that a docstring cites (its path there)
+CITED_ELSEWHERE = {"docs/bop_datasets_format.md"}  # thodan/bop_toolkit's
+
+
+def test_every_file_a_docstring_comment_or_readme_cites_exists():
+    """Words that cite a file of this repository name one that is there (a benchmark, a
+    result, a doc, a test): the code's docstrings and comments, the benchmarks, the tests,
+    the README and docs/. Not checked: a path of placeholders (NAME, DATE, X) and a path a
+    command line writes (after --json, --plot, --out)."""
+    import re
+
+    cited = re.compile(r"(?<![\w/.-])((?:benchmarks|docs|tests|scenegen|examples|materials|"
+                       r"manifests)/[\w./-]*\w\.(?:py|json|jsonl|sh|png|jpg|md|toml|txt))\b")
+    written = re.compile(r"--(?:json|plot|out|examples)[ =]$")
+    files = [*PKG.rglob("*.py"), *(ROOT / "benchmarks").glob("*.py"),
+             *(ROOT / "benchmarks").glob("*.sh"), *(ROOT / "examples").glob("*.py"),
+             *(ROOT / "tests").glob("*.py"), ROOT / "README.md", *(ROOT / "docs").glob("*.md")]
+    missing = []
+    for f in files:
+        for i, line in enumerate(f.read_text().splitlines(), 1):
+            for m in cited.finditer(line):
+                rel = m.group(1)
+                if rel in CITED_ELSEWHERE or re.search(r"\b(NAME|DATE|X)\b", rel) \
+                        or written.search(line[:m.start()]):
+                    continue
+                if not (ROOT / rel).exists():
+                    missing.append(f"{f.relative_to(ROOT)}:{i}: {rel}")
+    assert not missing, "cited but not in the repository:\n" + "\n".join(missing)

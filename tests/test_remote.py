@@ -77,7 +77,8 @@ def aws(server, monkeypatch):
     return s3
 
 
-def test_a_dataset_in_a_bucket_reads_as_the_folder_it_was_built_in(tiny_build, aws, tmp_path):
+def test_a_dataset_in_a_bucket_reads_as_the_folder_it_was_built_in(tiny_build, aws, tmp_path,
+                                                                    monkeypatch):
     _, out, *_ = tiny_build
     _upload(aws, out, "ds")
     local = dataset.open(out)
@@ -94,10 +95,23 @@ def test_a_dataset_in_a_bucket_reads_as_the_folder_it_was_built_in(tiny_build, a
     mid = sorted(local.models)[0]
     assert np.array_equal(remote.depth_views(mid, 80), local.depth_views(mid, 80))
     assert np.array_equal(remote.views(168)["quat_m2c"], local.views(168)["quat_m2c"])
-    # the mirror is kept: a second open (another process) fetches nothing again
+    # the mirror is kept: a second open (another process) fetches nothing again but the
+    # manifest (read afresh each open: it says what the store holds now)
+    from scenegen.store import remote as store_remote
+
+    fetched, read_bytes = [], store_remote.Remote.read_bytes
+    monkeypatch.setattr(store_remote.Remote, "read_bytes",
+                        lambda self, rel: fetched.append(rel) or read_bytes(self, rel))
     again = dataset.open(f"s3://{BUCKET}/ds", cache=tmp_path / "mirror")
     got = again[0]
     assert np.array_equal(got["rgb"], local[0]["rgb"])
+    assert np.array_equal(again.depth_views(mid, 80), local.depth_views(mid, 80))
+    assert [r for r in fetched if r != "manifest.json"] == [], fetched
+    first_fetches = []
+    monkeypatch.setattr(store_remote.Remote, "read_bytes",  # the check can fail: a new mirror
+                        lambda self, rel: first_fetches.append(rel) or read_bytes(self, rel))
+    dataset.open(f"s3://{BUCKET}/ds", cache=tmp_path / "mirror2").depth_views(mid, 80)
+    assert [r for r in first_fetches if r != "manifest.json"], first_fetches
 
 
 def test_a_flipped_byte_a_missing_shard_and_a_wrong_key_are_each_one_clear_error(

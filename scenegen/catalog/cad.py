@@ -181,7 +181,8 @@ def _read_meshes(path: Path, fmt: str, data: bytes, default_units: str, notes: l
             units, units_source, to_m = default_units, "default", UNIT_TO_M[default_units]
     except ModelLoadError:
         raise
-    except Exception as exc:  # readers raise anything on broken input
+    except Exception as exc:  # noqa: BLE001 (trimesh's and gmsh's readers raise anything on
+        # broken input; the message keeps the error's type and first line)
         msg = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
         raise ModelLoadError(path, f"unreadable {fmt.upper()} file ({msg}); is it truncated "
                              f"or another format?") from None

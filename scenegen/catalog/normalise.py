@@ -45,8 +45,8 @@ def normalise(mesh: trimesh.Trimesh, cfg: CatalogConfig) -> tuple[trimesh.Trimes
                                  f"a solid model is needed)")
     try:
         hull_vol = m.convex_hull.volume
-    except Exception:
-        hull_vol = 0.0
+    except (RuntimeError, ValueError, IndexError):  # qhull's QhullError (a RuntimeError) on
+        hull_vol = 0.0  # coplanar or too few points
     if hull_vol <= 1e-12 * ext.max() ** 3:
         raise GeometryError("zero volume (all points coplanar)")
     if len(m.faces) > cfg.face_budget:

@@ -69,8 +69,9 @@ PRESETS: dict[str, RenderPreset] = {
                              region="frame", light_tree=True),
     # cheap crops for learning (the recipe benchmark's train and test sets): every crop by
     # its own camera at crops.size, 2 samples, one bounce, no denoiser; the frames that
-    # choose the crops at 160 x 120. Measured on 2 cores at crops.size 64: 0.06 core-s a
-    # crop against preview's 0.62 (benchmarks/bench_learn_crops.py)
+    # choose the crops at 160 x 120. Measured on 2 cores, 128 px crops, 17 cameras: 0.179 core-s
+    # a crop against preview's 0.267 (benchmarks/build_cost.py,
+    # benchmarks/results/learn-crops-2026-12-22.json)
     "learn": RenderPreset(width=160, height=120, spp=2, adaptive_threshold=0.0, denoise=False,
                           max_bounces=1, threads=1, region="crop_cameras", light_tree=False),
 }

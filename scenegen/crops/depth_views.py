@@ -203,8 +203,9 @@ def rekeyed(key: str, images: str) -> str:
 def _current(path: Path, key: str, size: int) -> bool:
     """Whether `path` holds the depth views of `key` (views_key): its footer's key, or for a
     file written before the key existed, its views' size (read from the first one's header)."""
+    from ..errors import DamagedFileError
     from ..store import parquet
-    from ..store.images import decode_unit_depth
+    from ..store.images import DECODE_ERRORS, decode_unit_depth
 
     if not path.exists():
         return False
@@ -214,7 +215,7 @@ def _current(path: Path, key: str, size: int) -> bool:
             return written == key
         first = parquet.read_rows(path, [0])[0]["depth"]
         return decode_unit_depth(first).shape == (size, size)
-    except Exception:  # damaged: written again
+    except (DamagedFileError, OSError, *DECODE_ERRORS):  # damaged: written again
         return False
 
 

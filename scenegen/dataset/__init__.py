@@ -6,7 +6,7 @@
     for s in ds.iter(shuffle=True, seed=0): ...
     ds.depth_views(model_id, 80) -> (80, S, S) float32 normalised depth
 
-Splits are object-disjoint: by model, from `manifests/splits.json`-style files
+Splits are object-disjoint: by model, from files like `manifests/splits.example.json`
 ({"train": [...], "val": [...], "test": [...]} of model ids or source paths), or else a seeded
 split by model id (default fractions 0.8 / 0.1 / 0.1).
 

@@ -48,7 +48,7 @@ def read_checked(files, rel: str, manifest: dict, needs: tuple[str, ...]) -> lis
     except FileNotFoundError:
         raise DamagedFileError(f"{path}: missing; re-run the build command, which writes it "
                                f"again") from None
-    except Exception as exc:  # a damaged footer or page: pyarrow's own error types
+    except (DamagedFileError, OSError) as exc:  # a damaged footer or page (parquet's verified reads)
         raise DamagedFileError(f"{path}: unreadable ({type(exc).__name__}: {str(exc)[:80]}); "
                                f"re-run the build command, which writes it again") from None
     lost = [c for c in needs if c not in table.column_names]

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 from .. import __version__
 from ..config import HASH_VERSION, Config
-from ..errors import BuildError
+from ..errors import BuildError, DamagedFileError, ScenegenError
 from ..store import schema
 from ..store.complete import read_plan  # noqa: F401  (its home is the store)
 
@@ -251,7 +251,8 @@ def _makes_same_data(old: dict, cfg: Config) -> bool:
         return True
     try:
         return Config.from_dict(old["config"], source="plan.json").hash() == cfg.hash()
-    except Exception:  # a config this version cannot read makes other data
+    except (ScenegenError, KeyError, TypeError, ValueError):  # a config this version cannot read
+        # (no config, an unknown section or value) makes other data
         return False
 
 
@@ -341,7 +342,8 @@ def _migrate_records(out: Path, plan: dict, old_hash: str | None, catalog_before
                 used = [m for ids in parquet.read(paths.shard_path(out, paths.SCENES, s["index"]),
                                                   columns=["model_ids"]) for m in ids["model_ids"]]
                 new["catalog"] = catalog_before.stamp(used)
-            except Exception:  # unreadable scenes or a model the old catalog lacks: rebuild
+            except (DamagedFileError, OSError, KeyError):  # unreadable scenes, or a model the
+                # old catalog lacks: rebuilt
                 new["catalog"] = {"models": -1, "used": {}}
         if new != rec:
             records.write_record(out, s["index"], new)

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import environment
+from ..errors import DamagedFileError
 from ..store import paths, schema
 from ..store.manifest import file_problem
 from . import records
@@ -126,7 +127,7 @@ def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
             continue
         try:
             info = parquet.file_info(f)
-        except Exception as exc:  # truncated or not Parquet
+        except (DamagedFileError, OSError) as exc:  # truncated or not Parquet
             bad.append(f"shard {index}: {f.relative_to(out)} unreadable ({type(exc).__name__})")
             continue
         if info["columns"] != schema.shard_column_names(kind, coords):

@@ -19,8 +19,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..errors import DamagedFileError
 from ..posemath.projection import project
 from ..posemath.rotations import quat_to_matrix
+from ..store.images import DECODE_ERRORS
 from . import label_math
 
 MAX_IDS = 20  # offending sample ids listed per check
@@ -176,7 +178,7 @@ def _shard_check(ds) -> Check:
         try:
             rows = parquet.read_table(paths.shard_path(ds.root, paths.CROPS, e["index"]),
                                       columns=["sample_id"]).num_rows
-        except Exception as exc:  # a damaged page
+        except (DamagedFileError, OSError) as exc:  # a damaged page
             bad.append(f"shard {e['index']}: unreadable ({exc})")
             continue
         if rows != e.get("rows"):
@@ -278,7 +280,7 @@ def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[C
     for i, row in zip(pick, rows):
         try:
             s = ds.decode(row)
-        except Exception:
+        except DECODE_ERRORS:
             undecodable.append(ids[i])
             continue
         mid = s["model_id"]
@@ -328,7 +330,7 @@ def _label_columns(ds) -> dict:
     for path in ds.shard_paths:
         try:
             t = parquet.read_table(path, columns=want)
-        except Exception:
+        except (DamagedFileError, OSError):
             continue  # reported by the row-count check
         for k in want:
             out[k] += t.column(k).to_pylist()

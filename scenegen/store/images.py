@@ -30,6 +30,9 @@ import numpy as np
 MAGIC = b"SGA1"
 HEADER = struct.Struct("<4sccBxII")
 _DTYPES = {b"B": np.dtype(np.uint8), b"H": np.dtype("<u2")}
+# what decoding a damaged or foreign cell raises: a corrupt PNG or header (ValueError,
+# struct.error), an unknown dtype code (KeyError), an empty cell (TypeError), a short body
+DECODE_ERRORS = (ValueError, struct.error, KeyError, TypeError, IndexError)
 
 
 def encode_array(a: np.ndarray, up: bool = True) -> bytes:

@@ -21,6 +21,9 @@ from ..errors import DamagedFileError
 from . import paths
 from .schema import SCHEMA_VERSION
 
+# what pyarrow raises for a file that is not the Parquet it was (a damaged page or footer)
+READ_ERRORS = (OSError, pa.ArrowException, UnicodeDecodeError)
+
 FIX = ("it changed after it was written; `scenegen status` lists it as corrupt and re-running "
        "the build (or `scenegen run-shard OUT --index I`) rebuilds it")
 
@@ -30,14 +33,14 @@ def _damaged(path: Path, exc: Exception) -> DamagedFileError:
     first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else type(exc).__name__
     try:
         f = pq.ParquetFile(path, page_checksum_verification=True)
-    except Exception as footer:
+    except READ_ERRORS as footer:
         return DamagedFileError(f"{path}: not a readable Parquet file ({str(footer)[:120]}); {FIX}")
     start = 0
     for g in range(f.num_row_groups):
         n = f.metadata.row_group(g).num_rows
         try:
             f.read_row_group(g)
-        except Exception as bad:
+        except READ_ERRORS as bad:
             return DamagedFileError(f"{path}: row group {g} (rows {start}..{start + n - 1}) is "
                                     f"damaged ({str(bad).strip()[:120]}); {FIX}")
         start += n
@@ -53,7 +56,7 @@ def _verified(read):
             return read(path, *args, **kwargs)
         except (FileNotFoundError, PermissionError, IsADirectoryError):
             raise
-        except (OSError, pa.ArrowException, UnicodeDecodeError) as exc:
+        except READ_ERRORS as exc:
             raise _damaged(Path(path), exc) from None
     return wrapper
 

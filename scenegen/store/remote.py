@@ -50,11 +50,12 @@ def is_url(root) -> bool:
 def _filesystem(url: str):
     """(pyarrow filesystem, path in it) of `url`: pyarrow's own (s3, gs, hdfs, ...), else
     fsspec's wrapped for pyarrow."""
+    import pyarrow as pa
     import pyarrow.fs as pafs
 
     try:
         return pafs.FileSystem.from_uri(url)
-    except Exception as exc:  # pyarrow's ArrowInvalid for a scheme it lacks, else its reason
+    except (pa.ArrowException, OSError, ValueError) as exc:  # ArrowInvalid: a scheme it lacks
         if "nrecognized filesystem" not in str(exc):
             raise RemoteReadError(f"{url}: cannot be opened ({str(exc).strip()[:160]})") from None
     try:
