@@ -77,8 +77,11 @@ def plan(args) -> int:
     from ..store.manifest import read_manifest
 
     print_estimate(cfg, scenes_to_do(read_manifest(args.out)), args.workers)
-    print(f"next: scenegen submit {args.out} --backend slurm   (or k8s, or local; one shard: "
-          f"scenegen run-shard {args.out} --index 0)")
+    from ..pipeline.backends import BACKENDS
+
+    first, *others = BACKENDS
+    print(f"next: scenegen submit {args.out} --backend {first}   (or {', or '.join(others)}; "
+          f"one shard: scenegen run-shard {args.out} --index 0)")
     return EXIT_OK
 
 

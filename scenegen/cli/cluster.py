@@ -153,15 +153,15 @@ def _submit(args, backend) -> int:
 
 def add(sub, parents: dict) -> None:
     """run-shard, status, finalize, submit."""
-    from ..pipeline.backends import index_help
+    from ..pipeline.backends import index_help, threads_env
 
     logp = (parents["log"],)
     rs = command(sub, "run-shard", "build one planned shard (a scheduler task)", run_shard,
                  "build", logp)
     rs.add_argument("out", type=Path, help="the planned dataset folder")
     rs.add_argument("--index", type=int, help=index_help("shard"))
-    rs.add_argument("--threads", type=int, help="Cycles threads (default: SCENEGEN_THREADS, "
-                                                "SLURM_CPUS_PER_TASK, else the config's)")
+    rs.add_argument("--threads", type=int, help=f"Cycles threads (default: "
+                                                f"{', '.join(threads_env())}, else the config's)")
     rs.add_argument("--gpus", metavar="I,J,...",
                     help="GPUs to render on, by Cycles' index (default: SCENEGEN_GPUS, else "
                          "every GPU this task sees)")
@@ -180,24 +180,23 @@ def add(sub, parents: dict) -> None:
 
 
 def _add_submit(sub, logp) -> None:
-    from ..pipeline.backends import BACKENDS
+    from ..pipeline.backends import BACKENDS, flag_help
 
-    sm = command(sub, "submit", "send a planned build's shards to SLURM, Kubernetes or a "
-                                "local pool", submit, None, logp)
+    sm = command(sub, "submit", f"send a planned build's shards to a backend "
+                                f"({', '.join(BACKENDS)})", submit, None, logp)
     sm.add_argument("out", type=Path)
     sm.add_argument("--backend", choices=list(BACKENDS), required=True,
                     help="; ".join(f"{b.name}: {b.about}" for b in BACKENDS.values()))
     sm.add_argument("--retry-failed", action="store_true",
                     help="only the shards missing, partial, failed or corrupt (never a running one)")
-    sm.add_argument("--max-parallel", type=int, help="tasks at a time (SLURM %%M, k8s "
-                                                     "parallelism, local workers)")
+    sm.add_argument("--max-parallel", type=int,
+                    help=flag_help("max-parallel", "tasks at a time"))
     sm.add_argument("--cpus-per-task", type=int, default=2,
                     help="CPUs per task; Cycles uses as many threads (default 2)")
     sm.add_argument("--gpus-per-task", type=int, default=0, metavar="N",
-                    help="GPUs per task (slurm: --gpus-per-task, k8s: the device's GPU "
-                         "limit), for a plan with a GPU render.device (default 0)")
-    sm.add_argument("--time", help="time limit per task (slurm: --time, default 04:00:00; k8s: "
-                                   "each pod's deadline, default the shard time limit + 5 min)")
+                    help=flag_help("gpus-per-task", "GPUs per task",
+                                   ", for a plan with a GPU render.device (default 0)"))
+    sm.add_argument("--time", help=flag_help("time", "time limit per task"))
     sm.add_argument("--scenegen", help="the command tasks run (default: this scenegen, absolute "
                                        "path; set it where nodes see another path)")
     for backend in BACKENDS.values():

@@ -92,10 +92,17 @@ def job_ids(env: dict | None = None) -> dict[str, str]:
     return out
 
 
+def flag_help(flag: str, what: str, then: str = "") -> str:
+    """The help of `scenegen submit`'s shared --FLAG: `what`, what each backend makes of it
+    (its `means`), then `then`; argparse's % escaped."""
+    said = "; ".join(f"{b.name}: {b.means[flag]}" for b in BACKENDS.values() if flag in b.means)
+    return (f"{what} ({said}){then}" if said else f"{what}{then}").replace("%", "%%")
+
+
 def index_help(what: str = "shard") -> str:
     """The help of a task command's --index: the variables it is read from otherwise."""
     return f"{what} index (default: {' or '.join(index_env())})"
 
 
-__all__ = ["BACKENDS", "Backend", "Tasks", "index_env", "job_ids", "task_index",
+__all__ = ["BACKENDS", "Backend", "Tasks", "flag_help", "index_env", "job_ids", "task_index",
            "task_threads", "threads_env"]

@@ -61,11 +61,18 @@ class Backend:
     job_env: dict[str, str] = {}  # variable -> record field: the job ids a task records
     templates: tuple[str, ...] = ()  # its files in render_jobs/ (the wheel carries them)
     gpus: bool = True  # whether it takes --gpus-per-task
+    queued: bool = True  # a scheduler's queue, whose tasks run under a time limit (local: no)
+    # what `scenegen submit`'s shared flags mean to it, for their help (flag -> its words)
+    means: dict[str, str] = {}
     extra: str | None = None  # the scenegen extra it needs on the submitting machine
 
     def add_arguments(self, parser: argparse.ArgumentParser) -> None:
         """Its own flags (on `scenegen submit` and `models ingest`, named for it in their
         help)."""
+
+    def check_arguments(self, args: argparse.Namespace) -> None:
+        """Refuse its own flags' values that cannot work (UsageError naming the flag),
+        before anything is written or sent."""
 
     def time_limit_s(self, tasks: Tasks) -> float:
         """The limit its tasks run under: the one asked, else the backend's default."""

@@ -9,6 +9,7 @@ ends), else 4 hours."""
 from __future__ import annotations
 
 import json
+import re
 import shlex
 import time
 from pathlib import Path
@@ -20,6 +21,7 @@ from .base import DEFAULT_TIME_S, Backend, Tasks
 
 GPU_RESOURCES = {"CUDA": "nvidia.com/gpu", "OPTIX": "nvidia.com/gpu", "HIP": "amd.com/gpu",
                  "ONEAPI": "gpu.intel.com/i915"}  # the device plugins' resource names
+_QUANTITY = re.compile(r"(\d+(\.\d+)?|\.\d+)([eE]\d+|Ki|Mi|Gi|Ti|Pi|Ei|k|M|G|T|P|E)?")
 
 
 class Kubernetes(Backend):
@@ -27,12 +29,22 @@ class Kubernetes(Backend):
     about = "a Kubernetes Indexed Job manifest"
     index_env = ("JOB_COMPLETION_INDEX",)
     job_env = {"JOB_COMPLETION_INDEX": "k8s_completion_index"}
+    means = {"max-parallel": "parallelism", "gpus-per-task": "the device's GPU limit",
+             "time": "each pod's deadline, default the shard time limit + 5 min"}
 
     def add_arguments(self, parser) -> None:
         parser.add_argument("--image", help="k8s: container image with scenegen installed")
         parser.add_argument("--pvc", help="k8s: PersistentVolumeClaim holding OUT (mounted at "
                                           "OUT's path)")
         parser.add_argument("--memory", default="8Gi", help="k8s: memory per pod (default 8Gi)")
+
+    def check_arguments(self, args) -> None:
+        """--memory: a Kubernetes quantity over 0 ("8Gi", "16G", "512Mi")."""
+        memory = getattr(args, "memory", None)
+        if memory is not None and (not _QUANTITY.fullmatch(str(memory).strip())
+                                   or float(re.match(r"[\d.]+", memory.strip()).group()) <= 0):
+            raise UsageError(f"--memory {memory}: a Kubernetes memory quantity over 0, e.g. 8Gi, "
+                             f"16G or 512Mi")
 
     def job_ids(self, env=None) -> dict[str, str]:
         import os

@@ -12,6 +12,8 @@ class Local(Backend):
     name = "local"
     about = "this machine (a process pool)"
     gpus = False  # a local run gives each worker one GPU: scenegen build --gpus 0,1,...
+    queued = False
+    means = {"max-parallel": "workers"}
     extra = "build"
 
     def submit(self, tasks: Tasks, dry_run: bool) -> int:

@@ -27,6 +27,8 @@ class Slurm(Backend):
     job_env = {"SLURM_JOB_ID": "slurm_job_id", "SLURM_ARRAY_JOB_ID": "slurm_array_job_id",
                "SLURM_ARRAY_TASK_ID": "slurm_array_task_id"}
     templates = (TEMPLATE,)
+    means = {"max-parallel": "%M", "gpus-per-task": "--gpus-per-task",
+             "time": "--time, default 04:00:00"}
 
     def add_arguments(self, parser) -> None:
         parser.add_argument("--partition", help="slurm: the partition")

@@ -1,12 +1,12 @@
 """The catalog's per-file work as an array of chunks, for a scheduler (`scenegen models ingest
-DIR --out OUT --backend slurm|k8s|local`), as the render shards are.
+DIR --out OUT --backend NAME`, any of pipeline/backends), as the render shards are.
 
     OUT/ingest/plan.json          the files still to read, in chunks of --chunk-size
     OUT/ingest/chunk-NNNNN.json   a chunk task's record (complete / failed, host, seconds)
     OUT/ingest/chunk-NNNNN.lock   held (flock) while a task runs the chunk
 
-A chunk task (`scenegen models ingest-chunk OUT`, its index from SLURM_ARRAY_TASK_ID or
-JOB_COMPLETION_INDEX) reads, repairs and scales each of its files, estimates its symmetry and
+A chunk task (`scenegen models ingest-chunk OUT`, its index from its scheduler's task-index
+variable: backends.task_index) reads, repairs and scales each of its files, estimates its symmetry and
 builds its collision shape (ingest._ingest_one, in the same supervised worker pool as a local
 ingest: a file that crashes or hangs its reader is rejected alone), writes the record to the
 catalog's content-addressed cache (OUT/cache/, keyed by ingest parameters, path, bytes and
@@ -43,6 +43,7 @@ from ...errors import UsageError
 from ...store import ingest_plan as planned
 from ...store import paths
 from ...store.manifest import atomic_write_text
+from ..backends import job_ids
 
 CHUNK_SIZE = 200  # files a chunk (about 2.6 min of one core at 0.78 s a file)
 
@@ -133,9 +134,7 @@ def run_chunk(out: Path, index: int, workers: int | None = None, progress: bool 
                   "skipped": skipped, "depth_views_failed": sorted(failed),
                   "host": socket.gethostname(), "seconds": round(time.perf_counter() - t0, 2),
                   "finished": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-        for key in ("SLURM_ARRAY_JOB_ID", "SLURM_ARRAY_TASK_ID", "JOB_COMPLETION_INDEX"):
-            if os.environ.get(key):
-                record[key.lower()] = os.environ[key]
+        record.update(job_ids())  # the scheduler's job and task ids (each backend's own)
         atomic_write_text(paths.chunk_path(out, index, ".json"), json.dumps(record, indent=1))
         return record
     finally:

@@ -14,7 +14,6 @@ sees.
 
 from __future__ import annotations
 
-import re
 import sys
 from pathlib import Path
 
@@ -33,25 +32,23 @@ def select_shards(out: Path, plan: dict, retry_failed: bool) -> list[int]:
     return records.shards_to_do(out, plan)
 
 
-_QUANTITY = re.compile(r"(\d+(\.\d+)?|\.\d+)([eE]\d+|Ki|Mi|Gi|Ti|Pi|Ei|k|M|G|T|P|E)?")
 
 
 def check_task_options(args) -> None:
     """The options every scheduler task takes, refused before anything is written or sent
     when they cannot work (UsageError naming the flag): --max-parallel and --cpus-per-task
     at least 1, --time one of SLURM's forms and more than 0 (SLURM reads 0 as no limit:
-    say UNLIMITED), --memory (k8s) a Kubernetes quantity over 0 ("8Gi", "16G", "512Mi")."""
+    say UNLIMITED), then each backend's own flags (its check_arguments)."""
+    from ..backends import BACKENDS
+
     if getattr(args, "max_parallel", None) is not None and args.max_parallel < 1:
         raise UsageError(f"--max-parallel {args.max_parallel}: must be at least 1")
     if getattr(args, "cpus_per_task", 1) < 1:
         raise UsageError(f"--cpus-per-task {args.cpus_per_task}: must be at least 1")
     if getattr(args, "time", None) is not None and time_limit_s(args.time) <= 0:
         raise UsageError(f"--time {args.time}: must be more than 0 (UNLIMITED for no limit)")
-    memory = getattr(args, "memory", None)
-    if memory is not None and (not _QUANTITY.fullmatch(str(memory).strip())
-                               or float(re.match(r"[\d.]+", memory.strip()).group()) <= 0):
-        raise UsageError(f"--memory {memory}: a Kubernetes memory quantity over 0, e.g. 8Gi, "
-                         f"16G or 512Mi")
+    for backend in BACKENDS.values():
+        backend.check_arguments(args)
 
 
 def plan_device(plan: dict) -> str:
@@ -123,7 +120,7 @@ def submit_shards(out: Path, plan: dict, indices: list[int], args, backend: Back
     if warning:
         print(f"warning: {warning}", file=sys.stderr)
     tasks = shard_tasks(out, plan, indices, args)
-    if backend.name != "local":
+    if backend.queued:
         cfg = plan_config(plan)
         limit = slurm_time(backend.time_limit_s(tasks))
         longest = max(s["scenes"][1] - s["scenes"][0] for s in plan["shards"])
