@@ -10,6 +10,7 @@ chunks. `scenegen submit` builds the shards' tasks (pipeline/jobs/submit.py) and
     common.py  what backends share: the task's command, SLURM's array and time forms
     slurm.py   an sbatch array script from render_jobs/slurm_array.sbatch, `sbatch --parsable`
     k8s.py     a Kubernetes Indexed Job manifest (completions = tasks), `kubectl apply -f`
+    ray.py     Ray tasks on a running Ray cluster, this process their driver (the `ray` extra)
     local.py   the tasks here (a build's shards in a local process pool, what `scenegen
                build` does)
 
@@ -28,9 +29,10 @@ from .base import Backend, Tasks
 from .common import SHARD_LIST_ENV, TASK_LIST_ENV
 from .k8s import Kubernetes
 from .local import Local
+from .ray import Ray
 from .slurm import Slurm
 
-BACKENDS: dict[str, Backend] = {b.name: b for b in (Slurm(), Kubernetes(), Local())}
+BACKENDS: dict[str, Backend] = {b.name: b for b in (Slurm(), Kubernetes(), Ray(), Local())}
 
 
 def index_env() -> tuple[str, ...]:
