@@ -13,6 +13,8 @@ vectorised path and collation is only numpy to torch. A rank's batches are dealt
 workers in turn (batch j to worker j mod workers), and a DataLoader returns its workers'
 items in that same turn, so the stream is the rank's order whatever the worker count, and
 the state counts what the training loop has been handed (not what workers prefetched).
+In a worker the images are decoded straight into shared memory (`_SharedImages`), so
+handing a batch to the training process is a file descriptor, not a copy of its pixels.
 torch is imported here only (not a scenegen dependency).
 """
 
@@ -20,9 +22,34 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
+import numpy as np
+import torch
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
 from .epochs import Batches
+
+
+class _SharedImages:
+    """`Dataset.batch`'s `empty` in a worker: arrays over tensors in shared memory, which
+    `swap` puts in the batch in place of their arrays (a tensor already shared crosses to
+    the training process without a copy)."""
+
+    def __init__(self):
+        self.made: list[tuple[np.ndarray, torch.Tensor]] = []
+
+    def __call__(self, shape, dtype) -> np.ndarray:
+        t = torch.empty(shape, dtype=torch.from_numpy(np.empty(0, dtype)).dtype).share_memory_()
+        a = t.numpy()
+        self.made.append((a, t))
+        return a
+
+    def swap(self, batch: dict) -> dict:
+        for key, v in batch.items():
+            for a, t in self.made:
+                if v is a:
+                    batch[key] = t
+        self.made = []
+        return batch
 
 
 class _BatchItems(IterableDataset):
@@ -37,12 +64,15 @@ class _BatchItems(IterableDataset):
         b = self.batches
         info = get_worker_info()
         w, n = (info.id, info.num_workers) if info is not None else (0, 1)
+        shared = _SharedImages() if info is not None else None
         j, epoch, history, read = 0, b.epoch, b.history, b.read
         while True:
             order = b.order(epoch, history)
             for a in range(read, len(order), b.batch_size):
                 if j % n == w:
-                    yield b.ds.batch(order[a:a + b.batch_size])
+                    rows = order[a:a + b.batch_size]
+                    yield (b.ds.batch(rows) if shared is None
+                           else shared.swap(b.ds.batch(rows, empty=shared)))
                 j += 1
             epoch, history, read = epoch + 1, [], 0
             if not len(order):  # an empty split: nothing, ever

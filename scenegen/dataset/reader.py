@@ -219,14 +219,17 @@ class Dataset:
                 out[pos] = row
         return out
 
-    def batch(self, indices, threads: int = 0, raw_depth: bool = False) -> dict[str, np.ndarray]:
+    def batch(self, indices, threads: int = 0, raw_depth: bool = False,
+              empty=None) -> dict[str, np.ndarray]:
         """Samples `indices` stacked: rgb (B, S, S, 3) uint8, mask (B, S, S) bool, depth
         (B, S, S) float32 metres, and every label column as an array (B, ...) or a list of
         strings. Columns are taken from each shard's cache in one pass per shard: schema-2
         images decode as whole arrays (one vectorised filter per column); schema-1 PNGs
         decode per row, on `threads` threads if > 0 (PNG decoding releases the GIL).
         `raw_depth`: depth stays uint16 (mm = value * depth_scale_mm, the label column), half
-        the bytes of float32, for a trainer that converts on the GPU."""
+        the bytes of float32, for a trainer that converts on the GPU. `empty(shape, dtype)`:
+        where the images are decoded (a DataLoader worker's shared memory: loader.py), in
+        place of np.empty."""
         idx = np.asarray(indices, dtype=np.int64).ravel()
         if len(idx) and (idx.min() < -len(self) or idx.max() >= len(self)):
             raise IndexError(f"batch index out of range for {len(self)} samples")
@@ -236,10 +239,10 @@ class Dataset:
                     "depth": np.zeros((0,), np.float32), **{k: [] for k in LABEL_FIELDS}}
         loc = self._index[idx]
         shards = np.unique(loc[:, 0])
-        if len(shards) == 1:  # no reordering needed
+        if len(shards) == 1 and empty is None:  # no reordering needed
             return decoding.decode_columns(self._shard(int(shards[0])), loc[:, 1], threads,
                                             raw_depth)
-        out = self._images_out(len(idx), loc, raw_depth)
+        out = self._images_out(len(idx), loc, raw_depth, empty or np.empty)
         for k in shards:
             sel = np.nonzero(loc[:, 0] == k)[0]
             # a shard's run of positions (as an epoch's order gives): decoded in place
@@ -260,9 +263,10 @@ class Dataset:
                     out[key][sel] = v
         return out
 
-    def _images_out(self, n: int, loc: np.ndarray, raw_depth: bool) -> dict:
-        """Empty rgb, mask and depth arrays for a batch of `n` from schema-2 shards of one
-        image size (from the first row's headers), or {} (the images are then stacked)."""
+    def _images_out(self, n: int, loc: np.ndarray, raw_depth: bool, empty=np.empty) -> dict:
+        """Empty rgb, mask and depth arrays (`empty`'s) for a batch of `n` from schema-2
+        shards of one image size (from the first row's headers), or {} (the images are then
+        stacked)."""
         shapes = set()
         for k in np.unique(loc[:, 0]):
             cols = self._shard(int(k))
@@ -273,8 +277,8 @@ class Dataset:
         if len(shapes) != 1:
             return {}
         (rgb, rdt), (mask, mdt), (depth, ddt) = shapes.pop()
-        return {"rgb": np.empty((n, *rgb), rdt), "mask": np.empty((n, *mask), mdt),
-                "depth": np.empty((n, *depth), ddt if raw_depth else np.float32)}
+        return {"rgb": empty((n, *rgb), rdt), "mask": empty((n, *mask), mdt),
+                "depth": empty((n, *depth), ddt if raw_depth else np.float32)}
 
     def __iter__(self) -> Iterator[dict]:
         return self.iter()
