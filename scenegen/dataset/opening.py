@@ -1,9 +1,17 @@
 """Opening a dataset's shards: which complete shards of the manifest are served, each once
 its footer says it is what the manifest lists, and every byte checked against its digest
-before a row of it is served (once per process)."""
+before a row of it is served (once per process).
+
+A shard's footer is read once per process (`_FOOTERS`): what it said is kept under the
+shard's name, the manifest's digest and the digest the manifest records for the file, so a
+second open of the same dataset (a validation split, a worker, a re-open) reads no footer,
+and a file or manifest that changed is read again (its bytes are still checked before a row
+of it is served)."""
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,6 +44,7 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
     bytes hash to the manifest's sha256 now). `files`: where the dataset's files are
     (sources.py: a folder, or a URL read through a mirror; a footer is read in place)."""
     catalog = CatalogState(models.values())
+    digest = hashlib.sha256(json.dumps(manifest, sort_keys=True, default=str).encode()).hexdigest()
     out = OpenedShards()
     for e in sorted(manifest["shards"], key=lambda e: e["index"]):
         rel = f"{paths.CROPS}/{paths.shard_name(e['index'])}"
@@ -53,8 +62,11 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
         want = e.get("files", {}).get(paths.CROPS, {})
         if verify:
             files.checked(rel, want)
+        # cached only where the manifest holds the catalog's digests (its checks read it)
+        key = (files.name(rel), digest, want.get("sha256")) if manifest.get("assets") else None
         try:
-            mids = _open_shard(files, rel, e, manifest, catalog, models)
+            mids = (key and _FOOTERS.get(key)) or _open_shard(files, rel, e, manifest, catalog,
+                                                               models)
         except StaleShardError:
             if on_error != "skip":
                 raise
@@ -65,6 +77,10 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
                 raise
             out.unreadable.append(path)
             continue
+        if key is not None:
+            if len(_FOOTERS) >= FOOTERS_KEPT:
+                _FOOTERS.clear()
+            _FOOTERS[key] = mids
         out.paths.append(path)
         out.rels.append(rel)
         out.digests.append(want)
@@ -73,6 +89,10 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
 
 
 _FIXED = {n: int(t[t.rindex("[") + 1:-1]) for n, t, _ in CROP_COLUMNS if t.endswith("]")}
+# (shard name, manifest digest, the shard's recorded sha256) -> its rows' model ids, as its
+# footer and checks gave them in this process (module docstring)
+_FOOTERS: dict[tuple[str, str, str | None], list[str]] = {}
+FOOTERS_KEPT = 100_000
 
 
 def _open_shard(files, rel: str, entry: dict, manifest: dict, catalog: CatalogState,
