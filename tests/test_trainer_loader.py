@@ -95,10 +95,33 @@ def test_the_dataloader_of_batches_hands_out_the_readers_order_and_resumes(tiny_
         got += [str(x) for x in b["sample_id"]]
         if k == 1:
             state = dl.state_dict()
+        # the pixels the reader decodes (a worker decodes them into shared memory)
+        ref = ds.batch(ds.batches(3, seed=1).order()[3 * k:3 * k + 3])
+        for key in ("rgb", "mask", "depth"):
+            assert np.array_equal(b[key].numpy(), ref[key]), (key, k)
     assert got == want and len(got) == len(ds)
     again = loader(ds, 3, seed=1, num_workers=workers, **kw)
     again.load_state_dict(state)
     assert [str(x) for b in again for x in b["sample_id"]] == want[6:]
+
+
+def test_a_second_open_in_one_process_reads_no_footer(tiny_build, monkeypatch):
+    """Footers are read once per process (opening._FOOTERS, under the manifest's digest): a
+    second open of the same dataset reads none, and with the cache emptied every shard's
+    footer is read again, to the same dataset."""
+    from scenegen.dataset import opening, sources
+
+    _, out, *_ = tiny_build
+    first = dataset.open(out)
+    reads = []
+    footer = sources.Folder.footer
+    monkeypatch.setattr(sources.Folder, "footer",
+                        lambda self, rel: reads.append(rel) or footer(self, rel))
+    again = dataset.open(out)
+    assert reads == [] and again.model_ids() == first.model_ids()
+    monkeypatch.setattr(opening, "_FOOTERS", {})
+    fresh = dataset.open(out)
+    assert len(reads) == len(fresh.shard_paths) > 1 and fresh.model_ids() == first.model_ids()
 
 
 DDP = r"""

@@ -98,6 +98,15 @@ def _connect(address: str):
     except ImportError:
         raise UsageError('--backend ray needs Ray on this machine: pip install "scenegen[ray]" '
                          '(and the same scenegen on every node)') from None
+    host, _, port = address.rpartition(":")
+    if address != "auto" and port.isdigit():  # nobody there: said at once, not after Ray's wait
+        try:
+            socket.create_connection((host.removeprefix("ray://") or "127.0.0.1", int(port)),
+                                     timeout=5).close()
+        except OSError as exc:
+            raise UsageError(f"--backend ray: no Ray cluster at {address} ({exc.strerror or exc}); "
+                             f"start one (ray start --head) or give --ray-address HOST:PORT") \
+                from None
     try:
         ray.init(address=address, log_to_driver=False, configure_logging=False,
                  logging_level="ERROR")
