@@ -46,6 +46,7 @@ def head(tmp_path_factory):
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
     up = subprocess.run([str(RAY), "start", "--head", f"--port={port}", "--num-cpus=2",
                          "--num-gpus=0", "--include-dashboard=false", f"--temp-dir={temp}",
+                         "--object-store-memory=100000000",
                          "--disable-usage-stats"], capture_output=True, text=True, env=env,
                         timeout=180)
     assert up.returncode == 0, up.stdout + up.stderr
