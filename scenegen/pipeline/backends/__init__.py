@@ -10,6 +10,7 @@ chunks. `scenegen submit` builds the shards' tasks (pipeline/jobs/submit.py) and
     common.py  what backends share: the task's command, SLURM's array and time forms
     slurm.py   an sbatch array script from render_jobs/slurm_array.sbatch, `sbatch --parsable`
     k8s.py     a Kubernetes Indexed Job manifest (completions = tasks), `kubectl apply -f`
+    ray.py     Ray tasks on a running Ray cluster, this process their driver (the `ray` extra)
     local.py   the tasks here (a build's shards in a local process pool, what `scenegen
                build` does)
 
@@ -28,9 +29,10 @@ from .base import Backend, Tasks
 from .common import SHARD_LIST_ENV, TASK_LIST_ENV
 from .k8s import Kubernetes
 from .local import Local
+from .ray import Ray
 from .slurm import Slurm
 
-BACKENDS: dict[str, Backend] = {b.name: b for b in (Slurm(), Kubernetes(), Local())}
+BACKENDS: dict[str, Backend] = {b.name: b for b in (Slurm(), Kubernetes(), Ray(), Local())}
 
 
 def index_env() -> tuple[str, ...]:
@@ -92,10 +94,17 @@ def job_ids(env: dict | None = None) -> dict[str, str]:
     return out
 
 
+def flag_help(flag: str, what: str, then: str = "") -> str:
+    """The help of `scenegen submit`'s shared --FLAG: `what`, what each backend makes of it
+    (its `means`), then `then`; argparse's % escaped."""
+    said = "; ".join(f"{b.name}: {b.means[flag]}" for b in BACKENDS.values() if flag in b.means)
+    return (f"{what} ({said}){then}" if said else f"{what}{then}").replace("%", "%%")
+
+
 def index_help(what: str = "shard") -> str:
     """The help of a task command's --index: the variables it is read from otherwise."""
     return f"{what} index (default: {' or '.join(index_env())})"
 
 
-__all__ = ["BACKENDS", "Backend", "Tasks", "index_env", "job_ids", "task_index",
+__all__ = ["BACKENDS", "Backend", "Tasks", "flag_help", "index_env", "job_ids", "task_index",
            "task_threads", "threads_env"]
