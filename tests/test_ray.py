@@ -5,6 +5,7 @@ files byte for byte, and a task whose process is killed mid-shard is run again b
 import hashlib
 import json
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -40,10 +41,13 @@ def _free_port() -> int:
 @pytest.fixture(scope="module")
 def head(tmp_path_factory):
     """A Ray head of 2 CPUs on a free port (its temporary files in a short folder of its
-    own: Ray's sockets live there), stopped after the module's tests."""
+    own: Ray's sockets live there), with a token of its own (Ray 2.61 authenticates every
+    client: the submitting process gets it in RAY_AUTH_TOKEN, as a user's would), stopped
+    after the module's tests. Yields (address, the variables a client needs)."""
     temp = Path(f"/tmp/ray-sg-{os.getpid()}")
     port = _free_port()
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    client = {"RAY_AUTH_MODE": "token", "RAY_AUTH_TOKEN": secrets.token_hex(32)}
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", **client}
     up = subprocess.run([str(RAY), "start", "--head", f"--port={port}", "--num-cpus=2",
                          "--num-gpus=0", "--include-dashboard=false", f"--temp-dir={temp}",
                          "--object-store-memory=100000000",
@@ -51,7 +55,7 @@ def head(tmp_path_factory):
                         timeout=180)
     assert up.returncode == 0, up.stdout + up.stderr
     try:
-        yield f"127.0.0.1:{port}"
+        yield f"127.0.0.1:{port}", client
     finally:
         subprocess.run([str(RAY), "stop", "--force"], capture_output=True, timeout=120)
         shutil.rmtree(temp, ignore_errors=True)
@@ -78,11 +82,25 @@ def _plan(tmp_path: Path, name: str, scenes: int) -> Path:
     return out
 
 
-def _shards(out: Path) -> dict[str, str]:
-    """Every shard file of OUT (crops, scenes, ...) with its sha256."""
-    return {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for k in paths.SHARD_KINDS if (out / k).is_dir()
-            for p in sorted((out / k).glob("shard-*.parquet"))}
+def _shards(out: Path) -> dict[str, object]:
+    """The crop shards of OUT with their sha256 (their bytes), and the scenes shards' rows
+    without what a clock measured (`render_s`, `crop_s`, physics' `wall_s`: other in any two
+    builds, the local backend's twice included)."""
+    import pyarrow.parquet as pq
+
+    def clockless(x):
+        if isinstance(x, dict):
+            return {k: clockless(v) for k, v in x.items() if k != "wall_s"}
+        return [clockless(v) for v in x] if isinstance(x, list) else x
+
+    got: dict[str, object] = {str(p.relative_to(out)): hashlib.sha256(p.read_bytes()).hexdigest()
+                              for p in sorted((out / paths.CROPS).glob("shard-*.parquet"))}
+    for p in sorted((out / paths.SCENES).glob("shard-*.parquet")):
+        rows = pq.read_table(p).drop_columns(["render_s", "crop_s"]).to_pylist()
+        got[str(p.relative_to(out))] = [
+            {k: clockless(json.loads(v)) if k in ("spec", "physics") else v for k, v in r.items()}
+            for r in rows]
+    return got
 
 
 def _task_process(out: Path, k: int) -> int | None:
@@ -102,12 +120,14 @@ def _task_process(out: Path, k: int) -> int | None:
 
 def test_four_shards_on_ray_are_the_local_builds_byte_for_byte_and_a_killed_one_is_retried(
         tmp_path, head):
+    address, client = head
     local, on_ray = _plan(tmp_path, "local", 4), _plan(tmp_path, "ray", 4)
     res = _run("submit", local, "--backend", "local", "--max-parallel", 2)
     assert res.returncode == 0, res.stdout + res.stderr
     proc = subprocess.Popen([*SCENEGEN, "submit", str(on_ray), "--backend", "ray",
-                             "--ray-address", head, "--cpus-per-task", "1", "--max-parallel",
-                             "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--ray-address", address, "--cpus-per-task", "1", "--max-parallel",
+                             "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, **client})
     log1 = paths.log_path(on_ray, 1)
     killed, t0 = None, time.monotonic()
     while killed is None and proc.poll() is None and time.monotonic() - t0 < 300:
@@ -140,13 +160,14 @@ def _catalog_files(root: Path) -> dict[str, str]:
 
 
 def test_an_ingest_in_chunks_on_ray_is_the_local_ingest(tmp_path, head):
+    address, client = head
     models = _models(tmp_path, ("hex_nut.ply", "plain_washer.ply", "l_bracket.ply"))
     plan_args = ["--models", models, "--scenes", 1, "--preset", "preview", *SETS]
     local, cluster = tmp_path / "local", tmp_path / "cluster"
     res = _run("plan", "--out", local, *plan_args)
     assert res.returncode == 0, res.stdout + res.stderr
     res = _run("models", "ingest", models, "--out", cluster, *SETS, "--backend", "ray",
-               "--ray-address", head, "--chunk-size", 2, "--cpus-per-task", 1)
+               "--ray-address", address, "--chunk-size", 2, "--cpus-per-task", 1, env=client)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "3 to read in 2 chunk(s)" in res.stdout and "2 chunk(s) done, 0 failed" in res.stdout, \
         res.stdout

@@ -128,6 +128,7 @@ def _drive(ray, tasks: Tasks, retries: int, limit_s: float, what: str) -> int:
     run = ray.remote(_run_task).options(
         num_cpus=tasks.cpus_per_task, num_gpus=tasks.gpus_per_task or 0,
         max_retries=retries, retry_exceptions=[TaskLost], name=f"scenegen{tag}")
+    (tasks.out / paths.JOBS).mkdir(parents=True, exist_ok=True)
     common.log_submission(tasks.out, {"backend": "ray", "job_id": job, "what": tasks.what,
                                       "indices": list(tasks.indices)})
     print(f"ray: job {job}: {what}", flush=True)
