@@ -14,7 +14,9 @@ workers in turn (batch j to worker j mod workers), and a DataLoader returns its 
 items in that same turn, so the stream is the rank's order whatever the worker count, and
 the state counts what the training loop has been handed (not what workers prefetched).
 In a worker the images are decoded straight into shared memory (`_SharedImages`), so
-handing a batch to the training process is a file descriptor, not a copy of its pixels.
+handing a batch to the training process is three file descriptors, not a copy of its
+pixels; the label arrays (30 of them, a few KB each) travel pickled in the batch and become
+tensors in the training process (a tensor each would cost a descriptor each).
 torch is imported here only (not a scenegen dependency).
 """
 
@@ -86,7 +88,7 @@ class Loader:
 
     def __init__(self, batches: Batches, **dataloader_kwargs):
         self.batches = batches
-        self._kwargs = {"batch_size": None, **dataloader_kwargs}
+        self._kwargs = {"batch_size": None, "collate_fn": _as_is, **dataloader_kwargs}
         self._it = None
 
     def __len__(self) -> int:
@@ -98,7 +100,7 @@ class Loader:
         if self._it is None:
             self._it = iter(DataLoader(_BatchItems(b), **self._kwargs))
         while b.read < order_len:
-            item = next(self._it)
+            item = _tensors(next(self._it))
             b.read = min(order_len, b.read + len(item["sample_id"]))
             yield item
         b.set_epoch(b.epoch + 1)
@@ -116,6 +118,17 @@ class Loader:
     def load_state_dict(self, state: dict) -> None:
         self.batches.load_state_dict(state)
         self._restart()
+
+
+def _as_is(batch: dict) -> dict:
+    """A worker's batch as it is (its images already shared tensors: `_SharedImages`)."""
+    return batch
+
+
+def _tensors(batch: dict) -> dict:
+    """Every numpy array of a batch as a tensor over the same memory (sample_id: strings)."""
+    return {k: torch.from_numpy(v) if isinstance(v, np.ndarray) and v.dtype != object else v
+            for k, v in batch.items()}
 
 
 def loader(ds, batch_size: int, seed: int = 0, rank: int = 0, world: int = 1,
