@@ -214,11 +214,12 @@ def test_every_backend_dry_runs_what_it_would_submit_and_writes_nothing(planned)
     before = tree()
     printed = {}
     for name, extra in (("slurm", []), ("k8s", ["--image", "x", "--time", "2:00:00"]),
-                        ("local", [])):
+                        ("ray", []), ("local", [])):
         res = _cli("submit", planned, "--backend", name, "--dry-run", *extra, check=0)
         printed[name] = res.stdout
         assert tree() == before, name
     assert set(printed) == set(BACKENDS)
+    assert printed["ray"].startswith("ray: would run 5 shard(s) (0-4)"), printed["ray"]
     assert printed["slurm"].startswith("#!/bin/bash") and "#SBATCH --array=0-4" in printed["slurm"]
     job = yaml.safe_load(printed["k8s"])
     assert job["kind"] == "Job" and job["spec"]["completions"] == 5

@@ -4,9 +4,9 @@ before a row of it is served (once per process).
 
 A shard's footer is read once per process (`_FOOTERS`): what it said is kept under the
 shard's name, the manifest's digest and the digest the manifest records for the file, so a
-second open of the same dataset (a validation split, a worker, a re-open) reads no footer,
-and a file or manifest that changed is read again (its bytes are still checked before a row
-of it is served)."""
+second open of the same dataset (a validation split, a worker, a re-open) reads no footer
+(only that the file is still there), and a file or manifest that changed is read again (its
+bytes are still checked before a row of it is served)."""
 
 from __future__ import annotations
 
@@ -65,8 +65,10 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
         # cached only where the manifest holds the catalog's digests (its checks read it)
         key = (files.name(rel), digest, want.get("sha256")) if manifest.get("assets") else None
         try:
-            mids = (key and _FOOTERS.get(key)) or _open_shard(files, rel, e, manifest, catalog,
-                                                               models)
+            known = _FOOTERS.get(key) if key is not None else None
+            if known is not None and not files.exists(rel):  # gone since: said at open
+                known = None
+            mids = known or _open_shard(files, rel, e, manifest, catalog, models)
         except StaleShardError:
             if on_error != "skip":
                 raise
