@@ -29,13 +29,13 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 from _common import parser, report
+from build_cost import run as timed  # wall seconds and the process tree's CPU seconds
 
 SCENEGEN = [sys.executable, "-m", "scenegen"]
 ONE_CORE = ["render.threads=1"]
@@ -48,19 +48,6 @@ RUNS = {  # name -> (preset, extra --set values)
     "learn-4-cameras": ("learn", ["cameras.n_oblique=3", "cameras.n_overhead=1"]),
 }
 SHARD_STAGES = ("setup", "physics", "scene_build", "render", "readback", "crop", "write")
-
-
-def timed(argv: list[str], env: dict | None = None) -> dict:
-    """A command's wall seconds and its process tree's CPU seconds."""
-    t0 = time.perf_counter()
-    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         env={**os.environ, **(env or {})})
-    _, status, ru = os.wait4(p.pid, 0)
-    wall = time.perf_counter() - t0
-    out, err = p.stdout.read(), p.stderr.read()
-    if os.waitstatus_to_exitcode(status) not in (0,):
-        raise RuntimeError(f"{' '.join(map(str, argv[2:]))} failed:\n{err[-3000:]}")
-    return {"wall_s": wall, "cpu_s": ru.ru_utime + ru.ru_stime, "stdout": out}
 
 
 def import_seconds() -> dict:
