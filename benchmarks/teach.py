@@ -1,9 +1,10 @@
 """What the data teaches: recipes built, a pose network trained on each (scenegen.learn's
-default learner, or each of network.LEARNERS) with the symmetry-aware and the naive labels
+default learner, or each of learners.LEARNERS) with the symmetry-aware and the naive labels
 from several seeds, scored on four kinds of test set (the training parts in unseen scenes,
 held-out parts of the trained families, parts of unseen families, your own dataset), each
 with its exact chance level and ceiling: R@20, R@40, d_rot,avg of the top 5 % of 80 views,
-symmetry-aware. The logic is scenegen/learn/bench.py; this is its command line.
+symmetry-aware. The logic is scenegen/learn/ (recipes.py, builds.py, runs.py, report.py); this is its
+command line.
 
     python benchmarks/teach.py --quick                  # 300 parts, under 30 min here
     python benchmarks/teach.py                          # the headline table (README)
@@ -11,6 +12,7 @@ symmetry-aware. The logic is scenegen/learn/bench.py; this is its command line.
     python benchmarks/teach.py --presets                # train sets at each render preset
     python benchmarks/teach.py --inputs                 # RGB, exact mask, detector-like mask
     python benchmarks/teach.py --regression             # one rotation regressed (6D head)
+    python benchmarks/teach.py --curves                 # R@20 against crops and against parts
     python benchmarks/teach.py --test my_ds/:split.json # also score on your own dataset
     python benchmarks/teach.py --test-models cad/:labels.json  # your CAD, built our way
     python benchmarks/teach.py --train-models cad/      # also train on your own CAD folder
@@ -33,7 +35,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a checkout
 
-from scenegen.learn import bench  # noqa: E402
+from scenegen.learn import builds, recipes, report, runs  # noqa: E402
 
 REFERENCE = Path(__file__).with_name("reference_workload.py")
 
@@ -44,7 +46,7 @@ def _size(path: Path) -> int:
 
 def plot(doc: dict, path: Path, quick: bool = False) -> None:
     """R@20 over each test set's floor (the per-part blind floor for seen parts, the blind
-    floor elsewhere: bench.floor_of), one bar group per train row (mean and the seeds'
+    floor elsewhere: report.floor_of), one bar group per train row (mean and the seeds'
     range), for all crops and for the symmetric and asymmetric ones apart; the targets as
     dotted lines (e.g. docs/teach_quick.png)."""
     import matplotlib
@@ -53,10 +55,10 @@ def plot(doc: dict, path: Path, quick: bool = False) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    rows = [r for r in doc["table"] if r["test"] != "train" and bench.floor_of(r)[1] is not None]
+    rows = [r for r in doc["table"] if r["test"] != "train" and report.floor_of(r)[1] is not None]
     tests = list(dict.fromkeys(r["test"] for r in rows))
     groups = list(dict.fromkeys((r["recipe"], r["margin"]) for r in rows))
-    targets = bench.QUICK_TARGETS if quick else bench.TARGETS
+    targets = report.QUICK_TARGETS if quick else report.TARGETS
     fig, axes = plt.subplots(1, 3, figsize=(max(12, 1.6 * len(tests) * max(1, len(groups))),
                                             4.5), sharey=True)
     width = 0.8 / max(1, len(groups))
@@ -68,7 +70,7 @@ def plot(doc: dict, path: Path, quick: bool = False) -> None:
                             (name, margin, test)), None)
                 if row is None or not row[f"{part}:R@20"]["n"]:
                     continue
-                f = bench.floor_of(row)[1][part]
+                f = report.floor_of(row)[1][part]
                 if f != f:
                     continue
                 s = row[f"{part}:R@20"]
@@ -98,7 +100,7 @@ def plot(doc: dict, path: Path, quick: bool = False) -> None:
     fig.savefig(path, dpi=110)
 
 
-def examples(root: Path, settings, train: bench.Train, spec: bench.TestSet, path: Path,
+def examples(root: Path, settings, train: recipes.Train, spec: recipes.TestSet, path: Path,
              n: int = 12) -> None:
     """What one network (symmetry-aware labels, the first seed) gets right and wrong on a
     test set, as the paper's figures show it: per row the crop, the depth view nearest its
@@ -110,10 +112,10 @@ def examples(root: Path, settings, train: bench.Train, spec: bench.TestSet, path
 
     from scenegen.learn import network, scoring
 
-    learner = bench.learner_of(train, settings)
-    test_set = bench.load_set(bench.build(root, spec.recipe(train.recipe), progress=lambda m: None),
+    learner = runs.learner_of(train, settings)
+    test_set = runs.load_set(builds.build(root, spec.recipe(train.recipe), progress=lambda m: None),
                               learner, settings, spec.crops)
-    net = bench.trained_net(root, train, settings, "symmetry-aware", settings.seeds[0])
+    net = runs.trained_net(root, train, settings, "symmetry-aware", settings.seeds[0])
     scores = network.predict(net, test_set)
     deg = np.degrees(test_set.sym_dist)
     k = scoring.top_k(deg.shape[1])
@@ -186,14 +188,14 @@ def reference_workload() -> dict:
         return {"error": f"{type(exc).__name__}: {exc}"}
 
 
-def main(argv=None) -> int:
+def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--root", type=Path, default=Path("/tmp/scenegen-teach"))
     which = ap.add_mutually_exclusive_group()
     which.add_argument("--quick", action="store_true",
                        help="300 parts, 6,000 crops, three test sets, 3 seeds (30 min here)")
     which.add_argument("--learners", action="store_true",
-                       help="every learner of scenegen.learn.network.LEARNERS on the quick "
+                       help="every learner of scenegen.learn.learners.LEARNERS on the quick "
                             "recipe, 3 seeds")
     which.add_argument("--inputs", action="store_true",
                        help="the quick recipe's network with RGB, RGB + the exact mask and RGB + "
@@ -203,6 +205,9 @@ def main(argv=None) -> int:
                             "symmetry-aware and naive loss, 3 seeds")
     which.add_argument("--presets", action="store_true",
                        help="train sets rendered at the learn, preview and default presets")
+    which.add_argument("--curves", action="store_true",
+                       help="how much data: 1,500 to 12,000 crops of 300 parts, and 6,000 crops "
+                            "of 100 to 1,000 parts, 3 seeds")
     ap.add_argument("--recipes", help="comma-separated row names of the chosen table")
     ap.add_argument("--test", action="append", default=[], metavar="DATASET[:SPLIT_FILE]",
                     help="a scenegen dataset to score on too (its split file's test models)")
@@ -227,27 +232,24 @@ def main(argv=None) -> int:
                     help="draw what the first row's network gets right and wrong on each of "
                          "its test sets (PNG, one per test set: NAME-TEST.png)")
     ap.add_argument("--clean", action="store_true", help="remove --root and stop")
-    args = ap.parse_args(argv)
-    if args.clean:
-        shutil.rmtree(args.root, ignore_errors=True)
-        print(f"removed {args.root}")
-        return 0
-    try:
-        import torch  # noqa: F401
-    except ImportError:
-        print("benchmarks/teach.py needs PyTorch: pip install torch==2.13.0 (a CPU build)",
-              file=sys.stderr)
-        return 2
-    plan = (bench.quick() if args.quick else bench.learners() if args.learners
-            else bench.inputs() if args.inputs else bench.regression() if args.regression
-            else bench.presets() if args.presets else bench.headline())
+    return ap
+
+
+TABLES = ("quick", "learners", "inputs", "regression", "presets", "curves")  # else headline
+
+
+def the_plan(args) -> list:
+    """The chosen table's row groups, --recipes and --crops applied, with the user's
+    datasets and CAD folders (--test, --test-models, --train-models) added; SystemExit(2)
+    with a line naming the bad argument."""
+    table = next((t for t in TABLES if getattr(args, t)), "headline")
+    plan = getattr(recipes, table)()
     if args.recipes:
         names = args.recipes.split(",")
         unknown = sorted(set(names) - {t.name() for t in plan})
         if unknown:
-            print(f"--recipes: unknown {', '.join(unknown)}; this table has "
-                  f"{', '.join(t.name() for t in plan)}", file=sys.stderr)
-            return 2
+            _refuse(f"--recipes: unknown {', '.join(unknown)}; this table has "
+                    f"{', '.join(t.name() for t in plan)}")
         plan = [t for t in plan if t.name() in names]
     if args.crops:
         plan = [dataclasses.replace(t, recipe=dataclasses.replace(t.recipe, crops=args.crops))
@@ -261,54 +263,80 @@ def main(argv=None) -> int:
         names.add(name)
         return name
 
-    user_tests = []
-    for spec in args.test:
-        ds, _, split = spec.partition(":")
-        if not (Path(ds) / "manifest.json").exists():
-            print(f"--test {spec}: {ds} is no scenegen dataset (no manifest.json)", file=sys.stderr)
-            return 2
-        if split and not Path(split).is_file():
-            print(f"--test {spec}: no split file {split}", file=sys.stderr)
-            return 2
-        user_tests.append(bench.TestSet("dataset", dataset=bench.Recipe(
-            unique(f"user-{Path(ds).resolve().name}"), dataset=ds, split_file=split or None,
-            split="test" if split else None)))
-    folders = {}
-    for flag, specs in (("--test-models", args.test_models), ("--train-models", args.train_models)):
-        for spec in specs:
-            folder, _, labels = spec.partition(":")
-            if not Path(folder).is_dir():
-                print(f"{flag} {spec}: no folder {folder}", file=sys.stderr)
-                return 2
-            if labels and not Path(labels).is_file():
-                print(f"{flag} {spec}: no labels file {labels}", file=sys.stderr)
-                return 2
-            folders.setdefault(flag, []).append(
-                (unique(f"models-{Path(folder).resolve().name}"), folder, labels or None))
-    for name, folder, labels in folders.get("--test-models", []):
-        user_tests.append(bench.models_test_set(name, folder, labels))
-    for name, folder, labels in folders.get("--train-models", []):
-        recipe = bench.Recipe(name, bench.folder_catalog(folder, labels),
-                              crops=args.crops or bench.Recipe.crops)
-        plan.append(bench.Train(recipe, (bench.TestSet("seen-parts"),
-                                         *(t for t in plan[0].tests if t.kind != "seen-parts"))))
+    user_tests = [_dataset_test(spec, unique) for spec in args.test]
+    for name, folder, labels in _folders("--test-models", args.test_models, unique):
+        user_tests.append(recipes.models_test_set(name, folder, labels))
+    for name, folder, labels in _folders("--train-models", args.train_models, unique):
+        recipe = recipes.Recipe(name, recipes.folder_catalog(folder, labels),
+                                crops=args.crops or recipes.Recipe.crops)
+        plan.append(recipes.Train(recipe, (recipes.TestSet("seen-parts"),
+                                           *(t for t in plan[0].tests if t.kind != "seen-parts"))))
     if user_tests:
         plan = [dataclasses.replace(t, tests=(*t.tests, *user_tests)) for t in plan]
-    settings = bench.Settings(seeds=tuple(range(args.seeds or 3)), steps=args.steps,
-                              val_fraction=args.val_fraction, patience=3)
+    return plan
+
+
+def _refuse(line: str):
+    print(line, file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _dataset_test(spec: str, unique):
+    """--test DATASET[:SPLIT_FILE] as a test set."""
+    ds, _, split = spec.partition(":")
+    if not (Path(ds) / "manifest.json").exists():
+        _refuse(f"--test {spec}: {ds} is no scenegen dataset (no manifest.json)")
+    if split and not Path(split).is_file():
+        _refuse(f"--test {spec}: no split file {split}")
+    return recipes.TestSet("dataset", dataset=recipes.Recipe(
+        unique(f"user-{Path(ds).resolve().name}"), dataset=ds, split_file=split or None,
+        split="test" if split else None))
+
+
+def _folders(flag: str, specs: list[str], unique) -> list[tuple[str, str, str | None]]:
+    """(row name, folder, labels file or None) of each DIR[:LABELS] of `flag`."""
+    out = []
+    for spec in specs:
+        folder, _, labels = spec.partition(":")
+        if not Path(folder).is_dir():
+            _refuse(f"{flag} {spec}: no folder {folder}")
+        if labels and not Path(labels).is_file():
+            _refuse(f"{flag} {spec}: no labels file {labels}")
+        out.append((unique(f"models-{Path(folder).resolve().name}"), folder, labels or None))
+    return out
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    if args.clean:
+        shutil.rmtree(args.root, ignore_errors=True)
+        print(f"removed {args.root}")
+        return 0
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        print("benchmarks/teach.py needs PyTorch: pip install torch==2.13.0 (a CPU build)",
+              file=sys.stderr)
+        return 2
+    try:
+        plan = the_plan(args)
+    except SystemExit as exc:
+        return int(exc.code)
+    settings = runs.Settings(seeds=tuple(range(args.seeds or 3)), steps=args.steps,
+                             val_fraction=args.val_fraction, patience=3)
     print(f"teach: {len(plan)} row group(s): {', '.join(t.name() for t in plan)}; under {args.root}",
           flush=True)
     t0 = time.perf_counter()
-    doc = bench.run(args.root, plan, settings, workers=args.workers,
-                    progress=lambda m: print(m, flush=True))
+    doc = runs.run(args.root, plan, settings, workers=args.workers,
+                   progress=lambda m: print(m, flush=True))
     doc["wall_s"] = round(time.perf_counter() - t0, 1)
     doc["command"] = "python benchmarks/teach.py " + " ".join(sys.argv[1:] if argv is None else argv)
     doc["reference_workload"] = reference_workload()
     print()
-    print(bench.format_table(doc))
+    print(report.format_table(doc))
     print()
     quick = args.quick or args.inputs or args.regression  # the quick recipe's targets
-    for line in bench.findings(doc, quick=quick):
+    for line in report.findings(doc, quick=quick):
         print(line)
     print(f"\nstages (s): {doc['stages_s']}; wall {doc['wall_s']} s; reference workload "
           f"{doc['reference_workload']}")

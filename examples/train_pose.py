@@ -9,7 +9,7 @@ benchmark, benchmarks/teach.py, shares): g_rgb embeds a crop (its RGB, and its v
 as a fourth channel where the learner takes it) and g_depth a depth view of the CAD model,
 each C(8, 32, 2) - ReLU - P(2, 1) - C(4, 64, 1) - ReLU - P(2, 1) - C(3, 64, 1) - ReLU -
 P(2, 1) - FC(124) - ReLU - FC(64) - L2 norm, scored f(x, v_j) = g_rgb(x) . g_depth(v_j).
---learner picks how it is trained (scenegen.learn.network.LEARNERS): the default,
+--learner picks how it is trained (scenegen.learn.learners.LEARNERS): the default,
 "scenegen", is the one measured best here (soft cross-entropy towards the views near the
 pose, with the mask channel: README "What the data teaches"); "paper" is the paper's
 structured hinge. Either way the margin is d_rot with the model's symmetries (`view_dist_N`,
@@ -91,13 +91,13 @@ def main(argv=None) -> int:
     import resource
 
     from scenegen.errors import ScenegenError
-    from scenegen.learn import data, network, scoring
+    from scenegen.learn import data, learners, network, scoring
 
     torch.set_num_threads(args.threads or torch.get_num_threads())
-    base = network.DEFAULT if args.learner == "scenegen" else network.LEARNERS.get(args.learner)
+    base = learners.DEFAULT if args.learner == "scenegen" else learners.LEARNERS.get(args.learner)
     if base is None:
         print(f"error: --learner {args.learner}: one of scenegen, "
-              f"{', '.join(network.LEARNERS)}", file=sys.stderr)
+              f"{', '.join(learners.LEARNERS)}", file=sys.stderr)
         return 2
     chosen = {k: v for k, v in (("steps", args.steps), ("batch", args.batch), ("lr", args.lr))
               if v is not None}
@@ -137,7 +137,7 @@ def main(argv=None) -> int:
           f"crops of {len(test.models)} other models; {args.views} views at {args.size} px; "
           f"{network.device()}")
     results = {}
-    for margin in network.MARGINS:
+    for margin in learners.MARGINS:
         net, info = network.train(train, margin, learner, seed=args.seed, val=val,
                                   log=lambda step, loss, m=margin: print(
                                       f"[{m}] step {step}: loss {loss:.3f}", flush=True))

@@ -153,17 +153,18 @@ def seen_parts(tmp_path_factory, three_demo_models):
 @pytest.mark.slow
 def test_the_harness_builds_trains_and_tabulates_every_row_test_and_label(tiny, tmp_path):
     pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
-    from scenegen.learn import bench
+    from scenegen.learn import report, runs
+    from scenegen.learn.recipes import Recipe, TestSet, Train
 
     out, split = tiny
-    held = bench.TestSet("dataset", dataset=bench.Recipe("held-out", dataset=str(out),
+    held = TestSet("dataset", dataset=Recipe("held-out", dataset=str(out),
                                                          split_file=str(split), split="test"))
-    train = bench.Recipe("all", dataset=str(out), split_file=str(split), split="train")
-    plan = [bench.Train(train, (held,)),
-            bench.Train(bench.Recipe("fewer", dataset=str(out), split_file=str(split),
+    train = Recipe("all", dataset=str(out), split_file=str(split), split="train")
+    plan = [Train(train, (held,)),
+            Train(Recipe("fewer", dataset=str(out), split_file=str(split),
                                      split="train", crops=6), (held,))]
-    settings = bench.Settings(seeds=(0,), steps=3, models_per_step=2)
-    doc = bench.run(tmp_path / "root", plan, settings, progress=lambda m: None)
+    settings = runs.Settings(seeds=(0,), steps=3, models_per_step=2)
+    doc = runs.run(tmp_path / "root", plan, settings, progress=lambda m: None)
     assert len(doc["table"]) == 2 * 2 * 2  # row groups x (train, held-out) x labels
     assert {(r["recipe"], r["test"], r["margin"]) for r in doc["table"]} == {
         (a, t, m) for a in ("all", "fewer") for t in ("train", "held-out")
@@ -174,26 +175,26 @@ def test_the_harness_builds_trains_and_tabulates_every_row_test_and_label(tiny, 
     assert info["ceiling"]["all"]["R@20"] >= info["chance"]["all"]["R@20"]
     for row in doc["table"]:
         assert row["seeds"] == 1 and 0 <= row["all:R@20"]["mean"] <= row["all:R@40"]["mean"] <= 1
-    text = bench.format_table(doc)
+    text = report.format_table(doc)
     assert text.count("\n") == 1 + 2 * 2  # the head, its rule and the held-out rows
     assert "over chance" in text
     # a second run trains nothing again: every result is read back
-    again = bench.run(tmp_path / "root", plan, settings, progress=lambda m: None)
+    again = runs.run(tmp_path / "root", plan, settings, progress=lambda m: None)
     assert again["stages_s"]["train_s"] == 0.0
     assert json.dumps(again["runs"], default=float) == json.dumps(doc["runs"], default=float)
     # another table with one more test set scores the same networks on it, training none
-    more = bench.TestSet("dataset", dataset=bench.Recipe("all-again", dataset=str(out)))
-    wider = [bench.Train(t.recipe, (held, more), label=f"{t.name()}-wider") for t in plan]
-    third = bench.run(tmp_path / "root", wider, settings, progress=lambda m: None)
+    more = TestSet("dataset", dataset=Recipe("all-again", dataset=str(out)))
+    wider = [Train(t.recipe, (held, more), label=f"{t.name()}-wider") for t in plan]
+    third = runs.run(tmp_path / "root", wider, settings, progress=lambda m: None)
     assert third["stages_s"]["train_s"] == 0.0
     assert all(x["scores"]["all-again"]["test_digest"]
                == third["recipes"][x["recipe"]]["test_digests"]["all-again"]
                and x["recipe"].endswith("-wider") for x in third["runs"])
     # a test set of the same name and other crops is scored again, never read back
-    other = bench.TestSet("dataset", dataset=bench.Recipe("held-out", dataset=str(out),
+    other = TestSet("dataset", dataset=Recipe("held-out", dataset=str(out),
                                                           split_file=str(split), split="test",
                                                           crops=3))  # 3 of its crops
-    fourth = bench.run(tmp_path / "root", [bench.Train(plan[0].recipe, (other,))], settings,
+    fourth = runs.run(tmp_path / "root", [Train(plan[0].recipe, (other,))], settings,
                        progress=lambda m: None)
     assert fourth["stages_s"]["train_s"] == 0.0
     digest = fourth["recipes"]["all"]["test_digests"]["held-out"]
@@ -204,18 +205,18 @@ def test_the_harness_builds_trains_and_tabulates_every_row_test_and_label(tiny, 
 
 @pytest.mark.slow
 def test_every_learner_choice_trains_and_scores(tiny, tmp_path):
-    """Each of network.LEARNERS (the paper's, the raw hinge, the mask channel, 64 px, ...)
+    """Each of learners.LEARNERS (the paper's, the raw hinge, the mask channel, 64 px, ...)
     trains a few steps on the tiny build, scores, saves and loads back to the same scores."""
     pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
     import dataclasses
 
-    from scenegen.learn import bench, data, network
+    from scenegen.learn import data, learners, network, runs
 
     out, _ = tiny
-    for learner in network.LEARNERS.values():
+    for learner in learners.LEARNERS.values():
         crops = data.load(out, size=learner.size, view_size=learner.view_size,
                           masks=learner.mask, mask_source=learner.mask_source)
-        mod = bench.learner_module(learner)  # network.py, or regress.py for a rotation head
+        mod = runs.learner_module(learner)  # network.py, or regress.py for a rotation head
         net, info = mod.train(crops, "symmetry-aware",
                               dataclasses.replace(learner, steps=3, models_per_step=2), seed=0)
         assert info["steps"] == 3 and info["learner"]["name"] == learner.name
@@ -225,11 +226,11 @@ def test_every_learner_choice_trains_and_scores(tiny, tmp_path):
         back = mod.load(tmp_path / "net.pt")
         assert np.array_equal(mod.predict(back, crops), mod.predict(net, crops)), learner
     with pytest.raises(ValueError, match="load them with masks=True"):
-        network.train(data.load(out, size=32), "symmetry-aware", network.DEFAULT, steps=1)
+        network.train(data.load(out, size=32), "symmetry-aware", learners.DEFAULT, steps=1)
     # a per-part head knows its training parts only: other parts' crops are refused by name
     from scenegen.learn import regress
 
-    lr = dataclasses.replace(network.LEARNERS["rotation-6d-per-part"], steps=2)
+    lr = dataclasses.replace(learners.LEARNERS["rotation-6d-per-part"], steps=2)
     first = crops.subset(np.nonzero(crops.model == crops.model[0])[0])
     net, _ = regress.train(first, "naive", lr, seed=0)
     assert net.parts == tuple(first.sha256) and len(net.parts) == 1
@@ -270,13 +271,13 @@ def test_shuffled_view_labels_score_at_chance_on_seen_parts_and_the_true_ones_ab
 @pytest.mark.slow
 def test_the_stopping_rule_keeps_the_network_of_its_best_validation_score(tiny):
     pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
-    from scenegen.learn import data, network
+    from scenegen.learn import data, learners, network
 
     out, _ = tiny
     crops = data.load(out, size=32, masks=True)
     fit, val = crops.hold_out(0.34, seed=0)
     assert set(fit.models).isdisjoint(val.models) and len(fit) + len(val) == len(crops)
-    for margin in network.MARGINS:
+    for margin in learners.MARGINS:
         net, info = network.train(fit, margin, seed=0, steps=40, val=val, eval_every=8,
                                   patience=2, batch=8, models_per_step=1)
         scores = [s for _, s in info["val_curve"]]
@@ -340,7 +341,7 @@ def test_a_saved_network_is_reused_whatever_the_runs_list_of_seeds():
     """A network's inputs are its own seed, recipe, learner and settings, not the list of
     seeds the run asked for (a --seeds 1 run reuses a 3-seed run's seed 0) nor its test
     sets; any other setting makes it another network."""
-    from scenegen.learn.bench import _same_network
+    from scenegen.learn.runs import _same_network
 
     base = {"recipe": {"name": "r"}, "seed": 0, "tests": ["a"],
             "settings": {"seeds": [0, 1, 2], "steps": None, "n_views": 80}}
@@ -356,21 +357,22 @@ def test_a_folder_of_cad_files_is_built_as_the_benchmark_builds_its_own_test_set
     """`teach.py --test-models DIR:LABELS`: the demo parts built with the settings of the
     benchmark's generated test sets (learn preset, 3 + 1 cameras, 64 px crops, 32 px depth
     views, convex hulls, the labels file's symmetries), once: a second build reuses it."""
-    from scenegen.learn import bench, data
+    from scenegen.learn import builds, data
+    from scenegen.learn.recipes import TestSet, models_test_set
 
     models, labels = three_demo_models(tmp_path / "models")
-    spec = bench.models_test_set("mine", models, labels, crops=30)
-    generated = bench.TestSet("held-out-parts").recipe(None)
+    spec = models_test_set("mine", models, labels, crops=30)
+    generated = TestSet("held-out-parts").recipe(None)
     assert spec.recipe(None).config_sets() == generated.config_sets()
     assert spec.recipe(None).preset == generated.preset == "learn"
-    b = bench.build(tmp_path / "root", spec.recipe(None), progress=lambda m: None)
+    b = builds.build(tmp_path / "root", spec.recipe(None), progress=lambda m: None)
     assert b.crops >= 30
     cfg = json.loads((b.path / "plan.json").read_text())["config"]
     assert (cfg["render"]["preset"], cfg["crops"]["size"], cfg["labels"]["depth_view_size"],
             cfg["cameras"]["n_oblique"], cfg["cameras"]["n_overhead"]) == ("learn", 64, 32, 3, 1)
     crops = data.load(b.path, size=32, masks=True)
     assert len(crops) == b.crops and crops.symmetric.any()  # the hex nut's labels
-    again = bench.build(tmp_path / "root", spec.recipe(None), progress=lambda m: None)
+    again = builds.build(tmp_path / "root", spec.recipe(None), progress=lambda m: None)
     assert again.path == b.path and again.crops == b.crops
 
 
@@ -455,12 +457,12 @@ def test_a_held_out_set_keeps_no_rescaled_copy_of_a_training_part(tmp_path):
 
 def test_every_table_of_what_the_data_teaches_is_its_committed_json():
     """Each benchmark table in the README follows a marker naming its JSON
-    (`<!-- table: benchmarks/results/NAME.json -->`) and is exactly what bench.format_table
+    (`<!-- table: benchmarks/results/NAME.json -->`) and is exactly what report.format_table
     prints from it: no number typed by hand, none left from an older run."""
     import re
     from pathlib import Path
 
-    from scenegen.learn import bench
+    from scenegen.learn import report
 
     root = Path(__file__).resolve().parents[1]
     readme = (root / "README.md").read_text()
@@ -468,4 +470,4 @@ def test_every_table_of_what_the_data_teaches_is_its_committed_json():
     assert len(found) >= 2, "the README's benchmark tables lost their markers"
     for rel, block in found:
         doc = json.loads((root / rel).read_text())
-        assert block.strip() == bench.format_table(doc).strip(), rel
+        assert block.strip() == report.format_table(doc).strip(), rel

@@ -11,12 +11,17 @@ the paper scores it, in one home for `examples/train_pose.py` and the recipe ben
     novelty.py   held-out parts of new shapes: a scale-free shape descriptor, and the
                  candidates no training part is near (numpy, trimesh)
     network.py   the paper's two-branch network, its losses (the paper's hinge on the
-                 softmax, on raw scores, soft-target cross-entropy), the Learner choices,
-                 training and evaluation (PyTorch)
+                 softmax, on raw scores, soft-target cross-entropy), its training and
+                 evaluation (PyTorch)
     regress.py   the rotation regression learner: a 6D head on the crop tower, its
                  symmetry-aware and naive losses, scored by the symmetry-aware error (PyTorch)
-    bench.py     the recipe benchmark: recipes built, networks trained, four kinds of test
-                 set scored with their chance levels (benchmarks/teach.py runs it)
+    learners.py  how a network is trained (`Learner`: loss, mask, head, steps, ...), the
+                 choices compared and the default (no PyTorch)
+    recipes.py   the recipe benchmark's recipes, test sets and tables (benchmarks/teach.py
+                 runs them)
+    builds.py    a recipe's catalog generated and its dataset built, grown to its budget
+    runs.py      every network of a table trained and scored, kept and read back
+    report.py    the table, the table a person reads, the findings against the targets
 
 PyTorch is not a scenegen dependency: network.py and regress.py import it, the rest does not.
 """

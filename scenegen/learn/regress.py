@@ -38,9 +38,8 @@ import torch
 from torch import nn
 
 from .data import CropSet
+from .learners import MARGINS
 from .scoring import metrics
-
-MARGINS = ("symmetry-aware", "naive")
 
 
 def rot6d_to_matrix(x: torch.Tensor) -> torch.Tensor:
