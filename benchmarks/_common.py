@@ -1,6 +1,6 @@
 """What the benchmarks share: a command line with --json, a demo catalog, RSS, a timer.
 
-Every benchmark is `python benchmarks/NAME.py [options] [--json FILE]`: it prints a few
+Every benchmark is `python benchmarks/FOLDER/NAME.py [options] [--json FILE]`: it prints a few
 lines for a person and, with --json, writes every figure it measured for scripts.
 """
 

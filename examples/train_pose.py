@@ -5,7 +5,7 @@ naive margins, scored by R@20, R@40 and d_rot,avg on objects it never saw.
         [--batch N] [--lr R] [--size 32] [--views 80] [--split-seed 0 | --split-file FILE]
 
 The network, its loss and its scoring are scenegen.learn's (the one home the recipe
-benchmark, benchmarks/teach.py, shares): g_rgb embeds a crop (its RGB, and its visible mask
+benchmark, benchmarks/learn/teach.py, shares): g_rgb embeds a crop (its RGB, and its visible mask
 as a fourth channel where the learner takes it) and g_depth a depth view of the CAD model,
 each C(8, 32, 2) - ReLU - P(2, 1) - C(4, 64, 1) - ReLU - P(2, 1) - C(3, 64, 1) - ReLU -
 P(2, 1) - FC(124) - ReLU - FC(64) - L2 norm, scored f(x, v_j) = g_rgb(x) . g_depth(v_j).

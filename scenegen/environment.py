@@ -6,7 +6,7 @@ was built with, so that "same config hash, same data" can be kept across install
                     data, the CPU's instruction family and the Cycles CPU kernel family
     differences(a, b)  what differs between two fingerprints, one line each
 
-Measured (benchmarks/bench_kernels.py, one seed-7 preview scene of 124 crops, AVX2 against
+Measured (benchmarks/render/bench_kernels.py, one seed-7 preview scene of 124 crops, AVX2 against
 the SSE4.2 kernels that CYCLES_CPU_NO_AVX2=1 selects): the labels, masks and boxes are
 identical, depth differs by at most one step (0.1 mm) on 0.03 % of pixels, and 1.2 % of
 the 8-bit RGB values differ, nearly all by 1 level (99.9th percentile 3, max 27). So two

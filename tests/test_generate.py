@@ -82,7 +82,7 @@ def test_what_breaks_symmetry_is_in_the_label():
 
 @pytest.mark.slow
 def test_estimator_agrees_with_construction_on_a_sample_of_30(tmp_path):
-    """The CI sample of the benchmark (benchmarks/bench_symmetry_catalog.py runs hundreds):
+    """The CI sample of the benchmark (benchmarks/catalog/bench_symmetry_catalog.py runs hundreds):
     random orientations, five formats, threads on every third part's family that has them."""
     cfg = CatalogConfig()
     agree, total = [], 0

@@ -167,7 +167,7 @@ def test_no_cost_estimate_from_a_cpu_rate_for_a_gpu_build():
     assert cost.estimate(cfg, 5000, table) is None
     why = cost.no_estimate(cfg, table)
     assert "no rate was measured on a GPU (render.device=OPTIX)" in why
-    assert "benchmarks/build_cost.py --presets default:4 --set render.device=OPTIX" in why
+    assert "benchmarks/render/build_cost.py --presets default:4 --set render.device=OPTIX" in why
     # a rate measured on a GPU (its own entry, in GPU-seconds) is used, in GPU-hours
     gpu = {**table["presets"]["default"], "render": {**table["presets"]["default"]["render"],
                                                       "device": "OPTIX"}}

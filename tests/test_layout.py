@@ -366,8 +366,8 @@ def test_every_file_a_docstring_comment_or_readme_cites_exists():
     cited = re.compile(r"(?<![\w/.-])((?:benchmarks|docs|tests|scenegen|examples|materials|"
                        r"manifests)/[\w./-]*\w\.(?:py|json|jsonl|sh|png|jpg|md|toml|txt))\b")
     written = re.compile(r"--(?:json|plot|out|examples)[ =]$")
-    files = [*PKG.rglob("*.py"), *(ROOT / "benchmarks").glob("*.py"),
-             *(ROOT / "benchmarks").glob("*.sh"), *(ROOT / "examples").glob("*.py"),
+    files = [*PKG.rglob("*.py"), *(ROOT / "benchmarks").rglob("*.py"),
+             *(ROOT / "benchmarks").rglob("*.sh"), *(ROOT / "examples").glob("*.py"),
              *(ROOT / "tests").glob("*.py"), ROOT / "README.md", *(ROOT / "docs").glob("*.md")]
     missing = []
     for f in files:
@@ -380,3 +380,27 @@ def test_every_file_a_docstring_comment_or_readme_cites_exists():
                 if not (ROOT / rel).exists():
                     missing.append(f"{f.relative_to(ROOT)}:{i}: {rel}")
     assert not missing, "cited but not in the repository:\n" + "\n".join(missing)
+
+
+BENCHMARK_FOLDERS = {"render", "catalog", "reader", "learn", "export"}
+
+
+def test_benchmarks_live_in_folders_by_what_they_measure_each_naming_its_last_result():
+    """benchmarks/: one folder per thing measured (BENCHMARK_FOLDERS), only the shared
+    `_common.py` beside them; each script's docstring says what it measures and its last
+    result file ("Last result: benchmarks/results/...", checked to exist by the test above,
+    or "none committed")."""
+    import ast
+
+    bench = ROOT / "benchmarks"
+    assert {p.name for p in bench.glob("*.py")} == {"_common.py"}
+    assert {p.name for p in bench.iterdir() if p.is_dir() and p.name != "__pycache__"} \
+        == BENCHMARK_FOLDERS | {"results"}
+    scripts = [p for f in BENCHMARK_FOLDERS for p in (bench / f).glob("*.py")]
+    assert len(scripts) > 30
+    for p in scripts:
+        doc = ast.get_docstring(ast.parse(p.read_text())) or ""
+        assert doc.split("\n", 1)[0].strip(), f"{p}: no docstring saying what it measures"
+        last = doc.split("Last result:", 1)
+        assert len(last) == 2, f"{p}: its docstring names no last result"
+        assert "benchmarks/results/" in last[1] or "none committed" in last[1], p

@@ -4,7 +4,7 @@ against the digest committed in tests/data/reproducible/, so that a change of en
 (a package version the lock did not pin, another Cycles kernel) that changes the data fails
 the suite instead of passing unseen.
 
-What must be equal where (measured: benchmarks/bench_kernels.py, AVX2 against SSE4.2 kernels
+What must be equal where (measured: benchmarks/render/bench_kernels.py, AVX2 against SSE4.2 kernels
 on one machine):
 - everywhere: the crop count, every label (poses, boxes, counts, view labels and distances,
   materials; floats to 9 significant digits, below any CPU's last-bit differences) and every

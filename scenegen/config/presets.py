@@ -56,7 +56,7 @@ PRESETS: dict[str, RenderPreset] = {
     "preview": RenderPreset(width=320, height=240, spp=8, adaptive_threshold=0.0,
                             denoise=False, max_bounces=2, threads=1, region="frame",
                             light_tree=True),
-    # RenderPreset's own defaults, tuned against baseline with benchmarks/throughput.py
+    # RenderPreset's own defaults, tuned against baseline with benchmarks/render/throughput.py
     # (docs/PERFORMANCE.md): render only the crop windows, no light tree (one light), 3
     # bounces; 32 spp, adaptive sampling kept (at 32 spp it stops no pixel early here:
     # measured byte-identical at 0.01 and 0.05)
@@ -70,7 +70,7 @@ PRESETS: dict[str, RenderPreset] = {
     # cheap crops for learning (the recipe benchmark's train and test sets): every crop by
     # its own camera at crops.size, 2 samples, one bounce, no denoiser; the frames that
     # choose the crops at 160 x 120. Measured on 2 cores, 128 px crops, 17 cameras: 0.179 core-s
-    # a crop against preview's 0.267 (benchmarks/build_cost.py,
+    # a crop against preview's 0.267 (benchmarks/render/build_cost.py,
     # benchmarks/results/learn-crops-2026-12-22.json)
     "learn": RenderPreset(width=160, height=120, spp=2, adaptive_threshold=0.0, denoise=False,
                           max_bounces=1, threads=1, region="crop_cameras", light_tree=False),

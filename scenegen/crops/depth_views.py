@@ -166,7 +166,7 @@ def write_depth_views(out: Path, records: list, size: int, progress: bool = True
 
 
 # v2: roll 0 of each direction only, "Up"-filtered (0.14 MB a model against 0.57 on the demo
-# parts at 128 px, benchmarks/bench_depth_view_bytes.py: the reader rotates it into the other
+# parts at 128 px, benchmarks/catalog/bench_depth_view_bytes.py: the reader rotates it into the other
 # rolls, exactly the arrays v1 stored); v1: every view
 VIEWS_VERSION = "v2"  # raise it when the files hold other values from the same mesh
 

@@ -1,6 +1,6 @@
 """What the data teaches: the paper's pose network trained on a scenegen dataset and scored as
 the paper scores it, in one home for `examples/train_pose.py` and the recipe benchmark
-(`benchmarks/teach.py`).
+(`benchmarks/learn/teach.py`).
 
     scoring.py   R@20, R@40, d_rot,avg of the top 5 % of views, symmetry-aware, and the exact
                  chance level of a test set (numpy only)
@@ -17,7 +17,7 @@ the paper scores it, in one home for `examples/train_pose.py` and the recipe ben
                  symmetry-aware and naive losses, scored by the symmetry-aware error (PyTorch)
     learners.py  how a network is trained (`Learner`: loss, mask, head, steps, ...), the
                  choices compared and the default (no PyTorch)
-    recipes.py   the recipe benchmark's recipes, test sets and tables (benchmarks/teach.py
+    recipes.py   the recipe benchmark's recipes, test sets and tables (benchmarks/learn/teach.py
                  runs them)
     builds.py    a recipe's catalog generated and its dataset built, grown to its budget
     runs.py      every network of a table trained and scored, kept and read back

@@ -1,5 +1,5 @@
 """A dataset's crops as arrays in memory, ready for the pose network: what examples/train_pose.py
-and benchmarks/teach.py train and score on.
+and benchmarks/learn/teach.py train and score on.
 
 A `CropSet` holds, for N crops of M models and the V views of one sphere:
     rgb        (N, 3, S, S) float32 in [0, 1], downsampled by area to S pixels

@@ -24,7 +24,7 @@ importing PyTorch; network.py and regress.py train them).
   `batch` crops of `models_per_step` models a step, `augment` (brightness, contrast, tint,
   noise and shifts of up to 2 px, drawn from the seed).
 
-`LEARNERS` names the ones the recipe benchmark compares (benchmarks/teach.py --learners);
+`LEARNERS` names the ones the recipe benchmark compares (benchmarks/learn/teach.py --learners);
 `DEFAULT` is the best of them here.
 """
 

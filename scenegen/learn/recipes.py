@@ -1,5 +1,5 @@
 """The recipe benchmark's recipes and tables: what is built, trained and scored (builds.py
-builds it, runs.py trains and scores, report.py reads the figures; benchmarks/teach.py is
+builds it, runs.py trains and scores, report.py reads the figures; benchmarks/learn/teach.py is
 the command line; README "What the data teaches").
 
 A network is scored on four kinds of test set, each with its exact chance level, its blind

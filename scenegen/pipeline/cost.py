@@ -1,7 +1,7 @@
 """What a planned build will cost: its expected crops and core-hours at the measured rate.
 
 The rates come from one real `scenegen build` per preset on the bundled demo parts, every
-camera of every scene (`benchmarks/build_cost.py --table`, which writes
+camera of every scene (`benchmarks/render/build_cost.py --table`, which writes
 render_jobs/measured_cost.json; docs/PERFORMANCE.md, "What a build costs"). An estimate is
 the planned views (scenes x cameras) times the measured core-seconds per view, or per crop
 when the render strategy renders each crop on its own (render/strategy.py, `per`), and the views times the
@@ -53,15 +53,15 @@ class Estimate:
                f"{'GPUs' if u == 'GPU' else 'cores'}",
                f"  measured     {m['scenes']} scenes ({m['objects_mean']:.1f} objects a scene), "
                f"{m['crops']} crops in {m['wall_s']:.0f} s ({m['crops_per_core_hour']:,.0f} per "
-               f"{u}-hour) on {self.machine} ({m['date']}; benchmarks/build_cost.py)"]
+               f"{u}-hour) on {self.machine} ({m['date']}; benchmarks/render/build_cost.py)"]
         if "reference_s" in m:
             out.append(f"  machine      that machine ran the fixed reference workload in "
                        f"{m['reference_s']:.1f} s (median of {m.get('runs', 1)} rounds); run "
-                       f"benchmarks/reference_workload.py on yours and scale by its seconds "
+                       f"benchmarks/render/reference_workload.py on yours and scale by its seconds "
                        f"over these")
         if self.differences:
             out.append("  not measured with: " + ", ".join(self.differences)
-                       + "; the cost scales with them (benchmarks/build_cost.py measures yours)")
+                       + "; the cost scales with them (benchmarks/render/build_cost.py measures yours)")
         return out
 
 
@@ -92,10 +92,10 @@ def no_estimate(cfg: Config, table: dict | None = None) -> str | None:
         return None
     if device == "CPU":
         return (f"render.preset={cfg.render.preset} was not measured "
-                f"(benchmarks/build_cost.py --presets {cfg.render.preset}:2 --table)")
+                f"(benchmarks/render/build_cost.py --presets {cfg.render.preset}:2 --table)")
     return (f"no rate was measured on a GPU (render.device={device}): every rate in "
             f"render_jobs/measured_cost.json is of CPU cores. On a GPU node, run "
-            f"`python benchmarks/build_cost.py --presets {cfg.render.preset}:4 --set "
+            f"`python benchmarks/render/build_cost.py --presets {cfg.render.preset}:4 --set "
             f"render.device={device} --table` to measure one")
 
 
@@ -133,7 +133,7 @@ def estimate(cfg: Config, scenes: int, table: dict | None = None) -> Estimate | 
 
 def look_ratio(cfg: Config, table: dict) -> tuple[float, str]:
     """(render cost of cfg's look over the paper look's, what to say of it): the ratio
-    benchmarks/bench_look.py measured for "varied" when cfg varies the factors that
+    benchmarks/render/bench_look.py measured for "varied" when cfg varies the factors that
     measurement varied, else the product of the varied factors' ratios; the presets' rates
     are the paper look's."""
     from ..appearance.look import varied
@@ -150,11 +150,11 @@ def look_ratio(cfg: Config, table: dict) -> tuple[float, str]:
             r *= ratios[f]
     else:
         return 1.0, (f"look varied ({', '.join(on)}): its cost is not measured "
-                     f"(benchmarks/bench_look.py --table)")
+                     f"(benchmarks/render/bench_look.py --table)")
     m = table["look"]
     return r, (f"look varied ({', '.join(on)}): x{r:.2f} the paper look's render cost, as "
                f"measured at {m['preset']} {m['width']} px ({m['date']}; "
-               f"benchmarks/bench_look.py)")
+               f"benchmarks/render/bench_look.py)")
 
 
 def scenes_to_do(manifest: dict, indices: list[int] | None = None) -> int:

@@ -53,7 +53,7 @@ _USABLE: list = []  # [models list, its length, its usable models sorted]: the l
 def usable(models: list[ModelRecord]) -> list[ModelRecord]:
     """The usable models by model_id, the order every draw indexes. Sorted once per list a
     shard passes for all its scenes (a catalog of 100,000 models took 53 ms a scene to sort
-    again, benchmarks/bench_catalog_scale.py): kept while the same list object, of the same
+    again, benchmarks/catalog/bench_catalog_scale.py): kept while the same list object, of the same
     length, is passed again."""
     if _USABLE and _USABLE[0] is models and _USABLE[1] == len(models):
         return _USABLE[2]
