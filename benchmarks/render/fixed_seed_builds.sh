@@ -11,7 +11,7 @@
 set -e
 P=$(realpath -m "$1")
 S=${SCENEGEN:-scenegen}
-HERE=$(cd "$(dirname "$0")/.." && pwd)
+HERE=$(cd "$(dirname "$0")/../.." && pwd)
 W=$(mktemp -d)
 for n in hex_nut plain_washer l_bracket; do cp "$HERE/scenegen/catalog/demo_models/$n.ply" "$W/"; done
 python3 -c "
