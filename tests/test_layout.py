@@ -404,3 +404,17 @@ def test_benchmarks_live_in_folders_by_what_they_measure_each_naming_its_last_re
         last = doc.split("Last result:", 1)
         assert len(last) == 2, f"{p}: its docstring names no last result"
         assert "benchmarks/results/" in last[1] or "none committed" in last[1], p
+
+
+def test_no_function_of_the_package_is_over_60_lines():
+    """One function, one screen: none of scenegen/ over 60 lines (issue 64)."""
+    import ast
+
+    long = []
+    for p in PKG.rglob("*.py"):
+        for n in ast.walk(ast.parse(p.read_text())):
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) \
+                    and n.end_lineno - n.lineno + 1 > 60:
+                long.append(f"{p.relative_to(ROOT)}:{n.lineno} {n.name} "
+                            f"({n.end_lineno - n.lineno + 1} lines)")
+    assert not long, "\n".join(long)

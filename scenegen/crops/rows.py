@@ -57,32 +57,41 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 c = crop.rendered_crop(render_crop(crop_cam), crop_box, crop_K,
                                        obj["instance_index"] + 1, W, H)
             q_allo = matrix_to_quat(allocentric(R, t))
-            row = {
-                "sample_id": f"{spec['scene_id']}-c{cam['index']:02d}-i{obj['instance_index']:02d}",
-                "scene_id": spec["scene_id"], "scene_index": spec["scene_index"],
-                "dataset_seed": spec["dataset_seed"], "camera_index": cam["index"],
-                "camera_kind": cam["kind"], "instance_index": obj["instance_index"],
-                "model_id": obj["model_id"], "obj_id": rec.obj_id, "image_size": [W, H],
-                "cam_K": K.ravel().tolist(), "crop_box": c.crop_box,
-                "crop_K": c.crop_K.ravel().tolist(), "crop_size": cc.size,
-                # with the camera look, the frame or crop render carries its effects
-                **images(c.rgb, c.mask, c.depth),
-                "depth_scale_mm": cc.depth_scale_mm,
-                "cam_R_m2c": R.ravel().tolist(), "cam_t_m2c": t.tolist(),
-                "quat_m2c": matrix_to_quat(R).tolist(), "quat_allo": q_allo.tolist(),
-                "cam_R_w2c": R_wc.ravel().tolist(), "cam_t_w2c": t_wc.tolist(),
-                "bbox_obj": vis["bbox_obj"],
-                "bbox_visib": vis["bbox_visib"], "px_count_all": vis["px_count_all"],
-                "px_count_visib": vis["px_count_visib"], "visib_fract": vis["visib_fract"],
-                "sym_orders": list(rec.sym_orders), "sym_source": rec.sym_source,
-                "material_id": obj["material_id"],
-                "table_material_id": spec["table_material_id"],
-            }
+            row = _crop_row(spec, cam, obj, rec, c, vis, R, t, q_allo, cc, images)
             if coord_maps is not None:
                 row.update(coord_maps.cells(obj["model_id"], R, t, c.crop_K, c.mask))
             pending.append((row, q_allo, obj["model_id"]))
     _add_view_labels(pending, models, cfg.labels.equal_tolerance_deg)
     return [p[0] for p in pending], skipped
+
+
+def _crop_row(spec: SceneSpec, cam: dict, obj: dict, rec: ModelRecord, c, vis: dict,
+              R: np.ndarray, t: np.ndarray, q_allo: np.ndarray, cc, images) -> dict:
+    """One crop's row (its images, camera, pose and visibility; view labels are added
+    after, for all of a scene's rows at once)."""
+    K, R_wc, t_wc = camera_arrays(cam)
+    W, H = cam["width"], cam["height"]
+    return {
+        "sample_id": f"{spec['scene_id']}-c{cam['index']:02d}-i{obj['instance_index']:02d}",
+        "scene_id": spec["scene_id"], "scene_index": spec["scene_index"],
+        "dataset_seed": spec["dataset_seed"], "camera_index": cam["index"],
+        "camera_kind": cam["kind"], "instance_index": obj["instance_index"],
+        "model_id": obj["model_id"], "obj_id": rec.obj_id, "image_size": [W, H],
+        "cam_K": K.ravel().tolist(), "crop_box": c.crop_box,
+        "crop_K": c.crop_K.ravel().tolist(), "crop_size": cc.size,
+        # with the camera look, the frame or crop render carries its effects
+        **images(c.rgb, c.mask, c.depth),
+        "depth_scale_mm": cc.depth_scale_mm,
+        "cam_R_m2c": R.ravel().tolist(), "cam_t_m2c": t.tolist(),
+        "quat_m2c": matrix_to_quat(R).tolist(), "quat_allo": q_allo.tolist(),
+        "cam_R_w2c": R_wc.ravel().tolist(), "cam_t_w2c": t_wc.tolist(),
+        "bbox_obj": vis["bbox_obj"],
+        "bbox_visib": vis["bbox_visib"], "px_count_all": vis["px_count_all"],
+        "px_count_visib": vis["px_count_visib"], "visib_fract": vis["visib_fract"],
+        "sym_orders": list(rec.sym_orders), "sym_source": rec.sym_source,
+        "material_id": obj["material_id"],
+        "table_material_id": spec["table_material_id"],
+    }
 
 
 def _image_cells(cfg: Config):

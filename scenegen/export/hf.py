@@ -238,18 +238,31 @@ def yaml_features(feats: dict) -> list[str]:
 
 def _write_card(ds: _View, source, tmp: Path, rep: HfExport, license: str,
                 citation: str | None, split_file, split_seed: int) -> None:
+    """The dataset card (README.md: the front matter `datasets` reads, then the body a
+    person reads) and the export's record (scenegen_export.json)."""
     from .. import __version__
     from ..store.manifest import atomic_write_text
-    from ..store.schema import _cell
 
     dataset = source.root
     man = ds.manifest
-    cfg = man.get("config", {})
     splits = [s for s in SPLITS.values() if rep.rows.get(s)]
-    empty = [s for s in SPLITS.values() if not rep.rows.get(s)]
-    names = class_names(ds)
+    body = _card_body(ds, dataset.name, rep, license, citation, split_file, split_seed)
+    atomic_write_text(tmp / "README.md", "\n".join(
+        _card_front_matter(ds, dataset.name, rep, splits, license) + [""] + body))
+    atomic_write_text(tmp / "scenegen_export.json", json.dumps(
+        {"format": "hf", "identity": source.identity, "dataset": str(dataset.resolve()),
+         "config_hash": man.get("config_hash"), "scenegen_version": __version__,
+         "splits": rep.rows, "models": rep.models, "left_out": source.left_out,
+         "split_file": _split_record(split_file), "environments": source.environments()},
+        indent=1, sort_keys=True))
+
+
+def _card_front_matter(ds: _View, name: str, rep: HfExport, splits: list[str],
+                       license: str) -> list[str]:
+    """The card's YAML front matter: licence, tags, the configs and the default one's
+    features and splits (what `datasets.load_dataset` reads)."""
     total = sum(rep.rows.values())
-    y = ["---", f"license: {license}", "pretty_name: " + json.dumps(f"scenegen {dataset.name}"),
+    y = ["---", f"license: {license}", "pretty_name: " + json.dumps(f"scenegen {name}"),
          "tags:", "  - synthetic", "  - 6d-pose-estimation", "  - rotational-symmetry",
          "  - bop", "  - scenegen", "task_categories:", "  - object-detection",
          "size_categories:", f"  - {_size_category(total)}", "configs:",
@@ -260,15 +273,27 @@ def _write_card(ds: _View, source, tmp: Path, rep: HfExport, license: str,
           "  - config_name: views", "    data_files: catalog/views.parquet",
           "  - config_name: depth_views", "    data_files: depth_views/*.parquet",
           "dataset_info:", "  config_name: default", "  features:"]
-    y += ["  " + ln for ln in yaml_features(features(rep.coords, names))]
+    y += ["  " + ln for ln in yaml_features(features(rep.coords, class_names(ds)))]
     y += ["  splits:"] + [ln for s in splits
                           for ln in (f"    - name: {s}", f"      num_bytes: {rep.split_bytes[s]}",
                                      f"      num_examples: {rep.rows[s]}")]
     y.append("---")
+    return y
+
+
+def _card_body(ds: _View, name: str, rep: HfExport, license: str, citation: str | None,
+               split_file, split_seed: int) -> list[str]:
+    """The card's text: what the dataset is, its splits, how to load it, its columns, the
+    licence and the citations."""
+    from .. import __version__
+
+    man = ds.manifest
+    cfg = man.get("config", {})
+    empty = [s for s in SPLITS.values() if not rep.rows.get(s)]
     split_how = (f"the split file `{Path(split_file).name}`" if split_file is not None
                  else f"seeded by model id (seed {split_seed}: 80 / 10 / 10 % of the models)")
-    body = [
-        f"# scenegen {dataset.name}",
+    return [
+        f"# scenegen {name}",
         "",
         f"Synthetic crops of {len(ds.models)} CAD models lying on a 1 m table, settled by "
         f"PyBullet and rendered by Blender Cycles, with their 6D poses, masks, depth and "
@@ -292,6 +317,15 @@ def _write_card(ds: _View, source, tmp: Path, rep: HfExport, license: str,
         "models = load_dataset(\"path/to/this/folder\", \"models\")  # the catalog",
         "```",
         "",
+        *_card_columns(rep, license, citation),
+    ]
+
+
+def _card_columns(rep: HfExport, license: str, citation: str | None) -> list[str]:
+    """The card's columns of the crops, the other configs, the licence and the citations."""
+    from ..store.schema import _cell
+
+    return [
         "## Columns of the crops",
         "",
         "Units are metres unless named; matrices are row-major flat lists: `cam_K`, `crop_K` "
@@ -322,13 +356,6 @@ def _write_card(ds: _View, source, tmp: Path, rep: HfExport, license: str,
         "",
         "```bibtex", CITATION, "```", "",
     ]
-    atomic_write_text(tmp / "README.md", "\n".join(y + [""] + body))
-    atomic_write_text(tmp / "scenegen_export.json", json.dumps(
-        {"format": "hf", "identity": source.identity, "dataset": str(dataset.resolve()),
-         "config_hash": man.get("config_hash"), "scenegen_version": __version__,
-         "splits": rep.rows, "models": rep.models, "left_out": source.left_out,
-         "split_file": _split_record(split_file), "environments": source.environments()},
-        indent=1, sort_keys=True))
 
 
 def _split_record(split_file) -> dict | None:

@@ -153,8 +153,7 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
     model = torch.from_numpy(crops.model).to(on)
     draw = _batches(crops, rng, learner.batch, learner.models_per_step)
     losses = []
-    best = {"score": -1.0, "step": 0, "state": None}
-    curve = []
+    stop = _BestOnVal(val, margin, eval_every, patience, learner.steps)
     net.train()
     step = 0
     for step in range(1, learner.steps + 1):
@@ -169,20 +168,42 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
         losses.append(float(loss.detach()))
         if log is not None and (step % 50 == 0 or step == learner.steps):
             log(step, float(np.mean(losses[-50:])))
-        if val is not None and len(val) and (step % eval_every == 0 or step == learner.steps):
-            score = evaluate(net, val, margin)["all"]["R@20"]
-            net.train()
-            curve.append([step, score])
-            if score > best["score"]:
-                best = {"score": score, "step": step,
-                        "state": {k: v.detach().clone() for k, v in net.state_dict().items()}}
-            elif step - best["step"] >= patience * eval_every:
-                break
+        if stop.after(net, step):
+            break
     info = trained_info(t0, step, losses, on, learner)
-    if best["state"] is not None:
-        net.load_state_dict(best["state"])
-        info.update({"best_step": best["step"], "val_R@20": best["score"], "val_curve": curve})
+    stop.restore(net, info)
     return net, info
+
+
+class _BestOnVal:
+    """The paper's stopping rule (train's docstring): `after(net, step)` scores the network
+    on `val` every `every` steps (and at the last) and says whether to stop; `restore`
+    loads the best-scoring network back and records it. Without `val`, never stops."""
+
+    def __init__(self, val: CropSet | None, margin: str, every: int, patience: int,
+                 steps: int):
+        self.val, self.margin, self.every, self.patience, self.steps = (
+            val, margin, every, patience, steps)
+        self.best = {"score": -1.0, "step": 0, "state": None}
+        self.curve: list = []
+
+    def after(self, net: PoseNet, step: int) -> bool:
+        if self.val is None or not len(self.val) or (step % self.every and step != self.steps):
+            return False
+        score = evaluate(net, self.val, self.margin)["all"]["R@20"]
+        net.train()
+        self.curve.append([step, score])
+        if score > self.best["score"]:
+            self.best = {"score": score, "step": step,
+                         "state": {k: v.detach().clone() for k, v in net.state_dict().items()}}
+            return False
+        return step - self.best["step"] >= self.patience * self.every
+
+    def restore(self, net: PoseNet, info: dict) -> None:
+        if self.best["state"] is not None:
+            net.load_state_dict(self.best["state"])
+            info.update({"best_step": self.best["step"], "val_R@20": self.best["score"],
+                         "val_curve": self.curve})
 
 
 def trained_info(t0: float, steps: int, losses: list, on, learner: Learner) -> dict:
