@@ -22,7 +22,7 @@ READER_VENV := .venv-reader
 OLDEST_VENV := .venv-reader-oldest
 OLDEST_PINS := "numpy==1.26.*" "pyarrow==15.*" "scipy==1.11.*" "tqdm==4.60.*"
 
-.PHONY: demo test test-fast lint lock install install-test install-readers install-slurm install-bop-toolkit install-hf clean
+.PHONY: demo test test-fast lint lock install install-test install-readers install-slurm install-bop-toolkit install-hf peers-venv clean
 
 # the build environment from the lock of exact versions (constraints/build-py311.txt): the
 # same config hash makes the same data from a fresh install on any day (README, "Same hash,
@@ -91,6 +91,17 @@ $(HF_VENV)/.installed:
 	$(HF_VENV)/bin/python -m pip install --quiet "datasets>=4" pillow
 	touch $@
 install-hf: $(HF_VENV)/.installed
+
+# the peers of scenegen's loader for benchmarks/reader/bench_peer_loaders.py (by hand, never
+# in `make test`): torch, Hugging Face `datasets` (numpy 2) and `webdataset`, on Python 3.11
+# for the CPU torch build on disk
+PEERS_VENV := .venv-peers
+$(PEERS_VENV)/.installed:
+	rm -rf $(PEERS_VENV)
+	$(PYTHON) -m venv $(PEERS_VENV)
+	$(PEERS_VENV)/bin/python -m pip install --quiet torch==2.13.0 "datasets>=4" pillow webdataset
+	touch $@
+peers-venv: $(PEERS_VENV)/.installed
 
 demo: $(VENV)/.installed
 	$(VENV)/bin/scenegen build --scenes $(SCENES) --preset preview --shard-size 2 --out $(DEMO_OUT) --force
