@@ -160,6 +160,36 @@ def test_second_ingest_is_cached_and_ids_are_stable(tmp_path):
     assert by_name(third)["washer0.stl"].model_id != by_name(first)["washer0.stl"].model_id
 
 
+def test_an_unchanged_replan_hashes_no_source_file_and_a_same_stat_rewrite_is_caught(
+        tmp_path, monkeypatch):
+    """The source files' stat cache (OUT/status/sources.hashed): a second ingest of the same
+    folder hashes none of its files; a rewrite of one with the same size and mtime (set
+    back with utime) is hashed again (its ctime moved) and ingested as new bytes."""
+    from scenegen.store import hashing
+
+    src = tmp_path / "models"
+    src.mkdir()
+    for i in range(3):
+        trimesh.creation.annulus(r_min=3, r_max=8, height=2 + i).export(src / f"washer{i}.stl")
+    first = ingest(src, tmp_path / "cat")
+    hashed = []
+    real = hashing.sha256_file
+    monkeypatch.setattr(hashing, "sha256_file", lambda p: hashed.append(Path(p).name) or real(p))
+    again = ingest(src, tmp_path / "cat")
+    assert again.cached == 3 and not [n for n in hashed if n.endswith(".stl")]
+    # same size, same mtime, other bytes: a binary STL's 80-byte header changed in place
+    f = src / "washer1.stl"
+    st = f.stat()
+    data = bytearray(f.read_bytes())
+    data[:5] = b"OTHER"
+    f.write_bytes(bytes(data))
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert (f.stat().st_size, f.stat().st_mtime_ns) == (st.st_size, st.st_mtime_ns)
+    third = ingest(src, tmp_path / "cat")
+    assert "washer1.stl" in hashed and third.cached == 2
+    assert by_name(third)["washer1.stl"].sha256 != by_name(first)["washer1.stl"].sha256
+
+
 @pytest.mark.slow
 def test_demo_models_carry_their_hand_labelled_symmetry(demo_catalog):
     recs = {Path(r.source_path).stem: r for r in catalog.read_catalog(demo_catalog)}

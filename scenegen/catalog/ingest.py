@@ -146,10 +146,11 @@ def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Pla
     if bop is not None:  # a BOP model folder: mm, its symmetries as hand labels (yours win)
         cfg = dataclasses.replace(cfg, units="mm")
         hand = {**bop["labels"], **hand}
-    from ..store.assets import StatCache
+    from ..store.assets import SOURCES_CACHE, StatCache
 
     params = cache.params(cfg)
     stats = StatCache(out)  # the meshes of cached records checked against their digests
+    sources = StatCache(out, SOURCES_CACHE)  # a file whose stat is unchanged is not hashed
     records: list[ModelRecord | None] = []
     todo: list[tuple[int, IngestJob, Path]] = []
     cached = 0
@@ -159,7 +160,7 @@ def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Pla
             records.append(_rejected(rel, "", reason))
             continue
         try:
-            digest = sha256_file(path)
+            digest = sources.sha256(path)
         except OSError as exc:
             records.append(_rejected(rel, "", f"cannot be read ({exc.strerror or exc}); fix its "
                                               f"permissions (or restore it) and ingest again"))
@@ -179,6 +180,8 @@ def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Pla
                                                  dataclasses.asdict(cfg), label), cache_file))
         records.append(rec)
     stats.save()
+    sources.retain(os.path.abspath(path) for _, path, reason in found if reason is None)
+    sources.save()
     return _Plan(cfg, params, records, todo, cached, unmatched,
                  bop["obj_ids"] if bop is not None else {})
 

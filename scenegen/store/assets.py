@@ -25,7 +25,10 @@ depth views file that is not the recorded one is written again).
 The stat cache (OUT/status/assets.hashed: size, mtime, ctime, inode and device of each file
 when its bytes last hashed to the sha256 beside them) spares hashing a file whose stat is
 unchanged; any write changes a file's ctime, which no user call can set back. `strict`
-hashes every byte whatever the stat says (finalize).
+hashes every byte whatever the stat says (finalize). The same rule spares an unchanged
+re-plan of a catalog from hashing its source files again (OUT/status/sources.hashed, by
+path: catalog/ingest.py's plan); a chunk that ingests a file still hashes its bytes against
+the plan's sha256 before and after it reads them.
 
 Light on purpose (json, hashlib, pyarrow through store/parquet only where models.parquet is
 read): `scenegen status` and the reader use it without the build extra.
@@ -44,6 +47,7 @@ from .manifest import _stat_key, atomic_write_text, file_problem
 MODELS_INFO = "models_info.json"
 SHARED = (paths.MODELS, MODELS_INFO, paths.VIEWS)  # and every depth_views/<model_id>.parquet
 CACHE = "assets.hashed"  # in OUT/status/
+SOURCES_CACHE = "sources.hashed"  # in OUT/status/: the catalog's source files (by path)
 FIX = "re-run the build command, which writes it again from the catalog's source files"
 
 
@@ -56,11 +60,11 @@ def shared_files(out: str | Path) -> list[str]:
 
 
 class StatCache:
-    """OUT/status/assets.hashed, read once and written back once (`save`) where it changed;
-    a read-only dataset hashes again next time."""
+    """OUT/status/assets.hashed (or `name`), read once and written back once (`save`) where
+    it changed; a read-only dataset hashes again next time."""
 
-    def __init__(self, out: str | Path):
-        self.path = Path(out) / paths.STATUS / CACHE
+    def __init__(self, out: str | Path, name: str = CACHE):
+        self.path = Path(out) / paths.STATUS / name
         try:
             doc = json.loads(self.path.read_text())
         except (OSError, ValueError):
@@ -92,6 +96,31 @@ class StatCache:
         self.keys[rel] = _stat_key(st, sha)
         self.changed = True
         return {"bytes": st.st_size, "sha256": sha}
+
+    def sha256(self, path: Path) -> str:
+        """The sha256 of the file at `path` (a catalog's source file: keyed by its path),
+        hashed unless its stat is the one it had when last hashed; OSError (NotRegularFile
+        for a FIFO, a folder) as sha256_file raises it."""
+        import os
+
+        from .hashing import sha256_file
+
+        key = os.path.abspath(path)
+        st = os.stat(key)  # before the bytes: a write while they are hashed changes ctime
+        hit = self.keys.get(key)
+        if isinstance(hit, list) and len(hit) == 6 and hit[:5] == _stat_key(st, None)[:5]:
+            return hit[5]
+        sha = sha256_file(key)
+        self.keys[key] = _stat_key(st, sha)
+        self.changed = True
+        return sha
+
+    def retain(self, keys) -> None:
+        """Forget every entry but `keys` (the files a plan still has)."""
+        keys = set(keys)
+        if set(self.keys) - keys:
+            self.keys = {k: v for k, v in self.keys.items() if k in keys}
+            self.changed = True
 
     def save(self) -> None:
         if not self.changed:
