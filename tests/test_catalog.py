@@ -271,3 +271,29 @@ def test_depth_views_run_in_the_worker_pool_and_a_failing_model_costs_that_model
     assert len(after.ok) == len(result.ok) - 1
     info = json.loads((outs[2] / "models_info.json").read_text())
     assert str(bad.obj_id) not in info and len(info) == len(after.ok)
+
+
+def test_a_shard_draws_from_two_columns_and_reads_only_the_models_it_drew(demo_catalog):
+    """A shard's start (pipeline/shard.py): the pool from models.parquet's model_id and
+    status columns, the records of only the drawn models; the same scenes as drawing from
+    every record, and the same catalog stamp as the whole catalog's state gives."""
+    import dataclasses
+
+    from scenegen.catalog import read_catalog, read_records, usable_pool
+    from scenegen.config import Config
+    from scenegen.scene.sample import Pool, sample_scene
+    from scenegen.store.built_from import CatalogState, model_fingerprint, stamp
+
+    recs = read_catalog(demo_catalog)
+    pool = usable_pool(demo_catalog)
+    assert pool == sorted(r.model_id for r in recs if r.status == "ok")
+    cfg = Config()
+    specs = [sample_scene(cfg, Pool(pool), 3, s) for s in range(6)]
+    assert specs == [sample_scene(cfg, recs, 3, s) for s in range(6)]
+    drawn = {o["model_id"] for sp in specs for o in sp["objects"]}
+    got = read_records(demo_catalog, drawn)
+    assert set(got) == drawn and len(drawn) < len(pool)
+    assert all(got[r.model_id] == r for r in recs if r.model_id in drawn)
+    prints = {m: model_fingerprint(dataclasses.asdict(r)) for m, r in got.items()}
+    assert stamp(pool, prints, drawn) == CatalogState(
+        dataclasses.asdict(r) for r in recs).stamp(drawn)

@@ -26,8 +26,8 @@ from .ingest import ingest, reject_models
 from .labels import load_labels
 from .models_info import write_models_info
 from .normalise import decimate, diameter, normalise
-from .records import IngestResult, ModelRecord, model_id_for, read_catalog
+from .records import IngestResult, ModelRecord, model_id_for, read_catalog, read_records, usable_pool
 
 __all__ = ["DEMO_DIR", "DEMO_LABELS", "IngestResult", "ModelRecord", "decimate", "diameter",
            "discover", "estimate_catalog", "ingest", "load_labels", "model_id_for", "normalise",
-           "read_catalog", "reject_models", "write_models_info"]
+           "read_catalog", "read_records", "reject_models", "usable_pool", "write_models_info"]

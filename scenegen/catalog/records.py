@@ -135,6 +135,24 @@ def read_catalog(catalog_dir: str | Path) -> list[ModelRecord]:
     return records_from_rows(parquet.read(Path(catalog_dir) / paths.MODELS))
 
 
+def usable_pool(catalog_dir: str | Path) -> list[str]:
+    """The usable model ids sorted by model_id: the pool scenes draw from by position
+    (scene.sample.sample_scene), from two columns of models.parquet, not its rows."""
+    from ..store import parquet
+
+    rows = parquet.read(Path(catalog_dir) / paths.MODELS, ["model_id", "status"])
+    return sorted(r["model_id"] for r in rows if r["status"] == "ok")
+
+
+def read_records(catalog_dir: str | Path, model_ids) -> dict[str, ModelRecord]:
+    """The records of `model_ids` by model_id (only those rows of models.parquet made
+    records: a shard's models; read_catalog reads every row)."""
+    from ..store import parquet
+
+    rows = parquet.read_where(Path(catalog_dir) / paths.MODELS, "model_id", set(model_ids))
+    return {r.model_id: r for r in records_from_rows(rows)}
+
+
 def records_from_rows(rows: list[dict]) -> list[ModelRecord]:
     """models.parquet's rows as ModelRecords (a column this version does not know is left
     out; one it added since is its default)."""

@@ -22,7 +22,7 @@ from ..config import Config, RunOptions
 from ..render.strategy import SceneRender
 from ..scene.spec import SceneSpec
 from ..store import paths, schema
-from ..store.built_from import CatalogState
+from ..store.built_from import model_fingerprint, stamp
 from ..store.hashing import sha256_file
 from ..workers import DISK_ERRNOS
 
@@ -36,7 +36,7 @@ def run_shard(out: Path, index: int, scene_range: tuple[int, int], cfg: Config,
     t0 = time.perf_counter()
     run = run or RunOptions()
     _clear_temporaries(out, index)
-    work = _ShardWork(out, cfg, run)
+    work = _ShardWork(out, cfg, run, scene_range)
     log.info("shard %d: scenes %d..%d", index, *scene_range)
     work.stages["setup"] = time.perf_counter() - t0
     try:
@@ -73,16 +73,23 @@ class _ShardWork:
     """One shard's state: the catalog, one renderer for all its scenes (flat memory) and the
     render strategy of its config, the rows so far, and the seconds spent per stage."""
 
-    def __init__(self, out: Path, cfg: Config, run: RunOptions):
+    def __init__(self, out: Path, cfg: Config, run: RunOptions, scene_range: tuple[int, int]):
         from .. import catalog
         from ..render.blender import BlenderRenderer
         from ..render.strategy import SceneInputs, strategy_for
+        from ..scene.sample import Pool, sample_scene
 
         self.out, self.cfg = out, cfg
-        self.recs = [r for r in catalog.read_catalog(out) if r.status == "ok"]
-        self.models = {r.model_id: r for r in self.recs}
-        self.inputs = SceneInputs(self.models, {r.model_id: out / r.mesh_path for r in self.recs},
-                                  root=out)
+        # the pool from two columns of models.parquet; every scene drawn now (a few ms
+        # each), then the records of only the models they drew: a shard of a 100,000-model
+        # catalog reads 8 x its scenes of them, not 100,000
+        self.pool = Pool(catalog.usable_pool(out))
+        self.specs = {s: sample_scene(cfg, self.pool, cfg.dataset.seed, s)
+                      for s in range(*scene_range)}
+        self.models = catalog.read_records(
+            out, {o["model_id"] for sp in self.specs.values() for o in sp["objects"]})
+        self.inputs = SceneInputs(self.models, {m: out / r.mesh_path
+                                                for m, r in self.models.items()}, root=out)
         self.strategy = strategy_for(cfg)
         self.stages = dict.fromkeys(("setup", "physics", "scene_build", "render", "readback",
                                      "crop", "write"), 0.0)
@@ -99,7 +106,8 @@ class _ShardWork:
         from ..scene.sample import sample_scene
         from ..scene.settle import settle_scene
 
-        spec = sample_scene(self.cfg, self.recs, self.cfg.dataset.seed, s)
+        spec = self.specs.pop(s, None) or sample_scene(self.cfg, self.pool,
+                                                        self.cfg.dataset.seed, s)
         for o in spec["objects"]:
             self.draws[o["model_id"]] = self.draws.get(o["model_id"], 0) + 1
         done = SceneRender([], 0, b"", 0.0, 0.0)
@@ -146,7 +154,8 @@ class _ShardWork:
         fingerprint of every model its scenes drew."""
         import dataclasses
 
-        return CatalogState(dataclasses.asdict(r) for r in self.recs).stamp(self.draws)
+        prints = {m: model_fingerprint(dataclasses.asdict(self.models[m])) for m in self.draws}
+        return stamp(self.pool, prints, self.draws)
 
     def write(self, index: int, scene_range: tuple[int, int], stamp: dict) -> dict:
         """The shard's files, each written atomically; returns their sizes and checksums."""

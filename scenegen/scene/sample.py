@@ -19,10 +19,12 @@ from . import cameras
 from .spec import SceneSpec, scene_id
 
 
-def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
+def sample_scene(cfg: Config, models: list[ModelRecord] | Pool, seed: int, index: int,
                  weights: np.ndarray | None = None) -> SceneSpec:
-    """The scene spec (without settled poses) for scene `index` of dataset `seed`."""
-    ok = usable(models)
+    """The scene spec (without settled poses) for scene `index` of dataset `seed`; `models`
+    the catalog's records, or its usable ids already sorted (a `Pool`: all a draw needs)."""
+    pool = isinstance(models, Pool)
+    ok = models if pool else usable(models)
     if not ok:
         raise ValueError("no usable models in the catalog: nothing to put in a scene")
     rng = np.random.default_rng([seed, index])
@@ -34,7 +36,7 @@ def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
     objects = []
     for i, k in enumerate(picks):
         mat = lib.objects[int(rng.integers(len(lib.objects)))]
-        objects.append({"instance_index": i, "model_id": ok[k].model_id,
+        objects.append({"instance_index": i, "model_id": ok[k] if pool else ok[k].model_id,
                         "material_id": mat["id"], "material_jitter": library.jitter(rng)})
     table = lib.woods[int(rng.integers(len(lib.woods)))]
     light = look.paper_light(cfg, rng)  # drawn by every look: it keeps the later draws in place
@@ -45,6 +47,11 @@ def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
             "light": light, "cameras": cams, "status": "planned", "reason": "", "physics": {}}
     # the varied factors' draws, from generators of their own: the above is unchanged
     return look.draw(cfg, seed, index, spec).apply(spec)
+
+
+class Pool(list):
+    """The usable model ids sorted by model_id, the order every draw indexes
+    (catalog.usable_pool reads them from two columns of models.parquet)."""
 
 
 _USABLE: list = []  # [models list, its length, its usable models sorted]: the last one asked

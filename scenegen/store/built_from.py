@@ -46,6 +46,15 @@ def model_fingerprint(row: dict) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def stamp(pool: list[str], prints: dict[str, str], used_model_ids: Iterable[str],
+          positions: dict[str, int] | None = None) -> dict:
+    """The stamp of a shard whose scenes drew `used_model_ids` from `pool` (the usable ids
+    sorted), `prints` the fingerprints of (at least) those models."""
+    pos = positions if positions is not None else {m: i for i, m in enumerate(pool)}
+    used = sorted({pos[m] for m in used_model_ids})
+    return {"models": len(pool), "used": {str(p): prints[pool[p]] for p in used}}
+
+
 class CatalogState:
     """The catalog as a shard sees it: the usable models sorted by model_id (the sampler's
     pool) and each one's fingerprint."""
@@ -59,8 +68,7 @@ class CatalogState:
 
     def stamp(self, used_model_ids: Iterable[str]) -> dict:
         """The stamp of a shard whose scenes drew `used_model_ids`."""
-        used = sorted({self._pos[m] for m in used_model_ids})
-        return {"models": len(self.pool), "used": {str(p): self.prints[p] for p in used}}
+        return stamp(self.pool, dict(zip(self.pool, self.prints)), used_model_ids, self._pos)
 
     def stale_why(self, stamp: dict | None) -> str | None:
         """None when a shard stamped `stamp` is what this catalog makes, else why not (one

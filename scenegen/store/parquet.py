@@ -122,6 +122,17 @@ def read(path: str | Path, columns: list[str] | None = None) -> list[dict[str, A
     return _table(path, columns).to_pylist()
 
 
+def read_where(path: str | Path, column: str, values) -> list[dict[str, Any]]:
+    """The rows whose `column` is one of `values`, in file order: every page read and
+    checked, only those rows made Python objects (a shard's models of a 100,000-row
+    catalog)."""
+    import pyarrow.compute as pc
+
+    t = _table(path)
+    return t.filter(pc.is_in(t[column], value_set=pa.array(sorted(values), t[column].type))
+                    ).to_pylist()
+
+
 def footer_of(source, name: str) -> dict[str, Any]:
     """`file_info` of an open random-access file (a remote object read in place); `name`
     what errors call it."""
