@@ -105,6 +105,49 @@ def plot(doc: dict, path: Path, quick: bool = False) -> None:
     fig.savefig(path, dpi=110)
 
 
+def curve_plot(doc: dict, path: Path) -> None:
+    """`--curves`: R@20 over each test set's floor against the training crops (300 parts)
+    and against the training parts (6,000 crops), one line per test set, the seeds' range
+    as a band, all crops (solid) and symmetric crops (dashed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in doc["table"] if r["test"] != "train" and report.floor_of(r)[1] is not None]
+    tests = list(dict.fromkeys(r["test"] for r in rows))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    for ax, prefix, what in ((axes[0], "crops-", "training crops (300 parts)"),
+                             (axes[1], "parts-", "training parts (6,000 crops)")):
+        for i, test in enumerate(tests):
+            for part, style in (("all", "-"), ("symmetric", "--")):
+                pts = []
+                for r in rows:
+                    if r["recipe"].startswith(prefix) and r["test"] == test \
+                            and r[f"{part}:R@20"]["n"]:
+                        f, sp = report.floor_of(r)[1][part], r[f"{part}:R@20"]
+                        pts.append((int(r["recipe"][len(prefix):]), 100 * (sp["mean"] - f),
+                                    100 * (sp["min"] - f), 100 * (sp["max"] - f)))
+                if not pts:
+                    continue
+                x, y, lo, hi = zip(*sorted(pts))
+                line, = ax.plot(x, y, style, marker="o", color=f"C{i}",
+                                label=f"{test} ({part})")
+                ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.12)
+        ax.set_xscale("log")
+        ax.set_xlabel(what)
+        ax.axhline(0, color="grey", lw=0.8)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("R@20 over its floor (points)")
+    axes[1].legend(fontsize=7)
+    fig.suptitle(f"How much data ({doc['date']}, {doc['machine']['cores']} cores); floor: "
+                 f"per-part blind on seen parts, blind elsewhere; band: the seeds' range",
+                 fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
 def examples(root: Path, settings, train: recipes.Train, spec: recipes.TestSet, path: Path,
              n: int = 12) -> None:
     """What one network (symmetry-aware labels, the first seed) gets right and wrong on a
@@ -346,7 +389,7 @@ def main(argv=None) -> int:
     print(f"\nstages (s): {doc['stages_s']}; wall {doc['wall_s']} s; reference workload "
           f"{doc['reference_workload']}")
     if args.plot:
-        plot(doc, args.plot, quick=quick)
+        (curve_plot(doc, args.plot) if args.curves else plot(doc, args.plot, quick=quick))
     if args.examples:
         for spec in plan[0].tests:
             out = args.examples.with_name(f"{args.examples.stem}-{spec.name}{args.examples.suffix}")
