@@ -115,19 +115,36 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
     if not out.exists() and shared.exists():  # the same catalog ingested for another recipe
         _copy_ingested(shared, out)
 
-    # about 20 crops a scene of generated parts (CAMERAS, 3 to 8 parts); a build short of
-    # its budget grows by what it lacks, in whole shards (growing then adds shards, and
-    # never rebuilds one for a longer range)
-    def whole(x: float) -> int:
-        return max(1, -(-int(x) // SHARD_SIZE)) * SHARD_SIZE
+    n = _grow(root, r, out, key, meta, models, labels, workers, progress)
+    meta.setdefault("cores", os.cpu_count())
+    if not shared.exists():  # ingest cache files (by content and settings) for the next build
+        tmp = shared.with_name(shared.name + ".tmp")
+        shutil.rmtree(tmp, ignore_errors=True)
+        _copy_ingested(out, tmp)
+        tmp.rename(shared)
+    return Built(r, out, n, meta["wall_s"] * meta["cores"] / 3600.0, meta["wall_s"])
 
-    scenes = meta.get("scenes") or whole(-(-r.crops // 19))
+
+def _whole(x: float) -> int:
+    """x scenes rounded up to whole shards (at least one)."""
+    return max(1, -(-int(x) // SHARD_SIZE)) * SHARD_SIZE
+
+
+def _grow(root: Path, r: Recipe, out: Path, key: str, meta: dict, models: Path,
+          labels: Path | None, workers: int | None, progress) -> int:
+    """`scenegen build` of OUT until it has the recipe's crops; returns them. About 20
+    crops a scene of generated parts (CAMERAS, 3 to 8 parts); a build short of its budget
+    grows by what it lacks, in whole shards (growing then adds shards, and never rebuilds
+    one for a longer range). `meta` (ROOT/builds/KEY.json) gains the scenes and the wall
+    time."""
+    meta_path = out.parent / f"{key}.json"
+    scenes = meta.get("scenes") or _whole(-(-r.crops // 19))
     for _ in range(GROWTH_ROUNDS + 1):
         n = crops_in(out)
         if n >= r.crops:
-            break
+            return n
         if meta.get("scenes") == scenes and n:  # built at this size and still short: grow
-            scenes = whole(scenes * max(1.1, 1.05 * r.crops / n) + 1)
+            scenes = _whole(scenes * max(1.1, 1.05 * r.crops / n) + 1)
         progress(f"  build {r.name}: {scenes} scenes ({n} crops so far, {r.crops} wanted)")
         argv = ["build", "--models", models, "--out", out, "--scenes", scenes, "--preset",
                 r.preset, "--seed", r.seed, "--shard-size", SHARD_SIZE]
@@ -142,16 +159,8 @@ def build(root: Path, r: Recipe, workers: int | None = None, progress=print) -> 
         meta["wall_s"] += time.perf_counter() - t0
         meta.update({"scenes": scenes, "recipe": r.name, "cores": os.cpu_count()})
         meta_path.write_text(json.dumps(meta, indent=1))
-    else:
-        raise RuntimeError(f"build {r.name}: {n} crops after {GROWTH_ROUNDS} rounds of "
-                           f"growth, {r.crops} wanted; see {root / 'logs' / f'build-{key}.log'}")
-    meta.setdefault("cores", os.cpu_count())
-    if not shared.exists():  # ingest cache files (by content and settings) for the next build
-        tmp = shared.with_name(shared.name + ".tmp")
-        shutil.rmtree(tmp, ignore_errors=True)
-        _copy_ingested(out, tmp)
-        tmp.rename(shared)
-    return Built(r, out, n, meta["wall_s"] * meta["cores"] / 3600.0, meta["wall_s"])
+    raise RuntimeError(f"build {r.name}: {n} crops after {GROWTH_ROUNDS} rounds of "
+                       f"growth, {r.crops} wanted; see {root / 'logs' / f'build-{key}.log'}")
 
 
 def _copy_ingested(src: Path, dst: Path) -> None:

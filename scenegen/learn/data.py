@@ -165,29 +165,11 @@ def load(root: str | Path, size: int = 32, n_views: int = 80, split: str | None 
     if mask_source not in MASK_SOURCES:
         raise ValueError(f"mask_source {mask_source!r}: one of {', '.join(MASK_SOURCES)}")
     from .. import dataset
-    from ..posemath.rotations import d_rot
 
     ds = dataset.open(root, split=split, split_file=split_file, split_seed=split_seed)
-    rows = np.arange(len(ds))
-    if models is not None:
-        keep = {m for m, r in ds.models.items() if m in models or r["source_path"] in models}
-        rows = rows[np.isin(np.asarray(ds.model_ids(), dtype=object), list(keep))]
-    if budget is not None and len(rows) > budget:
-        rows = np.sort(np.random.default_rng(seed).choice(rows, budget, replace=False))
-    view_q = ds.views(n_views)["quat_m2c"]
-    rgb, sym, naive, mids, mask, quat = [], [], [], [], [], []
-    for a in range(0, len(rows), batch):
-        b = ds.batch(rows[a:a + batch])
-        rgb.append(area_resize(np.moveaxis(b["rgb"], -1, 1), size) / np.float32(255))
-        if masks:
-            m = b["mask"]
-            if mask_source == "detector":
-                m = np.stack([detector_mask(x, str(sid)) for x, sid in zip(m, b["sample_id"])])
-            mask.append(area_resize(m[:, None].astype(np.float32), size))
-        sym.append(np.radians(b[f"view_dist_{n_views}"]).astype(np.float32))
-        naive.append(d_rot(b["quat_allo"], view_q).astype(np.float32))
-        quat.append(np.asarray(b["quat_allo"], dtype=np.float64))
-        mids += list(b["model_id"])
+    rows = _rows(ds, models, budget, seed)
+    rgb, sym, naive, mids, mask, quat = _arrays(ds, rows, size, n_views, masks, mask_source,
+                                                batch)
     names = sorted(set(mids))
     index = {m: i for i, m in enumerate(names)}
     vs = view_size or size
@@ -210,3 +192,37 @@ def load(root: str | Path, size: int = 32, n_views: int = 80, split: str | None 
                    quat=np.concatenate(quat) if quat else np.zeros((0, 4)),
                    sym_orders=sym_orders)
 
+
+def _rows(ds, models: set[str] | None, budget: int | None, seed: int) -> np.ndarray:
+    """The dataset's rows of `models` (ids or source paths; None: all), `budget` of them
+    drawn with `seed` where there are more, in order."""
+    rows = np.arange(len(ds))
+    if models is not None:
+        keep = {m for m, r in ds.models.items() if m in models or r["source_path"] in models}
+        rows = rows[np.isin(np.asarray(ds.model_ids(), dtype=object), list(keep))]
+    if budget is not None and len(rows) > budget:
+        rows = np.sort(np.random.default_rng(seed).choice(rows, budget, replace=False))
+    return rows
+
+
+def _arrays(ds, rows: np.ndarray, size: int, n_views: int, masks: bool, mask_source: str,
+            batch: int) -> tuple[list, list, list, list, list, list]:
+    """(rgb, symmetry-aware distances, naive distances, model ids, masks, quaternions) of
+    `rows`, `batch` at a time: lists of per-batch arrays (model ids one list)."""
+    from ..posemath.rotations import d_rot
+
+    view_q = ds.views(n_views)["quat_m2c"]
+    rgb, sym, naive, mids, mask, quat = [], [], [], [], [], []
+    for a in range(0, len(rows), batch):
+        b = ds.batch(rows[a:a + batch])
+        rgb.append(area_resize(np.moveaxis(b["rgb"], -1, 1), size) / np.float32(255))
+        if masks:
+            m = b["mask"]
+            if mask_source == "detector":
+                m = np.stack([detector_mask(x, str(sid)) for x, sid in zip(m, b["sample_id"])])
+            mask.append(area_resize(m[:, None].astype(np.float32), size))
+        sym.append(np.radians(b[f"view_dist_{n_views}"]).astype(np.float32))
+        naive.append(d_rot(b["quat_allo"], view_q).astype(np.float32))
+        quat.append(np.asarray(b["quat_allo"], dtype=np.float64))
+        mids += list(b["model_id"])
+    return rgb, sym, naive, mids, mask, quat
