@@ -150,9 +150,6 @@ def verify_shard(out: Path, plan: dict, index: int, rec: dict) -> list[str]:
 def finalize(out: str | Path, run_qa: bool = True, progress: bool = True) -> FinalizeReport:
     """Verify every shard, write the final manifest, run the QA report. Refuses (ok False,
     `problems` listing each shard not complete and how to finish it) on an unfinished build."""
-    from tqdm import tqdm
-
-    from ..store import parquet
     from ..store.manifest import write_manifest
 
     t0 = time.perf_counter()
@@ -162,28 +159,10 @@ def finalize(out: str | Path, run_qa: bool = True, progress: bool = True) -> Fin
     st = status(out)
     rep.other_environment = st["other_environment"]
     if not st["finished"]:
-        for state in ("missing", "partial", "failed", "corrupt", "stale", "running"):
-            for i in st["shards_by_state"][state]:
-                why = next((f["error"] for f in st["failed"] if f["index"] == i), "")
-                rep.problems.append(f"shard {i} (scenes {plan['shards'][i]['scenes'][0]}.."
-                                    f"{plan['shards'][i]['scenes'][1] - 1}): {state}"
-                                    + (f": {why}" if why else ""))
+        rep.problems += _unfinished(plan, st)
         rep.seconds = time.perf_counter() - t0
         return rep
-    seen: set[str] = set()
-    for s in tqdm(plan["shards"], desc="verify", unit="shard", disable=not progress):
-        i = s["index"]
-        rec = records.read_record(out, i)
-        problems = verify_shard(out, plan, i, rec)
-        rep.problems += problems
-        if problems:
-            continue
-        ids = parquet.read_table(paths.shard_path(out, paths.CROPS, i),
-                                 columns=["sample_id"]).column(0).to_pylist()
-        seen.update(ids)
-        rep.samples += len(ids)
-    if len(seen) != rep.samples:
-        rep.problems.append(f"{rep.samples - len(seen)} duplicate sample_id values across shards")
+    _verify_shards(out, plan, rep, progress)
     from ..store import assets  # every byte of every catalog file, whatever its stat says
     from .plan import recorded_assets
 
@@ -206,6 +185,41 @@ def finalize(out: str | Path, run_qa: bool = True, progress: bool = True) -> Fin
         rep.ok = ok
     rep.seconds = time.perf_counter() - t0
     return rep
+
+
+def _unfinished(plan: dict, st: dict) -> list[str]:
+    """One line for each shard of an unfinished build that is not complete: its scenes,
+    its state and, for a failed one, its error."""
+    lines = []
+    for state in ("missing", "partial", "failed", "corrupt", "stale", "running"):
+        for i in st["shards_by_state"][state]:
+            why = next((f["error"] for f in st["failed"] if f["index"] == i), "")
+            lines.append(f"shard {i} (scenes {plan['shards'][i]['scenes'][0]}.."
+                         f"{plan['shards'][i]['scenes'][1] - 1}): {state}"
+                         + (f": {why}" if why else ""))
+    return lines
+
+
+def _verify_shards(out: Path, plan: dict, rep: FinalizeReport, progress: bool) -> None:
+    """Every shard verified (verify_shard) into `rep`: its problems, its samples, and the
+    sample_ids that two shards share."""
+    from tqdm import tqdm
+
+    from ..store import parquet
+
+    seen: set[str] = set()
+    for s in tqdm(plan["shards"], desc="verify", unit="shard", disable=not progress):
+        i = s["index"]
+        problems = verify_shard(out, plan, i, records.read_record(out, i))
+        rep.problems += problems
+        if problems:
+            continue
+        ids = parquet.read_table(paths.shard_path(out, paths.CROPS, i),
+                                 columns=["sample_id"]).column(0).to_pylist()
+        seen.update(ids)
+        rep.samples += len(ids)
+    if len(seen) != rep.samples:
+        rep.problems.append(f"{rep.samples - len(seen)} duplicate sample_id values across shards")
 
 
 def retry_advice(out: str | Path) -> str:
