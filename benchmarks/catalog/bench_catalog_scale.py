@@ -8,7 +8,10 @@ sampler and the catalog files need records, not meshes). Each N runs in a fresh 
 per-model steps of planning that do not read meshes (obj_ids assigned, models.parquet
 written and read back, the catalog read as a shard reads it) and `sample_scene` for
 --scenes scenes (milliseconds a scene, and what sorting the usable models again for each
-scene would add: what it did before they were sorted once per list). Peak RSS is the
+scene would add: what it did before they were sorted once per list), and a shard's start
+as it is now (`shard_start_s`: the pool from models.parquet's model_id and status columns,
+the --scenes scenes drawn, the records of only their models; `read_catalog_s` is what a
+shard read before its first scene until 2026-12-25). Peak RSS is the
 process's maximum resident set. What it answers (issue 47): does anything grow faster than
 linearly in the catalog's size? Writes nothing outside a temporary folder, which it removes.
 
@@ -64,6 +67,17 @@ def one(n: int, scenes: int) -> dict:
         for _ in range(scenes):
             sorted((m for m in ok if m.status == "ok"), key=lambda m: m.model_id)
         out["sorting_again_a_scene_would_cost_ms"] = (time.perf_counter() - t) / scenes * 1e3
+        # a shard's start as pipeline/shard.py makes it now: the pool from two columns, the
+        # shard's scenes drawn, the records of only the drawn models (read_catalog_s above
+        # is what it read before)
+        from scenegen.scene.sample import Pool
+
+        t = time.perf_counter()
+        pool = Pool(catalog.usable_pool(tmp))
+        specs = [sample_scene(cfg, pool, 0, s) for s in range(scenes)]
+        drawn = catalog.read_records(tmp, {o["model_id"] for sp in specs for o in sp["objects"]})
+        out["shard_start_s"] = time.perf_counter() - t
+        out["shard_models_read"] = len(drawn)
         out["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         return out
     finally:
