@@ -160,6 +160,36 @@ def test_second_ingest_is_cached_and_ids_are_stable(tmp_path):
     assert by_name(third)["washer0.stl"].model_id != by_name(first)["washer0.stl"].model_id
 
 
+def test_an_unchanged_replan_hashes_no_source_file_and_a_same_stat_rewrite_is_caught(
+        tmp_path, monkeypatch):
+    """The source files' stat cache (OUT/status/sources.hashed): a second ingest of the same
+    folder hashes none of its files; a rewrite of one with the same size and mtime (set
+    back with utime) is hashed again (its ctime moved) and ingested as new bytes."""
+    from scenegen.store import hashing
+
+    src = tmp_path / "models"
+    src.mkdir()
+    for i in range(3):
+        trimesh.creation.annulus(r_min=3, r_max=8, height=2 + i).export(src / f"washer{i}.stl")
+    first = ingest(src, tmp_path / "cat")
+    hashed = []
+    real = hashing.sha256_file
+    monkeypatch.setattr(hashing, "sha256_file", lambda p: hashed.append(Path(p).name) or real(p))
+    again = ingest(src, tmp_path / "cat")
+    assert again.cached == 3 and not [n for n in hashed if n.endswith(".stl")]
+    # same size, same mtime, other bytes: a binary STL's 80-byte header changed in place
+    f = src / "washer1.stl"
+    st = f.stat()
+    data = bytearray(f.read_bytes())
+    data[:5] = b"OTHER"
+    f.write_bytes(bytes(data))
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert (f.stat().st_size, f.stat().st_mtime_ns) == (st.st_size, st.st_mtime_ns)
+    third = ingest(src, tmp_path / "cat")
+    assert "washer1.stl" in hashed and third.cached == 2
+    assert by_name(third)["washer1.stl"].sha256 != by_name(first)["washer1.stl"].sha256
+
+
 @pytest.mark.slow
 def test_demo_models_carry_their_hand_labelled_symmetry(demo_catalog):
     recs = {Path(r.source_path).stem: r for r in catalog.read_catalog(demo_catalog)}
@@ -241,3 +271,29 @@ def test_depth_views_run_in_the_worker_pool_and_a_failing_model_costs_that_model
     assert len(after.ok) == len(result.ok) - 1
     info = json.loads((outs[2] / "models_info.json").read_text())
     assert str(bad.obj_id) not in info and len(info) == len(after.ok)
+
+
+def test_a_shard_draws_from_two_columns_and_reads_only_the_models_it_drew(demo_catalog):
+    """A shard's start (pipeline/shard.py): the pool from models.parquet's model_id and
+    status columns, the records of only the drawn models; the same scenes as drawing from
+    every record, and the same catalog stamp as the whole catalog's state gives."""
+    import dataclasses
+
+    from scenegen.catalog import read_catalog, read_records, usable_pool
+    from scenegen.config import Config
+    from scenegen.scene.sample import Pool, sample_scene
+    from scenegen.store.built_from import CatalogState, model_fingerprint, stamp
+
+    recs = read_catalog(demo_catalog)
+    pool = usable_pool(demo_catalog)
+    assert pool == sorted(r.model_id for r in recs if r.status == "ok")
+    cfg = Config()
+    specs = [sample_scene(cfg, Pool(pool), 3, s) for s in range(6)]
+    assert specs == [sample_scene(cfg, recs, 3, s) for s in range(6)]
+    drawn = {o["model_id"] for sp in specs for o in sp["objects"]}
+    got = read_records(demo_catalog, drawn)
+    assert set(got) == drawn and len(drawn) < len(pool)
+    assert all(got[r.model_id] == r for r in recs if r.model_id in drawn)
+    prints = {m: model_fingerprint(dataclasses.asdict(r)) for m, r in got.items()}
+    assert stamp(pool, prints, drawn) == CatalogState(
+        dataclasses.asdict(r) for r in recs).stamp(drawn)

@@ -19,10 +19,12 @@ from . import cameras
 from .spec import SceneSpec, scene_id
 
 
-def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
+def sample_scene(cfg: Config, models: list[ModelRecord] | Pool, seed: int, index: int,
                  weights: np.ndarray | None = None) -> SceneSpec:
-    """The scene spec (without settled poses) for scene `index` of dataset `seed`."""
-    ok = usable(models)
+    """The scene spec (without settled poses) for scene `index` of dataset `seed`; `models`
+    the catalog's records, or its usable ids already sorted (a `Pool`: all a draw needs)."""
+    pool = isinstance(models, Pool)
+    ok = models if pool else usable(models)
     if not ok:
         raise ValueError("no usable models in the catalog: nothing to put in a scene")
     rng = np.random.default_rng([seed, index])
@@ -34,7 +36,7 @@ def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
     objects = []
     for i, k in enumerate(picks):
         mat = lib.objects[int(rng.integers(len(lib.objects)))]
-        objects.append({"instance_index": i, "model_id": ok[k].model_id,
+        objects.append({"instance_index": i, "model_id": ok[k] if pool else ok[k].model_id,
                         "material_id": mat["id"], "material_jitter": library.jitter(rng)})
     table = lib.woods[int(rng.integers(len(lib.woods)))]
     light = look.paper_light(cfg, rng)  # drawn by every look: it keeps the later draws in place
@@ -47,13 +49,18 @@ def sample_scene(cfg: Config, models: list[ModelRecord], seed: int, index: int,
     return look.draw(cfg, seed, index, spec).apply(spec)
 
 
+class Pool(list):
+    """The usable model ids sorted by model_id, the order every draw indexes
+    (catalog.usable_pool reads them from two columns of models.parquet)."""
+
+
 _USABLE: list = []  # [models list, its length, its usable models sorted]: the last one asked
 
 
 def usable(models: list[ModelRecord]) -> list[ModelRecord]:
     """The usable models by model_id, the order every draw indexes. Sorted once per list a
     shard passes for all its scenes (a catalog of 100,000 models took 53 ms a scene to sort
-    again, benchmarks/bench_catalog_scale.py): kept while the same list object, of the same
+    again, benchmarks/catalog/bench_catalog_scale.py): kept while the same list object, of the same
     length, is passed again."""
     if _USABLE and _USABLE[0] is models and _USABLE[1] == len(models):
         return _USABLE[2]
