@@ -16,6 +16,7 @@ command line.
     python benchmarks/learn/teach.py --test my_ds/:split.json # also score on your own dataset
     python benchmarks/learn/teach.py --test-models cad/:labels.json  # your CAD, built our way
     python benchmarks/learn/teach.py --train-models cad/      # also train on your own CAD folder
+    python benchmarks/learn/teach.py --report R.json --plot P.png  # a run's table, again
     python benchmarks/learn/teach.py --clean                  # remove ROOT (builds, results)
 
 Every build and training is kept under --root (default /tmp/scenegen-teach): a stopped run
@@ -49,11 +50,11 @@ def _size(path: Path) -> int:
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file() and not p.is_symlink())
 
 
-def plot(doc: dict, path: Path, quick: bool = False) -> None:
+def plot(doc: dict, path: Path, targets: dict | None = None) -> None:
     """R@20 over each test set's floor (the per-part blind floor for seen parts, the blind
     floor elsewhere: report.floor_of), one bar group per train row (mean and the seeds'
-    range), for all crops and for the symmetric and asymmetric ones apart; the targets as
-    dotted lines (e.g. docs/teach_quick.png)."""
+    range), for all crops and for the symmetric and asymmetric ones apart; `targets` (the
+    table's, where it has them) as dotted lines (e.g. docs/teach_quick.png)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -63,7 +64,6 @@ def plot(doc: dict, path: Path, quick: bool = False) -> None:
     rows = [r for r in doc["table"] if r["test"] != "train" and report.floor_of(r)[1] is not None]
     tests = list(dict.fromkeys(r["test"] for r in rows))
     groups = list(dict.fromkeys((r["recipe"], r["margin"]) for r in rows))
-    targets = report.QUICK_TARGETS if quick else report.TARGETS
     fig, axes = plt.subplots(1, 3, figsize=(max(12, 1.6 * len(tests) * max(1, len(groups))),
                                             4.5), sharey=True)
     width = 0.8 / max(1, len(groups))
@@ -85,7 +85,7 @@ def plot(doc: dict, path: Path, quick: bool = False) -> None:
                 hi.append(100 * (s["max"] - s["mean"]))
             ax.bar(xs, ys, width * 0.95, yerr=[lo, hi], capsize=2,
                    label=f"{name} ({margin}, {next(r['input'] for r in rows if r['recipe'] == name)})")
-        if part == "all":
+        if part == "all" and targets:
             for kind, target in targets.items():
                 for i, t in enumerate(tests):
                     if t.startswith(kind):
@@ -98,8 +98,8 @@ def plot(doc: dict, path: Path, quick: bool = False) -> None:
     axes[0].set_ylabel("R@20 over its floor (points)")
     axes[0].legend(fontsize=7)
     fig.suptitle(f"What the data teaches ({doc['date']}, {doc['machine']['cores']} cores, "
-                 f"{doc['machine']['device']}); floor: per-part blind on seen parts, blind elsewhere; "
-                 f"dotted: targets", fontsize=10)
+                 f"{doc['machine']['device']}); floor: per-part blind on seen parts, blind elsewhere"
+                 + ("; dotted: targets" if targets else ""), fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
@@ -279,6 +279,9 @@ def parser() -> argparse.ArgumentParser:
     ap.add_argument("--examples", type=Path, metavar="PNG",
                     help="draw what the first row's network gets right and wrong on each of "
                          "its test sets (PNG, one per test set: NAME-TEST.png)")
+    ap.add_argument("--report", type=Path, metavar="JSON",
+                    help="print the table and findings of a run's JSON (a committed one) and "
+                         "draw its --plot, training nothing")
     ap.add_argument("--clean", action="store_true", help="remove --root and stop")
     return ap
 
@@ -354,8 +357,43 @@ def _folders(flag: str, specs: list[str], unique) -> list[tuple[str, str, str | 
     return out
 
 
+def _targets(args, plan) -> tuple[dict | None, set | None]:
+    """(targets, the rows they judge) of the chosen table: the quick run's on every row of
+    --quick, --inputs and --regression (the quick recipe); the headline's on its main row
+    (paper-1000); none on the other tables (their rows answer questions, not targets)."""
+    if args.quick or args.inputs or args.regression:
+        return report.QUICK_TARGETS, None
+    table = next((t for t in TABLES if getattr(args, t)), "headline")
+    if table == "headline" and any(t.name() == "paper-1000" for t in plan):
+        return report.TARGETS, {"paper-1000"}
+    return None, None
+
+
+def _report_of(args) -> int:
+    """--report JSON: the table, the findings and the plot of a finished run, from its JSON
+    (the targets its own command judged)."""
+    doc = json.loads(args.report.read_text())
+    cmd = doc.get("command", "")
+    if any(f in cmd.split() for f in ("--quick", "--inputs", "--regression")):
+        targets, judged = report.QUICK_TARGETS, None
+    elif "paper-1000" in doc["recipes"]:
+        targets, judged = report.TARGETS, {"paper-1000"}
+    else:
+        targets, judged = None, None
+    print(report.format_table(doc))
+    print()
+    for line in report.findings(doc, targets, judged):
+        print(line)
+    if args.plot:
+        (curve_plot(doc, args.plot) if "--curves" in cmd.split() else plot(doc, args.plot, targets))
+        print(f"plot: {args.plot}")
+    return 0
+
+
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    if args.report:
+        return _report_of(args)
     if args.clean:
         shutil.rmtree(args.root, ignore_errors=True)
         print(f"removed {args.root}")
@@ -383,13 +421,13 @@ def main(argv=None) -> int:
     print()
     print(report.format_table(doc))
     print()
-    quick = args.quick or args.inputs or args.regression  # the quick recipe's targets
-    for line in report.findings(doc, quick=quick):
+    targets, judged = _targets(args, plan)
+    for line in report.findings(doc, targets, judged):
         print(line)
     print(f"\nstages (s): {doc['stages_s']}; wall {doc['wall_s']} s; reference workload "
           f"{doc['reference_workload']}")
     if args.plot:
-        (curve_plot(doc, args.plot) if args.curves else plot(doc, args.plot, quick=quick))
+        (curve_plot(doc, args.plot) if args.curves else plot(doc, args.plot, targets))
     if args.examples:
         for spec in plan[0].tests:
             out = args.examples.with_name(f"{args.examples.stem}-{spec.name}{args.examples.suffix}")

@@ -124,9 +124,10 @@ TARGETS = {"seen-parts": 0.15, "held-out-parts": 0.15, "unseen-families": 0.15}
 QUICK_TARGETS = {"seen-parts": 0.10, "held-out-parts": 0.10, "unseen-families": 0.15}
 
 
-def findings(doc: dict, quick: bool = False) -> list[str]:
+def findings(doc: dict, targets: dict | None = None, judged: set | None = None) -> list[str]:
     """The targets and the paper's claims, read off the table: one line each, with the
-    numbers that decide it (`quick`: set 1's target is +20)."""
+    numbers that decide it. `targets` (TARGETS, QUICK_TARGETS) are judged on the rows
+    named in `judged` (None: every row); no `targets`, no verdicts."""
     rows = {(x["recipe"], x["test"], x["margin"]): x for x in doc["table"]}
     out = []
 
@@ -134,7 +135,6 @@ def findings(doc: dict, quick: bool = False) -> list[str]:
         return ("ranges apart" if a["min"] > b["max"] or b["min"] > a["max"]
                 else "ranges overlap")
 
-    targets = QUICK_TARGETS if quick else TARGETS
     for (name, test, margin), row in rows.items():
         info = _info(doc, row)
         if test == "train" or info is None or margin != "symmetry-aware":
@@ -143,16 +143,18 @@ def findings(doc: dict, quick: bool = False) -> list[str]:
         a = row["all:R@20"]
         c = row["chance"]["all"] if "chance" in row else info["chance"]["all"]["R@20"]
         fname, fl = floor_of(row)
-        if kind in targets and a["n"] and fl is not None:
-            ok = a["mean"] - fl["all"] >= targets[kind]
+        if a["n"] and fl is not None:
+            judge = targets is not None and kind in targets and (judged is None or name in judged)
+            ok = judge and a["mean"] - fl["all"] >= targets[kind]
+            verdict = (f"; target +{100 * targets[kind]:.0f}: {'met' if ok else 'NOT met'}"
+                       if judge else "")
             beats = "beats" if a["min"] > fl["all"] else "does NOT beat"
             out.append(f"{name} ({row.get('input')}) on {test}: R@20 {100 * a['mean']:.1f} "
                        f"[{100 * a['min']:.1f}-{100 * a['max']:.1f}] is "
                        f"{100 * (a['mean'] - fl['all']):+.1f} over the {fname} floor "
                        f"{100 * fl['all']:.1f} (its range {beats} it; symmetric "
                        f"{_over(row, fl, 'symmetric')}, asymmetric {_over(row, fl, 'asymmetric')}"
-                       f"; chance {100 * c:.1f}; target +{100 * targets[kind]:.0f}: "
-                       f"{'met' if ok else 'NOT met'})")
+                       f"; chance {100 * c:.1f}{verdict})")
         nv = rows.get((name, test, "naive"))
         if nv is not None and info["symmetric_crops"] and kind in ("seen-parts",
                                                                     "held-out-parts"):
