@@ -204,6 +204,34 @@ def test_the_harness_builds_trains_and_tabulates_every_row_test_and_label(tiny, 
 
 
 @pytest.mark.slow
+def test_a_view_prior_biases_its_training_parts_only(tiny):
+    """The `prior` learner: a bias row per training part (by source digest); the crops of a
+    part it was not trained on get none, so their scores are the two towers' alone."""
+    pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
+    import dataclasses
+
+    import torch
+
+    from scenegen.learn import data, learners, network
+
+    out, split = tiny
+    train = data.load(out, size=32, masks=True, split="train", split_file=split)
+    test = data.load(out, size=32, masks=True, split="test", split_file=split)
+    lr = dataclasses.replace(learners.LEARNERS["scenegen-part-prior"], steps=3, models_per_step=2)
+    net, _ = network.train(train, "symmetry-aware", lr, seed=0)
+    assert net.bias.shape == (len(train.models), 80) and float(net.bias.detach().abs().sum()) > 0
+    assert (net.part_index(train) == train.model).all()
+    assert (net.part_index(test) == -1).all()  # no test part is a training part
+    with torch.no_grad():
+        net.bias.fill_(5.0)
+    plain = network.PoseNet(dataclasses.replace(lr, prior=False))
+    plain.load_state_dict({k: v for k, v in net.state_dict().items() if k != "bias"})
+    assert np.allclose(network.predict(net, test), network.predict(plain, test), atol=1e-6)
+    assert not np.allclose(network.predict(net, train), network.predict(plain, train))
+    assert "prior" not in learners.DEFAULT.key() and lr.key()["prior"] is True
+
+
+@pytest.mark.slow
 def test_every_learner_choice_trains_and_scores(tiny, tmp_path):
     """Each of learners.LEARNERS (the paper's, the raw hinge, the mask channel, 64 px, ...)
     trains a few steps on the tiny build, scores, saves and loads back to the same scores."""

@@ -63,6 +63,12 @@ class CropSet:
                 h.update(np.ascontiguousarray(a).tobytes())
         return h.hexdigest()
 
+    def part_keys(self) -> list[str]:
+        """What identifies each of `models` across crop sets (a per-part floor, head or
+        prior matches parts by it): its source file's digest (the same part in another
+        build), else its id."""
+        return list(self.sha256) if len(self.sha256) == len(self.models) else list(self.models)
+
     def subset(self, rows: np.ndarray) -> CropSet:
         """The crops `rows` (the models they use, renumbered)."""
         rows = np.asarray(rows, dtype=np.int64)

@@ -99,10 +99,10 @@ def floors(train, test, k: int, per_part: bool) -> dict:
            "blind": {p: score_views(test_deg[m], views) for p, m in groups.items()},
            "chance": {p: chance(test_deg[m], k) for p, m in groups.items()}}
     if per_part:
-        key = _model_keys(train)
+        key = train.part_keys()
         cover = {key[i]: best_cover(train_deg[train.model == i], k)
                  for i in range(len(train.models)) if (train.model == i).any()}
-        tkey = _model_keys(test)
+        tkey = test.part_keys()
         best = np.empty(len(test))
         unmatched = 0
         for i in range(len(test.models)):
@@ -114,8 +114,3 @@ def floors(train, test, k: int, per_part: bool) -> dict:
         out["per-part"] = {p: metrics(best[m]) for p, m in groups.items()}
         out["unmatched"] = unmatched
     return out
-
-
-def _model_keys(cs) -> list[str]:
-    """What identifies a part across crop sets: its source file's digest (else its id)."""
-    return list(cs.sha256) if cs.sha256 else list(cs.models)

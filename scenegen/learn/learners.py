@@ -22,7 +22,10 @@ importing PyTorch; network.py and regress.py train them).
   pipeline has) or "exact" (the renderer's, an oracle); `input` names it in every row;
   `size` / `view_size`: the inputs' pixels, `steps`, `lr` (Adam),
   `batch` crops of `models_per_step` models a step, `augment` (brightness, contrast, tint,
-  noise and shifts of up to 2 px, drawn from the seed).
+  noise and shifts of up to 2 px, drawn from the seed); `prior`: a view bias per training
+  part, learned with the network and added to its scores (zero for a part it was not
+  trained on): the part's resting poses as the cameras see them, what the per-part floor
+  knows.
 
 `LEARNERS` names the ones the recipe benchmark compares (benchmarks/learn/teach.py --learners);
 `DEFAULT` is the best of them here.
@@ -67,12 +70,15 @@ class Learner:
     models_per_step: int = 4
     augment: bool = False
     target_width_rad: float = 0.1  # soft-ce: 5.7 degrees of d_rot
+    prior: bool = False  # a learned per-training-part view bias added to the scores
 
     def __post_init__(self):
         if self.loss not in LOSSES:
             raise ValueError(f"loss {self.loss!r}: one of {', '.join(LOSSES)}")
         if self.head not in HEADS:
             raise ValueError(f"head {self.head!r}: one of {', '.join(HEADS)}")
+        if self.prior and self.head != "views":
+            raise ValueError(f"prior: a view bias, for the views head only (not {self.head})")
         if self.mask_source not in ("exact", "detector"):
             raise ValueError(f"mask_source {self.mask_source!r}: exact or detector")
         for f in ("size", "view_size"):
@@ -83,7 +89,10 @@ class Learner:
             raise ValueError(f"lr {self.lr}: a finite rate above 0")
 
     def key(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        if not self.prior:  # the keys of networks trained before it stay as they were
+            d.pop("prior")
+        return d
 
     @property
     def regresses(self) -> bool:
@@ -115,6 +124,9 @@ LEARNERS = {
     "scenegen-lr-1e-3": dataclasses.replace(DEFAULT, name="scenegen-lr-1e-3", lr=1e-3),
     "scenegen-augment": dataclasses.replace(DEFAULT, name="scenegen-augment", augment=True),
     "scenegen-3000-steps": dataclasses.replace(DEFAULT, name="scenegen-3000-steps", steps=3000),
+    # the default and a learned view bias per training part (its resting poses as the
+    # camera sees them): what the per-part floor knows, added to what the image says
+    "scenegen-part-prior": dataclasses.replace(DEFAULT, name="scenegen-part-prior", prior=True),
     # one rotation regressed (a 6D head on the crop tower: regress.py), as most trainers do
     "rotation-6d": dataclasses.replace(DEFAULT, name="rotation-6d", head="rotation",
                                        lr=1e-3),

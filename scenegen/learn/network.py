@@ -41,7 +41,10 @@ def branch(channels: int, size: int) -> nn.Sequential:
 
 
 class PoseNet(nn.Module):
-    def __init__(self, learner: Learner = DEFAULT):
+    """The two towers; with the learner's `prior`, a view bias per training part (`parts`:
+    their keys, CropSet.part_keys; `n_views` a part)."""
+
+    def __init__(self, learner: Learner = DEFAULT, parts=(), n_views: int = 0):
         super().__init__()
         self.learner = learner
         self.g_rgb = branch(4 if learner.mask else 3, learner.size)
@@ -49,6 +52,18 @@ class PoseNet(nn.Module):
         # soft-ce's temperature, learned (log of it); the paper's softmax has none
         self.log_t = nn.Parameter(torch.tensor(math.log(0.1))) if learner.loss == "soft-ce" \
             else None
+        self.parts = tuple(parts) if learner.prior else ()
+        if learner.prior and not (self.parts and n_views):
+            raise ValueError(f"learner {learner.name}: a view prior needs its parts and views")
+        self.bias = nn.Parameter(torch.zeros(len(self.parts), n_views)) if self.parts else None
+        self.init_kwargs = {"parts": list(self.parts), "n_views": n_views} if self.parts else {}
+
+    def part_index(self, crops: CropSet) -> np.ndarray:
+        """(N,) each crop's training part (its row of `bias`), -1 for a part the prior
+        was not trained on (its bias is then zero)."""
+        index = {k: i for i, k in enumerate(self.parts)}
+        of_model = np.asarray([index.get(k, -1) for k in crops.part_keys()], np.int64)
+        return of_model[crops.model] if len(crops) else np.zeros(0, np.int64)
 
     def embed_rgb(self, img: torch.Tensor) -> torch.Tensor:
         """(B, C, S, S) -> (B, 64) unit vectors."""
@@ -59,11 +74,15 @@ class PoseNet(nn.Module):
         m, v = views.shape[:2]
         return nn.functional.normalize(self.g_depth(views.flatten(0, 1)), dim=1).view(m, v, -1)
 
-    def scores(self, e_img: torch.Tensor, e_views: torch.Tensor, model: torch.Tensor
-               ) -> torch.Tensor:
+    def scores(self, e_img: torch.Tensor, e_views: torch.Tensor, model: torch.Tensor,
+               part: torch.Tensor | None = None) -> torch.Tensor:
         """(B, V) s(x, v_j): each crop's embedding (B, 64) against its model's views
-        (`e_views` (M, V, 64), `model` (B,) indices into it)."""
-        return torch.einsum("bd,bvd->bv", e_img, e_views[model])
+        (`e_views` (M, V, 64), `model` (B,) indices into it), plus its part's view bias
+        with a prior (`part` (B,): part_index)."""
+        s = torch.einsum("bd,bvd->bv", e_img, e_views[model])
+        if self.bias is not None and part is not None:
+            s = s + self.bias[part.clamp(min=0)] * (part >= 0).unsqueeze(1).to(s.dtype)
+        return s
 
 
 def hinge(f: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
@@ -145,12 +164,13 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
     t0 = time.perf_counter()
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    net = PoseNet(learner).to(on)
+    net = PoseNet(learner, crops.part_keys(), crops.sym_dist.shape[1]).to(on)
     opt = torch.optim.Adam(net.parameters(), lr=learner.lr)
     x = torch.from_numpy(inputs(crops, learner)).to(on)
     views = torch.from_numpy(crops.views).to(on)
     dist = torch.from_numpy(crops.sym_dist if margin == "symmetry-aware" else crops.naive_dist).to(on)
     model = torch.from_numpy(crops.model).to(on)
+    part = model  # with a prior, its parts are these crops' models, in their order
     draw = _batches(crops, rng, learner.batch, learner.models_per_step)
     losses = []
     stop = _BestOnVal(val, margin, eval_every, patience, learner.steps)
@@ -161,7 +181,8 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
         used, local = torch.unique(model[rows], return_inverse=True)
         e_views = net.embed_views(views[used])  # once per model of the batch
         xb = _augment(x[rows], rng) if learner.augment else x[rows]
-        loss = loss_of(net, net.scores(net.embed_rgb(xb), e_views, local), dist[rows])
+        s = net.scores(net.embed_rgb(xb), e_views, local, part[rows] if learner.prior else None)
+        loss = loss_of(net, s, dist[rows])
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -262,10 +283,12 @@ def predict(net: PoseNet, crops: CropSet, chunk: int = 256) -> np.ndarray:
     e_views = torch.cat([net.embed_views(torch.from_numpy(crops.views[a:a + 16]).to(on))
                          for a in range(0, len(crops.views), 16)])
     model = torch.from_numpy(crops.model).to(on)
+    part = torch.from_numpy(net.part_index(crops)).to(on) if net.bias is not None else None
     out = []
     for a in range(0, len(crops), chunk):
         img = torch.from_numpy(x[a:a + chunk]).to(on)
-        out.append(net.scores(net.embed_rgb(img), e_views, model[a:a + chunk]).cpu().numpy())
+        out.append(net.scores(net.embed_rgb(img), e_views, model[a:a + chunk],
+                              None if part is None else part[a:a + chunk]).cpu().numpy())
     return np.concatenate(out) if out else np.zeros((0, crops.sym_dist.shape[1]), np.float32)
 
 

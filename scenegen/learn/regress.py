@@ -80,7 +80,7 @@ class RotationNet(nn.Module):
         if not self.parts:
             return np.zeros(len(crops), np.int64)
         index = {d: i for i, d in enumerate(self.parts)}
-        keys = _part_keys(crops)
+        keys = crops.part_keys()
         unknown = sorted({crops.models[m] for m in np.unique(crops.model)
                           if keys[m] not in index})
         if unknown:
@@ -88,12 +88,6 @@ class RotationNet(nn.Module):
                              f"training parts, not {len(unknown)} of these crops' "
                              f"(e.g. {unknown[0]}): score it on seen parts")
         return np.asarray([index[keys[m]] for m in crops.model], np.int64)
-
-
-def _part_keys(crops: CropSet) -> list[str]:
-    """Each model of `crops` as a per-part head knows it: its source file's digest (the same
-    part in another build), else its id."""
-    return list(crops.sha256) if len(crops.sha256) == len(crops.models) else list(crops.models)
 
 
 def groups(crops: CropSet, margin: str) -> tuple[np.ndarray, np.ndarray]:
@@ -153,7 +147,7 @@ def train(crops: CropSet, margin: str, learner, seed: int = 0, on=None, log=None
     t0 = time.perf_counter()
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    net = RotationNet(learner, _part_keys(crops)).to(on)
+    net = RotationNet(learner, crops.part_keys()).to(on)
     opt = torch.optim.Adam(net.parameters(), lr=learner.lr)
     x = torch.from_numpy(inputs(crops, learner)).to(on)
     truth = torch.from_numpy(quat_to_matrix(crops.quat).astype(np.float32)).to(on)
