@@ -68,7 +68,7 @@ def pixel_rates(preset: str, root: Path) -> dict:
     and at 1 (the ids pass), by bench_call_cost's method."""
     code = f"""
 import json, sys
-sys.path.insert(0, {str(Path(__file__).resolve().parents[1])!r})
+sys.path.insert(0, {str(Path(__file__).resolve().parent)!r})  # render/: bench_call_cost
 import bench_call_cost as b
 from scenegen.config import Config
 real = Config.__init__
