@@ -496,6 +496,8 @@ def test_every_table_of_what_the_data_teaches_is_its_committed_json():
     readme = (root / "README.md").read_text()
     found = re.findall(r"<!-- table: (\S+) -->\n((?:\|.*\n)+)", readme)
     assert len(found) >= 2, "the README's benchmark tables lost their markers"
+    markers = re.findall(r"<!-- table: (\S+) -->", readme)
+    assert len(markers) == len(found), "a table marker with no table under it"
     for rel, block in found:
         doc = json.loads((root / rel).read_text())
         assert block.strip() == report.format_table(doc).strip(), rel
