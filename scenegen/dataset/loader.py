@@ -13,10 +13,14 @@ vectorised path and collation is only numpy to torch. A rank's batches are dealt
 workers in turn (batch j to worker j mod workers), and a DataLoader returns its workers'
 items in that same turn, so the stream is the rank's order whatever the worker count, and
 the state counts what the training loop has been handed (not what workers prefetched).
-In a worker the images are decoded straight into shared memory (`_SharedImages`), so
-handing a batch to the training process is three file descriptors, not a copy of its
-pixels; the label arrays (30 of them, a few KB each) travel pickled in the batch and become
-tensors in the training process (a tensor each would cost a descriptor each).
+In a worker the images are decoded straight into shared memory (`_SharedImages`): a ring
+of buffers per worker, allocated once (a fresh shared tensor a batch cost four times the
+decoding: 3,795 against 16,086 samples/s decoded in one process), so handing a batch to the
+training process is three file descriptors; the training process copies the images out of
+the ring (a memcpy, a few MB a batch) before it asks for the next batch, which is what
+keeps a slot from being written while it is read (a worker is at most `prefetch_factor`
+batches ahead). The label arrays (30 of them, a few KB each) travel pickled in the batch
+and become tensors in the training process (a tensor each would cost a descriptor each).
 torch is imported here only (not a scenegen dependency).
 """
 
@@ -34,16 +38,28 @@ from .epochs import Batches
 class _SharedImages:
     """`Dataset.batch`'s `empty` in a worker: arrays over tensors in shared memory, which
     `swap` puts in the batch in place of their arrays (a tensor already shared crosses to
-    the training process without a copy)."""
+    the training process without a copy). The tensors are a ring of `slots` a shape (one
+    batch's images a slot), allocated once each and reused in turn: the training process
+    copies a batch out before asking for the next (`Loader.__iter__`), and a worker is at
+    most `prefetch_factor` batches ahead, so `slots` = prefetch_factor + 2 never writes a
+    slot that is still to be read."""
 
-    def __init__(self):
+    def __init__(self, slots: int = 4):
+        self.slots = slots
         self.made: list[tuple[np.ndarray, torch.Tensor]] = []
+        self.ring: dict[tuple, list[tuple[np.ndarray, torch.Tensor]]] = {}
+        self.turn: dict[tuple, int] = {}
 
     def __call__(self, shape, dtype) -> np.ndarray:
-        t = torch.empty(shape, dtype=torch.from_numpy(np.empty(0, dtype)).dtype).share_memory_()
-        a = t.numpy()
-        self.made.append((a, t))
-        return a
+        key = (tuple(shape), np.dtype(dtype).str)
+        ring = self.ring.setdefault(key, [])
+        i = self.turn.get(key, 0)
+        self.turn[key] = (i + 1) % self.slots
+        if i == len(ring):
+            t = torch.empty(shape, dtype=torch.from_numpy(np.empty(0, dtype)).dtype)
+            ring.append((t.share_memory_().numpy(), t))
+        self.made.append(ring[i])
+        return ring[i][0]
 
     def swap(self, batch: dict) -> dict:
         for key, v in batch.items():
@@ -59,14 +75,15 @@ class _BatchItems(IterableDataset):
     worker yields the batches j = worker (mod workers), so one DataLoader (its workers kept
     across epochs) returns them in order."""
 
-    def __init__(self, batches: Batches):
+    def __init__(self, batches: Batches, slots: int = 4):
         self.batches = batches
+        self.slots = slots
 
     def __iter__(self) -> Iterator[dict]:
         b = self.batches
         info = get_worker_info()
         w, n = (info.id, info.num_workers) if info is not None else (0, 1)
-        shared = _SharedImages() if info is not None else None
+        shared = _SharedImages(self.slots) if info is not None else None
         j, epoch, history, read = 0, b.epoch, b.history, b.read
         while True:
             order = b.order(epoch, history)
@@ -98,9 +115,11 @@ class Loader:
         b = self.batches
         order_len = len(b.order())
         if self._it is None:
-            self._it = iter(DataLoader(_BatchItems(b), **self._kwargs))
+            slots = (self._kwargs.get("prefetch_factor") or 2) + 2
+            self._it = iter(DataLoader(_BatchItems(b, slots), **self._kwargs))
+        workers = bool(self._kwargs.get("num_workers"))
         while b.read < order_len:
-            item = _tensors(next(self._it))
+            item = _tensors(next(self._it), own=workers)  # out of the ring before the next
             b.read = min(order_len, b.read + len(item["sample_id"]))
             yield item
         b.set_epoch(b.epoch + 1)
@@ -125,9 +144,11 @@ def _as_is(batch: dict) -> dict:
     return batch
 
 
-def _tensors(batch: dict) -> dict:
-    """Every numpy array of a batch as a tensor over the same memory (sample_id: strings)."""
-    return {k: torch.from_numpy(v) if isinstance(v, np.ndarray) and v.dtype != object else v
+def _tensors(batch: dict, own: bool = False) -> dict:
+    """Every numpy array of a batch as a tensor over the same memory (sample_id: strings);
+    `own`: the shared tensors (a worker's ring) copied into the process's own memory."""
+    return {k: torch.from_numpy(v) if isinstance(v, np.ndarray) and v.dtype != object
+            else v.clone() if own and isinstance(v, torch.Tensor) and v.is_shared() else v
             for k, v in batch.items()}
 
 
