@@ -134,12 +134,15 @@ def curve_plot(doc: dict, path: Path) -> None:
                 line, = ax.plot(x, y, style, marker="o", color=f"C{i}",
                                 label=f"{test} ({part})")
                 ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.12)
-        ax.set_xscale("log")
+        if ax.lines:
+            ax.set_xscale("log")
+            ax.legend(fontsize=7)
+        else:
+            ax.text(0.5, 0.5, "not run yet", ha="center", transform=ax.transAxes)
         ax.set_xlabel(what)
         ax.axhline(0, color="grey", lw=0.8)
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("R@20 over its floor (points)")
-    axes[1].legend(fontsize=7)
     fig.suptitle(f"How much data ({doc['date']}, {doc['machine']['cores']} cores); floor: "
                  f"per-part blind on seen parts, blind elsewhere; band: the seeds' range",
                  fontsize=10)
