@@ -15,7 +15,7 @@ shard read before its first scene until 2026-12-25). Peak RSS is the
 process's maximum resident set. What it answers (issue 47): does anything grow faster than
 linearly in the catalog's size? Writes nothing outside a temporary folder, which it removes.
 
-Last result: benchmarks/results/catalog-scale-2026-12-20.json.
+Last result: benchmarks/results/catalog-scale-2026-12-25.json.
 """
 
 import dataclasses

@@ -23,7 +23,7 @@ and `learn` again with 3 and with 8 objects a scene, and with 3 + 1 cameras: how
 grows with objects and cameras. `--scenes` sets S (default 2). The folders are under a temp
 directory, removed at the end (about 50 MB).
 
-Last result: none committed (run it with --json FILE to keep one).
+Last result: benchmarks/results/stage-account-2026-12-25.json.
 """
 
 from __future__ import annotations
