@@ -295,5 +295,5 @@ def test_a_shard_draws_from_two_columns_and_reads_only_the_models_it_drew(demo_c
     assert set(got) == drawn and len(drawn) < len(pool)
     assert all(got[r.model_id] == r for r in recs if r.model_id in drawn)
     prints = {m: model_fingerprint(dataclasses.asdict(r)) for m, r in got.items()}
-    assert stamp(pool, prints, drawn) == CatalogState(
+    assert stamp(pool, drawn, prints.__getitem__) == CatalogState(
         dataclasses.asdict(r) for r in recs).stamp(drawn)

@@ -29,18 +29,17 @@ Last result: none committed (run it with --json FILE to keep one).
 from __future__ import annotations
 
 import json
-import multiprocessing as mp
 import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks/: _common
 from _common import parser, report  # noqa: E402
+from bench_dataloader import loader_rate  # noqa: E402 (scenegen's loader, batches of 256)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -81,26 +80,6 @@ while not done:
             break
 print(json.dumps({"rate": n / (time.perf_counter() - t1), "first": first}))
 '''
-
-
-def scenegen_rate(root: str, workers: int, seconds: float) -> tuple[float, float]:
-    """(samples/s after the first batch, seconds to it) of scenegen's loader, batches of
-    256, epoch after epoch."""
-    import scenegen.dataset
-    from scenegen.dataset.loader import loader
-
-    kw = {"multiprocessing_context": mp.get_context("fork")} if workers else {}
-    dl = loader(scenegen.dataset.open(root), 256, seed=0, num_workers=workers, **kw)
-    t0 = time.perf_counter()
-    n, first, t1 = 0, None, None
-    while True:
-        for b in dl:
-            if first is None:
-                first, t1 = time.perf_counter() - t0, time.perf_counter()
-                continue
-            n += len(b["sample_id"])
-            if time.perf_counter() - t1 >= seconds:
-                return n / (time.perf_counter() - t1), first
 
 
 def peer_rate(python: str, kind: str, path: Path, workers: int, seconds: float
@@ -144,7 +123,7 @@ def main(argv=None) -> dict:
             for name in (list(rows) if rep % 2 == 0 else list(rows)[::-1]):
                 who, w = rows[name]
                 if who == "scenegen":
-                    r = scenegen_rate(str(out), w, args.seconds)
+                    r = loader_rate(str(out), w, "fork", 256, args.seconds)
                 else:
                     kind, path = ("hf", tmp / "hf") if who == "hf datasets" else ("wds", tmp / "wds")
                     r = peer_rate(args.peer_python, kind, path, w, args.seconds)

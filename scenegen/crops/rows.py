@@ -57,7 +57,8 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
                 c = crop.rendered_crop(render_crop(crop_cam), crop_box, crop_K,
                                        obj["instance_index"] + 1, W, H)
             q_allo = matrix_to_quat(allocentric(R, t))
-            row = _crop_row(spec, cam, obj, rec, c, vis, R, t, q_allo, cc, images)
+            row = _crop_row(spec, cam, (K, R_wc, t_wc), obj, rec, c, vis, R, t, q_allo, cc,
+                            images)
             if coord_maps is not None:
                 row.update(coord_maps.cells(obj["model_id"], R, t, c.crop_K, c.mask))
             pending.append((row, q_allo, obj["model_id"]))
@@ -65,11 +66,11 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
     return [p[0] for p in pending], skipped
 
 
-def _crop_row(spec: SceneSpec, cam: dict, obj: dict, rec: ModelRecord, c, vis: dict,
-              R: np.ndarray, t: np.ndarray, q_allo: np.ndarray, cc, images) -> dict:
+def _crop_row(spec: SceneSpec, cam: dict, arrays: tuple, obj: dict, rec: ModelRecord, c,
+              vis: dict, R: np.ndarray, t: np.ndarray, q_allo: np.ndarray, cc, images) -> dict:
     """One crop's row (its images, camera, pose and visibility; view labels are added
-    after, for all of a scene's rows at once)."""
-    K, R_wc, t_wc = camera_arrays(cam)
+    after, for all of a scene's rows at once); `arrays` the camera's (K, R_wc, t_wc)."""
+    K, R_wc, t_wc = arrays
     W, H = cam["width"], cam["height"]
     return {
         "sample_id": f"{spec['scene_id']}-c{cam['index']:02d}-i{obj['instance_index']:02d}",

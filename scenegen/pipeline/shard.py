@@ -103,11 +103,9 @@ class _ShardWork:
     def scene(self, s: int) -> tuple[int, bool]:
         """Sample, settle, render and crop scene s; a failing scene is recorded (its reason
         in the scenes table) and the shard goes on. Returns (rows, failed)."""
-        from ..scene.sample import sample_scene
         from ..scene.settle import settle_scene
 
-        spec = self.specs.pop(s, None) or sample_scene(self.cfg, self.pool,
-                                                        self.cfg.dataset.seed, s)
+        spec = self.specs.pop(s)  # drawn with the shard's other scenes (__init__)
         for o in spec["objects"]:
             self.draws[o["model_id"]] = self.draws.get(o["model_id"], 0) + 1
         done = SceneRender([], 0, b"", 0.0, 0.0)
@@ -154,8 +152,8 @@ class _ShardWork:
         fingerprint of every model its scenes drew."""
         import dataclasses
 
-        prints = {m: model_fingerprint(dataclasses.asdict(self.models[m])) for m in self.draws}
-        return stamp(self.pool, prints, self.draws)
+        return stamp(self.pool, self.draws,
+                     lambda m: model_fingerprint(dataclasses.asdict(self.models[m])))
 
     def write(self, index: int, scene_range: tuple[int, int], stamp: dict) -> dict:
         """The shard's files, each written atomically; returns their sizes and checksums."""

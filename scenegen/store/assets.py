@@ -83,19 +83,11 @@ class StatCache:
     def digest(self, out: Path, rel: str) -> dict | None:
         """{"bytes", "sha256"} of OUT/rel now (hashed unless its stat is the cached one), or
         None where it is missing or no regular file."""
-        from .hashing import sha256_file
-
         try:
-            st = (out / rel).stat()
-            hit = self.keys.get(rel)
-            if isinstance(hit, list) and len(hit) == 6 and hit[:5] == _stat_key(st, None)[:5]:
-                return {"bytes": st.st_size, "sha256": hit[5]}
-            sha = sha256_file(out / rel)
+            size, sha = self._hashed(rel, out / rel)
         except OSError:
             return None
-        self.keys[rel] = _stat_key(st, sha)
-        self.changed = True
-        return {"bytes": st.st_size, "sha256": sha}
+        return {"bytes": size, "sha256": sha}
 
     def sha256(self, path: Path) -> str:
         """The sha256 of the file at `path` (a catalog's source file: keyed by its path),
@@ -103,17 +95,25 @@ class StatCache:
         for a FIFO, a folder) as sha256_file raises it."""
         import os
 
+        key = os.path.abspath(path)
+        return self._hashed(key, key)[1]
+
+    def _hashed(self, key: str, path) -> tuple[int, str]:
+        """(size, sha256) of the file at `path`, cached under `key`: its stat taken before
+        its bytes (a write while they are hashed changes ctime), the bytes hashed unless
+        the stat is the one they last hashed under; OSError as sha256_file raises it."""
+        import os
+
         from .hashing import sha256_file
 
-        key = os.path.abspath(path)
-        st = os.stat(key)  # before the bytes: a write while they are hashed changes ctime
+        st = os.stat(path)
         hit = self.keys.get(key)
         if isinstance(hit, list) and len(hit) == 6 and hit[:5] == _stat_key(st, None)[:5]:
-            return hit[5]
-        sha = sha256_file(key)
+            return st.st_size, hit[5]
+        sha = sha256_file(path)
         self.keys[key] = _stat_key(st, sha)
         self.changed = True
-        return sha
+        return st.st_size, sha
 
     def retain(self, keys) -> None:
         """Forget every entry but `keys` (the files a plan still has)."""

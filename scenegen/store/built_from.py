@@ -46,13 +46,13 @@ def model_fingerprint(row: dict) -> str:
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def stamp(pool: list[str], prints: dict[str, str], used_model_ids: Iterable[str],
+def stamp(pool: list[str], used_model_ids: Iterable[str], print_of,
           positions: dict[str, int] | None = None) -> dict:
     """The stamp of a shard whose scenes drew `used_model_ids` from `pool` (the usable ids
-    sorted), `prints` the fingerprints of (at least) those models."""
+    sorted); `print_of(model_id)` the fingerprint of each of them."""
     pos = positions if positions is not None else {m: i for i, m in enumerate(pool)}
     used = sorted({pos[m] for m in used_model_ids})
-    return {"models": len(pool), "used": {str(p): prints[pool[p]] for p in used}}
+    return {"models": len(pool), "used": {str(p): print_of(pool[p]) for p in used}}
 
 
 class CatalogState:
@@ -68,7 +68,7 @@ class CatalogState:
 
     def stamp(self, used_model_ids: Iterable[str]) -> dict:
         """The stamp of a shard whose scenes drew `used_model_ids`."""
-        return stamp(self.pool, dict(zip(self.pool, self.prints)), used_model_ids, self._pos)
+        return stamp(self.pool, used_model_ids, lambda m: self.prints[self._pos[m]], self._pos)
 
     def stale_why(self, stamp: dict | None) -> str | None:
         """None when a shard stamped `stamp` is what this catalog makes, else why not (one
