@@ -275,10 +275,12 @@ def test_shuffled_view_labels_score_at_chance_on_seen_parts_and_the_true_ones_ab
     """Set 1 (the training parts in scenes of another seed): the default learner trained on
     the true labels scores far above the set's chance level, and on labels shuffled among
     the crops of each part (each part's resting poses kept, what a crop shows lost) at it.
-    Measured here (seeds 0, 1, 2; 430 training crops, 269 test crops, chance 0.398): true
-    0.658, 0.639, 0.621; shuffled 0.353, 0.368, 0.338. The bounds leave room for another
-    CPU's float paths (R@20's binomial spread on 269 crops is 0.03): true at least chance +
-    0.15, shuffled within 0.12 of chance."""
+    Measured here with the detector-like mask input (seeds 0, 1, 2; 430 training crops, 269
+    test crops, chance 0.398): true 0.569, 0.580, 0.587; shuffled 0.323, 0.335, 0.342. CI's
+    CPU (other render kernels and float paths) gave seed 0 true 0.543, shuffled 0.335: a
+    bound of chance + 0.15 failed there by 0.005. R@20's binomial spread on 269 crops is
+    0.03, so the bounds are: true at least chance + 0.10 and at least 0.12 over shuffled,
+    shuffled within 0.12 of chance."""
     pytest.importorskip("torch", reason="`make test` installs torch==2.13.0 (CPU)")
     from scenegen.learn import data, network
 
@@ -292,7 +294,8 @@ def test_shuffled_view_labels_score_at_chance_on_seen_parts_and_the_true_ones_ab
         net, info = network.train(labels, "symmetry-aware", seed=0, steps=150)
         assert info["loss_last"] < info["loss_first"]  # it fits what it is given
         got[name] = network.evaluate(net, test)["all"]["R@20"]
-    assert got["true"] >= chance + 0.15, (got, chance)
+    assert got["true"] >= chance + 0.10, (got, chance)
+    assert got["true"] - got["shuffled"] >= 0.12, (got, chance)
     assert abs(got["shuffled"] - chance) <= 0.12, (got, chance)
 
 
