@@ -178,22 +178,27 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
                     continue
                 reason = pool.lost(slot, status == "dead" or slot.proc.sentinel in ready,
                                    timeout_s)
-                if reason is None:
-                    continue
-                extra = describe(i) if describe is not None else ""
-                reason = f"{reason}; {extra}" if extra else reason
-                log.warning("job %d: %s (attempt %d)", i, reason, pool.attempts[i])
-                if pool.attempts[i] <= retries:
-                    pool.pending.append(i)
-                else:
-                    yield i, Failure(reason, pool.attempts[i], crashed=True,
-                                     timed_out=reason.startswith(TIMED_OUT))
+                failed = None if reason is None else pool.retried(i, reason, describe, retries)
+                if failed is not None:
+                    yield i, failed
     finally:  # done, or stopped (a signal, an exception in the caller): no worker outlives it
         _stop_all(pool.slots)
 
 
 class _Pool:
     """run_isolated's bookkeeping: the jobs still to send, the attempts, the worker slots."""
+
+    def retried(self, i: int, reason: str, describe, retries: int):
+        """Job i's worker was lost for `reason`: the job sent again while it has retries
+        left (None), else its Failure."""
+        extra = describe(i) if describe is not None else ""
+        reason = f"{reason}; {extra}" if extra else reason
+        log.warning("job %d: %s (attempt %d)", i, reason, self.attempts[i])
+        if self.attempts[i] <= retries:
+            self.pending.append(i)
+            return None
+        return Failure(reason, self.attempts[i], crashed=True,
+                       timed_out=reason.startswith(TIMED_OUT))
 
     def __init__(self, fn, jobs: list, workers: int, memory_mb: int | None,
                  worker_env: list[dict[str, str]] | None = None):

@@ -134,18 +134,26 @@ class _Plan:
     bop_obj_ids: dict
 
 
-def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Plan:
-    hand = load_labels(labels)
-    found = discover(root)
+def _labelled(root: Path, cfg: CatalogConfig, labels, hand: dict, found: list) -> tuple:
+    """(config, hand labels, labels matching no file, the BOP folder or None): a BOP model
+    folder is in mm and gives its symmetries as hand labels (yours win); ModelLoadError
+    where no label matches a file."""
     unmatched = unmatched_labels(hand, [rel for rel, _, _ in found])
     if hand and len(unmatched) == len(hand):
         raise ModelLoadError(labels, f"none of its {len(hand)} labels matches a file under "
                                      f"{root} (keys are paths relative to the models folder): "
                                      + "; ".join(unmatched[:3]))
     bop = bop_folder(root)
-    if bop is not None:  # a BOP model folder: mm, its symmetries as hand labels (yours win)
+    if bop is not None:
         cfg = dataclasses.replace(cfg, units="mm")
         hand = {**bop["labels"], **hand}
+    return cfg, hand, unmatched, bop
+
+
+def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Plan:
+    hand = load_labels(labels)
+    found = discover(root)
+    cfg, hand, unmatched, bop = _labelled(root, cfg, labels, hand, found)
     from ..store.assets import SOURCES_CACHE, StatCache
 
     params = cache.params(cfg)

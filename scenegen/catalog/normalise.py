@@ -15,29 +15,8 @@ from ..errors import ConfigError, GeometryError
 def normalise(mesh: trimesh.Trimesh, cfg: CatalogConfig) -> tuple[trimesh.Trimesh, list[str], int]:
     """Clean, centre and scale a mesh in metres; returns (mesh, notes, source face count)."""
     notes: list[str] = []
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    f = np.asarray(mesh.faces, dtype=np.int64)
-    n_source = len(f)
-    finite = np.isfinite(v).all(axis=1)
-    if not finite.all():
-        bad_faces = ~finite[f].all(axis=1)
-        if finite.sum() < 3 or bad_faces.all():
-            raise GeometryError("every vertex has NaN or infinite coordinates")
-        f = f[~bad_faces]
-        v = np.where(finite[:, None], v, 0.0)
-        notes.append(f"repaired: dropped {int((~finite).sum())} non-finite vertices and "
-                     f"{int(bad_faces.sum())} faces using them")
-    m = trimesh.Trimesh(v, f, process=False)
-    m.remove_unreferenced_vertices()
-    n_before = len(m.faces)
-    m.merge_vertices()
-    m.update_faces(m.nondegenerate_faces())
-    m.update_faces(m.unique_faces())
-    m.remove_unreferenced_vertices()
-    if len(m.faces) == 0:
-        raise GeometryError("no faces left after removing degenerate ones")
-    if n_before - len(m.faces) > 0:
-        notes.append(f"dropped {n_before - len(m.faces)} degenerate or duplicate faces")
+    n_source = len(mesh.faces)
+    m = _cleaned(mesh, notes)
     ext = m.extents
     if ext.max() <= 0 or ext.min() < 1e-6 * ext.max():
         axis = "XYZ"[int(np.argmin(ext))]
@@ -62,6 +41,35 @@ def normalise(mesh: trimesh.Trimesh, cfg: CatalogConfig) -> tuple[trimesh.Trimes
     m.metadata["to_model"] = to_model
     scale_to_policy(m, cfg)
     return m, notes, n_source
+
+
+def _cleaned(mesh: trimesh.Trimesh, notes: list[str]) -> trimesh.Trimesh:
+    """The mesh without non-finite vertices (and their faces), degenerate or duplicate
+    faces and unreferenced vertices, what was dropped said in `notes`; GeometryError where
+    nothing is left."""
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    finite = np.isfinite(v).all(axis=1)
+    if not finite.all():
+        bad_faces = ~finite[f].all(axis=1)
+        if finite.sum() < 3 or bad_faces.all():
+            raise GeometryError("every vertex has NaN or infinite coordinates")
+        f = f[~bad_faces]
+        v = np.where(finite[:, None], v, 0.0)
+        notes.append(f"repaired: dropped {int((~finite).sum())} non-finite vertices and "
+                     f"{int(bad_faces.sum())} faces using them")
+    m = trimesh.Trimesh(v, f, process=False)
+    m.remove_unreferenced_vertices()
+    n_before = len(m.faces)
+    m.merge_vertices()
+    m.update_faces(m.nondegenerate_faces())
+    m.update_faces(m.unique_faces())
+    m.remove_unreferenced_vertices()
+    if len(m.faces) == 0:
+        raise GeometryError("no faces left after removing degenerate ones")
+    if n_before - len(m.faces) > 0:
+        notes.append(f"dropped {n_before - len(m.faces)} degenerate or duplicate faces")
+    return m
 
 
 def scale_to_policy(m: trimesh.Trimesh, cfg: CatalogConfig) -> float:

@@ -114,6 +114,31 @@ def depth_views(vertices: np.ndarray, faces: np.ndarray, n_views: int, size: int
     return {"depth": out, "depth_min_m": lo, "depth_max_m": hi, "distance_m": D, "focal_px": f}
 
 
+def _views_to_write(out: Path, records: list, size: int, images: str,
+                    recorded: dict | None) -> list:
+    """(record, views key) of each model whose depth views file is missing, of another key
+    or size, or not the bytes the plan `recorded` (a warning names it: written again)."""
+    from ..store import paths
+    from ..store.assets import StatCache, matches
+
+    stats = StatCache(out)
+
+    def written(r) -> bool:  # the file the plan recorded, where it recorded one
+        rel = f"{paths.DEPTH_VIEWS}/{r.model_id}.parquet"
+        want = (recorded or {}).get(rel)
+        if want is None or matches(out, rel, want.get("sha256", ""), stats):
+            return True
+        log.warning("%s: its bytes are not those recorded when it was written (changed after "
+                    "the build): written again", out / rel)
+        return False
+
+    keyed = [(r, views_key(r, size, images)) for r in records]
+    todo = [(r, key) for r, key in keyed
+            if not (_current(paths.depth_view_path(out, r.model_id), key, size) and written(r))]
+    stats.save()
+    return todo
+
+
 def write_depth_views(out: Path, records: list, size: int, progress: bool = True,
                       workers: int | None = None, timeout_s: float | None = None,
                       images: str = "sga1", recorded: dict | None = None) -> dict[str, str]:
@@ -128,25 +153,9 @@ def write_depth_views(out: Path, records: list, size: int, progress: bool = True
 
     from tqdm import tqdm
 
-    from ..store import paths
-    from ..store.assets import StatCache, matches
     from ..workers import Failure, run_isolated
 
-    keyed = [(r, views_key(r, size, images)) for r in records]
-    stats = StatCache(out)
-
-    def written(r) -> bool:  # the file the plan recorded, where it recorded one
-        rel = f"{paths.DEPTH_VIEWS}/{r.model_id}.parquet"
-        want = (recorded or {}).get(rel)
-        if want is None or matches(out, rel, want.get("sha256", ""), stats):
-            return True
-        log.warning("%s: its bytes are not those recorded when it was written (changed after "
-                    "the build): written again", out / rel)
-        return False
-
-    todo = [(r, key) for r, key in keyed
-            if not (_current(paths.depth_view_path(out, r.model_id), key, size) and written(r))]
-    stats.save()
+    todo = _views_to_write(out, records, size, images, recorded)
     if not todo:
         return {}
     jobs = [(str(out), r.model_id, r.mesh_path, int(size), key, images) for r, key in todo]

@@ -49,13 +49,8 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
             if vis["visib_fract"] < cc.min_visib_fract or vis["px_count_visib"] < cc.min_px_visib:
                 skipped += 1
                 continue
-            box = crop.bbox_of_points(uvz[:, :2])
-            if render_crop is None:
-                c = crop.make_crop(fr.rgb, fr.depth, visible, K, box, cc)
-            else:
-                crop_box, crop_K, crop_cam = crop.crop_camera(cam, K, box, cc)
-                c = crop.rendered_crop(render_crop(crop_cam), crop_box, crop_K,
-                                       obj["instance_index"] + 1, W, H)
+            c = _crop_of(fr, cam, K, visible, crop.bbox_of_points(uvz[:, :2]), obj, cc,
+                         render_crop)
             q_allo = matrix_to_quat(allocentric(R, t))
             row = _crop_row(spec, cam, (K, R_wc, t_wc), obj, rec, c, vis, R, t, q_allo, cc,
                             images)
@@ -64,6 +59,17 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
             pending.append((row, q_allo, obj["model_id"]))
     _add_view_labels(pending, models, cfg.labels.equal_tolerance_deg)
     return [p[0] for p in pending], skipped
+
+
+def _crop_of(fr, cam: dict, K: np.ndarray, visible: np.ndarray, box, obj: dict, cc,
+             render_crop):
+    """An object's crop: resampled from its frame, or rendered through its crop camera
+    (`render_crop`, the crop-camera mode)."""
+    if render_crop is None:
+        return crop.make_crop(fr.rgb, fr.depth, visible, K, box, cc)
+    crop_box, crop_K, crop_cam = crop.crop_camera(cam, K, box, cc)
+    return crop.rendered_crop(render_crop(crop_cam), crop_box, crop_K,
+                              obj["instance_index"] + 1, cam["width"], cam["height"])
 
 
 def _crop_row(spec: SceneSpec, cam: dict, arrays: tuple, obj: dict, rec: ModelRecord, c,

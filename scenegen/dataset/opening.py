@@ -65,10 +65,7 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
         # cached only where the manifest holds the catalog's digests (its checks read it)
         key = (files.name(rel), digest, want.get("sha256")) if manifest.get("assets") else None
         try:
-            known = _FOOTERS.get(key) if key is not None else None
-            if known is not None and not files.exists(rel):  # gone since: said at open
-                known = None
-            mids = known or _open_shard(files, rel, e, manifest, catalog, models)
+            mids = _footer(files, rel, e, manifest, catalog, models, key)
         except StaleShardError:
             if on_error != "skip":
                 raise
@@ -79,15 +76,25 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
                 raise
             out.unreadable.append(path)
             continue
-        if key is not None:
-            if len(_FOOTERS) >= FOOTERS_KEPT:
-                _FOOTERS.clear()
-            _FOOTERS[key] = mids
         out.paths.append(path)
         out.rels.append(rel)
         out.digests.append(want)
         out.model_ids.append(mids)
     return out
+
+
+def _footer(files, rel: str, e: dict, manifest: dict, catalog, models: dict, key) -> list:
+    """A shard's rows' model ids: from this process's footer cache under `key` (None: not
+    cached) while the shard is still there, else read by _open_shard and cached."""
+    known = _FOOTERS.get(key) if key is not None else None
+    if known is not None and files.exists(rel):  # gone since: said at open
+        return known
+    mids = _open_shard(files, rel, e, manifest, catalog, models)
+    if key is not None:
+        if len(_FOOTERS) >= FOOTERS_KEPT:
+            _FOOTERS.clear()
+        _FOOTERS[key] = mids
+    return mids
 
 
 _FIXED = {n: int(t[t.rindex("[") + 1:-1]) for n, t, _ in CROP_COLUMNS if t.endswith("]")}

@@ -152,14 +152,7 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
     A step's crops are `batch // models_per_step` crops of each of `models_per_step` models
     (drawn in proportion to their crops): the cost of a step is its models' depth views
     (80 each), embedded once per step, so a few models a step keep it cheap."""
-    if margin not in MARGINS:
-        raise ValueError(f"margin {margin!r}: one of {', '.join(MARGINS)}")
-    if not len(crops):
-        raise ValueError("no crops to train on")
-    learner = dataclasses.replace(learner, **overrides) if overrides else learner
-    if learner.regresses:
-        raise ValueError(f"learner {learner.name}: a {learner.head} head trains in "
-                         f"regress.py (runs.learner_module picks it)")
+    learner = _learner_for(crops, margin, learner, overrides)
     on = on or device()
     t0 = time.perf_counter()
     torch.manual_seed(seed)
@@ -182,11 +175,7 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
         e_views = net.embed_views(views[used])  # once per model of the batch
         xb = _augment(x[rows], rng) if learner.augment else x[rows]
         s = net.scores(net.embed_rgb(xb), e_views, local, part[rows] if learner.prior else None)
-        loss = loss_of(net, s, dist[rows])
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
+        losses.append(_descend(opt, loss_of(net, s, dist[rows])))
         if log is not None and (step % 50 == 0 or step == learner.steps):
             log(step, float(np.mean(losses[-50:])))
         if stop.after(net, step):
@@ -194,6 +183,28 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
     info = trained_info(t0, step, losses, on, learner)
     stop.restore(net, info)
     return net, info
+
+
+def _learner_for(crops: CropSet, margin: str, learner: Learner, overrides: dict) -> Learner:
+    """train's learner with its `overrides`; ValueError for an unknown margin, no crops or
+    a regression head (regress.py trains those)."""
+    if margin not in MARGINS:
+        raise ValueError(f"margin {margin!r}: one of {', '.join(MARGINS)}")
+    if not len(crops):
+        raise ValueError("no crops to train on")
+    learner = dataclasses.replace(learner, **overrides) if overrides else learner
+    if learner.regresses:
+        raise ValueError(f"learner {learner.name}: a {learner.head} head trains in "
+                         f"regress.py (runs.learner_module picks it)")
+    return learner
+
+
+def _descend(opt, loss: torch.Tensor) -> float:
+    """One optimiser step down `loss`; returns its value."""
+    opt.zero_grad()
+    loss.backward()
+    opt.step()
+    return float(loss.detach())
 
 
 class _BestOnVal:

@@ -135,7 +135,7 @@ def train(crops: CropSet, margin: str, learner, seed: int = 0, on=None, log=None
     """A RotationNet trained on `crops` with `margin`'s loss (the learner's steps, lr,
     batch, models_per_step, augment), from `seed`; returns it and the same info dict as
     network.train."""
-    from .network import _augment, _batches, device, inputs, trained_info
+    from .network import _augment, _batches, _descend, device, inputs, trained_info
 
     if margin not in MARGINS:
         raise ValueError(f"margin {margin!r}: one of {', '.join(MARGINS)}")
@@ -163,11 +163,8 @@ def train(crops: CropSet, margin: str, learner, seed: int = 0, on=None, log=None
         rows = torch.from_numpy(draw()).to(on)
         xb = _augment(x[rows], rng) if learner.augment else x[rows]
         m = model[rows]
-        value = loss(net(xb, part[rows]), truth[rows], mats[m], axes[m]).mean()
-        opt.zero_grad()
-        value.backward()
-        opt.step()
-        losses.append(float(value.detach()))
+        losses.append(_descend(opt, loss(net(xb, part[rows]), truth[rows], mats[m],
+                                         axes[m]).mean()))
         if log is not None and (step % 50 == 0 or step == learner.steps):
             log(step, float(np.mean(losses[-50:])))
     return net, trained_info(t0, learner.steps, losses, on, learner)

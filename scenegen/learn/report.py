@@ -130,40 +130,56 @@ def findings(doc: dict, targets: dict | None = None, judged: set | None = None) 
     named in `judged` (None: every row); no `targets`, no verdicts."""
     rows = {(x["recipe"], x["test"], x["margin"]): x for x in doc["table"]}
     out = []
-
-    def apart(a, b) -> str:
-        return ("ranges apart" if a["min"] > b["max"] or b["min"] > a["max"]
-                else "ranges overlap")
-
     for (name, test, margin), row in rows.items():
         info = _info(doc, row)
         if test == "train" or info is None or margin != "symmetry-aware":
             continue
         kind = test.rsplit("-", 1)[0]
-        a = row["all:R@20"]
-        c = row["chance"]["all"] if "chance" in row else info["chance"]["all"]["R@20"]
-        fname, fl = floor_of(row)
-        if a["n"] and fl is not None:
-            judge = targets is not None and kind in targets and (judged is None or name in judged)
-            ok = judge and a["mean"] - fl["all"] >= targets[kind]
-            verdict = (f"; target +{100 * targets[kind]:.0f}: {'met' if ok else 'NOT met'}"
-                       if judge else "")
-            beats = "beats" if a["min"] > fl["all"] else "does NOT beat"
-            out.append(f"{name} ({row.get('input')}) on {test}: R@20 {100 * a['mean']:.1f} "
-                       f"[{100 * a['min']:.1f}-{100 * a['max']:.1f}] is "
-                       f"{100 * (a['mean'] - fl['all']):+.1f} over the {fname} floor "
-                       f"{100 * fl['all']:.1f} (its range {beats} it; symmetric "
-                       f"{_over(row, fl, 'symmetric')}, asymmetric {_over(row, fl, 'asymmetric')}"
-                       f"; chance {100 * c:.1f}{verdict})")
+        judge = targets is not None and kind in targets and (judged is None or name in judged)
+        line = _floor_line(name, test, row, info, targets[kind] if judge else None)
+        if line is not None:
+            out.append(line)
         nv = rows.get((name, test, "naive"))
         if nv is not None and info["symmetric_crops"] and kind in ("seen-parts",
                                                                     "held-out-parts"):
-            sa, na = row["symmetric:R@20"], nv["symmetric:R@20"]
-            verdict = "beats" if sa["min"] > na["max"] else "does not beat"
-            out.append(f"{name} on {test}, symmetric parts: symmetry-aware "
-                       f"{100 * sa['mean']:.1f} [{100 * sa['min']:.1f}-{100 * sa['max']:.1f}] "
-                       f"{verdict} naive {100 * na['mean']:.1f} [{100 * na['min']:.1f}-"
-                       f"{100 * na['max']:.1f}] ({apart(sa, na)})")
+            out.append(_labels_line(name, test, row, nv))
+    return out + _fit_lines(doc)
+
+
+def _floor_line(name: str, test: str, row: dict, info: dict, target: float | None):
+    """A row's R@20 over its floor (and its `target`'s verdict), or None without either."""
+    a = row["all:R@20"]
+    c = row["chance"]["all"] if "chance" in row else info["chance"]["all"]["R@20"]
+    fname, fl = floor_of(row)
+    if not a["n"] or fl is None:
+        return None
+    ok = target is not None and a["mean"] - fl["all"] >= target
+    verdict = (f"; target +{100 * target:.0f}: {'met' if ok else 'NOT met'}"
+               if target is not None else "")
+    beats = "beats" if a["min"] > fl["all"] else "does NOT beat"
+    return (f"{name} ({row.get('input')}) on {test}: R@20 {100 * a['mean']:.1f} "
+            f"[{100 * a['min']:.1f}-{100 * a['max']:.1f}] is "
+            f"{100 * (a['mean'] - fl['all']):+.1f} over the {fname} floor "
+            f"{100 * fl['all']:.1f} (its range {beats} it; symmetric "
+            f"{_over(row, fl, 'symmetric')}, asymmetric {_over(row, fl, 'asymmetric')}"
+            f"; chance {100 * c:.1f}{verdict})")
+
+
+def _labels_line(name: str, test: str, row: dict, nv: dict) -> str:
+    """Symmetry-aware against naive labels on a test set's symmetric parts."""
+    sa, na = row["symmetric:R@20"], nv["symmetric:R@20"]
+    verdict = "beats" if sa["min"] > na["max"] else "does not beat"
+    apart = ("ranges apart" if sa["min"] > na["max"] or na["min"] > sa["max"]
+             else "ranges overlap")
+    return (f"{name} on {test}, symmetric parts: symmetry-aware "
+            f"{100 * sa['mean']:.1f} [{100 * sa['min']:.1f}-{100 * sa['max']:.1f}] "
+            f"{verdict} naive {100 * na['mean']:.1f} [{100 * na['min']:.1f}-"
+            f"{100 * na['max']:.1f}] ({apart})")
+
+
+def _fit_lines(doc: dict) -> list[str]:
+    """Each recipe's R@20 on its own training crops (symmetry-aware)."""
+    out = []
     for name in doc["recipes"]:
         fits = [x for x in doc["runs"] if x["recipe"] == name and x["margin"] == "symmetry-aware"]
         if fits:

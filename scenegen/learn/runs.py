@@ -106,19 +106,9 @@ def run(root: str | Path, plan: list[Train], settings: Settings, workers: int | 
         test_sets = _test_sets(t, lr, settings, built, loaded, train_sha, tests_info, progress)
         stages["load_s"] = round(stages["load_s"] + time.perf_counter() - t1, 1)
         t1 = time.perf_counter()
-        k = 1 if lr.regresses else top_k(settings.n_views)  # one answer, or top 5 %
-        floor = {spec.name: floors.floors(train_set, test_sets[spec.name], k,
-                                          per_part=spec.kind == "seen-parts")
-                 for spec in t.tests}
-        stages["floors_s"] = round(stages.get("floors_s", 0.0) + time.perf_counter() - t1, 1)
         b = built[t.recipe.name]
-        recipes_info[t.name()] = {"recipe": dataclasses.asdict(t.recipe),
-                                  "learner": lr.key(), "input": lr.input, "crops": len(train_set),
-                                  "models": len(train_set.models), "core_hours": b.core_hours,
-                                  "build_wall_s": round(b.build_s, 1),
-                                  "tests": {s.name: s.recipe(t.recipe).name for s in t.tests},
-                                  "test_digests": {k: v.digest for k, v in test_sets.items()},
-                                  "floors": floor}
+        recipes_info[t.name()] = _recipe_info(t, lr, b, train_set, test_sets, settings)
+        stages["floors_s"] = round(stages.get("floors_s", 0.0) + time.perf_counter() - t1, 1)
         for margin in t.margins:
             for seed in settings.seeds:
                 rows.append(_trained(root, t, lr, b, train_set, test_sets, margin, seed,
@@ -130,6 +120,20 @@ def run(root: str | Path, plan: list[Train], settings: Settings, workers: int | 
            "date": time.strftime("%Y-%m-%d")}
     (root / "teach.json").write_text(json.dumps(doc, indent=1, default=float))
     return doc
+
+
+def _recipe_info(t: Train, lr, b: Built, train_set, test_sets: dict, settings: Settings) -> dict:
+    """A row group's recipe, learner, input, train set's size and cost, test sets (names
+    and content digests) and the floors of each test set."""
+    k = 1 if lr.regresses else top_k(settings.n_views)  # one answer, or top 5 %
+    floor = {spec.name: floors.floors(train_set, test_sets[spec.name], k,
+                                      per_part=spec.kind == "seen-parts")
+             for spec in t.tests}
+    return {"recipe": dataclasses.asdict(t.recipe), "learner": lr.key(), "input": lr.input,
+            "crops": len(train_set), "models": len(train_set.models),
+            "core_hours": b.core_hours, "build_wall_s": round(b.build_s, 1),
+            "tests": {s.name: s.recipe(t.recipe).name for s in t.tests},
+            "test_digests": {k: v.digest for k, v in test_sets.items()}, "floors": floor}
 
 
 def _build_all(root: Path, plan: list[Train], workers, progress) -> dict[str, Built]:

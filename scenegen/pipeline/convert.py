@@ -79,14 +79,7 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
     source = plan_config(before)
     if journal is None and source.output.images == images:
         return ConvertReport(images, shards_before=len(before["shards"]))
-    if source.hash() != before["config_hash"]:
-        raise BuildError(f"{out}: its plan was written by an earlier scenegen (config hash "
-                         f"{before['config_hash']}, this version hashes its config "
-                         f"{source.hash()}); re-run `scenegen plan` with the same options "
-                         f"first, which migrates it, then convert")
-    target = plan_config(before)  # the other layout (a stopped run's reverse: back to source)
-    target.output.images = _other(source.output.images)
-    layouts = {source.output.images: source, _other(source.output.images): target}
+    layouts = _layouts(out, before, source)
     cfg = layouts[images]
     _sweep(out)
     todo = _shards_to_convert(out, before, layouts, images)
@@ -116,6 +109,21 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
     journal_path(out).unlink()
     rep.seconds = round(time.perf_counter() - t0, 2)
     return rep
+
+
+def _layouts(out: Path, before: dict, source) -> dict:
+    """{layout: its config} for the plan's layout (`source`) and the other one (a stopped
+    run's reverse: back to source); BuildError for a plan an earlier scenegen hashed."""
+    from .plan import plan_config
+
+    if source.hash() != before["config_hash"]:
+        raise BuildError(f"{out}: its plan was written by an earlier scenegen (config hash "
+                         f"{before['config_hash']}, this version hashes its config "
+                         f"{source.hash()}); re-run `scenegen plan` with the same options "
+                         f"first, which migrates it, then convert")
+    target = plan_config(before)
+    target.output.images = _other(source.output.images)
+    return {source.output.images: source, _other(source.output.images): target}
 
 
 def _now() -> str:

@@ -238,20 +238,28 @@ def run_local(out: str | Path, plan: dict, workers: int | None = None,
     try:
         _run_pool(out, plan, todo, workers, run or RunOptions(), report, manifest, expected)
     except Stopped as stop:
-        for i in todo:  # a worker killed before it could say so: its record says why
-            rec = records.read_record(out, i)
-            if rec is not None and rec.get("status") == "running" and not records.is_locked(out, i):
-                records.write_record(out, i, {**rec, "status": "failed", "ended": records.now(),
-                                              "error": f"{stop.name}: the build was stopped "
-                                                       f"while this shard ran; re-running redoes it"})
-        manifest = manifest_from(out, plan)
-        write_manifest(out, manifest)
-        done = sum(e["status"] == "complete" for e in manifest["shards"])
-        stop.detail = (f"{done} of {len(manifest['shards'])} shards complete; re-run the same "
-                       f"command to resume")
+        _record_stop(out, plan, todo, stop)
         raise
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _record_stop(out: Path, plan: dict, todo: list[int], stop: Stopped) -> None:
+    """After a stopped build: each shard a killed worker left `running` recorded failed,
+    the manifest written as it stands, and `stop` told how far the build got."""
+    from . import records
+
+    for i in todo:  # a worker killed before it could say so: its record says why
+        rec = records.read_record(out, i)
+        if rec is not None and rec.get("status") == "running" and not records.is_locked(out, i):
+            records.write_record(out, i, {**rec, "status": "failed", "ended": records.now(),
+                                          "error": f"{stop.name}: the build was stopped "
+                                                   f"while this shard ran; re-running redoes it"})
+    manifest = manifest_from(out, plan)
+    write_manifest(out, manifest)
+    done = sum(e["status"] == "complete" for e in manifest["shards"])
+    stop.detail = (f"{done} of {len(manifest['shards'])} shards complete; re-run the same "
+                   f"command to resume")
 
 
 def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: RunOptions,
@@ -273,17 +281,7 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: 
     log.info("%d shards to build on %d workers", len(todo), workers)
     bar = tqdm(total=sum(ranges[i][1] - ranges[i][0] for i in todo), desc="scenes",
                unit="scene", disable=not run.progress_bars, dynamic_ncols=True)
-    started = time.perf_counter()
-    counters = {"samples": 0, "failed": 0}
-
-    def scene_done(_, msg: dict) -> None:
-        counters["samples"] += msg["samples"]
-        counters["failed"] += msg["failed"]
-        rate = counters["samples"] / max((time.perf_counter() - started) / 60.0, 1e-9)
-        bar.set_postfix(samples=counters["samples"], per_min=f"{rate:.0f}",
-                        failed=counters["failed"], refresh=False)
-        bar.update(1)
-
+    scene_done = _scene_counter(bar)
     jobs = [ShardJob(str(out), i, dataclasses.replace(run, on_scene=None, gpus=None),
                      config_hash=plan["config_hash"]) for i in todo]
     results = run_isolated(pool_job, jobs, workers=workers, timeout_s=shard_timeout(cfg),
@@ -306,6 +304,22 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: 
     finally:
         results.close()  # however this ends (a signal raised here too), the workers stop now
         bar.close()
+
+
+def _scene_counter(bar):
+    """on_progress for the pool: each scene's message adds to the bar and its samples,
+    samples a minute and failures."""
+    started = time.perf_counter()
+    counters = {"samples": 0, "failed": 0}
+
+    def scene_done(_, msg: dict) -> None:
+        counters["samples"] += msg["samples"]
+        counters["failed"] += msg["failed"]
+        rate = counters["samples"] / max((time.perf_counter() - started) / 60.0, 1e-9)
+        bar.set_postfix(samples=counters["samples"], per_min=f"{rate:.0f}",
+                        failed=counters["failed"], refresh=False)
+        bar.update(1)
+    return scene_done
 
 
 def _count(report: BuildReport, i: int, res: dict) -> None:

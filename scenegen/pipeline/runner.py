@@ -95,24 +95,34 @@ def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: st
                                    len(expected.damaged) - 1))}
                 records.write_record(out, index, refused)
                 return refused
-            diffs = environment.differences(plan.get("environment"), here)
-            if diffs and (plan.get("accept_other_environments") or run.accept_environment):
-                base["accepted_environment"] = True  # QA and the exports list it as accepted
-                log.warning("shard %d: built in another environment than the plan's (%s): "
-                            "accepted (--accept-environment); its record keeps its own", index,
-                            "; ".join(diffs[:4]))
-            if diffs and not (plan.get("accept_other_environments") or run.accept_environment):
-                done = sum(e.get("status") == "complete"
-                           for e in (records.read_record(out, s["index"]) or {}
-                                     for s in plan["shards"]))
-                refused = {**base, "status": "failed", "ended": records.now(), "error":
-                           environment_refusal(out, plan["environment"], diffs, done)
-                           + f"; nothing of shard {index} was built"}
+            refused = _other_environment(out, index, plan, run, base)
+            if refused is not None:
                 records.write_record(out, index, refused)
                 return refused
             return _attempt(out, index, rng, plan, run, base)
     except records.ShardBusy as busy:
         return {"index": index, "scenes": list(rng), "status": "busy", "error": str(busy)}
+
+
+def _other_environment(out: Path, index: int, plan: dict, run: RunOptions,
+                       base: dict) -> dict | None:
+    """The refused record of a shard about to be built in another environment than its
+    plan's, or None: the same environment, or another one accepted (--accept-environment,
+    then `base` says so: QA and the exports list it as accepted)."""
+    diffs = environment.differences(plan.get("environment"), base["environment"])
+    if not diffs:
+        return None
+    if plan.get("accept_other_environments") or run.accept_environment:
+        base["accepted_environment"] = True
+        log.warning("shard %d: built in another environment than the plan's (%s): "
+                    "accepted (--accept-environment); its record keeps its own", index,
+                    "; ".join(diffs[:4]))
+        return None
+    done = sum(e.get("status") == "complete"
+               for e in (records.read_record(out, s["index"]) or {} for s in plan["shards"]))
+    return {**base, "status": "failed", "ended": records.now(), "error":
+            environment_refusal(out, plan["environment"], diffs, done)
+            + f"; nothing of shard {index} was built"}
 
 
 def _attempt(out: Path, index: int, rng: tuple, plan: dict, run: RunOptions,

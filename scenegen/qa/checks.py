@@ -259,8 +259,9 @@ def _allocentric_and_view_checks(ds, cols: dict, chunk: int = 4096) -> list[Chec
 IOU_MIN_PX = 1000
 
 
-def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[Check], dict]:
-    """Over a seeded sample of rows: decoding, the pose reprojected onto the mask, depth."""
+def _checked_mesh(ds, mid: str) -> tuple | None:
+    """(vertices, faces) of a model's mesh, its bytes checked against models.parquet's
+    record of them; None where they differ."""
     import io
 
     import trimesh
@@ -268,11 +269,22 @@ def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[C
     from ..errors import DamagedFileError
     from ..store import assets
 
+    rec = ds.models[mid]
+    try:
+        data = assets.read(ds.root, rec["mesh_path"], rec.get("mesh_sha256") or None)
+    except DamagedFileError:
+        return None
+    m = trimesh.load(io.BytesIO(data), file_type="ply", process=False)
+    return np.asarray(m.vertices), np.asarray(m.faces)
+
+
+def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[Check], dict]:
+    """Over a seeded sample of rows: decoding, the pose reprojected onto the mask, depth."""
     ids = cols["sample_id"]
     n = len(ids)
     rng = np.random.default_rng(seed)
     pick = np.sort(rng.choice(n, size=min(sample_size, n), replace=False)) if n else []
-    meshes: dict[str, tuple] = {}
+    meshes: dict[str, tuple | None] = {}
     undecodable, outside, low_iou, bad_depth, ious = [], [], [], [], []
     decoded: dict[int, dict] = {}  # the sampled rows, for the report's pictures
     n_unocc = 0
@@ -284,16 +296,9 @@ def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[C
             undecodable.append(ids[i])
             continue
         mid = s["model_id"]
-        if mid not in meshes:  # its bytes checked against models.parquet's record of them
-            rec = ds.models[mid]
-            try:
-                data = assets.read(ds.root, rec["mesh_path"], rec.get("mesh_sha256") or None)
-            except DamagedFileError:  # the catalog check names it; its samples unjudged
-                meshes[mid] = None
-                continue
-            m = trimesh.load(io.BytesIO(data), file_type="ply", process=False)
-            meshes[mid] = (np.asarray(m.vertices), np.asarray(m.faces))
-        if meshes[mid] is None:
+        if mid not in meshes:
+            meshes[mid] = _checked_mesh(ds, mid)
+        if meshes[mid] is None:  # the catalog check names it; its samples unjudged
             continue
         r = reprojection(s, *meshes[mid])
         ious.append((r["iou"], int(i)))

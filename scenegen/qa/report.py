@@ -188,8 +188,14 @@ def _summary(man: dict, cols: dict, built: dict) -> list[tuple[str, str]]:
 def _coverage(cols: dict, built: dict, cfg, figures_json: dict) -> list:
     """Viewpoints, viewing directions, in-plane rotation, models, symmetry classes, and the
     cameras against the recipe's distributions (the build's own config, not defaults)."""
+    return [*_view_figures(cols, figures_json), *_label_figures(cols, built, figures_json),
+            *_camera_figures(built, cfg)]
+
+
+def _view_figures(cols: dict, figures_json: dict) -> list:
+    """Samples per view of each view set, the allocentric viewing directions and the
+    in-plane rotation about the optical axis."""
     from ..posemath import views as pviews
-    from ..posemath.projection import camera_centre
     from ..posemath.rotations import quat_to_matrix
     from . import plots
 
@@ -210,18 +216,32 @@ def _coverage(cols: dict, built: dict, cfg, figures_json: dict) -> list:
                                      np.einsum("ni,ni->n", Ra[:, 0], ref[:, 0])))
         figs.append(("in-plane rotation about the optical axis",
                      plots.histogram(roll, "in-plane rotation", "degrees", bins=36)))
+    return figs
+
+
+def _label_figures(cols: dict, built: dict, figures_json: dict) -> list:
+    """Samples per model and per symmetry class."""
+    from . import plots
+
     per_model = collections.Counter(cols["model_id"])
     names = {m["model_id"]: Path(m["source_path"]).stem for m in built["models"]}
     mids = sorted(per_model, key=lambda m: -per_model[m])
     figures_json["samples_per_model"] = {m: per_model[m] for m in mids}
-    figs.append(("samples per model", plots.bars(
-        [per_model[m] for m in mids], [names.get(m, m)[:18] for m in mids], "samples per model",
-        rotate=True, width=7)))
     per_sym = collections.Counter(str(tuple(o)) for o in cols["sym_orders"])
     figures_json["samples_per_symmetry"] = dict(per_sym)
-    figs.append(("samples per symmetry class (orders X, Y, Z; 0 = infinite)",
-                 plots.bars(list(per_sym.values()), list(per_sym), "per symmetry class",
-                            rotate=True)))
+    return [("samples per model", plots.bars(
+                [per_model[m] for m in mids], [names.get(m, m)[:18] for m in mids],
+                "samples per model", rotate=True, width=7)),
+            ("samples per symmetry class (orders X, Y, Z; 0 = infinite)",
+             plots.bars(list(per_sym.values()), list(per_sym), "per symmetry class",
+                        rotate=True))]
+
+
+def _camera_figures(built: dict, cfg) -> list:
+    """The oblique cameras' heights and horizontal distances against the recipe's."""
+    from ..posemath.projection import camera_centre
+    from . import plots
+
     heights, dists = [], []
     for s in built["ok_scenes"]:
         for kind, R, t in zip(s["camera_kind"], s["cam_R_w2c"], s["cam_t_w2c"]):
@@ -231,12 +251,11 @@ def _coverage(cols: dict, built: dict, cfg, figures_json: dict) -> list:
                 dists.append(float(np.hypot(c[0], c[1])))
     cc = cfg.cameras
     mu, hm = cc.radius_mean_m, cc.height_mean_m
-    figs.append(("camera height (oblique) against the recipe", plots.histogram(
-        heights, "camera height", "m", normal=(hm, cc.height_std_m))))
-    figs.append(("horizontal distance (oblique) against the recipe", plots.histogram(
-        dists, "camera distance", "m", normal=(math.sqrt(max(mu * mu - hm * hm, 0.0)),
-                                               cc.distance_std_m))))
-    return figs
+    return [("camera height (oblique) against the recipe", plots.histogram(
+                heights, "camera height", "m", normal=(hm, cc.height_std_m))),
+            ("horizontal distance (oblique) against the recipe", plots.histogram(
+                dists, "camera distance", "m", normal=(math.sqrt(max(mu * mu - hm * hm, 0.0)),
+                                                       cc.distance_std_m)))]
 
 
 def _quality(cols: dict, built: dict) -> list:
@@ -362,56 +381,77 @@ def _look_examples(built: dict, decoded: dict, per: int = 6) -> list:
     surface kind, and sampled crops, one per finish."""
     scenes = [(s, lk) for s, lk in zip(built["ok_scenes"], built["looks"])
               if lk and s.get("thumbnail")]
-
-    def spread(items: list, key) -> list:
-        return _spread(items, key, per)
-
-    def thumb(s: dict, label: str) -> np.ndarray:
-        return labelled(_shown_thumbnail(s["thumbnail"]), label)
-
-    figs = []
     lit = [(s, r) for s, r in zip(built["ok_scenes"], built["rigs"])  # (a rig of the look)
            if r is not None and not r.is_paper and s.get("thumbnail")]
-    if lit:
-        def kelvin(item):
-            return float(np.mean([lt.temperature_k or 6500.0 for lt in item[1].lights]))
-        figs.append(_strip([thumb(s, f"{_count(len(r.lights), 'light')}, {kelvin((s, r)):.0f} K")
-                           for s, r in spread(lit, kelvin)],
-                          "lighting: scenes from the warmest to the coolest mean light"))
+    figs = [_lighting_strip(lit, per), _surfaces_strip(scenes),
+            _finishes_strip(scenes, decoded), _camera_strip(scenes, per),
+            _clutter_strip(scenes, per)]
+    return [f for f in figs if f is not None]
+
+
+def _thumb(s: dict, label: str) -> np.ndarray:
+    return labelled(_shown_thumbnail(s["thumbnail"]), label)
+
+
+def _lighting_strip(lit: list, per: int):
+    if not lit:
+        return None
+
+    def kelvin(item):
+        return float(np.mean([lt.temperature_k or 6500.0 for lt in item[1].lights]))
+    return _strip([_thumb(s, f"{_count(len(r.lights), 'light')}, {kelvin((s, r)):.0f} K")
+                   for s, r in _spread(lit, kelvin, per)],
+                  "lighting: scenes from the warmest to the coolest mean light")
+
+
+def _surfaces_strip(scenes: list):
     kinds: dict = {}
     for s, lk in scenes:
         if "surface" in lk:
             kinds.setdefault(lk["surface"], (s, lk))
-    if kinds:
-        figs.append(_strip([thumb(s, f"{k.removeprefix('surface_')} wear "
-                                    f"{lk.get('surface_wear', 0):.2f}")
-                           for k, (s, lk) in sorted(kinds.items())[:8]],
-                          "surfaces: one scene of each kind drawn (up to 8)"))
+    if not kinds:
+        return None
+    return _strip([_thumb(s, f"{k.removeprefix('surface_')} wear "
+                             f"{lk.get('surface_wear', 0):.2f}")
+                   for k, (s, lk) in sorted(kinds.items())[:8]],
+                  "surfaces: one scene of each kind drawn (up to 8)")
+
+
+def _finishes_strip(scenes: list, decoded: dict):
     finishes: dict = {}
     if any("finishes" in lk for _, lk in scenes):
         for s in decoded.values():
             finishes.setdefault(s.get("material_id"), s)
     finishes.pop(None, None)
-    if finishes:
-        tiles = [labelled(cv2.resize(cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR), (192, 192),
-                                      interpolation=cv2.INTER_AREA), m.split("_", 1)[-1][:22])
-                 for m, s in sorted(finishes.items())[:10]]
-        figs.append(_strip(tiles, "finishes: a sampled crop of each finish (up to 10)"))
+    if not finishes:
+        return None
+    tiles = [labelled(cv2.resize(cv2.cvtColor(s["rgb"], cv2.COLOR_RGB2BGR), (192, 192),
+                                 interpolation=cv2.INTER_AREA), m.split("_", 1)[-1][:22])
+             for m, s in sorted(finishes.items())[:10]]
+    return _strip(tiles, "finishes: a sampled crop of each finish (up to 10)")
+
+
+def _camera_strip(scenes: list, per: int):
     cams = [(s, lk) for s, lk in scenes if "sensor" in lk]
-    if cams:
-        def label(lk):
-            c = lk["sensor"]
-            jpeg = f", JPEG {c['jpeg_quality']}" if c["jpeg_quality"] else ""
-            return f"f/{c['fstop']:.1f}, {c['exposure_ev']:+.1f} EV{jpeg}"
-        figs.append(_strip([thumb(s, label(lk)) for s, lk in
-                           spread(cams, lambda it: it[1]["sensor"]["fstop"])],
-                          "camera: from the widest to the narrowest aperture"))
+    if not cams:
+        return None
+
+    def label(lk):
+        c = lk["sensor"]
+        jpeg = f", JPEG {c['jpeg_quality']}" if c["jpeg_quality"] else ""
+        return f"f/{c['fstop']:.1f}, {c['exposure_ev']:+.1f} EV{jpeg}"
+    return _strip([_thumb(s, label(lk)) for s, lk in
+                   _spread(cams, lambda it: it[1]["sensor"]["fstop"], per)],
+                  "camera: from the widest to the narrowest aperture")
+
+
+def _clutter_strip(scenes: list, per: int):
     clut = [(s, lk) for s, lk in scenes if "clutter" in lk]
-    if clut:
-        figs.append(_strip([thumb(s, _count(len(lk["clutter"]), "distractor")) for s, lk in
-                           spread(clut, lambda it: len(it[1]["clutter"]))],
-                          "clutter: from the fewest to the most distractors"))
-    return figs
+    if not clut:
+        return None
+    return _strip([_thumb(s, _count(len(lk["clutter"]), "distractor")) for s, lk in
+                   _spread(clut, lambda it: len(it[1]["clutter"]), per)],
+                  "clutter: from the fewest to the most distractors")
 
 
 def _count(n: int, noun: str) -> str:

@@ -14,8 +14,18 @@ def configure(bpy, preset, gpus, normals: bool):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     scene.render.engine = "CYCLES"
-    cy = scene.cycles
-    cy.device = setup_device(bpy, preset.device, gpus)
+    _sampling(scene.cycles, preset, setup_device(bpy, preset.device, gpus))
+    scene.render.use_persistent_data = preset.persistent_data
+    if preset.threads > 0:
+        scene.render.threads_mode = "FIXED"
+        scene.render.threads = preset.threads
+    _frame_and_passes(scene, preset, normals)
+    return scene
+
+
+def _sampling(cy, preset, device: str) -> None:
+    """Cycles' device, samples, denoiser, bounces and light tree (in configure's order)."""
+    cy.device = device
     cy.samples = preset.spp
     cy.use_adaptive_sampling = preset.adaptive_threshold > 0
     if preset.adaptive_threshold > 0:
@@ -35,10 +45,10 @@ def configure(bpy, preset, gpus, normals: bool):
     cy.use_light_tree = preset.light_tree
     cy.caustics_reflective = False
     cy.caustics_refractive = False
-    scene.render.use_persistent_data = preset.persistent_data
-    if preset.threads > 0:
-        scene.render.threads_mode = "FIXED"
-        scene.render.threads = preset.threads
+
+
+def _frame_and_passes(scene, preset, normals: bool) -> None:
+    """The frame's size and colour, the passes kept and the multilayer EXR they go to."""
     scene.render.resolution_x = preset.width
     scene.render.resolution_y = preset.height
     scene.render.resolution_percentage = 100
@@ -55,7 +65,6 @@ def configure(bpy, preset, gpus, normals: bool):
     img.file_format = "OPEN_EXR_MULTILAYER"
     img.color_depth = "32"
     img.exr_codec = "ZIP"
-    return scene
 
 
 def available_devices(bpy) -> dict[str, list[str]]:

@@ -78,8 +78,27 @@ def _wear(nt, bsdf, j: dict) -> None:
     direction (a bench's sliding marks) that roughen the finish without darkening it.
     Object coordinates, offset by the seed."""
     a = float(j["wear"])
-    size = float(j.get("wear_size_m", 0.05))
-    seed = int(j.get("seed", 0)) + 7919
+    film = bool(j.get("grime"))
+    vec, mask = _wear_mask(nt, a, float(j.get("wear_size_m", 0.05)), int(j.get("seed", 0)),
+                           film)
+    nt.links.new(_mixed(nt, bsdf, mask, "Base Color", "RGBA", DIRT_RGB, 6, 7, 2),
+                 bsdf.inputs["Base Color"])
+    rough = _mixed(nt, bsdf, mask, "Roughness", "FLOAT",
+                   GRIME_ROUGHNESS if film else DIRT_ROUGHNESS, 2, 3, 0)
+    if j.get("scuffs"):
+        rough = _scuffed(nt, vec, rough, a)
+    nt.links.new(rough, bsdf.inputs["Roughness"])
+    if not film:
+        nt.links.new(_mixed(nt, bsdf, mask, "Metallic", "FLOAT",
+                            0.3 * bsdf.inputs["Metallic"].default_value, 2, 3, 0),
+                     bsdf.inputs["Metallic"])
+
+
+def _wear_mask(nt, a: float, size: float, seed: int, film: bool):
+    """(object coordinates at the blotches' scale offset by the seed, the wear mask: soft
+    patches where a low-frequency noise passes a threshold falling with `a`, uneven inside;
+    half as strong for a film)."""
+    seed += 7919
     tc = nt.nodes.new("ShaderNodeTexCoord")
     mp = nt.nodes.new("ShaderNodeMapping")
     mp.inputs["Scale"].default_value = (1.0 / size,) * 3
@@ -94,35 +113,33 @@ def _wear(nt, bsdf, j: dict) -> None:
     nt.links.new(n, ramp.inputs["Value"])
     fine = _noise(nt, mp.outputs["Vector"], 12.0, 3.0, 0.6)  # dust is uneven inside a patch
     mask = _math(nt, "MULTIPLY", ramp.outputs["Result"], _math(nt, "MULTIPLY_ADD", fine, 0.8, 0.6))
-    film = bool(j.get("grime"))
     if film:
         mask = _math(nt, "MULTIPLY", mask, 0.5)
+    return mp.outputs["Vector"], mask
 
-    def mixed(name: str, data_type: str, b, a_i: int, b_i: int, out_i: int):
-        sock = bsdf.inputs[name]
-        mix = nt.nodes.new("ShaderNodeMix")
-        mix.data_type = data_type
-        nt.links.new(mask, mix.inputs[0])
-        if sock.is_linked:
-            nt.links.new(sock.links[0].from_socket, mix.inputs[a_i])
-        else:
-            mix.inputs[a_i].default_value = sock.default_value
-        mix.inputs[b_i].default_value = b
-        return mix.outputs[out_i]
 
-    nt.links.new(mixed("Base Color", "RGBA", DIRT_RGB, 6, 7, 2), bsdf.inputs["Base Color"])
-    rough = mixed("Roughness", "FLOAT", GRIME_ROUGHNESS if film else DIRT_ROUGHNESS, 2, 3, 0)
-    if j.get("scuffs"):
-        streak = _stretched(nt, mp.outputs["Vector"], 8.0, 0.25, 8.0)
-        lines = nt.nodes.new("ShaderNodeMapRange")
-        lines.inputs["From Min"].default_value, lines.inputs["From Max"].default_value = 0.6, 0.7
-        lines.inputs["To Max"].default_value = 0.3 * a
-        nt.links.new(_noise(nt, streak, 1.0, 3.0, 0.5), lines.inputs["Value"])
-        rough = _math(nt, "MINIMUM", _math(nt, "ADD", rough, lines.outputs["Result"]), 1.0)
-    nt.links.new(rough, bsdf.inputs["Roughness"])
-    if not film:
-        nt.links.new(mixed("Metallic", "FLOAT", 0.3 * bsdf.inputs["Metallic"].default_value, 2,
-                           3, 0), bsdf.inputs["Metallic"])
+def _mixed(nt, bsdf, mask, name: str, data_type: str, b, a_i: int, b_i: int, out_i: int):
+    """The BSDF input `name` (its link or its value) mixed towards `b` by `mask`."""
+    sock = bsdf.inputs[name]
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type = data_type
+    nt.links.new(mask, mix.inputs[0])
+    if sock.is_linked:
+        nt.links.new(sock.links[0].from_socket, mix.inputs[a_i])
+    else:
+        mix.inputs[a_i].default_value = sock.default_value
+    mix.inputs[b_i].default_value = b
+    return mix.outputs[out_i]
+
+
+def _scuffed(nt, vec, rough, a: float):
+    """`rough` raised by fine streaks along one direction (a bench's sliding marks)."""
+    streak = _stretched(nt, vec, 8.0, 0.25, 8.0)
+    lines = nt.nodes.new("ShaderNodeMapRange")
+    lines.inputs["From Min"].default_value, lines.inputs["From Max"].default_value = 0.6, 0.7
+    lines.inputs["To Max"].default_value = 0.3 * a
+    nt.links.new(_noise(nt, streak, 1.0, 3.0, 0.5), lines.inputs["Value"])
+    return _math(nt, "MINIMUM", _math(nt, "ADD", rough, lines.outputs["Result"]), 1.0)
 
 
 def _math(nt, op: str, a, b=None, c=None):

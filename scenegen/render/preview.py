@@ -150,6 +150,19 @@ def _swatches(entries, prefix: str, tmp: Path, bolt, size: int, spp: int) -> np.
                      ocols, orows, size, [e["id"].removeprefix(prefix) for e in entries])
 
 
+def _lying_part(src: Path, dst: Path) -> Path:
+    """The part at `src` normalised to a 7 cm diagonal, a tall one laid on its side, its
+    lowest point on z = 0, written to `dst`."""
+    mesh, _, _ = catalog.normalise(trimesh.load(src, process=False),
+                                   CatalogConfig(target_diagonal_m=0.07))
+    ext = mesh.extents
+    if ext[2] > max(ext[0], ext[1]):  # lay a tall part down on its side
+        mesh.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [1, 0, 0]))
+    mesh.apply_translation([0.0, 0.0, -mesh.bounds[0][2]])
+    mesh.export(dst)
+    return dst
+
+
 def families_sheet(out: str | Path, size: int = 176, spp: int = 8, seed: int = 0,
                    cols: int = 10) -> Path:
     """`scenegen models preview`: one generated part of every family (`models generate`,
@@ -175,15 +188,7 @@ def families_sheet(out: str | Path, size: int = 176, spp: int = 8, seed: int = 0
     r = BlenderRenderer(preset)
     try:
         for name, lab in sorted(labels.items()):
-            mesh, _, _ = catalog.normalise(trimesh.load(tmp / "parts" / name, process=False),
-                                           CatalogConfig(target_diagonal_m=0.07))
-            ext = mesh.extents
-            if ext[2] > max(ext[0], ext[1]):  # lay a tall part down on its side
-                mesh.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2,
-                                                                             [1, 0, 0]))
-            mesh.apply_translation([0.0, 0.0, -mesh.bounds[0][2]])
-            path = tmp / f"{name}.ply"
-            mesh.export(path)
+            path = _lying_part(tmp / "parts" / name, tmp / f"{name}.ply")
             spec = {"scene_id": "families-preview", "table_material_id": "plastic_pvc_grey",
                     "table_jitter": {}, "cameras": [cam],
                     "light": {"position": [0.3, -0.5, 1.2], "power_w": 150.0,

@@ -38,20 +38,10 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
     spec = json.loads(json.dumps(spec))
     extra = _distractor_bodies(spec, catalog_dir, cfg)
     for attempt in range(cfg.physics.max_restarts + 1):
-        if attempt == 0 and first_placement is not None:
-            kept, pos, quats = first_placement
-        else:
-            kept, pos, quats = place(spec, models, cfg, attempt)
+        kept, objs, dk, pos, quats = _placed(spec, models, cfg, attempt, first_placement, extra)
         if not kept:
             reason = "no object could be placed on the table"
             break
-        objs = [spec["objects"][i] for i in kept]
-        dk, dpos, dquats = [], np.zeros((0, 3)), np.zeros((0, 4))
-        if extra:
-            taken = [(np.asarray(p_), bounding_radius(models[o["model_id"]]))
-                     for o, p_ in zip(objs, pos)]
-            dk, dpos, dquats = place_distractors(spec, taken, cfg, attempt)
-            pos, quats = np.concatenate([pos, dpos]), np.concatenate([quats, dquats])
         res = simulate([bodies[o["model_id"]] for o in objs] + [extra[k] for k in dk], pos, quats,
                        cfg.physics)
         stats["sim_time_s"] = round(res.sim_time_s, 6)
@@ -75,6 +65,26 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
     stats["wall_s"] = round(time.perf_counter() - t0, 4)
     spec["physics"] = stats
     return spec
+
+
+def _placed(spec: SceneSpec, models: dict[str, ModelRecord], cfg: Config, attempt: int,
+            first_placement: tuple | None, extra: list) -> tuple:
+    """(kept part indices, their objects, kept distractor indices, positions, quaternions)
+    of an attempt's placement: the parts', then the distractors' around them."""
+    if attempt == 0 and first_placement is not None:
+        kept, pos, quats = first_placement
+    else:
+        kept, pos, quats = place(spec, models, cfg, attempt)
+    if not kept:
+        return kept, [], [], pos, quats
+    objs = [spec["objects"][i] for i in kept]
+    dk = []
+    if extra:
+        taken = [(np.asarray(p_), bounding_radius(models[o["model_id"]]))
+                 for o, p_ in zip(objs, pos)]
+        dk, dpos, dquats = place_distractors(spec, taken, cfg, attempt)
+        pos, quats = np.concatenate([pos, dpos]), np.concatenate([quats, dquats])
+    return kept, objs, dk, pos, quats
 
 
 def _part_bodies(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: Path,

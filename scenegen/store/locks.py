@@ -95,6 +95,27 @@ def flocked(path: Path) -> bool:
     return False
 
 
+def _take(fd: int, folder: Path, name: str, command: str, shared: bool, wait: bool, busy,
+          guards) -> None:
+    """flock `fd` (hold's arguments): at once, or after one line on stderr with `wait`;
+    FolderBusy naming the holder otherwise."""
+    mode = fcntl.LOCK_SH if shared else fcntl.LOCK_EX
+    try:
+        fcntl.flock(fd, mode | fcntl.LOCK_NB)
+        return
+    except BlockingIOError:
+        if busy is not None and not wait:
+            raise FolderBusy(busy(folder)) from None
+    reason = (f"{guards or folder}: {command} refused: "
+              f"{holder(folder, name) or 'another process'} is writing "
+              f"{'it' if guards else 'this folder'} now")
+    if not wait:
+        raise FolderBusy(f"{reason}; wait for it to finish (--wait) or use another "
+                         f"folder")
+    print(f"{reason}; waiting for it (--wait)", file=sys.stderr, flush=True)
+    fcntl.flock(fd, mode)
+
+
 @contextlib.contextmanager
 def hold(folder: str | Path, command: str, name: str = WRITER, shared: bool = False,
          wait: bool = False, busy=None, guards: str | Path | None = None):
@@ -121,20 +142,7 @@ def hold(folder: str | Path, command: str, name: str = WRITER, shared: bool = Fa
     folder.mkdir(parents=True, exist_ok=True)
     fd = os.open(folder / name, os.O_RDWR | os.O_CREAT, 0o644)
     try:
-        mode = fcntl.LOCK_SH if shared else fcntl.LOCK_EX
-        try:
-            fcntl.flock(fd, mode | fcntl.LOCK_NB)
-        except BlockingIOError:
-            if busy is not None and not wait:
-                raise FolderBusy(busy(folder)) from None
-            reason = (f"{guards or folder}: {command} refused: "
-                      f"{holder(folder, name) or 'another process'} is writing "
-                      f"{'it' if guards else 'this folder'} now")
-            if not wait:
-                raise FolderBusy(f"{reason}; wait for it to finish (--wait) or use another "
-                                 f"folder") from None
-            print(f"{reason}; waiting for it (--wait)", file=sys.stderr, flush=True)
-            fcntl.flock(fd, mode)
+        _take(fd, folder, name, command, shared, wait, busy, guards)
         if not shared:
             doc = {"command": command, "host": socket.gethostname(), "pid": os.getpid(),
                    "since": time.strftime("%Y-%m-%dT%H:%M:%S%z")}

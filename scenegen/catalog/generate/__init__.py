@@ -418,6 +418,19 @@ def frame_orders(generators: list) -> list[int]:
     return symmetry_frame(generators)[0]
 
 
+def _rotation_axes(G) -> list:
+    """Every distinct rotation axis of the group's elements (unit vectors, one sign)."""
+    axes = []
+    for g in G:
+        w, v = np.linalg.eig(g)
+        i = int(np.argmin(np.abs(w - 1)))
+        a = np.real(v[:, i])
+        a = a / np.linalg.norm(a)
+        if not any(abs(abs(a @ b) - 1) < 1e-6 for b in axes):
+            axes.append(a)
+    return axes
+
+
 def symmetry_frame(generators: list) -> tuple[list[int], np.ndarray]:
     """(orders as frame_orders gives them, (3, 3) rows: the frame's X, Y, Z axes in the
     construction's coordinates, right-handed; they pass through the surface's centroid)."""
@@ -428,15 +441,7 @@ def symmetry_frame(generators: list) -> tuple[list[int], np.ndarray]:
         return [1, 1, 1], np.eye(3)
     G = closure(mats)
     inf_axes = {tuple(np.round(a / np.linalg.norm(a), 9)) for a, n in generators if math.isinf(n)}
-    # candidate axes: every group element's rotation axis
-    axes = []
-    for g in G:
-        w, v = np.linalg.eig(g)
-        i = int(np.argmin(np.abs(w - 1)))
-        a = np.real(v[:, i])
-        a = a / np.linalg.norm(a)
-        if not any(abs(abs(a @ b) - 1) < 1e-6 for b in axes):
-            axes.append(a)
+    axes = _rotation_axes(G)  # the candidates
 
     def order(a):
         if any(abs(abs(np.array(b) @ a) - 1) < 1e-6 for b in inf_axes):

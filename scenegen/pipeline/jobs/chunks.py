@@ -88,14 +88,37 @@ def read_chunk_plan(out: Path) -> dict:
                                            f"--backend ...` again to write it")
 
 
+def _read_chunk(out: Path, plan: dict, entries: list, workers: int | None,
+                progress: bool) -> tuple[list, list, list]:
+    """The chunk's files not yet in its cache read (as a local ingest) and cached; returns
+    (those read, [source path, why] of those skipped, every usable record of the chunk: also
+    those a killed run had read; a file current is left)."""
+    from ...catalog import cache
+    from ...catalog.ingest import IngestJob, _run_all
+    from ...config import CatalogConfig
+
+    jobs = [(k, IngestJob(**e["job"]), out / e["cache"]) for k, e in enumerate(entries)]
+    todo = [j for j in jobs if not j[2].exists()]
+    cfg = CatalogConfig(**jobs[0][1].cfg) if jobs else CatalogConfig()
+    cfg = dataclasses.replace(cfg, reader_timeout_s=plan["reader_timeout_s"],
+                              reader_memory_mb=plan["reader_memory_mb"])
+    files = {k: c for k, _, c in todo}
+    skipped = []
+    for k, rec, transient in _run_all(todo, cfg, workers, progress):
+        if transient is not None:  # missing or changed since planned: never cached, and
+            skipped.append([rec.source_path, transient])  # never under the planned digest
+            continue
+        atomic_write_text(files[k], json.dumps(dataclasses.asdict(rec)))
+    ok = [r for r in (cache.from_cache(c, out) for _, _, c in jobs)
+          if r is not None and r.status == "ok"]
+    return todo, skipped, ok
+
+
 def run_chunk(out: Path, index: int, workers: int | None = None, progress: bool = False) -> dict:
     """Chunk `index` of OUT's ingest plan (see the module docstring); returns its record.
     Another process running it: {"status": "busy"}, nothing done."""
     import fcntl
 
-    from ...catalog import cache
-    from ...catalog.ingest import IngestJob, _run_all
-    from ...config import CatalogConfig
     from ...crops.depth_views import write_depth_views
 
     out = Path(out)
@@ -111,21 +134,7 @@ def run_chunk(out: Path, index: int, workers: int | None = None, progress: bool 
         except BlockingIOError:
             return {"index": index, "status": "busy"}
         entries = plan["chunks"][index]
-        jobs = [(k, IngestJob(**e["job"]), out / e["cache"]) for k, e in enumerate(entries)]
-        todo = [j for j in jobs if not j[2].exists()]
-        cfg = CatalogConfig(**jobs[0][1].cfg) if jobs else CatalogConfig()
-        cfg = dataclasses.replace(cfg, reader_timeout_s=plan["reader_timeout_s"],
-                                  reader_memory_mb=plan["reader_memory_mb"])
-        files = {k: c for k, _, c in todo}
-        skipped = []
-        for k, rec, transient in _run_all(todo, cfg, workers, progress):  # as a local ingest
-            if transient is not None:  # missing or changed since planned: never cached, and
-                skipped.append([rec.source_path, transient])  # never under the planned digest
-                continue
-            atomic_write_text(files[k], json.dumps(dataclasses.asdict(rec)))
-        # every model of the chunk, also those a killed run had read: a file current is left
-        ok = [r for r in (cache.from_cache(c, out) for _, _, c in jobs)
-              if r is not None and r.status == "ok"]
+        todo, skipped, ok = _read_chunk(out, plan, entries, workers, progress)
         failed = write_depth_views(out, ok, plan["depth_view_size"], progress=progress,
                                    workers=workers, timeout_s=plan["reader_timeout_s"],
                                    images=plan["images"])
