@@ -418,3 +418,39 @@ def test_no_function_of_the_package_is_over_60_lines():
                 long.append(f"{p.relative_to(ROOT)}:{n.lineno} {n.name} "
                             f"({n.end_lineno - n.lineno + 1} lines)")
     assert not long, "\n".join(long)
+
+
+# The functions of scenegen/ allowed over 40 lines, each with its reason (issue 64: "a
+# handful"). Each is over 40 only by its docstring: its code is under 40 lines.
+OVER_40 = {
+    "learn/network.py train": "the training loop; its docstring is the stopping rule's and "
+                              "the batch's contract (15 lines)",
+    "workers.py run_isolated": "the supervision loop; its docstring names every argument's "
+                               "effect on crashes, retries and lanes",
+    "scene/settle.py settle_scene": "the restart loop of the paper's physics rule, one "
+                                    "attempt a pass; the docstring says the test hook",
+    "learn/runs.py run": "build, train, score as one resumable run; the docstring says "
+                         "what is read back",
+    "crops/rows.py scene_rows": "the per-frame, per-object crop loop; the docstring says "
+                                "both crop modes",
+}
+
+
+def test_functions_over_40_lines_are_a_handful_each_with_its_reason():
+    """At most the few of OVER_40 over 40 lines, and each of those only by its docstring
+    (issue 64): a new long function is split, or named here with why."""
+    import ast
+
+    over = {}
+    for p in PKG.rglob("*.py"):
+        for n in ast.walk(ast.parse(p.read_text())):
+            if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) \
+                    and n.end_lineno - n.lineno + 1 > 40:
+                doc = n.body[0] if (n.body and isinstance(n.body[0], ast.Expr)
+                                    and isinstance(n.body[0].value, ast.Constant)) else None
+                code = n.end_lineno - n.lineno + 1 - (
+                    doc.end_lineno - doc.lineno + 1 if doc is not None else 0)
+                over[f"{p.relative_to(PKG).as_posix()} {n.name}"] = code
+    assert set(over) <= set(OVER_40), sorted(set(over) - set(OVER_40))
+    assert len(OVER_40) <= 6
+    assert all(code <= 40 for code in over.values()), over

@@ -43,25 +43,25 @@ def discover(root: Path) -> list[tuple[str, Path | None, str | None]]:
             if (name.startswith(".") or name in _SKIP_NAMES
                     or Path(name).suffix.lower() in cad.COMPANION_EXTENSIONS):
                 continue
-            if full.is_symlink():
-                target = _resolve(full)
-                if target is None:
-                    found.append((rel, None, "symlink loop (it points at itself through other "
-                                             "links); remove it or point it at a file"))
-                    continue
-                if not _inside(target, root):
-                    found.append((rel, None, "symlink leads outside the models folder; copy "
-                                             "the file in instead"))
-                    continue
-                if not target.exists():
-                    found.append((rel, None, "broken symlink"))
-                    continue
-            kind = _not_a_file(full)
-            if kind is not None:
-                found.append((rel, None, f"not a regular file ({kind}); only files are read"))
-                continue
-            found.append((rel, full, None))
+            why = _refused_file(full, root)
+            found.append((rel, None, why) if why is not None else (rel, full, None))
     return found
+
+
+def _refused_file(full: Path, root: Path) -> str | None:
+    """Why a file under the models folder is not read (a symlink loop, one leading outside
+    or broken, no regular file), or None."""
+    if full.is_symlink():
+        target = _resolve(full)
+        if target is None:
+            return ("symlink loop (it points at itself through other links); remove it or "
+                    "point it at a file")
+        if not _inside(target, root):
+            return "symlink leads outside the models folder; copy the file in instead"
+        if not target.exists():
+            return "broken symlink"
+    kind = _not_a_file(full)
+    return f"not a regular file ({kind}); only files are read" if kind is not None else None
 
 
 def _not_a_file(path: Path) -> str | None:

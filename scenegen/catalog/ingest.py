@@ -164,14 +164,9 @@ def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Pla
     cached = 0
     first_of: dict[str, str] = {}  # sha256 -> the first file with those bytes
     for rel, path, reason in found:
-        if reason is not None:
-            records.append(_rejected(rel, "", reason))
-            continue
-        try:
-            digest = sources.sha256(path)
-        except OSError as exc:
-            records.append(_rejected(rel, "", f"cannot be read ({exc.strerror or exc}); fix its "
-                                              f"permissions (or restore it) and ingest again"))
+        digest, refused = _source_digest(rel, path, reason, sources)
+        if refused is not None:
+            records.append(refused)
             continue
         if digest in first_of:  # the same geometry twice would be two models (and could sit
             records.append(_rejected(rel, digest, f"byte-identical to {first_of[digest]}, which "
@@ -192,6 +187,18 @@ def _plan(root: Path, out: Path, cfg: CatalogConfig, labels, cache_from) -> _Pla
     sources.save()
     return _Plan(cfg, params, records, todo, cached, unmatched,
                  bop["obj_ids"] if bop is not None else {})
+
+
+def _source_digest(rel: str, path, reason: str | None, sources) -> tuple:
+    """(the file's sha256 through the source stat cache, None), or ("", its rejection):
+    discovery refused it (`reason`) or it cannot be read."""
+    if reason is not None:
+        return "", _rejected(rel, "", reason)
+    try:
+        return sources.sha256(path), None
+    except OSError as exc:
+        return "", _rejected(rel, "", f"cannot be read ({exc.strerror or exc}); fix its "
+                                      f"permissions (or restore it) and ingest again")
 
 
 def _cached(cache_file: Path, out: Path, cache_from, stats=None) -> ModelRecord | None:
@@ -320,8 +327,9 @@ def _rejected(rel: str, digest: str, reason: str, status: str = "rejected") -> M
                        status=status, reason=reason)
 
 
-def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig,
-                label: dict | None) -> ModelRecord:
+def _unread(rel: str, path: Path, digest: str) -> ModelRecord | None:
+    """The rejection of a file that is never opened: one that can carry code, or of an
+    unknown extension; None for a readable format."""
     suffix = path.suffix.lower()
     if suffix in cad.CODE_EXTENSIONS:
         return _rejected(rel, digest, f"{suffix} files can carry code and are never opened; "
@@ -329,6 +337,14 @@ def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig
     if cad.format_of(path) is None:
         return _rejected(rel, digest, f"unknown extension {path.suffix!r} (readable: "
                                       f"{', '.join(sorted(cad.FORMATS))})")
+    return None
+
+
+def _ingest_one(rel: str, path: Path, digest: str, out: Path, cfg: CatalogConfig,
+                label: dict | None) -> ModelRecord:
+    refused = _unread(rel, path, digest)
+    if refused is not None:
+        return refused
     try:
         loaded, mesh, notes, n_source, est, units_note = _read(rel, path, cfg, label)
     except ModelLoadError as exc:

@@ -348,21 +348,7 @@ class _Estimator:
             main = axes[2] if gaps[0] < _DEGENERATE else axes[0]  # the distinct eigenvector
         else:
             main = None
-        known = {}  # frame index -> (order, record) already measured
-        if main is not None:
-            known[2] = self.axis_order(main)
-            x, x_order = self._second_axis(main, known[2][0])
-            if x_order is not None:
-                known[0] = x_order
-            frame = [x, np.cross(main, x), main]
-        else:  # three distinct moments: the symmetry axes (if any) are the eigenvectors
-            frame = axes
-        orders, recs = [], []
-        for k, a in enumerate(frame):
-            o, r = known[k] if k in known else self.axis_order(a)
-            orders.append(o)
-            recs.append(r)
-        frame, orders, recs = _arrange(frame, orders, recs)
+        frame, orders, recs = _arrange(*self._frame_orders(main, axes))
         orders, note = _as_group(orders)
         R = np.stack(frame)
         if all(o == 1 for o in orders):
@@ -372,6 +358,26 @@ class _Estimator:
         rec["axes"] = {"XYZ"[i]: recs[i] for i in range(3)}
         rec["tests"] = self.tests
         return SymmetryEstimate(tuple(orders), R, origin, rec, note)
+
+    def _frame_orders(self, main: np.ndarray | None, axes: list) -> tuple[list, list, list]:
+        """(frame axes, their orders, their records): `main`, a second axis perpendicular
+        to it and their cross product; without `main` (three distinct moments) the
+        eigenvectors `axes`, where the symmetry axes are if there are any."""
+        known = {}  # frame index -> (order, record) already measured
+        if main is not None:
+            known[2] = self.axis_order(main)
+            x, x_order = self._second_axis(main, known[2][0])
+            if x_order is not None:
+                known[0] = x_order
+            frame = [x, np.cross(main, x), main]
+        else:
+            frame = axes
+        orders, recs = [], []
+        for k, a in enumerate(frame):
+            o, r = known[k] if k in known else self.axis_order(a)
+            orders.append(o)
+            recs.append(r)
+        return frame, orders, recs
 
     def _second_axis(self, main: np.ndarray, main_order) -> tuple[np.ndarray, tuple | None]:
         """The frame's X: a 2-fold axis perpendicular to `main` if there is one, else the best

@@ -27,11 +27,7 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
     images = _image_cells(cfg)
     pending: list[tuple[dict, np.ndarray, str]] = []
     skipped = 0
-    coord_maps = None
-    if cfg.output.object_coords:
-        from .coords import CoordMaps
-
-        coord_maps = CoordMaps(meshes)
+    coord_maps = _coord_maps(cfg, meshes)
     cams = {c["index"]: c for c in spec["cameras"]}
     for fr in frames:
         cam = cams[fr.camera_index]
@@ -59,6 +55,15 @@ def scene_rows(spec: SceneSpec, frames: list, models: dict[str, ModelRecord],
             pending.append((row, q_allo, obj["model_id"]))
     _add_view_labels(pending, models, cfg.labels.equal_tolerance_deg)
     return [p[0] for p in pending], skipped
+
+
+def _coord_maps(cfg: Config, meshes: dict):
+    """The object-coordinate maps' maker where output.object_coords asks for them."""
+    if not cfg.output.object_coords:
+        return None
+    from .coords import CoordMaps
+
+    return CoordMaps(meshes)
 
 
 def _crop_of(fr, cam: dict, K: np.ndarray, visible: np.ndarray, box, obj: dict, cc,
@@ -133,6 +138,20 @@ def _add_view_labels(pending: list[tuple[dict, np.ndarray, str]], models: dict[s
 Box = tuple[int, int, int, int]  # x0, y0, x1, y1 in pixels, y down, end exclusive
 
 
+def _window(box, W: int, H: int, cfg: Config, margin_px: int) -> Box | None:
+    """An object's render window: its crop window joined with its projected `box`, plus
+    `margin_px`, clipped to the W x H frame; None where it is not in the frame."""
+    if box[0] > W or box[1] > H or box[0] + box[2] < 0 or box[1] + box[3] < 0:
+        return None
+    x0, y0, side = crop.crop_window(box, W, H, cfg.crops)
+    lo = (min(x0, box[0]) - margin_px, min(y0, box[1]) - margin_px)
+    hi = (max(x0 + side, box[0] + box[2]) + margin_px,
+          max(y0 + side, box[1] + box[3]) + margin_px)
+    b = (int(max(np.floor(lo[0]), 0)), int(max(np.floor(lo[1]), 0)),
+         int(min(np.ceil(hi[0]) + 1, W)), int(min(np.ceil(hi[1]) + 1, H)))
+    return b if b[2] > b[0] and b[3] > b[1] else None
+
+
 def render_regions(spec: SceneSpec, meshes: dict[str, tuple[np.ndarray, np.ndarray]],
                    cfg: Config, margin_px: int, merge_px: int = 4096,
                    whole: tuple[int, ...] | None = None) -> dict[int, list[Box] | None]:
@@ -163,16 +182,8 @@ def render_regions(spec: SceneSpec, meshes: dict[str, tuple[np.ndarray, np.ndarr
             if not (uvz[:, 2] > 1e-3).all():
                 behind = True
                 break
-            box = crop.bbox_of_points(uvz[:, :2])
-            if box[0] > W or box[1] > H or box[0] + box[2] < 0 or box[1] + box[3] < 0:
-                continue  # not in this frame
-            x0, y0, side = crop.crop_window(box, W, H, cfg.crops)
-            lo = (min(x0, box[0]) - margin_px, min(y0, box[1]) - margin_px)
-            hi = (max(x0 + side, box[0] + box[2]) + margin_px,
-                  max(y0 + side, box[1] + box[3]) + margin_px)
-            b = (int(max(np.floor(lo[0]), 0)), int(max(np.floor(lo[1]), 0)),
-                 int(min(np.ceil(hi[0]) + 1, W)), int(min(np.ceil(hi[1]) + 1, H)))
-            if b[2] > b[0] and b[3] > b[1]:
+            b = _window(crop.bbox_of_points(uvz[:, :2]), W, H, cfg, margin_px)
+            if b is not None:
                 boxes.append(b)
         if behind:
             continue

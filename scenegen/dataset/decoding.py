@@ -50,33 +50,11 @@ def decode_columns(cols: dict, rows: np.ndarray, threads: int = 0, raw_depth: bo
     """Rows `rows` of one shard's cached columns, stacked and decoded (see Dataset.batch).
     `into`: C-contiguous arrays for rgb, mask and depth that schema-2 images are decoded
     straight into (a batch's slice of its output); the returned dict holds them."""
-    out: dict = {}
     enc = {name: cols[name] for name in IMAGE_COLUMNS}
     if all(isinstance(c, np.ndarray) for c in enc.values()):  # schema 2: fixed-size arrays
-        into = into or {}
-        out["rgb"] = decode_rows(enc["rgb"], rows, into.get("rgb"))
-        out["mask"] = decode_rows(enc["mask_visib"], rows, into.get("mask"))
-        if raw_depth:
-            out["depth"] = decode_rows(enc["depth"], rows, into.get("depth"))
-        else:
-            depth = decode_rows(enc["depth"], rows)
-            scale = (np.asarray(cols["depth_scale_mm"][rows], np.float64) / 1000.0).astype(np.float32)
-            # one pass: uint16 * float32 scale -> float32 metres (as astype, then *=)
-            out["depth"] = np.multiply(depth, scale[:, None, None], dtype=np.float32,
-                                       out=into.get("depth"))
+        out = _decode_arrays(cols, enc, rows, raw_depth, into or {})
     else:
-        raw = [{n: enc[n][r] for n in IMAGE_COLUMNS} | {"depth_scale_mm": cols["depth_scale_mm"][r]}
-               for r in rows]
-        if threads > 0:
-            with ThreadPoolExecutor(threads) as pool:
-                images = list(pool.map(decode_images, raw))
-        else:
-            images = [decode_images(r) for r in raw]
-        for j, key in enumerate(("rgb", "mask", "depth")):
-            out[key] = np.stack([im[j] for im in images])
-        if raw_depth:  # back to the stored integers, as schema 2 gives them
-            mm = np.asarray(cols["depth_scale_mm"][rows], np.float64)[:, None, None]
-            out["depth"] = np.rint(out["depth"] * 1000.0 / mm).astype(np.uint16)
+        out = _decode_pngs(cols, enc, rows, threads, raw_depth)
     for key in LABEL_FIELDS:
         col = cols[key]
         out[key] = col[rows] if isinstance(col, np.ndarray) else [col[r] for r in rows]
@@ -87,6 +65,40 @@ def decode_columns(cols: dict, rows: np.ndarray, threads: int = 0, raw_depth: bo
         out["normals"] = normals_from_stored(_stored(cols["normals"], rows))
     for key, shape in ARRAYS.items():
         out[key] = np.asarray(out[key], dtype=np.float64).reshape((-1,) + shape)
+    return out
+
+
+def _decode_arrays(cols: dict, enc: dict, rows: np.ndarray, raw_depth: bool,
+                   into: dict) -> dict:
+    """Schema 2's rgb, mask and depth of `rows`, decoded into `into`'s arrays where given."""
+    out = {"rgb": decode_rows(enc["rgb"], rows, into.get("rgb")),
+           "mask": decode_rows(enc["mask_visib"], rows, into.get("mask"))}
+    if raw_depth:
+        out["depth"] = decode_rows(enc["depth"], rows, into.get("depth"))
+        return out
+    depth = decode_rows(enc["depth"], rows)
+    scale = (np.asarray(cols["depth_scale_mm"][rows], np.float64) / 1000.0).astype(np.float32)
+    # one pass: uint16 * float32 scale -> float32 metres (as astype, then *=)
+    out["depth"] = np.multiply(depth, scale[:, None, None], dtype=np.float32,
+                               out=into.get("depth"))
+    return out
+
+
+def _decode_pngs(cols: dict, enc: dict, rows: np.ndarray, threads: int,
+                 raw_depth: bool) -> dict:
+    """Schema 1's PNG rgb, mask and depth of `rows`, on `threads` threads if > 0."""
+    raw = [{n: enc[n][r] for n in IMAGE_COLUMNS} | {"depth_scale_mm": cols["depth_scale_mm"][r]}
+           for r in rows]
+    if threads > 0:
+        with ThreadPoolExecutor(threads) as pool:
+            images = list(pool.map(decode_images, raw))
+    else:
+        images = [decode_images(r) for r in raw]
+    out = {key: np.stack([im[j] for im in images]) for j, key in enumerate(("rgb", "mask",
+                                                                             "depth"))}
+    if raw_depth:  # back to the stored integers, as schema 2 gives them
+        mm = np.asarray(cols["depth_scale_mm"][rows], np.float64)[:, None, None]
+        out["depth"] = np.rint(out["depth"] * 1000.0 / mm).astype(np.uint16)
     return out
 
 

@@ -50,11 +50,8 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
         rel = f"{paths.CROPS}/{paths.shard_name(e['index'])}"
         path = files.path(rel)
         if e.get("status") in ("stale", "corrupt"):  # judged so when the manifest was written
-            err = (StaleShardError if e["status"] == "stale" else DamagedFileError)(
-                f"{files.name(rel)}: {e['status']}: {e.get('reason', '')}; re-run the build "
-                f"command, which rebuilds it")
             if on_error != "skip":
-                raise err
+                raise _judged_error(files, rel, e)
             (out.stale if e["status"] == "stale" else out.unreadable).append(path)
             continue
         if e.get("status") != "complete":
@@ -81,6 +78,13 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
         out.digests.append(want)
         out.model_ids.append(mids)
     return out
+
+
+def _judged_error(files, rel: str, e: dict) -> Exception:
+    """The error of a shard the manifest calls stale or corrupt."""
+    return (StaleShardError if e["status"] == "stale" else DamagedFileError)(
+        f"{files.name(rel)}: {e['status']}: {e.get('reason', '')}; re-run the build "
+        f"command, which rebuilds it")
 
 
 def _footer(files, rel: str, e: dict, manifest: dict, catalog, models: dict, key) -> list:

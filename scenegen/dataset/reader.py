@@ -250,17 +250,7 @@ class Dataset:
                     if out and sel[-1] - sel[0] + 1 == len(sel) else None)
             part = decoding.decode_columns(self._shard(int(k)), loc[sel, 1], threads, raw_depth,
                                            into=into)
-            for key, v in part.items():
-                if into is not None and v is into.get(key):  # decoded in place
-                    continue
-                if key not in out:
-                    out[key] = ([None] * len(idx) if isinstance(v, list)
-                                else np.empty((len(idx),) + v.shape[1:], v.dtype))
-                if isinstance(v, list):
-                    for j, x in zip(sel, v):
-                        out[key][j] = x
-                else:
-                    out[key][sel] = v
+            _scatter(out, part, sel, len(idx), into)
         return out
 
     def _images_out(self, n: int, loc: np.ndarray, raw_depth: bool, empty=np.empty) -> dict:
@@ -386,3 +376,19 @@ class Dataset:
 
 def open(root: str | Path, **kwargs) -> Dataset:  # noqa: A001 - the documented entry point
     return Dataset(root, **kwargs)
+
+
+def _scatter(out: dict, part: dict, sel: np.ndarray, n: int, into: dict | None) -> None:
+    """One shard's decoded columns `part` put at the batch positions `sel` of `out` (n
+    samples; a column is made on first sight); those decoded in place (`into`) are there."""
+    for key, v in part.items():
+        if into is not None and v is into.get(key):  # decoded in place
+            continue
+        if key not in out:
+            out[key] = ([None] * n if isinstance(v, list)
+                        else np.empty((n,) + v.shape[1:], v.dtype))
+        if isinstance(v, list):
+            for j, x in zip(sel, v):
+                out[key][j] = x
+        else:
+            out[key][sel] = v

@@ -126,26 +126,13 @@ def _plan(source, shards: list[dict], per_scene: int, shuffle: int | None) -> li
 def _export(source, folder: Path, shards: list[dict], rgb_format: str, shuffle: int | None,
             per_shard: int, progress: bool) -> dict:
     """The export written into FOLDER (which becomes DEST)."""
-    from tqdm import tqdm
-
     per_scene = images_per_scene(source.manifest)
     order = _plan(source, shards, per_scene, shuffle)
     records = export_models(source, folder, {})
     writer = SceneWriter(source, records, rgb_format, per_scene)
     spool = folder / SPOOL
     counts = {"images": 0, "gt": 0, "left_out": source.left_out}
-    bar = tqdm(total=len(order), desc="export webdataset", unit="image", disable=not progress)
-    for e in shards:  # each image's members spooled once, as its shard is read
-        for s_index, spec, frames in shard_scenes(source, e):
-            for im in writer.images(s_index, spec, frames):
-                key = image_key(s_index, im.camera_index, per_scene)
-                (spool / key[:6]).mkdir(parents=True, exist_ok=True)
-                for suffix, data in sample_members(writer, im).items():
-                    atomic_write_bytes(spool / key[:6] / f"{key}.{suffix}", data)
-                counts["images"] += 1
-                counts["gt"] += len(im.gt)
-                bar.update()
-    bar.close()
+    _spool(source, shards, writer, spool, per_scene, counts, len(order), progress)
     if counts["images"] != len(order):
         raise UsageError(f"{source.root}: {counts['images']} frames read, {len(order)} "
                          f"planned (did a shard change during the export?); run it again")
@@ -165,6 +152,26 @@ def _export(source, folder: Path, shards: list[dict], rgb_format: str, shuffle: 
         "images": counts["images"], "shards": counts["shards"], "left_out": source.left_out,
         "environments": source.environments()})
     return counts
+
+
+def _spool(source, shards: list[dict], writer, spool: Path, per_scene: int, counts: dict,
+           total: int, progress: bool) -> None:
+    """Each image's members written once into the spool, as its shard is read; `counts`
+    gains the images and ground-truth entries."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc="export webdataset", unit="image", disable=not progress)
+    for e in shards:
+        for s_index, spec, frames in shard_scenes(source, e):
+            for im in writer.images(s_index, spec, frames):
+                key = image_key(s_index, im.camera_index, per_scene)
+                (spool / key[:6]).mkdir(parents=True, exist_ok=True)
+                for suffix, data in sample_members(writer, im).items():
+                    atomic_write_bytes(spool / key[:6] / f"{key}.{suffix}", data)
+                counts["images"] += 1
+                counts["gt"] += len(im.gt)
+                bar.update()
+    bar.close()
 
 
 def _pack(folder: Path, spool: Path, order: list[str], rgb_format: str, per_shard: int,

@@ -159,10 +159,7 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
     rng = np.random.default_rng(seed)
     net = PoseNet(learner, crops.part_keys(), crops.sym_dist.shape[1]).to(on)
     opt = torch.optim.Adam(net.parameters(), lr=learner.lr)
-    x = torch.from_numpy(inputs(crops, learner)).to(on)
-    views = torch.from_numpy(crops.views).to(on)
-    dist = torch.from_numpy(crops.sym_dist if margin == "symmetry-aware" else crops.naive_dist).to(on)
-    model = torch.from_numpy(crops.model).to(on)
+    x, views, dist, model = _on_device(crops, learner, margin, on)
     part = model  # with a prior, its parts are these crops' models, in their order
     draw = _batches(crops, rng, learner.batch, learner.models_per_step)
     losses = []
@@ -197,6 +194,15 @@ def _learner_for(crops: CropSet, margin: str, learner: Learner, overrides: dict)
         raise ValueError(f"learner {learner.name}: a {learner.head} head trains in "
                          f"regress.py (runs.learner_module picks it)")
     return learner
+
+
+def _on_device(crops: CropSet, learner: Learner, margin: str, on) -> tuple:
+    """(inputs, depth views, the margin's view distances, model index) of the crops as
+    tensors on `on`."""
+    dist = crops.sym_dist if margin == "symmetry-aware" else crops.naive_dist
+    return (torch.from_numpy(inputs(crops, learner)).to(on),
+            torch.from_numpy(crops.views).to(on), torch.from_numpy(dist).to(on),
+            torch.from_numpy(crops.model).to(on))
 
 
 def _descend(opt, loss: torch.Tensor) -> float:

@@ -93,8 +93,6 @@ def select_new(candidates: Path, references: list[Path], count: int, out: Path,
     labels, in the generator's labels format), with novelty.json saying for each kept
     part its nearest training part and distance, and how many candidates were left out;
     returns that report. ValueError when fewer than `count` candidates are new."""
-    import shutil
-
     cand = folder_descriptors(candidates)
     ref = {}
     for r in references:
@@ -111,15 +109,7 @@ def select_new(candidates: Path, references: list[Path], count: int, out: Path,
     if len(kept) < count:
         raise ValueError(f"{candidates}: {len(kept)} of {len(cand)} candidates are new shapes "
                          f"(at least {min_distance} from every training part), {count} wanted")
-    out.mkdir(parents=True, exist_ok=True)
-    labels = json.loads((candidates / "symmetry_labels.json").read_text())
-    labels["models"] = {e["part"]: labels["models"][e["part"]] for e in kept}
-    labels["about"] += (f" Kept: the {count} parts of {len(cand)} candidates at least "
-                        f"{min_distance} (scale-free shape descriptor, scenegen.learn.novelty) "
-                        f"from every training part.")
-    for e in kept:
-        shutil.copy2(candidates / e["part"], out / e["part"])
-    (out / "symmetry_labels.json").write_text(json.dumps(labels, indent=1))
+    labels = _copy_kept(candidates, out, kept, len(cand), min_distance)
     too_near = [e for e in left_out if e["distance"] < min_distance]
     report = {"min_distance": min_distance, "candidates": len(cand), "kept": kept,
               "left_out_too_near": len(too_near),
@@ -128,6 +118,23 @@ def select_new(candidates: Path, references: list[Path], count: int, out: Path,
               "references": [str(r) for r in references]}
     (out / "novelty.json").write_text(json.dumps(report, indent=1))
     return report
+
+
+def _copy_kept(candidates: Path, out: Path, kept: list, n: int, min_distance: float) -> dict:
+    """The kept parts' files copied into OUT with their labels (the generator's format,
+    saying how they were kept from `n` candidates); returns the labels."""
+    import shutil
+
+    out.mkdir(parents=True, exist_ok=True)
+    labels = json.loads((candidates / "symmetry_labels.json").read_text())
+    labels["models"] = {e["part"]: labels["models"][e["part"]] for e in kept}
+    labels["about"] += (f" Kept: the {len(kept)} parts of {n} candidates at least "
+                        f"{min_distance} (scale-free shape descriptor, scenegen.learn.novelty) "
+                        f"from every training part.")
+    for e in kept:
+        shutil.copy2(candidates / e["part"], out / e["part"])
+    (out / "symmetry_labels.json").write_text(json.dumps(labels, indent=1))
+    return labels
 
 
 def _count(names) -> dict:

@@ -86,10 +86,7 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
     recorded = recorded_assets(out, before)
     _check_catalog(out, recorded)  # before the journal: a refusal leaves the folder as it was
     _check_views(out, images, source.output.images, recorded)
-    if journal is None or journal["images"] != images:  # (a stopped one's reverse: this way now)
-        since = journal.get("since", _now()) if journal is not None else _now()
-        atomic_write_text(journal_path(out), json.dumps(
-            {"images": images, "since": since, "plan": before}, indent=1, sort_keys=True))
+    _journal(out, journal, images, before)
     rep = ConvertReport(images, shards_before=len(before["shards"]) - len(todo))
     bar = tqdm(total=len(todo), desc=f"convert to {images}", unit="shard",
                disable=not progress, leave=False)
@@ -109,6 +106,18 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
     journal_path(out).unlink()
     rep.seconds = round(time.perf_counter() - t0, 2)
     return rep
+
+
+def _journal(out: Path, journal: dict | None, images: str, before: dict) -> None:
+    """The conversion's journal written where there is none, or one of the other way (a
+    stopped one's reverse: this way now, since its start)."""
+    from ..store.manifest import atomic_write_text
+
+    if journal is not None and journal["images"] == images:
+        return
+    since = journal.get("since", _now()) if journal is not None else _now()
+    atomic_write_text(journal_path(out), json.dumps(
+        {"images": images, "since": since, "plan": before}, indent=1, sort_keys=True))
 
 
 def _layouts(out: Path, before: dict, source) -> dict:

@@ -267,8 +267,6 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: 
     """The shards `todo` in supervised workers; a progress bar fed by each scene's message."""
     from tqdm import tqdm
 
-    from . import records
-
     cfg = plan_config(plan)
     ranges = [tuple(s["scenes"]) for s in plan["shards"]]
     lanes = gpu_lanes(cfg.render.resolved().device, run.gpus, workers)
@@ -292,18 +290,26 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: 
         for k, res in results:
             i = todo[k]
             if isinstance(res, Failure):  # the worker died: it could not write its record
-                rec = records.read_record(out, i) or {}
-                res = {**rec, "index": i, "scenes": list(ranges[i]), "status": "failed",
-                       "rows": 0, "ended": records.now(),
-                       "error": f"{res.reason} (tried {res.attempts}x; log: "
-                                f"{paths.log_path(out, i).relative_to(out)})"}
-                records.write_record(out, i, res)
+                res = _died(out, i, ranges[i], res)
             _count(report, i, res)
             manifest["shards"][i] = manifest_entry(out, plan["shards"][i], expected)
             write_manifest(out, manifest)
     finally:
         results.close()  # however this ends (a signal raised here too), the workers stop now
         bar.close()
+
+
+def _died(out: Path, i: int, scenes: tuple, failure) -> dict:
+    """The failed record of shard i, whose worker died before it could write one."""
+    from . import records
+
+    rec = records.read_record(out, i) or {}
+    res = {**rec, "index": i, "scenes": list(scenes), "status": "failed", "rows": 0,
+           "ended": records.now(),
+           "error": f"{failure.reason} (tried {failure.attempts}x; log: "
+                    f"{paths.log_path(out, i).relative_to(out)})"}
+    records.write_record(out, i, res)
+    return res
 
 
 def _scene_counter(bar):

@@ -196,6 +196,23 @@ def environment_refusal(out: Path, recorded: dict, diffs: list[str], n_done: int
             f"--accept-environment to mix them (every shard records its own)")
 
 
+def _plan_doc(cfg: Config, models_dir, result, env: dict) -> dict:
+    """The plan's document: versions, environment, config and its hash, seed, the models
+    usable and rejected (`result`, the catalog's preparation), the shards."""
+    return {
+        "schema_version": schema.SCHEMA_VERSION, "scenegen_version": __version__,
+        "versions": versions(), **env, "config": cfg.to_dict(), "config_hash": cfg.hash(),
+        "config_hash_version": HASH_VERSION,
+        "dataset_seed": cfg.dataset.seed, "scenes_planned": cfg.dataset.scenes,
+        "shard_size": cfg.dataset.shard_size,
+        "models_dir": str(Path(models_dir).resolve()) if models_dir else "(bundled demo models)",
+        "models": len(result.ok),
+        "models_rejected": [f"{r.source_path}: {r.reason}" for r in result.rejected],
+        "shards": [{"index": i, "scenes": list(r)}
+                   for i, r in enumerate(plan_shards(cfg.dataset.scenes, cfg.dataset.shard_size))],
+    }
+
+
 def _write_plan(cfg: Config, out: Path, models_dir, labels_path, progress: bool, workers,
                 dry_run_catalog, old: dict | None, same_data: bool, env: dict) -> dict:
     from . import records
@@ -211,18 +228,7 @@ def _write_plan(cfg: Config, out: Path, models_dir, labels_path, progress: bool,
                      recorded=(old or {}).get("assets"))
     if progress:
         print(result.summary(), file=sys.stderr)
-    plan = {
-        "schema_version": schema.SCHEMA_VERSION, "scenegen_version": __version__,
-        "versions": versions(), **env, "config": cfg.to_dict(), "config_hash": cfg.hash(),
-        "config_hash_version": HASH_VERSION,
-        "dataset_seed": cfg.dataset.seed, "scenes_planned": cfg.dataset.scenes,
-        "shard_size": cfg.dataset.shard_size,
-        "models_dir": str(Path(models_dir).resolve()) if models_dir else "(bundled demo models)",
-        "models": len(result.ok),
-        "models_rejected": [f"{r.source_path}: {r.reason}" for r in result.rejected],
-        "shards": [{"index": i, "scenes": list(r)}
-                   for i, r in enumerate(plan_shards(cfg.dataset.scenes, cfg.dataset.shard_size))],
-    }
+    plan = _plan_doc(cfg, models_dir, result, env)
     if dry_run_catalog is not None:
         return plan
     from ..store import assets, paths

@@ -56,19 +56,29 @@ def run_planned_shard(out: str | Path, index: int, run: RunOptions | None = None
         return _run_planned_shard(out, index, run or RunOptions(), expect_config)
 
 
-def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: str | None) -> dict:
+def _plan_changed(out: Path, index: int, expect_config: str | None) -> tuple[dict | None, dict]:
+    """(a plan_changed result or None, the plan): OUT is being converted, or its plan is not
+    the one this run was started for; nothing recorded (the record is the conversion's)."""
     from ..store.complete import converting_why
 
     why = converting_why(out)
-    if why is not None:  # nothing recorded: the shard's record is the conversion's
+    if why is not None:
         return {"index": index, "status": "plan_changed",
-                "error": f"{out}: run-shard refused: {why}; nothing of shard {index} was built"}
+                "error": f"{out}: run-shard refused: {why}; nothing of shard {index} was "
+                         f"built"}, {}
     plan = read_plan(out)
     if expect_config is not None and plan["config_hash"] != expect_config:
         return {"index": index, "status": "plan_changed",
                 "error": f"{out}: its plan changed under this run (config {plan['config_hash']}, "
                          f"this run was started for {expect_config}); nothing of shard {index} "
-                         f"was built"}
+                         f"was built"}, plan
+    return None, plan
+
+
+def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: str | None) -> dict:
+    changed, plan = _plan_changed(out, index, expect_config)
+    if changed is not None:
+        return changed
     n = len(plan["shards"])
     if not 0 <= index < n:
         raise UsageError(f"--index {index}: the plan of {out} has shards 0..{n - 1}")
@@ -84,18 +94,16 @@ def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: st
             if state in ("corrupt", "stale"):
                 log.warning("shard %d was complete but %s: rebuilding it", index, why)
             attempt = int((rec or {}).get("attempt", 0)) + 1
-            here = environment.fingerprint()
             base = {"index": index, "scenes": list(rng), "attempt": attempt,
                     "config_hash": plan["config_hash"], "schema_version": SCHEMA_VERSION,
-                    **records.who(), "environment": here,
+                    **records.who(), "environment": environment.fingerprint(),
                     "started": records.now(), "log": str(paths.log_path(out, index).relative_to(out))}
             if expected.damaged:  # a catalog file is not what its writer wrote: never rendered
                 refused = {**base, "status": "failed", "ended": records.now(), "error": str(
                     assets.refusal(out, expected.damaged[0], f"nothing of shard {index} was built",
                                    len(expected.damaged) - 1))}
-                records.write_record(out, index, refused)
-                return refused
-            refused = _other_environment(out, index, plan, run, base)
+            else:
+                refused = _other_environment(out, index, plan, run, base)
             if refused is not None:
                 records.write_record(out, index, refused)
                 return refused
@@ -189,6 +197,20 @@ def pool_job(job: ShardJob) -> dict:
     return run_planned_shard(Path(job.out), job.index, run, expect_config=job.config_hash)
 
 
+def _lost(out: Path, index: int, plan: dict, res, limit: float) -> dict:
+    """The failed record of a shard whose supervised worker crashed or passed the shard
+    time limit `limit` (written, and returned)."""
+    rec = records.read_record(out, index) or {}
+    why = res.reason
+    if "time" in why and "limit" not in why:
+        why = f"{why} (the shard time limit, dataset.shard_timeout_s: {limit:.0f} s)"
+    rec = {**rec, "index": index, "scenes": list(plan["shards"][index]["scenes"]),
+           "status": "failed", "ended": records.now(), "error": why,
+           "log": str(paths.log_path(out, index).relative_to(out))}
+    records.write_record(out, index, rec)
+    return rec
+
+
 def run_supervised(out: str | Path, index: int, run: RunOptions | None = None,
                    expect_config: str | None = None) -> dict:
     """`scenegen run-shard`: the shard built in a supervised worker process with the plan's
@@ -211,18 +233,7 @@ def run_supervised(out: str | Path, index: int, run: RunOptions | None = None,
     results = run_isolated(pool_job, [job], workers=1, timeout_s=limit, retries=0, max_tasks=1)
     try:
         for _, res in results:
-            if not isinstance(res, Failure):
-                return res
-            rec = records.read_record(out, index) or {}
-            why = res.reason
-            if "time" in why and "limit" not in why:
-                why = f"{why} (the shard time limit, dataset.shard_timeout_s: {limit:.0f} s)"
-            rec = {**rec, "index": index, "scenes": list(plan["shards"][index]["scenes"]),
-                   "status": "failed", "ended": records.now(),
-                   "error": why,
-                   "log": str(paths.log_path(out, index).relative_to(out))}
-            records.write_record(out, index, rec)
-            return rec
+            return res if not isinstance(res, Failure) else _lost(out, index, plan, res, limit)
     except Stopped as stop:  # the worker is stopped with us: its record must not say running
         rec = records.read_record(out, index)
         if rec is not None and rec.get("status") == "running" and not records.is_locked(out, index):

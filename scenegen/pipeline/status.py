@@ -43,12 +43,7 @@ def status(out: str | Path) -> dict:
     converting = records.converting_why(out)
     mean = sum(seconds) / len(seconds) if seconds else None
     parallel = max(1, len(by_state["running"]))
-    if not left:
-        eta = 0
-    elif mean is None:
-        eta = None  # nothing finished yet to time
-    else:
-        eta = round(left * mean / parallel)
+    eta = _eta(left, mean, parallel)
     done = by_state["complete"]
     return {
         "out": str(out), "config_hash": plan["config_hash"], "shards": len(plan["shards"]),
@@ -63,6 +58,14 @@ def status(out: str | Path) -> dict:
         "finished": not left and converting is None,
         "converting": converting, "other_environment": other_env,
     }
+
+
+def _eta(left: int, mean: float | None, parallel: int) -> int | None:
+    """Seconds to build `left` shards of `mean` seconds `parallel` at a time (None: nothing
+    finished yet to time)."""
+    if not left:
+        return 0
+    return None if mean is None else round(left * mean / parallel)
 
 
 def format_status(st: dict) -> str:

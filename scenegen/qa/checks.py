@@ -278,6 +278,18 @@ def _checked_mesh(ds, mid: str) -> tuple | None:
     return np.asarray(m.vertices), np.asarray(m.faces)
 
 
+def _sample_verdicts(k: int, undecodable: list, outside: list, low_iou: list, n_unocc: int,
+                     bad_depth: list) -> list[Check]:
+    """The sampled checks' verdicts over `k` rows (`n_unocc` of them unoccluded)."""
+    return [
+        _check("every sampled row decodes", undecodable, k, "rows decode"),
+        _check("visible mask inside the reprojected silhouette (>= 99%)", outside, k,
+               "samples inside", allowed=int(0.01 * k)),
+        _check(f"unoccluded samples of {IOU_MIN_PX} frame px or more: mask IoU with the "
+               f"silhouette >= 0.9", low_iou, n_unocc, "unoccluded samples"),
+        _check("depth agrees with the pose", bad_depth, k, "samples agree")]
+
+
 def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[Check], dict]:
     """Over a seeded sample of rows: decoding, the pose reprojected onto the mask, depth."""
     ids = cols["sample_id"]
@@ -312,13 +324,7 @@ def _sampled_checks(ds, cols: dict, sample_size: int, seed: int) -> tuple[list[C
         if not r["depth_ok"]:
             bad_depth.append(s["sample_id"])
     k = len(pick)
-    checks = [
-        _check("every sampled row decodes", undecodable, k, "rows decode"),
-        _check("visible mask inside the reprojected silhouette (>= 99%)", outside, k,
-               "samples inside", allowed=int(0.01 * k)),
-        _check(f"unoccluded samples of {IOU_MIN_PX} frame px or more: mask IoU with the "
-               f"silhouette >= 0.9", low_iou, n_unocc, "unoccluded samples"),
-        _check("depth agrees with the pose", bad_depth, k, "samples agree")]
+    checks = _sample_verdicts(k, undecodable, outside, low_iou, n_unocc, bad_depth)
     return checks, {"rows": n, "sample_size": int(k), "sample_seed": seed, "ious": ious,
                     "decoded": decoded}
 

@@ -293,13 +293,21 @@ def _look(built: dict, figures_json: dict) -> list:
     """What a varied look drew (spec["look"], appearance/look.py): lights, their kinds and
     colour temperatures, the world, the surfaces, the distractors, the camera. Nothing for
     the paper look."""
-    from . import plots
-
     looks = [lk for lk in built["looks"] if lk]
     if not looks:
         return []
     figs, summary = [], {"scenes": len(looks)}
     _look_lights([r for r in built["rigs"] if r is not None and not r.is_paper], figs, summary)
+    _look_surfaces(looks, figs, summary)
+    _look_scene_and_camera(looks, figs, summary)
+    figures_json["look"] = summary
+    return figs
+
+
+def _look_surfaces(looks: list, figs: list, summary: dict) -> None:
+    """The surfaces under the parts, their wear, and the parts' grime."""
+    from . import plots
+
     surfaces = collections.Counter(lk["surface"] for lk in looks if "surface" in lk)
     if surfaces:
         figs.append(("surfaces under the parts", plots.bars(
@@ -316,6 +324,12 @@ def _look(built: dict, figures_json: dict) -> list:
         figs.append((f"grime on {len(dirty)} of {len(grime)} parts", plots.histogram(
             dirty or [0.0], "grime", "", bins=10)))
         summary["grime_parts"] = len(dirty)
+
+
+def _look_scene_and_camera(looks: list, figs: list, summary: dict) -> None:
+    """The distractors drawn and the camera's f-numbers and JPEG qualities."""
+    from . import plots
+
     clutter = [lk["clutter"] for lk in looks if "clutter" in lk]
     if clutter:
         kinds = collections.Counter(k for c in clutter for k in c)
@@ -332,8 +346,6 @@ def _look(built: dict, figures_json: dict) -> list:
             jpeg or [0], "JPEG quality", "quality", bins=10)))
         summary["sensor"] = {"jpeg_scenes": len(jpeg), "fstop_min": min(c["fstop"] for c in cams),
                              "fstop_max": max(c["fstop"] for c in cams)}
-    figures_json["look"] = summary
-    return figs
 
 
 def _look_lights(rigs: list, figs: list, summary: dict) -> None:

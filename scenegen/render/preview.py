@@ -201,9 +201,13 @@ def families_sheet(out: str | Path, size: int = 176, spp: int = 8, seed: int = 0
             captions.append(f"{lab['family']} {orders}")
     finally:
         r.close()
+    return _write(out, _tiled(tiles, captions, cols, W, H))
+
+
+def _tiled(tiles: list, captions: list[str], cols: int, W: int, H: int) -> np.ndarray:
+    """W x H tiles in rows of `cols` on white, each labelled with its caption."""
     rows = math.ceil(len(tiles) / cols)
     grid = np.full((rows * H, cols * W, 3), 255, np.uint8)
     for i, tile in enumerate(tiles):
         grid[(i // cols) * H:(i // cols + 1) * H, (i % cols) * W:(i % cols + 1) * W] = tile
-    sheet = _labelled(grid, cols, rows, W, captions)
-    return _write(out, sheet)
+    return _labelled(grid, cols, rows, W, captions)

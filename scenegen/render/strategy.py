@@ -126,7 +126,6 @@ class CropCameras(Strategy):
     name, per = "crop_cameras", "crop"
 
     def render(self, renderer, spec: dict, inputs: SceneInputs) -> SceneRender:
-        from ..crops.crop import crop_affine
         from ..crops.rows import scene_rows
 
         inputs.load(spec)
@@ -151,22 +150,30 @@ class CropCameras(Strategy):
             with r.ids_only():
                 frames = [r.render_camera(c, tag=f"{scene_id}-ids{c['index']:02d}")
                           for c in spec["cameras"]]
-            thumb = b""
-            if spec["cameras"]:
-                cam = spec["cameras"][0]
-                W, H = cam["width"] // 2, cam["height"] // 2
-                K = crop_affine(0.0, 0.0, 2.0, 1) @ np.asarray(cam["cam_K"]).reshape(3, 3)
-                with r.samples(THUMB_SPP):
-                    small = r.render_camera({**cam, "cam_K": K.ravel().tolist(), "width": W,
-                                             "height": H}, tag=f"{scene_id}-thumb")
-                thumb = thumbnail(small.rgb, half=False)
-                if camera is not None:  # exposed once per scene, from camera 0 (sensor.py)
-                    metered = {**camera, "auto_ev": sensor.meter_ev(small.linear, small.rgb)}
+            thumb, metered = _thumbnail_and_meter(r, spec, camera)
             rows, skipped = scene_rows(spec, frames, inputs.models, inputs.meshes, self.cfg,
                                        render_crop=render_crop)
         total = time.perf_counter() - t1
         render_s = r.stats.render_s + r.stats.readback_s - before
         return SceneRender(rows, skipped, thumb, render_s, max(total - render_s, 0.0))
+
+
+def _thumbnail_and_meter(r, spec: dict, camera: dict | None) -> tuple[bytes, dict | None]:
+    """The crop-camera mode's scene thumbnail (camera 0 at half size, THUMB_SPP) and the
+    camera model metered from it (exposed once per scene, from camera 0: sensor.py)."""
+    from ..crops.crop import crop_affine
+
+    if not spec["cameras"]:
+        return b"", camera
+    cam = spec["cameras"][0]
+    W, H = cam["width"] // 2, cam["height"] // 2
+    K = crop_affine(0.0, 0.0, 2.0, 1) @ np.asarray(cam["cam_K"]).reshape(3, 3)
+    with r.samples(THUMB_SPP):
+        small = r.render_camera({**cam, "cam_K": K.ravel().tolist(), "width": W,
+                                 "height": H}, tag=f"{spec['scene_id']}-thumb")
+    if camera is not None:
+        camera = {**camera, "auto_ev": sensor.meter_ev(small.linear, small.rgb)}
+    return thumbnail(small.rgb, half=False), camera
 
 
 STRATEGIES: dict[str, type[Strategy]] = {s.name: s for s in (WholeFrames, CropWindows,

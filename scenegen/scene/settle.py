@@ -44,10 +44,7 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
             break
         res = simulate([bodies[o["model_id"]] for o in objs] + [extra[k] for k in dk], pos, quats,
                        cfg.physics)
-        stats["sim_time_s"] = round(res.sim_time_s, 6)
-        stats["steps"] = res.steps
-        stats["time_limit_hits"] += int(res.hit_time_limit)
-        stats["max_penetration_m"] = round(res.max_penetration_m, 6)
+        _count_run(stats, res)
         reason = _invalid(res, objs, models, catalog_dir, cfg)
         if reason is None:
             stats["dropped"] = len(spec["objects"]) - len(kept)
@@ -65,6 +62,14 @@ def settle_scene(spec: SceneSpec, models: dict[str, ModelRecord], catalog_dir: s
     stats["wall_s"] = round(time.perf_counter() - t0, 4)
     spec["physics"] = stats
     return spec
+
+
+def _count_run(stats: dict, res) -> None:
+    """A simulation's time, steps, time-limit hit and deepest penetration into `stats`."""
+    stats["sim_time_s"] = round(res.sim_time_s, 6)
+    stats["steps"] = res.steps
+    stats["time_limit_hits"] += int(res.hit_time_limit)
+    stats["max_penetration_m"] = round(res.max_penetration_m, 6)
 
 
 def _placed(spec: SceneSpec, models: dict[str, ModelRecord], cfg: Config, attempt: int,

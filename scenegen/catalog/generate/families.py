@@ -50,12 +50,9 @@ def _r(v: float) -> float:
     return round(float(v), 3)
 
 
-def sweep(path, radius: float, seg: int = 24, closed: bool = False):
-    """A round wire of `radius` along `path` ((N, 3) mm), its cross-sections carried along by
-    parallel transport; open ends are capped flat."""
-    m3 = _m3()
-    p = np.asarray(path, dtype=np.float64)
-    n = len(p)
+def _transported_rings(p: np.ndarray, radius: float, seg: int, closed: bool) -> np.ndarray:
+    """(len(p) * seg, 3) the wire's cross-section rings, each of `seg` points at `radius`
+    around the path's point, the normal carried along by parallel transport."""
     if closed:
         t = np.roll(p, -1, axis=0) - np.roll(p, 1, axis=0)
     else:
@@ -66,12 +63,21 @@ def sweep(path, radius: float, seg: int = 24, closed: bool = False):
     normal /= np.linalg.norm(normal)
     ang = 2 * np.pi * np.arange(seg) / seg
     verts = []
-    for i in range(n):
+    for i in range(len(p)):
         normal = normal - t[i] * (normal @ t[i])
         normal /= np.linalg.norm(normal)
         b = np.cross(t[i], normal)
         verts.append(p[i] + radius * (np.cos(ang)[:, None] * normal + np.sin(ang)[:, None] * b))
-    verts = np.concatenate(verts)
+    return np.concatenate(verts)
+
+
+def sweep(path, radius: float, seg: int = 24, closed: bool = False):
+    """A round wire of `radius` along `path` ((N, 3) mm), its cross-sections carried along by
+    parallel transport; open ends are capped flat."""
+    m3 = _m3()
+    p = np.asarray(path, dtype=np.float64)
+    n = len(p)
+    verts = _transported_rings(p, radius, seg, closed)
     faces = []
     rings = n if closed else n - 1
     for i in range(rings):

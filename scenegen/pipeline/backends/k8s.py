@@ -87,9 +87,23 @@ def indexed_job(tasks: Tasks, limit_s: float, *, image: str, pvc: str | None = N
     the k-th index of the list."""
     if not tasks.indices:
         raise UsageError(f"no {tasks.what} to submit")
-    outp = str(tasks.out.resolve())
     tag = f"-{tasks.tag}" if tasks.tag else ""
     name = name or f"scenegen{tag}-{time.strftime('%Y%m%d%H%M%S')}"
+    pod = _pod(tasks, limit_s, image, pvc, memory)
+    n = len(tasks.indices)
+    return {
+        "apiVersion": "batch/v1", "kind": "Job",
+        "metadata": {"name": name, "labels": {"app": "scenegen", **tasks.labels}},
+        "spec": {"completionMode": "Indexed", "completions": n,
+                 "parallelism": min(tasks.max_parallel or n, n),
+                 "backoffLimitPerIndex": backoff_limit_per_index, "maxFailedIndexes": n,
+                 "template": {"metadata": {"labels": {"app": "scenegen"}}, "spec": pod}},
+    }
+
+
+def _pod(tasks: Tasks, limit_s: float, image: str, pvc: str | None, memory: str) -> dict:
+    """The Job's pod template: one container of the task's command with its threads,
+    CPUs, memory and GPUs, OUT mounted from `pvc` at its own path."""
     cpus = str(int(tasks.cpus_per_task))
     env = [{"name": "SCENEGEN_THREADS", "value": cpus}, {"name": "OMP_NUM_THREADS", "value": cpus},
            *({"name": k, "value": v} for k, v in tasks.env.items())]
@@ -111,17 +125,9 @@ def indexed_job(tasks: Tasks, limit_s: float, *, image: str, pvc: str | None = N
         container["resources"]["limits"][resource] = str(int(tasks.gpus_per_task))
         pod["tolerations"] = [{"key": resource, "operator": "Exists", "effect": "NoSchedule"}]
     if pvc:
-        container["volumeMounts"] = [{"name": "dataset", "mountPath": outp}]
+        container["volumeMounts"] = [{"name": "dataset", "mountPath": str(tasks.out.resolve())}]
         pod["volumes"] = [{"name": "dataset", "persistentVolumeClaim": {"claimName": pvc}}]
-    n = len(tasks.indices)
-    return {
-        "apiVersion": "batch/v1", "kind": "Job",
-        "metadata": {"name": name, "labels": {"app": "scenegen", **tasks.labels}},
-        "spec": {"completionMode": "Indexed", "completions": n,
-                 "parallelism": min(tasks.max_parallel or n, n),
-                 "backoffLimitPerIndex": backoff_limit_per_index, "maxFailedIndexes": n,
-                 "template": {"metadata": {"labels": {"app": "scenegen"}}, "spec": pod}},
-    }
+    return pod
 
 
 def gpu_resource(device: str) -> str:

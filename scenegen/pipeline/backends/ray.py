@@ -145,22 +145,27 @@ def _drive(ray, tasks: Tasks, retries: int, limit_s: float, what: str) -> int:
             flight[run.remote(command, env, str(log), limit_s)] = index
         ready, _ = ray.wait(list(flight), num_returns=1)
         index = flight.pop(ready[0])
-        try:
-            code, host = ray.get(ready[0])
-        except ray.exceptions.RayError as exc:  # lost past its retries, or killed past its time
-            code, host = None, str(exc).strip().splitlines()[0][:160]
         done += 1
-        if code == 0:
-            print(f"ray: {tasks.what} {index} done on {host} ({done}/{len(tasks.indices)})",
-                  flush=True)
-        else:
+        if not _said(ray, ready[0], tasks, index, f"({done}/{len(tasks.indices)})",
+                     logs / f"ray{tag}-{index}.log"):
             failed.append(index)
-            why = f"exit {code}" if code is not None else host
-            print(f"ray: {tasks.what} {index} failed ({why}; "
-                  f"{logs / f'ray{tag}-{index}.log'}) ({done}/{len(tasks.indices)})", flush=True)
     print(f"ray: {len(tasks.indices) - len(failed)} {tasks.what}(s) done, {len(failed)} failed"
           + (f" ({common.array_spec(failed)})" if failed else ""), flush=True)
     return EXIT_OK if not failed else EXIT_PARTIAL
+
+
+def _said(ray, ref, tasks: Tasks, index: int, count: str, log: Path) -> bool:
+    """Whether the finished task `ref` exited 0, said in one line either way."""
+    try:
+        code, host = ray.get(ref)
+    except ray.exceptions.RayError as exc:  # lost past its retries, or killed past its time
+        code, host = None, str(exc).strip().splitlines()[0][:160]
+    if code == 0:
+        print(f"ray: {tasks.what} {index} done on {host} {count}", flush=True)
+        return True
+    why = f"exit {code}" if code is not None else host
+    print(f"ray: {tasks.what} {index} failed ({why}; {log}) {count}", flush=True)
+    return False
 
 
 def _run_task(command: list[str], env: dict, log: str, limit_s: float) -> tuple[int, str]:
