@@ -273,6 +273,10 @@ def _run_pool(out: Path, plan: dict, todo: list[int], workers: int | None, run: 
     if lanes is not None:  # a GPU node: one worker per GPU (or --workers, dealt over them)
         workers = len(lanes)
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    if lanes is None:  # on the CPU: each worker on its own Cycles threads' cores (render/cpus.py)
+        from ..render.cpus import cpu_lanes
+
+        lanes = cpu_lanes(workers, run.preset(cfg.render.resolved()).threads)
     # Each worker's Cycles keeps the preset's threads (default: every core). Measured at
     # `default` on 2 cores (docs/PERFORMANCE.md): 2 workers x 2 threads 1,450 crops/core-h,
     # 1 x 2 1,324, 2 x 1 1,224: the other process fills the cores during serial phases.

@@ -186,9 +186,11 @@ class ShardJob:
 def pool_job(job: ShardJob) -> dict:
     """A local pool worker's job (pipeline.local): one planned shard, a progress message per
     scene sent to the pool (workers.report_progress)."""
+    from ..render.cpus import pin_from_env
     from ..render.devices import gpus_from_env
     from ..workers import report_progress
 
+    pin_from_env()  # before bpy starts its thread pool (render/cpus.py)
     clean_sys_path()
     run = dataclasses.replace(job.run, on_scene=report_progress)
     gpus = gpus_from_env()  # this worker's GPU (pipeline.local.gpu_lanes)

@@ -11,6 +11,7 @@
     preview.py    `scenegen materials preview`
     strategy.py   one strategy per render.region (frame, crops, crop_cameras, whole frames)
     devices.py    the GPUs a render process renders on (CUDA_VISIBLE_DEVICES, --gpus)
+    cpus.py       the cores a CPU render process runs on (one worker's apart from another's)
 
 `bpy` is imported only in this package, and only when a renderer is created:
 `from scenegen.render import convert` works without Blender.
