@@ -440,3 +440,29 @@ def test_a_crop_camera_build_passes_qa_and_its_crops_are_rendered_at_crop_size(
             assert r["iou"] >= 0.9, (s["sample_id"], r)
     _, doc, ok = run_qa(outs["crop_cameras"])
     assert ok, [c for c in doc["checks"] if not c["passed"]]
+
+
+def test_each_worker_renders_on_its_own_cores_where_they_fill_the_machine(built):
+    """The tiny build's 2 workers of one Cycles thread (preview): on a machine whose cores
+    they fill (this one and CI's have 2), each shard was built on a core of its own
+    (render/cpus.py: no idle core for Blender's thread pool to spin on); elsewhere, or with
+    SCENEGEN_PIN_CPUS=0, on every core. Each record says which."""
+    import os
+
+    from scenegen.pipeline import records
+    from scenegen.render.cpus import cpu_lanes, pin_from_env
+
+    _, out, *_ = built
+    got = sorted(tuple(records.read_record(out, i)["cpus"]) for i in range(2))
+    lanes = cpu_lanes(2, 1)
+    every = tuple(sorted(os.sched_getaffinity(0)))
+    if lanes is None:
+        assert got == [every, every]
+    else:
+        assert got == sorted(tuple(int(c) for c in lane["SCENEGEN_CPUS"].split(","))
+                             for lane in lanes)
+        assert set(got[0]).isdisjoint(got[1])
+    assert cpu_lanes(2, 1, {"SCENEGEN_PIN_CPUS": "0"}) is None
+    assert cpu_lanes(1, 1) is None and cpu_lanes(2, 0) is None  # one worker, automatic threads
+    assert cpu_lanes(len(every) + 1, 1) is None  # more threads than cores: left to the OS
+    assert pin_from_env({}) is None

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import time
 import traceback
 from dataclasses import dataclass
@@ -96,7 +97,8 @@ def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: st
             attempt = int((rec or {}).get("attempt", 0)) + 1
             base = {"index": index, "scenes": list(rng), "attempt": attempt,
                     "config_hash": plan["config_hash"], "schema_version": SCHEMA_VERSION,
-                    **records.who(), "environment": environment.fingerprint(),
+                    **records.who(), "cpus": sorted(os.sched_getaffinity(0)),
+                    "environment": environment.fingerprint(),
                     "started": records.now(), "log": str(paths.log_path(out, index).relative_to(out))}
             if expected.damaged:  # a catalog file is not what its writer wrote: never rendered
                 refused = {**base, "status": "failed", "ended": records.now(), "error": str(
