@@ -13,13 +13,16 @@ vectorised path and collation is only numpy to torch. A rank's batches are dealt
 workers in turn (batch j to worker j mod workers), and a DataLoader returns its workers'
 items in that same turn, so the stream is the rank's order whatever the worker count, and
 the state counts what the training loop has been handed (not what workers prefetched).
-In a worker the images are decoded straight into shared memory (`_SharedImages`): a ring
-of buffers per worker, allocated once (a fresh shared tensor a batch cost four times the
-decoding: 3,795 against 16,086 samples/s decoded in one process), so handing a batch to the
-training process is three file descriptors; the training process copies the images out of
-the ring (a memcpy, a few MB a batch) before it asks for the next batch, which is what
-keeps a slot from being written while it is read (a worker is at most `prefetch_factor`
-batches ahead). The label arrays (30 of them, a few KB each) travel pickled in the batch
+The images cross in shared memory (`_Rings`): before its workers start, the training
+process allocates each worker a ring of buffers (prefetch_factor + 2 batches), in the shapes
+of the dataset's first sample; a worker decodes a batch's images straight into its next
+slot and hands over only the slot's number, and the training process, whose mappings of the
+buffers were made once, copies the images out (a memcpy, a few MB a batch) before it asks
+for the next batch, which is what keeps a slot from being written while it is read (a
+worker is at most `prefetch_factor` batches ahead). (A fresh shared tensor a batch cost four
+times the decoding: 3,795 against 16,086 samples/s decoded in one process; one handed over
+by descriptor a batch, mapped again by the training process each time, __RING__.) Images of
+another shape (a shard of other crops) travel pickled. The label arrays (30 of them, a few KB each) travel pickled in the batch
 and become tensors in the training process (a tensor each would cost a descriptor each).
 torch is imported here only (not a scenegen dependency).
 """
@@ -27,6 +30,7 @@ torch is imported here only (not a scenegen dependency).
 from __future__ import annotations
 
 from collections.abc import Iterator
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -35,39 +39,62 @@ from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 from .epochs import Batches
 
 
-class _SharedImages:
-    """`Dataset.batch`'s `empty` in a worker: arrays over tensors in shared memory, which
-    `swap` puts in the batch in place of their arrays (a tensor already shared crosses to
-    the training process without a copy). The tensors are a ring of `slots` a shape (one
-    batch's images a slot), allocated once each and reused in turn: the training process
-    copies a batch out before asking for the next (`Loader.__iter__`), and a worker is at
-    most `prefetch_factor` batches ahead, so `slots` = prefetch_factor + 2 never writes a
-    slot that is still to be read."""
+class _Rings:
+    """Each worker's ring of image buffers, allocated in shared memory by the training
+    process before the workers start (module docstring): `slots` batches of `batch_size`
+    samples a worker, one array a name (rgb, mask, depth) in the shapes the dataset's
+    first sample has. A worker writes a batch into its next slot (`empty`, Dataset.batch's
+    argument) and hands over only the slot's number; the training process's mappings of
+    the buffers are made once, so a batch costs it one copy and no mapping."""
 
-    def __init__(self, slots: int = 4):
+    NAMES = ("rgb", "mask", "depth")
+
+    def __init__(self, ds, batch_size: int, workers: int, slots: int):
+        first = ds.batch([0]) if len(ds) else {}
         self.slots = slots
-        self.made: list[tuple[np.ndarray, torch.Tensor]] = []
-        self.ring: dict[tuple, list[tuple[np.ndarray, torch.Tensor]]] = {}
-        self.turn: dict[tuple, int] = {}
+        self.tensors = [[{n: torch.from_numpy(np.empty((batch_size, *first[n].shape[1:]),
+                                                         first[n].dtype)).share_memory_()
+                          for n in self.NAMES if isinstance(first.get(n), np.ndarray)}
+                         for _ in range(slots)] for _ in range(workers)]
+        self.worker = None  # in a worker: its ring (arrays over the tensors) and turn
+        self.turn = 0
+
+    def start(self, w: int) -> None:
+        """In worker w: its ring's buffers as arrays."""
+        self.worker = [{n: t.numpy() for n, t in slot.items()} for slot in self.tensors[w]]
+        self.turn = -1
+
+    def next_slot(self) -> None:
+        self.turn = (self.turn + 1) % self.slots
 
     def __call__(self, shape, dtype) -> np.ndarray:
-        key = (tuple(shape), np.dtype(dtype).str)
-        ring = self.ring.setdefault(key, [])
-        i = self.turn.get(key, 0)
-        self.turn[key] = (i + 1) % self.slots
-        if i == len(ring):
-            t = torch.empty(shape, dtype=torch.from_numpy(np.empty(0, dtype)).dtype)
-            ring.append((t.share_memory_().numpy(), t))
-        self.made.append(ring[i])
-        return ring[i][0]
+        for a in self.worker[self.turn].values():
+            if a.shape[1:] == tuple(shape[1:]) and a.dtype == dtype and shape[0] <= len(a):
+                return a[:shape[0]]
+        return np.empty(shape, dtype)  # another shape (a shard of other crops): pickled
 
-    def swap(self, batch: dict) -> dict:
+    def hand_over(self, w: int, batch: dict) -> dict:
+        """The batch with each array that lies in the ring replaced by its place in it."""
+        slot = self.worker[self.turn]
         for key, v in batch.items():
-            for a, t in self.made:
-                if v is a:
-                    batch[key] = t
-        self.made = []
+            for name, a in slot.items():
+                if isinstance(v, np.ndarray) and v.shape[1:] == a.shape[1:] and v.dtype == a.dtype \
+                        and v.ctypes.data == a.ctypes.data:
+                    batch[key] = _InRing(w, self.turn, name, len(v))
         return batch
+
+    def taken(self, v: _InRing) -> torch.Tensor:
+        """In the training process: a copy of what a worker's batch holds in its ring."""
+        return self.tensors[v.worker][v.slot][v.name][:v.n].clone()
+
+
+class _InRing(NamedTuple):
+    """A batch's array, where it lies in its worker's ring."""
+
+    worker: int
+    slot: int
+    name: str
+    n: int
 
 
 class _BatchItems(IterableDataset):
@@ -75,23 +102,28 @@ class _BatchItems(IterableDataset):
     worker yields the batches j = worker (mod workers), so one DataLoader (its workers kept
     across epochs) returns them in order."""
 
-    def __init__(self, batches: Batches, slots: int = 4):
+    def __init__(self, batches: Batches, rings: _Rings | None = None):
         self.batches = batches
-        self.slots = slots
+        self.rings = rings
 
     def __iter__(self) -> Iterator[dict]:
         b = self.batches
         info = get_worker_info()
         w, n = (info.id, info.num_workers) if info is not None else (0, 1)
-        shared = _SharedImages(self.slots) if info is not None else None
+        rings = self.rings if info is not None else None
+        if rings is not None:
+            rings.start(w)
         j, epoch, history, read = 0, b.epoch, b.history, b.read
         while True:
             order = b.order(epoch, history)
             for a in range(read, len(order), b.batch_size):
                 if j % n == w:
                     rows = order[a:a + b.batch_size]
-                    yield (b.ds.batch(rows) if shared is None
-                           else shared.swap(b.ds.batch(rows, empty=shared)))
+                    if rings is None:
+                        yield b.ds.batch(rows)
+                    else:
+                        rings.next_slot()
+                        yield rings.hand_over(w, b.ds.batch(rows, empty=rings))
                 j += 1
             epoch, history, read = epoch + 1, [], 0
             if not len(order):  # an empty split: nothing, ever
@@ -107,6 +139,7 @@ class Loader:
         self.batches = batches
         self._kwargs = {"batch_size": None, "collate_fn": _as_is, **dataloader_kwargs}
         self._it = None
+        self._rings = None
 
     def __len__(self) -> int:
         return len(self.batches)
@@ -114,12 +147,13 @@ class Loader:
     def __iter__(self) -> Iterator[dict]:
         b = self.batches
         order_len = len(b.order())
+        workers = self._kwargs.get("num_workers") or 0
         if self._it is None:
             slots = (self._kwargs.get("prefetch_factor") or 2) + 2
-            self._it = iter(DataLoader(_BatchItems(b, slots), **self._kwargs))
-        workers = bool(self._kwargs.get("num_workers"))
+            self._rings = _Rings(b.ds, b.batch_size, workers, slots) if workers else None
+            self._it = iter(DataLoader(_BatchItems(b, self._rings), **self._kwargs))
         while b.read < order_len:
-            item = _tensors(next(self._it), own=workers)  # out of the ring before the next
+            item = _tensors(next(self._it), self._rings)  # out of the ring before the next
             b.read = min(order_len, b.read + len(item["sample_id"]))
             yield item
         b.set_epoch(b.epoch + 1)
@@ -140,15 +174,15 @@ class Loader:
 
 
 def _as_is(batch: dict) -> dict:
-    """A worker's batch as it is (its images already shared tensors: `_SharedImages`)."""
+    """A worker's batch as it is (its images in its ring: `_Rings`)."""
     return batch
 
 
-def _tensors(batch: dict, own: bool = False) -> dict:
+def _tensors(batch: dict, rings: _Rings | None = None) -> dict:
     """Every numpy array of a batch as a tensor over the same memory (sample_id: strings);
-    `own`: the shared tensors (a worker's ring) copied into the process's own memory."""
+    what a worker left in its ring (`rings`) copied into the process's own memory."""
     return {k: torch.from_numpy(v) if isinstance(v, np.ndarray) and v.dtype != object
-            else v.clone() if own and isinstance(v, torch.Tensor) and v.is_shared() else v
+            else rings.taken(v) if isinstance(v, _InRing) else v
             for k, v in batch.items()}
 
 
