@@ -14,16 +14,18 @@ workers in turn (batch j to worker j mod workers), and a DataLoader returns its 
 items in that same turn, so the stream is the rank's order whatever the worker count, and
 the state counts what the training loop has been handed (not what workers prefetched).
 The images cross in shared memory (`_Rings`): before its workers start, the training
-process allocates each worker a ring of buffers (prefetch_factor + 2 batches), in the shapes
+process allocates each worker a ring of buffers (prefetch_factor + 2 batches) in the shapes
 of the dataset's first sample; a worker decodes a batch's images straight into its next
 slot and hands over only the slot's number, and the training process, whose mappings of the
 buffers were made once, copies the images out (a memcpy, a few MB a batch) before it asks
 for the next batch, which is what keeps a slot from being written while it is read (a
-worker is at most `prefetch_factor` batches ahead). (A fresh shared tensor a batch cost four
-times the decoding: 3,795 against 16,086 samples/s decoded in one process; one handed over
-by descriptor a batch, mapped again by the training process each time, __RING__.) Images of
-another shape (a shard of other crops) travel pickled. The label arrays (30 of them, a few KB each) travel pickled in the batch
-and become tensors in the training process (a tensor each would cost a descriptor each).
+worker is at most `prefetch_factor` batches ahead). A fresh shared tensor a batch cost four
+times the decoding (3,795 against 16,086 samples/s decoded in one process); a worker's own
+ring handed over by descriptor each batch (mapped again by the training process each
+time) cost 1.2x to 1.4x of this one's rate (benchmarks/reader/bench_dataloader.py). Images
+of another shape (a shard of other crops) travel pickled. The label arrays (30 of them, a
+few KB each) travel pickled in the batch and become tensors in the training process (a
+tensor each would cost a descriptor each).
 torch is imported here only (not a scenegen dependency).
 """
 
