@@ -50,11 +50,8 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
         rel = f"{paths.CROPS}/{paths.shard_name(e['index'])}"
         path = files.path(rel)
         if e.get("status") in ("stale", "corrupt"):  # judged so when the manifest was written
-            err = (StaleShardError if e["status"] == "stale" else DamagedFileError)(
-                f"{files.name(rel)}: {e['status']}: {e.get('reason', '')}; re-run the build "
-                f"command, which rebuilds it")
             if on_error != "skip":
-                raise err
+                raise _judged_error(files, rel, e)
             (out.stale if e["status"] == "stale" else out.unreadable).append(path)
             continue
         if e.get("status") != "complete":
@@ -65,10 +62,7 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
         # cached only where the manifest holds the catalog's digests (its checks read it)
         key = (files.name(rel), digest, want.get("sha256")) if manifest.get("assets") else None
         try:
-            known = _FOOTERS.get(key) if key is not None else None
-            if known is not None and not files.exists(rel):  # gone since: said at open
-                known = None
-            mids = known or _open_shard(files, rel, e, manifest, catalog, models)
+            mids = _footer(files, rel, e, manifest, catalog, models, key)
         except StaleShardError:
             if on_error != "skip":
                 raise
@@ -79,15 +73,32 @@ def open_shards(files, manifest: dict, models: dict, on_error: str = "raise",
                 raise
             out.unreadable.append(path)
             continue
-        if key is not None:
-            if len(_FOOTERS) >= FOOTERS_KEPT:
-                _FOOTERS.clear()
-            _FOOTERS[key] = mids
         out.paths.append(path)
         out.rels.append(rel)
         out.digests.append(want)
         out.model_ids.append(mids)
     return out
+
+
+def _judged_error(files, rel: str, e: dict) -> Exception:
+    """The error of a shard the manifest calls stale or corrupt."""
+    return (StaleShardError if e["status"] == "stale" else DamagedFileError)(
+        f"{files.name(rel)}: {e['status']}: {e.get('reason', '')}; re-run the build "
+        f"command, which rebuilds it")
+
+
+def _footer(files, rel: str, e: dict, manifest: dict, catalog, models: dict, key) -> list:
+    """A shard's rows' model ids: from this process's footer cache under `key` (None: not
+    cached) while the shard is still there, else read by _open_shard and cached."""
+    known = _FOOTERS.get(key) if key is not None else None
+    if known is not None and files.exists(rel):  # gone since: said at open
+        return known
+    mids = _open_shard(files, rel, e, manifest, catalog, models)
+    if key is not None:
+        if len(_FOOTERS) >= FOOTERS_KEPT:
+            _FOOTERS.clear()
+        _FOOTERS[key] = mids
+    return mids
 
 
 _FIXED = {n: int(t[t.rindex("[") + 1:-1]) for n, t, _ in CROP_COLUMNS if t.endswith("]")}

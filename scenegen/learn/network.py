@@ -152,24 +152,14 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
     A step's crops are `batch // models_per_step` crops of each of `models_per_step` models
     (drawn in proportion to their crops): the cost of a step is its models' depth views
     (80 each), embedded once per step, so a few models a step keep it cheap."""
-    if margin not in MARGINS:
-        raise ValueError(f"margin {margin!r}: one of {', '.join(MARGINS)}")
-    if not len(crops):
-        raise ValueError("no crops to train on")
-    learner = dataclasses.replace(learner, **overrides) if overrides else learner
-    if learner.regresses:
-        raise ValueError(f"learner {learner.name}: a {learner.head} head trains in "
-                         f"regress.py (runs.learner_module picks it)")
+    learner = _learner_for(crops, margin, learner, overrides)
     on = on or device()
     t0 = time.perf_counter()
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     net = PoseNet(learner, crops.part_keys(), crops.sym_dist.shape[1]).to(on)
     opt = torch.optim.Adam(net.parameters(), lr=learner.lr)
-    x = torch.from_numpy(inputs(crops, learner)).to(on)
-    views = torch.from_numpy(crops.views).to(on)
-    dist = torch.from_numpy(crops.sym_dist if margin == "symmetry-aware" else crops.naive_dist).to(on)
-    model = torch.from_numpy(crops.model).to(on)
+    x, views, dist, model = _on_device(crops, learner, margin, on)
     part = model  # with a prior, its parts are these crops' models, in their order
     draw = _batches(crops, rng, learner.batch, learner.models_per_step)
     losses = []
@@ -182,11 +172,7 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
         e_views = net.embed_views(views[used])  # once per model of the batch
         xb = _augment(x[rows], rng) if learner.augment else x[rows]
         s = net.scores(net.embed_rgb(xb), e_views, local, part[rows] if learner.prior else None)
-        loss = loss_of(net, s, dist[rows])
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        losses.append(float(loss.detach()))
+        losses.append(_descend(opt, loss_of(net, s, dist[rows])))
         if log is not None and (step % 50 == 0 or step == learner.steps):
             log(step, float(np.mean(losses[-50:])))
         if stop.after(net, step):
@@ -194,6 +180,37 @@ def train(crops: CropSet, margin: str, learner: Learner = DEFAULT, seed: int = 0
     info = trained_info(t0, step, losses, on, learner)
     stop.restore(net, info)
     return net, info
+
+
+def _learner_for(crops: CropSet, margin: str, learner: Learner, overrides: dict) -> Learner:
+    """train's learner with its `overrides`; ValueError for an unknown margin, no crops or
+    a regression head (regress.py trains those)."""
+    if margin not in MARGINS:
+        raise ValueError(f"margin {margin!r}: one of {', '.join(MARGINS)}")
+    if not len(crops):
+        raise ValueError("no crops to train on")
+    learner = dataclasses.replace(learner, **overrides) if overrides else learner
+    if learner.regresses:
+        raise ValueError(f"learner {learner.name}: a {learner.head} head trains in "
+                         f"regress.py (runs.learner_module picks it)")
+    return learner
+
+
+def _on_device(crops: CropSet, learner: Learner, margin: str, on) -> tuple:
+    """(inputs, depth views, the margin's view distances, model index) of the crops as
+    tensors on `on`."""
+    dist = crops.sym_dist if margin == "symmetry-aware" else crops.naive_dist
+    return (torch.from_numpy(inputs(crops, learner)).to(on),
+            torch.from_numpy(crops.views).to(on), torch.from_numpy(dist).to(on),
+            torch.from_numpy(crops.model).to(on))
+
+
+def _descend(opt, loss: torch.Tensor) -> float:
+    """One optimiser step down `loss`; returns its value."""
+    opt.zero_grad()
+    loss.backward()
+    opt.step()
+    return float(loss.detach())
 
 
 class _BestOnVal:

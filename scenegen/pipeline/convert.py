@@ -79,24 +79,14 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
     source = plan_config(before)
     if journal is None and source.output.images == images:
         return ConvertReport(images, shards_before=len(before["shards"]))
-    if source.hash() != before["config_hash"]:
-        raise BuildError(f"{out}: its plan was written by an earlier scenegen (config hash "
-                         f"{before['config_hash']}, this version hashes its config "
-                         f"{source.hash()}); re-run `scenegen plan` with the same options "
-                         f"first, which migrates it, then convert")
-    target = plan_config(before)  # the other layout (a stopped run's reverse: back to source)
-    target.output.images = _other(source.output.images)
-    layouts = {source.output.images: source, _other(source.output.images): target}
+    layouts = _layouts(out, before, source)
     cfg = layouts[images]
     _sweep(out)
     todo = _shards_to_convert(out, before, layouts, images)
     recorded = recorded_assets(out, before)
     _check_catalog(out, recorded)  # before the journal: a refusal leaves the folder as it was
     _check_views(out, images, source.output.images, recorded)
-    if journal is None or journal["images"] != images:  # (a stopped one's reverse: this way now)
-        since = journal.get("since", _now()) if journal is not None else _now()
-        atomic_write_text(journal_path(out), json.dumps(
-            {"images": images, "since": since, "plan": before}, indent=1, sort_keys=True))
+    _journal(out, journal, images, before)
     rep = ConvertReport(images, shards_before=len(before["shards"]) - len(todo))
     bar = tqdm(total=len(todo), desc=f"convert to {images}", unit="shard",
                disable=not progress, leave=False)
@@ -116,6 +106,33 @@ def _convert(out: Path, images: str, progress: bool) -> ConvertReport:
     journal_path(out).unlink()
     rep.seconds = round(time.perf_counter() - t0, 2)
     return rep
+
+
+def _journal(out: Path, journal: dict | None, images: str, before: dict) -> None:
+    """The conversion's journal written where there is none, or one of the other way (a
+    stopped one's reverse: this way now, since its start)."""
+    from ..store.manifest import atomic_write_text
+
+    if journal is not None and journal["images"] == images:
+        return
+    since = journal.get("since", _now()) if journal is not None else _now()
+    atomic_write_text(journal_path(out), json.dumps(
+        {"images": images, "since": since, "plan": before}, indent=1, sort_keys=True))
+
+
+def _layouts(out: Path, before: dict, source) -> dict:
+    """{layout: its config} for the plan's layout (`source`) and the other one (a stopped
+    run's reverse: back to source); BuildError for a plan an earlier scenegen hashed."""
+    from .plan import plan_config
+
+    if source.hash() != before["config_hash"]:
+        raise BuildError(f"{out}: its plan was written by an earlier scenegen (config hash "
+                         f"{before['config_hash']}, this version hashes its config "
+                         f"{source.hash()}); re-run `scenegen plan` with the same options "
+                         f"first, which migrates it, then convert")
+    target = plan_config(before)
+    target.output.images = _other(source.output.images)
+    return {source.output.images: source, _other(source.output.images): target}
 
 
 def _now() -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import time
 import traceback
 from dataclasses import dataclass
@@ -56,19 +57,29 @@ def run_planned_shard(out: str | Path, index: int, run: RunOptions | None = None
         return _run_planned_shard(out, index, run or RunOptions(), expect_config)
 
 
-def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: str | None) -> dict:
+def _plan_changed(out: Path, index: int, expect_config: str | None) -> tuple[dict | None, dict]:
+    """(a plan_changed result or None, the plan): OUT is being converted, or its plan is not
+    the one this run was started for; nothing recorded (the record is the conversion's)."""
     from ..store.complete import converting_why
 
     why = converting_why(out)
-    if why is not None:  # nothing recorded: the shard's record is the conversion's
+    if why is not None:
         return {"index": index, "status": "plan_changed",
-                "error": f"{out}: run-shard refused: {why}; nothing of shard {index} was built"}
+                "error": f"{out}: run-shard refused: {why}; nothing of shard {index} was "
+                         f"built"}, {}
     plan = read_plan(out)
     if expect_config is not None and plan["config_hash"] != expect_config:
         return {"index": index, "status": "plan_changed",
                 "error": f"{out}: its plan changed under this run (config {plan['config_hash']}, "
                          f"this run was started for {expect_config}); nothing of shard {index} "
-                         f"was built"}
+                         f"was built"}, plan
+    return None, plan
+
+
+def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: str | None) -> dict:
+    changed, plan = _plan_changed(out, index, expect_config)
+    if changed is not None:
+        return changed
     n = len(plan["shards"])
     if not 0 <= index < n:
         raise UsageError(f"--index {index}: the plan of {out} has shards 0..{n - 1}")
@@ -84,35 +95,44 @@ def _run_planned_shard(out: Path, index: int, run: RunOptions, expect_config: st
             if state in ("corrupt", "stale"):
                 log.warning("shard %d was complete but %s: rebuilding it", index, why)
             attempt = int((rec or {}).get("attempt", 0)) + 1
-            here = environment.fingerprint()
             base = {"index": index, "scenes": list(rng), "attempt": attempt,
                     "config_hash": plan["config_hash"], "schema_version": SCHEMA_VERSION,
-                    **records.who(), "environment": here,
+                    **records.who(), "cpus": sorted(os.sched_getaffinity(0)),
+                    "environment": environment.fingerprint(),
                     "started": records.now(), "log": str(paths.log_path(out, index).relative_to(out))}
             if expected.damaged:  # a catalog file is not what its writer wrote: never rendered
                 refused = {**base, "status": "failed", "ended": records.now(), "error": str(
                     assets.refusal(out, expected.damaged[0], f"nothing of shard {index} was built",
                                    len(expected.damaged) - 1))}
-                records.write_record(out, index, refused)
-                return refused
-            diffs = environment.differences(plan.get("environment"), here)
-            if diffs and (plan.get("accept_other_environments") or run.accept_environment):
-                base["accepted_environment"] = True  # QA and the exports list it as accepted
-                log.warning("shard %d: built in another environment than the plan's (%s): "
-                            "accepted (--accept-environment); its record keeps its own", index,
-                            "; ".join(diffs[:4]))
-            if diffs and not (plan.get("accept_other_environments") or run.accept_environment):
-                done = sum(e.get("status") == "complete"
-                           for e in (records.read_record(out, s["index"]) or {}
-                                     for s in plan["shards"]))
-                refused = {**base, "status": "failed", "ended": records.now(), "error":
-                           environment_refusal(out, plan["environment"], diffs, done)
-                           + f"; nothing of shard {index} was built"}
+            else:
+                refused = _other_environment(out, index, plan, run, base)
+            if refused is not None:
                 records.write_record(out, index, refused)
                 return refused
             return _attempt(out, index, rng, plan, run, base)
     except records.ShardBusy as busy:
         return {"index": index, "scenes": list(rng), "status": "busy", "error": str(busy)}
+
+
+def _other_environment(out: Path, index: int, plan: dict, run: RunOptions,
+                       base: dict) -> dict | None:
+    """The refused record of a shard about to be built in another environment than its
+    plan's, or None: the same environment, or another one accepted (--accept-environment,
+    then `base` says so: QA and the exports list it as accepted)."""
+    diffs = environment.differences(plan.get("environment"), base["environment"])
+    if not diffs:
+        return None
+    if plan.get("accept_other_environments") or run.accept_environment:
+        base["accepted_environment"] = True
+        log.warning("shard %d: built in another environment than the plan's (%s): "
+                    "accepted (--accept-environment); its record keeps its own", index,
+                    "; ".join(diffs[:4]))
+        return None
+    done = sum(e.get("status") == "complete"
+               for e in (records.read_record(out, s["index"]) or {} for s in plan["shards"]))
+    return {**base, "status": "failed", "ended": records.now(), "error":
+            environment_refusal(out, plan["environment"], diffs, done)
+            + f"; nothing of shard {index} was built"}
 
 
 def _attempt(out: Path, index: int, rng: tuple, plan: dict, run: RunOptions,
@@ -168,15 +188,31 @@ class ShardJob:
 def pool_job(job: ShardJob) -> dict:
     """A local pool worker's job (pipeline.local): one planned shard, a progress message per
     scene sent to the pool (workers.report_progress)."""
+    from ..render.cpus import pin_from_env
     from ..render.devices import gpus_from_env
     from ..workers import report_progress
 
+    pin_from_env()  # before bpy starts its thread pool (render/cpus.py)
     clean_sys_path()
     run = dataclasses.replace(job.run, on_scene=report_progress)
     gpus = gpus_from_env()  # this worker's GPU (pipeline.local.gpu_lanes)
     if gpus is not None:
         run = dataclasses.replace(run, gpus=gpus)
     return run_planned_shard(Path(job.out), job.index, run, expect_config=job.config_hash)
+
+
+def _lost(out: Path, index: int, plan: dict, res, limit: float) -> dict:
+    """The failed record of a shard whose supervised worker crashed or passed the shard
+    time limit `limit` (written, and returned)."""
+    rec = records.read_record(out, index) or {}
+    why = res.reason
+    if "time" in why and "limit" not in why:
+        why = f"{why} (the shard time limit, dataset.shard_timeout_s: {limit:.0f} s)"
+    rec = {**rec, "index": index, "scenes": list(plan["shards"][index]["scenes"]),
+           "status": "failed", "ended": records.now(), "error": why,
+           "log": str(paths.log_path(out, index).relative_to(out))}
+    records.write_record(out, index, rec)
+    return rec
 
 
 def run_supervised(out: str | Path, index: int, run: RunOptions | None = None,
@@ -201,18 +237,7 @@ def run_supervised(out: str | Path, index: int, run: RunOptions | None = None,
     results = run_isolated(pool_job, [job], workers=1, timeout_s=limit, retries=0, max_tasks=1)
     try:
         for _, res in results:
-            if not isinstance(res, Failure):
-                return res
-            rec = records.read_record(out, index) or {}
-            why = res.reason
-            if "time" in why and "limit" not in why:
-                why = f"{why} (the shard time limit, dataset.shard_timeout_s: {limit:.0f} s)"
-            rec = {**rec, "index": index, "scenes": list(plan["shards"][index]["scenes"]),
-                   "status": "failed", "ended": records.now(),
-                   "error": why,
-                   "log": str(paths.log_path(out, index).relative_to(out))}
-            records.write_record(out, index, rec)
-            return rec
+            return res if not isinstance(res, Failure) else _lost(out, index, plan, res, limit)
     except Stopped as stop:  # the worker is stopped with us: its record must not say running
         rec = records.read_record(out, index)
         if rec is not None and rec.get("status") == "running" and not records.is_locked(out, index):
