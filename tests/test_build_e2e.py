@@ -442,17 +442,23 @@ def test_a_crop_camera_build_passes_qa_and_its_crops_are_rendered_at_crop_size(
     assert ok, [c for c in doc["checks"] if not c["passed"]]
 
 
-def test_each_worker_renders_on_its_own_cores_where_they_fill_the_machine(built):
-    """The tiny build's 2 workers of one Cycles thread (preview): on a machine whose cores
+def test_each_worker_renders_on_its_own_cores_where_they_fill_the_machine(
+        tmp_path, small_config, three_demo_models):
+    """2 workers of one Cycles thread (preview), a shard each: on a machine whose cores
     they fill (this one and CI's have 2), each shard was built on a core of its own
     (render/cpus.py: no idle core for Blender's thread pool to spin on); elsewhere, or with
-    SCENEGEN_PIN_CPUS=0, on every core. Each record says which."""
+    SCENEGEN_PIN_CPUS=0, on every core. Each record says which. (Its own build: the shared
+    tiny build's shards are rebuilt by other tests with one worker.)"""
     import os
 
     from scenegen.pipeline import records
     from scenegen.render.cpus import cpu_lanes, pin_from_env
 
-    _, out, *_ = built
+    models, labels = three_demo_models(tmp_path / "models")
+    cfg = small_config(width=48, height=36, spp=1)
+    cfg.dataset.scenes, cfg.dataset.shard_size = 2, 1
+    out = tmp_path / "out"
+    assert build(cfg, out, models_dir=models, labels_path=labels, workers=2, run=QUIET).ok
     got = sorted(tuple(records.read_record(out, i)["cpus"]) for i in range(2))
     lanes = cpu_lanes(2, 1)
     every = tuple(sorted(os.sched_getaffinity(0)))

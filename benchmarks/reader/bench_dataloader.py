@@ -9,7 +9,8 @@ Needs PyTorch (pip install torch==2.13.0). Each setting runs for about --seconds
 first batch (worker start-up is reported apart), twice, in alternating order; the median is
 printed, with the JSON line at the end. Nothing is written.
 
-Last result: benchmarks/results/dataloader-ring-2026-12-25.json (--only-loader, against the loader before the ring; the whole table: dataloader-2026-12-20.json).
+Last result: benchmarks/results/dataloader-ring-2026-12-25.json (--only-loader, against the
+loader before the ring; the whole table: benchmarks/results/dataloader-2026-12-20.json).
 """
 
 from __future__ import annotations
