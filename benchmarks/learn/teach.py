@@ -27,7 +27,7 @@ Last result: benchmarks/results/teach-headline-2026-12-25.json,
 benchmarks/results/teach-quick-2026-12-25.json, benchmarks/results/teach-inputs-2026-12-25.json,
 benchmarks/results/teach-regression-2026-12-25.json, benchmarks/results/teach-looks-2026-12-25.json,
 benchmarks/results/teach-families-2026-12-25.json, benchmarks/results/teach-prior-2026-12-25.json,
-benchmarks/results/teach-curves-crops-2026-12-25.json.
+benchmarks/results/teach-curves-2026-12-25.json, benchmarks/results/teach-presets-2026-12-25.json.
 """
 
 from __future__ import annotations
