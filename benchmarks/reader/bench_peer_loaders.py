@@ -23,7 +23,7 @@ the same build: samples per second through a torch DataLoader with 0, 1 and 2 wo
 
 The folder (about 60 MB for 10 scenes) is removed at the end.
 
-Last result: none committed (run it with --json FILE to keep one).
+Last result: benchmarks/results/peer-loaders-2026-12-25.json.
 """
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ def main(argv=None) -> dict:
                  f"{figures['crops_per_frame']} crops)" if k.startswith("webdataset") else "")
         print(f"{k:26s} {figures['samples_per_s'][k]:7d} samples/s{extra}, first batch "
               f"{figures['first_batch_s'][k]:.2f} s")
-    report(figures, args)
+    report(figures, args.json)
     return figures
 
 
