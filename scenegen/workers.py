@@ -188,6 +188,16 @@ def run_isolated(fn: Callable[[Any], Any], jobs: list, workers: int = 1,
 class _Pool:
     """run_isolated's bookkeeping: the jobs still to send, the attempts, the worker slots."""
 
+    def __init__(self, fn, jobs: list, workers: int, memory_mb: int | None,
+                 worker_env: list[dict[str, str]] | None = None):
+        self.ctx = mp.get_context("spawn")
+        self.fn, self.jobs, self.memory_mb = fn, jobs, memory_mb
+        self.pending = deque(range(len(jobs)))
+        self.attempts = [0] * len(jobs)
+        self.slots: list[_Slot] = []
+        self.envs = worker_env or [{}] * max(1, workers)
+        self.n = max(1, min(len(self.envs), len(jobs)))
+
     def retried(self, i: int, reason: str, describe, retries: int):
         """Job i's worker was lost for `reason`: the job sent again while it has retries
         left (None), else its Failure."""
@@ -199,16 +209,6 @@ class _Pool:
             return None
         return Failure(reason, self.attempts[i], crashed=True,
                        timed_out=reason.startswith(TIMED_OUT))
-
-    def __init__(self, fn, jobs: list, workers: int, memory_mb: int | None,
-                 worker_env: list[dict[str, str]] | None = None):
-        self.ctx = mp.get_context("spawn")
-        self.fn, self.jobs, self.memory_mb = fn, jobs, memory_mb
-        self.pending = deque(range(len(jobs)))
-        self.attempts = [0] * len(jobs)
-        self.slots: list[_Slot] = []
-        self.envs = worker_env or [{}] * max(1, workers)
-        self.n = max(1, min(len(self.envs), len(jobs)))
 
     def busy(self) -> list[_Slot]:
         return [s for s in self.slots if s.job is not None]

@@ -79,9 +79,8 @@ class _Rings:
         """The batch with each array that lies in the ring replaced by its place in it."""
         slot = self.worker[self.turn]
         for key, v in batch.items():
-            for name, a in slot.items():
-                if isinstance(v, np.ndarray) and v.shape[1:] == a.shape[1:] and v.dtype == a.dtype \
-                        and v.ctypes.data == a.ctypes.data:
+            for name, a in slot.items():  # a view of a slot's buffer starts where it does
+                if isinstance(v, np.ndarray) and v.ctypes.data == a.ctypes.data:
                     batch[key] = _InRing(w, self.turn, name, len(v))
         return batch
 

@@ -250,11 +250,8 @@ def _record_stop(out: Path, plan: dict, todo: list[int], stop: Stopped) -> None:
     from . import records
 
     for i in todo:  # a worker killed before it could say so: its record says why
-        rec = records.read_record(out, i)
-        if rec is not None and rec.get("status") == "running" and not records.is_locked(out, i):
-            records.write_record(out, i, {**rec, "status": "failed", "ended": records.now(),
-                                          "error": f"{stop.name}: the build was stopped "
-                                                   f"while this shard ran; re-running redoes it"})
+        records.fail_if_running(out, i, f"{stop.name}: the build was stopped while this shard "
+                                        f"ran; re-running redoes it")
     manifest = manifest_from(out, plan)
     write_manifest(out, manifest)
     done = sum(e["status"] == "complete" for e in manifest["shards"])
@@ -307,13 +304,9 @@ def _died(out: Path, i: int, scenes: tuple, failure) -> dict:
     """The failed record of shard i, whose worker died before it could write one."""
     from . import records
 
-    rec = records.read_record(out, i) or {}
-    res = {**rec, "index": i, "scenes": list(scenes), "status": "failed", "rows": 0,
-           "ended": records.now(),
-           "error": f"{failure.reason} (tried {failure.attempts}x; log: "
-                    f"{paths.log_path(out, i).relative_to(out)})"}
-    records.write_record(out, i, res)
-    return res
+    return records.write_failed(out, i, scenes, f"{failure.reason} (tried {failure.attempts}x; "
+                                                f"log: {paths.log_path(out, i).relative_to(out)})",
+                                rows=0)
 
 
 def _scene_counter(bar):

@@ -51,6 +51,23 @@ def write_record(out: str | Path, index: int, record: dict) -> None:
     atomic_write_text(p, json.dumps(record, indent=1, sort_keys=True))
 
 
+def write_failed(out: str | Path, index: int, scenes, error: str, **fields) -> dict:
+    """Shard `index` recorded failed with `error` (and `fields`) over what its record held,
+    where its worker died or was stopped before it could say so; returns the record."""
+    rec = {**(read_record(out, index) or {}), "index": index, "scenes": list(scenes),
+           "status": "failed", "ended": now(), "error": error, **fields}
+    write_record(out, index, rec)
+    return rec
+
+
+def fail_if_running(out: str | Path, index: int, error: str) -> None:
+    """A shard whose record still says running while no process holds its lock (its worker
+    was stopped or killed before it could say so) recorded failed with `error`."""
+    rec = read_record(out, index)
+    if rec is not None and rec.get("status") == "running" and not is_locked(out, index):
+        write_record(out, index, {**rec, "status": "failed", "ended": now(), "error": error})
+
+
 def who() -> dict:
     """Where this process runs: host, pid and the scheduler's job ids if any (each backend
     names its own variables, backends/)."""

@@ -204,15 +204,11 @@ def pool_job(job: ShardJob) -> dict:
 def _lost(out: Path, index: int, plan: dict, res, limit: float) -> dict:
     """The failed record of a shard whose supervised worker crashed or passed the shard
     time limit `limit` (written, and returned)."""
-    rec = records.read_record(out, index) or {}
     why = res.reason
     if "time" in why and "limit" not in why:
         why = f"{why} (the shard time limit, dataset.shard_timeout_s: {limit:.0f} s)"
-    rec = {**rec, "index": index, "scenes": list(plan["shards"][index]["scenes"]),
-           "status": "failed", "ended": records.now(), "error": why,
-           "log": str(paths.log_path(out, index).relative_to(out))}
-    records.write_record(out, index, rec)
-    return rec
+    return records.write_failed(out, index, plan["shards"][index]["scenes"], why,
+                                log=str(paths.log_path(out, index).relative_to(out)))
 
 
 def run_supervised(out: str | Path, index: int, run: RunOptions | None = None,
@@ -239,11 +235,8 @@ def run_supervised(out: str | Path, index: int, run: RunOptions | None = None,
         for _, res in results:
             return res if not isinstance(res, Failure) else _lost(out, index, plan, res, limit)
     except Stopped as stop:  # the worker is stopped with us: its record must not say running
-        rec = records.read_record(out, index)
-        if rec is not None and rec.get("status") == "running" and not records.is_locked(out, index):
-            records.write_record(out, index, {**rec, "status": "failed", "ended": records.now(),
-                                              "error": f"{stop.name}: stopped during the build; "
-                                                       f"re-running redoes it"})
+        records.fail_if_running(out, index, f"{stop.name}: stopped during the build; "
+                                            f"re-running redoes it")
         stop.detail = f"shard {index} recorded as failed ({stop.name}); re-run to redo it"
         raise
     finally:
